@@ -1,0 +1,76 @@
+"""nonholo: motion/force tracking control of nonholonomic mechanical systems.
+
+The pipeline of Jin & Fu, "Adaptive Tracking Control of a Class of Mechanical
+Systems" (corrected, see docs/derivation.md): a Lagrangian system with
+nonholonomic constraints → chained form → LMI-certified kinematic gains →
+adaptive backstepping to torques with a force loop → simulation of the true
+constrained plant.
+
+>>> import nonholo
+>>> case = nonholo.paper_case()                      # doctest: +SKIP
+>>> result = nonholo.simulate(case, t_final=20.0)    # doctest: +SKIP
+>>> result.metrics()["final_position_error"]         # doctest: +SKIP
+"""
+
+__version__ = "0.1.0"
+
+from .cases import PAPER_DEFAULTS, PAPER_GAIN, paper_case
+from .controllers import CascadedAdaptiveController, ControlEvaluation, ControllerGains, RealTimeController
+from .errors import (
+    AssumptionError,
+    ForceNotControllableWarning,
+    InaccurateSolveWarning,
+    InfeasibleError,
+    InputError,
+    NonholoError,
+    NonholoWarning,
+    ShapeError,
+    SimulationError,
+    SynthesisError,
+)
+from .models import FullyActuatedWheeledRobot, MechanicalModel, WheeledRobot, WheeledRobotParameters
+from .reference import CircleReference, Reference, TrajectoryReference, check_assumption1
+from .results import SimulationResult
+from .simulation import Case, InitialState, RecordOptions, SolverOptions, ZeroOrderHold, simulate
+from .synthesis import synthesize_gain, verify_gain
+from .transforms import ChainedTransform, UnicycleChainedTransform
+
+__all__ = [
+    "__version__",
+    "paper_case",
+    "simulate",
+    "PAPER_DEFAULTS",
+    "PAPER_GAIN",
+    "Case",
+    "InitialState",
+    "SolverOptions",
+    "ZeroOrderHold",
+    "RecordOptions",
+    "SimulationResult",
+    "MechanicalModel",
+    "WheeledRobot",
+    "WheeledRobotParameters",
+    "FullyActuatedWheeledRobot",
+    "ChainedTransform",
+    "UnicycleChainedTransform",
+    "Reference",
+    "TrajectoryReference",
+    "CircleReference",
+    "check_assumption1",
+    "synthesize_gain",
+    "verify_gain",
+    "CascadedAdaptiveController",
+    "ControllerGains",
+    "ControlEvaluation",
+    "RealTimeController",
+    "NonholoError",
+    "InputError",
+    "ShapeError",
+    "AssumptionError",
+    "SynthesisError",
+    "InfeasibleError",
+    "SimulationError",
+    "NonholoWarning",
+    "InaccurateSolveWarning",
+    "ForceNotControllableWarning",
+]

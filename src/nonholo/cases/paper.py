@@ -1,0 +1,148 @@
+"""Ready-made cases: the paper's Section IV wheeled robot.
+
+Section IV-B data (interpretation of the seed, see docs/derivation.md):
+true m = I0 = 0.5, initial estimates (m̂, Î0)(0) = (0.767, 0.475), k1 = 0.1,
+K_e = diag(5, 5, 5) (ξ damping Kd = R2ᵀ K_e R2), Γ = diag(0.36, 0.36) (the
+printed 3×3 Γ has one entry per unknown too many), K_λ = 0.36 (the printed
+K̄), λ_d = 10 N, q(0) = (3, 0, 0.5), q̇(0) = 0, q_d = (2 cos t, 2 sin t, t).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import numpy as np
+
+from ..controllers.cascaded import CascadedAdaptiveController, ControllerGains
+from ..errors import InputError, SynthesisError
+from ..models.base import MechanicalModel
+from ..models.wheeled import FullyActuatedWheeledRobot, WheeledRobot, WheeledRobotParameters
+from ..reference.base import CircleReference, check_assumption1, constraint_residual
+from ..simulation.case import Case, InitialState
+from ..synthesis import synthesize_gain, verify_gain
+from ..transforms.unicycle import UnicycleChainedTransform
+
+__all__ = ["paper_case", "PAPER_GAIN", "PAPER_DEFAULTS"]
+
+#: The gain printed in Section IV-B (MATLAB's LMI solver).
+PAPER_GAIN = (-1.1388, -1.5583)
+
+#: Every override :func:`paper_case` accepts, with its default.
+PAPER_DEFAULTS: dict = {
+    "m": 0.5,
+    "I0": 0.5,
+    "r": 0.05,
+    "L": 0.2,
+    "model": None,
+    "actuation": "wheels",
+    "initial_estimates": (0.767, 0.475),
+    "k1": 0.1,
+    "gain": "lmi",
+    "objective": "min_gain",
+    "T": None,
+    "damping": (5.0, 5.0, 5.0),
+    "adaptation": (0.36, 0.36),
+    "force_gain": 0.36,
+    "force_feedforward": False,
+    "lambda_desired": 10.0,
+    "interconnection": True,
+    "q0": (3.0, 0.0, 0.5),
+    "dq0": (0.0, 0.0, 0.0),
+    "radius": 2.0,
+    "angular_rate": 1.0,
+    "t_final": 20.0,
+}
+
+
+def paper_case(**overrides) -> Case:
+    """The Section IV case: model, reference, certified gains, controller, initial state.
+
+    Parameters
+    ----------
+    **overrides
+        Any key of :data:`PAPER_DEFAULTS`.  The true plant parameters are
+        ``m`` (kg), ``I0`` (kg·m²), ``r`` (m), ``L`` (m); ``model`` replaces the
+        plant by any model with the robot's kinematics (then m, I0, r, L are
+        ignored); ``actuation`` is "wheels" (the paper's two torques) or "full"
+        (a third input along Jᵀ, so λ is assignable); ``gain`` is "lmi" (solve
+        (19) with ``objective``), "paper" (the printed K, verified) or an
+        explicit K of shape (2,).
+
+    Returns
+    -------
+    Case
+
+    Raises
+    ------
+    InputError
+        On an unknown key (the valid keys are listed) or a bad value.
+    SynthesisError
+        If a user-given K is not admissible for the case's D and T.
+    """
+    unknown = sorted(set(overrides) - set(PAPER_DEFAULTS))
+    if unknown:
+        raise InputError(f"unknown paper_case option(s) {unknown}; valid options are {sorted(PAPER_DEFAULTS)}")
+    o = {**PAPER_DEFAULTS, **overrides}
+    if o["actuation"] not in ("wheels", "full"):
+        raise InputError(f"actuation={o['actuation']!r}; expected 'wheels' (two wheel torques) or 'full' (adds a force along Jᵀ)")
+
+    if o["model"] is not None:
+        plant = o["model"]
+        if not isinstance(plant, MechanicalModel):
+            raise InputError(f"model must be a nonholo MechanicalModel, got {type(plant).__name__}")
+    else:
+        params = WheeledRobotParameters(m=o["m"], I0=o["I0"], r=o["r"], L=o["L"])
+        plant = (FullyActuatedWheeledRobot if o["actuation"] == "full" else WheeledRobot)(params)
+    transform = UnicycleChainedTransform()
+    if plant.n != transform.n:
+        raise InputError(f"model has n={plant.n} coordinates; the paper case needs the robot's q = (x, y, θ)")
+    reference = CircleReference(transform, radius=o["radius"], angular_rate=o["angular_rate"])
+    t_final = float(o["t_final"])
+    residual = constraint_residual(reference, plant, t_final)
+    if residual > 1e-9:
+        raise InputError(f"the reference violates the model's constraint (2): max |J q̇_d| = {residual:.3g}")
+    assumption = check_assumption1(reference, t_final, T=o["T"])
+    n = transform.n
+
+    gain = o["gain"]
+    if isinstance(gain, str) and gain == "lmi":
+        synthesis = synthesize_gain(n, assumption.D, assumption.T, objective=o["objective"])
+        K, P = synthesis.K, synthesis.P
+        gain_source = f"LMI (19), objective {o['objective']}"
+    else:
+        if isinstance(gain, str):
+            if gain != "paper":
+                raise InputError(f"gain={gain!r}; expected 'lmi', 'paper' or an array K of shape ({n - 1},)")
+            gain, gain_source = PAPER_GAIN, "paper (Section IV-B)"
+        else:
+            gain_source = "user"
+        synthesis = verify_gain(gain, n, assumption.D, assumption.T)
+        if not synthesis.admissible:
+            raise SynthesisError(
+                f"K={np.asarray(gain).tolist()} is not admissible at D={assumption.D:g}, T={assumption.T:g}: "
+                f"{synthesis.message}; it is admissible for T < {synthesis.max_uncertainty:.4g}"
+            )
+        K, P = synthesis.K, synthesis.P
+
+    gains = ControllerGains.build(
+        k1=o["k1"], K=K, P=P, damping=o["damping"], adaptation=o["adaptation"], force_gain=o["force_gain"],
+        n=n, p=plant.p, m=plant.m, interconnection=o["interconnection"],
+    )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        controller = CascadedAdaptiveController(
+            plant, transform, reference, gains, o["initial_estimates"],
+            force_reference=o["lambda_desired"], force_feedforward=o["force_feedforward"],
+        )
+    for w in caught:  # re-emit at the caller of paper_case
+        warnings.warn(w.message, w.category, stacklevel=2)
+    initial = InitialState.build(o["q0"], o["dq0"], n)
+    info = {
+        "scenario": "paper Section IV",
+        "gain_source": gain_source,
+        "options": {k: (np.asarray(v).tolist() if isinstance(v, (tuple, list, np.ndarray)) else v) for k, v in o.items() if k != "model"},
+        "model": plant.name,
+        "plant_parameters": dataclasses.asdict(plant.params) if dataclasses.is_dataclass(plant.params) else repr(plant.params),
+    }
+    return Case(name="paper", plant=plant, controller=controller, initial=initial, synthesis=synthesis, assumption=assumption, t_final=t_final, info=info)

@@ -1,0 +1,82 @@
+"""The ``nonholo`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+__all__ = ["main", "build_parser"]
+
+BUILTIN_MODELS = {
+    "wheeled": "two-wheel robot of Section IV, q = (x, y, theta), tau = wheel torques (r = 2, lambda not assignable)",
+    "wheeled-full": "the same robot with a third input along J^T (r = 3, lambda assignable)",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="nonholo", description="Motion/force tracking control of nonholonomic mechanical systems.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("paper", help="reproduce Section IV of the paper into an output folder")
+    p.add_argument("--out", required=True, help="output folder (created)")
+    p.add_argument("--t-final", type=float, default=20.0, help="horizon in s (default 20)")
+    p.add_argument("--gain", default="lmi", help="'lmi' (solve (19)), 'paper' (printed K) or 'k1,k2'")
+    p.add_argument("--objective", default="min_gain", choices=["min_gain", "feasibility", "max_decay"], help="LMI objective")
+    p.add_argument("--actuation", default="wheels", choices=["wheels", "full"], help="two wheel torques, or with an input along J^T")
+    p.add_argument("--force-gain", type=float, default=None, help="force feedback gain K_lambda (default 0.36)")
+    p.add_argument("--rtol", type=float, default=1e-8, help="relative tolerance of the integrator")
+    p.add_argument("--atol", type=float, default=1e-10, help="absolute tolerance of the integrator")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+    sub.add_parser("models", help="list the built-in models")
+    return parser
+
+
+def _progress(t: float, t_final: float) -> None:
+    sys.stderr.write(f"\r  simulating: t = {t:6.2f} / {t_final:g} s")
+    if t >= t_final:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def _cmd_paper(args) -> int:
+    from ..errors import NonholoError
+    from ..simulation.options import SolverOptions
+    from ..studies.paper import reproduce_paper
+
+    overrides = {"actuation": args.actuation, "objective": args.objective}
+    if args.gain in ("lmi", "paper"):
+        overrides["gain"] = args.gain
+    else:
+        try:
+            overrides["gain"] = [float(v) for v in args.gain.split(",")]
+        except ValueError:
+            sys.stderr.write(f"nonholo paper: --gain {args.gain!r} is not 'lmi', 'paper' or two numbers 'k1,k2'\n")
+            return 2
+    if args.force_gain is not None:
+        overrides["force_gain"] = args.force_gain
+    try:
+        solver = SolverOptions(rtol=args.rtol, atol=args.atol)
+        report = reproduce_paper(args.out, t_final=args.t_final, solver=solver, progress=None if args.quiet else _progress, **overrides)
+    except NonholoError as exc:
+        sys.stderr.write(f"nonholo paper: error: {exc}\n")
+        return 2
+    print(report.summary)
+    print(f"  wrote {len(report.files)} files to {report.out_dir}")
+    return 0 if report.status == "success" else 1
+
+
+def _cmd_models(args) -> int:
+    for name, text in BUILTIN_MODELS.items():
+        print(f"{name:14s} {text}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``nonholo`` console script."""
+    args = build_parser().parse_args(argv)
+    return {"paper": _cmd_paper, "models": _cmd_models}[args.command](args)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,104 @@
+"""Exceptions and warnings of nonholo.
+
+Every error the package raises derives from :class:`NonholoError`, and also
+from the built-in class a caller would expect (``ValueError`` for bad input,
+``RuntimeError`` for a failed computation), so ``except ValueError`` keeps
+working.  Messages say what was wrong, what was expected and how to fix it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "NonholoError",
+    "InputError",
+    "ShapeError",
+    "AssumptionError",
+    "SynthesisError",
+    "InfeasibleError",
+    "SimulationError",
+    "NonholoWarning",
+    "InaccurateSolveWarning",
+    "ForceNotControllableWarning",
+    "check_shape",
+    "check_finite",
+]
+
+
+class NonholoError(Exception):
+    """Root of every exception raised by nonholo."""
+
+
+class InputError(NonholoError, ValueError):
+    """An argument has a wrong value (out of range, not finite, unknown key)."""
+
+
+class ShapeError(InputError):
+    """An array argument has the wrong shape."""
+
+
+class AssumptionError(InputError):
+    """A standing assumption of the method is violated (e.g. Assumption 1)."""
+
+
+class SynthesisError(NonholoError, RuntimeError):
+    """Gain synthesis failed (solver error, or a result that fails verification)."""
+
+
+class InfeasibleError(SynthesisError):
+    """The LMI (19) has no solution for the requested data."""
+
+
+class SimulationError(NonholoError, RuntimeError):
+    """A simulation could not be carried out."""
+
+
+class NonholoWarning(UserWarning):
+    """Root of nonholo's warning categories."""
+
+
+class InaccurateSolveWarning(NonholoWarning):
+    """A solver reported an inaccurate solution that still passed verification."""
+
+
+class ForceNotControllableWarning(NonholoWarning):
+    """The inputs cannot act along Jᵀ: the constraint force is set by the motion."""
+
+
+def check_shape(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
+    """Return ``value`` as a float array of exactly ``shape`` or raise.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the message.
+    value : array_like
+        The value to check.
+    shape : tuple of int
+        Expected shape.
+
+    Raises
+    ------
+    ShapeError
+        If the shape differs, naming expected and found shapes.
+    """
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != tuple(shape):
+        raise ShapeError(
+            f"{name} has shape {arr.shape}, expected {tuple(shape)}; "
+            f"pass an array of {int(np.prod(shape))} numbers shaped {tuple(shape)}"
+        )
+    return arr
+
+
+def check_finite(name: str, value) -> np.ndarray:
+    """Return ``value`` as a float array, raising :class:`InputError` on NaN or inf."""
+    arr = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr)).tolist()
+        raise InputError(
+            f"{name} contains non-finite entries at index {bad}: {arr.tolist()}; "
+            "every entry must be a finite number"
+        )
+    return arr

@@ -1,0 +1,200 @@
+"""The model interface for the class of systems (1)–(2).
+
+A model describes ``D(q) q̈ + C(q, q̇) q̇ + G(q) = Jᵀ(q) λ + B(q) τ`` with the
+constraint ``J(q) q̇ = 0`` (eqs. 1–2 of the paper).  Models are immutable: the
+physical parameters are a frozen dataclass (SI units) and a variant is made
+with :meth:`MechanicalModel.replace`.  Evaluating a model has no side effects.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+from typing import Any, Callable, NamedTuple
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["MechanicalModel", "ModelKernels", "KernelModel", "validate_parameters"]
+
+
+class ModelKernels(NamedTuple):
+    """Pure functions that define a model numerically.
+
+    Each takes float64 arrays and the parameter vector ``p`` (see
+    :meth:`KernelModel.kernel_parameters`) and returns a new array.  They are
+    written in the subset of Python/numpy that numba compiles, so the
+    reference path (plain Python) and the compiled path (numba) run the same
+    definition.
+
+    Signatures: ``mass_matrix(q, p)``, ``coriolis_matrix(q, dq, p)``,
+    ``gravity(q, p)``, ``input_matrix(q, p)``, ``constraint_matrix(q, p)``,
+    ``constraint_drift(q, dq, p)``, ``null_space(q, p)``,
+    ``regressor(q, dq, dq_ref, ddq_ref, p)``.
+    """
+
+    mass_matrix: Callable
+    coriolis_matrix: Callable
+    gravity: Callable
+    input_matrix: Callable
+    constraint_matrix: Callable
+    constraint_drift: Callable
+    null_space: Callable
+    regressor: Callable
+
+
+def validate_parameters(params: Any, positive: tuple[str, ...] = ()) -> None:
+    """Reject non-finite parameters and non-positive values of ``positive`` fields."""
+    for f in dataclasses.fields(params):
+        value = getattr(params, f.name)
+        if not np.isfinite(value):
+            raise InputError(f"parameter {f.name}={value!r} is not finite; give a finite number in SI units")
+        if f.name in positive and value <= 0:
+            raise InputError(f"parameter {f.name}={value!r} must be positive (SI units)")
+
+
+class MechanicalModel(abc.ABC):
+    """Abstract Lagrangian system with nonholonomic constraints (eqs. 1–2).
+
+    Attributes
+    ----------
+    n : int
+        Number of generalised coordinates q.
+    m : int
+        Number of constraints (rows of J).
+    r : int
+        Number of inputs τ.
+    params : dataclass
+        Frozen physical parameters (SI units).
+    coordinate_names : tuple of str
+        Names of q, length n.
+    input_names : tuple of str
+        Names of τ, length r.
+    parameter_names : tuple of str
+        Names of the inertial parameters β (Property 2, eq. 3), length p.
+    """
+
+    n: int
+    m: int
+    r: int
+    params: Any
+    name: str = "model"
+    coordinate_names: tuple[str, ...] = ()
+    input_names: tuple[str, ...] = ()
+    parameter_names: tuple[str, ...] = ()
+
+    # ----------------------------------------------------------------- dynamics
+    @abc.abstractmethod
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Inertia matrix D(q), shape (n, n), symmetric positive definite."""
+
+    @abc.abstractmethod
+    def coriolis_matrix(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """C(q, q̇), shape (n, n), defined so that Ḋ − 2C is skew (Property 1)."""
+
+    @abc.abstractmethod
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """G(q), shape (n,), in N or N·m."""
+
+    @abc.abstractmethod
+    def input_matrix(self, q: np.ndarray) -> np.ndarray:
+        """B(q), shape (n, r)."""
+
+    @abc.abstractmethod
+    def constraint_matrix(self, q: np.ndarray) -> np.ndarray:
+        """J(q), shape (m, n)."""
+
+    @abc.abstractmethod
+    def constraint_drift(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """J̇(q, q̇) q̇, shape (m,): the term of the differentiated constraint."""
+
+    @abc.abstractmethod
+    def null_space(self, q: np.ndarray) -> np.ndarray:
+        """R(q), shape (n, n − m), a basis of ker J(q) (eq. 4–5: J R = 0)."""
+
+    @abc.abstractmethod
+    def regressor(self, q: np.ndarray, dq: np.ndarray, dq_ref: np.ndarray, ddq_ref: np.ndarray) -> np.ndarray:
+        """Φ(q, q̇, q̇_r, q̈_r), shape (n, p) (Property 2, eq. 3 corrected).
+
+        ``D(q) q̈_r + C(q, q̇) q̇_r + G(q) = Φ β`` for every reference velocity
+        q̇_r and acceleration q̈_r; β is :meth:`parameter_vector`.
+        """
+
+    @abc.abstractmethod
+    def parameter_vector(self) -> np.ndarray:
+        """The true inertial parameters β, shape (p,), ordered as parameter_names."""
+
+    # ------------------------------------------------------------ conveniences
+    @property
+    def p(self) -> int:
+        """Number of inertial parameters β."""
+        return len(self.parameter_names)
+
+    def replace(self, **changes: float) -> "MechanicalModel":
+        """A copy of the model with some parameters changed (``dataclasses.replace``)."""
+        valid = [f.name for f in dataclasses.fields(self.params)]
+        unknown = sorted(set(changes) - set(valid))
+        if unknown:
+            raise InputError(f"unknown parameter(s) {unknown} for {self.name}; valid names are {valid}")
+        return type(self)(dataclasses.replace(self.params, **changes))
+
+    def force_controllable(self, q: np.ndarray) -> bool:
+        """Whether the inputs can act along Jᵀ at q, i.e. rank(J D⁻¹ B) = m.
+
+        With ``J D⁻¹ B = 0`` (e.g. the two-wheel robot) the constraint force λ
+        is fixed by the motion whatever τ is, and λ_d cannot be assigned.
+        """
+        q = np.asarray(q, dtype=float)
+        JDB = self.constraint_matrix(q) @ np.linalg.solve(self.mass_matrix(q), self.input_matrix(q))
+        scale = max(1.0, float(np.abs(JDB).max(initial=0.0)))
+        return bool(np.linalg.matrix_rank(JDB, tol=1e-9 * scale) == self.m)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.params!r})"
+
+
+class KernelModel(MechanicalModel):
+    """A model whose numerics are a :class:`ModelKernels` bundle.
+
+    Subclasses set ``kernels`` (a ModelKernels of module-level functions) and
+    implement :meth:`kernel_parameters` and :meth:`parameter_vector`.
+    """
+
+    kernels: ModelKernels
+
+    @abc.abstractmethod
+    def kernel_parameters(self) -> np.ndarray:
+        """The float64 parameter vector p passed to every kernel."""
+
+    def _kp(self) -> np.ndarray:
+        p = self.__dict__.get("_kp_cache")
+        if p is None:
+            p = np.ascontiguousarray(self.kernel_parameters(), dtype=float)
+            p.setflags(write=False)
+            self.__dict__["_kp_cache"] = p
+        return p
+
+    def mass_matrix(self, q):
+        return self.kernels.mass_matrix(q, self._kp())
+
+    def coriolis_matrix(self, q, dq):
+        return self.kernels.coriolis_matrix(q, dq, self._kp())
+
+    def gravity(self, q):
+        return self.kernels.gravity(q, self._kp())
+
+    def input_matrix(self, q):
+        return self.kernels.input_matrix(q, self._kp())
+
+    def constraint_matrix(self, q):
+        return self.kernels.constraint_matrix(q, self._kp())
+
+    def constraint_drift(self, q, dq):
+        return self.kernels.constraint_drift(q, dq, self._kp())
+
+    def null_space(self, q):
+        return self.kernels.null_space(q, self._kp())
+
+    def regressor(self, q, dq, dq_ref, ddq_ref):
+        return self.kernels.regressor(q, dq, dq_ref, ddq_ref, self._kp())

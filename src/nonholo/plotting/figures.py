@@ -1,0 +1,166 @@
+"""Figures of a simulation (analogs of the paper's Figs. 2–10).
+
+Every function takes a :class:`~nonholo.results.SimulationResult`, an optional
+``ax`` and returns the figure; axes carry units; nothing calls ``plt.show()``.
+"""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg", force=False)
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = [
+    "plot_tracking_errors",
+    "plot_chained_states",
+    "plot_estimates",
+    "plot_path",
+    "plot_configuration",
+    "plot_force",
+    "plot_lyapunov",
+    "plot_torques",
+    "PAPER_FIGURES",
+]
+
+
+def _axes(ax, nrows=1, figsize=(7, 4)):
+    if ax is not None:
+        return ax.figure, ax
+    fig, ax = plt.subplots(nrows, 1, figsize=figsize, sharex=True, layout="constrained")
+    return fig, ax
+
+
+def plot_tracking_errors(res, ax=None):
+    """Fig. 2: chained tracking errors y_i = x_i − x_id."""
+    fig, ax = _axes(ax)
+    for i in range(res.y.shape[1]):
+        ax.plot(res.t, res.y[:, i], label=f"$y_{i + 1}$")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("tracking error (rad, m)")
+    ax.set_title("Chained-form tracking errors")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    return fig
+
+
+def plot_chained_states(res, ax=None):
+    """Figs. 3–5: chained states x_i with x_id (the paper labels them y_i)."""
+    n = res.y.shape[1]
+    fig, axes = _axes(ax, nrows=n, figsize=(7, 2.2 * n))
+    axes = np.atleast_1d(axes)
+    x = res.y + res.x_desired
+    for i in range(n):
+        axes[i].plot(res.t, x[:, i], label=f"$x_{i + 1}$")
+        axes[i].plot(res.t, res.x_desired[:, i], "--", label=f"$x_{{{i + 1}d}}$")
+        axes[i].set_ylabel(f"$x_{i + 1}$ " + ("[rad]" if i == 0 else "[m]"))
+        axes[i].grid(True, alpha=0.3)
+        axes[i].legend(loc="upper right")
+    axes[-1].set_xlabel("time t [s]")
+    axes[0].set_title("Chained states and their references")
+    return fig
+
+
+def plot_estimates(res, ax=None):
+    """Figs. 6–7: adaptive parameter estimates β̂ with the true values."""
+    fig, ax = _axes(ax)
+    names = res.names.get("beta") or [f"beta{i}" for i in range(res.beta_hat.shape[1])]
+    true = res.case_summary.get("true_parameters")
+    for i, nme in enumerate(names):
+        (line,) = ax.plot(res.t, res.beta_hat[:, i], label=f"estimate of {nme}")
+        if true is not None:
+            ax.axhline(true[i], color=line.get_color(), ls="--", lw=1, label=f"true {nme}")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("parameter (kg, kg·m²)")
+    ax.set_title("Adaptive parameter estimates")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    return fig
+
+
+def plot_path(res, ax=None):
+    """Fig. 8: the x–y path with the desired one."""
+    fig, ax = _axes(ax, figsize=(5.5, 5.5))
+    ax.plot(res.q_desired[:, 0], res.q_desired[:, 1], "--", label="desired $q_d$")
+    ax.plot(res.q[:, 0], res.q[:, 1], label="robot")
+    ax.plot(res.q[0, 0], res.q[0, 1], "o", label="start")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title("Geometric path")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    return fig
+
+
+def plot_configuration(res, ax=None):
+    """Fig. 9: q and q_d against time."""
+    n = res.q.shape[1]
+    fig, axes = _axes(ax, nrows=n, figsize=(7, 2.2 * n))
+    axes = np.atleast_1d(axes)
+    names = res.names.get("q") or [f"q{i}" for i in range(n)]
+    for i in range(n):
+        axes[i].plot(res.t, res.q[:, i], label=names[i])
+        axes[i].plot(res.t, res.q_desired[:, i], "--", label=f"{names[i]}_d")
+        axes[i].set_ylabel(f"{names[i]} " + ("[rad]" if "theta" in names[i] or "phi" in names[i] else "[m]"))
+        axes[i].grid(True, alpha=0.3)
+        axes[i].legend(loc="upper right")
+    axes[-1].set_xlabel("time t [s]")
+    axes[0].set_title("Configuration tracking")
+    return fig
+
+
+def plot_force(res, ax=None):
+    """Fig. 10: constraint force λ and λ_d."""
+    fig, ax = _axes(ax)
+    for j in range(res.lam.shape[1]):
+        ax.plot(res.t, res.lam[:, j], label="λ (plant)")
+        ax.plot(res.t, res.lam_desired[:, j], "--", label="λ_d")
+    title = "Constraint force"
+    if res.case_summary.get("force_controllable") is False:
+        title += " — not assignable with two wheel torques (λ set by the motion)"
+    ax.set_title(title, fontsize=10)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("λ [N]")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    return fig
+
+
+def plot_lyapunov(res, ax=None):
+    """V of eq. (23) along the solution (log scale)."""
+    fig, ax = _axes(ax)
+    ax.semilogy(res.t, np.maximum(res.V, 1e-300))
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("V")
+    ax.set_title("Lyapunov function (23)")
+    ax.grid(True, which="both", alpha=0.3)
+    return fig
+
+
+def plot_torques(res, ax=None):
+    """Inputs τ against time."""
+    fig, ax = _axes(ax)
+    names = res.names.get("tau") or [f"tau{i}" for i in range(res.tau.shape[1])]
+    for i, nme in enumerate(names):
+        ax.plot(res.t, res.tau[:, i], label=nme)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("input [N·m or N]")
+    ax.set_title("Inputs")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    return fig
+
+
+#: File stem and plot function of every figure ``nonholo paper`` writes.
+PAPER_FIGURES = (
+    ("fig02_tracking_errors", plot_tracking_errors),
+    ("fig03_05_chained_states", plot_chained_states),
+    ("fig06_07_estimates", plot_estimates),
+    ("fig08_path", plot_path),
+    ("fig09_configuration", plot_configuration),
+    ("fig10_force", plot_force),
+    ("lyapunov", plot_lyapunov),
+    ("torques", plot_torques),
+)

@@ -1,0 +1,25 @@
+"""Reference trajectories and the checks of Assumption 1 and constraint (2)."""
+
+from .base import (
+    CIRCLE_KERNELS,
+    ReferenceKernels,
+    Assumption1,
+    CircleReference,
+    Reference,
+    ReferenceSample,
+    TrajectoryReference,
+    check_assumption1,
+    constraint_residual,
+)
+
+__all__ = [
+    "CIRCLE_KERNELS",
+    "ReferenceKernels",
+    "Assumption1",
+    "CircleReference",
+    "Reference",
+    "ReferenceSample",
+    "TrajectoryReference",
+    "check_assumption1",
+    "constraint_residual",
+]

@@ -1,0 +1,204 @@
+"""Reference trajectories q_d(t) and their chained-form images x_d, u_d, u̇_d."""
+
+from __future__ import annotations
+
+import abc
+import math
+from dataclasses import dataclass
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+from ..errors import AssumptionError, InputError
+from ..transforms.base import ChainedTransform
+
+__all__ = ["ReferenceKernels", "CIRCLE_KERNELS", "ReferenceSample", "Reference", "TrajectoryReference", "CircleReference", "Assumption1", "check_assumption1", "constraint_residual"]
+
+
+@dataclass(frozen=True)
+class ReferenceSample:
+    """The reference at one instant.
+
+    Attributes
+    ----------
+    t : float
+        Time, s.
+    q, dq : ndarray, shape (n,)
+        Desired configuration and velocity.
+    x : ndarray, shape (n,)
+        Desired chained state x_d = Ψ(q_d).
+    u, du : ndarray, shape (2,)
+        Desired chained input u_d and its derivative u̇_d.
+    """
+
+    t: float
+    q: np.ndarray
+    dq: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    du: np.ndarray
+
+
+class Reference(abc.ABC):
+    """A trajectory of the constrained system, sampled at any time."""
+
+    transform: ChainedTransform
+
+    @abc.abstractmethod
+    def sample(self, t: float) -> ReferenceSample:
+        """The reference at time t (s)."""
+
+    def chained(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(x_d, u_d, u̇_d) at time t; the controller's hot path."""
+        s = self.sample(t)
+        return s.x, s.u, s.du
+
+
+class TrajectoryReference(Reference):
+    """A reference given by q_d(t), q̇_d(t), q̈_d(t) and a chained transform.
+
+    x_d = Ψ(q_d), u_d solves q̇_d = R2 u_d and u̇_d solves q̈_d = R2 u̇_d + Ṙ2 u_d.
+    """
+
+    def __init__(self, transform: ChainedTransform, position, velocity, acceleration, name: str = "trajectory"):
+        self.transform = transform
+        self._q = position
+        self._dq = velocity
+        self._ddq = acceleration
+        self.name = name
+
+    def sample(self, t):
+        q = np.asarray(self._q(t), dtype=float)
+        dq = np.asarray(self._dq(t), dtype=float)
+        ddq = np.asarray(self._ddq(t), dtype=float)
+        tr = self.transform
+        return ReferenceSample(
+            t=float(t), q=q, dq=dq, x=tr.to_chained(q), u=tr.chained_input(q, dq), du=tr.chained_input_rate(q, dq, ddq)
+        )
+
+
+class ReferenceKernels(NamedTuple):
+    """Pure, numba-compilable q_d(t, p), q̇_d(t, p), q̈_d(t, p) of a reference."""
+
+    position: Callable
+    velocity: Callable
+    acceleration: Callable
+
+
+# p = (c_x, c_y, ρ, ω, φ)
+def circle_position(t, p):
+    a = p[3] * t + p[4]
+    out = np.empty(3)
+    out[0] = p[0] + p[2] * math.cos(a)
+    out[1] = p[1] + p[2] * math.sin(a)
+    out[2] = a
+    return out
+
+
+def circle_velocity(t, p):
+    a = p[3] * t + p[4]
+    out = np.empty(3)
+    out[0] = -p[2] * p[3] * math.sin(a)
+    out[1] = p[2] * p[3] * math.cos(a)
+    out[2] = p[3]
+    return out
+
+
+def circle_acceleration(t, p):
+    a = p[3] * t + p[4]
+    w2 = p[3] * p[3]
+    out = np.empty(3)
+    out[0] = -p[2] * w2 * math.cos(a)
+    out[1] = -p[2] * w2 * math.sin(a)
+    out[2] = 0.0
+    return out
+
+
+CIRCLE_KERNELS = ReferenceKernels(circle_position, circle_velocity, circle_acceleration)
+
+
+class CircleReference(TrajectoryReference):
+    """The circle q_d = (c_x + ρ cos(ωt + φ), c_y + ρ sin(ωt + φ), ωt + φ).
+
+    The paper's reference (Section IV-B) is ρ = 2 m, ω = 1 rad/s, φ = 0.
+    It satisfies ẋ cos θ + ẏ sin θ = 0 for the robot's heading convention.
+    ``kernels`` and ``kernel_parameters`` expose it to compiled backends.
+    """
+
+    kernels = CIRCLE_KERNELS
+
+    def __init__(self, transform: ChainedTransform, radius: float = 2.0, angular_rate: float = 1.0, center=(0.0, 0.0), phase: float = 0.0):
+        for label, val in (("radius", radius), ("angular_rate", angular_rate), ("phase", phase), ("center x", center[0]), ("center y", center[1])):
+            if not math.isfinite(val):
+                raise InputError(f"circle {label}={val!r} must be finite")
+        if radius <= 0:
+            raise InputError(f"circle radius={radius!r} must be positive (m)")
+        self.radius, self.angular_rate, self.phase = float(radius), float(angular_rate), float(phase)
+        self.center = (float(center[0]), float(center[1]))
+        p = self.kernel_parameters()
+        k = self.kernels
+        super().__init__(transform, lambda t: k.position(t, p), lambda t: k.velocity(t, p), lambda t: k.acceleration(t, p), name="circle")
+
+    def kernel_parameters(self) -> np.ndarray:
+        """p = (c_x, c_y, ρ, ω, φ)."""
+        return np.array([self.center[0], self.center[1], self.radius, self.angular_rate, self.phase])
+
+
+@dataclass(frozen=True)
+class Assumption1:
+    """Bounds of Assumption 1 computed from u1d(t) = d(t) over a horizon.
+
+    ``|D| > T > 0`` and ``|d(t) − D| < T``.  D is the midpoint of the range
+    of d and T lies halfway between the half-range and |D| unless given.
+    """
+
+    D: float
+    T: float
+    u1d_min: float
+    u1d_max: float
+    horizon: tuple[float, float]
+
+    def to_dict(self) -> dict:
+        return {"D": self.D, "T": self.T, "u1d_min": self.u1d_min, "u1d_max": self.u1d_max, "horizon": list(self.horizon)}
+
+
+def check_assumption1(reference: Reference, t_final: float, *, t_start: float = 0.0, samples: int = 2001, T: float | None = None) -> Assumption1:
+    """Compute D and T of Assumption 1 from u1d sampled on [t_start, t_final].
+
+    Raises
+    ------
+    AssumptionError
+        If u1d changes sign or comes within reach of zero (|d − D| ≥ |D|),
+        or if a given T does not satisfy ``half-range < T < |D|``.
+    """
+    if not (math.isfinite(t_final) and t_final > t_start):
+        raise InputError(f"horizon [{t_start}, {t_final}] is empty or not finite; give t_final > t_start")
+    ts = np.linspace(t_start, t_final, samples)
+    d = np.array([reference.chained(t)[1][0] for t in ts])
+    if not np.all(np.isfinite(d)):
+        raise InputError("u1d(t) is not finite on the horizon")
+    lo, hi = float(d.min()), float(d.max())
+    D = 0.5 * (lo + hi)
+    half = 0.5 * (hi - lo)
+    if lo <= 0.0 <= hi or abs(D) <= half * (1 + 1e-9):
+        raise AssumptionError(
+            f"Assumption 1 is violated: u1d(t) ranges over [{lo:.6g}, {hi:.6g}] on [{t_start}, {t_final}] s "
+            "and reaches or crosses zero, so no D, T with |D| > T > |d − D| exist; "
+            "choose a reference whose first chained input (e.g. the turning rate θ̇_d of the robot) keeps one sign"
+        )
+    if T is None:
+        T = 0.5 * (half + abs(D))
+    elif not (half < T < abs(D)):
+        raise AssumptionError(
+            f"T={T!r} violates Assumption 1 for u1d in [{lo:.6g}, {hi:.6g}]: need {half:.6g} < T < |D| = {abs(D):.6g}"
+        )
+    return Assumption1(D=D, T=float(T), u1d_min=lo, u1d_max=hi, horizon=(float(t_start), float(t_final)))
+
+
+def constraint_residual(reference: Reference, model, t_final: float, *, samples: int = 501) -> float:
+    """max |J(q_d) q̇_d| over [0, t_final]: the reference must satisfy constraint (2)."""
+    worst = 0.0
+    for t in np.linspace(0.0, t_final, samples):
+        s = reference.sample(t)
+        worst = max(worst, float(np.abs(model.constraint_matrix(s.q) @ s.dq).max()))
+    return worst

@@ -1,0 +1,218 @@
+"""The result object of one simulation."""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import io
+import math
+import platform
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .io import atomic_write_text
+
+__all__ = ["SimulationResult", "provenance", "SETTLING_THRESHOLD"]
+
+#: Position error (m) whose last exceedance defines ``settling_time``.
+SETTLING_THRESHOLD = 0.02
+
+
+def _versions() -> dict:
+    import scipy
+
+    from .. import __version__
+
+    return {"nonholo": __version__, "numpy": np.__version__, "scipy": scipy.__version__, "python": platform.python_version()}
+
+
+def provenance(case, *, t_final, solver, sampling) -> dict:
+    """JSON-serialisable description of how a result was produced."""
+    return {
+        "case": case.name,
+        "case_info": case.info,
+        "plant": type(case.plant).__name__,
+        "plant_parameters": dataclasses.asdict(case.plant.params),
+        "t_final": float(t_final),
+        "solver": dataclasses.asdict(solver) if sampling is None else None,
+        "sampling": dataclasses.asdict(sampling) if sampling is not None else None,
+        "versions": _versions(),
+        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+    }
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def _finite(x):
+    """Floats for JSON: non-finite values become None (never a silent NaN)."""
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Time-major records of one closed-loop simulation.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Time, s.
+    q, dq : ndarray, shape (N, n)
+        Configuration and velocity of the true plant.
+    lam, lam_desired, lam_command : ndarray, shape (N, m)
+        Constraint force λ (N), its reference λ_d and the command λ_c.
+    tau : ndarray, shape (N, r)
+        Inputs.
+    beta_hat : ndarray, shape (N, p)
+        Parameter estimates β̂.
+    y : ndarray, shape (N, n)
+        Chained tracking error x − x_d.
+    xi : ndarray, shape (N, 2)
+        ξ = u − u* (eq. 21).
+    V : ndarray, shape (N,)
+        Lyapunov function (23) with the true D3 and β̃.
+    constraint_residual : ndarray, shape (N, m)
+        J(q) q̇ (m/s); zero for the exact plant.
+    q_desired : ndarray, shape (N, n)
+        q_d(t).
+    x_desired : ndarray, shape (N, n)
+        Chained reference x_d(t) = Ψ(q_d(t)).
+    status : str
+        "success" or "failed".
+    message : str
+        What happened.
+    stats : dict
+        Solver statistics (function evaluations, wall time, …).
+    provenance : dict
+        Case, parameters, options, versions, creation time.
+    case_summary : dict
+        Gains and synthesis figures of the case (K, P, T, D, ‖·‖∞, …).
+    names : dict
+        Labels of q, τ and β.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    lam: np.ndarray
+    lam_desired: np.ndarray
+    lam_command: np.ndarray
+    tau: np.ndarray
+    beta_hat: np.ndarray
+    y: np.ndarray
+    xi: np.ndarray
+    V: np.ndarray
+    constraint_residual: np.ndarray
+    q_desired: np.ndarray
+    x_desired: np.ndarray
+    status: str
+    message: str
+    stats: dict = field(default_factory=dict)
+    provenance: dict = field(default_factory=dict)
+    case_summary: dict = field(default_factory=dict)
+    names: dict = field(default_factory=dict)
+
+    @property
+    def success(self) -> bool:
+        """True when the run reached t_final."""
+        return self.status == "success"
+
+    @property
+    def position_error(self) -> np.ndarray:
+        """‖(x, y) − (x_d, y_d)‖, shape (N,), m."""
+        return np.hypot(self.q[:, 0] - self.q_desired[:, 0], self.q[:, 1] - self.q_desired[:, 1])
+
+    @property
+    def heading_error(self) -> np.ndarray:
+        """θ − θ_d wrapped to [−π, π), shape (N,), rad."""
+        return _wrap(self.q[:, 2] - self.q_desired[:, 2])
+
+    def metrics(self) -> dict:
+        """Summary figures; the dictionary written to metrics.json."""
+        pe = self.position_error
+        above = np.nonzero(pe > SETTLING_THRESHOLD)[0]
+        if above.size == 0:
+            settling = 0.0
+        elif above[-1] == len(pe) - 1:
+            settling = math.inf
+        else:
+            settling = float(self.t[above[-1] + 1])
+        dV = np.diff(self.V)
+        cs = self.case_summary
+        out = {
+            "status": self.status,
+            "message": self.message,
+            "t_final": _finite(self.t[-1]) if self.t.size else None,
+            "K": cs.get("K"),
+            "P": cs.get("P"),
+            "T": cs.get("T"),
+            "D": cs.get("D"),
+            "hinf_norm": cs.get("hinf_norm"),
+            "k1": cs.get("k1"),
+            "final_position_error": _finite(pe[-1]),
+            "final_heading_error": _finite(abs(self.heading_error[-1])),
+            "final_chained_error": _finite(np.linalg.norm(self.y[-1])),
+            "settling_time": _finite(settling),
+            "settling_threshold": SETTLING_THRESHOLD,
+            "estimates": _finite(self.beta_hat[-1].tolist()),
+            "true_parameters": cs.get("true_parameters"),
+            "parameter_names": list(self.names.get("beta", ())),
+            "peak_torque": _finite(np.abs(self.tau).max()),
+            "lambda_final": _finite(self.lam[-1].tolist()) if self.lam.shape[1] > 1 else _finite(self.lam[-1, 0]),
+            "lambda_desired": _finite(self.lam_desired[-1].tolist()) if self.lam.shape[1] > 1 else _finite(self.lam_desired[-1, 0]),
+            "lambda_error_final": _finite(np.linalg.norm(self.lam[-1] - self.lam_desired[-1])),
+            "force_controllable": cs.get("force_controllable"),
+            "force_gain": cs.get("force_gain"),
+            "V_initial": _finite(self.V[0]),
+            "V_final": _finite(self.V[-1]),
+            "V_max_increase": _finite(max(0.0, float(dV.max())) if dV.size else 0.0),
+            "max_constraint_residual": _finite(np.abs(self.constraint_residual).max()),
+            "wall_time_s": self.stats.get("wall_time_s"),
+            "nfev": self.stats.get("nfev"),
+        }
+        return out
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """Named 1-D columns of every recorded series (for CSV or pandas)."""
+        qn = self.names.get("q") or [f"q{i}" for i in range(self.q.shape[1])]
+        tn = self.names.get("tau") or [f"tau{i}" for i in range(self.tau.shape[1])]
+        bn = self.names.get("beta") or [f"beta{i}" for i in range(self.beta_hat.shape[1])]
+        cols = {"t": self.t}
+        for i, nme in enumerate(qn):
+            cols[nme] = self.q[:, i]
+            cols[f"d{nme}"] = self.dq[:, i]
+            cols[f"{nme}_desired"] = self.q_desired[:, i]
+        for i in range(self.y.shape[1]):
+            cols[f"y{i + 1}"] = self.y[:, i]
+        cols["xi1"], cols["xi2"] = self.xi[:, 0], self.xi[:, 1]
+        for i, nme in enumerate(tn):
+            cols[nme] = self.tau[:, i]
+        for i, nme in enumerate(bn):
+            cols[f"{nme}_hat"] = self.beta_hat[:, i]
+        for j in range(self.lam.shape[1]):
+            sfx = "" if self.lam.shape[1] == 1 else str(j + 1)
+            cols[f"lambda{sfx}"] = self.lam[:, j]
+            cols[f"lambda{sfx}_desired"] = self.lam_desired[:, j]
+            cols[f"constraint_residual{sfx}"] = self.constraint_residual[:, j]
+        cols["V"] = self.V
+        return cols
+
+    def to_pandas(self):
+        """The records as a pandas DataFrame (pandas must be installed)."""
+        import pandas as pd
+
+        return pd.DataFrame(self.columns())
+
+    def to_csv(self, path) -> None:
+        """Write every series to ``path`` as CSV, atomically."""
+        cols = self.columns()
+        names = list(cols)
+        data = np.column_stack([cols[k] for k in names])
+        buf = io.StringIO()
+        np.savetxt(buf, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+        atomic_write_text(path, buf.getvalue())

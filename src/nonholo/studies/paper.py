@@ -1,0 +1,111 @@
+"""Reproduction of Section IV: simulate, then write figures, CSV and metrics."""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..cases import PAPER_GAIN, paper_case
+from ..errors import ForceNotControllableWarning
+from ..results.io import atomic_write, atomic_write_json, atomic_write_text
+from ..simulation.options import SolverOptions
+from ..simulation.simulate import simulate
+from ..synthesis import verify_gain
+
+__all__ = ["PaperReport", "reproduce_paper", "FORCE_NOTE"]
+
+FORCE_NOTE = (
+    "With two wheel torques the constraint force cannot be assigned: J D^-1 B = 0, so lambda is set by the "
+    "motion (lambda = -m v omega, -1 N on the paper's circle) and the paper's lambda_d = 10 N cannot be reached. "
+    "Use --actuation full for a variant with an input along J^T."
+)
+
+
+@dataclass(frozen=True)
+class PaperReport:
+    """What :func:`reproduce_paper` produced."""
+
+    out_dir: Path
+    metrics: dict
+    files: tuple[Path, ...]
+    summary: str
+    status: str
+
+
+def reproduce_paper(out_dir, *, t_final: float = 20.0, solver: SolverOptions = SolverOptions(), progress=None, **overrides) -> PaperReport:
+    """Run the paper case and write its figures, time series and metrics into ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : path
+        Output folder (created).
+    t_final : float
+        Horizon, s.
+    solver : SolverOptions
+        Integrator options.
+    progress : callable (t, t_final), optional
+        Progress callback.
+    **overrides
+        Passed to :func:`nonholo.paper_case`.
+    """
+    from ..plotting.figures import PAPER_FIGURES
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ForceNotControllableWarning)  # stated in the summary instead
+        case = paper_case(t_final=t_final, **overrides)
+    result = simulate(case, t_final, solver=solver, progress=progress)
+    metrics = result.metrics()
+    paper_gain = verify_gain(PAPER_GAIN, 3, case.assumption.D, case.assumption.T)
+    metrics["synthesis"] = case.synthesis.to_dict()
+    metrics["gain_source"] = case.info["gain_source"]
+    metrics["paper_gain_check"] = {
+        "K": list(PAPER_GAIN),
+        "admissible": bool(paper_gain.admissible),
+        "hinf_norm": float(paper_gain.hinf_norm),
+        "max_uncertainty": float(paper_gain.max_uncertainty),
+    }
+    metrics["assumption1"] = case.assumption.to_dict()
+    metrics["provenance"] = result.provenance
+    files = []
+    files.append(atomic_write_json(out / "metrics.json", metrics))
+    result.to_csv(out / "timeseries.csv")
+    files.append(out / "timeseries.csv")
+    import matplotlib.pyplot as plt
+
+    for stem, fn in PAPER_FIGURES:
+        fig = fn(result)
+        path = out / f"{stem}.png"
+        atomic_write(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=120, format="png"))
+        plt.close(fig)
+        files.append(path)
+    summary = _summary(metrics, result)
+    files.append(atomic_write_text(out / "summary.txt", summary + "\n"))
+    return PaperReport(out_dir=out, metrics=metrics, files=tuple(files), summary=summary, status=result.status)
+
+
+def _fmt(v, spec=".4g"):
+    return "n/a" if v is None else format(v, spec)
+
+
+def _summary(m: dict, result) -> str:
+    K = np.asarray(m["K"]).ravel()
+    lines = [
+        f"nonholo paper: Section IV, two-wheel robot, t_final = {_fmt(m['t_final'])} s — status {m['status']} ({m['message']})",
+        f"  gain K = [{', '.join(f'{k:.4f}' for k in K)}] ({m['gain_source']}), D = {m['D']:g}, T = {m['T']:g}, "
+        f"||F(sI-A-BK)^-1 E||_inf = {m['hinf_norm']:.4f}",
+        f"  paper's K = {m['paper_gain_check']['K']}: admissible = {m['paper_gain_check']['admissible']}, "
+        f"for T < {m['paper_gain_check']['max_uncertainty']:.4f}",
+        f"  final position error {_fmt(m['final_position_error'], '.3e')} m, heading error {_fmt(m['final_heading_error'], '.3e')} rad, "
+        f"||y|| {_fmt(m['final_chained_error'], '.3e')}, settling time (0.02 m) {_fmt(m['settling_time'])} s",
+        f"  estimates {', '.join(f'{n}={v:.4f}' for n, v in zip(m['parameter_names'], m['estimates']))} "
+        f"(true {', '.join(f'{v:g}' for v in m['true_parameters'])}); peak |tau| {_fmt(m['peak_torque'])}",
+        f"  lambda(t_final) = {_fmt(m['lambda_final'])} N, lambda_d = {_fmt(m['lambda_desired'])} N, force_controllable = {m['force_controllable']}",
+    ]
+    if not m["force_controllable"]:
+        lines.append("  NOTE: " + FORCE_NOTE)
+    return "\n".join(lines)

@@ -1,0 +1,127 @@
+"""Chained-form transforms (Section III-A, eq. 9).
+
+A transform is an object with both directions: the state map x = Ψ(q) and its
+inverse, the input maps between the chained input u = (u1, u2) and q̇
+(q̇ = R2(q) u, with R2 = R Ω1 of Remark 2), and where it is singular.
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+__all__ = ["ChainedTransform", "TransformKernels", "KernelTransform"]
+
+
+class TransformKernels(NamedTuple):
+    """Pure, numba-compilable functions of a chained transform (p: parameter vector).
+
+    ``to_chained(q, p)``, ``from_chained(x, p)``, ``velocity_matrix(q, p)``,
+    ``velocity_matrix_rate(q, dq, p)``, ``chained_input(q, dq, p)``.
+    """
+
+    to_chained: Callable
+    from_chained: Callable
+    velocity_matrix: Callable
+    velocity_matrix_rate: Callable
+    chained_input: Callable
+
+
+class ChainedTransform(abc.ABC):
+    """Abstract map from a two-input kinematic system to the chained form (9).
+
+    The chained system is ``ẋ1 = u1, ẋ2 = u2, ẋi = x_{i-1} u1 (i = 3..n)``.
+
+    Attributes
+    ----------
+    n : int
+        Dimension of q and of the chained state x.
+    """
+
+    n: int
+    name: str = "transform"
+
+    @abc.abstractmethod
+    def to_chained(self, q: np.ndarray) -> np.ndarray:
+        """x = Ψ(q), shape (n,)."""
+
+    @abc.abstractmethod
+    def from_chained(self, x: np.ndarray) -> np.ndarray:
+        """q = Ψ⁻¹(x), shape (n,)."""
+
+    @abc.abstractmethod
+    def velocity_matrix(self, q: np.ndarray) -> np.ndarray:
+        """R2(q) = R(q) Ω1(q), shape (n, 2): q̇ = R2(q) u (Remark 2)."""
+
+    @abc.abstractmethod
+    def velocity_matrix_rate(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """Ṙ2 = d/dt R2(q(t)) along q̇, shape (n, 2)."""
+
+    def chained_input(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """u such that q̇ = R2(q) u (least squares off the constraint), shape (2,)."""
+        R2 = self.velocity_matrix(q)
+        return np.linalg.solve(R2.T @ R2, R2.T @ dq)
+
+    def velocity(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """q̇ = R2(q) u, shape (n,)."""
+        return self.velocity_matrix(q) @ u
+
+    def chained_input_rate(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """u̇ from q̈ = R2 u̇ + Ṙ2 u (eq. 6), shape (2,)."""
+        R2 = self.velocity_matrix(q)
+        u = self.chained_input(q, dq)
+        rhs = ddq - self.velocity_matrix_rate(q, dq) @ u
+        return np.linalg.solve(R2.T @ R2, R2.T @ rhs)
+
+    def independent_velocity_map(self, q: np.ndarray) -> np.ndarray:
+        """Ω1(q), shape (2, 2): v = Ω1(q) u, v the independent velocities of R(q)."""
+        raise NotImplementedError(f"{type(self).__name__} does not expose Ω1")
+
+    def singularity_margin(self, q: np.ndarray) -> float:
+        """Smallest singular value of R2(q); the transform is singular where it is 0.
+
+        Assumption 3 of the paper asks det(R2ᵀ R2) ≠ 0.
+        """
+        return float(np.linalg.svd(self.velocity_matrix(q), compute_uv=False)[-1])
+
+    def chained_vector_fields(self, x: np.ndarray) -> np.ndarray:
+        """Right-hand side columns of (9): ẋ = g1(x) u1 + g2(x) u2, shape (n, 2)."""
+        g = np.zeros((self.n, 2))
+        g[0, 0] = 1.0
+        g[1, 1] = 1.0
+        g[2:, 0] = x[1:-1]
+        return g
+
+
+class KernelTransform(ChainedTransform):
+    """A transform whose numerics are a :class:`TransformKernels` bundle."""
+
+    kernels: TransformKernels
+
+    def kernel_parameters(self) -> np.ndarray:
+        """Parameter vector passed to the kernels (empty by default)."""
+        return np.zeros(0)
+
+    def _kp(self) -> np.ndarray:
+        p = self.__dict__.get("_kp_cache")
+        if p is None:
+            p = np.ascontiguousarray(self.kernel_parameters(), dtype=float)
+            self.__dict__["_kp_cache"] = p
+        return p
+
+    def to_chained(self, q):
+        return self.kernels.to_chained(q, self._kp())
+
+    def from_chained(self, x):
+        return self.kernels.from_chained(x, self._kp())
+
+    def velocity_matrix(self, q):
+        return self.kernels.velocity_matrix(q, self._kp())
+
+    def velocity_matrix_rate(self, q, dq):
+        return self.kernels.velocity_matrix_rate(q, dq, self._kp())
+
+    def chained_input(self, q, dq):
+        return self.kernels.chained_input(q, dq, self._kp())

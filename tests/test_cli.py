@@ -1,0 +1,56 @@
+"""The command line: `nonholo paper` writes every promised file and metric."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from nonholo.cli.main import main
+
+REQUIRED_METRICS = [
+    "K", "P", "T", "D", "hinf_norm", "t_final", "final_position_error", "final_heading_error",
+    "final_chained_error", "settling_time", "estimates", "peak_torque", "lambda_final", "lambda_desired",
+    "force_controllable",
+]
+
+
+@pytest.fixture(scope="module")
+def paper_out(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    rc = main(["paper", "--out", str(out), "--quiet"])
+    assert rc == 0
+    return out
+
+
+def test_paper_command_writes_figures_csv_metrics(paper_out, capsys):
+    metrics = json.loads((paper_out / "metrics.json").read_text())
+    for key in REQUIRED_METRICS:
+        assert key in metrics, key
+    assert metrics["t_final"] == 20.0
+    assert metrics["force_controllable"] is False
+    assert metrics["final_position_error"] < 0.01
+    assert metrics["lambda_desired"] == 10.0
+    assert metrics["paper_gain_check"]["admissible"] is True
+    pngs = sorted(p.name for p in paper_out.glob("*.png"))
+    for stem in ("fig02_tracking_errors", "fig03_05_chained_states", "fig06_07_estimates", "fig08_path", "fig09_configuration", "fig10_force"):
+        assert f"{stem}.png" in pngs
+        assert (paper_out / f"{stem}.png").stat().st_size > 10_000
+    header = (paper_out / "timeseries.csv").read_text().splitlines()[0].split(",")
+    for col in ("t", "x", "y", "theta", "lambda", "lambda_desired", "V", "m_hat", "I0_hat"):
+        assert col in header
+    assert "cannot be reached" in (paper_out / "summary.txt").read_text()
+    assert not list(paper_out.glob(".*"))  # no temporary files left behind
+
+
+def test_paper_command_reports_bad_input(tmp_path, capsys):
+    rc = main(["paper", "--out", str(tmp_path), "--t-final", "-3", "--quiet"])
+    assert rc == 2
+    assert "t_final" in capsys.readouterr().err
+
+
+def test_console_script_lists_models():
+    out = subprocess.run([sys.executable, "-m", "nonholo", "models"], capture_output=True, text=True, check=True).stdout
+    assert "wheeled" in out and "wheeled-full" in out
