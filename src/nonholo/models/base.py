@@ -22,16 +22,18 @@ __all__ = ["MechanicalModel", "ModelKernels", "KernelModel", "validate_parameter
 class ModelKernels(NamedTuple):
     """Pure functions that define a model numerically.
 
-    Each takes float64 arrays and the parameter vector ``p`` (see
-    :meth:`KernelModel.kernel_parameters`) and returns a new array.  They are
-    written in the subset of Python/numpy that numba compiles, so the
-    reference path (plain Python) and the compiled path (numba) run the same
-    definition.
+    Each takes float64 arrays, the parameter vector ``p`` (see
+    :meth:`KernelModel.kernel_parameters`) and a preallocated output array
+    ``out`` that it overwrites entirely (every entry is assigned) and returns
+    nothing.  They are written in the subset of Python that numba compiles
+    and allocate nothing, so the reference path (plain Python) and the
+    compiled path (numba, allocation-free) run the same definition.
 
-    Signatures: ``mass_matrix(q, p)``, ``coriolis_matrix(q, dq, p)``,
-    ``gravity(q, p)``, ``input_matrix(q, p)``, ``constraint_matrix(q, p)``,
-    ``constraint_drift(q, dq, p)``, ``null_space(q, p)``,
-    ``regressor(q, dq, dq_ref, ddq_ref, p)``.
+    Signatures and output shapes: ``mass_matrix(q, p, out (n, n))``,
+    ``coriolis_matrix(q, dq, p, out (n, n))``, ``gravity(q, p, out (n,))``,
+    ``input_matrix(q, p, out (n, r))``, ``constraint_matrix(q, p, out (m, n))``,
+    ``constraint_drift(q, dq, p, out (m,))``, ``null_space(q, p, out (n, n − m))``,
+    ``regressor(q, dq, dq_ref, ddq_ref, p, out (n, n_params))``.
     """
 
     mass_matrix: Callable
@@ -175,26 +177,31 @@ class KernelModel(MechanicalModel):
             self.__dict__["_kp_cache"] = p
         return p
 
+    def _call(self, kernel, shape, *args):
+        out = np.empty(shape)
+        kernel(*args, self._kp(), out)
+        return out
+
     def mass_matrix(self, q):
-        return self.kernels.mass_matrix(q, self._kp())
+        return self._call(self.kernels.mass_matrix, (self.n, self.n), q)
 
     def coriolis_matrix(self, q, dq):
-        return self.kernels.coriolis_matrix(q, dq, self._kp())
+        return self._call(self.kernels.coriolis_matrix, (self.n, self.n), q, dq)
 
     def gravity(self, q):
-        return self.kernels.gravity(q, self._kp())
+        return self._call(self.kernels.gravity, (self.n,), q)
 
     def input_matrix(self, q):
-        return self.kernels.input_matrix(q, self._kp())
+        return self._call(self.kernels.input_matrix, (self.n, self.r), q)
 
     def constraint_matrix(self, q):
-        return self.kernels.constraint_matrix(q, self._kp())
+        return self._call(self.kernels.constraint_matrix, (self.m, self.n), q)
 
     def constraint_drift(self, q, dq):
-        return self.kernels.constraint_drift(q, dq, self._kp())
+        return self._call(self.kernels.constraint_drift, (self.m,), q, dq)
 
     def null_space(self, q):
-        return self.kernels.null_space(q, self._kp())
+        return self._call(self.kernels.null_space, (self.n, self.n - self.m), q)
 
     def regressor(self, q, dq, dq_ref, ddq_ref):
-        return self.kernels.regressor(q, dq, dq_ref, ddq_ref, self._kp())
+        return self._call(self.kernels.regressor, (self.n, self.p), q, dq, dq_ref, ddq_ref)

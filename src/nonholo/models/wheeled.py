@@ -10,8 +10,8 @@ so the constraint is ``ẋ cos θ + ẏ sin θ = 0`` and
 (the printed ``P`` is the wheel radius r; the printed sign of the second row
 is wrong, see errata).  D = diag(m, m, I0), C = 0, G = 0.
 
-The numerics are module-level kernels of (q, q̇, p) with p = (m, I0, r, L),
-written so that numba can compile the very same functions.
+The numerics are module-level, allocation-free kernels of (q, q̇, p, out) with
+p = (m, I0, r, L), written so that numba can compile the very same functions.
 """
 
 from __future__ import annotations
@@ -52,86 +52,75 @@ class WheeledRobotParameters:
 
 
 # --------------------------------------------------------------------- kernels
-# p = (m, I0, r, L)
+# p = (m, I0, r, L); each kernel overwrites every entry of ``out``.
 
 
-def wheeled_mass_matrix(q, p):
-    D = np.zeros((3, 3))
-    D[0, 0] = p[0]
-    D[1, 1] = p[0]
-    D[2, 2] = p[1]
-    return D
+def wheeled_mass_matrix(q, p, out):
+    out[:, :] = 0.0
+    out[0, 0] = p[0]
+    out[1, 1] = p[0]
+    out[2, 2] = p[1]
 
 
-def wheeled_coriolis_matrix(q, dq, p):
-    return np.zeros((3, 3))
+def wheeled_coriolis_matrix(q, dq, p, out):
+    out[:, :] = 0.0
 
 
-def wheeled_gravity(q, p):
-    return np.zeros(3)
+def wheeled_gravity(q, p, out):
+    out[:] = 0.0
 
 
-def wheeled_input_matrix(q, p):
+def wheeled_input_matrix(q, p, out):
     s, c = math.sin(q[2]), math.cos(q[2])
     k = 1.0 / p[2]
-    B = np.empty((3, 2))
-    B[0, 0] = -s * k
-    B[0, 1] = -s * k
-    B[1, 0] = c * k
-    B[1, 1] = c * k
-    B[2, 0] = p[3] * k
-    B[2, 1] = -p[3] * k
-    return B
+    out[0, 0] = -s * k
+    out[0, 1] = -s * k
+    out[1, 0] = c * k
+    out[1, 1] = c * k
+    out[2, 0] = p[3] * k
+    out[2, 1] = -p[3] * k
 
 
-def wheeled_full_input_matrix(q, p):
+def wheeled_full_input_matrix(q, p, out):
     # wheels plus a lateral force acting exactly along Jᵀ = (cos θ, sin θ, 0)
     s, c = math.sin(q[2]), math.cos(q[2])
     k = 1.0 / p[2]
-    B = np.empty((3, 3))
-    B[0, 0] = -s * k
-    B[0, 1] = -s * k
-    B[0, 2] = c
-    B[1, 0] = c * k
-    B[1, 1] = c * k
-    B[1, 2] = s
-    B[2, 0] = p[3] * k
-    B[2, 1] = -p[3] * k
-    B[2, 2] = 0.0
-    return B
+    out[0, 0] = -s * k
+    out[0, 1] = -s * k
+    out[0, 2] = c
+    out[1, 0] = c * k
+    out[1, 1] = c * k
+    out[1, 2] = s
+    out[2, 0] = p[3] * k
+    out[2, 1] = -p[3] * k
+    out[2, 2] = 0.0
 
 
-def wheeled_constraint_matrix(q, p):
-    J = np.empty((1, 3))
-    J[0, 0] = math.cos(q[2])
-    J[0, 1] = math.sin(q[2])
-    J[0, 2] = 0.0
-    return J
+def wheeled_constraint_matrix(q, p, out):
+    out[0, 0] = math.cos(q[2])
+    out[0, 1] = math.sin(q[2])
+    out[0, 2] = 0.0
 
 
-def wheeled_constraint_drift(q, dq, p):
+def wheeled_constraint_drift(q, dq, p, out):
     # d/dt [cos θ, sin θ, 0] q̇ = θ̇ (−ẋ sin θ + ẏ cos θ) = ω v
-    out = np.empty(1)
     out[0] = dq[2] * (-dq[0] * math.sin(q[2]) + dq[1] * math.cos(q[2]))
-    return out
 
 
-def wheeled_null_space(q, p):
+def wheeled_null_space(q, p, out):
     # columns: forward motion along the heading, rotation; v = (v, ω)
-    R = np.zeros((3, 2))
-    R[0, 0] = -math.sin(q[2])
-    R[1, 0] = math.cos(q[2])
-    R[2, 1] = 1.0
-    return R
+    out[:, :] = 0.0
+    out[0, 0] = -math.sin(q[2])
+    out[1, 0] = math.cos(q[2])
+    out[2, 1] = 1.0
 
 
-def wheeled_regressor(q, dq, dq_ref, ddq_ref, p):
+def wheeled_regressor(q, dq, dq_ref, ddq_ref, p, out):
     # D q̈_r = m (ẍ_r, ÿ_r, 0) + I0 (0, 0, θ̈_r); C = G = 0
-    Y = np.zeros((3, 2))
-    Y[0, 0] = ddq_ref[0]
-    Y[1, 0] = ddq_ref[1]
-    Y[2, 1] = ddq_ref[2]
-    return Y
+    out[:, :] = 0.0
+    out[0, 0] = ddq_ref[0]
+    out[1, 0] = ddq_ref[1]
+    out[2, 1] = ddq_ref[2]
 
 
 WHEELED_KERNELS = ModelKernels(

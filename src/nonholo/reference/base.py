@@ -78,7 +78,11 @@ class TrajectoryReference(Reference):
 
 
 class ReferenceKernels(NamedTuple):
-    """Pure, numba-compilable q_d(t, p), q̇_d(t, p), q̈_d(t, p) of a reference."""
+    """Pure, allocation-free, numba-compilable q_d, q̇_d, q̈_d of a reference.
+
+    ``position(t, p, out (n,))``, ``velocity(t, p, out (n,))``,
+    ``acceleration(t, p, out (n,))``; each overwrites ``out``.
+    """
 
     position: Callable
     velocity: Callable
@@ -86,32 +90,26 @@ class ReferenceKernels(NamedTuple):
 
 
 # p = (c_x, c_y, ρ, ω, φ)
-def circle_position(t, p):
+def circle_position(t, p, out):
     a = p[3] * t + p[4]
-    out = np.empty(3)
     out[0] = p[0] + p[2] * math.cos(a)
     out[1] = p[1] + p[2] * math.sin(a)
     out[2] = a
-    return out
 
 
-def circle_velocity(t, p):
+def circle_velocity(t, p, out):
     a = p[3] * t + p[4]
-    out = np.empty(3)
     out[0] = -p[2] * p[3] * math.sin(a)
     out[1] = p[2] * p[3] * math.cos(a)
     out[2] = p[3]
-    return out
 
 
-def circle_acceleration(t, p):
+def circle_acceleration(t, p, out):
     a = p[3] * t + p[4]
     w2 = p[3] * p[3]
-    out = np.empty(3)
     out[0] = -p[2] * w2 * math.cos(a)
     out[1] = -p[2] * w2 * math.sin(a)
     out[2] = 0.0
-    return out
 
 
 CIRCLE_KERNELS = ReferenceKernels(circle_position, circle_velocity, circle_acceleration)
@@ -137,7 +135,16 @@ class CircleReference(TrajectoryReference):
         self.center = (float(center[0]), float(center[1]))
         p = self.kernel_parameters()
         k = self.kernels
-        super().__init__(transform, lambda t: k.position(t, p), lambda t: k.velocity(t, p), lambda t: k.acceleration(t, p), name="circle")
+
+        def call(kernel):
+            def f(t):
+                out = np.empty(3)
+                kernel(t, p, out)
+                return out
+
+            return f
+
+        super().__init__(transform, call(k.position), call(k.velocity), call(k.acceleration), name="circle")
 
     def kernel_parameters(self) -> np.ndarray:
         """p = (c_x, c_y, ρ, ω, φ)."""

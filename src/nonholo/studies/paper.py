@@ -15,7 +15,7 @@ from ..simulation.options import SolverOptions
 from ..simulation.simulate import simulate
 from ..synthesis import verify_gain
 
-__all__ = ["PaperReport", "reproduce_paper", "FORCE_NOTE"]
+__all__ = ["PaperReport", "reproduce_paper", "write_case_outputs", "FORCE_NOTE"]
 
 FORCE_NOTE = (
     "With two wheel torques the constraint force cannot be assigned: J D^-1 B = 0, so lambda is set by the "
@@ -51,8 +51,6 @@ def reproduce_paper(out_dir, *, t_final: float = 20.0, solver: SolverOptions = S
     **overrides
         Passed to :func:`nonholo.paper_case`.
     """
-    from ..plotting.figures import PAPER_FIGURES
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with warnings.catch_warnings():
@@ -69,23 +67,49 @@ def reproduce_paper(out_dir, *, t_final: float = 20.0, solver: SolverOptions = S
         "hinf_norm": float(paper_gain.hinf_norm),
         "max_uncertainty": float(paper_gain.max_uncertainty),
     }
-    metrics["assumption1"] = case.assumption.to_dict()
-    metrics["provenance"] = result.provenance
-    files = []
-    files.append(atomic_write_json(out / "metrics.json", metrics))
-    result.to_csv(out / "timeseries.csv")
-    files.append(out / "timeseries.csv")
+    files = write_case_outputs(out, case, result, metrics)
+    summary = _summary(metrics, result)
+    files.append(atomic_write_text(out / "summary.txt", summary + "\n"))
+    return PaperReport(out_dir=out, metrics=metrics, files=tuple(files), summary=summary, status=result.status)
+
+
+def write_case_outputs(out: Path, case, result, metrics: dict, figures=None) -> list[Path]:
+    """Write metrics.json (with Assumption 1 and provenance), timeseries.csv and the figures.
+
+    Parameters
+    ----------
+    out : Path
+        Existing output folder.
+    case : Case
+        The simulated case.
+    result : SimulationResult
+        Its result.
+    metrics : dict
+        ``result.metrics()`` plus any case-specific entries; completed in place.
+    figures : sequence of (stem, plot function), optional
+        Defaults to :data:`nonholo.plotting.PAPER_FIGURES`.
+
+    Returns
+    -------
+    list of Path
+        The files written (atomically).
+    """
     import matplotlib.pyplot as plt
 
-    for stem, fn in PAPER_FIGURES:
+    from ..plotting.figures import PAPER_FIGURES
+
+    metrics["assumption1"] = case.assumption.to_dict()
+    metrics["provenance"] = result.provenance
+    files = [atomic_write_json(out / "metrics.json", metrics)]
+    result.to_csv(out / "timeseries.csv")
+    files.append(out / "timeseries.csv")
+    for stem, fn in figures if figures is not None else PAPER_FIGURES:
         fig = fn(result)
         path = out / f"{stem}.png"
         atomic_write(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=120, format="png"))
         plt.close(fig)
         files.append(path)
-    summary = _summary(metrics, result)
-    files.append(atomic_write_text(out / "summary.txt", summary + "\n"))
-    return PaperReport(out_dir=out, metrics=metrics, files=tuple(files), summary=summary, status=result.status)
+    return files
 
 
 def _fmt(v, spec=".4g"):

@@ -16,10 +16,12 @@ __all__ = ["ChainedTransform", "TransformKernels", "KernelTransform"]
 
 
 class TransformKernels(NamedTuple):
-    """Pure, numba-compilable functions of a chained transform (p: parameter vector).
+    """Pure, allocation-free, numba-compilable functions of a chained transform.
 
-    ``to_chained(q, p)``, ``from_chained(x, p)``, ``velocity_matrix(q, p)``,
-    ``velocity_matrix_rate(q, dq, p)``, ``chained_input(q, dq, p)``.
+    Each writes every entry of its last argument ``out`` (p: parameter vector):
+    ``to_chained(q, p, out (n,))``, ``from_chained(x, p, out (n,))``,
+    ``velocity_matrix(q, p, out (n, 2))``, ``velocity_matrix_rate(q, dq, p, out (n, 2))``,
+    ``chained_input(q, dq, p, out (2,))``.
     """
 
     to_chained: Callable
@@ -111,17 +113,22 @@ class KernelTransform(ChainedTransform):
             self.__dict__["_kp_cache"] = p
         return p
 
+    def _call(self, kernel, shape, *args):
+        out = np.empty(shape)
+        kernel(*args, self._kp(), out)
+        return out
+
     def to_chained(self, q):
-        return self.kernels.to_chained(q, self._kp())
+        return self._call(self.kernels.to_chained, (self.n,), q)
 
     def from_chained(self, x):
-        return self.kernels.from_chained(x, self._kp())
+        return self._call(self.kernels.from_chained, (self.n,), x)
 
     def velocity_matrix(self, q):
-        return self.kernels.velocity_matrix(q, self._kp())
+        return self._call(self.kernels.velocity_matrix, (self.n, 2), q)
 
     def velocity_matrix_rate(self, q, dq):
-        return self.kernels.velocity_matrix_rate(q, dq, self._kp())
+        return self._call(self.kernels.velocity_matrix_rate, (self.n, 2), q, dq)
 
     def chained_input(self, q, dq):
-        return self.kernels.chained_input(q, dq, self._kp())
+        return self._call(self.kernels.chained_input, (2,), q, dq)

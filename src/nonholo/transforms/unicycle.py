@@ -18,56 +18,49 @@ from .base import KernelTransform, TransformKernels
 __all__ = ["UnicycleChainedTransform", "UNICYCLE_KERNELS"]
 
 
-def unicycle_to_chained(q, p):
+def unicycle_to_chained(q, p, out):
     s, c = math.sin(q[2]), math.cos(q[2])
-    x = np.empty(3)
-    x[0] = q[2]
-    x[1] = -q[0] * s + q[1] * c
-    x[2] = q[0] * c + q[1] * s
-    return x
+    out[0] = q[2]
+    out[1] = -q[0] * s + q[1] * c
+    out[2] = q[0] * c + q[1] * s
 
 
-def unicycle_from_chained(x, p):
+def unicycle_from_chained(x, p, out):
     s, c = math.sin(x[0]), math.cos(x[0])
-    q = np.empty(3)
-    q[0] = x[2] * c - x[1] * s
-    q[1] = x[2] * s + x[1] * c
-    q[2] = x[0]
-    return q
+    out[0] = x[2] * c - x[1] * s
+    out[1] = x[2] * s + x[1] * c
+    out[2] = x[0]
 
 
-def unicycle_velocity_matrix(q, p):
+def unicycle_velocity_matrix(q, p, out):
     s, c = math.sin(q[2]), math.cos(q[2])
     x3 = q[0] * c + q[1] * s
-    R2 = np.zeros((3, 2))
-    R2[0, 0] = -x3 * s
-    R2[0, 1] = -s
-    R2[1, 0] = x3 * c
-    R2[1, 1] = c
-    R2[2, 0] = 1.0
-    return R2
+    out[0, 0] = -x3 * s
+    out[0, 1] = -s
+    out[1, 0] = x3 * c
+    out[1, 1] = c
+    out[2, 0] = 1.0
+    out[2, 1] = 0.0
 
 
-def unicycle_velocity_matrix_rate(q, dq, p):
+def unicycle_velocity_matrix_rate(q, dq, p, out):
     s, c = math.sin(q[2]), math.cos(q[2])
     w = dq[2]
     x3 = q[0] * c + q[1] * s
     dx3 = dq[0] * c + dq[1] * s + w * (-q[0] * s + q[1] * c)
-    dR2 = np.zeros((3, 2))
-    dR2[0, 0] = -dx3 * s - x3 * c * w
-    dR2[0, 1] = -c * w
-    dR2[1, 0] = dx3 * c - x3 * s * w
-    dR2[1, 1] = -s * w
-    return dR2
+    out[0, 0] = -dx3 * s - x3 * c * w
+    out[0, 1] = -c * w
+    out[1, 0] = dx3 * c - x3 * s * w
+    out[1, 1] = -s * w
+    out[2, 0] = 0.0
+    out[2, 1] = 0.0
 
 
-def unicycle_chained_input(q, dq, p):
+def unicycle_chained_input(q, dq, p, out):
     s, c = math.sin(q[2]), math.cos(q[2])
     x3 = q[0] * c + q[1] * s
-    u = np.empty(2)
-    u[0] = dq[2]
-    u[1] = -dq[0] * s + dq[1] * c - x3 * dq[2]
-    return u
+    out[0] = dq[2]
+    out[1] = -dq[0] * s + dq[1] * c - x3 * dq[2]
 
 
 UNICYCLE_KERNELS = TransformKernels(
