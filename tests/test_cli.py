@@ -54,3 +54,19 @@ def test_paper_command_reports_bad_input(tmp_path, capsys):
 def test_console_script_lists_models():
     out = subprocess.run([sys.executable, "-m", "nonholo", "models"], capture_output=True, text=True, check=True).stdout
     assert "wheeled" in out and "wheeled-full" in out
+
+
+def test_paper_full_actuation_writes_force_study(tmp_path):
+    rc = main(["paper", "--out", str(tmp_path), "--actuation", "full", "--force-gain", "3", "--t-final", "6", "--quiet"])
+    assert rc == 0
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["force_controllable"] is True
+    assert m["force_gain"] == [[3.0]]
+    assert abs(m["lambda_error_final"] - m["lambda_error_predicted"]) < 1e-2 * m["lambda_error_predicted"]
+    sweep = m["force_gain_sweep"]
+    assert 0.0 in sweep["force_gain"] and 3.0 in sweep["force_gain"]
+    assert max(sweep["relative_deviation"]) < 1e-2
+    assert (tmp_path / "force_error_vs_gain.png").stat().st_size > 10_000
+    rows = (tmp_path / "force_gain_sweep.csv").read_text().splitlines()
+    assert rows[0].startswith("force_gain,") and len(rows) == len(sweep["force_gain"]) + 1
+    assert "cannot be reached" not in (tmp_path / "summary.txt").read_text()

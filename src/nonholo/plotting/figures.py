@@ -21,6 +21,7 @@ __all__ = [
     "plot_force",
     "plot_lyapunov",
     "plot_torques",
+    "plot_force_error_law",
     "PAPER_FIGURES",
 ]
 
@@ -164,3 +165,21 @@ PAPER_FIGURES = (
     ("lyapunov", plot_lyapunov),
     ("torques", plot_torques),
 )
+
+
+def plot_force_error_law(sweep, ax=None):
+    """|λ(t_f) − λ_d| against K_λ, simulated, beside the (1 + K_λ)⁻¹ λ_nat law."""
+    fig, ax = _axes(ax)
+    k = np.asarray(sweep.gains)
+    kk = np.concatenate(([k.min()], np.geomspace(max(k.min(), 1e-2), k.max(), 400)))
+    lam_nat = float(np.median(sweep.lambda_natural))
+    ax.plot(kk, np.abs(lam_nat) / (1.0 + kk), "-", label=r"law $|\lambda_{nat}|/(1+K_\lambda)$")
+    ax.plot(k, np.abs(sweep.error_simulated), "o", label="simulation")
+    ax.set_xscale("symlog", linthresh=0.1)
+    ax.set_yscale("log")
+    ax.set_xlabel(r"force gain $K_\lambda$")
+    ax.set_ylabel(r"final force error $|\lambda - \lambda_d|$ [N]")
+    ax.set_title("Force error against the force gain")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    return fig

@@ -11,8 +11,12 @@ from .base import (
     check_assumption1,
     constraint_residual,
 )
+from .force import ConstantForce, SinusoidForce, StepForce
 
 __all__ = [
+    "ConstantForce",
+    "SinusoidForce",
+    "StepForce",
     "CIRCLE_KERNELS",
     "ReferenceKernels",
     "Assumption1",

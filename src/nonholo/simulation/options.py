@@ -7,7 +7,9 @@ from dataclasses import dataclass
 
 from ..errors import InputError
 
-__all__ = ["SolverOptions", "ZeroOrderHold", "RecordOptions"]
+import numpy as np
+
+__all__ = ["SolverOptions", "ZeroOrderHold", "RecordOptions", "ForceSensor"]
 
 _SCIPY_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 
@@ -89,3 +91,53 @@ class RecordOptions:
             raise InputError(f"RecordOptions.interval={self.interval!r} must be a positive time in s")
         if not (self.divergence_bound > 0):
             raise InputError("RecordOptions.divergence_bound must be positive")
+
+
+@dataclass(frozen=True)
+class ForceSensor:
+    """Measurement model of the constraint force: λ_meas = λ + bias + noise(t).
+
+    The noise is a reproducible band-limited signal (a sum of ``components``
+    sinusoids with random frequencies up to ``bandwidth`` Hz and random
+    phases, drawn from ``seed``) whose standard deviation is ``noise_std``.
+    Being smooth, it can be used with adaptive integrators; a sampled-data run
+    reads it at the sampling instants.
+
+    Attributes
+    ----------
+    bias : float
+        Constant offset, N.
+    noise_std : float
+        Standard deviation of the noise, N.
+    bandwidth : float
+        Highest noise frequency, Hz.
+    seed : int
+        Seed of the noise realisation.
+    components : int
+        Number of sinusoids.
+    """
+
+    bias: float = 0.0
+    noise_std: float = 0.0
+    bandwidth: float = 20.0
+    seed: int = 0
+    components: int = 64
+
+    def __post_init__(self) -> None:
+        for name in ("bias", "noise_std", "bandwidth"):
+            if not math.isfinite(getattr(self, name)):
+                raise InputError(f"ForceSensor.{name} must be finite")
+        if self.noise_std < 0 or self.bandwidth <= 0 or self.components < 1:
+            raise InputError("ForceSensor needs noise_std >= 0, bandwidth > 0 (Hz) and components >= 1")
+        rng = np.random.default_rng(self.seed)
+        omega = 2 * np.pi * rng.uniform(0.0, self.bandwidth, self.components)
+        phase = rng.uniform(0.0, 2 * np.pi, self.components)
+        object.__setattr__(self, "_omega", omega)
+        object.__setattr__(self, "_phase", phase)
+        object.__setattr__(self, "_amp", self.noise_std * math.sqrt(2.0 / self.components))
+
+    def offset(self, t: float) -> float:
+        """bias + noise(t), N."""
+        if self.noise_std == 0.0:
+            return self.bias
+        return self.bias + self._amp * float(np.sin(self._omega * t + self._phase).sum())  # type: ignore[attr-defined]

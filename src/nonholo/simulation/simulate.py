@@ -2,17 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
+import warnings
 from typing import Callable
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..errors import InputError, SimulationError, check_finite
+from ..errors import InputError, NonholoWarning, check_finite
 from ..results.simulation_result import SimulationResult, provenance
 from .case import Case
-from .options import RecordOptions, SolverOptions, ZeroOrderHold
+from .options import ForceSensor, RecordOptions, SolverOptions, ZeroOrderHold
 from .plant import constrained_dynamics, force_sensitivity
 
 __all__ = ["simulate", "closed_loop_step"]
@@ -22,11 +24,12 @@ class _Diverged(Exception):
     pass
 
 
-def closed_loop_step(case: Case, t: float, q: np.ndarray, dq: np.ndarray, beta_hat: np.ndarray, stabilization: float = 0.0):
+def closed_loop_step(case: Case, t: float, q: np.ndarray, dq: np.ndarray, beta_hat: np.ndarray, stabilization: float = 0.0, lam_offset: float = 0.0):
     """One evaluation of the continuous closed loop.
 
     The algebraic loop of the force feedback (λ depends on τ, τ on the
-    measured λ) is resolved exactly: λ is affine in λ_c and λ_c in λ.
+    measured λ) is resolved exactly: λ is affine in λ_c and λ_c in λ.  The
+    controller sees λ_meas = λ + ``lam_offset`` (sensor bias and noise, N).
 
     Returns
     -------
@@ -47,7 +50,8 @@ def closed_loop_step(case: Case, t: float, q: np.ndarray, dq: np.ndarray, beta_h
         lam_c = np.zeros(plant.m)
     else:
         lam_hat = ctrl.estimated_natural_force(terms, tau_m, beta_hat) if ctrl.force_feedforward else None
-        c0 = ctrl.force_command(t, np.zeros(plant.m), lam_hat)  # λ_c = c0 − K_λ λ
+        # λ_c = c0 − K_λ λ_meas, λ_meas = λ + offset
+        c0 = ctrl.force_command(t, np.full(plant.m, lam_offset), lam_hat)
         _, lam_m = constrained_dynamics(plant, q, dq, tau_m, stabilization)
         S = force_sensitivity(plant, q) @ M
         lam = np.linalg.solve(np.eye(plant.m) + S @ ctrl.gains.force_gain, lam_m + S @ c0)
@@ -78,6 +82,7 @@ def simulate(
     solver: SolverOptions = SolverOptions(),
     sampling: ZeroOrderHold | None = None,
     record: RecordOptions = RecordOptions(),
+    force_sensor: ForceSensor | None = None,
     progress: Callable[[float, float], None] | None = None,
 ) -> SimulationResult:
     """Simulate the closed loop of ``case`` on [0, t_final].
@@ -95,6 +100,8 @@ def simulate(
         default (None) integrates the controller's adaptive state with the plant.
     record : RecordOptions
         Output sampling and divergence bound.
+    force_sensor : ForceSensor, optional
+        Bias and noise of the measured λ fed to the force loop (ideal if None).
     progress : callable (t, t_final) -> None, optional
         Called after each integrated window.
 
@@ -107,23 +114,44 @@ def simulate(
     t_final = case.t_final if t_final is None else t_final
     _validate(case, t_final)
     t0 = time.perf_counter()
+    sensor = force_sensor.offset if force_sensor is not None else (lambda t: 0.0)
     if sampling is None:
-        out = _simulate_continuous(case, float(t_final), solver, record, progress)
+        out = _simulate_continuous(case, float(t_final), solver, record, progress, sensor)
     else:
-        out = _simulate_zoh(case, float(t_final), sampling, record, progress, solver.stabilization)
+        _check_sampled_force_loop(case)
+        out = _simulate_zoh(case, float(t_final), sampling, record, progress, solver.stabilization, sensor)
     ts, states, status, message, stats, applied = out
     stats["wall_time_s"] = time.perf_counter() - t0
-    return _build_result(case, ts, states, status, message, stats, solver, sampling, t_final, applied)
+    return _build_result(case, ts, states, status, message, stats, solver, sampling, t_final, applied, sensor, force_sensor)
 
 
-def _simulate_continuous(case, t_final, solver, record, progress):
+def _check_sampled_force_loop(case: Case) -> None:
+    """Warn when the sampled force loop is unstable.
+
+    With the λ of the previous sample, λ_c[k] = c − K_λ λ_c[k−1] + …: the
+    recursion is stable only if the spectral radius of K_λ is below 1.
+    """
+    ctrl = case.controller
+    if ctrl.force_controllable:
+        rho = float(np.abs(np.linalg.eigvals(ctrl.gains.force_gain)).max())
+        if rho >= 1.0:
+            warnings.warn(
+                f"sampled-data force loop with K_λ of spectral radius {rho:.3g} >= 1: with the λ of the previous "
+                "sample the force command obeys λ_c[k] = … − K_λ λ_c[k−1] and oscillates with growing amplitude; "
+                "use K_λ < 1 for sampled control or continuous simulation (sampling=None)",
+                NonholoWarning,
+                stacklevel=3,
+            )
+
+
+def _simulate_continuous(case, t_final, solver, record, progress, sensor):
     n, p = case.plant.n, case.plant.p
     bound = record.divergence_bound
     stab = solver.stabilization
 
     def rhs(t, z):
         q, dq, beta = z[:n], z[n : 2 * n], z[2 * n :]
-        _, ddq, _, rate, _, _ = closed_loop_step(case, t, q, dq, beta, stab)
+        _, ddq, _, rate, _, _ = closed_loop_step(case, t, q, dq, beta, stab, sensor(t))
         out = np.concatenate((dq, ddq, rate))
         if not np.all(np.isfinite(out)):
             raise _Diverged(f"non-finite right-hand side at t = {t:.6g} s")
@@ -170,7 +198,7 @@ def _simulate_continuous(case, t_final, solver, record, progress):
     return np.array(ts), np.array(states), status, message, stats, None
 
 
-def _simulate_zoh(case, t_final, sampling, record, progress, stab):
+def _simulate_zoh(case, t_final, sampling, record, progress, stab, sensor):
     plant = case.plant
     n = plant.n
     rt = case.controller.real_time()
@@ -189,7 +217,7 @@ def _simulate_zoh(case, t_final, sampling, record, progress, stab):
         ddq_, _ = constrained_dynamics(plant, q_, dq_, tau_, stab)
         return dq_, ddq_
 
-    ts, states, taus = [], [], []
+    ts, states, taus, lcs = [], [], [], []
     status, message = "success", "integration reached t_final"
     report_every = max(1, n_steps // 20)
     for k in range(n_steps + 1):
@@ -203,6 +231,7 @@ def _simulate_zoh(case, t_final, sampling, record, progress, stab):
             ts.append(t)
             states.append(np.concatenate((q, dq, rt.estimates)))
             taus.append(tau.copy())
+            lcs.append(rt.last.lambda_command.copy())
         if k == n_steps:
             break
         for _ in range(sub):  # classical RK4 with τ held
@@ -213,16 +242,17 @@ def _simulate_zoh(case, t_final, sampling, record, progress, stab):
             q = q + dt / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q)
             dq = dq + dt / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
         _, lam_meas = constrained_dynamics(plant, q, dq, tau, stab)
+        lam_meas = lam_meas + sensor(t + h)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))) or max(np.abs(q).max(), np.abs(dq).max()) > record.divergence_bound:
             status, message = "failed", f"state diverged at t = {t + h:.6g} s"
             break
         if progress is not None and (k + 1) % report_every == 0:
             progress(t + h, t_final)
     stats = {"method": "RK4-ZOH", "control_rate_hz": sampling.rate, "substeps": sub, "nfev": 4 * sub * len(ts) * rec_every}
-    return np.array(ts), np.array(states), status, message, stats, {"tau": np.array(taus)}
+    return np.array(ts), np.array(states), status, message, stats, {"tau": np.array(taus), "lam_command": np.array(lcs)}
 
 
-def _build_result(case, ts, states, status, message, stats, solver, sampling, t_final, applied) -> SimulationResult:
+def _build_result(case, ts, states, status, message, stats, solver, sampling, t_final, applied, sensor, force_sensor) -> SimulationResult:
     plant = case.plant
     ctrl = case.controller
     n, m, r, p = plant.n, plant.m, plant.r, plant.p
@@ -242,10 +272,11 @@ def _build_result(case, ts, states, status, message, stats, solver, sampling, t_
     x_d = np.zeros((N, n))
     stab = solver.stabilization
     for i in range(N):
-        tau_i, _, lam_i, _, terms, lc = closed_loop_step(case, ts[i], q[i], dq[i], beta[i], stab)
+        tau_i, _, lam_i, _, terms, lc = closed_loop_step(case, ts[i], q[i], dq[i], beta[i], stab, sensor(ts[i]))
         if applied is not None:  # the held input the sampled controller really applied
             tau_i = applied["tau"][i]
             _, lam_i = constrained_dynamics(plant, q[i], dq[i], tau_i, stab)
+            lc = applied["lam_command"][i]
         tau[i], lam[i], lam_c[i] = tau_i, lam_i, lc
         lam_d[i] = ctrl.lambda_desired(ts[i])
         y[i], xi[i] = terms.y, terms.xi
@@ -260,7 +291,8 @@ def _build_result(case, ts, states, status, message, stats, solver, sampling, t_
     return SimulationResult(
         t=ts, q=q, dq=dq, lam=lam, lam_desired=lam_d, lam_command=lam_c, tau=tau, beta_hat=beta, y=y, xi=xi, V=V,
         constraint_residual=res, q_desired=q_d, x_desired=x_d, status=status, message=message, stats=stats,
-        provenance=provenance(case, t_final=t_final, solver=solver, sampling=sampling),
+        provenance={**provenance(case, t_final=t_final, solver=solver, sampling=sampling),
+                    "force_sensor": dataclasses.asdict(force_sensor) if force_sensor is not None else None},
         case_summary=_case_summary(case), names={"q": plant.coordinate_names, "tau": plant.input_names, "beta": plant.parameter_names},
     )
 

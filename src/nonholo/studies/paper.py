@@ -68,7 +68,29 @@ def reproduce_paper(out_dir, *, t_final: float = 20.0, solver: SolverOptions = S
         "max_uncertainty": float(paper_gain.max_uncertainty),
     }
     files = write_case_outputs(out, case, result, metrics)
-    summary = _summary(metrics, result)
+    sweep = None
+    if case.controller.force_controllable:
+        from ..plotting.figures import plot_force_error_law
+        from .force import force_gain_sweep, natural_force
+
+        lam_nat = natural_force(case, result.q[-1], result.dq[-1])
+        K_l = np.asarray(case.controller.gains.force_gain)
+        metrics["lambda_natural_final"] = float(lam_nat[0]) if lam_nat.size == 1 else lam_nat.tolist()
+        metrics["lambda_error_predicted"] = float(np.linalg.norm(np.linalg.solve(np.eye(K_l.shape[0]) + K_l, lam_nat)))
+        gains = sorted({0.0, 0.36, 1.0, 3.0, 10.0, 30.0, float(K_l[0, 0])})
+        sweep = force_gain_sweep(gains, t_final=t_final, solver=solver, **{k: v for k, v in overrides.items() if k not in ("force_gain", "force_feedforward")})
+        metrics["force_gain_sweep"] = sweep.to_dict()
+        sweep.to_csv(out / "force_gain_sweep.csv")
+        files.append(out / "force_gain_sweep.csv")
+        import matplotlib.pyplot as plt
+
+        fig = plot_force_error_law(sweep)
+        path = out / "force_error_vs_gain.png"
+        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
+        plt.close(fig)
+        files.append(path)
+        files[0] = atomic_write_json(out / "metrics.json", metrics)
+    summary = _summary(metrics, result, sweep)
     files.append(atomic_write_text(out / "summary.txt", summary + "\n"))
     return PaperReport(out_dir=out, metrics=metrics, files=tuple(files), summary=summary, status=result.status)
 
@@ -116,10 +138,10 @@ def _fmt(v, spec=".4g"):
     return "n/a" if v is None else format(v, spec)
 
 
-def _summary(m: dict, result) -> str:
+def _summary(m: dict, result, sweep=None) -> str:
     K = np.asarray(m["K"]).ravel()
     lines = [
-        f"nonholo paper: Section IV, two-wheel robot, t_final = {_fmt(m['t_final'])} s — status {m['status']} ({m['message']})",
+        f"nonholo paper: Section IV, {'two-wheel robot' if not m['force_controllable'] else 'fully actuated variant (input along J^T)'}, t_final = {_fmt(m['t_final'])} s — status {m['status']} ({m['message']})",
         f"  gain K = [{', '.join(f'{k:.4f}' for k in K)}] ({m['gain_source']}), D = {m['D']:g}, T = {m['T']:g}, "
         f"||F(sI-A-BK)^-1 E||_inf = {m['hinf_norm']:.4f}",
         f"  paper's K = {m['paper_gain_check']['K']}: admissible = {m['paper_gain_check']['admissible']}, "
@@ -132,4 +154,13 @@ def _summary(m: dict, result) -> str:
     ]
     if not m["force_controllable"]:
         lines.append("  NOTE: " + FORCE_NOTE)
+    else:
+        lines.append(
+            f"  force loop: K_lambda = {np.asarray(m['force_gain']).ravel().tolist()}, final |lambda - lambda_d| = "
+            f"{m['lambda_error_final']:.4g} N; predicted (I + K_lambda)^-1 lambda_nat = {m['lambda_error_predicted']:.4g} N "
+            f"(lambda_nat = {m['lambda_natural_final']} N)"
+        )
+    if sweep is not None:
+        lines.append("  final force error against K_lambda (force_gain_sweep.csv, force_error_vs_gain.png):")
+        lines.append(sweep.table())
     return "\n".join(lines)
