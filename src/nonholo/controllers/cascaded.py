@@ -32,7 +32,7 @@ import numpy as np
 from ..errors import ForceNotControllableWarning, InputError, ShapeError, check_finite, check_shape
 from ..models.base import MechanicalModel
 from ..reference.base import Reference
-from ..transforms.base import ChainedTransform
+from ..transforms.base import ChainedTransform, solve_normal2
 
 __all__ = ["ControllerGains", "ControlEvaluation", "CascadedAdaptiveController", "RealTimeController"]
 
@@ -266,14 +266,19 @@ class CascadedAdaptiveController:
         R2 = terms.R2
         A = R2.T @ B
         if not self.force_controllable:
-            if A.shape[0] == A.shape[1]:
+            if A.shape == (2, 2):  # closed form, no LAPACK call in the hot path
+                det = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
+                if det == 0.0:
+                    raise np.linalg.LinAlgError("R2ᵀ B is singular: the inputs cannot produce the chained motion here")
+                tau_m = np.array([(A[1, 1] * w[0] - A[0, 1] * w[1]) / det, (A[0, 0] * w[1] - A[1, 0] * w[0]) / det])
+            elif A.shape[0] == A.shape[1]:
                 tau_m = np.linalg.solve(A, w)
             else:
                 tau_m = np.linalg.lstsq(A, w, rcond=None)[0]
             return tau_m, None
         # Orthogonal split of the generalised force: f = R2 a − Jᵀ λ_c with R2ᵀ f = w.
         J = model.constraint_matrix(q)
-        f_m = R2 @ np.linalg.solve(R2.T @ R2, w)
+        f_m = R2 @ solve_normal2(R2, w)
         B_pinv = np.linalg.pinv(B)
         return B_pinv @ f_m, -B_pinv @ J.T
 

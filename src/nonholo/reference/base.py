@@ -72,9 +72,13 @@ class TrajectoryReference(Reference):
         dq = np.asarray(self._dq(t), dtype=float)
         ddq = np.asarray(self._ddq(t), dtype=float)
         tr = self.transform
-        return ReferenceSample(
-            t=float(t), q=q, dq=dq, x=tr.to_chained(q), u=tr.chained_input(q, dq), du=tr.chained_input_rate(q, dq, ddq)
-        )
+        u, du = tr.input_and_rate(q, dq, ddq)
+        return ReferenceSample(t=float(t), q=q, dq=dq, x=tr.to_chained(q), u=u, du=du)
+
+    def chained(self, t):
+        q = self._q(t)
+        u, du = self.transform.input_and_rate(q, self._dq(t), self._ddq(t))
+        return self.transform.to_chained(q), u, du
 
 
 class ReferenceKernels(NamedTuple):

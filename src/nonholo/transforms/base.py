@@ -12,7 +12,18 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-__all__ = ["ChainedTransform", "TransformKernels", "KernelTransform"]
+__all__ = ["ChainedTransform", "TransformKernels", "KernelTransform", "solve_normal2"]
+
+
+def solve_normal2(R2: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve (R2ᵀ R2) z = b for the 2×2 normal matrix in closed form (no LAPACK call)."""
+    a = float(R2[:, 0] @ R2[:, 0])
+    c = float(R2[:, 0] @ R2[:, 1])
+    d = float(R2[:, 1] @ R2[:, 1])
+    det = a * d - c * c
+    if not det > 0.0:
+        raise np.linalg.LinAlgError("R2 has dependent columns: the chained transform is singular here (Assumption 3)")
+    return np.array([(d * b[0] - c * b[1]) / det, (a * b[1] - c * b[0]) / det])
 
 
 class TransformKernels(NamedTuple):
@@ -64,7 +75,7 @@ class ChainedTransform(abc.ABC):
     def chained_input(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """u such that q̇ = R2(q) u (least squares off the constraint), shape (2,)."""
         R2 = self.velocity_matrix(q)
-        return np.linalg.solve(R2.T @ R2, R2.T @ dq)
+        return solve_normal2(R2, R2.T @ dq)
 
     def velocity(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """q̇ = R2(q) u, shape (n,)."""
@@ -72,10 +83,14 @@ class ChainedTransform(abc.ABC):
 
     def chained_input_rate(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """u̇ from q̈ = R2 u̇ + Ṙ2 u (eq. 6), shape (2,)."""
+        return self.input_and_rate(q, dq, ddq)[1]
+
+    def input_and_rate(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(u, u̇) from (q, q̇, q̈) with one evaluation of R2 and Ṙ2."""
         R2 = self.velocity_matrix(q)
         u = self.chained_input(q, dq)
-        rhs = ddq - self.velocity_matrix_rate(q, dq) @ u
-        return np.linalg.solve(R2.T @ R2, R2.T @ rhs)
+        rhs = R2.T @ (ddq - self.velocity_matrix_rate(q, dq) @ u)
+        return u, solve_normal2(R2, rhs)
 
     def independent_velocity_map(self, q: np.ndarray) -> np.ndarray:
         """Ω1(q), shape (2, 2): v = Ω1(q) u, v the independent velocities of R(q)."""
