@@ -21,7 +21,6 @@ from ..errors import InputError, ShapeError, check_finite, check_shape
 
 __all__ = ["hinf_norm", "spectral_abscissa", "sigma_max_at"]
 
-_EPS = np.finfo(float).eps
 
 
 def spectral_abscissa(A) -> float:
@@ -101,13 +100,14 @@ def _hamiltonian(A, B, C, D, gamma: float) -> np.ndarray:
 def hinf_norm(A, B, C, D=None, *, rtol: float = 1e-9, max_iter: int = 100) -> float:
     """H-infinity norm of ``G(s) = C (sI - A)^{-1} B + D`` for Hurwitz ``A``.
 
-    Bruinsma–Steinbuch level-set iteration: starting from a lower bound
-    ``γ_lb`` (``σ_max`` at ``ω = 0``, ``ω = ∞``, at the pole frequencies
-    and on a coarse logarithmic grid around them), set ``γ = (1 + 2 rtol) γ_lb``; the imaginary-axis
-    eigenvalues ``jω_i`` of the Hamiltonian ``H(γ)`` mark where
-    ``σ_max(G(jω))`` crosses ``γ``; evaluating ``σ_max`` at the crossings and
-    at their (arithmetic and geometric) midpoints raises ``γ_lb``.  The iteration stops when ``H(γ)`` has
-    no imaginary-axis eigenvalues (or no evaluation raises ``γ_lb`` any
+    Bruinsma–Steinbuch level-set iteration: start from a lower bound
+    ``γ_lb`` (``σ_max`` at ``ω = 0``, ``ω = ∞``, at the pole frequencies and
+    on a coarse logarithmic grid around them) and set
+    ``γ = (1 + 2 rtol) γ_lb``.  The imaginary-axis eigenvalues ``jω_i`` of
+    the Hamiltonian ``H(γ)`` mark where ``σ_max(G(jω))`` crosses ``γ``;
+    evaluating ``σ_max`` at the crossings and at their (arithmetic and
+    geometric) midpoints raises ``γ_lb``.  The iteration stops when ``H(γ)``
+    has no imaginary-axis eigenvalues (or no evaluation raises ``γ_lb`` any
     more), and ``γ`` is returned.
 
     In the paper this gives the quantity ``‖F (sI - A - BK)^{-1} E‖_∞`` whose

@@ -627,14 +627,17 @@ def check_gain(K, n: int, D: float, T: float, *, decay_rate: float = 0.0) -> Gai
 class _Lmi19:
     """Parametrised (DPP) cvxpy problems built on LMI (19) for fixed ``n, D``.
 
+    Instances are cached (:func:`_lmi19`) and mutated by each synthesis, so
+    they are not thread-safe.
+
     Parameters ``T`` (uncertainty bound), ``alpha`` (decay rate), ``nu``
-    (lower bound on ``X``) and ``g`` (gain bound) can be changed without
-    recompiling.  Problems:
+    (lower bound on ``X``) and ``g2`` (squared gain bound) can be changed
+    without recompiling.  With ``S(μ) = [[μ, W], [Wᵀ, X]]``:
 
     ``feas``   find X, W with (19), X >= margin I.
     ``numax``  maximise ν s.t. (19), X >= ν I.
-    ``omega``  minimise ω s.t. (19), X >= ν_p I, ‖W‖ <= ω   (ν_p parameter).
-    ``gain``   maximise ν s.t. (19), X >= ν I, ‖W‖ <= g ν   (so ‖K‖ <= g).
+    ``mu``     minimise μ s.t. (19), X >= ν_p I, S(μ) >= 0  (ν_p parameter).
+    ``gain``   maximise ν s.t. (19), X >= ν I, S(g2 ν) >= 0 (so ‖K‖² <= g2).
     """
 
     def __init__(self, n: int, D: float, margin: float):
@@ -654,11 +657,11 @@ class _Lmi19:
         self.X = X = cp.Variable((m, m), symmetric=True, name="X")
         self.W = W = cp.Variable((1, m), name="W")
         self.nu = nu = cp.Variable(name="nu")
-        self.omega = omega = cp.Variable(name="omega")
+        self.mu = mu = cp.Variable(name="mu")
         self.T = T = cp.Parameter(nonneg=True, name="T", value=0.5 * abs(D))
         self.alpha = alpha = cp.Parameter(nonneg=True, name="alpha", value=0.0)
         self.nu_p = nu_p = cp.Parameter(nonneg=True, name="nu_p", value=margin)
-        self.g = g = cp.Parameter(nonneg=True, name="g", value=1.0)
+        self.g2 = g2 = cp.Parameter(nonneg=True, name="g2", value=1.0)
 
         M11 = A @ X + X @ A.T + B @ W + W.T @ B.T + 2 * alpha * X
         TX = T * X
@@ -666,12 +669,17 @@ class _Lmi19:
         Ms = 0.5 * (M + M.T)
         big = np.eye(3 * m)
         base = [Ms << -margin * big, X >> margin * I]
-        wnorm = cp.norm(cp.vec(W, order="F"), 2)
+        # [[μ, W], [Wᵀ, X]] >= 0  <=>  K X Kᵀ = W X⁻¹ Wᵀ <= μ, and with X >= νI
+        # this gives ‖K‖² <= μ/ν (never looser than ‖W‖/ν).
+        def schur(top):
+            S = cp.bmat([[cp.reshape(top, (1, 1), order="F"), W], [W.T, X]])
+            return 0.5 * (S + S.T) >> 0
+
         self.problems = {
             "feas": cp.Problem(cp.Minimize(0), base),
             "numax": cp.Problem(cp.Maximize(nu), base + [X - nu * I >> 0]),
-            "omega": cp.Problem(cp.Minimize(omega), base + [X - nu_p * I >> 0, wnorm <= omega]),
-            "gain": cp.Problem(cp.Maximize(nu), base + [X - nu * I >> 0, wnorm <= g * nu]),
+            "mu": cp.Problem(cp.Minimize(mu), base + [X - nu_p * I >> 0, schur(mu)]),
+            "gain": cp.Problem(cp.Maximize(nu), base + [X - nu * I >> 0, schur(g2 * nu)]),
         }
         for name, prob in self.problems.items():
             if not prob.is_dpp():  # pragma: no cover - construction invariant
@@ -769,7 +777,8 @@ def _infeasible_error(status: str, sess: _Session, kind: str, T: float,
         f"for n={mdl.n} ({mdl.num_variables(kind)} scalar variables, LMI block of size "
         f"{3 * mdl.m}x{3 * mdl.m}), D={mdl.D:g}, T={T:g}{extra}. "
         "Hint: reduce T (the uncertainty bound of Assumption 1)"
-        + (", increase gain_bound" if gain_bound is not None else "")
+        + (", increase gain_bound (it is imposed through the sufficient bound "
+           "W X^-1 W^T <= gain_bound^2 lambda_min(X))" if gain_bound is not None else "")
         + (", lower decay_rate" if decay else "")
         + "; the LMI is more conservative for larger n "
         "(see max_feasible_uncertainty)."
@@ -820,7 +829,8 @@ class SynthesisResult:
     gain_norm : float
         ``‖K‖_2`` of the returned gain.
     gain_norm_bound : float
-        LMI bound ``ω/ν >= ‖K‖`` when available (``nan`` otherwise).
+        LMI bound ``sqrt(μ/ν) >= ‖K‖`` (or the imposed ``gain_bound``) when
+        available, ``nan`` otherwise.
     status : str
         cvxpy status of the solve that produced ``K``.
     solver : str
@@ -929,22 +939,30 @@ def synthesize_gain(
     Objectives (all with (19) as ``<= -margin I`` and ``X >= margin I``):
 
     ``"min_gain"`` (default)
-        Minimise the bound ``ω/ν`` on ``‖K‖_2``, where ``X >= νI`` and
-        ``‖W‖ <= ω`` (so ``‖K‖ = ‖W X^{-1}‖ <= ω/ν``).  First
+        Minimise the bound ``sqrt(μ/ν)`` on ``‖K‖_2``, where ``X >= νI`` and
+        ``[[μ, W], [Wᵀ, X]] >= 0`` (i.e. ``K X Kᵀ = W X^{-1} Wᵀ <= μ``, so
+        ``‖K‖² <= μ/λ_min(X) <= μ/ν``; this bound is never looser than the
+        ``‖W‖/ν`` bound of ``[[ωI, W], [Wᵀ, ωI]] >= 0``).  First
         ``ν_max = max λ_min(X)`` over (19) (one SDP), then a golden-section
         search over ``log ν ∈ [log(10^{-3} ν_max), log ν_max]`` of
-        ``ω(ν)/ν`` (quasiconvex, since ``ω(ν)`` is convex), each point one
+        ``μ(ν)/ν`` (quasiconvex, since ``μ(ν)`` is convex), each point one
         SDP of a compiled DPP problem.  The verified candidate with the
         smallest true ``‖K‖`` is returned.  If ``gain_bound`` is given and
-        not met, the gain-bounded feasibility problem decides.
+        not met, the gain-bounded problem decides.
     ``"feasibility"``
-        Pure feasibility of (19) (with ``‖K‖ <= gain_bound`` through
-        ``‖W‖ <= gain_bound·ν``, ``X >= νI``, maximising ``ν``, if
-        ``gain_bound`` is given).  Gains are solver dependent.
+        Pure feasibility of (19).  If ``gain_bound`` is given, ``‖K‖ <=
+        gain_bound`` is imposed through the same bound
+        (``[[g²ν, W], [Wᵀ, X]] >= 0``, ``X >= νI``, maximising ``ν``).
+        Gains are solver dependent.
     ``"max_decay"``
         Maximise ``α`` with ``A + BK + αI`` in (19) (``2αX`` added to the
         (1,1) block) by bisection, subject to ``‖K‖ <= gain_bound``
-        (default 10).
+        (default 10) imposed as for ``"feasibility"``.
+
+    The gain bound is sufficient, not necessary: (19) with the bound may be
+    infeasible although some ``K`` with ``‖K‖ <= gain_bound`` satisfies (18)
+    (``gain_norm_bound`` of a ``"min_gain"`` result is the smallest bound
+    this formulation can certify).
 
     Parameters
     ----------
@@ -1019,10 +1037,10 @@ def synthesize_gain(
     if objective == "feasibility":
         kind = "feas" if gain_bound is None else "gain"
         if gain_bound is not None:
-            model.g.value = gain_bound
+            model.g2.value = gain_bound**2
         status = sess.solve(kind)
         _raise_for_status(status, sess, kind, T, gain_bound, alpha0)
-        best = sess.candidate(status)
+        best = sess.candidate(status, float("nan") if gain_bound is None else gain_bound)
         if not sess.verified(best):
             raise _unverified(best, sess, T)
         achieved = alpha0
@@ -1041,10 +1059,10 @@ def synthesize_gain(
         def f(log_nu: float) -> float:
             nu = math.exp(log_nu)
             model.nu_p.value = nu
-            st = sess.solve("omega")
-            if st not in _FEASIBLE or model.omega.value is None:
+            st = sess.solve("mu")
+            if st not in _FEASIBLE or model.mu.value is None:
                 return math.inf
-            bound = float(model.omega.value) / nu
+            bound = math.sqrt(max(float(model.mu.value), 0.0) / nu)
             c = sess.candidate(st, bound)
             if c is not None:
                 cands.append(c)
@@ -1058,13 +1076,14 @@ def synthesize_gain(
                 best = c
                 break
         if gain_bound is not None and (best is None or best.norm > gain_bound):
-            model.g.value = gain_bound
+            model.g2.value = gain_bound**2
             status = sess.solve("gain")
             _raise_for_status(status, sess, "gain", T, gain_bound, alpha0)
             c = sess.candidate(status, gain_bound)
-            if sess.verified(c):
-                best = c
-                extra_msg = f" (gain bound {gain_bound:g} active)"
+            if not sess.verified(c):
+                raise _unverified(c, sess, T)
+            best = c
+            extra_msg = f" (gain bound {gain_bound:g} active)"
         if best is None:
             raise _unverified(cands[0] if cands else None, sess, T)
         achieved = alpha0
@@ -1072,7 +1091,7 @@ def synthesize_gain(
     else:  # max_decay
         g = _DEFAULT_DECAY_GAIN_BOUND if gain_bound is None else gain_bound
         gain_bound = g
-        model.g.value = g
+        model.g2.value = g**2
         status = sess.solve("gain")
         _raise_for_status(status, sess, "gain", T, g, alpha0)
         best = sess.candidate(status, g)
@@ -1092,7 +1111,8 @@ def synthesize_gain(
         model.alpha.value = alpha0
 
     cert = best.cert
-    assert cert is not None
+    if cert is None or not cert.admissible:  # pragma: no cover - guarded above
+        raise _unverified(best, sess, T)
     if best.status == "optimal_inaccurate":
         warnings.warn(
             f"solver {solver} reported 'optimal_inaccurate' for LMI (19) (n={n}, D={D:g}, "
@@ -1198,7 +1218,7 @@ def max_feasible_uncertainty(
     model.alpha.value = alpha
     kind = "feas" if gain_bound is None else "gain"
     if gain_bound is not None:
-        model.g.value = gain_bound
+        model.g2.value = gain_bound**2
 
     def feasible(t: float) -> bool:
         model.T.value = t

@@ -1,0 +1,522 @@
+"""Tests of nonholo.synthesis: LMI (19) gain synthesis and its verification.
+
+Jin & Fu, Section III-B.  Tolerances are explicit in every assertion.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import warnings
+
+import control
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from nonholo.errors import (
+    AssumptionError,
+    InaccurateSolveWarning,
+    InfeasibleError,
+    InputError,
+    ShapeError,
+    SynthesisError,
+)
+from nonholo.synthesis import (
+    OBJECTIVES,
+    PAPER_GAIN,
+    chained_error_matrices,
+    check_gain,
+    hinf_norm,
+    lmi19_matrix,
+    max_feasible_uncertainty,
+    synthesize_gain,
+    verify_gain,
+)
+from nonholo.synthesis import lmi as lmi_mod
+
+N3, D1, T05 = 3, 1.0, 0.5
+
+
+def grid_hinf(A, B, C, D=None, w=None):
+    """max over a log grid of sigma_max(C (jwI - A)^-1 B + D) via python-control."""
+    A = np.atleast_2d(np.asarray(A, float))
+    B = np.asarray(B, float).reshape(A.shape[0], -1)
+    C = np.asarray(C, float).reshape(-1, A.shape[0])
+    if D is None:
+        D = np.zeros((C.shape[0], B.shape[1]))
+    if w is None:
+        w = np.logspace(-4, 4, 20001)
+    resp = control.frequency_response(control.ss(A, B, C, D), w)
+    G = np.asarray(resp.frdata).reshape(C.shape[0], B.shape[1], len(w))
+    sv = np.linalg.svd(np.moveaxis(G, -1, 0), compute_uv=False)
+    # also omega = 0 (python-control's log grid excludes it)
+    g0 = np.linalg.norm(C @ np.linalg.solve(-A, B) + D, 2)
+    return max(float(sv.max()), float(g0))
+
+
+# --------------------------------------------------------------------------
+# matrices
+# --------------------------------------------------------------------------
+@pytest.mark.parametrize("n", [3, 4, 6])
+def test_chained_error_matrices_shapes_and_entries(n):
+    s = chained_error_matrices(n, 1.5, 0.7)
+    m = n - 1
+    assert s.A.shape == (m, m) and s.B.shape == (m, 1)
+    assert s.E.shape == (m, m) and s.F.shape == (m, m)
+    expected_A = np.zeros((m, m))
+    expected_E = np.zeros((m, m))
+    for i in range(m - 1):
+        expected_A[i + 1, i] = 1.5
+        expected_E[i + 1, i] = 1.0
+    np.testing.assert_array_equal(s.A, expected_A)
+    np.testing.assert_array_equal(s.E, expected_E)
+    np.testing.assert_array_equal(s.B.ravel(), np.eye(m)[0])
+    np.testing.assert_array_equal(s.F, 0.7 * np.eye(m))
+    for arr in (s.A, s.B, s.E, s.F):
+        assert not arr.flags.writeable
+        with pytest.raises(ValueError):
+            arr[0, 0] = 3.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.T = 0.1  # type: ignore[misc]
+    # A + E Σ F with Σ = (d - D)/T I is the nominal A with D replaced by d
+    np.testing.assert_allclose(s.uncertain_matrix(2.0), expected_A / 1.5 * 2.0, atol=1e-15)
+
+
+# --------------------------------------------------------------------------
+# H-infinity norm
+# --------------------------------------------------------------------------
+@pytest.mark.parametrize("a,b,c", [(1.0, 1.0, 1.0), (0.25, 2.0, -3.0), (7.0, 0.5, 0.5)])
+def test_hinf_first_order_known_norm(a, b, c):
+    # G(s) = b c / (s + a): peak |b c| / a at omega = 0
+    g = hinf_norm([[-a]], [[b]], [[c]])
+    assert g == pytest.approx(abs(b * c) / a, rel=1e-8)
+    assert g >= abs(b * c) / a * (1 - 1e-12)
+
+
+def test_hinf_first_order_with_feedthrough():
+    # G(s) = 1/(s+1) + 1 has |G(j0)| = 2 (maximum over omega)
+    assert hinf_norm([[-1.0]], [[1.0]], [[1.0]], [[1.0]]) == pytest.approx(2.0, rel=1e-8)
+    # G(s) = -1/(s+1) + 1 = s/(s+1): supremum 1 reached at omega -> inf
+    assert hinf_norm([[-1.0]], [[1.0]], [[-1.0]], [[1.0]]) == pytest.approx(1.0, rel=1e-8)
+
+
+def _systems():
+    rng = np.random.default_rng(12345)
+    out = []
+    # lightly damped second-order resonance, zeta = 0.01, peak ~ 1/(2 zeta)
+    wn, z = 2.0, 0.01
+    out.append((np.array([[0.0, 1.0], [-wn**2, -2 * z * wn]]), np.array([[0.0], [wn**2]]),
+                np.array([[1.0, 0.0]]), None))
+    for (n, m, p, with_d) in [(3, 1, 1, False), (4, 2, 3, True), (5, 3, 2, False), (6, 1, 2, True)]:
+        A = rng.standard_normal((n, n))
+        A -= (np.max(np.linalg.eigvals(A).real) + 0.2) * np.eye(n)
+        B = rng.standard_normal((n, m))
+        C = rng.standard_normal((p, n))
+        D = rng.standard_normal((p, m)) if with_d else None
+        out.append((A, B, C, D))
+    # the closed loop of the paper's gain
+    s = chained_error_matrices(3, 1.0, 0.5)
+    out.append((s.A + s.B @ PAPER_GAIN, s.E, s.F, None))
+    return out
+
+
+@pytest.mark.parametrize("idx", range(6))
+def test_hinf_matches_python_control_grid(idx):
+    A, B, C, D = _systems()[idx]
+    g = hinf_norm(A, B, C, D)
+    w = np.logspace(-3, 3, 20001)
+    if idx == 0:  # resolve the sharp resonance peak
+        w = np.sort(np.concatenate([w, np.linspace(1.9, 2.1, 20001)]))
+    grid = grid_hinf(A, B, C, D, w)
+    assert grid <= g * (1 + 1e-9)
+    assert grid >= g * (1 - 1e-3)
+
+
+def test_hinf_resonance_value():
+    wn, z = 2.0, 0.01
+    A = np.array([[0.0, 1.0], [-wn**2, -2 * z * wn]])
+    g = hinf_norm(A, [[0.0], [wn**2]], [[1.0, 0.0]])
+    exact = 1.0 / (2 * z * math.sqrt(1 - z**2))
+    assert g == pytest.approx(exact, rel=1e-8)
+
+
+def test_hinf_non_hurwitz_is_inf():
+    assert hinf_norm([[0.5]], [[1.0]], [[1.0]]) == math.inf
+    assert hinf_norm([[0.0]], [[1.0]], [[1.0]]) == math.inf  # integrator
+    # undamped oscillator (eigenvalues on the imaginary axis)
+    assert hinf_norm([[0.0, 1.0], [-1.0, 0.0]], [[0.0], [1.0]], [[1.0, 0.0]]) == math.inf
+    # paper's open loop A (nilpotent) is not Hurwitz
+    s = chained_error_matrices(4, 1.0, 0.5)
+    assert hinf_norm(s.A, s.E, s.F) == math.inf
+
+
+def test_hinf_shape_errors():
+    with pytest.raises(ShapeError):
+        hinf_norm(np.zeros((2, 3)), np.zeros((2, 1)), np.zeros((1, 2)))
+    with pytest.raises(ShapeError):
+        hinf_norm(-np.eye(2), np.zeros((3, 1)), np.zeros((1, 2)))
+    with pytest.raises(ShapeError):
+        hinf_norm(-np.eye(2), np.zeros((2, 1)), np.zeros((1, 3)))
+    with pytest.raises(ShapeError, match=r"expected \(1, 1\)"):
+        hinf_norm(-np.eye(2), np.ones((2, 1)), np.ones((1, 2)), np.zeros((2, 2)))
+    with pytest.raises(InputError):
+        hinf_norm([[-1.0]], [[np.nan]], [[1.0]])
+
+
+# --------------------------------------------------------------------------
+# paper's gain
+# --------------------------------------------------------------------------
+def test_paper_gain_admissible_at_T_half():
+    cert = check_gain(PAPER_GAIN, N3, D1, T05)
+    assert cert.admissible, cert.message
+    assert cert.spectral_abscissa < 0
+    assert cert.hinf_norm < 1
+    assert cert.lmi_residual < 0
+    assert cert.p_min_eigenvalue > 0
+    # the Riccati certificate really satisfies (18)
+    s = chained_error_matrices(N3, D1, T05)
+    Acl = s.A + s.B @ PAPER_GAIN
+    P = cert.P
+    L = Acl.T @ P + P @ Acl + P @ s.E @ s.E.T @ P + s.F.T @ s.F
+    assert np.max(np.linalg.eigvalsh(0.5 * (L + L.T))) < -1e-6
+    assert np.min(np.linalg.eigvalsh(P)) > 1e-6
+
+
+def test_paper_gain_max_uncertainty():
+    cert = check_gain(PAPER_GAIN, N3, D1, T05)
+    assert 0.55 <= cert.max_uncertainty <= 0.61
+    # consistent with an independent frequency grid: 1 / ||(sI - A_cl)^-1 E||
+    s = chained_error_matrices(N3, D1, T05)
+    grid = grid_hinf(s.A + s.B @ PAPER_GAIN, s.E, np.eye(2))
+    assert cert.max_uncertainty == pytest.approx(1.0 / grid, rel=1e-3)
+    assert check_gain(PAPER_GAIN, N3, D1, 0.99 * cert.max_uncertainty).admissible
+    assert not check_gain(PAPER_GAIN, N3, D1, 1.01 * cert.max_uncertainty).admissible
+
+
+def test_paper_gain_not_admissible_at_065():
+    cert = check_gain(PAPER_GAIN, N3, D1, 0.65)
+    assert not cert.admissible
+    assert cert.hinf_norm > 1
+    assert cert.P is None
+    assert "NOT admissible" in cert.message
+
+
+def test_verify_gain_accepts_both_gain_shapes():
+    c1 = verify_gain(PAPER_GAIN.ravel(), N3, D1, T05)
+    c2 = verify_gain(PAPER_GAIN, N3, D1, T05)
+    assert c1.K.shape == (1, 2) and c2.K.shape == (1, 2)
+    assert c1.hinf_norm == c2.hinf_norm
+
+
+def test_verify_gain_rejects_bad_P():
+    # P that does not satisfy (18) -> not admissible, residual reported >= 0
+    cert = verify_gain(PAPER_GAIN, N3, D1, T05, P=1e-3 * np.eye(2))
+    assert not cert.admissible
+    assert cert.lmi_residual > 0
+    # indefinite P
+    cert = verify_gain(PAPER_GAIN, N3, D1, T05, P=np.diag([1.0, -1.0]))
+    assert not cert.admissible and cert.p_min_eigenvalue < 0
+    with pytest.raises(ShapeError):
+        verify_gain(PAPER_GAIN, N3, D1, T05, P=np.eye(3))
+    with pytest.raises(InputError, match="symmetric"):
+        verify_gain(PAPER_GAIN, N3, D1, T05, P=[[1.0, 0.5], [0.0, 1.0]])
+
+
+def test_verify_gain_unstable_gain():
+    cert = verify_gain([1.0, 1.0], N3, D1, T05)
+    assert not cert.admissible
+    assert cert.spectral_abscissa > 0
+    assert cert.hinf_norm == math.inf
+    assert cert.max_uncertainty == 0.0
+    assert "not Hurwitz" in cert.message
+    json.dumps(cert.to_dict(), allow_nan=False)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    k1=st.floats(0.2, 8.0), k2=st.floats(0.2, 8.0),
+)
+def test_max_uncertainty_is_the_admissibility_threshold(k1, k2):
+    # u2 = -k1 y2 - k2 y3 : A + BK = [[-k1, -k2], [1, 0]] is Hurwitz for k1, k2 > 0
+    K = np.array([[-k1, -k2]])
+    cert = verify_gain(K, 3, 1.0, 0.5)
+    tmax = cert.max_uncertainty
+    assert tmax > 0
+    if tmax < 0.97:
+        below = verify_gain(K, 3, 1.0, 0.99 * tmax)
+        assert below.admissible, below.message
+        assert below.lmi_residual < 0 and below.p_min_eigenvalue > 0
+    if 1.01 * tmax < 1.0:
+        assert not verify_gain(K, 3, 1.0, 1.01 * tmax).admissible
+
+
+# --------------------------------------------------------------------------
+# synthesis
+# --------------------------------------------------------------------------
+def _assert_result_certified(res, margin=1e-6):
+    s = chained_error_matrices(res.n, res.D, res.T)
+    m = res.n - 1
+    assert res.K.shape == (1, m) and res.P.shape == (m, m)
+    assert res.X.shape == (m, m) and res.W.shape == (1, m)
+    # independent re-check with the returned P
+    cert = verify_gain(res.K, res.n, res.D, res.T, res.P, decay_rate=res.decay_rate)
+    assert cert.admissible, cert.message
+    assert cert.spectral_abscissa < -res.decay_rate
+    assert cert.hinf_norm < 1
+    assert cert.lmi_residual < 0
+    assert cert.p_min_eigenvalue > 0
+    # also (18) without the shift
+    cert0 = verify_gain(res.K, res.n, res.D, res.T, res.P)
+    assert cert0.admissible, cert0.message
+    # the block matrix (19) is negative definite at the returned X, W
+    M = lmi19_matrix(s, res.X, res.W, res.decay_rate)
+    assert np.max(np.linalg.eigvalsh(M)) < -0.5 * margin
+    assert np.min(np.linalg.eigvalsh(res.X)) > 0.5 * margin
+    np.testing.assert_allclose(res.P @ res.X, np.eye(m), atol=1e-8)
+    np.testing.assert_allclose(res.K, res.W @ np.linalg.inv(res.X), rtol=1e-8, atol=1e-10)
+    assert res.gain_norm == pytest.approx(np.linalg.norm(res.K), rel=1e-12)
+    # quadratic stability at the vertices Σ = ±I and at random ||Σ|| <= 1
+    rng = np.random.default_rng(0)
+    Acl = s.A + s.B @ res.K
+    sigmas = [np.eye(m), -np.eye(m)]
+    for _ in range(20):
+        S = rng.standard_normal((m, m))
+        sigmas.append(S / np.linalg.norm(S, 2))
+    for S in sigmas:
+        Au = Acl + s.E @ S @ s.F
+        Lyap = Au.T @ res.P + res.P @ Au
+        assert np.max(np.linalg.eigvalsh(0.5 * (Lyap + Lyap.T))) < 0
+
+
+@pytest.fixture(scope="module")
+def results_n3():
+    return {obj: synthesize_gain(N3, D1, T05, objective=obj) for obj in OBJECTIVES}
+
+
+@pytest.mark.parametrize("objective", OBJECTIVES)
+def test_synthesize_each_objective_is_certified(results_n3, objective):
+    res = results_n3[objective]
+    assert res.objective == objective
+    assert res.status == "optimal"
+    assert res.solver == "CLARABEL"
+    assert res.n_solves >= 1 and res.solve_time_s > 0
+    assert res.certificate.admissible
+    _assert_result_certified(res)
+    d = res.to_dict()
+    text = json.dumps(d, allow_nan=False)
+    back = json.loads(text)
+    assert back["objective"] == objective
+    np.testing.assert_allclose(np.array(back["K"]), res.K, rtol=0, atol=0)
+    assert back["certificate"]["admissible"] is True
+
+
+def test_min_gain_is_default_moderate_and_deterministic(results_n3):
+    res = results_n3["min_gain"]
+    again = synthesize_gain(N3, D1, T05)
+    assert again.objective == "min_gain"
+    assert res.gain_norm < 20
+    assert res.gain_norm <= res.gain_norm_bound * (1 + 1e-9)
+    np.testing.assert_allclose(again.K, res.K, rtol=1e-6)
+    # smaller than the paper's gain and than a plain feasibility gain
+    assert res.gain_norm < np.linalg.norm(PAPER_GAIN)
+    assert res.gain_norm < results_n3["feasibility"].gain_norm
+
+
+def test_min_gain_solver_independent():
+    a = synthesize_gain(N3, D1, T05)
+    b = synthesize_gain(N3, D1, T05, solver="SCS",
+                        solver_options=dict(eps_abs=1e-9, eps_rel=1e-9, max_iters=100000))
+    assert b.certificate.admissible
+    assert b.gain_norm == pytest.approx(a.gain_norm, rel=0.03)
+    np.testing.assert_allclose(b.K, a.K, rtol=0.03, atol=0.03)
+
+
+def test_max_decay_beats_min_gain(results_n3):
+    dec = results_n3["max_decay"]
+    mg = results_n3["min_gain"]
+    assert dec.gain_bound == 10.0
+    assert dec.gain_norm <= 10.0 * (1 + 1e-6)
+    assert dec.decay_rate > -mg.certificate.spectral_abscissa
+    # the LMI-certified decay is a lower bound on the true one
+    assert dec.certificate.spectral_abscissa <= -dec.decay_rate
+    assert verify_gain(dec.K, N3, D1, T05, decay_rate=dec.decay_rate).admissible
+    # maximal: a decay 0.01 beyond the returned alpha is not certifiable with ||K|| <= 10
+    with pytest.raises(InfeasibleError):
+        synthesize_gain(N3, D1, T05, objective="max_decay", gain_bound=10.0,
+                        decay_rate=dec.decay_rate + 0.01)
+
+
+def test_max_decay_respects_gain_bound():
+    res = synthesize_gain(N3, D1, T05, objective="max_decay", gain_bound=3.0)
+    assert res.gain_norm <= 3.0 * (1 + 1e-6)
+    _assert_result_certified(res)
+    big = synthesize_gain(N3, D1, T05, objective="max_decay", gain_bound=10.0)
+    assert big.decay_rate >= res.decay_rate - 1e-4
+
+
+def test_fixed_decay_rate_requirement():
+    res = synthesize_gain(N3, D1, T05, decay_rate=0.3)
+    assert res.requested_decay_rate == 0.3 and res.decay_rate == 0.3
+    _assert_result_certified(res)
+    assert res.certificate.spectral_abscissa <= -0.3
+    base = synthesize_gain(N3, D1, T05)
+    assert res.gain_norm > base.gain_norm  # faster decay costs gain
+
+
+def test_feasibility_with_gain_bound_is_respected():
+    res = synthesize_gain(N3, D1, T05, objective="feasibility", gain_bound=2.0)
+    assert res.gain_norm <= 2.0 * (1 + 1e-6)
+    _assert_result_certified(res)
+
+
+@pytest.mark.parametrize("n", [4, 5])
+def test_higher_order_solved_and_verified(n):
+    res = synthesize_gain(n, D1, 0.25)
+    assert res.K.shape == (1, n - 1)
+    _assert_result_certified(res)
+    assert res.gain_norm < 50
+
+
+def test_max_feasible_uncertainty_decreases_with_n():
+    g = 10.0
+    tmax = {n: max_feasible_uncertainty(n, 1.0, gain_bound=g) for n in range(3, 7)}
+    for n in range(3, 6):
+        assert tmax[n + 1] <= tmax[n] + 1e-3, tmax
+    assert tmax[3] - tmax[6] > 0.3, tmax  # strictly more conservative in practice
+    for n, t in tmax.items():
+        assert 0 < t < 1.0
+        res = synthesize_gain(n, 1.0, 0.98 * t, objective="feasibility", gain_bound=g)
+        assert res.gain_norm <= g * (1 + 1e-6)
+        _assert_result_certified(res)
+        with pytest.raises(InfeasibleError):
+            synthesize_gain(n, 1.0, min(1.05 * t, 0.999), objective="feasibility",
+                            gain_bound=g)
+
+
+def test_max_feasible_uncertainty_without_gain_bound():
+    t4 = max_feasible_uncertainty(4, 1.0)
+    t5 = max_feasible_uncertainty(5, 1.0)
+    assert t5 <= t4 + 1e-3
+    # the pure LMI is exact for state feedback: sup over K of 1/||(sI-A-BK)^-1 E||
+    # is about 0.705 for n = 4 (found by direct search over K), never exceeded
+    assert 0.65 < t4 < 0.71
+
+
+# --------------------------------------------------------------------------
+# errors
+# --------------------------------------------------------------------------
+def test_assumption1_violation():
+    with pytest.raises(AssumptionError, match="Assumption 1") as ei:
+        synthesize_gain(3, 1.0, 1.0)
+    assert "T=1.0" in str(ei.value) and "D=1.0" in str(ei.value)
+    with pytest.raises(AssumptionError):
+        synthesize_gain(3, -0.5, 0.7)
+    with pytest.raises(AssumptionError):
+        verify_gain(PAPER_GAIN, 3, 1.0, 1.2)
+    with pytest.raises(AssumptionError):
+        chained_error_matrices(3, 0.4, 0.5)
+
+
+@pytest.mark.parametrize("T", [0.0, -0.1, float("nan"), float("inf")])
+def test_bad_T(T):
+    with pytest.raises(InputError):
+        synthesize_gain(3, 1.0, T)
+
+
+@pytest.mark.parametrize("n", [2, 0, 3.0, True, "3"])
+def test_bad_n(n):
+    with pytest.raises(InputError):
+        synthesize_gain(n, 1.0, 0.5)
+
+
+def test_bad_options():
+    with pytest.raises(InputError, match="min_gain, feasibility, max_decay"):
+        synthesize_gain(3, 1.0, 0.5, objective="fastest")
+    with pytest.raises(InputError, match="margin"):
+        synthesize_gain(3, 1.0, 0.5, margin=0.0)
+    with pytest.raises(InputError, match="gain_bound"):
+        synthesize_gain(3, 1.0, 0.5, gain_bound=-1.0)
+    with pytest.raises(InputError, match="decay_rate"):
+        synthesize_gain(3, 1.0, 0.5, decay_rate=-0.1)
+    with pytest.raises(InputError, match="not installed"):
+        synthesize_gain(3, 1.0, 0.5, solver="NO_SUCH_SOLVER")
+
+
+def test_gain_shape_errors():
+    for K in ([1.0, 2.0, 3.0], np.ones((2, 1)), np.ones((2, 2)), 1.0):
+        with pytest.raises(ShapeError) as ei:
+            verify_gain(K, 3, 1.0, 0.5)
+        msg = str(ei.value)
+        assert "expected (2,) or (1, 2)" in msg and "has shape" in msg
+    with pytest.raises(InputError):
+        verify_gain([np.nan, 1.0], 3, 1.0, 0.5)
+    with pytest.raises(InputError):
+        verify_gain([np.inf, 1.0], 3, 1.0, 0.5)
+
+
+def test_infeasible_request_raises_with_details():
+    with pytest.raises(InfeasibleError) as ei:
+        synthesize_gain(6, 1.0, 0.99, gain_bound=1e-3)
+    msg = str(ei.value)
+    assert "infeasible" in msg
+    assert "status '" in msg and "CLARABEL" in msg
+    assert "T=0.99" in msg and "n=6" in msg and "reduce T" in msg
+    assert isinstance(ei.value, SynthesisError)
+
+
+def test_infeasible_because_of_gain_bound():
+    # min ||K|| certifiable at (3, 1, 0.5) is about 1.17 > 0.5
+    for obj in ("min_gain", "feasibility", "max_decay"):
+        with pytest.raises(InfeasibleError) as ei:
+            synthesize_gain(3, 1.0, 0.5, objective=obj, gain_bound=0.5)
+        msg = str(ei.value)
+        assert "gain_bound=0.5" in msg and "T=0.5" in msg and "status '" in msg
+
+
+# --------------------------------------------------------------------------
+# solver status handling (simulated statuses)
+# --------------------------------------------------------------------------
+def _patch_status(monkeypatch, fake):
+    orig = lmi_mod._Session.solve
+
+    def solve(self, kind):
+        return fake(orig(self, kind))
+
+    monkeypatch.setattr(lmi_mod._Session, "solve", solve)
+
+
+def test_optimal_inaccurate_warns_when_verified(monkeypatch):
+    _patch_status(monkeypatch, lambda st: "optimal_inaccurate" if st == "optimal" else st)
+    with pytest.warns(InaccurateSolveWarning, match="optimal_inaccurate"):
+        res = synthesize_gain(3, 1.0, 0.5, objective="feasibility")
+    assert res.status == "optimal_inaccurate"
+    assert res.certificate.admissible
+
+
+def test_solver_failure_raises_synthesis_error(monkeypatch):
+    _patch_status(monkeypatch, lambda st: "solver_error (simulated)")
+    with pytest.raises(SynthesisError, match="solver_error") as ei:
+        synthesize_gain(3, 1.0, 0.5)
+    assert not isinstance(ei.value, InfeasibleError)
+
+
+def test_failed_certificate_raises(monkeypatch):
+    orig = lmi_mod.verify_gain
+
+    def bad_verify(*args, **kwargs):
+        cert = orig(*args, **kwargs)
+        return dataclasses.replace(cert, admissible=False, message="forced failure")
+
+    monkeypatch.setattr(lmi_mod, "verify_gain", bad_verify)
+    with pytest.raises(SynthesisError, match="failed independent verification"):
+        synthesize_gain(3, 1.0, 0.5, objective="feasibility")
+
+
+def test_no_stray_warnings(results_n3):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        synthesize_gain(3, 1.0, 0.4, objective="feasibility")
+        check_gain(PAPER_GAIN, 3, 1.0, 0.5)
