@@ -55,6 +55,18 @@ PAPER_DEFAULTS: dict = {
 }
 
 
+def _describe(value):
+    """A JSON-friendly description of an option value (repr for objects)."""
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    if isinstance(value, (tuple, list, np.ndarray)):
+        try:
+            return np.asarray(value, dtype=float).tolist()
+        except (TypeError, ValueError):
+            return repr(value)
+    return repr(value)
+
+
 def paper_case(**overrides) -> Case:
     """The Section IV case: model, reference, certified gains, controller, initial state.
 
@@ -141,7 +153,7 @@ def paper_case(**overrides) -> Case:
     info = {
         "scenario": "paper Section IV",
         "gain_source": gain_source,
-        "options": {k: (np.asarray(v).tolist() if isinstance(v, (tuple, list, np.ndarray)) else v) for k, v in o.items() if k != "model"},
+        "options": {k: _describe(v) for k, v in o.items() if k != "model"},
         "model": plant.name,
         "plant_parameters": dataclasses.asdict(plant.params) if dataclasses.is_dataclass(plant.params) else repr(plant.params),
     }

@@ -1,0 +1,164 @@
+"""Ready-made case: the car-like robot (n = 4) tracking a path in chained form.
+
+The model is derived from its Lagrangian (:func:`nonholo.models.library.car_robot`),
+the chained form is x = (x, tan φ/(ℓ cos³θ), tan θ, y)
+(:func:`nonholo.transforms.car.car_chained_transform`), the reference is
+built from the flat output y = f(x) with x1d = V t
+(:class:`nonholo.reference.ChainedReference`: a sinusoid or a smooth lane
+change), K comes from the 3 × 3 LMI (19) with D, T of Assumption 1, and the
+controller is the generic :class:`~nonholo.CascadedAdaptiveController`.
+
+The robot starts at rest, ``lateral_offset`` to the left of the reference
+pose (0.3 m by default), with estimates 20–40 % off the true β.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import numpy as np
+
+from ..controllers.cascaded import CascadedAdaptiveController, ControllerGains
+from ..errors import ForceNotControllableWarning, InputError, SynthesisError
+from ..models.base import MechanicalModel
+from ..models.library import CAR_PARAMETERS, car_robot
+from ..reference.base import check_assumption1, constraint_residual
+from ..reference.chained import ChainedReference
+from ..simulation.case import Case, InitialState
+from ..synthesis import synthesize_gain, verify_gain
+from ..transforms.car import car_chained_transform
+
+__all__ = ["car_case", "CAR_DEFAULTS", "CAR_PATHS", "CAR_ESTIMATE_SCALE"]
+
+#: Paths :func:`car_case` offers.
+CAR_PATHS = ("sine", "lane-change")
+
+#: β̂(0) = CAR_ESTIMATE_SCALE · β when ``initial_estimates`` is None (20–40 % off).
+CAR_ESTIMATE_SCALE = (1.4, 0.6, 1.3, 0.8)
+
+#: Every override :func:`car_case` accepts, with its default (SI units).
+CAR_DEFAULTS: dict = {
+    **CAR_PARAMETERS,                 # m (kg), a (m), I_c (kg·m²), I_phi (kg·m²), ell (m)
+    "model": None,
+    "path": "sine",
+    "speed": 1.0,                     # V = u1d = ẋ_d, m/s
+    "amplitude": 0.5,                 # sine: m
+    "wavenumber": 0.5,                # sine: rad/m
+    "lane_width": 1.0,                # lane change: m
+    "lane_length": 1.5,               # lane change: steepness length, m
+    "lane_position": 8.0,             # lane change: centre, m
+    "lateral_offset": 0.3,            # initial error along y, m
+    "q0": None,                       # default: reference pose + lateral_offset
+    "dq0": (0.0, 0.0, 0.0, 0.0),
+    "initial_estimates": None,        # default: CAR_ESTIMATE_SCALE · β
+    "k1": 1.0,
+    "gain": "lmi",
+    "objective": "min_gain",
+    "T": None,                        # Assumption 1: default T = |V|/2
+    "damping": (5.0, 5.0, 0.5, 0.05),  # K_e: ξ damping ≈ K_e/inertia per coordinate
+    "adaptation": 1.0,
+    "interconnection": True,
+    "t_final": 20.0,
+}
+
+
+def car_case(**overrides) -> Case:
+    """The car-like robot tracking a sinusoid or a lane change.
+
+    Parameters
+    ----------
+    **overrides
+        Any key of :data:`CAR_DEFAULTS`.  ``m``, ``a``, ``I_c``, ``I_phi``,
+        ``ell`` are the true plant parameters (kg, m, kg·m², kg·m², m);
+        ``model`` replaces the plant by any model with the car's kinematics
+        (q = (x, y, θ, φ), wheelbase ``ell``); ``path`` is "sine" or
+        "lane-change"; ``gain`` is "lmi" or an explicit K of shape (3,).
+
+    Returns
+    -------
+    Case
+
+    Raises
+    ------
+    InputError
+        On an unknown key (the valid keys are listed) or a bad value.
+    SynthesisError
+        If a user-given K is not admissible for the case's D and T.
+    """
+    unknown = sorted(set(overrides) - set(CAR_DEFAULTS))
+    if unknown:
+        raise InputError(f"unknown car_case option(s) {unknown}; valid options are {sorted(CAR_DEFAULTS)}")
+    o = {**CAR_DEFAULTS, **overrides}
+    if o["path"] not in CAR_PATHS:
+        raise InputError(f"path={o['path']!r}; expected one of {list(CAR_PATHS)}")
+    if o["model"] is not None:
+        plant = o["model"]
+        if not isinstance(plant, MechanicalModel):
+            raise InputError(f"model must be a nonholo MechanicalModel, got {type(plant).__name__}")
+        if plant.n != 4:
+            raise InputError(f"model has n={plant.n} coordinates; the car case needs q = (x, y, theta, phi)")
+    else:
+        plant = car_robot(m=o["m"], a=o["a"], I_c=o["I_c"], I_phi=o["I_phi"], ell=o["ell"])
+    transform = car_chained_transform(o["ell"])
+    if o["path"] == "sine":
+        reference = ChainedReference.sine(transform, amplitude=o["amplitude"], wavenumber=o["wavenumber"], speed=o["speed"])
+    else:
+        reference = ChainedReference.lane_change(transform, width=o["lane_width"], length=o["lane_length"],
+                                                 position=o["lane_position"], speed=o["speed"])
+    t_final = float(o["t_final"])
+    residual = constraint_residual(reference, plant, t_final, samples=201)
+    if residual > 1e-9:
+        raise InputError(f"the reference violates the model's constraints (2): max |J q̇_d| = {residual:.3g}; "
+                         "is the model's wheelbase the case's ell?")
+    T = o["T"] if o["T"] is not None else 0.5 * abs(o["speed"])
+    assumption = check_assumption1(reference, t_final, T=T, samples=401)
+    n = transform.n
+
+    gain = o["gain"]
+    if isinstance(gain, str):
+        if gain != "lmi":
+            raise InputError(f"gain={gain!r}; expected 'lmi' or an array K of shape ({n - 1},)")
+        synthesis = synthesize_gain(n, assumption.D, assumption.T, objective=o["objective"])
+        gain_source = f"LMI (19), objective {o['objective']}"
+    else:
+        synthesis = verify_gain(gain, n, assumption.D, assumption.T)
+        gain_source = "user"
+        if not synthesis.admissible:
+            raise SynthesisError(
+                f"K={np.asarray(gain).tolist()} is not admissible at D={assumption.D:g}, T={assumption.T:g}: "
+                f"{synthesis.message}; it is admissible for T < {synthesis.max_uncertainty:.4g}"
+            )
+    gains = ControllerGains.build(
+        k1=o["k1"], K=synthesis.K, P=synthesis.P, damping=o["damping"], adaptation=o["adaptation"], force_gain=0.0,
+        n=n, p=plant.p, m=plant.m, interconnection=o["interconnection"],
+    )
+    beta = plant.parameter_vector()
+    if o["initial_estimates"] is None:
+        if len(beta) != len(CAR_ESTIMATE_SCALE):
+            raise InputError(f"the model has {len(beta)} unknown parameters; give initial_estimates= explicitly")
+        beta0 = beta * np.asarray(CAR_ESTIMATE_SCALE)
+    else:
+        beta0 = np.asarray(o["initial_estimates"], dtype=float)
+    with warnings.catch_warnings():
+        # the case has no force objective (λ_d = 0): λ is whatever the motion needs
+        warnings.simplefilter("ignore", ForceNotControllableWarning)
+        controller = CascadedAdaptiveController(plant, transform, reference, gains, beta0, force_reference=0.0)
+    if o["q0"] is None:
+        q0 = reference.sample(0.0).q.copy()
+        q0[1] += float(o["lateral_offset"])
+    else:
+        q0 = o["q0"]
+    initial = InitialState.build(q0, o["dq0"], n)
+    if abs(initial.q[2]) >= 0.5 * np.pi:
+        raise InputError(f"initial heading θ = {initial.q[2]:.3g} rad is outside the chained form's domain |θ| < π/2")
+    info = {
+        "scenario": f"car-like robot, {o['path']} path",
+        "gain_source": gain_source,
+        "options": {k: (np.asarray(v).tolist() if isinstance(v, (tuple, list, np.ndarray)) else v) for k, v in o.items() if k != "model"},
+        "model": plant.name,
+        "plant_parameters": dataclasses.asdict(plant.params) if dataclasses.is_dataclass(plant.params) else repr(plant.params),
+        "initial_estimates": beta0.tolist(),
+    }
+    return Case(name="car", plant=plant, controller=controller, initial=initial, synthesis=synthesis,
+                assumption=assumption, t_final=t_final, info=info)
