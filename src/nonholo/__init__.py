@@ -14,7 +14,7 @@ constrained plant.
 
 __version__ = "0.1.0"
 
-from .cases import PAPER_DEFAULTS, PAPER_GAIN, paper_case
+from .cases import CAR_DEFAULTS, PAPER_DEFAULTS, PAPER_GAIN, car_case, paper_case
 from .controllers import CascadedAdaptiveController, ControlEvaluation, ControllerGains, RealTimeController
 from .errors import (
     AssumptionError,
@@ -29,14 +29,25 @@ from .errors import (
     SynthesisError,
 )
 from .models import FullyActuatedWheeledRobot, MechanicalModel, WheeledRobot, WheeledRobotParameters
+from .models import LagrangianModel, from_lagrangian
 from .reference import CircleReference, Reference, TrajectoryReference, check_assumption1
+from .reference import ChainedReference
 from .results import SimulationResult
 from .simulation import Case, InitialState, RecordOptions, SolverOptions, ZeroOrderHold, simulate
 from .synthesis import synthesize_gain, verify_gain
 from .transforms import ChainedTransform, UnicycleChainedTransform
+from .transforms import ChainedFormCheck, SymbolicChainedTransform, check_chained_form
 
 __all__ = [
     "__version__",
+    "from_lagrangian",
+    "LagrangianModel",
+    "car_case",
+    "CAR_DEFAULTS",
+    "ChainedReference",
+    "SymbolicChainedTransform",
+    "check_chained_form",
+    "ChainedFormCheck",
     "paper_case",
     "simulate",
     "PAPER_DEFAULTS",

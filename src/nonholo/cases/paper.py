@@ -2,7 +2,7 @@
 
 Section IV-B data (interpretation of the seed, see docs/derivation.md):
 true m = I0 = 0.5, initial estimates (m̂, Î0)(0) = (0.767, 0.475), k1 = 0.1,
-K_e = diag(5, 5, 5) (ξ damping Kd = R2ᵀ K_e R2), Γ = diag(0.36, 0.36) (the
+K_e = diag(5, 5, 5) (ξ damping Kd = R2ᵀ K_e R2), Γ = 0.36 I = diag(0.36, 0.36) (the
 printed 3×3 Γ has one entry per unknown too many), K_λ = 0.36 (the printed
 K̄), λ_d = 10 N, q(0) = (3, 0, 0.5), q̇(0) = 0, q_d = (2 cos t, 2 sin t, t).
 """
@@ -42,7 +42,7 @@ PAPER_DEFAULTS: dict = {
     "objective": "min_gain",
     "T": None,
     "damping": (5.0, 5.0, 5.0),
-    "adaptation": (0.36, 0.36),
+    "adaptation": 0.36,
     "force_gain": 0.36,
     "force_feedforward": False,
     "lambda_desired": 10.0,

@@ -10,6 +10,9 @@ __all__ = ["main", "build_parser"]
 BUILTIN_MODELS = {
     "wheeled": "two-wheel robot of Section IV, q = (x, y, theta), tau = wheel torques (r = 2, lambda not assignable)",
     "wheeled-full": "the same robot with a third input along J^T (r = 3, lambda assignable)",
+    "wheeled-lagrangian": "the paper's robot derived by from_lagrangian (matches 'wheeled' to 1e-12), beta = (m, I0)",
+    "wheeled-offset": "two-wheel robot with its centre of mass d ahead of the axle (from_lagrangian), beta = (m, m d, I_c + m d^2)",
+    "car": "car-like robot, q = (x, y, theta, phi), rear drive force + steering torque, 2 constraints, 4-D chained form (from_lagrangian)",
 }
 
 
@@ -27,6 +30,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rtol", type=float, default=1e-8, help="relative tolerance of the integrator")
     p.add_argument("--atol", type=float, default=1e-10, help="absolute tolerance of the integrator")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+    c = sub.add_parser("car", help="simulate the car-like robot (4-D chained form) into an output folder")
+    c.add_argument("--out", required=True, help="output folder (created)")
+    c.add_argument("--t-final", type=float, default=20.0, help="horizon in s (default 20)")
+    c.add_argument("--path", default="sine", choices=["sine", "lane-change"], help="reference path y = f(x)")
+    c.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     sub.add_parser("models", help="list the built-in models")
     return parser
@@ -66,16 +75,31 @@ def _cmd_paper(args) -> int:
     return 0 if report.status == "success" else 1
 
 
+def _cmd_car(args) -> int:
+    from ..errors import NonholoError
+    from ..studies.car import run_car
+
+    try:
+        report = run_car(args.out, t_final=args.t_final, path=args.path, progress=None if args.quiet else _progress)
+    except NonholoError as exc:
+        sys.stderr.write(f"nonholo car: error: {exc}\n")
+        return 2
+    print(report.summary)
+    print(f"  wrote {len(report.files)} files to {report.out_dir}")
+    return 0 if report.status == "success" else 1
+
+
 def _cmd_models(args) -> int:
+    width = max(len(name) for name in BUILTIN_MODELS)
     for name, text in BUILTIN_MODELS.items():
-        print(f"{name:14s} {text}")
+        print(f"{name:{width}s}  {text}")
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``nonholo`` console script."""
     args = build_parser().parse_args(argv)
-    return {"paper": _cmd_paper, "models": _cmd_models}[args.command](args)
+    return {"paper": _cmd_paper, "car": _cmd_car, "models": _cmd_models}[args.command](args)
 
 
 if __name__ == "__main__":  # pragma: no cover

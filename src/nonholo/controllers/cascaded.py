@@ -214,8 +214,9 @@ class CascadedAdaptiveController:
         self.force_controllable = model.force_controllable(transform.from_chained(reference.sample(0.0).x))
         if not self.force_controllable:
             warnings.warn(
-                f"{model.name}: the inputs cannot act along Jᵀ (J D⁻¹ B = 0), so the constraint force λ is set by "
-                "the motion and λ_d cannot be tracked; the force loop is inactive and λ is reported as the motion imposes it",
+                f"{model.name}: with r = {model.r} inputs for n = {model.n} coordinates (rank B < n) the inputs cannot "
+                "act along Jᵀ independently of the motion, so the constraint force λ is set by the motion and λ_d "
+                "cannot be tracked; the force loop is inactive and λ is reported as the motion imposes it",
                 ForceNotControllableWarning,
                 stacklevel=2,
             )

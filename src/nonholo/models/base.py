@@ -142,15 +142,21 @@ class MechanicalModel(abc.ABC):
         return type(self)(dataclasses.replace(self.params, **changes))
 
     def force_controllable(self, q: np.ndarray) -> bool:
-        """Whether the inputs can act along Jᵀ at q, i.e. rank(J D⁻¹ B) = m.
+        """Whether λ can be assigned independently of the motion at q: rank B(q) = n.
 
-        With ``J D⁻¹ B = 0`` (e.g. the two-wheel robot) the constraint force λ
-        is fixed by the motion whatever τ is, and λ_d cannot be assigned.
+        The motion needs ``R2ᵀ B τ = w`` (n − m equations) and the force loop a
+        generalised force along Jᵀ (m more); since ``[Rᵀ; J D⁻¹]`` is
+        invertible, both can be met for every w and λ_c iff B has full row
+        rank n.  With fewer inputs λ is set by the motion: for the two-wheel
+        robot even ``J D⁻¹ B = 0``; for an off-axle centre of mass τ changes
+        λ, but only through the torques the motion already fixes.
         """
         q = np.asarray(q, dtype=float)
-        JDB = self.constraint_matrix(q) @ np.linalg.solve(self.mass_matrix(q), self.input_matrix(q))
-        scale = max(1.0, float(np.abs(JDB).max(initial=0.0)))
-        return bool(np.linalg.matrix_rank(JDB, tol=1e-9 * scale) == self.m)
+        B = self.input_matrix(q)
+        if B.shape[1] < self.n:
+            return False
+        scale = max(1.0, float(np.abs(B).max(initial=0.0)))
+        return bool(np.linalg.matrix_rank(B, tol=1e-9 * scale) == self.n)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.params!r})"

@@ -73,7 +73,7 @@ def plot_estimates(res, ax=None):
         if true is not None:
             ax.axhline(true[i], color=line.get_color(), ls="--", lw=1, label=f"true {nme}")
     ax.set_xlabel("time t [s]")
-    ax.set_ylabel("parameter (kg, kg·m²)")
+    ax.set_ylabel("parameter value (SI units)")
     ax.set_title("Adaptive parameter estimates")
     ax.grid(True, alpha=0.3)
     ax.legend()

@@ -11,6 +11,7 @@ from .base import (
     check_assumption1,
     constraint_residual,
 )
+from .chained import ChainedReference, ChainedReferenceKernels
 from .force import ConstantForce, SinusoidForce, StepForce
 
 __all__ = [
@@ -26,4 +27,6 @@ __all__ = [
     "TrajectoryReference",
     "check_assumption1",
     "constraint_residual",
+    "ChainedReference",
+    "ChainedReferenceKernels",
 ]

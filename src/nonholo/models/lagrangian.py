@@ -1,0 +1,693 @@
+"""Models of the class (1)–(2) derived from a Lagrangian with sympy.
+
+:func:`from_lagrangian` takes the kinetic and potential energy, the
+constraint matrix J(q) and the input matrix B(q) as sympy expressions and
+returns a :class:`LagrangianModel` — a :class:`~nonholo.models.KernelModel`
+with the same interface as the hand-written robot:
+
+* ``D(q) = ∂²T/∂q̇²`` (T must be a quadratic form in q̇),
+* ``C(q, q̇)`` from the Christoffel symbols of the first kind,
+  ``C_kj = Σ_i ½(∂D_kj/∂q_i + ∂D_ki/∂q_j − ∂D_ij/∂q_k) q̇_i``, so that
+  ``Ḋ − 2C`` is skew (Property 1),
+* ``G(q) = ∂V/∂q``, ``J``, ``J̇ q̇ = Σ_i (∂J/∂q_i) q̇_i q̇``, ``B``,
+* a basis ``R(q)`` of ker J (given, or built by Cramer's rule on the best
+  conditioned pivot columns, common factors removed, checked ``J R = 0``),
+* the regressor ``Y(q, q̇, q̇_r, q̈_r)`` with
+  ``D q̈_r + C q̇_r + G = Y β`` (Property 2, eq. 3 corrected), β the
+  ``unknown`` parameters in order; dynamics that are not linear in β are
+  refused, naming the offending term.
+
+The numeric code is generated once (see :mod:`nonholo.codegen`) and cached
+on disk and in-process.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import keyword
+import math
+import re
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .. import codegen
+from ..errors import InputError, ShapeError
+from .base import KernelModel, ModelKernels, validate_parameters
+
+__all__ = ["from_lagrangian", "LagrangianModel", "LagrangianSymbolic"]
+
+_KERNEL_NAMES = ModelKernels._fields
+#: Random configurations (q ∈ [−1, 1]^n, seed 0) at which D > 0 is checked.
+PD_SAMPLES = 16
+
+
+# ----------------------------------------------------------------- symbolic
+@dataclass(frozen=True)
+class LagrangianSymbolic:
+    """The symbolic quantities of a :class:`LagrangianModel` (sympy objects).
+
+    Attributes
+    ----------
+    q, dq : tuple of sympy.Symbol
+        Coordinates and velocities, length n.
+    dq_ref, ddq_ref : tuple of sympy.Symbol
+        Reference velocity and acceleration symbols of the regressor, length n.
+    parameters : tuple of sympy.Symbol
+        All parameters, in the order of ``kernel_parameters()``.
+    unknown : tuple of sympy.Symbol
+        The unknown parameters β, in order.
+    kinetic_energy, potential_energy : sympy.Expr
+    mass_matrix, coriolis_matrix : sympy.Matrix, (n, n)
+    gravity : sympy.Matrix, (n, 1)
+    input_matrix : sympy.Matrix, (n, r)
+    constraint_matrix : sympy.Matrix, (m, n)
+    constraint_drift : sympy.Matrix, (m, 1)
+        J̇(q, q̇) q̇.
+    null_space : sympy.Matrix, (n, n − m)
+    regressor : sympy.Matrix, (n, p)
+    """
+
+    q: tuple
+    dq: tuple
+    dq_ref: tuple
+    ddq_ref: tuple
+    parameters: tuple
+    unknown: tuple
+    kinetic_energy: Any
+    potential_energy: Any
+    mass_matrix: Any
+    coriolis_matrix: Any
+    gravity: Any
+    input_matrix: Any
+    constraint_matrix: Any
+    constraint_drift: Any
+    null_space: Any
+    regressor: Any
+
+
+_SYMBOLIC_FIELDS = [f.name for f in dataclasses.fields(LagrangianSymbolic)]
+
+
+# ------------------------------------------------------------------ checks
+def _symbol_list(label: str, value) -> list:
+    import sympy
+
+    if isinstance(value, sympy.MatrixBase):
+        value = list(value)
+    if isinstance(value, sympy.Basic) or not isinstance(value, (list, tuple)):
+        raise InputError(f"{label} must be a list of sympy symbols, got {type(value).__name__}; e.g. {label}=[x, y, theta]")
+    out = []
+    for i, s in enumerate(value):
+        if not isinstance(s, sympy.Symbol):
+            raise InputError(f"{label}[{i}] = {s!r} is not a sympy Symbol; pass plain symbols (sympy.symbols('x y theta'))")
+        out.append(s)
+    dup = sorted({str(s) for s in out if out.count(s) > 1})
+    if dup:
+        raise InputError(f"{label} lists {dup} more than once; every coordinate must appear exactly once")
+    return out
+
+
+def _matrix(label: str, value, shape_hint: str):
+    import sympy
+
+    try:
+        M = sympy.Matrix(value)
+    except Exception as exc:
+        raise InputError(f"{label} must be a sympy Matrix {shape_hint}, got {type(value).__name__} ({exc})") from None
+    return M
+
+
+def _free(expr) -> set:
+    return set(expr.free_symbols) if hasattr(expr, "free_symbols") else set()
+
+
+def _short(expr, limit: int = 100) -> str:
+    s = str(expr)
+    return s if len(s) <= limit else s[: limit - 3] + "..."
+
+
+def _fresh(name: str, taken: set) -> str:
+    while name in taken:
+        name += "_"
+    taken.add(name)
+    return name
+
+
+def _class_name(name: str) -> str:
+    parts = re.split(r"[^0-9A-Za-z]+", name)
+    base = "".join(p[:1].upper() + p[1:] for p in parts if p) or "Lagrangian"
+    if base[0].isdigit():
+        base = "M" + base
+    return base
+
+
+def _simp(e):
+    import sympy
+
+    e = sympy.sympify(e)
+    if e.is_number or e.is_Symbol:
+        return e
+    try:
+        return sympy.simplify(e) if sympy.count_ops(e) < 400 else sympy.expand(e)
+    except Exception:  # pragma: no cover - simplify is a heuristic
+        return sympy.expand(e)
+
+
+def _numeric(exprs, args, values):
+    """A numpy function of the q symbols with the parameter values substituted."""
+    import sympy
+
+    fn = sympy.lambdify(args, sympy.Matrix(exprs).xreplace(values), "numpy")
+    return lambda *a: np.array(fn(*a), dtype=float)
+
+
+# ------------------------------------------------------------- null space
+def _common_factor_free(col):
+    """Divide a column by the product of factors common to all its nonzero entries."""
+    import sympy
+
+    entries = [_simp(e) for e in col]
+    nonzero = [e for e in entries if e != 0]
+    if not nonzero:
+        return sympy.Matrix(entries)
+    common = None
+    for e in nonzero:
+        f = sympy.factor(e)
+        coeff, factors = f.as_coeff_mul()
+        bag: dict = {}
+        if coeff.is_Rational and coeff != 1:
+            bag[abs(coeff)] = 1
+        for fac in factors:
+            base, exp = fac.as_base_exp()
+            if exp.is_Integer and exp > 0:
+                bag[base] = bag.get(base, 0) + int(exp)
+        common = bag if common is None else {b: min(k, bag[b]) for b, k in common.items() if b in bag}
+    divisor = sympy.Integer(1)
+    for b, k in (common or {}).items():
+        divisor *= b**k
+    out = [_simp(e / divisor) for e in entries]
+    return sympy.Matrix(out)
+
+
+def _build_null_space(J, q, params, rng):
+    """A basis of ker J by Cramer's rule on the best-conditioned pivot columns."""
+    import sympy
+
+    m, n = J.shape
+    ones = {s: 1.0 for s in params}
+    samples = rng.uniform(-1.0, 1.0, (24, n))
+    best, best_score = None, -1.0
+    for piv in itertools.combinations(range(n), m):
+        JP = J[:, list(piv)]
+        det = _simp(JP.det())
+        if det == 0:
+            continue
+        adj = JP.adjugate()
+        cols = []
+        for f in (j for j in range(n) if j not in piv):
+            xp = -(adj * J[:, f])
+            col = sympy.zeros(n, 1)
+            for k, i in enumerate(piv):
+                col[i] = xp[k]
+            col[f] = det
+            col = _common_factor_free(col)
+            if col[f].could_extract_minus_sign():
+                col = -col
+            cols.append(col)
+        R = sympy.Matrix.hstack(*cols)
+        fn = _numeric(R, q, ones)
+        score = math.inf
+        for qs in samples:
+            try:
+                s = np.linalg.svd(fn(*qs), compute_uv=False)
+            except Exception:
+                score = 0.0
+                break
+            if not np.all(np.isfinite(s)):
+                score = 0.0
+                break
+            score = min(score, float(s[-1] / max(1.0, s[0])))
+        if score > best_score * (1 + 1e-9):
+            best, best_score = R, score
+    if best is None:
+        raise InputError(
+            f"constraints J(q) = {_short(J)} has rank < {m} everywhere: the constraints are dependent; remove redundant rows"
+        )
+    return best
+
+
+def _check_null_space(R, J, q, values, rng, given: bool):
+    import sympy
+
+    m, n = J.shape
+    JR = (J * R).applyfunc(_simp)
+    if JR != sympy.zeros(m, n - m):
+        f = _numeric(JR, q, values)
+        worst = max(float(np.abs(f(*rng.uniform(-1, 1, n))).max()) for _ in range(16))
+        if worst > 1e-9:
+            what = "null_space" if given else "the computed null space"
+            raise InputError(f"{what} R(q) does not satisfy J(q) R(q) = 0: J R = {_short(JR)} (max |J R| = {worst:.3g} at random states); "
+                             "give a matrix whose columns are admissible velocities")
+    f = _numeric(R, q, values)
+    deficient = 0
+    for _ in range(16):
+        s = np.linalg.svd(f(*rng.uniform(-1, 1, n)), compute_uv=False)
+        if s[-1] <= 1e-10 * max(1.0, s[0]):
+            deficient += 1
+    if deficient > 8:
+        raise InputError(f"null_space R(q) has rank < {n - m} at most random states; its columns must be independent")
+
+
+# -------------------------------------------------------------- derivation
+def _derive(q, dq, T, V, J, B, params, unknown, R_user, values) -> dict:
+    import sympy
+
+    n = len(q)
+    m = J.shape[0]
+    qv, dqv = sympy.Matrix(q), sympy.Matrix(dq)
+    rng = np.random.default_rng(0)
+
+    D = sympy.hessian(T, dq).applyfunc(_simp)
+    if _free(D) & set(dq):
+        raise InputError(
+            f"kinetic_energy is not quadratic in the velocities: ∂²T/∂q̇² = {_short(D)} still depends on {sorted(map(str, _free(D) & set(dq)))}; "
+            "the class (1) needs T = ½ q̇ᵀ D(q) q̇"
+        )
+    rest = _simp(T - (dqv.T * D * dqv)[0, 0] / 2)
+    if rest != 0:
+        raise InputError(
+            f"kinetic_energy has terms that are not quadratic in the velocities (T − ½ q̇ᵀ D q̇ = {_short(rest)}); "
+            "the class (1) needs T = ½ q̇ᵀ D(q) q̇ (no linear or constant terms in q̇)"
+        )
+    dD = [D.diff(qi) for qi in q]
+    C = sympy.zeros(n, n)
+    for k in range(n):
+        for j in range(n):
+            C[k, j] = _simp(sum(sympy.Rational(1, 2) * (dD[i][k, j] + dD[j][k, i] - dD[k][i, j]) * dq[i] for i in range(n)))
+    G = sympy.Matrix([_simp(sympy.diff(V, qi)) for qi in q])
+    Jdot = sum((J.diff(q[i]) * dq[i] for i in range(n)), sympy.zeros(*J.shape))
+    drift = (Jdot * dqv).applyfunc(_simp)
+    if R_user is None:
+        R = _build_null_space(J, q, params, rng)
+        _check_null_space(R, J, q, values, rng, given=False)
+    else:
+        R = R_user.applyfunc(_simp)
+        _check_null_space(R, J, q, values, rng, given=True)
+
+    taken = {str(s) for s in _free(T) | _free(V) | _free(J) | _free(B) | set(q) | set(dq) | set(params)}
+    dq_ref = tuple(sympy.Symbol(_fresh(f"{s.name}_dot_r", taken)) for s in q)
+    ddq_ref = tuple(sympy.Symbol(_fresh(f"{s.name}_ddot_r", taken)) for s in q)
+    E = D * sympy.Matrix(ddq_ref) + C * sympy.Matrix(dq_ref) + G
+    beta = list(unknown)
+    zero = {b: 0 for b in beta}
+    names = [str(s) for s in q]
+    Y = sympy.zeros(n, len(beta))
+    for i in range(n):
+        Ei = sympy.expand(E[i])
+        terms = sympy.Add.make_args(Ei)
+        for a, b in itertools.combinations_with_replacement(beta, 2):
+            if _simp(sympy.diff(Ei, a, b)) != 0:
+                bad = [t for t in terms if sympy.diff(t, a, b) != 0]
+                shown = ", ".join(_short(t, 60) for t in bad[:3]) or _short(Ei)
+                raise InputError(
+                    f"the dynamics are not linear in the unknown parameters {[str(s) for s in beta]}: row {i} ({names[i]}) of "
+                    f"D q̈_r + C q̇_r + G contains {shown}, which is nonlinear in {sorted({str(a), str(b)})}. "
+                    "The adaptive law needs D q̈_r + C q̇_r + G = Y β; introduce a new symbol for the combination "
+                    "(e.g. mass times length, or an inertia about a fixed point) and list it in unknown="
+                )
+        indep = _simp(Ei.xreplace(zero))
+        if indep != 0:
+            bad = [t for t in sympy.Add.make_args(sympy.expand(indep))]
+            involved = sorted({str(s) for t in bad for s in t.free_symbols if s in set(params)})
+            hint = (
+                f"add {involved} to unknown= (they are then estimated too)" if involved
+                else "make its coefficient a parameter symbol and add it to unknown="
+            )
+            raise InputError(
+                f"row {i} ({names[i]}) of D q̈_r + C q̇_r + G contains {', '.join(_short(t, 60) for t in bad[:3])}, "
+                f"a term independent of all unknown parameters {[str(s) for s in beta]}, so it cannot be written as Y β; {hint}"
+            )
+        for j, b in enumerate(beta):
+            Y[i, j] = _simp(sympy.diff(Ei, b).xreplace(zero))
+    return {
+        "q": tuple(q), "dq": tuple(dq), "dq_ref": dq_ref, "ddq_ref": ddq_ref, "parameters": tuple(params),
+        "unknown": tuple(unknown), "kinetic_energy": T, "potential_energy": V, "mass_matrix": D,
+        "coriolis_matrix": C, "gravity": G, "input_matrix": B, "constraint_matrix": J, "constraint_drift": drift,
+        "null_space": R, "regressor": Y,
+    }
+
+
+def _build_source(key: str, sym: dict) -> str:
+    import sympy
+
+    q, dq, dqr, ddqr, params = sym["q"], sym["dq"], sym["dq_ref"], sym["ddq_ref"], sym["parameters"]
+    K = codegen.KernelSpec
+    specs = [
+        K("mass_matrix", (("q", q),), sym["mass_matrix"]),
+        K("coriolis_matrix", (("q", q), ("dq", dq)), sym["coriolis_matrix"]),
+        K("gravity", (("q", q),), sym["gravity"], vector=True),
+        K("input_matrix", (("q", q),), sym["input_matrix"]),
+        K("constraint_matrix", (("q", q),), sym["constraint_matrix"]),
+        K("constraint_drift", (("q", q), ("dq", dq)), sym["constraint_drift"], vector=True),
+        K("null_space", (("q", q),), sym["null_space"]),
+        K("regressor", (("q", q), ("dq", dq), ("dq_ref", dqr), ("ddq_ref", ddqr)), sym["regressor"]),
+    ]
+    meta = {
+        "kind": "lagrangian",
+        "n": len(q),
+        "m": int(sym["constraint_matrix"].shape[0]),
+        "r": int(sym["input_matrix"].shape[1]),
+        "coordinate_names": [str(s) for s in q],
+        "parameter_fields": [str(s) for s in params],
+        "unknown": [str(s) for s in sym["unknown"]],
+        "symbolic": {k: sympy.srepr(sympy.ImmutableMatrix(v) if isinstance(v, sympy.MatrixBase) else v) for k, v in sym.items()},
+    }
+    return codegen.generate_source(key, specs, params, meta)
+
+
+# ------------------------------------------------------------------ model
+class LagrangianModel(KernelModel):
+    """Base class of the models made by :func:`from_lagrangian`.
+
+    Each call of :func:`from_lagrangian` with a new structure creates a
+    subclass carrying the generated kernels, its frozen parameter dataclass
+    ``Parameters`` (one float field per parameter symbol, SI units) and the
+    default values.  Instances are immutable; :meth:`replace` changes values.
+
+    Parameters
+    ----------
+    params : Parameters, optional
+        Parameter values; defaults to the values given to :func:`from_lagrangian`.
+
+    Attributes
+    ----------
+    Parameters : type
+        The generated frozen dataclass.
+    parameter_names : tuple of str
+        The unknown parameters β (what the controller adapts).
+    all_parameter_names : tuple of str
+        Every parameter, in the order of :meth:`kernel_parameters`.
+    """
+
+    Parameters: type
+    all_parameter_names: tuple[str, ...] = ()
+    _defaults: dict = {}
+    _unknown_index: tuple[int, ...] = ()
+    _module: Any = None
+    _spec: dict = {}
+
+    def __init__(self, params=None) -> None:
+        cls = type(self)
+        if cls is LagrangianModel:
+            raise TypeError("LagrangianModel is a base class; build a model with nonholo.from_lagrangian(...)")
+        self.params = params if params is not None else cls.Parameters(**cls._defaults)
+        if not isinstance(self.params, cls.Parameters):
+            raise TypeError(f"params must be {cls.Parameters.__name__}, got {type(self.params).__name__}")
+        self._check_positive_definite()
+
+    def _check_positive_definite(self) -> None:
+        rng = np.random.default_rng(0)
+        for q in rng.uniform(-1.0, 1.0, (PD_SAMPLES, self.n)):
+            D = self.mass_matrix(q)
+            if not np.all(np.isfinite(D)):
+                raise InputError(f"{self.name}: the mass matrix D(q) is not finite at q = {np.round(q, 4).tolist()} with {self.params}")
+            ev = np.linalg.eigvalsh(0.5 * (D + D.T))
+            if ev[0] <= 1e-10 * max(1.0, abs(ev[-1])):
+                raise InputError(
+                    f"{self.name}: the mass matrix D(q) = ∂²T/∂q̇² is not positive definite at q = {np.round(q, 4).tolist()} "
+                    f"with {self.params} (eigenvalues {np.round(ev, 6).tolist()}); D is singular or indefinite. Every "
+                    "velocity must carry kinetic energy: check that T has a term for each coordinate and that masses "
+                    "and inertias are positive"
+                )
+
+    def kernel_parameters(self) -> np.ndarray:
+        """All parameter values, ordered as ``all_parameter_names``."""
+        return np.array([getattr(self.params, f) for f in self.all_parameter_names], dtype=float)
+
+    def parameter_vector(self) -> np.ndarray:
+        """The true values of the unknown parameters β, ordered as ``parameter_names``."""
+        return self._kp()[list(self._unknown_index)].copy()
+
+    @property
+    def symbolic(self) -> LagrangianSymbolic:
+        """The sympy expressions the kernels were generated from."""
+        cls = type(self)
+        cached = cls.__dict__.get("_symbolic_cache")
+        if cached is None:
+            import sympy
+
+            meta = codegen.metadata(cls._module)["symbolic"]
+            values = {}
+            for k in _SYMBOLIC_FIELDS:
+                v = sympy.sympify(meta[k])
+                values[k] = sympy.Matrix(v) if isinstance(v, sympy.MatrixBase) else v
+            cached = LagrangianSymbolic(**values)
+            cls._symbolic_cache = cached
+        return cached
+
+    def __eq__(self, other: object) -> bool:
+        return type(other) is type(self) and other.params == self.params  # type: ignore[attr-defined]
+
+    def __hash__(self) -> int:
+        return hash((type(self), self.params))
+
+    def __reduce__(self):
+        cls = type(self)
+        return (_rebuild, (cls._spec, dataclasses.asdict(self.params)))
+
+
+def _rebuild(spec: dict, values: dict) -> LagrangianModel:
+    spec = dict(spec)
+    params = spec.pop("parameters")
+    return from_lagrangian(parameters={s: values[str(s)] for s in params}, **spec)
+
+
+_CLASSES: dict = {}
+
+
+def _model_class(key: str, module, meta: dict, name: str, input_names: tuple, defaults: dict, spec: dict) -> type:
+    ck = (key, name, input_names, tuple(defaults.items()))
+    cls = _CLASSES.get(ck)
+    if cls is not None:
+        return cls
+    fields = meta["parameter_fields"]
+    cname = _class_name(name)
+
+    def __post_init__(self) -> None:
+        validate_parameters(self)
+
+    Parameters = dataclasses.make_dataclass(
+        f"{cname}Parameters", [(f, float) for f in fields], frozen=True, namespace={"__post_init__": __post_init__,
+        "__doc__": f"Parameters of the {name} model (SI units): {', '.join(fields)}."},
+    )
+    Parameters.__module__ = __name__
+    kernels = ModelKernels(**{k: getattr(module, k) for k in _KERNEL_NAMES})
+    unknown = meta["unknown"]
+    attrs = {
+        "__doc__": f"{name}: model generated by nonholo.from_lagrangian; q = ({', '.join(meta['coordinate_names'])}), β = ({', '.join(unknown)}).",
+        "__module__": __name__,
+        "n": meta["n"],
+        "m": meta["m"],
+        "r": meta["r"],
+        "name": name,
+        "coordinate_names": tuple(meta["coordinate_names"]),
+        "input_names": input_names,
+        "parameter_names": tuple(unknown),
+        "all_parameter_names": tuple(fields),
+        "kernels": kernels,
+        "Parameters": Parameters,
+        "_defaults": dict(defaults),
+        "_unknown_index": tuple(fields.index(u) for u in unknown),
+        "_module": module,
+        "_spec": spec,
+        "key": key,
+    }
+    cls = type(f"{cname}Model", (LagrangianModel,), attrs)
+    _CLASSES[ck] = cls
+    return cls
+
+
+# -------------------------------------------------------------- public API
+def from_lagrangian(
+    *,
+    q: Sequence,
+    dq: Sequence,
+    kinetic_energy,
+    constraints,
+    input_matrix,
+    parameters: Mapping,
+    unknown: Sequence,
+    potential_energy=0,
+    null_space=None,
+    name: str = "lagrangian",
+    input_names: Sequence[str] | None = None,
+) -> LagrangianModel:
+    """A model of the class (1)–(2) from its Lagrangian (sympy).
+
+    Parameters
+    ----------
+    q, dq : sequence of sympy.Symbol, length n
+        Generalised coordinates and their velocities (distinct symbols).
+    kinetic_energy : sympy.Expr
+        T(q, q̇) = ½ q̇ᵀ D(q) q̇, in J; may involve parameter symbols.
+    constraints : sympy.Matrix, shape (m, n), 1 ≤ m < n
+        J(q) of the constraint J(q) q̇ = 0 (one row per constraint).
+    input_matrix : sympy.Matrix, shape (n, r)
+        B(q): the generalised force of the inputs τ is B τ.
+    parameters : mapping sympy.Symbol -> float
+        Every parameter symbol with its true value (SI units); the order is
+        that of :meth:`LagrangianModel.kernel_parameters`.
+    unknown : sequence of sympy.Symbol
+        The parameters β the controller adapts (a subset of ``parameters``);
+        D q̈_r + C q̇_r + G must be linear in them, with no other term.
+    potential_energy : sympy.Expr, default 0
+        V(q), in J.
+    null_space : sympy.Matrix, shape (n, n − m), optional
+        A basis R(q) of ker J; computed symbolically when omitted.
+    name : str
+        Model name (reports, class name).
+    input_names : sequence of str, optional
+        Names of τ; default ``tau_1 … tau_r``.
+
+    Returns
+    -------
+    LagrangianModel
+        With ``parameter_names`` (unknowns), ``coordinate_names``,
+        ``input_names``, ``name``, ``kernel_parameters()``,
+        ``parameter_vector()``, ``replace(**values)`` and ``symbolic``.
+
+    Raises
+    ------
+    InputError
+        Ill-posed input: q/dq of different lengths or not symbols, symbols
+        without a value (listed), non-finite values, unknown parameters not
+        in ``parameters``, T not quadratic in q̇, dynamics not linear in the
+        unknowns (the term is named), a term independent of all unknowns,
+        D not positive definite at random states, a null space with J R ≠ 0.
+    ShapeError
+        ``constraints`` not m × n with 1 ≤ m < n, ``input_matrix`` not n × r,
+        ``null_space`` not n × (n − m).
+
+    Examples
+    --------
+    >>> x, y, th, dx, dy, dth, m, I0 = sympy.symbols("x y theta dx dy dtheta m I0")  # doctest: +SKIP
+    >>> model = from_lagrangian(q=[x, y, th], dq=[dx, dy, dth],               # doctest: +SKIP
+    ...     kinetic_energy=(m * (dx**2 + dy**2) + I0 * dth**2) / 2,
+    ...     constraints=sympy.Matrix([[sympy.cos(th), sympy.sin(th), 0]]),
+    ...     input_matrix=B, parameters={m: 0.5, I0: 0.5}, unknown=[m, I0])
+    """
+    import sympy
+
+    qs = _symbol_list("q", q)
+    dqs = _symbol_list("dq", dq)
+    n = len(qs)
+    if n < 2:
+        raise InputError(f"q has {n} coordinate(s); a nonholonomic system needs at least 2 (n ≥ 3 for a chained form)")
+    if len(dqs) != n:
+        raise InputError(f"q has {n} symbols but dq has {len(dqs)}; give one velocity symbol per coordinate, in the same order")
+    both = sorted(str(s) for s in set(qs) & set(dqs))
+    if both:
+        raise InputError(f"symbols {both} appear in both q and dq; velocities need their own symbols (e.g. dx for x)")
+    if not isinstance(parameters, Mapping):
+        raise InputError(f"parameters must be a dict {{symbol: value}}, got {type(parameters).__name__}")
+    params: list = []
+    values: dict = {}
+    for s, v in parameters.items():
+        if not isinstance(s, sympy.Symbol):
+            raise InputError(f"parameter key {s!r} is not a sympy Symbol; use the symbols of the expressions as keys")
+        if s in set(qs) | set(dqs):
+            raise InputError(f"{s} is a coordinate or velocity and cannot also be a parameter")
+        if not (s.name.isidentifier() and not keyword.iskeyword(s.name)) or s.name.startswith("_"):
+            raise InputError(f"parameter name {s.name!r} is not a valid field name; use a Python identifier without a leading underscore (e.g. 'I_c')")
+        try:
+            fv = float(v)
+        except (TypeError, ValueError):
+            raise InputError(f"parameter {s} = {v!r} is not a number; give its true value in SI units") from None
+        if not math.isfinite(fv):
+            raise InputError(f"parameter {s} = {v!r} is not finite; give a finite value in SI units")
+        params.append(s)
+        values[s] = fv
+    names = [s.name for s in params]
+    dup = sorted({nm for nm in names if names.count(nm) > 1})
+    if dup:
+        raise InputError(f"parameters has several symbols named {dup} (different assumptions?); parameter names must be unique")
+    if not isinstance(unknown, (list, tuple)) or not unknown:
+        raise InputError("unknown must be a non-empty list of parameter symbols (the inertial parameters the controller adapts)")
+    unk = _symbol_list("unknown", list(unknown))
+    missing_u = sorted(str(s) for s in unk if s not in values)
+    if missing_u:
+        raise InputError(f"unknown parameters {missing_u} are not in parameters; give each a true value in parameters={{...}}")
+
+    T = sympy.sympify(kinetic_energy)
+    V = sympy.sympify(potential_energy)
+    J = _matrix("constraints", constraints, "(m × n)")
+    B = _matrix("input_matrix", input_matrix, "(n × r)")
+    m = J.shape[0]
+    if J.shape[1] != n or not 1 <= m < n:
+        raise ShapeError(
+            f"constraints has shape {J.shape}, expected (m, {n}) with 1 ≤ m < {n} (one row per constraint J(q) q̇ = 0); "
+            "for a single constraint pass a 1×n row, e.g. sympy.Matrix([[cos(theta), sin(theta), 0]])"
+        )
+    if B.shape[0] != n or B.shape[1] < 1:
+        raise ShapeError(f"input_matrix has shape {B.shape}, expected ({n}, r) with r ≥ 1 (one column per input)")
+    R_user = None
+    if null_space is not None:
+        R_user = _matrix("null_space", null_space, f"({n} × {n - m})")
+        if R_user.shape != (n, n - m):
+            raise ShapeError(f"null_space has shape {R_user.shape}, expected ({n}, {n - m}): one column per independent velocity")
+
+    known = set(qs) | set(dqs) | set(params)
+    config = set(qs) | set(params)
+    problems = []
+    for label, expr, allowed in (
+        ("kinetic_energy", T, known),
+        ("potential_energy", V, config),
+        ("constraints", J, config),
+        ("input_matrix", B, config),
+        ("null_space", R_user, config),
+    ):
+        if expr is None:
+            continue
+        extra = _free(expr) - allowed
+        if extra:
+            vel = sorted(str(s) for s in extra & set(dqs))
+            other = sorted(str(s) for s in extra - set(dqs))
+            if other:
+                problems.append(f"{label} uses {other}, which have no value: add them to parameters={{symbol: value}} (or to q/dq if they are coordinates)")
+            if vel:
+                problems.append(f"{label} depends on the velocities {vel}; it must be a function of q (and parameters) only")
+    for label, expr in (("constraints", J), ("input_matrix", B), ("null_space", R_user)):
+        if expr is not None and _free(expr) & set(unk):
+            problems.append(
+                f"{label} depends on unknown parameters {sorted(str(s) for s in _free(expr) & set(unk))}; "
+                "the adaptive law assumes known kinematics and actuation, so only inertial parameters may be unknown"
+            )
+    if problems:
+        raise InputError("from_lagrangian: " + "; ".join(problems))
+    if input_names is None:
+        input_names = tuple(f"tau_{i + 1}" for i in range(B.shape[1]))
+    else:
+        input_names = tuple(str(s) for s in input_names)
+        if len(input_names) != B.shape[1]:
+            raise InputError(f"input_names has {len(input_names)} names for {B.shape[1]} inputs")
+
+    Jm = sympy.ImmutableMatrix(J)
+    Bm = sympy.ImmutableMatrix(B)
+    Rm = None if R_user is None else sympy.ImmutableMatrix(R_user)
+    key = codegen.canonical_key("lagrangian", tuple(qs), tuple(dqs), T, V, Jm, Bm, tuple(params), tuple(unk), Rm)
+
+    def build() -> str:
+        sym = _derive(qs, dqs, T, V, sympy.Matrix(J), sympy.Matrix(B), params, unk, None if R_user is None else sympy.Matrix(R_user), values)
+        return _build_source(key, sym)
+
+    module = codegen.load_kernels("lagrangian", key, build)
+    meta = codegen.metadata(module)
+    spec = {"q": tuple(qs), "dq": tuple(dqs), "kinetic_energy": T, "potential_energy": V, "constraints": Jm,
+            "input_matrix": Bm, "parameters": tuple(params), "unknown": tuple(unk), "null_space": Rm,
+            "name": name, "input_names": input_names}
+    defaults = {str(s): values[s] for s in params}
+    cls = _model_class(key, module, meta, name, input_names, defaults, spec)
+    return cls()

@@ -1,0 +1,103 @@
+"""The car-like robot study: simulate :func:`nonholo.car_case`, write figures, CSV and metrics."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..cases.car import car_case
+from ..results.io import atomic_write_text
+from ..simulation.options import SolverOptions
+from ..simulation.simulate import simulate
+from .paper import write_case_outputs
+
+__all__ = ["CarReport", "run_car", "car_figures"]
+
+
+def car_figures() -> tuple:
+    """(file stem, plot function) of every figure ``nonholo car`` writes (imports matplotlib)."""
+    from ..plotting.figures import (
+        plot_chained_states,
+        plot_configuration,
+        plot_estimates,
+        plot_lyapunov,
+        plot_path,
+        plot_torques,
+        plot_tracking_errors,
+    )
+
+    return (
+        ("tracking_errors", plot_tracking_errors),
+        ("chained_states", plot_chained_states),
+        ("estimates", plot_estimates),
+        ("path", plot_path),
+        ("configuration", plot_configuration),
+        ("torques", plot_torques),
+        ("lyapunov", plot_lyapunov),
+    )
+
+
+@dataclass(frozen=True)
+class CarReport:
+    """What :func:`run_car` produced."""
+
+    out_dir: Path
+    metrics: dict
+    files: tuple[Path, ...]
+    summary: str
+    status: str
+
+
+def run_car(out_dir, *, t_final: float = 20.0, path: str = "sine", solver: SolverOptions = SolverOptions(), progress=None, **overrides) -> CarReport:
+    """Simulate the car case and write its figures, time series, metrics and summary into ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : path
+        Output folder (created).
+    t_final : float
+        Horizon, s.
+    path : {"sine", "lane-change"}
+        Reference path.
+    solver : SolverOptions
+        Integrator options.
+    progress : callable (t, t_final), optional
+        Progress callback.
+    **overrides
+        Passed to :func:`nonholo.car_case`.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    case = car_case(t_final=t_final, path=path, **overrides)
+    result = simulate(case, t_final, solver=solver, progress=progress)
+    metrics = result.metrics()
+    metrics["synthesis"] = case.synthesis.to_dict()
+    metrics["gain_source"] = case.info["gain_source"]
+    metrics["path"] = path
+    metrics["initial_estimates"] = case.info["initial_estimates"]
+    files = write_case_outputs(out, case, result, metrics, figures=car_figures())
+    summary = _summary(metrics)
+    files.append(atomic_write_text(out / "summary.txt", summary + "\n"))
+    return CarReport(out_dir=out, metrics=metrics, files=tuple(files), summary=summary, status=result.status)
+
+
+def _fmt(v, spec=".4g"):
+    return "n/a" if v is None else format(v, spec)
+
+
+def _summary(m: dict) -> str:
+    K = np.asarray(m["K"]).ravel()
+    return "\n".join([
+        f"nonholo car: car-like robot (n = 4, chained form), {m['path']} path, t_final = {_fmt(m['t_final'])} s — "
+        f"status {m['status']} ({m['message']})",
+        f"  gain K = [{', '.join(f'{k:.4f}' for k in K)}] ({m['gain_source']}), D = {m['D']:g}, T = {m['T']:g}, "
+        f"||F(sI-A-BK)^-1 E||_inf = {m['hinf_norm']:.4f}, k1 = {m['k1']:g}",
+        f"  final position error {_fmt(m['final_position_error'], '.3e')} m, heading error {_fmt(m['final_heading_error'], '.3e')} rad, "
+        f"||y|| {_fmt(m['final_chained_error'], '.3e')}, settling time (0.02 m) {_fmt(m['settling_time'])} s",
+        f"  estimates {', '.join(f'{n}={v:.4f}' for n, v in zip(m['parameter_names'], m['estimates']))} "
+        f"(true {', '.join(f'{v:g}' for v in m['true_parameters'])}); peak |input| {_fmt(m['peak_torque'])}",
+        f"  V: {_fmt(m['V_initial'])} -> {_fmt(m['V_final'])} (largest increase {_fmt(m['V_max_increase'], '.2e')}); "
+        f"max |J q'| {_fmt(m['max_constraint_residual'], '.2e')}",
+    ])
