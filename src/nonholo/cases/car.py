@@ -20,14 +20,13 @@ import warnings
 import numpy as np
 
 from ..controllers.cascaded import CascadedAdaptiveController, ControllerGains
-from ..errors import ForceNotControllableWarning, InputError, SynthesisError
-from ..models.base import MechanicalModel
+from ..errors import ForceNotControllableWarning, InputError
 from ..models.library import CAR_PARAMETERS, car_robot
-from ..reference.base import check_assumption1, constraint_residual
+from ..reference.base import check_assumption1
 from ..reference.chained import ChainedReference
 from ..simulation.case import Case, InitialState
-from ..synthesis import synthesize_gain, verify_gain
 from ..transforms.car import car_chained_transform
+from ._common import check_plant, check_reference_constraint, merge_options, resolve_gain
 
 __all__ = ["car_case", "CAR_DEFAULTS", "CAR_PATHS", "CAR_ESTIMATE_SCALE"]
 
@@ -86,18 +85,11 @@ def car_case(**overrides) -> Case:
     SynthesisError
         If a user-given K is not admissible for the case's D and T.
     """
-    unknown = sorted(set(overrides) - set(CAR_DEFAULTS))
-    if unknown:
-        raise InputError(f"unknown car_case option(s) {unknown}; valid options are {sorted(CAR_DEFAULTS)}")
-    o = {**CAR_DEFAULTS, **overrides}
+    o = merge_options("car_case", CAR_DEFAULTS, overrides)
     if o["path"] not in CAR_PATHS:
         raise InputError(f"path={o['path']!r}; expected one of {list(CAR_PATHS)}")
     if o["model"] is not None:
-        plant = o["model"]
-        if not isinstance(plant, MechanicalModel):
-            raise InputError(f"model must be a nonholo MechanicalModel, got {type(plant).__name__}")
-        if plant.n != 4:
-            raise InputError(f"model has n={plant.n} coordinates; the car case needs q = (x, y, theta, phi)")
+        plant = check_plant(o["model"], 4, "(x, y, θ, φ)")
     else:
         plant = car_robot(m=o["m"], a=o["a"], I_c=o["I_c"], I_phi=o["I_phi"], ell=o["ell"])
     transform = car_chained_transform(o["ell"])
@@ -107,28 +99,12 @@ def car_case(**overrides) -> Case:
         reference = ChainedReference.lane_change(transform, width=o["lane_width"], length=o["lane_length"],
                                                  position=o["lane_position"], speed=o["speed"])
     t_final = float(o["t_final"])
-    residual = constraint_residual(reference, plant, t_final, samples=201)
-    if residual > 1e-9:
-        raise InputError(f"the reference violates the model's constraints (2): max |J q̇_d| = {residual:.3g}; "
-                         "is the model's wheelbase the case's ell?")
+    check_reference_constraint(reference, plant, t_final, samples=201, hint="; is the model's wheelbase the case's ell?")
     T = o["T"] if o["T"] is not None else 0.5 * abs(o["speed"])
     assumption = check_assumption1(reference, t_final, T=T, samples=401)
     n = transform.n
 
-    gain = o["gain"]
-    if isinstance(gain, str):
-        if gain != "lmi":
-            raise InputError(f"gain={gain!r}; expected 'lmi' or an array K of shape ({n - 1},)")
-        synthesis = synthesize_gain(n, assumption.D, assumption.T, objective=o["objective"])
-        gain_source = f"LMI (19), objective {o['objective']}"
-    else:
-        synthesis = verify_gain(gain, n, assumption.D, assumption.T)
-        gain_source = "user"
-        if not synthesis.admissible:
-            raise SynthesisError(
-                f"K={np.asarray(gain).tolist()} is not admissible at D={assumption.D:g}, T={assumption.T:g}: "
-                f"{synthesis.message}; it is admissible for T < {synthesis.max_uncertainty:.4g}"
-            )
+    synthesis, gain_source = resolve_gain(o["gain"], n, assumption, o["objective"])
     gains = ControllerGains.build(
         k1=o["k1"], K=synthesis.K, P=synthesis.P, damping=o["damping"], adaptation=o["adaptation"], force_gain=0.0,
         n=n, p=plant.p, m=plant.m, interconnection=o["interconnection"],

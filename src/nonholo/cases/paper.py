@@ -15,13 +15,12 @@ import warnings
 import numpy as np
 
 from ..controllers.cascaded import CascadedAdaptiveController, ControllerGains
-from ..errors import InputError, SynthesisError
-from ..models.base import MechanicalModel
+from ..errors import InputError
 from ..models.wheeled import FullyActuatedWheeledRobot, WheeledRobot, WheeledRobotParameters
-from ..reference.base import CircleReference, check_assumption1, constraint_residual
+from ..reference.base import CircleReference, check_assumption1
 from ..simulation.case import Case, InitialState
-from ..synthesis import synthesize_gain, verify_gain
 from ..transforms.unicycle import UnicycleChainedTransform
+from ._common import check_plant, check_reference_constraint, merge_options, resolve_gain
 
 __all__ = ["paper_case", "PAPER_GAIN", "PAPER_DEFAULTS"]
 
@@ -92,50 +91,24 @@ def paper_case(**overrides) -> Case:
     SynthesisError
         If a user-given K is not admissible for the case's D and T.
     """
-    unknown = sorted(set(overrides) - set(PAPER_DEFAULTS))
-    if unknown:
-        raise InputError(f"unknown paper_case option(s) {unknown}; valid options are {sorted(PAPER_DEFAULTS)}")
-    o = {**PAPER_DEFAULTS, **overrides}
+    o = merge_options("paper_case", PAPER_DEFAULTS, overrides)
     if o["actuation"] not in ("wheels", "full"):
         raise InputError(f"actuation={o['actuation']!r}; expected 'wheels' (two wheel torques) or 'full' (adds a force along Jᵀ)")
 
     if o["model"] is not None:
-        plant = o["model"]
-        if not isinstance(plant, MechanicalModel):
-            raise InputError(f"model must be a nonholo MechanicalModel, got {type(plant).__name__}")
+        plant = check_plant(o["model"], 3, "(x, y, θ)")
     else:
         params = WheeledRobotParameters(m=o["m"], I0=o["I0"], r=o["r"], L=o["L"])
         plant = (FullyActuatedWheeledRobot if o["actuation"] == "full" else WheeledRobot)(params)
     transform = UnicycleChainedTransform()
-    if plant.n != transform.n:
-        raise InputError(f"model has n={plant.n} coordinates; the paper case needs the robot's q = (x, y, θ)")
     reference = CircleReference(transform, radius=o["radius"], angular_rate=o["angular_rate"])
     t_final = float(o["t_final"])
-    residual = constraint_residual(reference, plant, t_final)
-    if residual > 1e-9:
-        raise InputError(f"the reference violates the model's constraint (2): max |J q̇_d| = {residual:.3g}")
+    check_reference_constraint(reference, plant, t_final)
     assumption = check_assumption1(reference, t_final, T=o["T"])
     n = transform.n
 
-    gain = o["gain"]
-    if isinstance(gain, str) and gain == "lmi":
-        synthesis = synthesize_gain(n, assumption.D, assumption.T, objective=o["objective"])
-        K, P = synthesis.K, synthesis.P
-        gain_source = f"LMI (19), objective {o['objective']}"
-    else:
-        if isinstance(gain, str):
-            if gain != "paper":
-                raise InputError(f"gain={gain!r}; expected 'lmi', 'paper' or an array K of shape ({n - 1},)")
-            gain, gain_source = PAPER_GAIN, "paper (Section IV-B)"
-        else:
-            gain_source = "user"
-        synthesis = verify_gain(gain, n, assumption.D, assumption.T)
-        if not synthesis.admissible:
-            raise SynthesisError(
-                f"K={np.asarray(gain).tolist()} is not admissible at D={assumption.D:g}, T={assumption.T:g}: "
-                f"{synthesis.message}; it is admissible for T < {synthesis.max_uncertainty:.4g}"
-            )
-        K, P = synthesis.K, synthesis.P
+    synthesis, gain_source = resolve_gain(o["gain"], n, assumption, o["objective"], {"paper": (PAPER_GAIN, "paper (Section IV-B)")})
+    K, P = synthesis.K, synthesis.P
 
     gains = ControllerGains.build(
         k1=o["k1"], K=K, P=P, damping=o["damping"], adaptation=o["adaptation"], force_gain=o["force_gain"],

@@ -266,8 +266,7 @@ def _derive(q, dq, T, V, J, B, params, unknown, R_user, values) -> dict:
     import sympy
 
     n = len(q)
-    m = J.shape[0]
-    qv, dqv = sympy.Matrix(q), sympy.Matrix(dq)
+    dqv = sympy.Matrix(dq)
     rng = np.random.default_rng(0)
 
     D = sympy.hessian(T, dq).applyfunc(_simp)

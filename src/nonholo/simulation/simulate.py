@@ -145,7 +145,7 @@ def _check_sampled_force_loop(case: Case) -> None:
 
 
 def _simulate_continuous(case, t_final, solver, record, progress, sensor):
-    n, p = case.plant.n, case.plant.p
+    n = case.plant.n
     bound = record.divergence_bound
     stab = solver.stabilization
 
@@ -200,7 +200,6 @@ def _simulate_continuous(case, t_final, solver, record, progress, sensor):
 
 def _simulate_zoh(case, t_final, sampling, record, progress, stab, sensor):
     plant = case.plant
-    n = plant.n
     rt = case.controller.real_time()
     h = 1.0 / sampling.rate
     n_steps = int(round(t_final / h))
@@ -255,7 +254,7 @@ def _simulate_zoh(case, t_final, sampling, record, progress, stab, sensor):
 def _build_result(case, ts, states, status, message, stats, solver, sampling, t_final, applied, sensor, force_sensor) -> SimulationResult:
     plant = case.plant
     ctrl = case.controller
-    n, m, r, p = plant.n, plant.m, plant.r, plant.p
+    n, m, r = plant.n, plant.m, plant.r
     N = len(ts)
     q = states[:, :n]
     dq = states[:, n : 2 * n]
