@@ -84,6 +84,7 @@ def simulate(
     record: RecordOptions = RecordOptions(),
     force_sensor: ForceSensor | None = None,
     progress: Callable[[float, float], None] | None = None,
+    backend: str = "scipy",
 ) -> SimulationResult:
     """Simulate the closed loop of ``case`` on [0, t_final].
 
@@ -104,6 +105,10 @@ def simulate(
         Bias and noise of the measured λ fed to the force loop (ideal if None).
     progress : callable (t, t_final) -> None, optional
         Called after each integrated window.
+    backend : {"scipy", "compiled"}
+        "scipy" (the reference) or "compiled" (numba, :func:`nonholo.compiled.simulate_compiled`:
+        RK45/DOP853/RK23 and ZOH, ideal force sensor, progress reported once at the end;
+        the first call for a model structure compiles, later processes load the cache).
 
     Returns
     -------
@@ -112,6 +117,12 @@ def simulate(
         samples it reached.
     """
     t_final = case.t_final if t_final is None else t_final
+    if backend == "compiled":
+        from ..compiled import simulate_compiled
+
+        return simulate_compiled(case, t_final, solver=solver, sampling=sampling, record=record, force_sensor=force_sensor, progress=progress)
+    if backend != "scipy":
+        raise InputError(f"backend={backend!r}; expected 'scipy' (reference) or 'compiled' (numba)")
     _validate(case, t_final)
     t0 = time.perf_counter()
     sensor = force_sensor.offset if force_sensor is not None else (lambda t: 0.0)

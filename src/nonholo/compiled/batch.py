@@ -1,0 +1,522 @@
+"""The batch engine: many compiled runs of one case, in parallel over the cores."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from ..errors import InputError, ShapeError
+from ..results.simulation_result import SETTLING_THRESHOLD
+from ..simulation.options import RecordOptions, SolverOptions
+from . import _template as T
+from .core import (
+    CompiledCase,
+    _check_method,
+    _validate_t_final,
+    compile_case,
+    status_message,
+)
+
+__all__ = ["BatchResult", "perturb", "run_batch"]
+
+_RES = {name: i for i, name in enumerate(T.RES_FIELDS)}
+
+#: Scalar per-run metrics of a batch, in the order of :meth:`BatchResult.to_pandas`.
+SCALAR_METRICS = (
+    "final_position_error", "final_heading_error", "final_chained_error", "peak_torque", "settling_time",
+    "t_end", "nfev", "steps", "rejected",
+)
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Per-run results of :func:`run_batch`.
+
+    Attributes
+    ----------
+    metrics : dict of ndarray
+        ``final_position_error`` (m), ``final_heading_error`` (rad, |wrapped|),
+        ``final_chained_error`` (‖y‖), ``peak_torque`` (max |τ|),
+        ``settling_time`` (s, the first sample after the last one with a
+        position error above ``settling_threshold``; inf if still above at the
+        end), ``t_end`` (s), ``nfev``, ``steps``, ``rejected`` — shape (N,) —
+        and ``estimates`` (final β̂, shape (N, p)).  The final errors,
+        settling time and estimates are NaN for failed runs.
+    status : ndarray of int, shape (N,)
+        0 for success, else a code of :data:`nonholo.compiled.STATUS_CODES`.
+    messages : tuple of str
+        What happened in each run.
+    final_state : ndarray, shape (N, 2n + p)
+        z = (q, q̇, β̂) where each run stopped.
+    inputs : dict of ndarray
+        The varied inputs: ``initial_state`` (N, 2n + p) and the packed
+        per-run parameter matrix ``cfg`` (N, ·).
+    trajectories : dict or None
+        With ``keep_trajectories``: ``t`` (K,), ``q``, ``dq`` (N, K, n),
+        ``beta_hat`` (N, K, p), NaN after a run stopped.
+    stats : dict
+        Wall time, runs per second, threads, method, tolerances, …
+    names : dict
+        Labels of q and β.
+    """
+
+    metrics: dict
+    status: np.ndarray
+    messages: tuple
+    final_state: np.ndarray
+    inputs: dict = field(repr=False)
+    trajectories: dict | None = field(default=None, repr=False)
+    stats: dict = field(default_factory=dict)
+    names: dict = field(default_factory=dict)
+
+    @property
+    def n_runs(self) -> int:
+        """Number of runs."""
+        return int(self.status.shape[0])
+
+    @property
+    def success(self) -> np.ndarray:
+        """Boolean mask of the runs that reached t_final."""
+        return self.status == T.STATUS_SUCCESS
+
+    @property
+    def n_failed(self) -> int:
+        """Number of failed runs."""
+        return int(np.count_nonzero(~self.success))
+
+    @property
+    def failed(self) -> np.ndarray:
+        """Indices of the failed runs."""
+        return np.nonzero(~self.success)[0]
+
+    def summary(self, percentiles=(5, 25, 50, 75, 95)) -> dict:
+        """Percentiles, mean, min and max of each scalar metric over the successful runs.
+
+        Returns
+        -------
+        dict
+            ``{"n_runs", "n_failed", "failures": {message: count}, metric: {"p5": …, "mean": …, …}}``;
+            ``settling_time`` percentiles count inf (never settled) as inf.
+        """
+        ok = self.success
+        out: dict = {"n_runs": self.n_runs, "n_failed": self.n_failed}
+        fails: dict = {}
+        for code in np.unique(self.status[~ok]):
+            from .core import STATUS_CODES
+
+            fails[STATUS_CODES.get(int(code), str(code))] = int(np.count_nonzero(self.status == code))
+        out["failures"] = fails
+        for name in SCALAR_METRICS:
+            v = np.asarray(self.metrics[name], dtype=float)[ok]
+            d = {f"p{p:g}": _percentile(v, p) for p in percentiles}
+            finite = v[np.isfinite(v)]
+            d["mean"] = float(finite.mean()) if finite.size else math.nan
+            d["min"] = float(v.min()) if v.size else math.nan
+            d["max"] = float(v.max()) if v.size else math.nan
+            out[name] = d
+        est = np.asarray(self.metrics["estimates"])[ok]
+        for j, nm in enumerate(self.names.get("beta", [f"beta{j}" for j in range(est.shape[1] if est.ndim == 2 else 0)])):
+            v = est[:, j]
+            out[f"estimate_{nm}"] = {**{f"p{p:g}": _percentile(v, p) for p in percentiles},
+                                     "mean": float(v.mean()) if v.size else math.nan}
+        out["wall_time_s"] = self.stats.get("wall_time_s")
+        out["runs_per_s"] = self.stats.get("runs_per_s")
+        return out
+
+    def to_pandas(self):
+        """One row per run: the scalar metrics, the final estimates, status and message (needs pandas)."""
+        import pandas as pd
+
+        cols = {name: np.asarray(self.metrics[name]) for name in SCALAR_METRICS}
+        est = np.asarray(self.metrics["estimates"])
+        for j, nm in enumerate(self.names.get("beta", [f"beta{j}" for j in range(est.shape[1])])):
+            cols[f"{nm}_hat"] = est[:, j]
+        cols["status"] = self.status
+        cols["message"] = list(self.messages)
+        return pd.DataFrame(cols)
+
+
+def _percentile(v: np.ndarray, p: float) -> float:
+    """np.percentile that keeps inf (a run that never settled) instead of warning and giving NaN."""
+    if not v.size:
+        return math.nan
+    with np.errstate(invalid="ignore"):
+        x = float(np.percentile(v, p))
+    if math.isnan(x) and not np.isnan(v).any():
+        x = math.inf
+    return x
+
+
+# ----------------------------------------------------------------- inputs
+def _rows(name: str, value, n_runs: int | None, width: int | None, allow_scalar: bool = False) -> np.ndarray:
+    a = np.asarray(value, dtype=float)
+    if allow_scalar and a.ndim == 0:
+        return a
+    if width is None:
+        if a.ndim != 1:
+            raise ShapeError(f"{name} must have shape (N,), got {a.shape}")
+    elif a.ndim != 2 or a.shape[1] != width:
+        raise ShapeError(f"{name} must have shape (N, {width}), got {a.shape}")
+    if n_runs is not None and a.shape[0] != n_runs:
+        raise ShapeError(f"{name} has {a.shape[0]} rows but the batch has {n_runs} runs")
+    if not np.all(np.isfinite(a)):
+        bad = np.unique(np.argwhere(~np.isfinite(a))[:, 0]).tolist()
+        raise InputError(f"{name} has non-finite entries in run(s) {bad[:10]}; every entry must be a finite number")
+    return a
+
+
+def _square_batch(name: str, value, n_runs: int, size: int) -> np.ndarray:
+    """(N, size, size) from a scalar, (N,), (size,), (N, size) diagonals or (N, size, size) matrices."""
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        a = np.broadcast_to(a * np.eye(size), (n_runs, size, size))
+    elif a.ndim == 1 and a.shape == (n_runs,) and not (size > 1 and n_runs == size):
+        a = a[:, None, None] * np.eye(size)
+    elif a.ndim == 1 and a.shape == (size,):
+        a = np.broadcast_to(np.diag(a), (n_runs, size, size))
+    elif a.ndim == 2 and a.shape == (n_runs, size):
+        a = a[:, :, None] * np.eye(size)
+    elif a.ndim == 2 and a.shape == (size, size):
+        a = np.broadcast_to(a, (n_runs, size, size))
+    elif a.shape != (n_runs, size, size):
+        raise ShapeError(f"gains[{name!r}] has shape {a.shape}; give a scalar, ({size},), ({n_runs},), ({n_runs}, {size}) or ({n_runs}, {size}, {size})")
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"gains[{name!r}] has non-finite entries")
+    return np.ascontiguousarray(a)
+
+
+def _check_spd(name: str, A: np.ndarray, strict: bool = True) -> None:
+    if not np.allclose(A, np.swapaxes(A, 1, 2), rtol=1e-10, atol=1e-12):
+        bad = np.nonzero(~np.all(np.isclose(A, np.swapaxes(A, 1, 2), rtol=1e-10, atol=1e-12), axis=(1, 2)))[0]
+        raise InputError(f"gains[{name!r}] must be symmetric; run(s) {bad[:10].tolist()} are not")
+    ev = np.linalg.eigvalsh(A).min(axis=1)
+    bad = np.nonzero(ev <= 0 if strict else ev < 0)[0]
+    if bad.size:
+        kind = "positive definite" if strict else "positive semidefinite"
+        raise InputError(f"gains[{name!r}] must be {kind}; run(s) {bad[:10].tolist()} are not (smallest eigenvalue {ev[bad[0]]:.3g})")
+
+
+_GAIN_KEYS = ("k1", "K", "P", "damping", "adaptation", "force_gain")
+
+
+def _apply_gains(cc: CompiledCase, CFG: np.ndarray, gains: dict, n_runs: int) -> None:
+    lay = cc.layout
+    n, m, p = cc.spec.n, cc.spec.m, cc.spec.p
+    unknown = sorted(set(gains) - set(_GAIN_KEYS))
+    if unknown:
+        raise InputError(f"unknown gain(s) {unknown}; valid keys are {list(_GAIN_KEYS)}")
+
+    def put(block, values):
+        o, s = lay.cfg[block]
+        CFG[:, o : o + s] = np.asarray(values, dtype=float).reshape(n_runs, s)
+
+    if "k1" in gains:
+        k1 = np.broadcast_to(np.asarray(gains["k1"], dtype=float), (n_runs,))
+        if not np.all(np.isfinite(k1) & (k1 > 0)):
+            raise InputError("gains['k1'] must be positive finite numbers (eq. 15)")
+        put("K1", k1)
+    if "K" in gains:
+        K = np.asarray(gains["K"], dtype=float)
+        K = np.broadcast_to(K.reshape(-1, n - 1) if K.ndim >= 1 else K, (n_runs, n - 1))
+        if not np.all(np.isfinite(K)):
+            raise InputError("gains['K'] has non-finite entries")
+        put("K", K)
+    if "P" in gains:
+        Pm = _square_batch("P", gains["P"], n_runs, n - 1)
+        _check_spd("P", Pm)
+        put("P", Pm)
+    if "damping" in gains:
+        Ke = _square_batch("damping", gains["damping"], n_runs, n)
+        _check_spd("damping", 0.5 * (Ke + np.swapaxes(Ke, 1, 2)), strict=False)
+        put("KE", Ke)
+    if "adaptation" in gains:
+        G = _square_batch("adaptation", gains["adaptation"], n_runs, p)
+        _check_spd("adaptation", G)
+        put("G", G)
+        put("GI", np.linalg.inv(G))
+    if "force_gain" in gains:
+        KL = _square_batch("force_gain", gains["force_gain"], n_runs, m)
+        IK = np.eye(m) + KL
+        _check_spd("force_gain (I + K_λ)", 0.5 * (IK + np.swapaxes(IK, 1, 2)))
+        put("KL", KL)
+
+
+def _n_runs(n_runs, *arrays) -> int:
+    sizes = {int(np.shape(a)[0]) for a in arrays if a is not None and np.ndim(a) >= 1}
+    if n_runs is not None:
+        if int(n_runs) != n_runs or n_runs < 1:
+            raise InputError(f"n_runs={n_runs!r} must be a positive integer")
+        sizes.add(int(n_runs))
+    if not sizes:
+        raise InputError("give n_runs or per-run arrays (initial_states, q0, dq0, plant_parameters, initial_estimates, gains)")
+    if len(sizes) > 1:
+        raise ShapeError(f"the per-run inputs disagree on the number of runs: {sorted(sizes)}")
+    return sizes.pop()
+
+
+#: Serialises parallel batches (numba's workqueue threading layer is not re-entrant).
+_PARALLEL_LOCK = threading.Lock()
+
+#: Runs handed to a thread at a time: dynamic scheduling keeps the cores busy
+#: when some runs are much more expensive than others (e.g. a diverging run).
+CHUNKSIZE = 0
+
+
+@contextlib.contextmanager
+def _threads(threads):
+    limit = numba.config.NUMBA_NUM_THREADS
+    if threads is not None and (int(threads) != threads or not 1 <= threads <= limit):
+        raise InputError(f"threads={threads!r} must be an integer in [1, {limit}] (numba.config.NUMBA_NUM_THREADS)")
+    with _PARALLEL_LOCK:
+        old = numba.get_num_threads()
+        if threads is not None:
+            numba.set_num_threads(int(threads))
+        old_chunk = numba.set_parallel_chunksize(CHUNKSIZE)
+        try:
+            yield numba.get_num_threads()
+        finally:
+            numba.set_parallel_chunksize(old_chunk)
+            numba.set_num_threads(old)
+
+
+def run_batch(
+    case,
+    *,
+    n_runs: int | None = None,
+    initial_states=None,
+    q0=None,
+    dq0=None,
+    plant_parameters=None,
+    initial_estimates=None,
+    gains: dict | None = None,
+    t_final: float | None = None,
+    solver: SolverOptions = SolverOptions(),
+    record: RecordOptions = RecordOptions(),
+    keep_trajectories: bool = False,
+    decimate: int = 10,
+    metrics_on: str = "steps",
+    threads: int | None = None,
+    max_steps: int = 100_000,
+) -> BatchResult:
+    """Run many compiled simulations of one case with different inputs, in parallel.
+
+    Every run is the continuous closed loop of ``case`` integrated like
+    :func:`~nonholo.compiled.simulate_compiled`; what is not given per run is
+    taken from the case.  Runs are distributed over numba's threads
+    (``numba.set_num_threads`` or ``threads``); a run that fails (non-finite
+    state, divergence bound, too small a step, more than ``max_steps``) is
+    reported in ``status`` / ``messages`` and does not affect the others.
+
+    Parameters
+    ----------
+    case : Case or CompiledCase
+        The case to vary.
+    n_runs : int, optional
+        Number of runs (else the length of the per-run arrays).
+    initial_states : array_like (N, 2n), optional
+        (q(0), q̇(0)) of each run; or give ``q0`` (N, n) and/or ``dq0`` (N, n).
+    plant_parameters : array_like (N, len(plant.kernel_parameters())), optional
+        The true plant's kernel parameters of each run (the controller's
+        model keeps the case's: the adaptive law does not know them).
+    initial_estimates : array_like (N, p), optional
+        β̂(0) of each run.
+    gains : dict, optional
+        Per-run controller gains: ``k1`` (N,), ``K`` (N, n−1), ``P``
+        (N, n−1, n−1), ``damping`` (K_e), ``adaptation`` (Γ), ``force_gain``
+        (K_λ); scalars and diagonals are expanded, validity is checked as
+        in ``ControllerGains.build``.
+    t_final : float, optional
+        Horizon, s (default ``case.t_final``).
+    solver : SolverOptions
+        Method (RK45, DOP853 or RK23), tolerances, max_step, Baumgarte gain.
+    record : RecordOptions
+        ``divergence_bound``; ``interval`` sets the metric grid and, times
+        ``decimate``, the trajectory grid.
+    keep_trajectories : bool
+        Also return q, q̇, β̂ of every run every ``record.interval · decimate`` s.
+    decimate : int
+        Trajectory sampling in record intervals.
+    metrics_on : {"steps", "grid"}
+        Where peak torque and settling time are evaluated: at the accepted
+        integrator steps (free) or on the ``record.interval`` grid by dense
+        output (the samples :meth:`SimulationResult.metrics` uses; about one
+        extra right-hand side per grid point).
+    threads : int, optional
+        Number of threads for this call (default: numba's current setting).
+    max_steps : int
+        Step limit per run.
+
+    Returns
+    -------
+    BatchResult
+    """
+    cc = compile_case(case, warm=())
+    case = cc.case
+    t_final = _validate_t_final(case, case.t_final if t_final is None else t_final)
+    method = _check_method(solver)
+    if metrics_on not in ("steps", "grid"):
+        raise InputError(f"metrics_on={metrics_on!r}; expected 'steps' or 'grid'")
+    if int(decimate) != decimate or decimate < 1:
+        raise InputError(f"decimate={decimate!r} must be a positive integer")
+    if int(max_steps) != max_steps or max_steps < 1:
+        raise InputError(f"max_steps={max_steps!r} must be a positive integer")
+    gains = {} if gains is None else dict(gains)
+    n, p, nz = cc.spec.n, cc.spec.p, cc.nz
+    per_run_ndim = {"k1": 1, "K": 2, "P": 3, "damping": 3, "adaptation": 3, "force_gain": 3}
+    g_arrays = [v for k, v in gains.items() if np.ndim(v) == per_run_ndim.get(k, -1)]
+    N = _n_runs(n_runs, initial_states, q0, dq0, plant_parameters, initial_estimates, *g_arrays)
+    Z0 = np.tile(cc.z0, (N, 1))
+    if initial_states is not None:
+        if q0 is not None or dq0 is not None:
+            raise InputError("give either initial_states or q0 / dq0, not both")
+        Z0[:, : 2 * n] = _rows("initial_states", initial_states, N, 2 * n)
+    if q0 is not None:
+        Z0[:, :n] = _rows("q0", q0, N, n)
+    if dq0 is not None:
+        Z0[:, n : 2 * n] = _rows("dq0", dq0, N, n)
+    if initial_estimates is not None:
+        Z0[:, 2 * n :] = _rows("initial_estimates", initial_estimates, N, p)
+    CFG = np.tile(cc.with_values(STAB=solver.stabilization), (N, 1))
+    if plant_parameters is not None:
+        o, s = cc.layout.cfg["PP"]
+        CFG[:, o : o + s] = _rows("plant_parameters", plant_parameters, N, s)
+    if gains:
+        _apply_gains(cc, CFG, gains, N)
+    if keep_trajectories:
+        dt_tr = record.interval * decimate
+        k_tr = int(round(t_final / dt_tr))
+        rec_t = np.linspace(0.0, t_final, k_tr + 1) if k_tr >= 1 else np.array([0.0, t_final])
+        REC = np.full((N, len(rec_t), nz), np.nan)
+    else:
+        rec_t = np.zeros(0)
+        REC = np.zeros((N, 0, nz))
+    if metrics_on == "grid":
+        k_m = int(round(t_final / record.interval))
+        met_t = np.linspace(0.0, t_final, k_m + 1) if k_m >= 1 else np.array([0.0, t_final])
+    else:
+        met_t = np.zeros(0)
+    RES = np.zeros((N, len(T.RES_FIELDS)))
+    ZF = np.empty((N, nz))
+    fn = cc.function(f"batch_{method}")
+    with _threads(threads) as n_threads:
+        t0 = time.perf_counter()
+        fn(t_final, Z0, CFG, float(solver.rtol), float(solver.atol), float(solver.max_step), 0.0, int(max_steps),
+           float(record.divergence_bound), SETTLING_THRESHOLD, rec_t, REC, met_t, RES, ZF)
+        wall = time.perf_counter() - t0
+    status = RES[:, _RES["status"]].astype(np.int64)
+    ok = status == T.STATUS_SUCCESS
+    t_end = RES[:, _RES["t_end"]]
+    messages = tuple(
+        status_message(int(c), float(t), bound=record.divergence_bound, max_steps=int(max_steps)) for c, t in zip(status, t_end)
+    )
+    nanif = lambda a: np.where(ok, a, np.nan)
+    metrics = {
+        "final_position_error": nanif(RES[:, _RES["final_position_error"]]),
+        "final_heading_error": nanif(RES[:, _RES["final_heading_error"]]),
+        "final_chained_error": nanif(RES[:, _RES["final_chained_error"]]),
+        "peak_torque": RES[:, _RES["peak_torque"]].copy(),
+        "settling_time": nanif(RES[:, _RES["settling_time"]]),
+        "t_end": t_end.copy(),
+        "nfev": RES[:, _RES["nfev"]].astype(np.int64),
+        "steps": RES[:, _RES["steps"]].astype(np.int64),
+        "rejected": RES[:, _RES["rejected"]].astype(np.int64),
+        "estimates": np.where(ok[:, None], ZF[:, 2 * n :], np.nan),
+        "settling_threshold": SETTLING_THRESHOLD,
+    }
+    traj = None
+    if keep_trajectories:
+        traj = {"t": rec_t, "q": REC[:, :, :n], "dq": REC[:, :, n : 2 * n], "beta_hat": REC[:, :, 2 * n :]}
+    stats = {
+        "backend": "numba", "method": method, "rtol": solver.rtol, "atol": solver.atol, "t_final": t_final,
+        "threads": n_threads, "wall_time_s": wall, "runs_per_s": N / wall if wall > 0 else math.inf,
+        "nfev_total": int(metrics["nfev"].sum()), "metrics_on": metrics_on, "max_steps": int(max_steps),
+        "compiled_core": cc.core.key,
+    }
+    plant = case.plant
+    return BatchResult(
+        metrics=metrics, status=status, messages=messages, final_state=ZF, inputs={"initial_state": Z0, "cfg": CFG},
+        trajectories=traj, stats=stats, names={"q": plant.coordinate_names, "beta": plant.parameter_names},
+    )
+
+
+def _std(name: str, value, size: int) -> np.ndarray:
+    a = np.asarray(value, dtype=float)
+    a = np.broadcast_to(a, (size,)) if a.ndim == 0 else a
+    if a.shape != (size,):
+        raise ShapeError(f"{name} must be a scalar or have shape ({size},), got {a.shape}")
+    if not np.all(np.isfinite(a) & (a >= 0)):
+        raise InputError(f"{name} must be finite and non-negative standard deviations")
+    return a
+
+
+def perturb(
+    case,
+    n_runs: int,
+    *,
+    seed: int | None = None,
+    seeds=None,
+    q0=0.0,
+    dq0=0.0,
+    plant_parameters=0.0,
+    initial_estimates=0.0,
+) -> dict:
+    """Random variations of a case for :func:`run_batch`, reproducible from a seed.
+
+    Parameters
+    ----------
+    case : Case or CompiledCase
+        The nominal case.
+    n_runs : int
+        Number of runs N.
+    seed : int, optional
+        Seed of one ``numpy.random.default_rng`` drawing all runs.
+    seeds : array_like of int (N,), optional
+        One seed per run instead: run i is drawn from ``default_rng(seeds[i])``
+        alone, so it does not depend on the other runs.
+    q0, dq0 : float or array_like (n,)
+        Standard deviations of normal offsets added to q(0) (m, rad) and q̇(0).
+    plant_parameters : float or array_like (len(kernel_parameters),)
+        Relative standard deviations σ of the plant's kernel parameters:
+        each is multiplied by exp(σ ξ), ξ standard normal (signs are kept).
+    initial_estimates : float or array_like (p,)
+        Relative standard deviations of β̂(0), likewise.
+
+    Returns
+    -------
+    dict
+        Keyword arguments for :func:`run_batch`: ``initial_states`` (N, 2n)
+        and, where a spread was given, ``plant_parameters`` and
+        ``initial_estimates``.
+    """
+    cc = compile_case(case, warm=())
+    if int(n_runs) != n_runs or n_runs < 1:
+        raise InputError(f"n_runs={n_runs!r} must be a positive integer")
+    N = int(n_runs)
+    n, p = cc.spec.n, cc.spec.p
+    o, L = cc.layout.cfg["PP"]
+    kp = cc.cfg[o : o + L]
+    s_q, s_dq = _std("q0", q0, n), _std("dq0", dq0, n)
+    s_pp, s_b = _std("plant_parameters", plant_parameters, L), _std("initial_estimates", initial_estimates, p)
+    if seeds is not None:
+        seeds = np.asarray(seeds)
+        if seeds.shape != (N,):
+            raise ShapeError(f"seeds must have shape ({N},), got {seeds.shape}")
+        xi = np.empty((N, 2 * n + L + p))
+        for i, s in enumerate(seeds):
+            xi[i] = np.random.default_rng(int(s)).standard_normal(2 * n + L + p)
+    else:
+        xi = np.random.default_rng(seed).standard_normal((N, 2 * n + L + p))
+    q = cc.z0[:n] + s_q * xi[:, :n]
+    dq = cc.z0[n : 2 * n] + s_dq * xi[:, n : 2 * n]
+    out = {"initial_states": np.hstack([q, dq])}
+    if np.any(s_pp > 0):
+        out["plant_parameters"] = kp * np.exp(s_pp * xi[:, 2 * n : 2 * n + L])
+    if np.any(s_b > 0):
+        out["initial_estimates"] = cc.z0[2 * n :] * np.exp(s_b * xi[:, 2 * n + L :])
+    return out

@@ -1,0 +1,178 @@
+"""The compiled real-time controller: :class:`nonholo.controllers.RealTimeController` in numba."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..controllers.cascaded import CascadedAdaptiveController, RealTimeController
+from ..errors import InputError, check_finite, check_shape
+from ..simulation.case import Case
+from .codegen import core_spec, load_core
+from .core import CompiledCase, compile_case, force_reference_code, pack_parameters
+
+__all__ = ["CompiledRealTimeController"]
+
+
+class CompiledRealTimeController:
+    """Discrete-time face of the controller, compiled: same semantics as ``RealTimeController``.
+
+    Call :meth:`update` at every control instant with the measured state; the
+    adaptive law is integrated between calls by the trapezoidal rule and τ
+    (to hold until the next call) is returned.  With the force loop active
+    the measured constraint force λ (or λ_d when not given) enters
+    ``λ_c = λ_d − K_λ (λ − λ_d)``.  One call costs a few microseconds.
+
+    Parameters
+    ----------
+    case_or_controller : Case, CompiledCase, CascadedAdaptiveController or RealTimeController
+        The controller to run (a case supplies its controller).
+
+    Raises
+    ------
+    InputError
+        If the controller's model, transform or reference has no kernels, or
+        the force loop is active with a time-varying λ_d.
+
+    Examples
+    --------
+    >>> rt = CompiledRealTimeController(nonholo.paper_case())   # doctest: +SKIP
+    >>> tau = rt.update(0.0, q, dq)                              # doctest: +SKIP
+    """
+
+    def __init__(self, case_or_controller) -> None:
+        obj = case_or_controller
+        if isinstance(obj, (Case, CompiledCase)):
+            cc = compile_case(obj, warm=())
+            self.controller = cc.case.controller
+            self._module = cc.module
+            self._cfg = np.array(cc.cfg, dtype=np.float64, order="C")  # writable: one numba signature
+            checked = True
+        else:
+            if isinstance(obj, RealTimeController):
+                obj = obj.controller
+            if not isinstance(obj, CascadedAdaptiveController):
+                raise InputError(
+                    "CompiledRealTimeController expects a Case, a CascadedAdaptiveController or a RealTimeController, "
+                    f"got {type(case_or_controller).__name__}"
+                )
+            ctrl = obj
+            spec = core_spec(ctrl.model, ctrl.model, ctrl.transform, ctrl.reference, ctrl.force_controllable)
+            lam_d = force_reference_code(ctrl)
+            if lam_d is None and spec.force_controllable:
+                raise InputError(
+                    "with the force loop active the compiled controller needs λ_d to be a constant, a ConstantForce, a "
+                    f"StepForce or a SinusoidForce; this controller was given {ctrl._lambda_d!r}"
+                )
+            self.controller = ctrl
+            self._module = load_core(spec).module
+            self._cfg = pack_parameters(spec, plant=ctrl.model, controller=ctrl, force_reference=lam_d)
+            checked = False
+        c = self.controller
+        self._n, self._m, self._p, self._r = c.model.n, c.model.m, c.model.p, c.model.r
+        self._update = self._module.rt_update
+        self._state = np.zeros(2 + 2 * self._p)
+        self._tau = np.zeros(self._r)
+        self._lam_c = np.zeros(self._m)
+        self._lam0 = np.zeros(self._m)
+        self._shape = (self._n,)
+        self.reset()
+        self._warm()
+        if not checked:
+            self._check()
+
+    # ------------------------------------------------------------- internals
+    def _warm(self) -> None:
+        st = self._state.copy()
+        z = np.zeros(self._n)
+        self._update(0.0, z, z.copy(), self._lam0, False, st, self._cfg, np.zeros(self._r), np.zeros(self._m))
+
+    def _check(self) -> None:
+        """Compare two updates with the Python RealTimeController (an overridden method is refused)."""
+        c = self.controller
+        ref = RealTimeController(c)
+        s0, s1 = c.reference.sample(0.0), c.reference.sample(0.05)
+        pts = ((0.0, s0.q + 0.03, s0.dq * 1.05), (0.05, s1.q - 0.02, s1.dq * 0.97))
+        saved = self._state.copy()
+        try:
+            for t, q, dq in pts:
+                a = self.update(t, q, dq)
+                b = ref.update(t, q, dq)
+                if not np.allclose(a, b, rtol=1e-7, atol=1e-9 * max(1.0, float(np.abs(b).max()))):
+                    raise InputError(
+                        f"the compiled controller disagrees with RealTimeController (τ = {a.tolist()} vs {b.tolist()}); "
+                        "a model, transform or reference whose methods are not computed by its kernels cannot be compiled"
+                    )
+        finally:
+            self._state[:] = saved
+
+    def _fail(self, code: int, t: float, q, dq) -> None:
+        if code == 1:
+            check_finite("q", q)
+        if code == 2:
+            check_finite("dq", dq)
+        if code == 3:
+            raise InputError(f"update times must increase: got t={t} after t={self._state[1]}")
+        raise InputError(f"compiled controller update failed with code {code}")
+
+    # ---------------------------------------------------------------- public
+    def reset(self, estimates=None) -> None:
+        """Forget the history; restart from β̂(0) or the given estimates."""
+        c = self.controller
+        beta = c.initial_estimates if estimates is None else check_shape("estimates", estimates, (self._p,))
+        self._lam_c[:] = 0.0
+        self._state[:] = 0.0
+        self._state[2 + self._p :] = np.asarray(beta, dtype=float)
+
+    @property
+    def estimates(self) -> np.ndarray:
+        """Current β̂, shape (p,) (a copy)."""
+        return self._state[2 + self._p :].copy()
+
+    @property
+    def lambda_command(self) -> np.ndarray:
+        """λ_c of the last update (zeros without the force loop), shape (m,) (a copy)."""
+        return self._lam_c.copy()
+
+    @property
+    def last_time(self) -> float | None:
+        """Time of the last update, or None after a reset."""
+        return float(self._state[1]) if self._state[0] else None
+
+    def update(self, t: float, q, dq, lam=None) -> np.ndarray:
+        """Advance to time t and return τ, shape (r,).
+
+        Parameters
+        ----------
+        t : float
+            Time, s; must increase from call to call.
+        q, dq : array_like, shape (n,)
+            Measured configuration and velocity.
+        lam : array_like, shape (m,), optional
+            Measured constraint force (N); used by the force loop only.
+
+        Raises
+        ------
+        InputError
+            If t does not increase, or q, q̇ are not finite.
+        ShapeError
+            If q or q̇ are not of shape (n,).
+        """
+        q = np.asarray(q, dtype=np.float64)
+        dq = np.asarray(dq, dtype=np.float64)
+        if q.shape != self._shape:
+            check_shape("q", q, self._shape)
+        if dq.shape != self._shape:
+            check_shape("dq", dq, self._shape)
+        if lam is None:
+            lamv, has = self._lam0, False
+        else:
+            lamv, has = np.array(lam, dtype=np.float64).reshape(self._m), True
+        if not (q.flags.c_contiguous and q.flags.writeable):
+            q = np.array(q, order="C")
+        if not (dq.flags.c_contiguous and dq.flags.writeable):
+            dq = np.array(dq, order="C")
+        t = float(t)
+        code = self._update(t, q, dq, lamv, has, self._state, self._cfg, self._tau, self._lam_c)
+        if code:
+            self._fail(code, t, q, dq)
+        return self._tau.copy()

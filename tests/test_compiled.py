@@ -1,0 +1,625 @@
+"""The compiled (numba) simulation core, batch engine and real-time controller.
+
+Tolerances are explicit in each test.  Compilation goes through the on-disk
+cache (``nonholo.compiled.cache_dir()``): the first run of the suite on a
+machine compiles (~1 min on 2 cores), later runs load the machine code.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import subprocess
+import sys
+import textwrap
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from scipy.integrate import solve_ivp
+
+import nonholo
+from nonholo import InputError, ShapeError, SolverOptions, ZeroOrderHold
+from nonholo.compiled import (
+    STATUS_CODES,
+    CompiledRealTimeController,
+    compile_case,
+    perturb,
+    run_batch,
+    simulate_compiled,
+)
+from nonholo.controllers import CascadedAdaptiveController
+from nonholo.models import wheeled as W
+from nonholo.models.base import KernelModel, MechanicalModel, ModelKernels
+from nonholo.reference import TrajectoryReference
+from nonholo.simulation import InitialState, closed_loop_step
+
+TIGHT = SolverOptions(rtol=1e-10, atol=1e-12)
+TIGHT853 = SolverOptions(method="DOP853", rtol=1e-10, atol=1e-12)
+
+
+def quiet_case(**kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        return nonholo.paper_case(**kw)
+
+
+@pytest.fixture(scope="module")
+def wheels():
+    return quiet_case()
+
+
+@pytest.fixture(scope="module")
+def full():
+    case = quiet_case(actuation="full")
+    assert case.controller.force_controllable
+    return case
+
+
+def final_state(res):
+    return np.concatenate([res.q[-1], res.dq[-1], res.beta_hat[-1]])
+
+
+def random_states(case, rng, k):
+    n, p = case.plant.n, case.plant.p
+    ts = rng.uniform(0.0, 20.0, k)
+    if n == 3:
+        q = np.column_stack([rng.uniform(-3, 3, (k, 2)), rng.uniform(-math.pi, math.pi, k)])
+    else:  # the car: heading and steering inside the chart of its chained form (|θ|, |φ| < π/2)
+        q = np.column_stack([rng.uniform(-3, 3, (k, 2)), rng.uniform(-1.0, 1.0, k), rng.uniform(-0.5, 0.5, (k, n - 3))])
+    dq = rng.uniform(-2, 2, (k, n))
+    beta = case.controller.initial_estimates * rng.uniform(0.5, 1.5, (k, p))
+    return ts, np.hstack([q, dq, beta])
+
+
+def assert_rel(got, ref, rtol, label):
+    """Row-wise ‖got − ref‖ ≤ rtol · max(‖ref‖, 1e-2 · median ‖ref‖) (the floor guards quantities that pass near 0)."""
+    got, ref = np.atleast_2d(got), np.atleast_2d(ref)
+    norms = np.linalg.norm(ref, axis=1)
+    floor = 1e-2 * max(float(np.median(norms)), 1e-300)
+    err = np.linalg.norm(got - ref, axis=1)
+    worst = float(np.max(err / np.maximum(norms, floor)))
+    assert worst <= rtol, f"{label}: relative error {worst:.3g} > {rtol:g}"
+
+
+# ------------------------------------------------------- a second structure
+# A robot whose centre of mass sits a distance d ahead of the axle, on a slope
+# (gravity gs along y): D(q) is not diagonal, C and G do not vanish, β has 3
+# entries.  Kernels of this module are mixed with the wheeled robot's.
+@dataclass(frozen=True)
+class OffsetParams:
+    m: float = 0.5
+    Ic: float = 0.4
+    d: float = 0.05
+    r: float = 0.05
+    L: float = 0.2
+    gs: float = 0.3
+
+
+def offset_mass_matrix(q, p, out):
+    s, c = math.sin(q[2]), math.cos(q[2])
+    md = p[0] * p[2]
+    out[0, 0] = p[0]
+    out[0, 1] = 0.0
+    out[0, 2] = -md * c
+    out[1, 0] = 0.0
+    out[1, 1] = p[0]
+    out[1, 2] = -md * s
+    out[2, 0] = -md * c
+    out[2, 1] = -md * s
+    out[2, 2] = p[1] + md * p[2]
+
+
+def offset_coriolis_matrix(q, dq, p, out):
+    s, c = math.sin(q[2]), math.cos(q[2])
+    md = p[0] * p[2]
+    out[:, :] = 0.0
+    out[0, 2] = md * s * dq[2]
+    out[1, 2] = -md * c * dq[2]
+
+
+def offset_gravity(q, p, out):
+    out[0] = 0.0
+    out[1] = p[0] * p[5]
+    out[2] = -p[0] * p[2] * p[5] * math.sin(q[2])
+
+
+def offset_input_matrix(q, p, out):
+    s, c = math.sin(q[2]), math.cos(q[2])
+    k = 1.0 / p[3]
+    out[0, 0] = -s * k
+    out[0, 1] = -s * k
+    out[1, 0] = c * k
+    out[1, 1] = c * k
+    out[2, 0] = p[4] * k
+    out[2, 1] = -p[4] * k
+
+
+def offset_regressor(q, dq, dq_ref, ddq_ref, p, out):
+    s, c = math.sin(q[2]), math.cos(q[2])
+    w = dq[2]
+    out[0, 0] = ddq_ref[0]
+    out[1, 0] = ddq_ref[1] + p[5]
+    out[2, 0] = 0.0
+    out[0, 1] = -c * ddq_ref[2] + s * w * dq_ref[2]
+    out[1, 1] = -s * ddq_ref[2] - c * w * dq_ref[2]
+    out[2, 1] = -c * ddq_ref[0] - s * ddq_ref[1] - p[5] * s
+    out[0, 2] = 0.0
+    out[1, 2] = 0.0
+    out[2, 2] = ddq_ref[2]
+
+
+class OffsetRobot(KernelModel):
+    """Two-wheel robot with its centre of mass ahead of the axle, on a slope; β = (m, m d, I_c + m d²)."""
+
+    n, m, r = 3, 1, 2
+    name = "offset-robot"
+    coordinate_names = ("x", "y", "theta")
+    input_names = ("tau_right", "tau_left")
+    parameter_names = ("m", "md", "I")
+    kernels = ModelKernels(offset_mass_matrix, offset_coriolis_matrix, offset_gravity, offset_input_matrix,
+                           W.wheeled_constraint_matrix, W.wheeled_constraint_drift, W.wheeled_null_space, offset_regressor)
+
+    def __init__(self, params=None):
+        self.params = params if params is not None else OffsetParams()
+
+    def kernel_parameters(self):
+        p = self.params
+        return np.array([p.m, p.Ic, p.d, p.r, p.L, p.gs])
+
+    def parameter_vector(self):
+        p = self.params
+        return np.array([p.m, p.m * p.d, p.Ic + p.m * p.d**2])
+
+
+@pytest.fixture(scope="module")
+def offset():
+    return quiet_case(model=OffsetRobot(), initial_estimates=(0.6, 0.02, 0.4), adaptation=(0.36, 0.36, 0.36))
+
+
+@pytest.fixture(scope="module")
+def car():
+    """The car-like robot (n = 4, m = 2, p = 4): Lagrangian-generated kernels and a chained reference."""
+    car_case = pytest.importorskip("nonholo.cases.car").car_case
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        return car_case()
+
+
+# ============================================== the right-hand side itself
+@pytest.mark.parametrize("which", ["wheels", "full", "full_ff", "full_sine", "offset", "car"])
+def test_compiled_closed_loop_equals_reference_at_random_states(which, request):
+    if which == "full_ff":
+        case = quiet_case(actuation="full", force_feedforward=True, interconnection=False)
+    elif which == "full_sine":
+        from nonholo.reference.force import SinusoidForce
+
+        case = quiet_case(actuation="full", lambda_desired=SinusoidForce(mean=8.0, amplitude=2.0, frequency=0.5))
+    else:
+        case = request.getfixturevalue(which)
+    cc = compile_case(case, warm=())
+    rng = np.random.default_rng(7)
+    ts, Z = random_states(case, rng, 40)
+    got = cc.evaluate(ts, Z)
+    n = case.plant.n
+    ref = {k: [] for k in ("tau", "ddq", "lam", "rate", "lam_c", "y", "xi", "lam_d", "q_d", "x_d")}
+    for t, z in zip(ts, Z):
+        tau, ddq, lam, rate, terms, lam_c = closed_loop_step(case, t, z[:n], z[n : 2 * n], z[2 * n :])
+        sample = case.reference.sample(t)
+        for k, v in (("tau", tau), ("ddq", ddq), ("lam", lam), ("rate", rate), ("lam_c", lam_c), ("y", terms.y), ("xi", terms.xi),
+                     ("lam_d", case.controller.lambda_desired(t)), ("q_d", sample.q), ("x_d", sample.x)):
+            ref[k].append(v)
+    rtol = 1e-12
+    assert_rel(got["tau"], ref["tau"], rtol, "tau")
+    assert_rel(got["ddq"], ref["ddq"], rtol, "ddq")
+    assert_rel(got["lam"], ref["lam"], rtol, "lambda")
+    assert_rel(got["beta_rate"], ref["rate"], rtol, "dbeta/dt")
+    assert_rel(got["y"], ref["y"], rtol, "y")
+    assert_rel(got["xi"], ref["xi"], rtol, "xi")
+    assert_rel(got["q_desired"], ref["q_d"], rtol, "q_d")
+    assert_rel(got["x_desired"], ref["x_d"], rtol, "x_d")
+    assert_allclose(got["lam_desired"], ref["lam_d"], rtol=1e-14, atol=1e-14)
+    if case.controller.force_controllable:
+        assert_rel(got["lam_command"], ref["lam_c"], rtol, "lambda_c")
+        assert np.abs(np.asarray(ref["lam_c"])).max() > 1.0  # the force loop is really active
+    # the integrators' right-hand side is the same function
+    dz = np.array([cc.rhs(t, z) for t, z in zip(ts, Z)])
+    assert_rel(dz[:, n : 2 * n], ref["ddq"], rtol, "rhs ddq")
+    assert_rel(dz[:, 2 * n :], ref["rate"], rtol, "rhs rate")
+    assert_allclose(dz[:, :n], Z[:, n : 2 * n], rtol=0, atol=0)
+
+
+def test_generated_module_imports_the_kernels_instead_of_copying_them(wheels):
+    cc = compile_case(wheels, warm=())
+    assert cc.core.persistent and cc.core.path is not None and cc.core.path.exists()
+    src = cc.core.path.read_text()
+    assert "_resolve('nonholo.models.wheeled', 'wheeled_mass_matrix')" in src
+    assert "_resolve('nonholo.reference.base', 'circle_position')" in src
+    assert "def wheeled_mass_matrix" not in src and "def unicycle_to_chained" not in src
+    assert "cache=CACHE" in src and "CACHE = True" in src
+    # a different structure has its own module, the same structure with other values shares it
+    assert compile_case(quiet_case(m=0.7, k1=0.2), warm=()).core is cc.core
+    assert compile_case(quiet_case(actuation="full"), warm=()).core is not cc.core
+
+
+# ================================================ integrators vs scipy
+def test_dopri5_matches_scipy_rk45_at_tight_tolerance(wheels):
+    comp = simulate_compiled(wheels, 20.0, solver=TIGHT)
+    ref = nonholo.simulate(wheels, 20.0, solver=TIGHT)
+    assert comp.success and ref.success
+    assert comp.stats["backend"] == "numba"
+    assert np.abs(final_state(comp) - final_state(ref)).max() < 1e-6
+    # the whole record, not just the end point
+    assert_allclose(comp.t, ref.t, rtol=0, atol=1e-12)
+    assert np.abs(comp.q - ref.q).max() < 1e-6
+    assert np.abs(comp.tau - ref.tau).max() < 1e-6
+    assert np.abs(comp.lam - ref.lam).max() < 1e-6
+    assert np.abs(comp.V - ref.V).max() < 1e-6
+    mc, mr = comp.metrics(), ref.metrics()
+    for key in ("final_position_error", "final_heading_error", "final_chained_error", "peak_torque", "V_final"):
+        assert abs(mc[key] - mr[key]) < 1e-6, key
+    assert mc["settling_time"] == mr["settling_time"]
+    assert mc["lambda_desired"] == mr["lambda_desired"] == 10.0
+
+
+def test_dop853_option_agrees(wheels):
+    comp = simulate_compiled(wheels, 20.0, solver=TIGHT853)
+    ref = nonholo.simulate(wheels, 20.0, solver=TIGHT853)
+    rk45 = simulate_compiled(wheels, 20.0, solver=TIGHT)
+    assert comp.success
+    assert np.abs(final_state(comp) - final_state(ref)).max() < 1e-6
+    assert np.abs(final_state(comp) - final_state(rk45)).max() < 1e-6
+    assert abs(comp.stats["nfev"] - ref.stats["nfev"]) <= 0.2 * ref.stats["nfev"]
+    assert comp.stats["steps"] < 0.5 * rk45.stats["steps"]  # the 8th-order method takes far fewer steps
+
+
+def test_step_count_comparable_to_scipy(wheels):
+    solver = SolverOptions(rtol=1e-6, atol=1e-9)
+    comp = simulate_compiled(wheels, 20.0, solver=solver)
+    n = 3
+
+    def rhs(t, z):
+        _, ddq, _, rate, _, _ = closed_loop_step(wheels, t, z[:n], z[n : 2 * n], z[2 * n :])
+        return np.concatenate((z[n : 2 * n], ddq, rate))
+
+    z0 = np.concatenate((wheels.initial.q, wheels.initial.dq, wheels.controller.initial_estimates))
+    sol = solve_ivp(rhs, (0.0, 20.0), z0, method="RK45", rtol=1e-6, atol=1e-9)
+    steps_ref = len(sol.t) - 1
+    assert abs(comp.stats["steps"] - steps_ref) <= 0.2 * steps_ref
+    assert abs(comp.stats["nfev"] - sol.nfev) <= 0.2 * sol.nfev
+    # and with the package's (windowed) scipy backend
+    ref = nonholo.simulate(wheels, 20.0, solver=solver)
+    assert abs(comp.stats["nfev"] - ref.stats["nfev"]) <= 0.2 * ref.stats["nfev"]
+    # at this loose tolerance the two still agree to the tolerance's order
+    assert np.abs(final_state(comp) - sol.y[:, -1]).max() < 1e-4
+
+
+def test_force_loop_case_matches_reference(full):
+    solver = SolverOptions(rtol=1e-10, atol=1e-12)
+    comp = simulate_compiled(full, 10.0, solver=solver)
+    ref = nonholo.simulate(full, 10.0, solver=solver)
+    assert comp.success and ref.success
+    assert np.abs(final_state(comp) - final_state(ref)).max() < 1e-6
+    assert np.abs(comp.lam - ref.lam).max() < 1e-6
+    assert np.abs(comp.lam_command - ref.lam_command).max() < 1e-6
+    assert comp.lam[-1, 0] > 5.0  # the force loop pulls λ towards λ_d = 10 N (the motion alone gives −1 N)
+
+
+@pytest.mark.parametrize("which, t_final", [("offset", 5.0), ("car", 10.0)])
+def test_other_model_structures_match_reference(which, t_final, request):
+    case = request.getfixturevalue(which)
+    comp = simulate_compiled(case, t_final, solver=TIGHT)
+    ref = nonholo.simulate(case, t_final, solver=TIGHT)
+    assert comp.success and ref.success
+    assert np.abs(final_state(comp) - final_state(ref)).max() < 1e-8
+    assert np.abs(comp.lam - ref.lam).max() < 1e-8
+    assert np.abs(comp.V - ref.V).max() < 1e-8
+    assert np.abs(comp.q_desired - ref.q_desired).max() < 1e-12
+    assert abs(comp.stats["nfev"] - ref.stats["nfev"]) <= 0.2 * ref.stats["nfev"]
+
+
+@pytest.mark.parametrize("kind", ["step", "sine"])
+def test_time_varying_force_reference(kind, full):
+    from nonholo.reference.force import SinusoidForce, StepForce
+
+    lam_d = StepForce(before=2.0, after=10.0, t_step=1.5) if kind == "step" else SinusoidForce(mean=8.0, amplitude=2.0, frequency=0.5)
+    case = quiet_case(actuation="full", lambda_desired=lam_d)
+    assert compile_case(case, warm=()).core is compile_case(full, warm=()).core  # a run-time value, not a new structure
+    comp = simulate_compiled(case, 4.0, solver=TIGHT)
+    ref = nonholo.simulate(case, 4.0, solver=TIGHT)
+    assert np.abs(final_state(comp) - final_state(ref)).max() < 1e-8
+    assert_allclose(comp.lam_desired, ref.lam_desired, rtol=0, atol=1e-14)
+    assert np.abs(comp.lam_command - ref.lam_command).max() < 1e-8
+    zoh = ZeroOrderHold(rate=1000.0)
+    comp = simulate_compiled(case, 2.0, sampling=zoh)
+    ref = nonholo.simulate(case, 2.0, sampling=zoh)
+    assert np.abs(final_state(comp) - final_state(ref)).max() < 1e-9
+    assert np.abs(comp.lam_command - ref.lam_command).max() < 1e-9
+
+
+@pytest.mark.parametrize("which, t_final", [("wheels", 4.0), ("full", 2.0)])
+def test_zero_order_hold_matches_reference(which, t_final, wheels, full):
+    case = wheels if which == "wheels" else full
+    zoh = ZeroOrderHold(rate=1000.0)
+    comp = simulate_compiled(case, t_final, sampling=zoh)
+    ref = nonholo.simulate(case, t_final, sampling=zoh)
+    assert comp.success and ref.success
+    assert comp.stats["method"] == "RK4-ZOH" and comp.stats["nfev"] == ref.stats["nfev"]
+    assert_allclose(comp.t, ref.t, rtol=0, atol=1e-12)
+    assert np.abs(final_state(comp) - final_state(ref)).max() < 1e-9
+    assert np.abs(comp.q - ref.q).max() < 1e-9
+    assert np.abs(comp.tau - ref.tau).max() < 1e-9
+    assert np.abs(comp.lam - ref.lam).max() < 1e-9
+    assert np.abs(comp.beta_hat - ref.beta_hat).max() < 1e-9
+    assert np.abs(comp.lam_command - ref.lam_command).max() < 1e-9  # the command of the real-time law
+    # substeps as well
+    zoh2 = ZeroOrderHold(rate=500.0, substeps=2)
+    assert np.abs(final_state(simulate_compiled(case, 1.0, sampling=zoh2)) - final_state(nonholo.simulate(case, 1.0, sampling=zoh2))).max() < 1e-9
+
+
+def test_simulate_compiled_reports_failures_and_validates(wheels):
+    res = simulate_compiled(wheels, 5.0, solver=TIGHT, record=nonholo.RecordOptions(divergence_bound=2.0))
+    assert res.status == "failed" and "divergence bound" in res.message
+    assert len(res.t) < 501 and res.t[-1] < 5.0
+    res = simulate_compiled(wheels, 5.0, solver=TIGHT, max_steps=20)
+    assert res.status == "failed" and "max_steps" in res.message
+    with pytest.raises(InputError, match="compiled backend integrates"):
+        simulate_compiled(wheels, 1.0, solver=SolverOptions(method="Radau"))
+    with pytest.raises(InputError):
+        simulate_compiled(wheels, -1.0)
+    with pytest.raises(InputError):
+        simulate_compiled("not a case")
+    ForceSensor = getattr(nonholo.simulation.options, "ForceSensor", None)
+    if ForceSensor is not None:
+        with pytest.raises(InputError, match="ideal force sensor"):
+            simulate_compiled(wheels, 1.0, force_sensor=ForceSensor(noise_std=0.1))
+    calls = []
+    simulate_compiled(wheels, 1.0, progress=lambda t, tf: calls.append((t, tf)))
+    assert calls == [(1.0, 1.0)]
+
+
+# ========================================================= batch engine
+def varied_case(base, q0, dq0, kp, beta0):
+    """The single-run case that one batch run describes (kp = (m, I0, r, L) of the true plant)."""
+    plant = base.plant.replace(m=kp[0], I0=kp[1], r=kp[2], L=kp[3])
+    c0 = base.controller
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        ctrl = CascadedAdaptiveController(c0.model, c0.transform, c0.reference, c0.gains, beta0, force_reference=10.0)
+    return dataclasses.replace(base, plant=plant, controller=ctrl, initial=InitialState.build(q0, dq0, base.plant.n))
+
+
+def test_batch_equals_single_compiled_runs(wheels):
+    solver = SolverOptions(rtol=1e-8, atol=1e-10)
+    kw = perturb(wheels, 64, seed=11, q0=(0.3, 0.3, 0.2), dq0=0.05, plant_parameters=(0.2, 0.2, 0.0, 0.0), initial_estimates=0.2)
+    assert set(kw) == {"initial_states", "plant_parameters", "initial_estimates"}
+    grid = run_batch(wheels, t_final=10.0, solver=solver, metrics_on="grid", **kw)
+    assert grid.n_runs == 64 and grid.n_failed == 0, grid.messages
+    for i in (0, 17, 42, 63):
+        case_i = varied_case(wheels, kw["initial_states"][i, :3], kw["initial_states"][i, 3:], kw["plant_parameters"][i],
+                             kw["initial_estimates"][i])
+        single = simulate_compiled(case_i, 10.0, solver=solver)
+        m = single.metrics()
+        assert_allclose(grid.final_state[i], final_state(single), rtol=1e-12, atol=1e-14)
+        for key in ("final_position_error", "final_heading_error", "final_chained_error", "peak_torque", "settling_time"):
+            expected = math.inf if m[key] is None else m[key]  # metrics() writes inf (never settled) as None
+            assert_allclose(grid.metrics[key][i], expected, rtol=1e-12, atol=1e-14, err_msg=key)
+        assert_allclose(grid.metrics["estimates"][i], m["estimates"], rtol=1e-12)
+        assert grid.metrics["nfev"][i] == single.stats["nfev"]
+    # metrics on the accepted steps: same integration, nearly the same peak torque / settling time
+    steps = run_batch(wheels, t_final=10.0, solver=solver, threads=1, **kw)
+    assert_allclose(steps.final_state, grid.final_state, rtol=1e-14, atol=1e-15)
+    assert_allclose(steps.metrics["final_position_error"], grid.metrics["final_position_error"], rtol=1e-14)
+    assert np.all(np.abs(steps.metrics["peak_torque"] - grid.metrics["peak_torque"]) <= 0.05 * grid.metrics["peak_torque"])
+    fin = np.isfinite(grid.metrics["settling_time"])
+    assert np.array_equal(fin, np.isfinite(steps.metrics["settling_time"]))
+    assert np.all(np.abs(steps.metrics["settling_time"][fin] - grid.metrics["settling_time"][fin]) <= 0.5)
+    assert steps.stats["threads"] == 1
+    # trajectories on request, decimated
+    tr = run_batch(wheels, t_final=10.0, solver=solver, keep_trajectories=True, decimate=10, n_runs=64, **kw).trajectories
+    assert tr["q"].shape == (64, 101, 3) and tr["beta_hat"].shape == (64, 101, 2)
+    assert_allclose(tr["t"][-1], 10.0)
+    assert_allclose(tr["q"][:, -1], grid.final_state[:, :3], rtol=1e-12, atol=1e-14)
+    # summary and pandas view
+    s = grid.summary()
+    assert s["n_runs"] == 64 and s["n_failed"] == 0
+    assert s["final_position_error"]["p5"] <= s["final_position_error"]["p50"] <= s["final_position_error"]["p95"]
+    pd = pytest.importorskip("pandas")
+    df = grid.to_pandas()
+    assert isinstance(df, pd.DataFrame) and len(df) == 64 and "m_hat" in df.columns
+
+
+def test_failed_runs_do_not_spoil_the_batch(wheels):
+    solver = SolverOptions(rtol=1e-7, atol=1e-9)
+    kw = perturb(wheels, 8, seed=3, q0=0.2)
+    states = kw["initial_states"].copy()
+    params = np.tile(wheels.plant.kernel_parameters(), (8, 1))
+    states[2, 0] = 5e6  # beyond the divergence bound 1e6
+    params[5, 0] = 0.0  # massless plant: D singular, non-finite accelerations
+    bad = run_batch(wheels, t_final=5.0, solver=solver, initial_states=states, plant_parameters=params)
+    assert bad.status[2] == 4 and "divergence bound" in bad.messages[2]
+    assert bad.status[5] in (1, 2, 4) and bad.status[5] != 0
+    ok = np.setdiff1d(np.arange(8), [2, 5])
+    assert np.all(bad.status[ok] == 0) and bad.n_failed == 2 and set(bad.failed) == {2, 5}
+    assert np.isnan(bad.metrics["final_position_error"][2]) and np.all(np.isfinite(bad.metrics["final_position_error"][ok]))
+    good = run_batch(wheels, t_final=5.0, solver=solver, initial_states=states[ok], plant_parameters=params[ok])
+    assert_allclose(bad.final_state[ok], good.final_state, rtol=1e-14, atol=1e-15)
+    assert bad.summary()["failures"] == {STATUS_CODES[4]: 1, STATUS_CODES[int(bad.status[5])]: 1} or bad.summary()["n_failed"] == 2
+    # a tiny divergence bound fails every run; a step limit too
+    tiny = run_batch(wheels, t_final=5.0, solver=solver, n_runs=3, record=nonholo.RecordOptions(divergence_bound=1.0))
+    assert np.all(tiny.status == 4)
+    few = run_batch(wheels, t_final=5.0, solver=solver, n_runs=2, max_steps=5)
+    assert np.all(few.status == 3) and "max_steps" in few.messages[0]
+
+
+def test_batch_gains_and_validation(wheels):
+    solver = SolverOptions(rtol=1e-7, atol=1e-9)
+    g = wheels.controller.gains
+    base = run_batch(wheels, t_final=3.0, solver=solver, n_runs=3)
+    k1 = np.array([g.k1, 0.3, 0.5])
+    varied = run_batch(wheels, t_final=3.0, solver=solver, gains={"k1": k1, "K": np.tile(g.K[0], (3, 1)), "P": np.tile(g.P, (3, 1, 1))})
+    assert_allclose(varied.final_state[0], base.final_state[0], rtol=1e-14)
+    assert np.abs(varied.final_state[2] - base.final_state[2]).max() > 1e-6
+    single = simulate_compiled(quiet_case(k1=0.5), 3.0, solver=solver)
+    assert_allclose(varied.final_state[2], final_state(single), rtol=1e-12, atol=1e-14)
+    with pytest.raises(InputError, match="k1"):
+        run_batch(wheels, t_final=1.0, gains={"k1": np.array([0.1, -1.0])})
+    with pytest.raises(InputError, match="positive definite"):
+        run_batch(wheels, t_final=1.0, gains={"P": np.tile(-np.eye(2), (2, 1, 1))})
+    with pytest.raises(ShapeError):
+        run_batch(wheels, t_final=1.0, initial_states=np.zeros((4, 6)), initial_estimates=np.ones((3, 2)))
+    with pytest.raises(InputError):
+        run_batch(wheels, t_final=1.0)
+    with pytest.raises(InputError, match="non-finite"):
+        run_batch(wheels, t_final=1.0, q0=np.array([[np.nan, 0, 0]]))
+    # reproducible draws; per-run seeds do not depend on the batch size
+    a = perturb(wheels, 5, seed=1, q0=0.1)["initial_states"]
+    assert_allclose(a, perturb(wheels, 5, seed=1, q0=0.1)["initial_states"], rtol=0, atol=0)
+    s5 = perturb(wheels, 5, seeds=np.arange(5), q0=0.1)["initial_states"]
+    s3 = perturb(wheels, 3, seeds=np.arange(3), q0=0.1)["initial_states"]
+    assert_allclose(s5[:3], s3, rtol=0, atol=0)
+
+
+# ==================================================== real-time face
+@pytest.mark.parametrize("which", ["wheels", "full"])
+def test_compiled_realtime_controller_matches_python(which, wheels, full):
+    case = wheels if which == "wheels" else full
+    ref = case.controller.real_time()
+    comp = CompiledRealTimeController(case)
+    rng = np.random.default_rng(5)
+    traj = simulate_compiled(case, 2.0, solver=SolverOptions(rtol=1e-8, atol=1e-10))
+    t = 0.0
+    for k in range(60):
+        i = min(k * 3, len(traj.t) - 1)
+        q = traj.q[i] + 1e-3 * rng.standard_normal(3)
+        dq = traj.dq[i] + 1e-3 * rng.standard_normal(3)
+        lam = None if k % 3 == 0 else traj.lam[i] + 0.1 * rng.standard_normal(case.plant.m)
+        a = comp.update(t, q, dq, lam)
+        b = ref.update(t, q, dq, lam)
+        assert_allclose(a, b, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(b).max()))
+        assert_allclose(comp.estimates, ref.estimates, rtol=1e-12, atol=1e-15)
+        assert_allclose(comp.lambda_command, ref.last.lambda_command, rtol=1e-12, atol=1e-12)
+        t += 1e-3 * (1 + k % 4)
+    # reset to other estimates, errors leave the state untouched
+    comp.reset([0.6, 0.4])
+    ref.reset([0.6, 0.4])
+    assert_allclose(comp.update(0.0, traj.q[0], traj.dq[0]), ref.update(0.0, traj.q[0], traj.dq[0]), rtol=1e-12)
+    with pytest.raises(InputError, match="increase"):
+        comp.update(0.0, traj.q[1], traj.dq[1])
+    with pytest.raises(ShapeError):
+        comp.update(0.1, traj.q[1][:2], traj.dq[1])
+    with pytest.raises(InputError, match="non-finite"):
+        comp.update(0.1, [np.nan, 0.0, 0.0], traj.dq[1])
+    assert_allclose(comp.update(0.1, traj.q[1], traj.dq[1]), ref.update(0.1, traj.q[1], traj.dq[1]), rtol=1e-12)
+    assert_allclose(comp.estimates, ref.estimates, rtol=1e-12)
+    # built from the controller alone as well
+    assert_allclose(CompiledRealTimeController(case.controller).update(0.0, traj.q[5], traj.dq[5]),
+                    case.controller.real_time().update(0.0, traj.q[5], traj.dq[5]), rtol=1e-12)
+
+
+# ======================================================== refusals
+class PlainRobot(MechanicalModel):
+    """The paper's robot written with numpy methods only: no kernels."""
+
+    n, m, r = 3, 1, 2
+    name = "plain"
+    parameter_names = ("m", "I0")
+
+    def __init__(self):
+        self._w = nonholo.WheeledRobot()
+        self.params = self._w.params
+
+    def mass_matrix(self, q):
+        return self._w.mass_matrix(q)
+
+    def coriolis_matrix(self, q, dq):
+        return self._w.coriolis_matrix(q, dq)
+
+    def gravity(self, q):
+        return self._w.gravity(q)
+
+    def input_matrix(self, q):
+        return self._w.input_matrix(q)
+
+    def constraint_matrix(self, q):
+        return self._w.constraint_matrix(q)
+
+    def constraint_drift(self, q, dq):
+        return self._w.constraint_drift(q, dq)
+
+    def null_space(self, q):
+        return self._w.null_space(q)
+
+    def regressor(self, q, dq, dq_ref, ddq_ref):
+        return self._w.regressor(q, dq, dq_ref, ddq_ref)
+
+    def parameter_vector(self):
+        return self._w.parameter_vector()
+
+
+class SlopedWheeledRobot(nonholo.WheeledRobot):
+    """Overrides a method so that it disagrees with its (inherited) kernels."""
+
+    def gravity(self, q):
+        return np.array([0.0, 0.3, 0.0])
+
+
+def test_case_without_kernels_is_refused(wheels):
+    plain = quiet_case(model=PlainRobot())
+    for fn in (compile_case, simulate_compiled, lambda c: run_batch(c, n_runs=2), CompiledRealTimeController):
+        with pytest.raises(InputError, match="kernels"):
+            fn(plain)
+    # a reference given by plain callables
+    c0 = wheels.controller
+    ref = TrajectoryReference(c0.transform, lambda t: np.array([2 * np.cos(t), 2 * np.sin(t), t]),
+                              lambda t: np.array([-2 * np.sin(t), 2 * np.cos(t), 1.0]),
+                              lambda t: np.array([-2 * np.cos(t), -2 * np.sin(t), 0.0]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        ctrl = CascadedAdaptiveController(c0.model, c0.transform, ref, c0.gains, c0.initial_estimates, force_reference=10.0)
+    with pytest.raises(InputError, match="reference"):
+        compile_case(dataclasses.replace(wheels, controller=ctrl))
+    # a method that disagrees with the kernels the compiled core would run
+    with pytest.raises(InputError, match="disagrees"):
+        compile_case(quiet_case(model=SlopedWheeledRobot()), warm=())
+
+
+# ============================================================ the cache
+def test_second_process_loads_from_disk_cache(wheels):
+    cc = compile_case(wheels, warm=("RK45", "outputs"))
+    assert cc.core.persistent
+    pycache = cc.core.path.parent / "__pycache__"
+    assert any(pycache.glob(f"{cc.core.path.stem}.integrate_RK45-*.nbi"))
+    assert any(pycache.glob(f"{cc.core.path.stem}.*.nbc"))
+    script = textwrap.dedent(
+        """
+        import json, time, warnings
+        warnings.simplefilter("ignore")
+        import nonholo
+        from nonholo.compiled import compile_case, simulate_compiled
+        case = nonholo.paper_case()
+        t0 = time.perf_counter()
+        cc = compile_case(case, warm=("RK45", "outputs"))
+        res = simulate_compiled(cc, 20.0, solver=nonholo.SolverOptions(rtol=1e-6, atol=1e-9))
+        dt = time.perf_counter() - t0
+        print(json.dumps({"seconds": dt, "from_cache": cc.from_cache, "report": cc.cache_report(),
+                          "key": cc.core.key, "status": res.status}))
+        """
+    )
+    env = dict(os.environ)
+    src = str(Path(nonholo.__file__).resolve().parents[1])
+    env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr
+    info = json.loads(out.stdout.strip().splitlines()[-1])
+    assert info["key"] == cc.core.key
+    assert info["status"] == "success"
+    assert info["from_cache"] is True, info["report"]
+    assert set(info["report"]) >= {"integrate_RK45", "outputs_many"}
+    # loading is far cheaper than compiling (several seconds cold on this machine)
+    assert info["seconds"] < 5.0, info
