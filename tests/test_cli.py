@@ -70,3 +70,13 @@ def test_paper_full_actuation_writes_force_study(tmp_path):
     rows = (tmp_path / "force_gain_sweep.csv").read_text().splitlines()
     assert rows[0].startswith("force_gain,") and len(rows) == len(sweep["force_gain"]) + 1
     assert "cannot be reached" not in (tmp_path / "summary.txt").read_text()
+
+
+def test_paper_command_compiled_backend_agrees(tmp_path, paper_out):
+    rc = main(["paper", "--out", str(tmp_path), "--backend", "compiled", "--quiet"])
+    assert rc == 0
+    fast = json.loads((tmp_path / "metrics.json").read_text())
+    ref = json.loads((paper_out / "metrics.json").read_text())
+    for key in ("final_position_error", "final_heading_error", "lambda_final"):
+        assert abs(fast[key] - ref[key]) < 1e-6 + 1e-3 * abs(ref[key]), key
+    assert fast["provenance"]["versions"]["nonholo"] == ref["provenance"]["versions"]["nonholo"]

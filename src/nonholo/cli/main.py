@@ -29,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force-gain", type=float, default=None, help="force feedback gain K_lambda (default 0.36)")
     p.add_argument("--rtol", type=float, default=1e-8, help="relative tolerance of the integrator")
     p.add_argument("--atol", type=float, default=1e-10, help="absolute tolerance of the integrator")
+    p.add_argument("--backend", default="scipy", choices=["scipy", "compiled"], help="simulation backend (compiled: numba, cached after the first run)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     c = sub.add_parser("car", help="simulate the car-like robot (4-D chained form) into an output folder")
@@ -66,7 +67,7 @@ def _cmd_paper(args) -> int:
         overrides["force_gain"] = args.force_gain
     try:
         solver = SolverOptions(rtol=args.rtol, atol=args.atol)
-        report = reproduce_paper(args.out, t_final=args.t_final, solver=solver, progress=None if args.quiet else _progress, **overrides)
+        report = reproduce_paper(args.out, t_final=args.t_final, solver=solver, progress=None if args.quiet else _progress, backend=args.backend, **overrides)
     except NonholoError as exc:
         sys.stderr.write(f"nonholo paper: error: {exc}\n")
         return 2

@@ -131,7 +131,9 @@ class BatchResult:
 
     def to_pandas(self):
         """One row per run: the scalar metrics, the final estimates, status and message (needs pandas)."""
-        import pandas as pd
+        from ..results.io import import_pandas
+
+        pd = import_pandas()
 
         cols = {name: np.asarray(self.metrics[name]) for name in SCALAR_METRICS}
         est = np.asarray(self.metrics["estimates"])

@@ -8,7 +8,16 @@ import tempfile
 from pathlib import Path
 from typing import Callable
 
-__all__ = ["atomic_write", "atomic_write_text", "atomic_write_json", "to_jsonable"]
+__all__ = ["atomic_write", "atomic_write_text", "atomic_write_json", "to_jsonable", "import_pandas"]
+
+
+def import_pandas():
+    """pandas, or an ImportError that names the extra to install."""
+    try:
+        import pandas
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ImportError("to_pandas() needs pandas: pip install 'nonholo[pandas]'") from exc
+    return pandas
 
 
 def to_jsonable(obj):

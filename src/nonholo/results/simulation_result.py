@@ -204,7 +204,9 @@ class SimulationResult:
 
     def to_pandas(self):
         """The records as a pandas DataFrame (pandas must be installed)."""
-        import pandas as pd
+        from .io import import_pandas
+
+        pd = import_pandas()
 
         return pd.DataFrame(self.columns())
 

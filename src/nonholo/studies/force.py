@@ -83,7 +83,7 @@ class ForceGainSweep:
         return "\n".join(lines)
 
 
-def force_gain_sweep(gains=DEFAULT_GAINS, *, t_final: float = 20.0, solver: SolverOptions = SolverOptions(), **overrides) -> ForceGainSweep:
+def force_gain_sweep(gains=DEFAULT_GAINS, *, t_final: float = 20.0, solver: SolverOptions = SolverOptions(), backend: str = "scipy", **overrides) -> ForceGainSweep:
     """Simulate the fully actuated paper case for each K_λ and compare with the law.
 
     Parameters
@@ -92,6 +92,8 @@ def force_gain_sweep(gains=DEFAULT_GAINS, *, t_final: float = 20.0, solver: Solv
         K_λ values (> −1).
     t_final : float
         Horizon, s.
+    backend : {"scipy", "compiled"}
+        Simulation backend.
     **overrides
         Further :func:`nonholo.paper_case` options (``actuation`` defaults to "full").
     """
@@ -106,7 +108,7 @@ def force_gain_sweep(gains=DEFAULT_GAINS, *, t_final: float = 20.0, solver: Solv
         with warnings.catch_warnings():
             warnings.simplefilter("error", ForceNotControllableWarning)
             case = paper_case(force_gain=float(k), t_final=t_final, **overrides)
-        res = simulate(case, t_final, solver=solver)
+        res = simulate(case, t_final, solver=solver, backend=backend)
         lam_nat = natural_force(case, res.q[-1], res.dq[-1])
         sim.append(float(res.lam[-1, 0] - res.lam_desired[-1, 0]))
         pred.append(float(lam_nat[0] / (1.0 + k)))

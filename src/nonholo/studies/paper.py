@@ -35,7 +35,7 @@ class PaperReport:
     status: str
 
 
-def reproduce_paper(out_dir, *, t_final: float = 20.0, solver: SolverOptions = SolverOptions(), progress=None, **overrides) -> PaperReport:
+def reproduce_paper(out_dir, *, t_final: float = 20.0, solver: SolverOptions = SolverOptions(), progress=None, backend: str = "scipy", **overrides) -> PaperReport:
     """Run the paper case and write its figures, time series and metrics into ``out_dir``.
 
     Parameters
@@ -48,6 +48,8 @@ def reproduce_paper(out_dir, *, t_final: float = 20.0, solver: SolverOptions = S
         Integrator options.
     progress : callable (t, t_final), optional
         Progress callback.
+    backend : {"scipy", "compiled"}
+        Simulation backend (see :func:`nonholo.simulate`).
     **overrides
         Passed to :func:`nonholo.paper_case`.
     """
@@ -56,7 +58,7 @@ def reproduce_paper(out_dir, *, t_final: float = 20.0, solver: SolverOptions = S
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ForceNotControllableWarning)  # stated in the summary instead
         case = paper_case(t_final=t_final, **overrides)
-    result = simulate(case, t_final, solver=solver, progress=progress)
+    result = simulate(case, t_final, solver=solver, progress=progress, backend=backend)
     metrics = result.metrics()
     paper_gain = verify_gain(PAPER_GAIN, 3, case.assumption.D, case.assumption.T)
     metrics["synthesis"] = case.synthesis.to_dict()
@@ -78,7 +80,7 @@ def reproduce_paper(out_dir, *, t_final: float = 20.0, solver: SolverOptions = S
         metrics["lambda_natural_final"] = float(lam_nat[0]) if lam_nat.size == 1 else lam_nat.tolist()
         metrics["lambda_error_predicted"] = float(np.linalg.norm(np.linalg.solve(np.eye(K_l.shape[0]) + K_l, lam_nat)))
         gains = sorted({0.0, 0.36, 1.0, 3.0, 10.0, 30.0, float(K_l[0, 0])})
-        sweep = force_gain_sweep(gains, t_final=t_final, solver=solver, **{k: v for k, v in overrides.items() if k not in ("force_gain", "force_feedforward")})
+        sweep = force_gain_sweep(gains, t_final=t_final, solver=solver, backend=backend, **{k: v for k, v in overrides.items() if k not in ("force_gain", "force_feedforward")})
         metrics["force_gain_sweep"] = sweep.to_dict()
         sweep.to_csv(out / "force_gain_sweep.csv")
         files.append(out / "force_gain_sweep.csv")
