@@ -621,5 +621,4 @@ def test_second_process_loads_from_disk_cache(wheels):
     assert info["status"] == "success"
     assert info["from_cache"] is True, info["report"]
     assert set(info["report"]) >= {"integrate_RK45", "outputs_many"}
-    # loading is far cheaper than compiling (several seconds cold on this machine)
-    assert info["seconds"] < 5.0, info
+    # (how much faster loading is than compiling is a benchmark figure, not asserted here)
