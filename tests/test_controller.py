@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -9,6 +11,12 @@ from numpy.testing import assert_allclose
 import nonholo
 from nonholo import ControllerGains, InputError, ShapeError
 from nonholo.simulation import closed_loop_step
+
+
+def quiet_case(**kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        return nonholo.paper_case(**kw)
 
 
 def lyap(case, t, q, dq, beta):
@@ -34,7 +42,7 @@ def test_lyapunov_derivative_identity(interconnection, rng):
     This fixes the signs of N, of the adaptation law and the regressor: with
     any of the paper's printed signs the identity fails.
     """
-    case = nonholo.paper_case(interconnection=interconnection, force_gain=0.0)
+    case = quiet_case(interconnection=interconnection, force_gain=0.0)
     c = case.controller
     g = c.gains
     n = 3
@@ -64,7 +72,7 @@ def test_lyapunov_derivative_identity(interconnection, rng):
 
 def test_adaptation_law_cancels_parameter_error(rng):
     """dβ̂/dt = −Γ⁻¹Φᵀξ: the β̃ terms of V̇ vanish for every β̂ (eq. 26 corrected)."""
-    case = nonholo.paper_case(force_gain=0.0)
+    case = quiet_case(force_gain=0.0)
     q, dq, _ = random_state(case, rng)
     t = 1.3
     vals = []
@@ -80,7 +88,7 @@ def test_adaptation_law_cancels_parameter_error(rng):
 
 def test_wrong_coupling_sign_breaks_decrease(rng):
     """With +N (the paper's printed sign) V̇ is not the negative expression any more."""
-    case = nonholo.paper_case(force_gain=0.0)
+    case = quiet_case(force_gain=0.0)
     c = case.controller
     q, dq, beta = random_state(case, rng)
     terms = c._terms(0.7, q, dq)
