@@ -80,3 +80,18 @@ def test_paper_command_compiled_backend_agrees(tmp_path, paper_out):
     for key in ("final_position_error", "final_heading_error", "lambda_final"):
         assert abs(fast[key] - ref[key]) < 1e-6 + 1e-3 * abs(ref[key]), key
     assert fast["provenance"]["versions"]["nonholo"] == ref["provenance"]["versions"]["nonholo"]
+
+
+def test_study_command_runs_a_batch(tmp_path):
+    rc = main(["study", "--out", str(tmp_path), "--runs", "48", "--t-final", "5", "--seed", "7"])
+    assert rc == 0
+    summary = json.loads((tmp_path / "batch_summary.json").read_text())
+    assert summary["n_runs"] == 48 and summary["n_failed"] == 0
+    assert summary["perturbation"]["seed"] == 7
+    rows = (tmp_path / "batch_runs.csv").read_text().splitlines()
+    assert len(rows) == 49 and rows[0].startswith("run,status,final_position_error")
+    # runs differ (perturbed) yet all track: the error shrinks from ~1 m to well below it in 5 s
+    errs = [float(r.split(",")[2]) for r in rows[1:]]
+    assert len(set(errs)) == 48 and max(errs) < 0.5
+    assert (tmp_path / "batch_histograms.png").stat().st_size > 10_000
+    assert main(["study", "--out", str(tmp_path), "--runs", "0"]) == 2

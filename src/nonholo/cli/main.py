@@ -38,6 +38,17 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--path", default="sine", choices=["sine", "lane-change"], help="reference path y = f(x)")
     c.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
+    b = sub.add_parser("study", help="robustness study: many perturbed runs of the paper case on the batch engine")
+    b.add_argument("--out", required=True, help="output folder (created)")
+    b.add_argument("--runs", type=int, default=10_000, help="number of runs (default 10000)")
+    b.add_argument("--seed", type=int, default=0, help="seed of the perturbations")
+    b.add_argument("--q0-std", default="0.5,0.5,0.3", help="std of the q(0) offsets x,y,theta (m, m, rad)")
+    b.add_argument("--parameter-std", type=float, default=0.3, help="relative (log-normal) std of m, I0, r, L")
+    b.add_argument("--estimate-std", type=float, default=0.3, help="relative (log-normal) std of the initial estimates")
+    b.add_argument("--t-final", type=float, default=20.0, help="horizon in s (default 20)")
+    b.add_argument("--rtol", type=float, default=1e-6, help="relative tolerance (default 1e-6)")
+    b.add_argument("--atol", type=float, default=1e-9, help="absolute tolerance (default 1e-9)")
+
     sub.add_parser("models", help="list the built-in models")
     return parser
 
@@ -97,10 +108,33 @@ def _cmd_models(args) -> int:
     return 0
 
 
+def _cmd_study(args) -> int:
+    from ..errors import NonholoError
+    from ..simulation.options import SolverOptions
+    from ..studies.robustness import robustness_study
+
+    try:
+        q0_std = [float(v) for v in args.q0_std.split(",")]
+    except ValueError:
+        sys.stderr.write(f"nonholo study: --q0-std {args.q0_std!r} is not a comma-separated list of numbers\n")
+        return 2
+    sys.stderr.write(f"  compiling (first use only) and running {args.runs} simulations...\n")
+    try:
+        report = robustness_study(
+            args.out, n_runs=args.runs, seed=args.seed, q0_std=q0_std, parameter_std=args.parameter_std,
+            estimate_std=args.estimate_std, t_final=args.t_final, solver=SolverOptions(rtol=args.rtol, atol=args.atol),
+        )
+    except NonholoError as exc:
+        sys.stderr.write(f"nonholo study: error: {exc}\n")
+        return 2
+    print(report.text)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``nonholo`` console script."""
     args = build_parser().parse_args(argv)
-    return {"paper": _cmd_paper, "car": _cmd_car, "models": _cmd_models}[args.command](args)
+    return {"paper": _cmd_paper, "car": _cmd_car, "study": _cmd_study, "models": _cmd_models}[args.command](args)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -22,6 +22,7 @@ __all__ = [
     "plot_lyapunov",
     "plot_torques",
     "plot_force_error_law",
+    "plot_batch_histograms",
     "PAPER_FIGURES",
 ]
 
@@ -182,4 +183,30 @@ def plot_force_error_law(sweep, ax=None):
     ax.set_title("Force error against the force gain")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
+    return fig
+
+
+def plot_batch_histograms(batch, ax=None):
+    """Histograms of the final position error and the settling time over a batch."""
+    if ax is not None:
+        fig, axes = ax.figure, np.atleast_1d(ax)
+    else:
+        fig, axes = plt.subplots(1, 2, figsize=(10, 4), layout="constrained")
+    ok = batch.success
+    pe = np.asarray(batch.metrics["final_position_error"])[ok]
+    pe = pe[np.isfinite(pe) & (pe > 0)]
+    if pe.size:
+        axes[0].hist(pe, bins=np.geomspace(pe.min(), pe.max() * (1 + 1e-9), 40))
+        axes[0].set_xscale("log")
+    axes[0].set_xlabel("final position error [m]")
+    axes[0].set_ylabel("runs")
+    axes[0].set_title(f"{ok.sum()} successful of {batch.n_runs} runs")
+    if len(axes) > 1:
+        st = np.asarray(batch.metrics["settling_time"])[ok]
+        st = st[np.isfinite(st)]
+        if st.size:
+            axes[1].hist(st, bins=40)
+        axes[1].set_xlabel("settling time (0.02 m) [s]")
+        axes[1].set_ylabel("runs")
+        axes[1].set_title("settled runs")
     return fig

@@ -1,5 +1,6 @@
-"""Studies built on the core: the paper reproduction (and later, batches)."""
+"""Studies built on the core: the paper reproduction, the force-gain sweep, robustness batches."""
 
+from .robustness import RobustnessReport, robustness_study
 from .paper import FORCE_NOTE, PaperReport, reproduce_paper, write_case_outputs
 
-__all__ = ["FORCE_NOTE", "PaperReport", "reproduce_paper", "write_case_outputs"]
+__all__ = ["RobustnessReport", "robustness_study", "FORCE_NOTE", "PaperReport", "reproduce_paper", "write_case_outputs"]
