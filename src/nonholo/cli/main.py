@@ -61,7 +61,6 @@ def _progress(t: float, t_final: float) -> None:
 
 
 def _cmd_paper(args) -> int:
-    from ..errors import NonholoError
     from ..simulation.options import SolverOptions
     from ..studies.paper import reproduce_paper
 
@@ -76,25 +75,25 @@ def _cmd_paper(args) -> int:
             return 2
     if args.force_gain is not None:
         overrides["force_gain"] = args.force_gain
-    try:
-        solver = SolverOptions(rtol=args.rtol, atol=args.atol)
-        report = reproduce_paper(args.out, t_final=args.t_final, solver=solver, progress=None if args.quiet else _progress, backend=args.backend, **overrides)
-    except NonholoError as exc:
-        sys.stderr.write(f"nonholo paper: error: {exc}\n")
-        return 2
-    print(report.summary)
-    print(f"  wrote {len(report.files)} files to {report.out_dir}")
-    return 0 if report.status == "success" else 1
+    return _run_case_report("paper", lambda: reproduce_paper(
+        args.out, t_final=args.t_final, solver=SolverOptions(rtol=args.rtol, atol=args.atol),
+        progress=None if args.quiet else _progress, backend=args.backend, **overrides))
 
 
 def _cmd_car(args) -> int:
-    from ..errors import NonholoError
     from ..studies.car import run_car
 
+    return _run_case_report("car", lambda: run_car(args.out, t_final=args.t_final, path=args.path, progress=None if args.quiet else _progress))
+
+
+def _run_case_report(command: str, run) -> int:
+    """Run a study that writes a folder; 2 on bad input, 1 if the simulation failed."""
+    from ..errors import NonholoError
+
     try:
-        report = run_car(args.out, t_final=args.t_final, path=args.path, progress=None if args.quiet else _progress)
+        report = run()
     except NonholoError as exc:
-        sys.stderr.write(f"nonholo car: error: {exc}\n")
+        sys.stderr.write(f"nonholo {command}: error: {exc}\n")
         return 2
     print(report.summary)
     print(f"  wrote {len(report.files)} files to {report.out_dir}")

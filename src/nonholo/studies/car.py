@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +10,7 @@ from ..cases.car import car_case
 from ..results.io import atomic_write_text
 from ..simulation.options import SolverOptions
 from ..simulation.simulate import simulate
-from .paper import write_case_outputs
+from .paper import CaseReport, write_case_outputs
 
 __all__ = ["CarReport", "run_car", "car_figures"]
 
@@ -39,15 +38,8 @@ def car_figures() -> tuple:
     )
 
 
-@dataclass(frozen=True)
-class CarReport:
-    """What :func:`run_car` produced."""
-
-    out_dir: Path
-    metrics: dict
-    files: tuple[Path, ...]
-    summary: str
-    status: str
+#: The report of :func:`run_car`.
+CarReport = CaseReport
 
 
 def run_car(out_dir, *, t_final: float = 20.0, path: str = "sine", solver: SolverOptions = SolverOptions(), progress=None, **overrides) -> CarReport:

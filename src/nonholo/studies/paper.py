@@ -15,7 +15,7 @@ from ..simulation.options import SolverOptions
 from ..simulation.simulate import simulate
 from ..synthesis import verify_gain
 
-__all__ = ["PaperReport", "reproduce_paper", "write_case_outputs", "FORCE_NOTE"]
+__all__ = ["CaseReport", "PaperReport", "reproduce_paper", "write_case_outputs", "FORCE_NOTE"]
 
 FORCE_NOTE = (
     "With two wheel torques the constraint force cannot be assigned: J D^-1 B = 0, so lambda is set by the "
@@ -25,14 +25,18 @@ FORCE_NOTE = (
 
 
 @dataclass(frozen=True)
-class PaperReport:
-    """What :func:`reproduce_paper` produced."""
+class CaseReport:
+    """What a case run that writes an output folder produced (paper, car)."""
 
     out_dir: Path
     metrics: dict
     files: tuple[Path, ...]
     summary: str
     status: str
+
+
+#: The report of :func:`reproduce_paper`.
+PaperReport = CaseReport
 
 
 def reproduce_paper(out_dir, *, t_final: float = 20.0, solver: SolverOptions = SolverOptions(), progress=None, backend: str = "scipy", **overrides) -> PaperReport:
