@@ -154,6 +154,8 @@ class _Terms:
     Phi: np.ndarray
     xi: np.ndarray
     N: np.ndarray
+    x: np.ndarray
+    xd: np.ndarray
     Kd: np.ndarray
     R2: np.ndarray
     y: np.ndarray
@@ -256,7 +258,7 @@ class CascadedAdaptiveController:
         ddq_ref = R2 @ du_star + dR2 @ u_star
         Phi = R2.T @ self.model.regressor(q, dq, dq_ref, ddq_ref)
         Kd = R2.T @ g.damping @ R2
-        return _Terms(Phi=Phi, xi=xi, N=N, Kd=Kd, R2=R2, y=y, u=u, u_star=u_star, du_star=du_star, q=q)
+        return _Terms(Phi=Phi, xi=xi, N=N, x=x, xd=xd, Kd=Kd, R2=R2, y=y, u=u, u_star=u_star, du_star=du_star, q=q)
 
     def _generalised_force_split(self, terms: _Terms, beta_hat: np.ndarray):
         """τ_m (λ_c = 0) and the matrix M with τ = τ_m + M λ_c."""
@@ -355,9 +357,10 @@ class CascadedAdaptiveController:
             lambda_command=lam_c,
         )
 
-    def lyapunov(self, y: np.ndarray, xi: np.ndarray, q: np.ndarray, beta_hat: np.ndarray, plant: MechanicalModel) -> float:
-        """V of eq. (23) with the true D3 and β̃ = β − β̂ of ``plant``."""
-        R2 = self.transform.velocity_matrix(q)
+    def lyapunov(self, y: np.ndarray, xi: np.ndarray, q: np.ndarray, beta_hat: np.ndarray, plant: MechanicalModel, R2: np.ndarray | None = None) -> float:
+        """V of eq. (23) with the true D3 and β̃ = β − β̂ of ``plant`` (R2 at q if known)."""
+        if R2 is None:
+            R2 = self.transform.velocity_matrix(q)
         D3 = R2.T @ plant.mass_matrix(q) @ R2
         Y = y[1:]
         bt = plant.parameter_vector() - beta_hat

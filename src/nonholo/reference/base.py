@@ -53,6 +53,10 @@ class Reference(abc.ABC):
         s = self.sample(t)
         return s.x, s.u, s.du
 
+    def position(self, t: float) -> np.ndarray:
+        """q_d(t), shape (n,) (recording)."""
+        return self.sample(t).q
+
 
 class TrajectoryReference(Reference):
     """A reference given by q_d(t), q̇_d(t), q̈_d(t) and a chained transform.
@@ -74,6 +78,9 @@ class TrajectoryReference(Reference):
         tr = self.transform
         u, du = tr.input_and_rate(q, dq, ddq)
         return ReferenceSample(t=float(t), q=q, dq=dq, x=tr.to_chained(q), u=u, du=du)
+
+    def position(self, t):
+        return np.asarray(self._q(t), dtype=float)
 
     def chained(self, t):
         q = self._q(t)

@@ -290,10 +290,9 @@ def _build_result(case, ts, states, status, message, stats, solver, sampling, t_
         tau[i], lam[i], lam_c[i] = tau_i, lam_i, lc
         lam_d[i] = ctrl.lambda_desired(ts[i])
         y[i], xi[i] = terms.y, terms.xi
-        V[i] = ctrl.lyapunov(terms.y, terms.xi, q[i], beta[i], plant)
+        V[i] = ctrl.lyapunov(terms.y, terms.xi, q[i], beta[i], plant, terms.R2)
         res[i] = plant.constraint_matrix(q[i]) @ dq[i]
-        sample = case.reference.sample(ts[i])
-        q_d[i], x_d[i] = sample.q, sample.x
+        q_d[i], x_d[i] = case.reference.position(ts[i]), terms.xd
     if N and not np.all(np.isfinite(states)):
         status = "failed"
     stats = dict(stats)
