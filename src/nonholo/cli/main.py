@@ -133,7 +133,13 @@ def _cmd_study(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``nonholo`` console script."""
     args = build_parser().parse_args(argv)
-    return {"paper": _cmd_paper, "car": _cmd_car, "study": _cmd_study, "models": _cmd_models}[args.command](args)
+    try:
+        return {"paper": _cmd_paper, "car": _cmd_car, "study": _cmd_study, "models": _cmd_models}[args.command](args)
+    except BrokenPipeError:  # output piped into e.g. `head`: the files are written, stop quietly
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover
