@@ -77,6 +77,17 @@ def _arg(a, shape=None) -> np.ndarray:
 
 
 # ----------------------------------------------------------------- packing
+def compiled_force_reference(ctrl, spec, hint: str = ""):
+    """:func:`force_reference_code`, refusing a λ_d the compiled force loop cannot run."""
+    lam_d = force_reference_code(ctrl)
+    if lam_d is None and spec.force_controllable:
+        raise InputError(
+            "with the force loop active the compiled backend needs λ_d to be a constant, a ConstantForce, a StepForce "
+            f"or a SinusoidForce; this controller was given {ctrl._lambda_d!r}" + (f"; {hint}" if hint else "")
+        )
+    return lam_d
+
+
 def force_reference_code(ctrl):
     """λ_d(t) of a controller as (kind, constant (m,), params (3,)), or None if it cannot be compiled.
 
@@ -409,12 +420,7 @@ def compile_case(case: Case, *, warm=("RK45",), check: bool = True, stabilizatio
     t0 = time.perf_counter()
     ctrl = case.controller
     spec = core_spec(case.plant, ctrl.model, ctrl.transform, ctrl.reference, ctrl.force_controllable)
-    lam_d = force_reference_code(ctrl)
-    if lam_d is None and spec.force_controllable:
-        raise InputError(
-            "with the force loop active the compiled backend needs λ_d to be a constant, a ConstantForce, a StepForce "
-            f"or a SinusoidForce; this controller was given {ctrl._lambda_d!r}; use nonholo.simulate"
-        )
+    lam_d = compiled_force_reference(ctrl, spec, "use nonholo.simulate")
     core = load_core(spec)
     cfg = pack_parameters(spec, plant=case.plant, controller=ctrl, stabilization=stabilization, force_reference=lam_d)
     cfg.setflags(write=False)

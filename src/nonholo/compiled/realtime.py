@@ -8,7 +8,7 @@ from ..controllers.cascaded import CascadedAdaptiveController, RealTimeControlle
 from ..errors import InputError, check_finite, check_shape
 from ..simulation.case import Case
 from .codegen import core_spec, load_core
-from .core import CompiledCase, compile_case, force_reference_code, pack_parameters
+from .core import CompiledCase, compile_case, compiled_force_reference, pack_parameters
 
 __all__ = ["CompiledRealTimeController"]
 
@@ -57,12 +57,7 @@ class CompiledRealTimeController:
                 )
             ctrl = obj
             spec = core_spec(ctrl.model, ctrl.model, ctrl.transform, ctrl.reference, ctrl.force_controllable)
-            lam_d = force_reference_code(ctrl)
-            if lam_d is None and spec.force_controllable:
-                raise InputError(
-                    "with the force loop active the compiled controller needs λ_d to be a constant, a ConstantForce, a "
-                    f"StepForce or a SinusoidForce; this controller was given {ctrl._lambda_d!r}"
-                )
+            lam_d = compiled_force_reference(ctrl, spec)
             self.controller = ctrl
             self._module = load_core(spec).module
             self._cfg = pack_parameters(spec, plant=ctrl.model, controller=ctrl, force_reference=lam_d)
