@@ -30,9 +30,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ForceNotControllableWarning, InputError, ShapeError, check_finite, check_shape
+from ..loop import closed_loop as loop_closed
+from ..loop import realtime as loop_realtime
+from ..loop.assemble import loop_structure, pack_parameters
+from ..loop.structure import PythonBinding
 from ..models.base import MechanicalModel
 from ..reference.base import Reference
-from ..transforms.base import ChainedTransform, solve_normal2
+from ..reference.force import as_force_reference
+from ..sensors import ForceSensor
+from ..transforms.base import ChainedTransform
 
 __all__ = ["ControllerGains", "ControlEvaluation", "CascadedAdaptiveController", "RealTimeController"]
 
@@ -84,7 +90,7 @@ class ControllerGains:
         ------
         InputError, ShapeError
             On a non-positive k1, wrong shapes, a P or Γ that is not symmetric
-            positive definite, a non-positive-semidefinite K_e, or K_λ with
+            positive definite, a K_e that is not positive definite, or K_λ with
             I + K_λ not positive definite (e.g. K_λ ≤ −1).
         """
         k1 = float(k1)
@@ -103,8 +109,12 @@ class ControllerGains:
                 raise InputError(f"{label} must be symmetric")
             if np.linalg.eigvalsh(M).min() <= 0:
                 raise InputError(f"{label} must be positive definite; smallest eigenvalue {np.linalg.eigvalsh(M).min():.3g}")
-        if np.linalg.eigvalsh(0.5 * (damping + damping.T)).min() < 0:
-            raise InputError("damping (K_e) must be positive semidefinite")
+        ke_min = float(np.linalg.eigvalsh(0.5 * (damping + damping.T)).min())
+        if ke_min <= 0:
+            raise InputError(
+                f"damping (K_e) must be positive definite (the derivation needs Kd = R2ᵀ K_e R2 > 0); its smallest "
+                f"eigenvalue is {ke_min:.3g}; use e.g. K_e = 5 I"
+            )
         I_K = np.eye(m) + force_gain
         if np.linalg.eigvalsh(0.5 * (I_K + I_K.T)).min() <= 0:
             raise InputError(
@@ -114,6 +124,13 @@ class ControllerGains:
         for a in (K, P, damping, adaptation, force_gain):
             a.setflags(write=False)
         return cls(k1=k1, K=K, P=P, damping=damping, adaptation=adaptation, force_gain=force_gain, interconnection=bool(interconnection))
+
+    def packed(self) -> dict:
+        """The gains as the loop's packed blocks (``K1, K, P, KE, GI = Γ⁻¹, G = Γ, KL, IC``)."""
+        return {
+            "K1": self.k1, "K": self.K[0], "P": self.P, "KE": self.damping, "GI": np.linalg.inv(self.adaptation),
+            "G": self.adaptation, "KL": self.force_gain, "IC": 1.0 if self.interconnection else 0.0,
+        }
 
 
 @dataclass(frozen=True)
@@ -147,26 +164,13 @@ class ControlEvaluation:
     lambda_command: np.ndarray
 
 
-@dataclass(frozen=True)
-class _Terms:
-    """Measured-state terms that do not depend on β̂ or λ."""
-
-    Phi: np.ndarray
-    xi: np.ndarray
-    N: np.ndarray
-    x: np.ndarray
-    xd: np.ndarray
-    Kd: np.ndarray
-    R2: np.ndarray
-    y: np.ndarray
-    u: np.ndarray
-    u_star: np.ndarray
-    du_star: np.ndarray
-    q: np.ndarray
-
-
 class CascadedAdaptiveController:
     """The paper's controller (15), (16), (27) for any model of the class.
+
+    The law itself is written once, as the loop kernels of
+    :mod:`nonholo.loop.law` and :mod:`nonholo.loop.realtime`; this class holds
+    the controller's stages and gains and evaluates those kernels as Python
+    (the compiled backend runs the same text, compiled).
 
     Parameters
     ----------
@@ -181,8 +185,11 @@ class CascadedAdaptiveController:
         Gains (see :class:`ControllerGains`).
     initial_estimates : array_like, shape (p,)
         β̂(0).
-    force_reference : float, array_like (m,) or callable t -> (m,), optional
-        λ_d(t); 0 by default.
+    force_reference : float, array_like (m,), a force stage or callable t -> (m,), optional
+        λ_d(t); 0 by default.  :class:`~nonholo.reference.ConstantForce`,
+        :class:`~nonholo.reference.StepForce` and
+        :class:`~nonholo.reference.SinusoidForce` run in every backend; a
+        plain function only in the Python path.
     force_feedforward : bool
         Subtract the estimated natural constraint force in λ_c (full actuation only).
     """
@@ -198,21 +205,22 @@ class CascadedAdaptiveController:
         force_reference=0.0,
         force_feedforward: bool = False,
     ) -> None:
+        if not isinstance(gains, ControllerGains):
+            raise InputError(f"gains must be a ControllerGains (see ControllerGains.build), got {type(gains).__name__}")
         if transform.n != model.n:
             raise ShapeError(f"transform is for n={transform.n} coordinates but the model has n={model.n}")
+        if gains.K.shape != (1, model.n - 1) or gains.adaptation.shape != (model.p, model.p) or gains.force_gain.shape != (model.m, model.m):
+            raise ShapeError(
+                f"gains are for n={gains.K.shape[1] + 1}, p={gains.adaptation.shape[0]}, m={gains.force_gain.shape[0]} "
+                f"but the model has n={model.n}, p={model.p}, m={model.m}; build them with ControllerGains.build(n=…, p=…, m=…)"
+            )
         self.model, self.transform, self.reference, self.gains = model, transform, reference, gains
         beta0 = check_finite("initial_estimates", check_shape("initial_estimates", initial_estimates, (model.p,)))
         beta0 = beta0.copy()
         beta0.setflags(write=False)
         self.initial_estimates = beta0
-        self._Gamma_inv = np.linalg.inv(gains.adaptation)
-        if callable(force_reference):
-            self._lambda_d = force_reference
-        else:
-            lam_d = check_finite("force_reference", np.broadcast_to(np.asarray(force_reference, dtype=float), (model.m,))).copy()
-            self._lambda_d = lambda t, _v=lam_d: _v
+        self.force_reference = as_force_reference(force_reference, model.m)
         self.force_feedforward = bool(force_feedforward)
-        self._n = model.n
         self.force_controllable = model.force_controllable(transform.from_chained(reference.sample(0.0).x))
         if not self.force_controllable:
             warnings.warn(
@@ -222,98 +230,27 @@ class CascadedAdaptiveController:
                 ForceNotControllableWarning,
                 stacklevel=2,
             )
+        self._law = None
 
-    # ---------------------------------------------------------------- helpers
+    # ------------------------------------------------------------ loop binding
+    def loop(self, plant: MechanicalModel | None = None, force_sensor: ForceSensor | None = None):
+        """(structure, Python binding, packed cfg) of the loop with ``plant`` (default: the controller's model)."""
+        plant = self.model if plant is None else plant
+        sensor = ForceSensor() if force_sensor is None else force_sensor
+        st = loop_structure(plant, self, sensor)
+        return st, PythonBinding.of(st), pack_parameters(st, plant, self, sensor, 0.0)
+
+    def law_binding(self):
+        """The loop of the law alone (the controller's model as plant), built once: (structure, binding, cfg)."""
+        if self._law is None:
+            self._law = self.loop()
+        return self._law
+
     def lambda_desired(self, t: float) -> np.ndarray:
         """λ_d(t), shape (m,)."""
-        return np.asarray(self._lambda_d(t), dtype=float).reshape(self.model.m)
-
-    def _terms(self, t: float, q: np.ndarray, dq: np.ndarray) -> _Terms:
-        g = self.gains
-        tr = self.transform
-        n = self._n
-        xd, ud, dud = self.reference.chained(t)
-        x = tr.to_chained(q)
-        u = tr.chained_input(q, dq)
-        R2 = tr.velocity_matrix(q)
-        dR2 = tr.velocity_matrix_rate(q, dq)
-        y = x - xd
-        Y = y[1:]
-        K = g.K[0]
-        # virtual controls (15), (16)
-        u_star = np.array([ud[0] - g.k1 * y[0], ud[1] + K @ Y])
-        # error rates from measured velocities, eq. (11)
-        dY = np.empty(n - 1)
-        dY[0] = u[1] - ud[1]
-        dY[1:] = u[0] * x[1 : n - 1] - ud[0] * xd[1 : n - 1]
-        du_star = np.array([dud[0] - g.k1 * (u[0] - ud[0]), dud[1] + K @ dY])
-        xi = u - u_star
-        PY = g.P @ Y
-        n1 = y[0]
-        if g.interconnection:
-            n1 += PY[1:] @ x[1 : n - 1]  # Yᵀ P g(x), g = (0, x2, …, x_{n−1})
-        N = np.array([n1, PY[0]])  # (y1 + Yᵀ P g, Yᵀ P B), B = e1
-        # regressor Φ = R2ᵀ Y(q, q̇, R2 u*, R2 u̇* + Ṙ2 u*):  Φβ = D3 u̇* + C3 u* + G3
-        dq_ref = R2 @ u_star
-        ddq_ref = R2 @ du_star + dR2 @ u_star
-        Phi = R2.T @ self.model.regressor(q, dq, dq_ref, ddq_ref)
-        Kd = R2.T @ g.damping @ R2
-        return _Terms(Phi=Phi, xi=xi, N=N, x=x, xd=xd, Kd=Kd, R2=R2, y=y, u=u, u_star=u_star, du_star=du_star, q=q)
-
-    def _generalised_force_split(self, terms: _Terms, beta_hat: np.ndarray):
-        """τ_m (λ_c = 0) and the matrix M with τ = τ_m + M λ_c."""
-        model = self.model
-        q = terms.q
-        w = terms.Phi @ beta_hat - terms.N - terms.Kd @ terms.xi
-        B = model.input_matrix(q)
-        R2 = terms.R2
-        A = R2.T @ B
-        if not self.force_controllable:
-            if A.shape == (2, 2):  # closed form, no LAPACK call in the hot path
-                det = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
-                if det == 0.0:
-                    raise np.linalg.LinAlgError("R2ᵀ B is singular: the inputs cannot produce the chained motion here")
-                tau_m = np.array([(A[1, 1] * w[0] - A[0, 1] * w[1]) / det, (A[0, 0] * w[1] - A[1, 0] * w[0]) / det])
-            elif A.shape[0] == A.shape[1]:
-                tau_m = np.linalg.solve(A, w)
-            else:
-                tau_m = np.linalg.lstsq(A, w, rcond=None)[0]
-            return tau_m, None
-        # Orthogonal split of the generalised force: f = R2 a − Jᵀ λ_c with R2ᵀ f = w.
-        J = model.constraint_matrix(q)
-        f_m = R2 @ solve_normal2(R2, w)
-        B_pinv = np.linalg.pinv(B)
-        return B_pinv @ f_m, -B_pinv @ J.T
-
-    # --------------------------------------------------------------- public
-    def adaptation_rate(self, terms: _Terms) -> np.ndarray:
-        """dβ̂/dt = −Γ⁻¹ Φᵀ ξ (eq. 27 corrected)."""
-        return -self._Gamma_inv @ (terms.Phi.T @ terms.xi)
-
-    def force_command(self, t: float, lam: np.ndarray | None, lam_nat_hat: np.ndarray | None = None) -> np.ndarray:
-        """λ_c = λ_d − K_λ (λ − λ_d) (minus the estimated natural force if feed-forward is on)."""
-        lam_d = self.lambda_desired(t)
-        lam_meas = lam_d if lam is None else np.asarray(lam, dtype=float).reshape(self.model.m)
-        lam_c = lam_d - self.gains.force_gain @ (lam_meas - lam_d)
-        if self.force_feedforward and lam_nat_hat is not None:
-            lam_c = lam_c - lam_nat_hat
-        return lam_c
-
-    def estimated_natural_force(self, terms: _Terms, tau_m: np.ndarray, beta_hat: np.ndarray) -> np.ndarray:
-        """λ̂ the motion torque alone would cause, from the estimated reduced model.
-
-        Uses λ = −(J R2 ⊥) … evaluated with the regressor: the generalised force
-        needed for the virtual motion is Φ_full β̂ and λ̂ = (J Jᵀ)⁻¹ J (Φ_full β̂ − B τ_m).
-        """
-        model = self.model
-        q = terms.q
-        R2 = terms.R2
-        u = terms.u
-        dR2 = self.transform.velocity_matrix_rate(q, R2 @ u)
-        Yfull = model.regressor(q, R2 @ u, R2 @ u, R2 @ terms.du_star + dR2 @ u)
-        J = model.constraint_matrix(q)
-        JJ = J @ J.T
-        return -np.linalg.solve(JJ, J @ (model.input_matrix(q) @ tau_m - Yfull @ beta_hat))
+        out = np.empty(self.model.m)
+        self.force_reference.kernels.value(float(t), np.asarray(self.force_reference.kernel_parameters(), float), out)
+        return out
 
     def evaluate(self, t: float, q, dq, beta_hat, lam=None) -> ControlEvaluation:
         """Evaluate the control law at one instant.
@@ -329,42 +266,26 @@ class CascadedAdaptiveController:
         lam : array_like, shape (m,), optional
             Measured constraint force (N); only used by the force loop.
         """
-        q = np.asarray(q, dtype=float)
-        dq = np.asarray(dq, dtype=float)
-        beta_hat = np.asarray(beta_hat, dtype=float)
-        terms = self._terms(t, q, dq)
-        return self._finish(t, terms, beta_hat, lam)
+        n, m, r, p = self.model.n, self.model.m, self.model.r, self.model.p
+        q = check_shape("q", q, (n,))
+        dq = check_shape("dq", dq, (n,))
+        beta_hat = check_shape("beta_hat", beta_hat, (p,))
+        lam_meas = np.zeros(m) if lam is None else check_shape("lam", lam, (m,))
+        _, k, cfg = self.law_binding()
+        tau, rate, y, xi = np.empty(r), np.empty(p), np.empty(n), np.empty(2)
+        u, us, dus, lam_c = np.empty(2), np.empty(2), np.empty(2), np.empty(m)
+        loop_realtime.control_law(k, float(t), q, dq, beta_hat, lam_meas, lam is not None, cfg, tau, rate, y, xi, u, us, dus, lam_c)
+        return ControlEvaluation(tau=tau, beta_hat_rate=rate, y=y, xi=xi, u=u, u_star=us, du_star=dus,
+                                 lambda_desired=self.lambda_desired(t), lambda_command=lam_c)
 
-    def _finish(self, t, terms, beta_hat, lam) -> ControlEvaluation:
-        tau_m, M = self._generalised_force_split(terms, beta_hat)
-        lam_d = self.lambda_desired(t)
-        if M is None:
-            lam_c = np.zeros(self.model.m)
-            tau = tau_m
-        else:
-            lam_hat = self.estimated_natural_force(terms, tau_m, beta_hat) if self.force_feedforward else None
-            lam_c = self.force_command(t, lam, lam_hat)
-            tau = tau_m + M @ lam_c
-        return ControlEvaluation(
-            tau=tau,
-            beta_hat_rate=self.adaptation_rate(terms),
-            y=terms.y,
-            xi=terms.xi,
-            u=terms.u,
-            u_star=terms.u_star,
-            du_star=terms.du_star,
-            lambda_desired=lam_d,
-            lambda_command=lam_c,
-        )
-
-    def lyapunov(self, y: np.ndarray, xi: np.ndarray, q: np.ndarray, beta_hat: np.ndarray, plant: MechanicalModel, R2: np.ndarray | None = None) -> float:
-        """V of eq. (23) with the true D3 and β̃ = β − β̂ of ``plant`` (R2 at q if known)."""
-        if R2 is None:
-            R2 = self.transform.velocity_matrix(q)
-        D3 = R2.T @ plant.mass_matrix(q) @ R2
-        Y = y[1:]
-        bt = plant.parameter_vector() - beta_hat
-        return float(0.5 * y[0] ** 2 + 0.5 * Y @ self.gains.P @ Y + 0.5 * xi @ D3 @ xi + 0.5 * bt @ self.gains.adaptation @ bt)
+    def lyapunov(self, y: np.ndarray, xi: np.ndarray, q: np.ndarray, beta_hat: np.ndarray, plant: MechanicalModel) -> float:
+        """V of eq. (23) with the true D3 = R2ᵀ D R2 of ``plant`` and β̃ = β − β̂ (the recorder's kernel)."""
+        st, k, cfg = self.loop(plant)
+        lay = st.layout.cfg
+        pp = cfg[lay["PP"][0] : lay["PP"][0] + lay["PP"][1]].copy()
+        tp = cfg[lay["TP"][0] : lay["TP"][0] + lay["TP"][1]].copy()
+        return float(loop_closed.lyapunov(k, cfg, np.asarray(q, float), pp, tp, np.asarray(y, float), np.asarray(xi, float),
+                                          np.asarray(beta_hat, float)))
 
     def real_time(self) -> "RealTimeController":
         """A :class:`RealTimeController` face of this controller."""
@@ -378,7 +299,9 @@ class RealTimeController:
     Call :meth:`update` at every control instant with the measured state; it
     integrates the adaptive law between calls (trapezoidal rule, exact for a
     rate that is linear in time; the rate does not depend on β̂ so the rule
-    stays explicit) and returns τ to hold until the next call.
+    stays explicit) and returns τ to hold until the next call.  The law is
+    the kernel :func:`nonholo.loop.realtime.realtime_update`, run as Python
+    (:class:`nonholo.compiled.CompiledRealTimeController` runs it compiled).
 
     Examples
     --------
@@ -387,10 +310,8 @@ class RealTimeController:
     """
 
     controller: CascadedAdaptiveController
-    _beta: np.ndarray = field(init=False, repr=False)
-    _t_last: float | None = field(init=False, default=None, repr=False)
-    _rate_last: np.ndarray | None = field(init=False, default=None, repr=False)
-    last: ControlEvaluation | None = field(init=False, default=None, repr=False)
+    state: np.ndarray = field(init=False, repr=False)
+    lambda_command: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.reset()
@@ -398,16 +319,21 @@ class RealTimeController:
     def reset(self, estimates=None) -> None:
         """Forget the history; restart from β̂(0) or the given estimates."""
         c = self.controller
-        beta = c.initial_estimates if estimates is None else check_shape("estimates", estimates, (c.model.p,))
-        self._beta = np.array(beta, dtype=float)
-        self._t_last = None
-        self._rate_last = None
-        self.last = None
+        p = c.model.p
+        beta = c.initial_estimates if estimates is None else check_finite("estimates", check_shape("estimates", estimates, (p,)))
+        self.state = np.zeros(2 + 2 * p)
+        self.state[2 + p :] = beta
+        self.lambda_command = np.zeros(c.model.m)
 
     @property
     def estimates(self) -> np.ndarray:
         """Current β̂, shape (p,) (a copy)."""
-        return self._beta.copy()
+        return self.state[2 + self.controller.model.p :].copy()
+
+    @property
+    def last_time(self) -> float | None:
+        """Time of the last update, or None."""
+        return float(self.state[1]) if self.state[0] else None
 
     def update(self, t: float, q, dq, lam=None) -> np.ndarray:
         """Advance to time t and return τ, shape (r,).
@@ -420,18 +346,18 @@ class RealTimeController:
             If q or q̇ are not of shape (n,).
         """
         c = self.controller
-        n = c.model.n
+        n, m = c.model.n, c.model.m
         q = check_finite("q", check_shape("q", q, (n,)))
         dq = check_finite("dq", check_shape("dq", dq, (n,)))
+        lam_meas = np.zeros(m) if lam is None else check_finite("lam", check_shape("lam", lam, (m,)))
         t = float(t)
-        terms = c._terms(t, q, dq)
-        rate = c.adaptation_rate(terms)
-        if self._t_last is not None:
-            dt = t - self._t_last
-            if not dt > 0:
-                raise InputError(f"update times must increase: got t={t} after t={self._t_last}")
-            self._beta = self._beta + 0.5 * dt * (self._rate_last + rate)
-        self._t_last, self._rate_last = t, rate
-        ev = c._finish(t, terms, self._beta, lam)
-        self.last = ev
-        return ev.tau
+        _, k, cfg = c.law_binding()
+        tau = np.empty(c.model.r)
+        lam_c = np.empty(m)
+        code = loop_realtime.realtime_update(k, t, q, dq, lam_meas, lam is not None, self.state, cfg, tau, lam_c)
+        if code == loop_realtime.RT_TIME:
+            raise InputError(f"update times must increase: got t={t} after t={self.state[1]}")
+        if code != loop_realtime.RT_OK:
+            raise InputError(f"the real-time law could not be evaluated at t={t} (code {code})")
+        self.lambda_command = lam_c
+        return tau

@@ -71,6 +71,14 @@ class TrajectoryReference(Reference):
         self._ddq = acceleration
         self.name = name
 
+    def velocity(self, t) -> np.ndarray:
+        """q̇_d(t), shape (n,)."""
+        return np.asarray(self._dq(t), dtype=float)
+
+    def acceleration(self, t) -> np.ndarray:
+        """q̈_d(t), shape (n,)."""
+        return np.asarray(self._ddq(t), dtype=float)
+
     def sample(self, t):
         q = np.asarray(self._q(t), dtype=float)
         dq = np.asarray(self._dq(t), dtype=float)

@@ -22,7 +22,7 @@ SETTLING_THRESHOLD = 0.02
 def _versions() -> dict:
     import scipy
 
-    from .. import __version__
+    from ..version import __version__
 
     return {"nonholo": __version__, "numpy": np.__version__, "scipy": scipy.__version__, "python": platform.python_version()}
 

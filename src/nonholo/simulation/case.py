@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ..controllers.cascaded import CascadedAdaptiveController
-from ..errors import check_finite, check_shape
+from ..errors import InputError, ShapeError, check_finite, check_shape
 from ..models.base import MechanicalModel
+from ..reference.base import Assumption1
 
-__all__ = ["InitialState", "Case"]
+__all__ = ["InitialState", "Case", "DEFAULT_T_FINAL"]
+
+#: The horizon of a case when none is given, s (the paper's Section IV).
+DEFAULT_T_FINAL = 20.0
 
 
 @dataclass(frozen=True)
@@ -44,12 +49,16 @@ class Case:
         The controller, with its own model, reference and gains.
     initial : InitialState
         Plant initial state; β̂(0) is ``controller.initial_estimates``.
-    synthesis : Any
-        The gain synthesis or certificate (``SynthesisResult`` or ``GainCertificate``).
-    assumption : Any
-        The Assumption 1 bounds (``Assumption1``).
+    synthesis : SynthesisResult or GainCertificate
+        The gain synthesis or certificate (anything with ``hinf_norm`` or a
+        ``certificate`` that has it).
+    assumption : Assumption1
+        The Assumption 1 bounds over the horizon.
     t_final : float
-        Default horizon, s.
+        The horizon, s: the default of every simulation of the case.
+    plant_stabilization : float
+        Baumgarte gain α ≥ 0 (1/s) of the plant on J q̇ = 0 (0: the exact
+        index-1 model, whose residual J q̇ is only integration error).
     info : dict
         Provenance: how the case was built (JSON-serialisable).
     """
@@ -59,9 +68,27 @@ class Case:
     controller: CascadedAdaptiveController
     initial: InitialState
     synthesis: Any
-    assumption: Any
-    t_final: float = 20.0
+    assumption: Assumption1
+    t_final: float = DEFAULT_T_FINAL
+    plant_stabilization: float = 0.0
     info: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.plant, MechanicalModel):
+            raise InputError(f"Case.plant must be a nonholo MechanicalModel, got {type(self.plant).__name__}")
+        if not isinstance(self.controller, CascadedAdaptiveController):
+            raise InputError(f"Case.controller must be a CascadedAdaptiveController, got {type(self.controller).__name__}")
+        if not isinstance(self.initial, InitialState):
+            raise InputError(f"Case.initial must be an InitialState (InitialState.build(q, dq, n)), got {type(self.initial).__name__}")
+        if self.initial.q.shape != (self.plant.n,):
+            raise ShapeError(f"initial state has {self.initial.q.shape[0]} coordinates but the plant has n = {self.plant.n}")
+        if not isinstance(self.assumption, Assumption1):
+            raise InputError(f"Case.assumption must be an Assumption1 (check_assumption1), got {type(self.assumption).__name__}")
+        if not (isinstance(self.t_final, (int, float)) and math.isfinite(self.t_final) and self.t_final > 0):
+            raise InputError(f"Case.t_final={self.t_final!r} must be a positive finite time in s")
+        if not (isinstance(self.plant_stabilization, (int, float)) and math.isfinite(self.plant_stabilization)
+                and self.plant_stabilization >= 0):
+            raise InputError(f"Case.plant_stabilization={self.plant_stabilization!r} must be a finite number >= 0 (1/s)")
 
     @property
     def reference(self):

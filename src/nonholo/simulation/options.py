@@ -6,10 +6,9 @@ import math
 from dataclasses import dataclass
 
 from ..errors import InputError
+from ..sensors import ForceSensor
 
-import numpy as np
-
-__all__ = ["SolverOptions", "ZeroOrderHold", "RecordOptions", "ForceSensor"]
+__all__ = ["SolverOptions", "ZeroOrderHold", "RecordOptions", "ProgressOptions", "ForceSensor"]
 
 _SCIPY_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 
@@ -26,29 +25,30 @@ class SolverOptions:
         Relative and absolute tolerances.
     max_step : float
         Largest step, s.
-    stabilization : float
-        Baumgarte gain α (1/s) on J q̇ = 0; 0 keeps the exact index-1 plant.
-    chunk : float
-        Length of the integration windows, s: progress is reported and
-        partial results are kept window by window.
+    max_steps : int
+        Largest number of accepted steps (both backends); the run stops
+        with status ``too_many_steps`` beyond it.
+
+    The plant's Baumgarte stabilisation is a property of the plant
+    (``Case.plant_stabilization``), progress reporting is
+    :class:`ProgressOptions`.
     """
 
     method: str = "RK45"
     rtol: float = 1e-8
     atol: float = 1e-10
     max_step: float = math.inf
-    stabilization: float = 0.0
-    chunk: float = 1.0
+    max_steps: int = 10_000_000
 
     def __post_init__(self) -> None:
         if self.method not in _SCIPY_METHODS:
             raise InputError(f"unknown solver method {self.method!r}; valid methods are {list(_SCIPY_METHODS)}")
-        for name in ("rtol", "atol", "max_step", "chunk"):
+        for name in ("rtol", "atol", "max_step"):
             v = getattr(self, name)
-            if not (v > 0):
-                raise InputError(f"SolverOptions.{name}={v!r} must be positive")
-        if not (self.stabilization >= 0 and math.isfinite(self.stabilization)):
-            raise InputError(f"SolverOptions.stabilization={self.stabilization!r} must be a finite number >= 0")
+            if not (isinstance(v, (int, float)) and v > 0):
+                raise InputError(f"SolverOptions.{name}={v!r} must be a positive number")
+        if isinstance(self.max_steps, bool) or int(self.max_steps) != self.max_steps or self.max_steps < 1:
+            raise InputError(f"SolverOptions.max_steps={self.max_steps!r} must be a positive integer")
 
 
 @dataclass(frozen=True)
@@ -94,50 +94,23 @@ class RecordOptions:
 
 
 @dataclass(frozen=True)
-class ForceSensor:
-    """Measurement model of the constraint force: λ_meas = λ + bias + noise(t).
-
-    The noise is a reproducible band-limited signal (a sum of ``components``
-    sinusoids with random frequencies up to ``bandwidth`` Hz and random
-    phases, drawn from ``seed``) whose standard deviation is ``noise_std``.
-    Being smooth, it can be used with adaptive integrators; a sampled-data run
-    reads it at the sampling instants.
+class ProgressOptions:
+    """Progress reports of a simulation.
 
     Attributes
     ----------
-    bias : float
-        Constant offset, N.
-    noise_std : float
-        Standard deviation of the noise, N.
-    bandwidth : float
-        Highest noise frequency, Hz.
-    seed : int
-        Seed of the noise realisation.
-    components : int
-        Number of sinusoids.
+    callback : callable (t, t_final) -> None, optional
+        Called as the run advances (and once at the end).
+    every : float
+        Simulated time between reports, s (the compiled integrators report
+        only at the end: they are not interrupted).
     """
 
-    bias: float = 0.0
-    noise_std: float = 0.0
-    bandwidth: float = 20.0
-    seed: int = 0
-    components: int = 64
+    callback: object = None
+    every: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("bias", "noise_std", "bandwidth"):
-            if not math.isfinite(getattr(self, name)):
-                raise InputError(f"ForceSensor.{name} must be finite")
-        if self.noise_std < 0 or self.bandwidth <= 0 or self.components < 1:
-            raise InputError("ForceSensor needs noise_std >= 0, bandwidth > 0 (Hz) and components >= 1")
-        rng = np.random.default_rng(self.seed)
-        omega = 2 * np.pi * rng.uniform(0.0, self.bandwidth, self.components)
-        phase = rng.uniform(0.0, 2 * np.pi, self.components)
-        object.__setattr__(self, "_omega", omega)
-        object.__setattr__(self, "_phase", phase)
-        object.__setattr__(self, "_amp", self.noise_std * math.sqrt(2.0 / self.components))
-
-    def offset(self, t: float) -> float:
-        """bias + noise(t), N."""
-        if self.noise_std == 0.0:
-            return self.bias
-        return self.bias + self._amp * float(np.sin(self._omega * t + self._phase).sum())  # type: ignore[attr-defined]
+        if self.callback is not None and not callable(self.callback):
+            raise InputError(f"ProgressOptions.callback must be callable (t, t_final) -> None, got {self.callback!r}")
+        if not (isinstance(self.every, (int, float)) and math.isfinite(self.every) and self.every > 0):
+            raise InputError(f"ProgressOptions.every={self.every!r} must be a positive time in s")

@@ -1,0 +1,152 @@
+"""From the objects of a case to a :class:`~nonholo.loop.structure.LoopStructure` and its packed ``cfg``.
+
+Objects without kernels (a model written with numpy methods, a reference
+given as Python callables, a λ_d given as a function) are adapted with
+Python-only kernels that call their methods: they run in the Python path,
+and the compiled backend refuses them with the reason.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError, ShapeError
+from .structure import ROLES, Layout, LoopStructure, check_sizes
+
+__all__ = ["loop_structure", "pack_parameters", "python_only_reasons"]
+
+#: The method of a stage object each kernel adapts, with its argument count before ``p``.
+_ADAPTED = {
+    "mass_matrix": ("mass_matrix", 1), "coriolis_matrix": ("coriolis_matrix", 2), "gravity": ("gravity", 1),
+    "input_matrix": ("input_matrix", 1), "constraint_matrix": ("constraint_matrix", 1),
+    "constraint_drift": ("constraint_drift", 2), "regressor": ("regressor", 4),
+    "to_chained": ("to_chained", 1), "from_chained": ("from_chained", 1), "velocity_matrix": ("velocity_matrix", 1),
+    "velocity_matrix_rate": ("velocity_matrix_rate", 2), "chained_input": ("chained_input", 2),
+    "position": ("position", 1), "velocity": ("velocity", 1), "acceleration": ("acceleration", 1),
+}
+
+
+def _adapter(obj, method: str, nargs: int, reason: str):
+    bound = getattr(obj, method)
+
+    def kernel(*args):
+        args[-1][...] = np.asarray(bound(*args[:nargs]), dtype=float).reshape(args[-1].shape)
+
+    kernel.__loop_python_only__ = reason
+    kernel.__qualname__ = f"python_only.{type(obj).__name__}.{method}"
+    return kernel
+
+
+def _trajectory_adapter(reference, name: str, reason: str):
+    fn = {"position": reference.position, "velocity": reference.velocity, "acceleration": reference.acceleration}[name]
+
+    def kernel(t, p, out):
+        out[...] = np.asarray(fn(t), dtype=float).reshape(out.shape)
+
+    kernel.__loop_python_only__ = reason
+    return kernel
+
+
+def stage_kernels(obj, role: str, what: str) -> dict:
+    """The kernels of ``obj`` for ``role`` by name, adapting methods where it has no ``kernels``."""
+    names = ROLES[role]
+    bundle = getattr(obj, "kernels", None)
+    if bundle is not None and all(callable(getattr(bundle, f, None)) for f in names):
+        return {f: getattr(bundle, f) for f in names}
+    reason = f"the {what} ({type(obj).__name__}) has no kernels (allocation-free functions; see docs/architecture.md)"
+    if role == "rf":
+        return {f: _trajectory_adapter(obj, f, reason) for f in names}
+    missing = [f for f in names if f not in _ADAPTED or not callable(getattr(obj, _ADAPTED[f][0], None))]
+    if missing:
+        raise InputError(f"the {what} ({type(obj).__name__}) provides neither kernels nor the methods {missing}")
+    return {f: _adapter(obj, *_ADAPTED[f], reason) for f in names}
+
+
+def python_only_reasons(st: LoopStructure) -> list[str]:
+    """Why a structure cannot be compiled (empty when it can)."""
+    reasons = []
+    for _name, fn in st.kernels:
+        why = getattr(fn, "__loop_python_only__", None)
+        if why and why not in reasons:
+            reasons.append(why)
+    return reasons
+
+
+def _length(obj, what: str) -> int:
+    kp = np.asarray(obj.kernel_parameters(), dtype=float) if callable(getattr(obj, "kernel_parameters", None)) else np.zeros(0)
+    if kp.ndim != 1:
+        raise ShapeError(f"{what} kernel_parameters() must be a 1-D array, got shape {kp.shape}")
+    return max(1, int(kp.size))
+
+
+def _params(obj) -> np.ndarray:
+    if not callable(getattr(obj, "kernel_parameters", None)):
+        return np.zeros(1)
+    kp = np.asarray(obj.kernel_parameters(), dtype=float).ravel()
+    return kp if kp.size else np.zeros(1)
+
+
+def _stages(plant, controller, force_sensor) -> dict:
+    """Block name → (role, object, description) of every stage of the loop."""
+    ref = controller.reference
+    return {
+        "PP": ("pl", plant, "plant model"),
+        "CP": ("cm", controller.model, "controller model"),
+        "TP": ("tr", controller.transform, "chained transform"),
+        "RTP": ("rt", ref.transform, "reference's chained transform"),
+        "RP": ("rc" if _is_chained(ref) else "rf", ref, "reference"),
+        "FR": ("fr", controller.force_reference, "force reference"),
+        "FS": ("fs", force_sensor, "force sensor"),
+    }
+
+
+def _is_chained(reference) -> bool:
+    bundle = getattr(reference, "kernels", None)
+    return bundle is not None and all(hasattr(bundle, f) for f in ROLES["rc"]) and not hasattr(bundle, "position")
+
+
+def loop_structure(plant, controller, force_sensor) -> LoopStructure:
+    """The :class:`LoopStructure` of a plant, a controller (model, transform, reference, λ_d) and a force sensor."""
+    n, m, r, p = int(plant.n), int(plant.m), int(plant.r), int(plant.p)
+    check_sizes(n, m, r, p)
+    model = controller.model
+    if (model.n, model.m, model.r, model.p) != (n, m, r, p):
+        raise ShapeError(
+            f"the controller model has sizes (n, m, r, p) = {(model.n, model.m, model.r, model.p)} but the plant has "
+            f"{(n, m, r, p)}; give the controller a model of the same structure"
+        )
+    stages = _stages(plant, controller, force_sensor)
+    found = {role: stage_kernels(obj, role, what) for _, (role, obj, what) in stages.items()}
+    chained = stages["RP"][0] == "rc"
+    kernels = []
+    for role, names in ROLES.items():
+        for name in names:
+            fn = found[role][name] if role in found else None
+            kernels.append((f"{role}_{name}", fn))
+    lengths = tuple((block, _length(obj, what)) for block, (_, obj, what) in stages.items())
+    label = (f"{getattr(plant, 'name', type(plant).__name__)} n={n} m={m} r={r} p={p} "
+             f"force_loop={bool(controller.force_controllable)} reference={'chained' if chained else 'trajectory'}")
+    return LoopStructure(n=n, m=m, r=r, p=p, force_loop=bool(controller.force_controllable), ref_chained=chained,
+                         lengths=lengths, kernels=tuple(kernels), label=label)
+
+
+def pack_parameters(st: LoopStructure, plant, controller, force_sensor, stabilization: float) -> np.ndarray:
+    """The run-time vector ``cfg`` (layout :class:`Layout`): every object packs its own values.
+
+    The plant's values (its kernel parameters and its β for V) come from the
+    one plant object; the gains from ``controller.gains.packed()``.
+    """
+    lay: Layout = st.layout
+    cfg = np.zeros(lay.ncfg)
+    blocks = {name: _params(obj) for name, (_, obj, _) in _stages(plant, controller, force_sensor).items()}
+    blocks.update(controller.gains.packed())
+    blocks["FF"] = 1.0 if controller.force_feedforward else 0.0
+    blocks["BT"] = plant.parameter_vector()
+    blocks["STAB"] = float(stabilization)
+    for name, value in blocks.items():
+        o, size = lay.cfg[name]
+        v = np.asarray(value, dtype=float).ravel()
+        if v.size != size:
+            raise ShapeError(f"packed block {name} needs {size} numbers, got {v.size}")
+        cfg[o : o + size] = v
+    return cfg

@@ -1,0 +1,318 @@
+"""The continuous closed loop: control law, adaptive law, exact force loop and plant, as loop kernels.
+
+z = (q, q̇, β̂) and ż = (q̇, q̈, dβ̂/dt).  With the force loop active the
+algebraic loop (λ depends on τ, τ on the measured λ) is resolved exactly:
+λ is affine in λ_c (through ∂λ/∂τ) and λ_c in the measured
+λ_meas = λ + offset(t) (the force sensor's bias and noise).
+"""
+
+from __future__ import annotations
+
+import math
+
+from .law import (
+    adaptation_rate,
+    control_terms,
+    force_command_offset,
+    force_desired,
+    force_sensor_offset,
+    force_split,
+    unpack_kernel_parameters,
+)
+from .linalg import lu_solve_vec
+from .markers import entry
+from .plant import force_sensitivity, plant_prepare, plant_solve
+from .stack import stack_empty
+
+__all__ = ["closed_loop", "rhs", "lyapunov", "output_row", "outputs_many", "rhs_many", "rhs_repeat"]
+
+
+def resolve_force_loop(k, t, cfg, tau_m, Mm, lam_hat, Dl, Di, J, DiJt, Sl, Si, hv, rb, Bp, lam_c):
+    """λ_c of the exact algebraic force loop: λ_c = c − K_λ λ with λ = λ_m + S (c − K_λ λ), S = (∂λ/∂τ) Mm."""
+    c0 = stack_empty((k.M,))
+    force_command_offset(k, t, cfg, lam_hat, c0)
+    off = stack_empty((k.M,))
+    force_sensor_offset(k, t, cfg, off)
+    for a in range(k.M):
+        s = 0.0
+        for b in range(k.M):
+            s += cfg[k.O_KL + a * k.M + b] * off[b]
+        c0[a] -= s
+    lam_m = stack_empty((k.M,))
+    ddq_m = stack_empty((k.N,))
+    plant_solve(k, tau_m, Dl, Di, J, DiJt, Sl, Si, hv, rb, Bp, ddq_m, lam_m)
+    sens = stack_empty((k.M, k.R))
+    force_sensitivity(k, Dl, Di, J, Sl, Si, Bp, sens)
+    Sm = stack_empty((k.M, k.M))
+    for a in range(k.M):
+        for b in range(k.M):
+            s = 0.0
+            for j in range(k.R):
+                s += sens[a, j] * Mm[j, b]
+            Sm[a, b] = s
+    A = stack_empty((k.M, k.M))
+    rhs_v = stack_empty((k.M,))
+    for a in range(k.M):
+        s = 0.0
+        for b in range(k.M):
+            s2 = 0.0
+            for j in range(k.M):
+                s2 += Sm[a, j] * cfg[k.O_KL + j * k.M + b]
+            A[a, b] = s2 + (1.0 if a == b else 0.0)
+            s += Sm[a, b] * c0[b]
+        rhs_v[a] = lam_m[a] + s
+    lu_solve_vec(A, rhs_v, k.M)
+    for a in range(k.M):
+        s = 0.0
+        for b in range(k.M):
+            s += cfg[k.O_KL + a * k.M + b] * rhs_v[b]
+        lam_c[a] = c0[a] - s
+
+
+def closed_loop(k, t, q, dq, beta, cfg, pp, cp, tp, rtp, rp, tau, ddq, lam, lam_c, rate, y, xi, qd, xd):
+    """One evaluation of the closed loop at (t, q, q̇, β̂): τ, q̈, λ, λ_c, dβ̂/dt, y, ξ, q_d, x_d."""
+    x = stack_empty((k.N,))
+    dqd = stack_empty((k.N,))
+    u = stack_empty((2,))
+    ud = stack_empty((2,))
+    us = stack_empty((2,))
+    dus = stack_empty((2,))
+    Nv = stack_empty((2,))
+    R2 = stack_empty((k.N, 2))
+    dR2 = stack_empty((k.N, 2))
+    Phi = stack_empty((2, k.P))
+    Kd = stack_empty((2, 2))
+    control_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Kd)
+    adaptation_rate(k, cfg, Phi, xi, rate)
+    tau_m = stack_empty((k.R,))
+    Mm = stack_empty((k.R, k.M))
+    lam_hat = stack_empty((k.M,))
+    force_split(k, q, beta, cfg, cp, tp, u, dus, Phi, Nv, Kd, xi, R2, tau_m, Mm, lam_hat)
+    Dl = stack_empty((k.N, k.N))
+    Di = stack_empty((k.N,))
+    J = stack_empty((k.M, k.N))
+    DiJt = stack_empty((k.N, k.M))
+    Sl = stack_empty((k.M, k.M))
+    Si = stack_empty((k.M,))
+    hv = stack_empty((k.N,))
+    rb = stack_empty((k.M,))
+    Bp = stack_empty((k.N, k.R))
+    plant_prepare(k, q, dq, pp, cfg[k.O_STAB], Dl, Di, J, DiJt, Sl, Si, hv, rb, Bp)
+    if not k.FC:
+        for a in range(k.M):
+            lam_c[a] = 0.0
+    else:
+        resolve_force_loop(k, t, cfg, tau_m, Mm, lam_hat, Dl, Di, J, DiJt, Sl, Si, hv, rb, Bp, lam_c)
+    for j in range(k.R):
+        s = tau_m[j]
+        for a in range(k.M):
+            s += Mm[j, a] * lam_c[a]
+        tau[j] = s
+    plant_solve(k, tau, Dl, Di, J, DiJt, Sl, Si, hv, rb, Bp, ddq, lam)
+
+
+@entry
+def rhs(k, t, z, cfg, dz, aux):
+    """ż = (q̇, q̈, dβ̂/dt) of the continuous closed loop at (t, z); False when ż is not finite.
+
+    aux receives (max|τ|, position error, τ, λ, λ_c, y, ξ, q_d, x_d) at the offsets ``k.A_*``.
+    """
+    pp = stack_empty((k.LPP,))
+    cp = stack_empty((k.LCP,))
+    tp = stack_empty((k.LTP,))
+    rtp = stack_empty((k.LRTP,))
+    rp = stack_empty((k.LRP,))
+    unpack_kernel_parameters(k, cfg, pp, cp, tp, rtp, rp)
+    q = stack_empty((k.N,))
+    dq = stack_empty((k.N,))
+    beta = stack_empty((k.P,))
+    for i in range(k.N):
+        q[i] = z[i]
+        dq[i] = z[k.N + i]
+    for j in range(k.P):
+        beta[j] = z[2 * k.N + j]
+    tau = stack_empty((k.R,))
+    ddq = stack_empty((k.N,))
+    lam = stack_empty((k.M,))
+    lam_c = stack_empty((k.M,))
+    rate = stack_empty((k.P,))
+    y = stack_empty((k.N,))
+    xi = stack_empty((2,))
+    qd = stack_empty((k.N,))
+    xd = stack_empty((k.N,))
+    closed_loop(k, t, q, dq, beta, cfg, pp, cp, tp, rtp, rp, tau, ddq, lam, lam_c, rate, y, xi, qd, xd)
+    peak = 0.0
+    for j in range(k.R):
+        if abs(tau[j]) > peak:
+            peak = abs(tau[j])
+        aux[k.A_TAU + j] = tau[j]
+    aux[k.A_PEAK] = peak
+    aux[k.A_PE] = math.sqrt((q[0] - qd[0]) * (q[0] - qd[0]) + (q[1] - qd[1]) * (q[1] - qd[1]))
+    for a in range(k.M):
+        aux[k.A_LAM + a] = lam[a]
+        aux[k.A_LAMC + a] = lam_c[a]
+    for i in range(k.N):
+        aux[k.A_Y + i] = y[i]
+        aux[k.A_QD + i] = qd[i]
+        aux[k.A_XD + i] = xd[i]
+    aux[k.A_XI] = xi[0]
+    aux[k.A_XI + 1] = xi[1]
+    ok = True
+    for i in range(k.N):
+        dz[i] = dq[i]
+        dz[k.N + i] = ddq[i]
+        if not (math.isfinite(dq[i]) and math.isfinite(ddq[i])):
+            ok = False
+    for j in range(k.P):
+        dz[2 * k.N + j] = rate[j]
+        if not math.isfinite(rate[j]):
+            ok = False
+    return ok
+
+
+def lyapunov(k, cfg, q, pp, tp, y, xi, beta):
+    """V of (23): ½ y1² + ½ YᵀPY + ½ ξᵀ D3 ξ + ½ β̃ᵀ Γ β̃ with the true D3 = R2ᵀ D R2 and β̃ = β − β̂."""
+    R2 = stack_empty((k.N, 2))
+    k.tr_velocity_matrix(q, tp, R2)
+    D = stack_empty((k.N, k.N))
+    k.pl_mass_matrix(q, pp, D)
+    V = 0.5 * y[0] * y[0]
+    for i in range(k.NY):
+        s = 0.0
+        for j in range(k.NY):
+            s += cfg[k.O_P + i * k.NY + j] * y[1 + j]
+        V += 0.5 * y[1 + i] * s
+    for a in range(2):
+        for b in range(2):
+            s = 0.0
+            for i in range(k.N):
+                s2 = 0.0
+                for j in range(k.N):
+                    s2 += D[i, j] * R2[j, b]
+                s += R2[i, a] * s2
+            V += 0.5 * xi[a] * s * xi[b]
+    for a in range(k.P):
+        s = 0.0
+        for b in range(k.P):
+            s += cfg[k.O_G + a * k.P + b] * (cfg[k.O_BT + b] - beta[b])
+        V += 0.5 * (cfg[k.O_BT + a] - beta[a]) * s
+    return V
+
+
+@entry
+def output_row(k, t, z, tau_applied, use_tau, cfg, row):
+    """Everything a SimulationResult records at one instant, at the offsets ``k.W_*``.
+
+    With ``use_tau`` the plant is driven by ``tau_applied`` (the input a sampled
+    controller held) instead of the continuous law.
+    """
+    dz = stack_empty((k.NZ,))
+    aux = stack_empty((k.NAUX,))
+    rhs(k, t, z, cfg, dz, aux)
+    q = stack_empty((k.N,))
+    dq = stack_empty((k.N,))
+    beta = stack_empty((k.P,))
+    for i in range(k.N):
+        q[i] = z[i]
+        dq[i] = z[k.N + i]
+    for j in range(k.P):
+        beta[j] = z[2 * k.N + j]
+    ddq = stack_empty((k.N,))
+    lam = stack_empty((k.M,))
+    tau = stack_empty((k.R,))
+    for i in range(k.N):
+        ddq[i] = dz[k.N + i]
+    for a in range(k.M):
+        lam[a] = aux[k.A_LAM + a]
+    for j in range(k.R):
+        tau[j] = aux[k.A_TAU + j]
+    if use_tau:
+        for j in range(k.R):
+            tau[j] = tau_applied[j]
+        plant_accel_at(k, q, dq, tau, cfg, ddq, lam)
+    ld = stack_empty((k.M,))
+    force_desired(k, t, cfg, ld)
+    for j in range(k.R):
+        row[k.W_TAU + j] = tau[j]
+    for a in range(k.M):
+        row[k.W_LAM + a] = lam[a]
+        row[k.W_LAMD + a] = ld[a]
+        row[k.W_LAMC + a] = aux[k.A_LAMC + a]
+    y = stack_empty((k.N,))
+    xi = stack_empty((2,))
+    for i in range(k.N):
+        y[i] = aux[k.A_Y + i]
+        row[k.W_Y + i] = y[i]
+        row[k.W_QD + i] = aux[k.A_QD + i]
+        row[k.W_XD + i] = aux[k.A_XD + i]
+        row[k.W_DDQ + i] = ddq[i]
+    xi[0] = aux[k.A_XI]
+    xi[1] = aux[k.A_XI + 1]
+    row[k.W_XI] = xi[0]
+    row[k.W_XI + 1] = xi[1]
+    for j in range(k.P):
+        row[k.W_RATE + j] = dz[2 * k.N + j]
+    pp = stack_empty((k.LPP,))
+    cp = stack_empty((k.LCP,))
+    tp = stack_empty((k.LTP,))
+    rtp = stack_empty((k.LRTP,))
+    rp = stack_empty((k.LRP,))
+    unpack_kernel_parameters(k, cfg, pp, cp, tp, rtp, rp)
+    row[k.W_V] = lyapunov(k, cfg, q, pp, tp, y, xi, beta)
+    J = stack_empty((k.M, k.N))
+    k.pl_constraint_matrix(q, pp, J)
+    for a in range(k.M):
+        s = 0.0
+        for j in range(k.N):
+            s += J[a, j] * dq[j]
+        row[k.W_RES + a] = s
+
+
+def plant_accel_at(k, q, dq, tau, cfg, ddq, lam):
+    """q̈ and λ of the true plant under a given τ (the recorder's view of a held input)."""
+    pp = stack_empty((k.LPP,))
+    for i in range(k.LPP):
+        pp[i] = cfg[k.O_PP + i]
+    Dl = stack_empty((k.N, k.N))
+    Di = stack_empty((k.N,))
+    J = stack_empty((k.M, k.N))
+    DiJt = stack_empty((k.N, k.M))
+    Sl = stack_empty((k.M, k.M))
+    Si = stack_empty((k.M,))
+    hv = stack_empty((k.N,))
+    rb = stack_empty((k.M,))
+    Bp = stack_empty((k.N, k.R))
+    plant_prepare(k, q, dq, pp, cfg[k.O_STAB], Dl, Di, J, DiJt, Sl, Si, hv, rb, Bp)
+    plant_solve(k, tau, Dl, Di, J, DiJt, Sl, Si, hv, rb, Bp, ddq, lam)
+
+
+@entry
+def outputs_many(k, ts, Z, cfg, TAU, use_tau, OUT):
+    """output_row at every (ts[i], Z[i]); TAU[i] is the applied input when use_tau."""
+    for i in range(ts.shape[0]):
+        output_row(k, ts[i], Z[i], TAU[i], use_tau, cfg, OUT[i])
+
+
+@entry
+def rhs_many(k, ts, Z, cfg, DZ, AUX):
+    """rhs at every (ts[i], Z[i]); False if any ż is not finite."""
+    ok = True
+    for i in range(ts.shape[0]):
+        if not rhs(k, ts[i], Z[i], cfg, DZ[i], AUX[i]):
+            ok = False
+    return ok
+
+
+@entry
+def rhs_repeat(k, count, t, z, cfg, dz):
+    """``count`` evaluations of rhs at (t, z + a small drift) (benchmarking face)."""
+    aux = stack_empty((k.NAUX,))
+    zz = stack_empty((k.NZ,))
+    for i in range(k.NZ):
+        zz[i] = z[i]
+    acc = 0.0
+    for it in range(count):
+        zz[0] = z[0] + 1e-12 * it
+        rhs(k, t, zz, cfg, dz, aux)
+        acc += dz[k.N]
+    return acc

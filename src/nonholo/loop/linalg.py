@@ -1,0 +1,107 @@
+"""Allocation-free small dense linear algebra for the loop kernels.
+
+Plain functions of arrays and sizes (no binding): the Python path calls
+them as they are, the compiled core wraps them with
+``numba.njit(inline="always")``.
+"""
+
+from __future__ import annotations
+
+__all__ = ["solve2", "ldl_factor", "ldl_solve", "ldl_solve_vec", "lu_solve_vec"]
+
+
+def solve2(a00, a01, a10, a11, b0, b1):
+    """Solve the 2×2 system [[a00, a01], [a10, a11]] x = b; returns (x0, x1).
+
+    LU with partial pivoting in the order of LAPACK getrf/getrs.
+    """
+    if abs(a10) > abs(a00):
+        a00, a01, a10, a11 = a10, a11, a00, a01
+        b0, b1 = b1, b0
+    r00 = 1.0 / a00
+    l10 = a10 * r00
+    u11 = a11 - l10 * a01
+    x1 = (b1 - l10 * b0) / u11
+    x0 = (b0 - a01 * x1) * r00
+    return x0, x1
+
+
+def ldl_factor(A, dinv, k):
+    """A = L diag(d) Lᵀ in place for a symmetric positive definite A (k × k, lower part read).
+
+    The diagonal of A keeps d, ``dinv`` (k,) receives 1/d.
+    """
+    for j in range(k):
+        d = A[j, j]
+        for l in range(j):
+            d -= A[j, l] * A[j, l] * A[l, l]
+        A[j, j] = d
+        r = 1.0 / d
+        dinv[j] = r
+        for i in range(j + 1, k):
+            s = A[i, j]
+            for l in range(j):
+                s -= A[i, l] * A[j, l] * A[l, l]
+            A[i, j] = s * r
+
+
+def ldl_solve(A, dinv, X, k, c):
+    """Solve (L D Lᵀ) X = X in place; X of shape (k, c), A and dinv from :func:`ldl_factor`."""
+    for col in range(c):
+        for i in range(k):
+            s = X[i, col]
+            for l in range(i):
+                s -= A[i, l] * X[l, col]
+            X[i, col] = s
+        for i in range(k):
+            X[i, col] = X[i, col] * dinv[i]
+        for i in range(k - 1, -1, -1):
+            s = X[i, col]
+            for l in range(i + 1, k):
+                s -= A[l, i] * X[l, col]
+            X[i, col] = s
+
+
+def ldl_solve_vec(A, dinv, x, k):
+    """Solve (L D Lᵀ) x = x in place for one vector x (k,)."""
+    for i in range(k):
+        s = x[i]
+        for l in range(i):
+            s -= A[i, l] * x[l]
+        x[i] = s
+    for i in range(k):
+        x[i] = x[i] * dinv[i]
+    for i in range(k - 1, -1, -1):
+        s = x[i]
+        for l in range(i + 1, k):
+            s -= A[l, i] * x[l]
+        x[i] = s
+
+
+def lu_solve_vec(A, b, k):
+    """Gaussian elimination with partial pivoting: A (k × k) and b (k,) are overwritten, b holds x."""
+    for j in range(k):
+        p = j
+        amax = abs(A[j, j])
+        for i in range(j + 1, k):
+            if abs(A[i, j]) > amax:
+                amax = abs(A[i, j])
+                p = i
+        if p != j:
+            for l in range(k):
+                tmp = A[j, l]
+                A[j, l] = A[p, l]
+                A[p, l] = tmp
+            tmp = b[j]
+            b[j] = b[p]
+            b[p] = tmp
+        for i in range(j + 1, k):
+            f = A[i, j] / A[j, j]
+            for l in range(j + 1, k):
+                A[i, l] -= f * A[j, l]
+            b[i] -= f * b[j]
+    for i in range(k - 1, -1, -1):
+        s = b[i]
+        for l in range(i + 1, k):
+            s -= A[i, l] * b[l]
+        b[i] = s / A[i, i]

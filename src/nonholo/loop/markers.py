@@ -1,0 +1,33 @@
+"""How the compiled core emits a loop kernel.
+
+A loop kernel (a function whose first parameter is the binding ``k``) is, by
+default, inlined into its caller by the generator: at the source level when
+it returns nothing, as ``numba.njit(inline="always")`` when it returns a
+value.  :func:`entry` marks the few kernels that become functions of their
+own in the compiled module (cached on disk, callable from Python, and not
+copied into every caller: the right-hand side, the integrators, the plant
+step used by the sampled loop, the real-time update).  The marker changes
+nothing when the kernel runs as Python.
+"""
+
+from __future__ import annotations
+
+__all__ = ["entry", "emit_kind"]
+
+ENTRY = "entry"
+PARALLEL = "parallel"
+
+
+def entry(fn=None, *, parallel: bool = False):
+    """Mark ``fn`` as an entry point of the compiled core (``parallel``: a ``prange`` loop)."""
+
+    def mark(f):
+        f.__loop_emit__ = PARALLEL if parallel else ENTRY
+        return f
+
+    return mark(fn) if fn is not None else mark
+
+
+def emit_kind(fn) -> str | None:
+    """``"entry"``, ``"parallel"`` or None (inlined)."""
+    return getattr(fn, "__loop_emit__", None)

@@ -1,0 +1,249 @@
+"""The real-time law and the sampled-data (zero-order-hold) loop, as loop kernels.
+
+The real-time face is called at each control instant with the measured
+state; it integrates the adaptive law between calls by the trapezoidal rule
+(the rate does not depend on β̂, so the rule is explicit) and returns τ to
+hold until the next call.  The controller state is explicit:
+``state = (has_last, t_last, rate_last (P), β̂ (P))``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .law import (
+    adaptation_rate,
+    control_terms,
+    force_command_offset,
+    force_desired,
+    force_sensor_offset,
+    force_split,
+    unpack_kernel_parameters,
+)
+from .markers import entry
+from .plant import plant_accel
+from .stack import stack_empty
+
+__all__ = ["RT_OK", "RT_BAD_Q", "RT_BAD_DQ", "RT_TIME", "realtime_update", "zoh"]
+
+#: Return codes of :func:`realtime_update`.
+RT_OK = 0
+RT_BAD_Q = 1
+RT_BAD_DQ = 2
+RT_TIME = 3
+
+
+@entry
+def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
+    """Advance the controller state to t and write τ (and λ_c) for the measured q, q̇ (and λ).
+
+    Returns 0, or 1 / 2 when q / q̇ is not finite, 3 when t does not
+    increase (the state is then untouched).  Without a measured λ the force
+    loop uses λ = λ_d.
+    """
+    for i in range(k.N):
+        if not math.isfinite(q[i]):
+            return 1
+    for i in range(k.N):
+        if not math.isfinite(dq[i]):
+            return 2
+    if state[0] != 0.0 and not (t - state[1] > 0.0):
+        return 3
+    pp = stack_empty((k.LPP,))
+    cp = stack_empty((k.LCP,))
+    tp = stack_empty((k.LTP,))
+    rtp = stack_empty((k.LRTP,))
+    rp = stack_empty((k.LRP,))
+    unpack_kernel_parameters(k, cfg, pp, cp, tp, rtp, rp)
+    x = stack_empty((k.N,))
+    xd = stack_empty((k.N,))
+    qd = stack_empty((k.N,))
+    dqd = stack_empty((k.N,))
+    u = stack_empty((2,))
+    ud = stack_empty((2,))
+    us = stack_empty((2,))
+    dus = stack_empty((2,))
+    y = stack_empty((k.N,))
+    xi = stack_empty((2,))
+    Nv = stack_empty((2,))
+    R2 = stack_empty((k.N, 2))
+    dR2 = stack_empty((k.N, 2))
+    Phi = stack_empty((2, k.P))
+    Kd = stack_empty((2, 2))
+    control_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Kd)
+    rate = stack_empty((k.P,))
+    adaptation_rate(k, cfg, Phi, xi, rate)
+    if state[0] != 0.0:
+        dt = t - state[1]
+        for j in range(k.P):
+            state[2 + k.P + j] = state[2 + k.P + j] + 0.5 * dt * (state[2 + j] + rate[j])
+    state[0] = 1.0
+    state[1] = t
+    for j in range(k.P):
+        state[2 + j] = rate[j]
+    beta = stack_empty((k.P,))
+    for j in range(k.P):
+        beta[j] = state[2 + k.P + j]
+    tau_m = stack_empty((k.R,))
+    Mm = stack_empty((k.R, k.M))
+    lam_hat = stack_empty((k.M,))
+    force_split(k, q, beta, cfg, cp, tp, u, dus, Phi, Nv, Kd, xi, R2, tau_m, Mm, lam_hat)
+    force_input(k, t, cfg, tau_m, Mm, lam_hat, lam_meas, has_lam, tau, lam_c)
+    return 0
+
+
+def force_input(k, t, cfg, tau_m, Mm, lam_hat, lam_meas, has_lam, tau, lam_c):
+    """τ = τ_m + Mm λ_c with λ_c = λ_d − K_λ (λ_meas − λ_d) − λ̂ (λ_meas = λ_d when not measured; λ_c = 0 without the force loop)."""
+    if not k.FC:
+        for a in range(k.M):
+            lam_c[a] = 0.0
+    elif has_lam:
+        c0 = stack_empty((k.M,))
+        force_command_offset(k, t, cfg, lam_hat, c0)
+        for a in range(k.M):
+            s = 0.0
+            for b in range(k.M):
+                s += cfg[k.O_KL + a * k.M + b] * lam_meas[b]
+            lam_c[a] = c0[a] - s
+    else:
+        force_desired(k, t, cfg, lam_c)
+        for a in range(k.M):
+            lam_c[a] -= lam_hat[a]
+    for j in range(k.R):
+        s = tau_m[j]
+        for a in range(k.M):
+            s += Mm[j, a] * lam_c[a]
+        tau[j] = s
+
+
+@entry
+def control_law(k, t, q, dq, beta, lam_meas, has_lam, cfg, tau, rate, y, xi, u, us, dus, lam_c):
+    """The law at one instant for given β̂ (the continuous face): τ, dβ̂/dt, y, ξ, u, u*, u̇*, λ_c."""
+    pp = stack_empty((k.LPP,))
+    cp = stack_empty((k.LCP,))
+    tp = stack_empty((k.LTP,))
+    rtp = stack_empty((k.LRTP,))
+    rp = stack_empty((k.LRP,))
+    unpack_kernel_parameters(k, cfg, pp, cp, tp, rtp, rp)
+    x = stack_empty((k.N,))
+    xd = stack_empty((k.N,))
+    qd = stack_empty((k.N,))
+    dqd = stack_empty((k.N,))
+    ud = stack_empty((2,))
+    Nv = stack_empty((2,))
+    R2 = stack_empty((k.N, 2))
+    dR2 = stack_empty((k.N, 2))
+    Phi = stack_empty((2, k.P))
+    Kd = stack_empty((2, 2))
+    control_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Kd)
+    adaptation_rate(k, cfg, Phi, xi, rate)
+    tau_m = stack_empty((k.R,))
+    Mm = stack_empty((k.R, k.M))
+    lam_hat = stack_empty((k.M,))
+    force_split(k, q, beta, cfg, cp, tp, u, dus, Phi, Nv, Kd, xi, R2, tau_m, Mm, lam_hat)
+    force_input(k, t, cfg, tau_m, Mm, lam_hat, lam_meas, has_lam, tau, lam_c)
+
+
+def rk4_held(k, q, dq, tau, cfg, dt, kq, kv, qt, vt, lam_s):
+    """One classical Runge–Kutta step of the plant with τ held, in place on (q, q̇); kq, kv are (4, N) scratch."""
+    for i in range(k.N):
+        qt[i] = q[i]
+        vt[i] = dq[i]
+    for st in range(4):
+        ddq = stack_empty((k.N,))
+        plant_accel(k, qt, vt, tau, cfg, ddq, lam_s)
+        for i in range(k.N):
+            kq[st, i] = vt[i]
+            kv[st, i] = ddq[i]
+        c = dt if st == 2 else 0.5 * dt
+        for i in range(k.N):
+            qt[i] = q[i] + c * kq[st, i]
+            vt[i] = dq[i] + c * kv[st, i]
+    for i in range(k.N):
+        q[i] = q[i] + dt / 6.0 * (kq[0, i] + 2 * kq[1, i] + 2 * kq[2, i] + kq[3, i])
+        dq[i] = dq[i] + dt / 6.0 * (kv[0, i] + 2 * kv[1, i] + 2 * kv[2, i] + kv[3, i])
+
+
+@entry
+def zoh(k, n_steps, hc, sub, rec_every, bound, z0, cfg, rec_t, rec_z, rec_tau, rec_lamc, res):
+    """Sampled-data run: the real-time law every hc s, τ held, ``sub`` RK4 substeps, λ of the previous sample.
+
+    The measured λ is the plant's λ at the sample plus the force sensor's
+    offset.  Records every ``rec_every`` samples; res receives (status, t_end,
+    nfev, steps, …) at the offsets ``k.RES_*``.
+    """
+    q = stack_empty((k.N,))
+    dq = stack_empty((k.N,))
+    for i in range(k.N):
+        q[i] = z0[i]
+        dq[i] = z0[k.N + i]
+    state = stack_empty((k.NSTATE,))
+    state[0] = 0.0
+    state[1] = 0.0
+    for j in range(k.P):
+        state[2 + j] = 0.0
+        state[2 + k.P + j] = z0[2 * k.N + j]
+    lam = stack_empty((k.M,))
+    for a in range(k.M):
+        lam[a] = 0.0
+    has_lam = False
+    tau = stack_empty((k.R,))
+    lamc = stack_empty((k.M,))
+    kq = stack_empty((4, k.N))
+    kv = stack_empty((4, k.N))
+    qt = stack_empty((k.N,))
+    vt = stack_empty((k.N,))
+    lam_s = stack_empty((k.M,))
+    off = stack_empty((k.M,))
+    ddq = stack_empty((k.N,))
+    dt = hc / sub
+    status = k.S_SUCCESS
+    detail = 0
+    ir = 0
+    t_end = 0.0
+    for step in range(n_steps + 1):
+        t = step * hc
+        t_end = t
+        code = realtime_update(k, t, q, dq, lam, has_lam, state, cfg, tau, lamc)
+        if code != 0:
+            status = k.S_CONTROLLER
+            detail = code
+            break
+        if step % rec_every == 0 or step == n_steps:
+            rec_t[ir] = t
+            for i in range(k.N):
+                rec_z[ir, i] = q[i]
+                rec_z[ir, k.N + i] = dq[i]
+            for j in range(k.P):
+                rec_z[ir, 2 * k.N + j] = state[2 + k.P + j]
+            for j in range(k.R):
+                rec_tau[ir, j] = tau[j]
+            for a in range(k.M):
+                rec_lamc[ir, a] = lamc[a]
+            ir += 1
+        if step == n_steps:
+            break
+        for _s in range(sub):
+            rk4_held(k, q, dq, tau, cfg, dt, kq, kv, qt, vt, lam_s)
+        plant_accel(k, q, dq, tau, cfg, ddq, lam)
+        force_sensor_offset(k, t + hc, cfg, off)
+        for a in range(k.M):
+            lam[a] += off[a]
+        has_lam = True
+        big = 0.0
+        finite = True
+        for i in range(k.N):
+            if not (math.isfinite(q[i]) and math.isfinite(dq[i])):
+                finite = False
+            big = max(big, abs(q[i]), abs(dq[i]))
+        if not finite or big > bound:
+            status = k.S_DIVERGED
+            t_end = t + hc
+            break
+    res[k.RES_STATUS] = status
+    res[k.RES_T_END] = t_end
+    res[k.RES_NFEV] = 4.0 * sub * n_steps
+    res[k.RES_STEPS] = n_steps
+    res[k.RES_RECORDS] = ir
+    res[k.RES_DETAIL] = detail
+    return status

@@ -1,0 +1,224 @@
+"""What fixes one closed loop: its stages, their kernels, the sizes and the packed-parameter layout.
+
+A *stage* is any object with
+
+* ``kernels``: a NamedTuple of allocation-free functions whose field names
+  are the kernel names of its role (see :data:`ROLES`), each writing its
+  last argument ``out`` and reading its parameters from the argument ``p``;
+* ``kernel_parameters()``: its run-time values as one float64 vector
+  (validated by the object when it was built).
+
+The loop kernels (:mod:`nonholo.loop.law`, :mod:`~nonholo.loop.plant`, …)
+reach the stages through a binding ``k`` by role and name
+(``k.pl_mass_matrix``, ``k.fs_offset``, …).  :class:`LoopStructure`
+collects the kernels of a case and :class:`Layout` the offsets of every
+packed block in the run-time vector ``cfg``; :class:`PythonBinding` binds
+them for the Python path, and :mod:`nonholo.compiled.codegen` binds the same
+names in the generated module.
+"""
+
+from __future__ import annotations
+
+import math
+import types
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..status import RunStatus
+
+__all__ = [
+    "ROLES",
+    "RESULT_FIELDS",
+    "LoopStructure",
+    "Layout",
+    "PythonBinding",
+    "erk_constants",
+    "loop_constants",
+    "python_kernel",
+]
+
+#: Kernel names of each role.  pl: true plant, cm: controller's model, tr: the
+#: controller's chained transform, rt: the reference's transform, rf: a
+#: trajectory reference (q_d, q̇_d, q̈_d), rc: a chained reference (x_d, u_d, u̇_d),
+#: fr: the desired constraint force λ_d(t), fs: the force sensor (λ_meas − λ).
+ROLES = {
+    "pl": ("mass_matrix", "coriolis_matrix", "gravity", "input_matrix", "constraint_matrix", "constraint_drift"),
+    "cm": ("input_matrix", "constraint_matrix", "regressor"),
+    "tr": ("to_chained", "chained_input", "velocity_matrix", "velocity_matrix_rate"),
+    "rt": ("to_chained", "from_chained", "chained_input", "velocity_matrix", "velocity_matrix_rate"),
+    "rf": ("position", "velocity", "acceleration"),
+    "rc": ("chained_state", "chained_input", "chained_input_rate"),
+    "fr": ("value",),
+    "fs": ("offset",),
+}
+
+#: Parameter blocks of the stages, in the order of :data:`ROLES` that own one.
+STAGE_BLOCKS = (("PP", "pl"), ("CP", "cm"), ("TP", "tr"), ("RTP", "rt"), ("RP", "ref"), ("FR", "fr"), ("FS", "fs"))
+
+#: Layout of the per-run result vector written by the integrators and the sampled loop.
+RESULT_FIELDS = (
+    "status", "t_end", "nfev", "steps", "rejected", "peak", "settling", "final_position", "final_heading",
+    "final_chained", "records", "detail",
+)
+
+
+def python_kernel(fn):
+    """The plain-Python function of a kernel (numba dispatchers keep it as ``py_func``)."""
+    return getattr(fn, "py_func", fn)
+
+
+@dataclass(frozen=True)
+class LoopStructure:
+    """The structure of a closed loop, which fixes one compiled module.
+
+    Attributes
+    ----------
+    n, m, r, p : int
+        Coordinates, constraints, inputs and inertial parameters.
+    force_loop : bool
+        Whether the force loop (orthogonal split, λ_c) is active.
+    ref_chained : bool
+        The reference gives x_d, u_d, u̇_d rather than q_d, q̇_d, q̈_d.
+    lengths : tuple of (str, int)
+        Length of each stage's parameter block (``("PP", 4), …``).
+    kernels : tuple of (str, callable or None)
+        ``("pl_mass_matrix", f), …``: every kernel by role and name (None for
+        a role the structure does not use).
+    label : str
+        Human-readable description.
+    """
+
+    n: int
+    m: int
+    r: int
+    p: int
+    force_loop: bool
+    ref_chained: bool
+    lengths: tuple
+    kernels: tuple
+    label: str = ""
+
+    @property
+    def layout(self) -> "Layout":
+        return Layout.of(self)
+
+    def kernel(self, name: str):
+        """The kernel bound to ``name`` (e.g. ``"pl_mass_matrix"``)."""
+        return dict(self.kernels)[name]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Offsets of the packed parameter vector (``cfg``), the recorded row (``row``) and the rhs aux row (``aux``).
+
+    Each maps a block name to ``(offset, size)``.
+    """
+
+    cfg: dict
+    ncfg: int
+    row: dict
+    nout: int
+    aux: dict
+    naux: int
+
+    @classmethod
+    def of(cls, st: LoopStructure) -> "Layout":
+        n, m, r, p = st.n, st.m, st.r, st.p
+        ny = n - 1
+        blocks = list(st.lengths) + [
+            ("K1", 1), ("K", ny), ("P", ny * ny), ("KE", n * n), ("GI", p * p), ("G", p * p), ("KL", m * m),
+            ("IC", 1), ("FF", 1), ("BT", p), ("STAB", 1),
+        ]
+        rows = [("TAU", r), ("LAM", m), ("LAMD", m), ("LAMC", m), ("Y", n), ("XI", 2), ("V", 1), ("RES", m),
+                ("QD", n), ("XD", n), ("DDQ", n), ("RATE", p)]
+        aux = [("PEAK", 1), ("PE", 1), ("TAU", r), ("LAM", m), ("LAMC", m), ("Y", n), ("XI", 2), ("QD", n), ("XD", n)]
+        return cls(*_offsets(blocks), *_offsets(rows), *_offsets(aux))
+
+
+def _offsets(blocks) -> tuple[dict, int]:
+    out, o = {}, 0
+    for name, size in blocks:
+        out[name] = (o, int(size))
+        o += int(size)
+    return out, o
+
+
+def loop_constants(st: LoopStructure) -> dict:
+    """Every size, flag and offset the loop kernels read from the binding (``N``, ``O_K1``, ``S_DIVERGED``, …)."""
+    lay = st.layout
+    n, m, r, p = st.n, st.m, st.r, st.p
+    c = {
+        "N": n, "M": m, "R": r, "P": p, "NY": n - 1, "NZ": 2 * n + p, "M1": m + 1, "NSTATE": 2 + 2 * p,
+        "FC": bool(st.force_loop), "REF_CHAINED": bool(st.ref_chained), "NCFG": lay.ncfg, "NOUT": lay.nout,
+        "NAUX": lay.naux, "NRES": len(RESULT_FIELDS),
+    }
+    for name, size in st.lengths:
+        c["L" + name] = size
+    for prefix, table in (("O_", lay.cfg), ("W_", lay.row), ("A_", lay.aux)):
+        for name, (o, _) in table.items():
+            c[prefix + name] = o
+    for i, name in enumerate(RESULT_FIELDS):
+        c["RES_" + name.upper()] = i
+    for status in RunStatus:
+        c["S_" + status.name] = status.code
+    c["S_CONTROLLER"] = RunStatus.CONTROLLER_FAILED.code
+    return c
+
+
+def erk_constants(method: str) -> dict:
+    """The tableau of scipy's ``method`` (RK45, RK23 or DOP853) as the ``ERK_*`` names of :mod:`nonholo.loop.integrate`."""
+    from scipy.integrate._ivp import dop853_coefficients as d8
+    from scipy.integrate._ivp.rk import RK23, RK45
+
+    common = {"ERK_SAFETY": 0.9, "ERK_MIN_FACTOR": 0.2, "ERK_MAX_FACTOR": 10.0}
+    if method == "DOP853":
+        ns = d8.N_STAGES
+        return {**common, "ERK_DOP853": True, "ERK_NS": ns, "ERK_NK": d8.N_STAGES_EXTENDED, "ERK_ORDER": 7,
+                "ERK_EXP": -1.0 / 8, "ERK_A": np.asarray(d8.A, float), "ERK_B": np.asarray(d8.B, float),
+                "ERK_C": np.asarray(d8.C, float), "ERK_E": np.zeros(ns + 1), "ERK_E3": np.asarray(d8.E3, float),
+                "ERK_E5": np.asarray(d8.E5, float), "ERK_D": np.asarray(d8.D, float), "ERK_P": np.zeros((1, 1)),
+                "ERK_NP": 1, "ERK_NQ": 7}
+    if method not in ("RK45", "RK23"):
+        raise InputError(f"no explicit Runge–Kutta tableau for method {method!r}; expected RK45, RK23 or DOP853")
+    cls = {"RK45": RK45, "RK23": RK23}[method]
+    ns = cls.n_stages
+    A = np.zeros((ns, ns))
+    A[:, : cls.A.shape[1]] = cls.A
+    return {**common, "ERK_DOP853": False, "ERK_NS": ns, "ERK_NK": ns + 1, "ERK_ORDER": cls.error_estimator_order,
+            "ERK_EXP": -1.0 / (cls.error_estimator_order + 1), "ERK_A": A, "ERK_B": np.asarray(cls.B, float),
+            "ERK_C": np.asarray(cls.C, float), "ERK_E": np.asarray(cls.E, float), "ERK_E3": np.zeros(ns + 1),
+            "ERK_E5": np.zeros(ns + 1), "ERK_D": np.zeros((4, ns + 1)), "ERK_P": np.asarray(cls.P, float),
+            "ERK_NP": cls.P.shape[1], "ERK_NQ": cls.P.shape[1]}
+
+
+class PythonBinding(types.SimpleNamespace):
+    """The binding ``k`` of the Python path: sizes, offsets and the stages' kernels as plain Python functions."""
+
+    @classmethod
+    def of(cls, st: LoopStructure, method: str | None = None) -> "PythonBinding":
+        values = loop_constants(st)
+        for name, fn in st.kernels:
+            values[name] = python_kernel(fn) if fn is not None else _absent
+        if method is not None:
+            values.update(erk_constants(method))
+        return cls(**values)
+
+
+def _absent(*args):  # a role this structure does not use
+    raise InputError("a kernel of an unused role was called")
+
+
+def check_sizes(n: int, m: int, r: int, p: int) -> None:
+    """The loop needs n ≥ 3, m ≥ 1, r ≥ 1, p ≥ 1."""
+    if n < 3 or p < 1 or m < 1 or r < 1:
+        raise InputError(f"the closed loop needs n ≥ 3, m ≥ 1, r ≥ 1, p ≥ 1; got n={n}, m={m}, r={r}, p={p}")
+    if not all(isinstance(v, int) for v in (n, m, r, p)):
+        raise InputError("model sizes must be integers")
+
+
+def finite_or_raise(name: str, v: float) -> float:
+    if not math.isfinite(v):
+        raise InputError(f"{name}={v!r} must be finite")
+    return v

@@ -1,0 +1,107 @@
+"""Sensor models, as loop stages (kernels plus packed parameters).
+
+:class:`ForceSensor` is the measurement model of the constraint force:
+λ_meas = λ + bias + noise(t).  Its kernel writes the offset λ_meas − λ, so
+the continuous force loop stays affine in λ and is resolved exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["ForceSensorKernels", "ForceSensor", "force_sensor_offset"]
+
+
+class ForceSensorKernels(NamedTuple):
+    """``offset(t, p, out (m,))``: λ_meas − λ at t (N)."""
+
+    offset: Callable
+
+
+def force_sensor_offset(t, p, out):
+    """p = (bias, amplitude, count, ω_1 … ω_count, φ_1 … φ_count): bias + amplitude Σ sin(ω_i t + φ_i)."""
+    v = p[0]
+    if p[1] != 0.0:
+        count = int(p[2])
+        s = 0.0
+        for i in range(count):
+            s += math.sin(p[3 + i] * t + p[3 + count + i])
+        v += p[1] * s
+    for i in range(out.shape[0]):
+        out[i] = v
+
+
+@dataclass(frozen=True)
+class ForceSensor:
+    """Measurement model of the constraint force: λ_meas = λ + bias + noise(t).
+
+    The noise is a reproducible band-limited signal (a sum of ``components``
+    sinusoids with random frequencies up to ``bandwidth`` Hz and random
+    phases, drawn from ``seed``) whose standard deviation is ``noise_std``.
+    Being smooth, it can be used with adaptive integrators; a sampled-data
+    run reads it at the sampling instants.  The same offset is added to every
+    component of λ.
+
+    Attributes
+    ----------
+    bias : float
+        Constant offset, N.
+    noise_std : float
+        Standard deviation of the noise, N.
+    bandwidth : float
+        Highest noise frequency, Hz.
+    seed : int
+        Seed of the noise realisation.
+    components : int
+        Number of sinusoids.
+    """
+
+    bias: float = 0.0
+    noise_std: float = 0.0
+    bandwidth: float = 20.0
+    seed: int = 0
+    components: int = 64
+    _packed: np.ndarray = field(init=False, repr=False, compare=False)
+
+    kernels = ForceSensorKernels(force_sensor_offset)
+
+    def __post_init__(self) -> None:
+        for name in ("bias", "noise_std", "bandwidth"):
+            if not math.isfinite(getattr(self, name)):
+                raise InputError(f"ForceSensor.{name}={getattr(self, name)!r} must be finite")
+        if self.noise_std < 0 or self.bandwidth <= 0 or int(self.components) != self.components or self.components < 1:
+            raise InputError(
+                f"ForceSensor needs noise_std >= 0 (got {self.noise_std}), bandwidth > 0 Hz (got {self.bandwidth}) and "
+                f"a whole number of components >= 1 (got {self.components})"
+            )
+        if int(self.seed) != self.seed or self.seed < 0:
+            raise InputError(f"ForceSensor.seed={self.seed!r} must be a non-negative integer")
+        count = int(self.components) if self.noise_std > 0 else 0
+        rng = np.random.default_rng(int(self.seed))
+        omega = 2 * np.pi * rng.uniform(0.0, self.bandwidth, int(self.components))
+        phase = rng.uniform(0.0, 2 * np.pi, int(self.components))
+        amp = self.noise_std * math.sqrt(2.0 / self.components) if count else 0.0
+        packed = np.concatenate(([self.bias, amp, float(count)], omega[:count], phase[:count]))
+        packed.setflags(write=False)
+        object.__setattr__(self, "_packed", packed)
+
+    def kernel_parameters(self) -> np.ndarray:
+        """(bias, amplitude, count, ω (count), φ (count))."""
+        return self._packed
+
+    @property
+    def ideal(self) -> bool:
+        """No bias and no noise."""
+        return self.bias == 0.0 and self.noise_std == 0.0
+
+    def offset(self, t: float) -> float:
+        """bias + noise(t), N (the stage's kernel)."""
+        out = np.empty(1)
+        force_sensor_offset(float(t), self._packed, out)
+        return float(out[0])

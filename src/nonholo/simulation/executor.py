@@ -1,0 +1,73 @@
+"""Runs the loop kernels of a case: the Python executor (kernels interpreted) and the record layout.
+
+An executor evaluates the single text of the closed loop (:mod:`nonholo.loop`)
+for one case: ``rhs`` for an integrator, ``outputs`` for the recorder and
+``zoh`` for the sampled-data loop.  :class:`PythonExecutor` runs the kernels
+as Python; :class:`nonholo.compiled.CompiledCase` offers the same three
+methods on the compiled module.  The backends above take either.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..loop import closed_loop as loop_closed
+from ..loop import realtime as loop_realtime
+from ..loop.assemble import loop_structure, pack_parameters
+from ..loop.structure import RESULT_FIELDS, LoopStructure, PythonBinding
+from .case import Case
+
+__all__ = ["PythonExecutor", "RECORD_NAMES", "split_records", "RESULT_INDEX"]
+
+#: Names of the recorded row blocks (Layout.row) in a SimulationResult.
+RECORD_NAMES = {"TAU": "tau", "LAM": "lam", "LAMD": "lam_desired", "LAMC": "lam_command", "Y": "y", "XI": "xi", "V": "V",
+                "RES": "constraint_residual", "QD": "q_desired", "XD": "x_desired", "DDQ": "ddq", "RATE": "beta_rate"}
+
+#: Index of each field in the result vector of the integrators and the sampled loop.
+RESULT_INDEX = {name: i for i, name in enumerate(RESULT_FIELDS)}
+
+
+def split_records(st: LoopStructure, out: np.ndarray) -> dict:
+    """The recorded matrix (N, NOUT) as named arrays (``tau``, ``lam``, …, ``V`` of shape (N,))."""
+    res = {}
+    for key, (o, s) in st.layout.row.items():
+        res[RECORD_NAMES[key]] = out[:, o].copy() if key == "V" else out[:, o : o + s].copy()
+    return res
+
+
+class PythonExecutor:
+    """The closed loop of ``case`` evaluated by running the loop kernels as Python.
+
+    Parameters
+    ----------
+    case : Case
+    force_sensor : ForceSensor
+        The force sensor stage.
+    """
+
+    def __init__(self, case: Case, force_sensor) -> None:
+        self.case = case
+        ctrl = case.controller
+        self.structure = loop_structure(case.plant, ctrl, force_sensor)
+        self.cfg = pack_parameters(self.structure, case.plant, ctrl, force_sensor, case.plant_stabilization)
+        self.k = PythonBinding.of(self.structure)
+        self.nz = 2 * self.structure.n + self.structure.p
+        self.execution = "python"
+
+    def rhs(self, t: float, z: np.ndarray, dz: np.ndarray, aux: np.ndarray) -> bool:
+        """ż at (t, z) into dz (aux: the rhs aux row); False when not finite."""
+        return bool(loop_closed.rhs(self.k, float(t), z, self.cfg, dz, aux))
+
+    def outputs(self, ts, Z, tau=None) -> dict:
+        """Every recorded quantity at (ts[i], Z[i]) (with the applied input ``tau`` (N, r) if given)."""
+        ts = np.asarray(ts, dtype=float)
+        out = np.zeros((len(ts), self.structure.layout.nout))
+        use_tau = tau is not None
+        TAU = np.asarray(tau, dtype=float) if use_tau else np.zeros((len(ts), self.structure.r))
+        loop_closed.outputs_many(self.k, ts, np.asarray(Z, dtype=float), self.cfg, TAU, use_tau, out)
+        return split_records(self.structure, out)
+
+    def zoh(self, n_steps, h, substeps, rec_every, bound, z0, rec_t, rec_z, rec_tau, rec_lamc, res) -> int:
+        """The sampled-data loop (see :func:`nonholo.loop.realtime.zoh`)."""
+        return int(loop_realtime.zoh(self.k, int(n_steps), float(h), int(substeps), int(rec_every), float(bound),
+                                     np.asarray(z0, dtype=float), self.cfg, rec_t, rec_z, rec_tau, rec_lamc, res))

@@ -1,0 +1,78 @@
+"""Building a :class:`~nonholo.results.SimulationResult` from the recorded states of either backend."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..results.simulation_result import SimulationResult, provenance
+from ..status import RunStatus
+from .case import Case
+
+__all__ = ["build_result", "case_summary", "STAT_KEYS"]
+
+#: The keys of ``SimulationResult.stats``, the same for every backend (None where a backend has no such number).
+STAT_KEYS = ("backend", "execution", "method", "rtol", "atol", "nfev", "steps", "rejected", "samples", "control_rate_hz",
+             "substeps", "wall_time_s", "record_time_s", "compile_time_s")
+
+
+def case_summary(case: Case) -> dict:
+    """Gains and synthesis figures of a case (K, P, T, D, ‖·‖∞, k1, …) for results and reports."""
+    syn = case.synthesis
+    cert = getattr(syn, "certificate", syn)
+    g = case.controller.gains
+    return {
+        "K": np.asarray(g.K).tolist(),
+        "P": np.asarray(g.P).tolist(),
+        "T": float(case.assumption.T),
+        "D": float(case.assumption.D),
+        "hinf_norm": float(cert.hinf_norm),
+        "k1": g.k1,
+        "force_controllable": bool(case.controller.force_controllable),
+        "force_gain": np.asarray(g.force_gain).tolist(),
+        "true_parameters": case.plant.parameter_vector().tolist(),
+    }
+
+
+def build_result(case: Case, executor, ts, states, applied, status: RunStatus, message: str, stats: dict, *,
+                 t_final: float, solver, sampling, force_sensor) -> SimulationResult:
+    """The SimulationResult of recorded (ts, states): every derived signal from the executor's recorder kernel.
+
+    ``applied`` holds the held input ``tau`` (N, r) and ``lam_command`` of a
+    sampled run (None for continuous control).
+    """
+    plant = case.plant
+    n, m, r = plant.n, plant.m, plant.r
+    N = len(ts)
+    ts = np.asarray(ts, dtype=float).reshape(N)
+    states = np.asarray(states, dtype=float).reshape(N, -1)
+    if N:
+        out = executor.outputs(ts, states, None if applied is None else applied["tau"])
+        if applied is not None:
+            out["lam_command"] = np.asarray(applied["lam_command"], dtype=float).copy()
+    else:
+        sizes = {"tau": r, "lam": m, "lam_desired": m, "lam_command": m, "y": n, "xi": 2, "constraint_residual": m,
+                 "q_desired": n, "x_desired": n}
+        out = {key: np.zeros((0, s)) for key, s in sizes.items()}
+        out["V"] = np.zeros(0)
+    if N and not np.all(np.isfinite(states)) and status is RunStatus.SUCCESS:
+        status, message = RunStatus.NONFINITE, RunStatus.NONFINITE.describe()
+    full = dict.fromkeys(STAT_KEYS)
+    full.update(stats)
+    full["samples"] = N
+    prov = provenance(case, t_final=t_final, solver=solver, sampling=sampling)
+    prov["force_sensor"] = None if force_sensor is None or force_sensor.ideal else force_sensor_record(force_sensor)
+    prov["backend"] = full["backend"]
+    return SimulationResult(
+        t=ts.copy(), q=states[:, :n].copy(), dq=states[:, n : 2 * n].copy(), lam=out["lam"], lam_desired=out["lam_desired"],
+        lam_command=out["lam_command"], tau=out["tau"], beta_hat=states[:, 2 * n :].copy(), y=out["y"], xi=out["xi"],
+        V=np.asarray(out["V"]).reshape(N), constraint_residual=out["constraint_residual"], q_desired=out["q_desired"],
+        x_desired=out["x_desired"], status=status, message=message, stats=full, provenance=prov,
+        case_summary=case_summary(case),
+        names={"q": plant.coordinate_names, "tau": plant.input_names, "beta": plant.parameter_names},
+    )
+
+
+def force_sensor_record(sensor) -> dict:
+    """The defining fields of a force sensor (for provenance)."""
+    return {"bias": sensor.bias, "noise_std": sensor.noise_std, "bandwidth": sensor.bandwidth, "seed": sensor.seed,
+            "components": sensor.components}

@@ -1,0 +1,149 @@
+"""The scipy backend: scipy's integrators over the loop kernels (interpreted or compiled).
+
+Continuous-time control is integrated step by step with scipy's solver
+classes (the ones ``solve_ivp`` uses), the right-hand side being the loop
+kernel :func:`nonholo.loop.closed_loop.rhs` evaluated by an executor;
+sampled-data control runs the loop kernel :func:`nonholo.loop.realtime.zoh`.
+The recorder is the loop kernel :func:`nonholo.loop.closed_loop.output_row`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import scipy.integrate
+
+from ..errors import InputError
+from ..status import RunStatus
+from .case import Case
+from .executor import RESULT_INDEX
+from .options import ProgressOptions, RecordOptions, SolverOptions, ZeroOrderHold
+from .records import build_result
+
+__all__ = ["simulate_scipy", "record_grid", "sampled_steps", "run_sampled"]
+
+_SOLVERS = {"RK45": scipy.integrate.RK45, "RK23": scipy.integrate.RK23, "DOP853": scipy.integrate.DOP853,
+            "Radau": scipy.integrate.Radau, "BDF": scipy.integrate.BDF, "LSODA": scipy.integrate.LSODA}
+
+
+class _NonFinite(Exception):
+    pass
+
+
+def record_grid(t_final: float, record: RecordOptions) -> np.ndarray:
+    """The recording instants on [0, t_final]."""
+    n_rec = int(round(t_final / record.interval))
+    return np.linspace(0.0, t_final, n_rec + 1) if n_rec >= 1 else np.array([0.0, t_final])
+
+
+def sampled_steps(t_final: float, sampling: ZeroOrderHold, record: RecordOptions) -> tuple[int, float, int]:
+    """(number of control periods, period h, record every k-th sample); t_final must be whole periods."""
+    h = 1.0 / sampling.rate
+    n_steps = int(round(t_final / h))
+    if abs(n_steps * h - t_final) > 1e-9 * max(1.0, t_final):
+        raise InputError(f"t_final={t_final} is not a whole number of control periods 1/{sampling.rate} s; "
+                         f"use t_final = {n_steps * h:g} or another rate")
+    return n_steps, h, max(1, int(round(record.interval / h)))
+
+
+def _integrate(executor, z0, t_final, solver: SolverOptions, record: RecordOptions, progress: ProgressOptions):
+    """Step scipy's solver from 0 to t_final; returns (ts, states, status, message, stats)."""
+    aux = np.empty(executor.structure.layout.naux)
+
+    def fun(t, z):
+        dz = np.empty_like(z)
+        if not executor.rhs(t, z, dz, aux):
+            raise _NonFinite(t)
+        return dz
+
+    grid = record_grid(t_final, record)
+    ts, states = [0.0], [np.asarray(z0, dtype=float).copy()]
+    ir = 1
+    ode = _SOLVERS[solver.method](fun, 0.0, np.asarray(z0, dtype=float), t_final, rtol=solver.rtol, atol=solver.atol,
+                                  max_step=solver.max_step)
+    status, message, steps = RunStatus.SUCCESS, RunStatus.SUCCESS.summary, 0
+    next_report = progress.every
+    while ode.status == "running":
+        if steps >= solver.max_steps:
+            status = RunStatus.TOO_MANY_STEPS
+            message = status.describe(ode.t, f"more than max_steps = {solver.max_steps} steps")
+            break
+        t_before = ode.t
+        try:
+            msg = ode.step()
+        except _NonFinite as exc:
+            status, message = RunStatus.NONFINITE, RunStatus.NONFINITE.describe(float(exc.args[0]))
+            break
+        except np.linalg.LinAlgError as exc:
+            status, message = RunStatus.SINGULAR, RunStatus.SINGULAR.describe(t_before, str(exc))
+            break
+        steps += 1
+        if ode.status == "failed":
+            status, message = RunStatus.SOLVER_FAILED, RunStatus.SOLVER_FAILED.describe(ode.t, str(msg))
+            break
+        if ir < len(grid) and grid[ir] <= ode.t:
+            dense = ode.dense_output()
+            while ir < len(grid) and grid[ir] <= ode.t:
+                ts.append(float(grid[ir]))
+                states.append(ode.y.copy() if grid[ir] == ode.t else dense(grid[ir]))
+                ir += 1
+        if not np.abs(ode.y).max() <= record.divergence_bound:
+            status = RunStatus.DIVERGED
+            message = status.describe(ode.t, f"|z| > {record.divergence_bound:g}")
+            break
+        if progress.callback is not None and ode.t >= next_report:
+            progress.callback(ode.t, t_final)
+            next_report = ode.t + progress.every
+    stats = {"nfev": int(ode.nfev), "steps": steps, "method": solver.method, "rtol": solver.rtol, "atol": solver.atol}
+    return np.array(ts), np.array(states), status, message, stats
+
+
+def run_sampled(executor, z0, t_final: float, sampling: ZeroOrderHold, record: RecordOptions):
+    """The sampled-data loop through the executor; returns (ts, states, applied, status, message, stats)."""
+    n_steps, h, rec_every = sampled_steps(t_final, sampling, record)
+    size = n_steps // rec_every + 2
+    st = executor.structure
+    rec_t, rec_z = np.empty(size), np.empty((size, 2 * st.n + st.p))
+    rec_tau, rec_lamc = np.empty((size, st.r)), np.empty((size, st.m))
+    res = np.zeros(len(RESULT_INDEX))
+    executor.zoh(n_steps, h, int(sampling.substeps), rec_every, float(record.divergence_bound), z0, rec_t, rec_z, rec_tau,
+                 rec_lamc, res)
+    nrec = int(res[RESULT_INDEX["records"]])
+    status = RunStatus.from_code(int(res[RESULT_INDEX["status"]]))
+    detail = {1: "q is not finite", 2: "dq is not finite", 3: "update times do not increase"}.get(int(res[RESULT_INDEX["detail"]]), "")
+    message = status.summary if status.ok else status.describe(float(res[RESULT_INDEX["t_end"]]), detail)
+    stats = {"method": "RK4-ZOH", "control_rate_hz": sampling.rate, "substeps": int(sampling.substeps),
+             "nfev": int(res[RESULT_INDEX["nfev"]]), "steps": int(res[RESULT_INDEX["steps"]])}
+    applied = {"tau": rec_tau[:nrec], "lam_command": rec_lamc[:nrec]}
+    return rec_t[:nrec], rec_z[:nrec], applied, status, message, stats
+
+
+def simulate_scipy(case: Case, executor, t_final: float, *, solver: SolverOptions, sampling: ZeroOrderHold | None,
+                   record: RecordOptions, force_sensor, progress: ProgressOptions):
+    """Simulate ``case`` with scipy's integrators over the executor's loop kernels (see :func:`nonholo.simulate`)."""
+    z0 = np.concatenate((case.initial.q, case.initial.dq, case.controller.initial_estimates))
+    t0 = time.perf_counter()
+    if sampling is None:
+        ts, states, status, message, stats = _integrate(executor, z0, t_final, solver, record, progress)
+        applied = None
+    else:
+        ts, states, applied, status, message, stats = run_sampled(executor, z0, t_final, sampling, record)
+    stats.update(backend="scipy", execution=executor.execution, wall_time_s=time.perf_counter() - t0)
+    t1 = time.perf_counter()
+    result = build_result(case, executor, ts, states, applied, status, message, stats, t_final=t_final, solver=solver,
+                          sampling=sampling, force_sensor=force_sensor)
+    result.stats["record_time_s"] = time.perf_counter() - t1
+    if progress.callback is not None:
+        progress.callback(float(ts[-1]) if len(ts) else 0.0, t_final)
+    return result
+
+
+def finite_horizon(t_final) -> float:
+    """t_final as a positive finite float, or InputError."""
+    if isinstance(t_final, bool) or not isinstance(t_final, (int, float, np.floating, np.integer)):
+        raise InputError(f"t_final={t_final!r} must be a positive finite time in s")
+    if not (math.isfinite(t_final) and t_final > 0):
+        raise InputError(f"t_final={t_final!r} must be a positive finite time in s")
+    return float(t_final)
