@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import pickle
 import warnings
 
@@ -216,7 +217,8 @@ def test_symbolic_transform_from_null_space_with_newton_inverse():
     q = np.array([0.4, -1.1, 0.8])
     assert_allclose(tr.velocity_matrix(q), hand.velocity_matrix(q), atol=1e-12)
     assert_allclose(tr.independent_velocity_map(q), hand.independent_velocity_map(q), atol=1e-12)
-    assert_allclose(tr.velocity_matrix_rate(q, np.array([0.1, 0.2, 0.3])), hand.velocity_matrix_rate(q, np.array([0.1, 0.2, 0.3])), atol=1e-12)
+    w = np.array([0.1, 0.2, 0.3])
+    assert_allclose(tr.velocity_matrix_rate(q, w), hand.velocity_matrix_rate(q, w), atol=1e-12)
     with pytest.raises(InputError, match="Newton"):
         SymbolicChainedTransform([x, y, th], [sp.exp(th), x, y], velocity_matrix=sp.zeros(3, 2)).from_chained(np.array([-1.0, 0, 0]))
     with pytest.raises(InputError, match="exactly one"):
@@ -234,7 +236,7 @@ def test_lmi_for_n4_n5_and_conservativeness_with_n():
         assert cert.spectral_abscissa < 0 and cert.lmi_residual < 0 and cert.hinf_norm < 1
         assert syn.K.shape == (1, n - 1)
     t_max = [max_feasible_uncertainty(n, 1.0, gain_bound=10.0, tol=1e-3) for n in range(3, 7)]
-    assert all(a > b + 0.05 for a, b in zip(t_max, t_max[1:])), t_max  # measured ≈ 0.886, 0.481, 0.238, 0.107
+    assert all(a > b + 0.05 for a, b in itertools.pairwise(t_max)), t_max  # measured ≈ 0.886, 0.481, 0.238, 0.107
 
 
 # ----------------------------------------- an off-axle centre of mass, paper case
@@ -294,10 +296,26 @@ def test_rejects_singular_mass_matrix_missing_values_and_bad_symbols():
         robot(kinetic_energy=T_ROBOT + m * dx)
     with pytest.raises(InputError, match="known kinematics"):
         robot(input_matrix=B_ROBOT * m)
-    with pytest.raises(InputError, match="J R = 0|J\\(q\\) R\\(q\\) = 0"):
+    with pytest.raises(InputError, match=r"J R = 0|J\(q\) R\(q\) = 0"):
         robot(null_space=sp.Matrix([[1, 0], [0, 0], [0, 1]]))
     with pytest.raises(InputError, match="not positive definite"):
         SYMBOLIC.replace(m=-1.0)
+
+
+def test_input_checks_of_the_split_validators():
+    with pytest.raises(InputError, match=r"symbols \['x'\] appear in both q and dq"):
+        robot(dq=[x, dy, dth])
+    with pytest.raises(InputError, match="not a valid field name"):
+        robot(parameters={**VALUES, sp.Symbol("_hidden"): 1.0})
+    with pytest.raises(InputError, match="several symbols named"):
+        robot(parameters={**VALUES, sp.Symbol("m", positive=True): 1.0})
+    with pytest.raises(InputError, match="input_names has 1 names for 2 inputs"):
+        robot(input_names=["only_one"])
+    with pytest.raises(ShapeError, match="null_space has shape"):
+        robot(null_space=sp.Matrix([[1], [0], [0]]))
+    k = sp.Symbol("k_free")
+    with pytest.raises(InputError, match=r"kinetic_energy uses \['k_free'\].*; constraints depends on unknown parameters \['m'\]"):
+        robot(kinetic_energy=T_ROBOT + k * dx**2, constraints=J_ROBOT * m)   # every problem in one message
 
 
 # ------------------------------------------------------------------ caching

@@ -9,8 +9,11 @@ overwrites every entry of ``out`` and returns nothing).  The bodies are
 common-subexpression-eliminated (``sympy.cse``) and use only scalar
 arithmetic and :mod:`math`, so numba can compile the very same functions.
 
-The source is written atomically to a cache directory and imported with
-:mod:`importlib` from that real file (numba's on-disk cache needs a file):
+The source is written once, atomically (:func:`nonholo.files.write_once`),
+to the cache folder :func:`nonholo.files.cache_dir` and imported from that
+real file (numba's on-disk cache needs a file) by
+:func:`nonholo.files.import_generated`, which refuses a file that is not the
+user's own or that others can write to (it is then regenerated):
 
 * ``$NONHOLO_CACHE_DIR/<kind>/<key>.py`` if the variable is set,
 * else ``~/.cache/nonholo/<kind>/<key>.py``,
@@ -25,22 +28,22 @@ kept in-process, so a second identical request costs one hash.
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import json
-import os
 import re
 import sys
-import tempfile
 import threading
-import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
-from typing import Any, Sequence
+from typing import Any
 
-from .errors import InputError, NonholoWarning
+from .errors import InputError
+from .files import cache_dir, dumps_json, import_generated, write_once
 
-__all__ = ["KernelSpec", "cache_dir", "canonical_key", "load_kernels", "generate_source", "metadata", "clear_memory_cache", "GENERATOR_VERSION"]
+__all__ = [
+    "KernelSpec", "cache_dir", "canonical_key", "load_kernels", "generate_source", "metadata", "clear_memory_cache", "GENERATOR_VERSION",
+]
 
 #: Bumped whenever the generated source changes meaning; part of every key.
 GENERATOR_VERSION = "1"
@@ -75,34 +78,11 @@ class KernelSpec:
     vector: bool = False
 
 
-def cache_dir(kind: str) -> Path:
-    """The cache folder for generated modules of ``kind`` (created if needed)."""
-    env = os.environ.get("NONHOLO_CACHE_DIR")
-    base = Path(env).expanduser() if env else Path.home() / ".cache" / "nonholo"
-    path = base / kind
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        if not os.access(path, os.W_OK):
-            raise PermissionError(f"{path} is not writable")
-        return path
-    except OSError as exc:
-        uid = os.getuid() if hasattr(os, "getuid") else "user"
-        fallback = Path(tempfile.gettempdir()) / f"nonholo-cache-{uid}" / kind
-        fallback.mkdir(parents=True, exist_ok=True)
-        warnings.warn(
-            f"cannot use the kernel cache folder {path} ({exc}); generated code goes to {fallback} instead. "
-            "Set NONHOLO_CACHE_DIR to a writable folder to choose the location",
-            NonholoWarning,
-            stacklevel=2,
-        )
-        return fallback
-
-
 def canonical_key(*parts: Any) -> str:
     """SHA-256 hex digest of ``srepr`` of ``parts`` with the generator and sympy versions."""
     import sympy
 
-    text = sympy.srepr((GENERATOR_VERSION, sympy.__version__) + tuple(parts))
+    text = sympy.srepr((GENERATOR_VERSION, sympy.__version__, *parts))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
@@ -128,7 +108,7 @@ def _kernel_source(spec: KernelSpec, params: Sequence, printer) -> str:
     if not _IDENT.match(spec.name):
         raise InputError(f"kernel name {spec.name!r} is not a Python identifier")
     subs: dict = {}
-    inputs = list(spec.inputs) + [("p", tuple(params))]
+    inputs = [*spec.inputs, ("p", tuple(params))]
     arg_names = [arg for arg, _ in inputs]
     for arg, syms in inputs:
         if isinstance(syms, sympy.Basic):  # scalar argument
@@ -216,7 +196,7 @@ def generate_source(key: str, specs: Sequence[KernelSpec], params: Sequence, met
         "import math",
         "",
         f"KEY = {key!r}",
-        f"METADATA = {json.dumps(metadata, sort_keys=True)!r}",
+        f"METADATA = {dumps_json(metadata, indent=None, sort_keys=True)!r}",
         "",
     ]
     body = [_kernel_source(spec, params, printer) + "\n" for spec in specs]
@@ -224,31 +204,16 @@ def generate_source(key: str, specs: Sequence[KernelSpec], params: Sequence, met
 
 
 def _import(path: Path, key: str) -> ModuleType | None:
+    """The module in ``path`` if it is ours (safe file) and of ``key``; None means regenerate it."""
     modname = f"nonholo_generated_{key[:24]}"
-    spec = importlib.util.spec_from_file_location(modname, path)
-    if spec is None or spec.loader is None:
-        return None
-    module = importlib.util.module_from_spec(spec)
     try:
-        spec.loader.exec_module(module)
-    except Exception:  # a stale or foreign file: regenerate
+        module = import_generated(path, modname)
+    except Exception:  # missing, unsafe, stale or foreign file: regenerate
         return None
     if getattr(module, "KEY", None) != key:
+        sys.modules.pop(modname, None)
         return None
-    sys.modules[modname] = module
     return module
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def load_kernels(kind: str, key: str, build) -> ModuleType:
@@ -275,10 +240,10 @@ def load_kernels(kind: str, key: str, build) -> ModuleType:
         return mod
     folder = cache_dir(kind)
     path = folder / f"{key}.py"
-    mod = _import(path, key) if path.exists() else None
+    mod = _import(path, key)
     if mod is None:
         source = build()
-        _atomic_write(path, source)
+        write_once(path, source)
         mod = _import(path, key)
         if mod is None:  # pragma: no cover - the file we just wrote does not import
             raise RuntimeError(f"generated module {path} could not be imported")

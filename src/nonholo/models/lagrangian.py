@@ -28,8 +28,9 @@ import itertools
 import keyword
 import math
 import re
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -262,17 +263,16 @@ def _check_null_space(R, J, q, values, rng, given: bool):
 
 
 # -------------------------------------------------------------- derivation
-def _derive(q, dq, T, V, J, B, params, unknown, R_user, values) -> dict:
+def _mass_matrix(T, dq):
+    """D = ∂²T/∂q̇², refusing a T that is not ½ q̇ᵀ D(q) q̇."""
     import sympy
 
-    n = len(q)
     dqv = sympy.Matrix(dq)
-    rng = np.random.default_rng(0)
-
     D = sympy.hessian(T, dq).applyfunc(_simp)
     if _free(D) & set(dq):
         raise InputError(
-            f"kinetic_energy is not quadratic in the velocities: ∂²T/∂q̇² = {_short(D)} still depends on {sorted(map(str, _free(D) & set(dq)))}; "
+            f"kinetic_energy is not quadratic in the velocities: ∂²T/∂q̇² = {_short(D)} still depends on "
+            f"{sorted(map(str, _free(D) & set(dq)))}; "
             "the class (1) needs T = ½ q̇ᵀ D(q) q̇"
         )
     rest = _simp(T - (dqv.T * D * dqv)[0, 0] / 2)
@@ -281,56 +281,122 @@ def _derive(q, dq, T, V, J, B, params, unknown, R_user, values) -> dict:
             f"kinetic_energy has terms that are not quadratic in the velocities (T − ½ q̇ᵀ D q̇ = {_short(rest)}); "
             "the class (1) needs T = ½ q̇ᵀ D(q) q̇ (no linear or constant terms in q̇)"
         )
+    return D
+
+
+def _coriolis_matrix(D, q, dq):
+    """C from the Christoffel symbols of the first kind (Ḋ − 2C skew)."""
+    import sympy
+
+    n = len(q)
     dD = [D.diff(qi) for qi in q]
     C = sympy.zeros(n, n)
     for k in range(n):
         for j in range(n):
             C[k, j] = _simp(sum(sympy.Rational(1, 2) * (dD[i][k, j] + dD[j][k, i] - dD[k][i, j]) * dq[i] for i in range(n)))
-    G = sympy.Matrix([_simp(sympy.diff(V, qi)) for qi in q])
-    Jdot = sum((J.diff(q[i]) * dq[i] for i in range(n)), sympy.zeros(*J.shape))
-    drift = (Jdot * dqv).applyfunc(_simp)
+    return C
+
+
+def _gravity(V, q):
+    """G = ∂V/∂q as a column."""
+    import sympy
+
+    return sympy.Matrix([_simp(sympy.diff(V, qi)) for qi in q])
+
+
+def _constraint_drift(J, q, dq):
+    """J̇(q, q̇) q̇ = Σ_i (∂J/∂q_i) q̇_i q̇."""
+    import sympy
+
+    Jdot = sum((J.diff(q[i]) * dq[i] for i in range(len(q))), sympy.zeros(*J.shape))
+    return (Jdot * sympy.Matrix(dq)).applyfunc(_simp)
+
+
+def _null_space(J, q, params, values, R_user, rng):
+    """The given basis of ker J (simplified) or a computed one, checked J R = 0 and full rank."""
     if R_user is None:
         R = _build_null_space(J, q, params, rng)
         _check_null_space(R, J, q, values, rng, given=False)
     else:
         R = R_user.applyfunc(_simp)
         _check_null_space(R, J, q, values, rng, given=True)
+    return R
 
-    taken = {str(s) for s in _free(T) | _free(V) | _free(J) | _free(B) | set(q) | set(dq) | set(params)}
+
+def _reference_symbols(q, taken: set) -> tuple[tuple, tuple]:
+    """Fresh symbols q̇_r and q̈_r (one per coordinate) that clash with nothing in ``taken``."""
+    import sympy
+
     dq_ref = tuple(sympy.Symbol(_fresh(f"{s.name}_dot_r", taken)) for s in q)
     ddq_ref = tuple(sympy.Symbol(_fresh(f"{s.name}_ddot_r", taken)) for s in q)
-    E = D * sympy.Matrix(ddq_ref) + C * sympy.Matrix(dq_ref) + G
+    return dq_ref, ddq_ref
+
+
+def _check_linear_in_unknowns(Ei, i: int, name: str, beta: list) -> None:
+    """Refuse a row of D q̈_r + C q̇_r + G with a term of second order in β, naming it."""
+    import sympy
+
+    terms = sympy.Add.make_args(Ei)
+    for a, b in itertools.combinations_with_replacement(beta, 2):
+        if _simp(sympy.diff(Ei, a, b)) != 0:
+            bad = [t for t in terms if sympy.diff(t, a, b) != 0]
+            shown = ", ".join(_short(t, 60) for t in bad[:3]) or _short(Ei)
+            raise InputError(
+                f"the dynamics are not linear in the unknown parameters {[str(s) for s in beta]}: row {i} ({name}) of "
+                f"D q̈_r + C q̇_r + G contains {shown}, which is nonlinear in {sorted({str(a), str(b)})}. "
+                "The adaptive law needs D q̈_r + C q̇_r + G = Y β; introduce a new symbol for the combination "
+                "(e.g. mass times length, or an inertia about a fixed point) and list it in unknown="
+            )
+
+
+def _check_no_free_term(Ei, i: int, name: str, beta: list, params) -> None:
+    """Refuse a row of D q̈_r + C q̇_r + G with a term that no unknown multiplies."""
+    import sympy
+
+    indep = _simp(Ei.xreplace({b: 0 for b in beta}))
+    if indep != 0:
+        bad = list(sympy.Add.make_args(sympy.expand(indep)))
+        involved = sorted({str(s) for t in bad for s in t.free_symbols if s in set(params)})
+        hint = (
+            f"add {involved} to unknown= (they are then estimated too)" if involved
+            else "make its coefficient a parameter symbol and add it to unknown="
+        )
+        raise InputError(
+            f"row {i} ({name}) of D q̈_r + C q̇_r + G contains {', '.join(_short(t, 60) for t in bad[:3])}, "
+            f"a term independent of all unknown parameters {[str(s) for s in beta]}, so it cannot be written as Y β; {hint}"
+        )
+
+
+def _regressor(E, q, params, unknown):
+    """Y with E = Y β (Property 2), E = D q̈_r + C q̇_r + G; refuses E not linear in β."""
+    import sympy
+
+    n = len(q)
     beta = list(unknown)
     zero = {b: 0 for b in beta}
-    names = [str(s) for s in q]
     Y = sympy.zeros(n, len(beta))
     for i in range(n):
         Ei = sympy.expand(E[i])
-        terms = sympy.Add.make_args(Ei)
-        for a, b in itertools.combinations_with_replacement(beta, 2):
-            if _simp(sympy.diff(Ei, a, b)) != 0:
-                bad = [t for t in terms if sympy.diff(t, a, b) != 0]
-                shown = ", ".join(_short(t, 60) for t in bad[:3]) or _short(Ei)
-                raise InputError(
-                    f"the dynamics are not linear in the unknown parameters {[str(s) for s in beta]}: row {i} ({names[i]}) of "
-                    f"D q̈_r + C q̇_r + G contains {shown}, which is nonlinear in {sorted({str(a), str(b)})}. "
-                    "The adaptive law needs D q̈_r + C q̇_r + G = Y β; introduce a new symbol for the combination "
-                    "(e.g. mass times length, or an inertia about a fixed point) and list it in unknown="
-                )
-        indep = _simp(Ei.xreplace(zero))
-        if indep != 0:
-            bad = [t for t in sympy.Add.make_args(sympy.expand(indep))]
-            involved = sorted({str(s) for t in bad for s in t.free_symbols if s in set(params)})
-            hint = (
-                f"add {involved} to unknown= (they are then estimated too)" if involved
-                else "make its coefficient a parameter symbol and add it to unknown="
-            )
-            raise InputError(
-                f"row {i} ({names[i]}) of D q̈_r + C q̇_r + G contains {', '.join(_short(t, 60) for t in bad[:3])}, "
-                f"a term independent of all unknown parameters {[str(s) for s in beta]}, so it cannot be written as Y β; {hint}"
-            )
+        _check_linear_in_unknowns(Ei, i, str(q[i]), beta)
+        _check_no_free_term(Ei, i, str(q[i]), beta, params)
         for j, b in enumerate(beta):
             Y[i, j] = _simp(sympy.diff(Ei, b).xreplace(zero))
+    return Y
+
+
+def _derive(q, dq, T, V, J, B, params, unknown, R_user, values) -> dict:
+    """Every symbolic quantity of the model, keyed as the fields of :class:`LagrangianSymbolic`."""
+    import sympy
+
+    rng = np.random.default_rng(0)
+    D = _mass_matrix(T, dq)
+    C = _coriolis_matrix(D, q, dq)
+    G = _gravity(V, q)
+    drift = _constraint_drift(J, q, dq)
+    R = _null_space(J, q, params, values, R_user, rng)
+    taken = {str(s) for s in _free(T) | _free(V) | _free(J) | _free(B) | set(q) | set(dq) | set(params)}
+    dq_ref, ddq_ref = _reference_symbols(q, taken)
+    Y = _regressor(D * sympy.Matrix(ddq_ref) + C * sympy.Matrix(dq_ref) + G, q, params, unknown)
     return {
         "q": tuple(q), "dq": tuple(dq), "dq_ref": dq_ref, "ddq_ref": ddq_ref, "parameters": tuple(params),
         "unknown": tuple(unknown), "kinetic_energy": T, "potential_energy": V, "mass_matrix": D,
@@ -393,10 +459,10 @@ class LagrangianModel(KernelModel):
 
     Parameters: type
     all_parameter_names: tuple[str, ...] = ()
-    _defaults: dict = {}
+    _defaults: ClassVar[dict] = {}
     _unknown_index: tuple[int, ...] = ()
     _module: Any = None
-    _spec: dict = {}
+    _spec: ClassVar[dict] = {}
 
     def __init__(self, params=None) -> None:
         cls = type(self)
@@ -467,13 +533,8 @@ def _rebuild(spec: dict, values: dict) -> LagrangianModel:
 _CLASSES: dict = {}
 
 
-def _model_class(key: str, module, meta: dict, name: str, input_names: tuple, defaults: dict, spec: dict) -> type:
-    ck = (key, name, input_names, tuple(defaults.items()))
-    cls = _CLASSES.get(ck)
-    if cls is not None:
-        return cls
-    fields = meta["parameter_fields"]
-    cname = _class_name(name)
+def _parameters_class(cname: str, name: str, fields: Sequence[str]) -> type:
+    """The frozen dataclass ``<cname>Parameters`` with one float field per parameter, validated on creation."""
 
     def __post_init__(self) -> None:
         validate_parameters(self)
@@ -483,10 +544,23 @@ def _model_class(key: str, module, meta: dict, name: str, input_names: tuple, de
         "__doc__": f"Parameters of the {name} model (SI units): {', '.join(fields)}."},
     )
     Parameters.__module__ = __name__
+    return Parameters
+
+
+def _model_class(key: str, module, meta: dict, name: str, input_names: tuple, defaults: dict, spec: dict) -> type:
+    """The subclass of :class:`LagrangianModel` for this structure, name and defaults (made once, then reused)."""
+    ck = (key, name, input_names, tuple(defaults.items()))
+    cls = _CLASSES.get(ck)
+    if cls is not None:
+        return cls
+    fields = meta["parameter_fields"]
+    cname = _class_name(name)
+    Parameters = _parameters_class(cname, name, fields)
     kernels = ModelKernels(**{k: getattr(module, k) for k in _KERNEL_NAMES})
     unknown = meta["unknown"]
     attrs = {
-        "__doc__": f"{name}: model generated by nonholo.from_lagrangian; q = ({', '.join(meta['coordinate_names'])}), β = ({', '.join(unknown)}).",
+        "__doc__": (f"{name}: model generated by nonholo.from_lagrangian; q = ({', '.join(meta['coordinate_names'])}), "
+                    f"β = ({', '.join(unknown)})."),
         "__module__": __name__,
         "n": meta["n"],
         "m": meta["m"],
@@ -578,8 +652,18 @@ def from_lagrangian(
     ...     constraints=sympy.Matrix([[sympy.cos(th), sympy.sin(th), 0]]),
     ...     input_matrix=B, parameters={m: 0.5, I0: 0.5}, unknown=[m, I0])
     """
-    import sympy
+    qs, dqs = _check_coordinates(q, dq)
+    params, values = _check_parameters(parameters, qs, dqs)
+    unk = _check_unknown(unknown, values)
+    T, V, J, B, R_user = _check_expressions(kinetic_energy, potential_energy, constraints, input_matrix, null_space, len(qs))
+    _check_free_symbols(qs, dqs, params, unk, T=T, V=V, J=J, B=B, R=R_user)
+    input_names = _input_names(input_names, B.shape[1])
+    return _make_model(qs, dqs, T, V, J, B, R_user, params, values, unk, name, input_names)
 
+
+# ---------------------------------------------------------- input checks
+def _check_coordinates(q, dq) -> tuple[list, list]:
+    """q and dq as lists of distinct symbols, n ≥ 2 of each, no symbol in both."""
     qs = _symbol_list("q", q)
     dqs = _symbol_list("dq", dq)
     n = len(qs)
@@ -590,35 +674,61 @@ def from_lagrangian(
     both = sorted(str(s) for s in set(qs) & set(dqs))
     if both:
         raise InputError(f"symbols {both} appear in both q and dq; velocities need their own symbols (e.g. dx for x)")
+    return qs, dqs
+
+
+def _parameter_value(s, v, coordinates: set) -> float:
+    """The finite float value of parameter ``s``, checking the symbol can name a field."""
+    import sympy
+
+    if not isinstance(s, sympy.Symbol):
+        raise InputError(f"parameter key {s!r} is not a sympy Symbol; use the symbols of the expressions as keys")
+    if s in coordinates:
+        raise InputError(f"{s} is a coordinate or velocity and cannot also be a parameter")
+    if not (s.name.isidentifier() and not keyword.iskeyword(s.name)) or s.name.startswith("_"):
+        raise InputError(
+            f"parameter name {s.name!r} is not a valid field name; use a Python identifier without a leading underscore (e.g. 'I_c')"
+        )
+    try:
+        fv = float(v)
+    except (TypeError, ValueError):
+        raise InputError(f"parameter {s} = {v!r} is not a number; give its true value in SI units") from None
+    if not math.isfinite(fv):
+        raise InputError(f"parameter {s} = {v!r} is not finite; give a finite value in SI units")
+    return fv
+
+
+def _check_parameters(parameters, qs, dqs) -> tuple[list, dict]:
+    """The parameter symbols in order and their values {symbol: float}; names must be unique."""
     if not isinstance(parameters, Mapping):
         raise InputError(f"parameters must be a dict {{symbol: value}}, got {type(parameters).__name__}")
+    coordinates = set(qs) | set(dqs)
     params: list = []
     values: dict = {}
     for s, v in parameters.items():
-        if not isinstance(s, sympy.Symbol):
-            raise InputError(f"parameter key {s!r} is not a sympy Symbol; use the symbols of the expressions as keys")
-        if s in set(qs) | set(dqs):
-            raise InputError(f"{s} is a coordinate or velocity and cannot also be a parameter")
-        if not (s.name.isidentifier() and not keyword.iskeyword(s.name)) or s.name.startswith("_"):
-            raise InputError(f"parameter name {s.name!r} is not a valid field name; use a Python identifier without a leading underscore (e.g. 'I_c')")
-        try:
-            fv = float(v)
-        except (TypeError, ValueError):
-            raise InputError(f"parameter {s} = {v!r} is not a number; give its true value in SI units") from None
-        if not math.isfinite(fv):
-            raise InputError(f"parameter {s} = {v!r} is not finite; give a finite value in SI units")
+        values[s] = _parameter_value(s, v, coordinates)
         params.append(s)
-        values[s] = fv
     names = [s.name for s in params]
     dup = sorted({nm for nm in names if names.count(nm) > 1})
     if dup:
         raise InputError(f"parameters has several symbols named {dup} (different assumptions?); parameter names must be unique")
+    return params, values
+
+
+def _check_unknown(unknown, values: dict) -> list:
+    """The unknown parameter symbols β, each with a value in ``values``."""
     if not isinstance(unknown, (list, tuple)) or not unknown:
         raise InputError("unknown must be a non-empty list of parameter symbols (the inertial parameters the controller adapts)")
     unk = _symbol_list("unknown", list(unknown))
     missing_u = sorted(str(s) for s in unk if s not in values)
     if missing_u:
         raise InputError(f"unknown parameters {missing_u} are not in parameters; give each a true value in parameters={{...}}")
+    return unk
+
+
+def _check_expressions(kinetic_energy, potential_energy, constraints, input_matrix, null_space, n: int):
+    """T, V and the matrices J (m × n, 1 ≤ m < n), B (n × r) and R (n × (n − m) or None)."""
+    import sympy
 
     T = sympy.sympify(kinetic_energy)
     V = sympy.sympify(potential_energy)
@@ -637,7 +747,11 @@ def from_lagrangian(
         R_user = _matrix("null_space", null_space, f"({n} × {n - m})")
         if R_user.shape != (n, n - m):
             raise ShapeError(f"null_space has shape {R_user.shape}, expected ({n}, {n - m}): one column per independent velocity")
+    return T, V, J, B, R_user
 
+
+def _check_free_symbols(qs, dqs, params, unk, *, T, V, J, B, R) -> None:
+    """Refuse symbols without a value, velocities outside T, and unknowns in J, B or R (all problems at once)."""
     known = set(qs) | set(dqs) | set(params)
     config = set(qs) | set(params)
     problems = []
@@ -646,7 +760,7 @@ def from_lagrangian(
         ("potential_energy", V, config),
         ("constraints", J, config),
         ("input_matrix", B, config),
-        ("null_space", R_user, config),
+        ("null_space", R, config),
     ):
         if expr is None:
             continue
@@ -655,10 +769,13 @@ def from_lagrangian(
             vel = sorted(str(s) for s in extra & set(dqs))
             other = sorted(str(s) for s in extra - set(dqs))
             if other:
-                problems.append(f"{label} uses {other}, which have no value: add them to parameters={{symbol: value}} (or to q/dq if they are coordinates)")
+                problems.append(
+                    f"{label} uses {other}, which have no value: add them to parameters={{symbol: value}} "
+                    "(or to q/dq if they are coordinates)"
+                )
             if vel:
                 problems.append(f"{label} depends on the velocities {vel}; it must be a function of q (and parameters) only")
-    for label, expr in (("constraints", J), ("input_matrix", B), ("null_space", R_user)):
+    for label, expr in (("constraints", J), ("input_matrix", B), ("null_space", R)):
         if expr is not None and _free(expr) & set(unk):
             problems.append(
                 f"{label} depends on unknown parameters {sorted(str(s) for s in _free(expr) & set(unk))}; "
@@ -666,12 +783,22 @@ def from_lagrangian(
             )
     if problems:
         raise InputError("from_lagrangian: " + "; ".join(problems))
+
+
+def _input_names(input_names, r: int) -> tuple[str, ...]:
+    """The names of τ: given (one per input) or ``tau_1 … tau_r``."""
     if input_names is None:
-        input_names = tuple(f"tau_{i + 1}" for i in range(B.shape[1]))
-    else:
-        input_names = tuple(str(s) for s in input_names)
-        if len(input_names) != B.shape[1]:
-            raise InputError(f"input_names has {len(input_names)} names for {B.shape[1]} inputs")
+        return tuple(f"tau_{i + 1}" for i in range(r))
+    names = tuple(str(s) for s in input_names)
+    if len(names) != r:
+        raise InputError(f"input_names has {len(names)} names for {r} inputs")
+    return names
+
+
+# ------------------------------------------------------- generation, class
+def _make_model(qs, dqs, T, V, J, B, R_user, params, values, unk, name, input_names) -> LagrangianModel:
+    """Load (or derive and generate) the kernels of the checked structure and instantiate its class."""
+    import sympy
 
     Jm = sympy.ImmutableMatrix(J)
     Bm = sympy.ImmutableMatrix(B)
@@ -679,7 +806,8 @@ def from_lagrangian(
     key = codegen.canonical_key("lagrangian", tuple(qs), tuple(dqs), T, V, Jm, Bm, tuple(params), tuple(unk), Rm)
 
     def build() -> str:
-        sym = _derive(qs, dqs, T, V, sympy.Matrix(J), sympy.Matrix(B), params, unk, None if R_user is None else sympy.Matrix(R_user), values)
+        R = None if R_user is None else sympy.Matrix(R_user)
+        sym = _derive(qs, dqs, T, V, sympy.Matrix(J), sympy.Matrix(B), params, unk, R, values)
         return _build_source(key, sym)
 
     module = codegen.load_kernels("lagrangian", key, build)

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..cases.car import car_case
-from ..results.io import atomic_write_text
+from ..files import atomic_write_text
 from ..simulation.options import SolverOptions
 from ..simulation.simulate import simulate
 from .paper import CaseReport, write_case_outputs

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..cases.paper import paper_case
 from ..errors import ForceNotControllableWarning, InputError
-from ..results.io import atomic_write_text
+from ..files import atomic_write_text
 from ..simulation.options import SolverOptions
 from ..simulation.simulate import simulate
 

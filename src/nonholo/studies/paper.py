@@ -10,7 +10,7 @@ import numpy as np
 
 from ..cases import PAPER_GAIN, paper_case
 from ..errors import ForceNotControllableWarning
-from ..results.io import atomic_write, atomic_write_json, atomic_write_text
+from ..files import atomic_write, atomic_write_json, atomic_write_text
 from ..simulation.options import SolverOptions
 from ..simulation.simulate import simulate
 from ..synthesis import verify_gain

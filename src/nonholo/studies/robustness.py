@@ -11,7 +11,7 @@ import numpy as np
 
 from ..cases.paper import paper_case
 from ..errors import ForceNotControllableWarning, InputError
-from ..results.io import atomic_write, atomic_write_json, atomic_write_text
+from ..files import atomic_write, atomic_write_json, atomic_write_text
 from ..simulation.options import SolverOptions
 
 __all__ = ["RobustnessReport", "robustness_study"]
