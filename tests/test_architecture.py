@@ -393,7 +393,7 @@ def index() -> PackageIndex:
 
 def test_index_sees_the_package(index):
     # guard against a checker that walks nothing: the package has subpackages and imports between them
-    assert f"{PACKAGE}.simulation.simulate" in index.modules
+    assert f"{PACKAGE}.simulation.scipy_backend" in index.modules
     assert len({index.node(m) for m in index.modules}) > 5
     assert any(index.node(s.importer) != index.node(s.target) for s in index.sites)
 

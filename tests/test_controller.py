@@ -21,8 +21,8 @@ def quiet_case(**kw):
 
 def lyap(case, t, q, dq, beta):
     c = case.controller
-    terms = c._terms(t, q, dq)
-    return c.lyapunov(terms.y, terms.xi, q, beta, case.plant), terms
+    ev = c.evaluate(t, q, dq, beta)
+    return c.lyapunov(ev.y, ev.xi, q, beta, case.plant), ev
 
 
 def random_state(case, rng):
@@ -31,6 +31,36 @@ def random_state(case, rng):
     dq = case.transform.velocity(q, u)
     beta = rng.uniform(0.2, 1.0, size=2)
     return q, dq, beta
+
+
+def identity_residuals(case, rng, interconnection=True, samples=20):
+    """|V̇ (finite differences along the true loop) − the derivation's expression| / scale at random states."""
+    g = case.controller.gains
+    n = 3
+    S = np.diag(np.ones(n - 2), -1)
+    Bv = np.eye(n - 1)[:, :1]
+    out = []
+    for _ in range(samples):
+        q, dq, beta = random_state(case, rng)
+        t = rng.uniform(0, 10)
+        ev = closed_loop_step(case, t, q, dq, beta)
+        h = 1e-6
+        Vp, _ = lyap(case, t + h, q + h * dq, dq + h * ev.ddq, beta + h * ev.beta_rate)
+        Vm, _ = lyap(case, t - h, q - h * dq, dq - h * ev.ddq, beta - h * ev.beta_rate)
+        dV_fd = (Vp - Vm) / (2 * h)
+        y, xi = ev.y, ev.xi
+        Y = y[1:]
+        x = case.transform.to_chained(q)
+        gx = np.concatenate(([0.0], x[1 : n - 1]))
+        d = case.reference.chained(t)[1][0]
+        R2 = case.transform.velocity_matrix(q)
+        Kd = R2.T @ g.damping @ R2
+        cross = Y @ g.P @ gx
+        pred = -g.k1 * y[0] ** 2 + Y @ g.P @ ((d * S + Bv @ g.K) @ Y) - g.k1 * y[0] * cross - xi @ Kd @ xi
+        if not interconnection:
+            pred += cross * xi[0]  # the term that N1 = y1 alone leaves uncancelled
+        out.append(abs(dV_fd - pred) / (1e-6 + 1e-5 * abs(pred)))
+    return np.array(out)
 
 
 @pytest.mark.parametrize("interconnection", [True, False])
@@ -43,31 +73,7 @@ def test_lyapunov_derivative_identity(interconnection, rng):
     any of the paper's printed signs the identity fails.
     """
     case = quiet_case(interconnection=interconnection, force_gain=0.0)
-    c = case.controller
-    g = c.gains
-    n = 3
-    S = np.diag(np.ones(n - 2), -1)
-    Bv = np.eye(n - 1)[:, :1]
-    for _ in range(20):
-        q, dq, beta = random_state(case, rng)
-        t = rng.uniform(0, 10)
-        _, ddq, _, rate, terms, _ = closed_loop_step(case, t, q, dq, beta)
-        h = 1e-6
-        Vp, _ = lyap(case, t + h, q + h * dq, dq + h * ddq, beta + h * rate)
-        Vm, _ = lyap(case, t - h, q - h * dq, dq - h * ddq, beta - h * rate)
-        dV_fd = (Vp - Vm) / (2 * h)
-        y, xi = terms.y, terms.xi
-        Y = y[1:]
-        x = case.transform.to_chained(q)
-        gx = np.concatenate(([0.0], x[1 : n - 1]))
-        d = case.reference.chained(t)[1][0]
-        R2 = case.transform.velocity_matrix(q)
-        Kd = R2.T @ g.damping @ R2
-        cross = Y @ g.P @ gx
-        pred = -g.k1 * y[0] ** 2 + Y @ g.P @ ((d * S + Bv @ g.K) @ Y) - g.k1 * y[0] * cross - xi @ Kd @ xi
-        if not interconnection:
-            pred += cross * xi[0]  # the term that N1 = y1 alone leaves uncancelled
-        assert_allclose(dV_fd, pred, rtol=1e-5, atol=1e-6)
+    assert identity_residuals(case, rng, interconnection).max() <= 1.0
 
 
 def test_adaptation_law_cancels_parameter_error(rng):
@@ -77,25 +83,56 @@ def test_adaptation_law_cancels_parameter_error(rng):
     t = 1.3
     vals = []
     for beta in (np.array([0.3, 0.9]), np.array([1.4, 0.1])):
-        _, ddq, _, rate, _, _ = closed_loop_step(case, t, q, dq, beta)
+        ev = closed_loop_step(case, t, q, dq, beta)
         h = 1e-6
-        Vp, _ = lyap(case, t + h, q + h * dq, dq + h * ddq, beta + h * rate)
-        Vm, _ = lyap(case, t - h, q - h * dq, dq - h * ddq, beta - h * rate)
+        Vp, _ = lyap(case, t + h, q + h * dq, dq + h * ev.ddq, beta + h * ev.beta_rate)
+        Vm, _ = lyap(case, t - h, q - h * dq, dq - h * ev.ddq, beta - h * ev.beta_rate)
         vals.append((Vp - Vm) / (2 * h))
     # β̂ enters τ and the adaptation, but V̇ is independent of it
     assert_allclose(vals[0], vals[1], rtol=1e-6, atol=1e-7)
 
 
-def test_wrong_coupling_sign_breaks_decrease(rng):
-    """With +N (the paper's printed sign) V̇ is not the negative expression any more."""
+def _negate_output(fn, index):
+    def mutant(*args):
+        fn(*args)
+        args[index][...] = -args[index]
+
+    return mutant
+
+
+def _swap_output(fn, index):
+    def mutant(*args):
+        fn(*args)
+        args[index][...] = args[index][::-1].copy()
+
+    return mutant
+
+
+MUTANTS = {
+    "+N (the printed sign)": ("coupling_term", _negate_output, -1),
+    "swapped N": ("coupling_term", _swap_output, -1),
+    "flipped adaptation sign": ("adaptation_rate", _negate_output, -1),
+    "flipped damping sign": ("reduced_damping", _negate_output, -1),
+}
+
+
+@pytest.mark.parametrize("mutant", sorted(MUTANTS))
+def test_wrong_signs_break_the_lyapunov_identity(mutant, rng, monkeypatch):
+    """The V̇ identity holds for the corrected law and fails for +N, a swapped N, and flipped adaptation or damping signs.
+
+    The mutants replace one kernel of nonholo.loop.law in the Python path (the
+    loop kernels look their helpers up at call time).
+    """
+    from nonholo.loop import closed_loop, law, realtime
+
     case = quiet_case(force_gain=0.0)
-    c = case.controller
-    q, dq, beta = random_state(case, rng)
-    terms = c._terms(0.7, q, dq)
-    tau_ok, _ = c._generalised_force_split(terms, beta)
-    flipped = type(terms)(**{**terms.__dict__, "N": -terms.N})
-    tau_bad, _ = c._generalised_force_split(flipped, beta)
-    assert np.linalg.norm(tau_ok - tau_bad) > 1e-3
+    assert identity_residuals(case, np.random.default_rng(3)).max() <= 1.0
+    name, make, index = MUTANTS[mutant]
+    bad = make(getattr(law, name), index)
+    for module in (law, closed_loop, realtime):  # every module that imported the kernel by name
+        if hasattr(module, name):
+            monkeypatch.setattr(module, name, bad)
+    assert identity_residuals(case, np.random.default_rng(3)).max() > 100.0
 
 
 def test_gains_are_validated():
@@ -111,6 +148,8 @@ def test_gains_are_validated():
         ControllerGains.build(**{**kw, "force_gain": -1.0})
     with pytest.raises(ShapeError):
         ControllerGains.build(**{**kw, "force_gain": np.eye(2)})
+    with pytest.raises(InputError, match="positive definite"):
+        ControllerGains.build(**{**kw, "damping": 0.0})
 
 
 def test_real_time_update_validates_and_integrates(paper):

@@ -126,7 +126,7 @@ def test_reference_violating_assumption1_is_refused():
 def test_failed_run_keeps_what_it_had():
     case = quiet_case()
     res = nonholo.simulate(case, t_final=5.0, record=nonholo.RecordOptions(interval=0.01, divergence_bound=3.05))
-    assert res.status == "failed"
+    assert res.status == nonholo.RunStatus.DIVERGED and not res.status.ok
     assert "divergence bound" in res.message
     assert 0 < res.t[-1] < 5.0 and len(res.t) > 10
     assert np.all(np.isfinite(res.q))

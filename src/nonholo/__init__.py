@@ -12,7 +12,7 @@ constrained plant.
 >>> result.metrics()["final_position_error"]         # doctest: +SKIP
 """
 
-__version__ = "0.1.0"
+from .version import __version__
 
 from .cases import CAR_DEFAULTS, PAPER_DEFAULTS, PAPER_GAIN, car_case, paper_case
 from .controllers import CascadedAdaptiveController, ControlEvaluation, ControllerGains, RealTimeController
@@ -33,7 +33,10 @@ from .models import LagrangianModel, from_lagrangian
 from .reference import CircleReference, Reference, TrajectoryReference, check_assumption1
 from .reference import ChainedReference
 from .results import SimulationResult
-from .simulation import Case, InitialState, RecordOptions, SolverOptions, ZeroOrderHold, simulate
+from .backends import simulate
+from .sensors import ForceSensor
+from .simulation import Case, InitialState, ProgressOptions, RecordOptions, SolverOptions, ZeroOrderHold
+from .status import RunStatus
 from .synthesis import synthesize_gain, verify_gain
 from .transforms import ChainedTransform, UnicycleChainedTransform
 from .transforms import ChainedFormCheck, SymbolicChainedTransform, check_chained_form
@@ -50,6 +53,9 @@ __all__ = [
     "ChainedFormCheck",
     "paper_case",
     "simulate",
+    "ForceSensor",
+    "ProgressOptions",
+    "RunStatus",
     "PAPER_DEFAULTS",
     "PAPER_GAIN",
     "Case",

@@ -51,7 +51,11 @@ class InfeasibleError(SynthesisError):
 
 
 class SimulationError(NonholoError, RuntimeError):
-    """A simulation could not be carried out."""
+    """A simulation failed (raised under ``on_failure="raise"``); ``result`` holds what it reached."""
+
+    def __init__(self, message: str, result=None):
+        super().__init__(message)
+        self.result = result
 
 
 class NonholoWarning(UserWarning):

@@ -3,11 +3,9 @@
 The closed loop of any model of the class — the constrained plant with its
 joint (q̈, λ) solve, the cascaded adaptive controller with its adaptive law
 and, when the inputs act along Jᵀ, the exact algebraic force loop — is
-generated from the same kernel functions the reference path calls
-(:class:`~nonholo.models.base.ModelKernels`,
-:class:`~nonholo.transforms.base.TransformKernels`,
-:class:`~nonholo.reference.base.ReferenceKernels`), compiled with numba and
-cached on disk (see :mod:`nonholo.compiled.codegen`).
+the loop kernels of :mod:`nonholo.loop` — the same functions the Python path
+runs — bound to the stage kernels of the case, compiled with numba and cached
+on disk (see :mod:`nonholo.compiled.codegen`).
 
 >>> import nonholo
 >>> from nonholo.compiled import simulate_compiled, run_batch, perturb   # doctest: +SKIP
@@ -19,17 +17,10 @@ cached on disk (see :mod:`nonholo.compiled.codegen`).
 
 from .batch import BatchResult, perturb, run_batch
 from .codegen import CompilationCacheWarning, cache_dir
-from .core import (
-    STATUS_CODES,
-    CompiledCase,
-    compile_case,
-    simulate_compiled,
-    status_message,
-)
+from .core import CompiledCase, compile_case, simulate_compiled
 from .realtime import CompiledRealTimeController
 
 __all__ = [
-    "STATUS_CODES",
     "BatchResult",
     "CompilationCacheWarning",
     "CompiledCase",
@@ -39,5 +30,4 @@ __all__ = [
     "perturb",
     "run_batch",
     "simulate_compiled",
-    "status_message",
 ]

@@ -12,20 +12,17 @@ import numba
 import numpy as np
 
 from ..errors import InputError, ShapeError
+from ..controllers.cascaded import ControllerGains
 from ..results.simulation_result import SETTLING_THRESHOLD
+from ..simulation.executor import RESULT_INDEX
 from ..simulation.options import RecordOptions, SolverOptions
-from . import _template as T
-from .core import (
-    CompiledCase,
-    _check_method,
-    _validate_t_final,
-    compile_case,
-    status_message,
-)
+from ..simulation.scipy_backend import finite_horizon
+from ..status import RunStatus
+from .core import CompiledCase, check_method, compile_case
 
 __all__ = ["BatchResult", "perturb", "run_batch"]
 
-_RES = {name: i for i, name in enumerate(T.RES_FIELDS)}
+_RES = RESULT_INDEX
 
 #: Scalar per-run metrics of a batch, in the order of :meth:`BatchResult.to_pandas`.
 SCALAR_METRICS = (
@@ -49,7 +46,7 @@ class BatchResult:
         and ``estimates`` (final β̂, shape (N, p)).  The final errors,
         settling time and estimates are NaN for failed runs.
     status : ndarray of int, shape (N,)
-        0 for success, else a code of :data:`nonholo.compiled.STATUS_CODES`.
+        0 for success, else the ``code`` of a :class:`nonholo.RunStatus` member.
     messages : tuple of str
         What happened in each run.
     final_state : ndarray, shape (N, 2n + p)
@@ -83,7 +80,7 @@ class BatchResult:
     @property
     def success(self) -> np.ndarray:
         """Boolean mask of the runs that reached t_final."""
-        return self.status == T.STATUS_SUCCESS
+        return self.status == RunStatus.SUCCESS.code
 
     @property
     def n_failed(self) -> int:
@@ -108,9 +105,8 @@ class BatchResult:
         out: dict = {"n_runs": self.n_runs, "n_failed": self.n_failed}
         fails: dict = {}
         for code in np.unique(self.status[~ok]):
-            from .core import STATUS_CODES
 
-            fails[STATUS_CODES.get(int(code), str(code))] = int(np.count_nonzero(self.status == code))
+            fails[RunStatus.from_code(int(code)).value] = int(np.count_nonzero(self.status == code))
         out["failures"] = fails
         for name in SCALAR_METRICS:
             v = np.asarray(self.metrics[name], dtype=float)[ok]
@@ -173,80 +169,39 @@ def _rows(name: str, value, n_runs: int | None, width: int | None, allow_scalar:
     return a
 
 
-def _square_batch(name: str, value, n_runs: int, size: int) -> np.ndarray:
-    """(N, size, size) from a scalar, (N,), (size,), (N, size) diagonals or (N, size, size) matrices."""
-    a = np.asarray(value, dtype=float)
-    if a.ndim == 0:
-        a = np.broadcast_to(a * np.eye(size), (n_runs, size, size))
-    elif a.ndim == 1 and a.shape == (n_runs,) and not (size > 1 and n_runs == size):
-        a = a[:, None, None] * np.eye(size)
-    elif a.ndim == 1 and a.shape == (size,):
-        a = np.broadcast_to(np.diag(a), (n_runs, size, size))
-    elif a.ndim == 2 and a.shape == (n_runs, size):
-        a = a[:, :, None] * np.eye(size)
-    elif a.ndim == 2 and a.shape == (size, size):
-        a = np.broadcast_to(a, (n_runs, size, size))
-    elif a.shape != (n_runs, size, size):
-        raise ShapeError(f"gains[{name!r}] has shape {a.shape}; give a scalar, ({size},), ({n_runs},), ({n_runs}, {size}) or ({n_runs}, {size}, {size})")
-    if not np.all(np.isfinite(a)):
-        raise InputError(f"gains[{name!r}] has non-finite entries")
-    return np.ascontiguousarray(a)
-
-
-def _check_spd(name: str, A: np.ndarray, strict: bool = True) -> None:
-    if not np.allclose(A, np.swapaxes(A, 1, 2), rtol=1e-10, atol=1e-12):
-        bad = np.nonzero(~np.all(np.isclose(A, np.swapaxes(A, 1, 2), rtol=1e-10, atol=1e-12), axis=(1, 2)))[0]
-        raise InputError(f"gains[{name!r}] must be symmetric; run(s) {bad[:10].tolist()} are not")
-    ev = np.linalg.eigvalsh(A).min(axis=1)
-    bad = np.nonzero(ev <= 0 if strict else ev < 0)[0]
-    if bad.size:
-        kind = "positive definite" if strict else "positive semidefinite"
-        raise InputError(f"gains[{name!r}] must be {kind}; run(s) {bad[:10].tolist()} are not (smallest eigenvalue {ev[bad[0]]:.3g})")
-
-
 _GAIN_KEYS = ("k1", "K", "P", "damping", "adaptation", "force_gain")
+_GAIN_NDIM = {"k1": 0, "K": 1, "P": 2, "damping": 2, "adaptation": 2, "force_gain": 2}
 
 
-def _apply_gains(cc: CompiledCase, CFG: np.ndarray, gains: dict, n_runs: int) -> None:
-    lay = cc.layout
-    n, m, p = cc.spec.n, cc.spec.m, cc.spec.p
+def _gain_of_run(name: str, value, i: int, n_runs: int):
+    """The value of gain ``name`` for run i: per-run arrays have one more leading axis of length N."""
+    a = np.asarray(value, dtype=float)
+    if a.ndim > _GAIN_NDIM[name] and a.shape[0] == n_runs and not (name == "K" and a.ndim == 1):
+        return a[i]
+    if name == "K" and a.ndim == 2 and a.shape[0] == n_runs:
+        return a[i]
+    return a
+
+
+def apply_gains(cc: CompiledCase, CFG: np.ndarray, gains: dict, n_runs: int) -> None:
+    """Per-run gains into the packed rows, each validated and packed by ``ControllerGains.build`` / ``packed()``."""
     unknown = sorted(set(gains) - set(_GAIN_KEYS))
     if unknown:
         raise InputError(f"unknown gain(s) {unknown}; valid keys are {list(_GAIN_KEYS)}")
-
-    def put(block, values):
-        o, s = lay.cfg[block]
-        CFG[:, o : o + s] = np.asarray(values, dtype=float).reshape(n_runs, s)
-
-    if "k1" in gains:
-        k1 = np.broadcast_to(np.asarray(gains["k1"], dtype=float), (n_runs,))
-        if not np.all(np.isfinite(k1) & (k1 > 0)):
-            raise InputError("gains['k1'] must be positive finite numbers (eq. 15)")
-        put("K1", k1)
-    if "K" in gains:
-        K = np.asarray(gains["K"], dtype=float)
-        K = np.broadcast_to(K.reshape(-1, n - 1) if K.ndim >= 1 else K, (n_runs, n - 1))
-        if not np.all(np.isfinite(K)):
-            raise InputError("gains['K'] has non-finite entries")
-        put("K", K)
-    if "P" in gains:
-        Pm = _square_batch("P", gains["P"], n_runs, n - 1)
-        _check_spd("P", Pm)
-        put("P", Pm)
-    if "damping" in gains:
-        Ke = _square_batch("damping", gains["damping"], n_runs, n)
-        _check_spd("damping", 0.5 * (Ke + np.swapaxes(Ke, 1, 2)), strict=False)
-        put("KE", Ke)
-    if "adaptation" in gains:
-        G = _square_batch("adaptation", gains["adaptation"], n_runs, p)
-        _check_spd("adaptation", G)
-        put("G", G)
-        put("GI", np.linalg.inv(G))
-    if "force_gain" in gains:
-        KL = _square_batch("force_gain", gains["force_gain"], n_runs, m)
-        IK = np.eye(m) + KL
-        _check_spd("force_gain (I + K_λ)", 0.5 * (IK + np.swapaxes(IK, 1, 2)))
-        put("KL", KL)
+    base = cc.case.controller.gains
+    st = cc.structure
+    lay = cc.layout
+    defaults = {"k1": base.k1, "K": base.K, "P": base.P, "damping": base.damping, "adaptation": base.adaptation,
+                "force_gain": base.force_gain}
+    for i in range(n_runs):
+        values = {**defaults, **{k: _gain_of_run(k, v, i, n_runs) for k, v in gains.items()}}
+        try:
+            g = ControllerGains.build(**values, n=st.n, p=st.p, m=st.m, interconnection=base.interconnection)
+        except InputError as exc:
+            raise type(exc)(f"gains of run {i}: {exc}") from None
+        for block, v in g.packed().items():
+            o, size = lay.cfg[block]
+            CFG[i, o : o + size] = np.asarray(v, dtype=float).ravel()
 
 
 def _n_runs(n_runs, *arrays) -> int:
@@ -304,7 +259,7 @@ def run_batch(
     decimate: int = 10,
     metrics_on: str = "steps",
     threads: int | None = None,
-    max_steps: int = 100_000,
+    max_steps: int | None = None,
 ) -> BatchResult:
     """Run many compiled simulations of one case with different inputs, in parallel.
 
@@ -351,8 +306,8 @@ def run_batch(
         extra right-hand side per grid point).
     threads : int, optional
         Number of threads for this call (default: numba's current setting).
-    max_steps : int
-        Step limit per run.
+    max_steps : int, optional
+        Step limit per run (default ``solver.max_steps``).
 
     Returns
     -------
@@ -360,8 +315,9 @@ def run_batch(
     """
     cc = compile_case(case, warm=())
     case = cc.case
-    t_final = _validate_t_final(case, case.t_final if t_final is None else t_final)
-    method = _check_method(solver)
+    t_final = finite_horizon(case.t_final if t_final is None else t_final)
+    method = check_method(solver)
+    max_steps = solver.max_steps if max_steps is None else max_steps
     if metrics_on not in ("steps", "grid"):
         raise InputError(f"metrics_on={metrics_on!r}; expected 'steps' or 'grid'")
     if int(decimate) != decimate or decimate < 1:
@@ -369,7 +325,7 @@ def run_batch(
     if int(max_steps) != max_steps or max_steps < 1:
         raise InputError(f"max_steps={max_steps!r} must be a positive integer")
     gains = {} if gains is None else dict(gains)
-    n, p, nz = cc.spec.n, cc.spec.p, cc.nz
+    n, p, nz = cc.structure.n, cc.structure.p, cc.nz
     per_run_ndim = {"k1": 1, "K": 2, "P": 3, "damping": 3, "adaptation": 3, "force_gain": 3}
     g_arrays = [v for k, v in gains.items() if np.ndim(v) == per_run_ndim.get(k, -1)]
     N = _n_runs(n_runs, initial_states, q0, dq0, plant_parameters, initial_estimates, *g_arrays)
@@ -384,12 +340,12 @@ def run_batch(
         Z0[:, n : 2 * n] = _rows("dq0", dq0, N, n)
     if initial_estimates is not None:
         Z0[:, 2 * n :] = _rows("initial_estimates", initial_estimates, N, p)
-    CFG = np.tile(cc.with_values(STAB=solver.stabilization), (N, 1))
+    CFG = np.tile(cc.cfg, (N, 1))
     if plant_parameters is not None:
         o, s = cc.layout.cfg["PP"]
         CFG[:, o : o + s] = _rows("plant_parameters", plant_parameters, N, s)
     if gains:
-        _apply_gains(cc, CFG, gains, N)
+        apply_gains(cc, CFG, gains, N)
     if keep_trajectories:
         dt_tr = record.interval * decimate
         k_tr = int(round(t_final / dt_tr))
@@ -403,7 +359,7 @@ def run_batch(
         met_t = np.linspace(0.0, t_final, k_m + 1) if k_m >= 1 else np.array([0.0, t_final])
     else:
         met_t = np.zeros(0)
-    RES = np.zeros((N, len(T.RES_FIELDS)))
+    RES = np.zeros((N, len(RESULT_INDEX)))
     ZF = np.empty((N, nz))
     fn = cc.function(f"batch_{method}")
     with _threads(threads) as n_threads:
@@ -412,18 +368,17 @@ def run_batch(
            float(record.divergence_bound), SETTLING_THRESHOLD, rec_t, REC, met_t, RES, ZF)
         wall = time.perf_counter() - t0
     status = RES[:, _RES["status"]].astype(np.int64)
-    ok = status == T.STATUS_SUCCESS
+    ok = status == RunStatus.SUCCESS.code
     t_end = RES[:, _RES["t_end"]]
-    messages = tuple(
-        status_message(int(c), float(t), bound=record.divergence_bound, max_steps=int(max_steps)) for c, t in zip(status, t_end)
-    )
+    messages = tuple(RunStatus.from_code(int(c)).describe(float(t)) if c else RunStatus.SUCCESS.summary
+                     for c, t in zip(status, t_end, strict=True))
     nanif = lambda a: np.where(ok, a, np.nan)
     metrics = {
-        "final_position_error": nanif(RES[:, _RES["final_position_error"]]),
-        "final_heading_error": nanif(RES[:, _RES["final_heading_error"]]),
-        "final_chained_error": nanif(RES[:, _RES["final_chained_error"]]),
-        "peak_torque": RES[:, _RES["peak_torque"]].copy(),
-        "settling_time": nanif(RES[:, _RES["settling_time"]]),
+        "final_position_error": nanif(RES[:, _RES["final_position"]]),
+        "final_heading_error": nanif(RES[:, _RES["final_heading"]]),
+        "final_chained_error": nanif(RES[:, _RES["final_chained"]]),
+        "peak_torque": RES[:, _RES["peak"]].copy(),
+        "settling_time": nanif(RES[:, _RES["settling"]]),
         "t_end": t_end.copy(),
         "nfev": RES[:, _RES["nfev"]].astype(np.int64),
         "steps": RES[:, _RES["steps"]].astype(np.int64),
@@ -435,7 +390,7 @@ def run_batch(
     if keep_trajectories:
         traj = {"t": rec_t, "q": REC[:, :, :n], "dq": REC[:, :, n : 2 * n], "beta_hat": REC[:, :, 2 * n :]}
     stats = {
-        "backend": "numba", "method": method, "rtol": solver.rtol, "atol": solver.atol, "t_final": t_final,
+        "backend": "compiled", "method": method, "rtol": solver.rtol, "atol": solver.atol, "t_final": t_final,
         "threads": n_threads, "wall_time_s": wall, "runs_per_s": N / wall if wall > 0 else math.inf,
         "nfev_total": int(metrics["nfev"].sum()), "metrics_on": metrics_on, "max_steps": int(max_steps),
         "compiled_core": cc.core.key,
@@ -500,7 +455,7 @@ def perturb(
     if int(n_runs) != n_runs or n_runs < 1:
         raise InputError(f"n_runs={n_runs!r} must be a positive integer")
     N = int(n_runs)
-    n, p = cc.spec.n, cc.spec.p
+    n, p = cc.structure.n, cc.structure.p
     o, L = cc.layout.cfg["PP"]
     kp = cc.cfg[o : o + L]
     s_q, s_dq = _std("q0", q0, n), _std("dq0", dq0, n)

@@ -70,15 +70,15 @@ class _Unbind(ast.NodeTransformer):
         self.attrs, self.calls = attrs, calls
 
     def visit_Attribute(self, node):
-        self.generic_visit(node)
         if isinstance(node.value, ast.Name) and node.value.id == BINDING:
             return ast.copy_location(ast.Name(id=self.attrs.get(node.attr, node.attr), ctx=node.ctx), node)
+        self.generic_visit(node)
         return node
 
     def visit_Call(self, node):
-        self.generic_visit(node)
         if node.args and isinstance(node.args[0], ast.Name) and node.args[0].id == BINDING:
             node.args = node.args[1:]
+        self.generic_visit(node)
         if isinstance(node.func, ast.Name) and node.func.id in self.calls:
             node.func = ast.copy_location(ast.Name(id=self.calls[node.func.id], ctx=ast.Load()), node.func)
         return node

@@ -6,9 +6,11 @@ import numpy as np
 
 from ..controllers.cascaded import CascadedAdaptiveController, RealTimeController
 from ..errors import InputError, check_finite, check_shape
+from ..loop.assemble import loop_structure, pack_parameters
+from ..sensors import ForceSensor
 from ..simulation.case import Case
-from .codegen import core_spec, load_core
-from .core import CompiledCase, compile_case, compiled_force_reference, pack_parameters
+from .codegen import load_core
+from .core import CompiledCase, compile_case
 
 __all__ = ["CompiledRealTimeController"]
 
@@ -56,15 +58,14 @@ class CompiledRealTimeController:
                     f"got {type(case_or_controller).__name__}"
                 )
             ctrl = obj
-            spec = core_spec(ctrl.model, ctrl.model, ctrl.transform, ctrl.reference, ctrl.force_controllable)
-            lam_d = compiled_force_reference(ctrl, spec)
+            st = loop_structure(ctrl.model, ctrl, ForceSensor())
             self.controller = ctrl
-            self._module = load_core(spec).module
-            self._cfg = pack_parameters(spec, plant=ctrl.model, controller=ctrl, force_reference=lam_d)
+            self._module = load_core(st).module
+            self._cfg = pack_parameters(st, ctrl.model, ctrl, ForceSensor(), 0.0)
             checked = False
         c = self.controller
         self._n, self._m, self._p, self._r = c.model.n, c.model.m, c.model.p, c.model.r
-        self._update = self._module.rt_update
+        self._update = self._module.realtime_update
         self._state = np.zeros(2 + 2 * self._p)
         self._tau = np.zeros(self._r)
         self._lam_c = np.zeros(self._m)
@@ -82,7 +83,7 @@ class CompiledRealTimeController:
         self._update(0.0, z, z.copy(), self._lam0, False, st, self._cfg, np.zeros(self._r), np.zeros(self._m))
 
     def _check(self) -> None:
-        """Compare two updates with the Python RealTimeController (an overridden method is refused)."""
+        """Compare two updates with the Python RealTimeController (the same kernel, interpreted)."""
         c = self.controller
         ref = RealTimeController(c)
         s0, s1 = c.reference.sample(0.0), c.reference.sample(0.05)

@@ -1,7 +1,7 @@
 """Runs the loop kernels of a case: the Python executor (kernels interpreted) and the record layout.
 
 An executor evaluates the single text of the closed loop (:mod:`nonholo.loop`)
-for one case: ``rhs`` for an integrator, ``outputs`` for the recorder and
+for one case: ``derivative`` for an integrator, ``outputs`` for the recorder and
 ``zoh`` for the sampled-data loop.  :class:`PythonExecutor` runs the kernels
 as Python; :class:`nonholo.compiled.CompiledCase` offers the same three
 methods on the compiled module.  The backends above take either.
@@ -54,7 +54,7 @@ class PythonExecutor:
         self.nz = 2 * self.structure.n + self.structure.p
         self.execution = "python"
 
-    def rhs(self, t: float, z: np.ndarray, dz: np.ndarray, aux: np.ndarray) -> bool:
+    def derivative(self, t: float, z: np.ndarray, dz: np.ndarray, aux: np.ndarray) -> bool:
         """ż at (t, z) into dz (aux: the rhs aux row); False when not finite."""
         return bool(loop_closed.rhs(self.k, float(t), z, self.cfg, dz, aux))
 

@@ -115,7 +115,7 @@ def _executor(case: Case, force_sensor) -> PythonExecutor:
     hit = _EXECUTORS.get(key)
     if hit is None or hit[0]() is not case:
         ex = PythonExecutor(case, ForceSensor() if force_sensor is None else force_sensor)
-        hit = (weakref.ref(case, lambda _r, _k=key: _EXECUTORS.pop(_k, None)), ex)
+        hit = (weakref.ref(case, lambda _r, _k=key, _d=_EXECUTORS: _d.pop(_k, None)), ex)
         _EXECUTORS[key] = hit
     return hit[1]
 

@@ -54,7 +54,7 @@ def _integrate(executor, z0, t_final, solver: SolverOptions, record: RecordOptio
 
     def fun(t, z):
         dz = np.empty_like(z)
-        if not executor.rhs(t, z, dz, aux):
+        if not executor.derivative(t, z, dz, aux):
             raise _NonFinite(t)
         return dz
 

@@ -9,7 +9,7 @@ import numpy as np
 from ..cases.car import car_case
 from ..files import atomic_write_text
 from ..simulation.options import SolverOptions
-from ..simulation.simulate import simulate
+from ..backends import simulate
 from .paper import CaseReport, write_case_outputs
 
 __all__ = ["CarReport", "run_car", "car_figures"]

@@ -12,7 +12,7 @@ from ..cases.paper import paper_case
 from ..errors import ForceNotControllableWarning, InputError
 from ..files import atomic_write_text
 from ..simulation.options import SolverOptions
-from ..simulation.simulate import simulate
+from ..backends import simulate
 
 __all__ = ["ForceGainSweep", "force_gain_sweep", "natural_force"]
 

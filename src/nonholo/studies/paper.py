@@ -12,7 +12,7 @@ from ..cases import PAPER_GAIN, paper_case
 from ..errors import ForceNotControllableWarning
 from ..files import atomic_write, atomic_write_json, atomic_write_text
 from ..simulation.options import SolverOptions
-from ..simulation.simulate import simulate
+from ..backends import simulate
 from ..synthesis import verify_gain
 
 __all__ = ["CaseReport", "PaperReport", "reproduce_paper", "write_case_outputs", "FORCE_NOTE"]
