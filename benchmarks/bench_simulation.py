@@ -45,7 +45,6 @@ from nonholo.compiled import (
     compile_case,
     perturb,
     run_batch,
-    simulate_compiled,
 )
 
 T_FINAL = 20.0
@@ -149,6 +148,28 @@ def final_state(res):
     return np.concatenate([res.q[-1], res.dq[-1], res.beta_hat[-1]])
 
 
+COLD_SCRIPT = """
+import time, warnings
+warnings.simplefilter("ignore")
+import nonholo
+case = nonholo.paper_case()
+t0 = time.perf_counter()
+nonholo.simulate(case, 20.0, backend="compiled")
+print(time.perf_counter() - t0)
+"""
+
+
+def cold_compile_seconds() -> float:
+    """The first compiled run in a fresh process with an empty cache (numba's and nonholo's), s."""
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "NONHOLO_CACHE_DIR": tmp}
+        out = subprocess.run([sys.executable, "-c", COLD_SCRIPT], env=env, capture_output=True, text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions")
@@ -176,9 +197,9 @@ def main(argv=None) -> dict:
     rows.append(("nonholo.simulate (scipy backend)", t_ref, f"nfev {ref.stats['nfev']}"))
 
     # compiled backend, warm
-    simulate_compiled(cc, T_FINAL, solver=solver)
-    t_comp, comp = best_of(lambda: simulate_compiled(cc, T_FINAL, solver=solver), 10 if args.quick else 30)
-    t_int = min(simulate_compiled(cc, T_FINAL, solver=solver).stats["wall_time_s"] for _ in range(10))
+    nonholo.simulate(cc, T_FINAL, solver=solver, backend='compiled')
+    t_comp, comp = best_of(lambda: nonholo.simulate(cc, T_FINAL, solver=solver, backend='compiled'), 10 if args.quick else 30)
+    t_int = min(nonholo.simulate(cc, T_FINAL, solver=solver, backend='compiled').stats["wall_time_s"] for _ in range(10))
     rows.append(("compiled simulate_compiled (full result)", t_comp, f"nfev {comp.stats['nfev']}, steps {comp.stats['steps']}"))
     rows.append(("compiled integration only", t_int, f"{t_int / comp.stats['nfev'] * 1e9:.0f} ns per RHS incl. integrator"))
     z_base = sol.y[:, -1]
@@ -187,10 +208,10 @@ def main(argv=None) -> dict:
     # agreement at tight tolerance
     tight = nonholo.SolverOptions(method="RK45", **TIGHT)
     ref_t = nonholo.simulate(case, T_FINAL, solver=tight)
-    comp_t = simulate_compiled(cc, T_FINAL, solver=tight)
+    comp_t = nonholo.simulate(cc, T_FINAL, solver=tight, backend='compiled')
     max_diff = float(np.abs(final_state(ref_t) - final_state(comp_t)).max())
     tight8 = nonholo.SolverOptions(method="DOP853", **TIGHT)
-    max_diff_853 = float(np.abs(final_state(nonholo.simulate(case, T_FINAL, solver=tight8)) - final_state(simulate_compiled(cc, T_FINAL, solver=tight8))).max())
+    max_diff_853 = float(np.abs(final_state(nonholo.simulate(case, T_FINAL, solver=tight8)) - final_state(nonholo.simulate(cc, T_FINAL, solver=tight8, backend='compiled'))).max())
 
     # batch engine
     batch = {}
@@ -228,6 +249,12 @@ def main(argv=None) -> dict:
     rows.append(("RealTimeController.update (Python)", u_py * 1e-6, f"{u_py:.1f} µs per call"))
     rows.append(("CompiledRealTimeController.update", best_c * 1e-6, f"{best_c:.2f} µs per call"))
 
+    t_py, _ = best_of(lambda: nonholo.simulate(case, T_FINAL, solver=solver, execution="python"), rep)
+    rows.append(("nonholo.simulate (scipy, kernels as Python)", t_py, "the same kernels, interpreted"))
+    cold = cold_compile_seconds()
+    rows.append(("cold compile: first compiled run, empty cache", cold, "fresh subprocess"))
+    threads = batch[10000][1].stats["threads"]
+    efficiency = batch[10000][0] / (threads / t_int)
     speedup = t_base / t_comp
     print(f"nonholo {nonholo.__version__}, numba threads {batch[1000][1].stats['threads']}, python {platform.python_version()}, "
           f"{platform.machine()}, {os.cpu_count()} CPUs")
@@ -255,6 +282,10 @@ def main(argv=None) -> dict:
         "threads": batch[1000][1].stats["threads"],
         "compile_s": round(t_compile, 2),
         "from_cache": bool(from_cache),
+        "scipy_backend_vs_baseline": round(t_base / t_ref, 3),
+        "scipy_python_execution_ms": round(t_py * 1e3, 3),
+        "batch_parallel_efficiency": round(efficiency, 3),
+        "cold_compile_s": round(cold, 2),
     }
     print(json.dumps(out))
     return out

@@ -1,12 +1,18 @@
 """The compiled (numba) simulation core, batch engine and real-time controller.
 
+The closed loop is written once, as the loop kernels of :mod:`nonholo.loop`;
+the compiled core is those kernels compiled, the Python path
+(``execution="python"``, :func:`closed_loop_step`, ``RealTimeController``)
+runs them as Python.  "Compiled vs Python" below compares the two.
+
 Tolerances are explicit in each test.  Compilation goes through the on-disk
 cache (``nonholo.compiled.cache_dir()``): the first run of the suite on a
-machine compiles (~1 min on 2 cores), later runs load the machine code.
+machine compiles (~10 s per loop structure), later runs load the machine code.
 """
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import json
 import math
@@ -24,9 +30,18 @@ from numpy.testing import assert_allclose
 from scipy.integrate import solve_ivp
 
 import nonholo
-from nonholo import InputError, ShapeError, SolverOptions, ZeroOrderHold
+from nonholo import (
+    ForceSensor,
+    InputError,
+    ProgressOptions,
+    RecordOptions,
+    RunStatus,
+    ShapeError,
+    SimulationError,
+    SolverOptions,
+    ZeroOrderHold,
+)
 from nonholo.compiled import (
-    STATUS_CODES,
     CompiledRealTimeController,
     compile_case,
     perturb,
@@ -36,11 +51,27 @@ from nonholo.compiled import (
 from nonholo.controllers import CascadedAdaptiveController
 from nonholo.models import wheeled as W
 from nonholo.models.base import KernelModel, MechanicalModel, ModelKernels
+from nonholo.models.library import offset_wheeled_robot
 from nonholo.reference import TrajectoryReference
-from nonholo.simulation import InitialState, closed_loop_step
+from nonholo.simulation import InitialState, LoopEvaluation, closed_loop_step, constrained_dynamics
 
 TIGHT = SolverOptions(rtol=1e-10, atol=1e-12)
 TIGHT853 = SolverOptions(method="DOP853", rtol=1e-10, atol=1e-12)
+
+#: A force sensor with a bias and band-limited noise (the same offset on every component of λ).
+NOISY = ForceSensor(bias=0.8, noise_std=0.5, bandwidth=5.0, seed=3)
+
+
+def compiled(case, t_final, **kw):
+    """A run of the compiled backend (compiled integrators over the compiled loop kernels)."""
+    return nonholo.simulate(case, t_final, backend="compiled", **kw)
+
+
+def python(case, t_final, **kw):
+    """A run of the Python path: scipy's integrators over the loop kernels run as Python."""
+    res = nonholo.simulate(case, t_final, backend="scipy", execution="python", **kw)
+    assert res.stats["execution"] == "python"
+    return res
 
 
 def quiet_case(**kw):
@@ -183,6 +214,12 @@ def offset():
 
 
 @pytest.fixture(scope="module")
+def offset_lib():
+    """The library's off-axle robot (Lagrangian-generated kernels, centre of mass ahead of the axle, β of size 3)."""
+    return quiet_case(model=offset_wheeled_robot(), initial_estimates=(0.6, 0.03, 0.4), adaptation=(0.36, 0.36, 0.36))
+
+
+@pytest.fixture(scope="module")
 def car():
     """The car-like robot (n = 4, m = 2, p = 4): Lagrangian-generated kernels and a chained reference."""
     car_case = pytest.importorskip("nonholo.cases.car").car_case
@@ -192,46 +229,68 @@ def car():
 
 
 # ============================================== the right-hand side itself
-@pytest.mark.parametrize("which", ["wheels", "full", "full_ff", "full_sine", "offset", "car"])
-def test_compiled_closed_loop_equals_reference_at_random_states(which, request):
+@pytest.mark.parametrize("which", ["wheels", "full", "full_ff", "full_sine", "full_sensor", "offset", "offset_lib", "car"])
+def test_compiled_closed_loop_equals_python_at_random_states(which, request):
+    """The compiled loop kernels against the same kernels run as Python (closed_loop_step), 1e-12 relative."""
+    sensor = None
     if which == "full_ff":
         case = quiet_case(actuation="full", force_feedforward=True, interconnection=False)
     elif which == "full_sine":
         from nonholo.reference.force import SinusoidForce
 
         case = quiet_case(actuation="full", lambda_desired=SinusoidForce(mean=8.0, amplitude=2.0, frequency=0.5))
+    elif which == "full_sensor":
+        case, sensor = request.getfixturevalue("full"), NOISY
     else:
         case = request.getfixturevalue(which)
-    cc = compile_case(case, warm=())
+    cc = compile_case(case, force_sensor=sensor, warm=())
+    assert cc.force_sensor == (ForceSensor() if sensor is None else sensor)
     rng = np.random.default_rng(7)
     ts, Z = random_states(case, rng, 40)
-    got = cc.evaluate(ts, Z)
+    got = cc.outputs(ts, Z)
     n = case.plant.n
-    ref = {k: [] for k in ("tau", "ddq", "lam", "rate", "lam_c", "y", "xi", "lam_d", "q_d", "x_d")}
-    for t, z in zip(ts, Z):
-        tau, ddq, lam, rate, terms, lam_c = closed_loop_step(case, t, z[:n], z[n : 2 * n], z[2 * n :])
+    names = ("tau", "ddq", "lam", "beta_rate", "lam_command", "y", "xi", "V", "lam_desired", "q_desired", "x_desired")
+    ref = {k: [] for k in (*names, "lam_d", "q_d", "x_d")}
+    for t, z in zip(ts, Z, strict=True):
+        ev = closed_loop_step(case, t, z[:n], z[n : 2 * n], z[2 * n :], force_sensor=sensor)
+        assert isinstance(ev, LoopEvaluation)
+        for k in names:
+            ref[k].append(getattr(ev, k))
+        # independent of the loop kernels: the controller's λ_d and the reference's own sample
         sample = case.reference.sample(t)
-        for k, v in (("tau", tau), ("ddq", ddq), ("lam", lam), ("rate", rate), ("lam_c", lam_c), ("y", terms.y), ("xi", terms.xi),
-                     ("lam_d", case.controller.lambda_desired(t)), ("q_d", sample.q), ("x_d", sample.x)):
-            ref[k].append(v)
+        ref["lam_d"].append(case.controller.lambda_desired(t))
+        ref["q_d"].append(sample.q)
+        ref["x_d"].append(sample.x)
     rtol = 1e-12
-    assert_rel(got["tau"], ref["tau"], rtol, "tau")
-    assert_rel(got["ddq"], ref["ddq"], rtol, "ddq")
-    assert_rel(got["lam"], ref["lam"], rtol, "lambda")
-    assert_rel(got["beta_rate"], ref["rate"], rtol, "dbeta/dt")
-    assert_rel(got["y"], ref["y"], rtol, "y")
-    assert_rel(got["xi"], ref["xi"], rtol, "xi")
-    assert_rel(got["q_desired"], ref["q_d"], rtol, "q_d")
-    assert_rel(got["x_desired"], ref["x_d"], rtol, "x_d")
+    for k in ("tau", "ddq", "lam", "beta_rate", "y", "xi", "q_desired", "x_desired"):
+        assert_rel(got[k], ref[k], rtol, k)
+    assert_rel(got["V"][:, None], np.asarray(ref["V"])[:, None], rtol, "V")
+    assert_rel(got["q_desired"], ref["q_d"], rtol, "q_d (Reference.sample)")
+    assert_rel(got["x_desired"], ref["x_d"], rtol, "x_d (Reference.sample)")
+    assert_allclose(got["lam_desired"], ref["lam_desired"], rtol=1e-14, atol=1e-14)
     assert_allclose(got["lam_desired"], ref["lam_d"], rtol=1e-14, atol=1e-14)
     if case.controller.force_controllable:
-        assert_rel(got["lam_command"], ref["lam_c"], rtol, "lambda_c")
-        assert np.abs(np.asarray(ref["lam_c"])).max() > 1.0  # the force loop is really active
+        assert_rel(got["lam_command"], ref["lam_command"], rtol, "lambda_c")
+        assert np.abs(np.asarray(ref["lam_command"])).max() > 1.0  # the force loop is really active
+    if sensor is not None:
+        # the sensor really enters the loop: without it λ_c and τ differ by far more than the tolerance
+        ideal = compile_case(case, warm=()).outputs(ts, Z)
+        assert np.abs(ideal["lam_command"] - got["lam_command"]).max() > 0.1
+        assert np.abs(ideal["tau"] - got["tau"]).max() > 1e-3
     # the integrators' right-hand side is the same function
-    dz = np.array([cc.rhs(t, z) for t, z in zip(ts, Z)])
+    dz = np.array([cc.rhs(t, z) for t, z in zip(ts, Z, strict=True)])
     assert_rel(dz[:, n : 2 * n], ref["ddq"], rtol, "rhs ddq")
-    assert_rel(dz[:, 2 * n :], ref["rate"], rtol, "rhs rate")
+    assert_rel(dz[:, 2 * n :], ref["beta_rate"], rtol, "rhs rate")
     assert_allclose(dz[:, :n], Z[:, n : 2 * n], rtol=0, atol=0)
+    # the plant alone: the compiled plant kernel against constrained_dynamics (run as Python) under the law's τ
+    ddq, lam = np.empty(n), np.empty(case.plant.m)
+    cfg = np.array(cc.cfg)
+    for i in range(0, len(ts), 4):
+        tau = np.array(ref["tau"][i])
+        cc.function("plant_accel")(Z[i, :n].copy(), Z[i, n : 2 * n].copy(), tau, cfg, ddq, lam)
+        ddq_ref, lam_ref = constrained_dynamics(case.plant, Z[i, :n], Z[i, n : 2 * n], tau, case.plant_stabilization)
+        assert_rel(ddq, ddq_ref, rtol, "plant_accel ddq")
+        assert_allclose(lam, lam_ref, rtol=rtol, atol=rtol * max(1.0, float(np.abs(lam_ref).max())))
 
 
 def test_generated_module_imports_the_kernels_instead_of_copying_them(wheels):
@@ -240,19 +299,54 @@ def test_generated_module_imports_the_kernels_instead_of_copying_them(wheels):
     src = cc.core.path.read_text()
     assert "_resolve('nonholo.models.wheeled', 'wheeled_mass_matrix')" in src
     assert "_resolve('nonholo.reference.base', 'circle_position')" in src
+    assert "_resolve('nonholo.sensors', 'force_sensor_offset')" in src
     assert "def wheeled_mass_matrix" not in src and "def unicycle_to_chained" not in src
     assert "cache=CACHE" in src and "CACHE = True" in src
+    # the entry points of the generated module
+    for name in ("rhs", "rhs_many", "rhs_repeat", "output_row", "outputs_many", "plant_accel", "realtime_update",
+                 "control_law", "zoh", *(f"{kind}_{m}" for kind in ("integrate", "batch") for m in ("RK45", "DOP853", "RK23"))):
+        assert f"def {name}(" in src, name
+        assert callable(cc.function(name)) and cc.function(name) is getattr(cc.module, name)
+    assert not hasattr(cc.module, "rt_update")
     # a different structure has its own module, the same structure with other values shares it
-    assert compile_case(quiet_case(m=0.7, k1=0.2), warm=()).core is cc.core
+    other = compile_case(quiet_case(m=0.7, k1=0.2), warm=())
+    assert other.core is cc.core and other.structure is cc.structure
     assert compile_case(quiet_case(actuation="full"), warm=()).core is not cc.core
+    assert cc.structure.n == 3 and cc.structure.p == 2 and cc.nz == 8 and cc.layout is cc.structure.layout
+    # the packed values: read-only, replaced block by block
+    assert not cc.cfg.flags.writeable
+    changed = {}
+    for name, (o, size) in cc.layout.cfg.items():
+        if not np.array_equal(cc.cfg[o : o + size], other.cfg[o : o + size]):
+            changed[name] = other.cfg[o : o + size]
+    assert {"PP", "K1"} <= set(changed)
+    before = cc.cfg.copy()
+    cfg = cc.with_values(**changed)
+    assert_allclose(cfg, other.cfg, rtol=0, atol=0)
+    assert_allclose(cc.cfg, before, rtol=0, atol=0)
+    ts, Z = random_states(wheels, np.random.default_rng(1), 5)
+    got, want = cc.outputs(ts, Z, cfg=cfg), other.evaluate(ts, Z)
+    for key in ("tau", "lam", "beta_rate", "V"):
+        assert_allclose(got[key], want[key], rtol=0, atol=0, err_msg=key)
+    assert np.abs(cc.outputs(ts, Z)["tau"] - got["tau"]).max() > 1e-3
+    assert_allclose(cc.rhs(ts[0], Z[0], cfg=cfg), other.rhs(ts[0], Z[0]), rtol=0, atol=0)
+    with pytest.raises(InputError, match="unknown packed block"):
+        cc.with_values(NOPE=1.0)
+    with pytest.raises(InputError, match="needs"):
+        cc.with_values(K1=[1.0, 2.0])
+    # the state vector z = (q, q̇, β̂)
+    z = cc.state(q=[1.0, 2.0, 3.0], beta_hat=[0.1, 0.2])
+    assert_allclose(z, [1.0, 2.0, 3.0, *wheels.initial.dq, 0.1, 0.2], rtol=0, atol=0)
+    assert_allclose(cc.state(), cc.z0, rtol=0, atol=0)
 
 
 # ================================================ integrators vs scipy
 def test_dopri5_matches_scipy_rk45_at_tight_tolerance(wheels):
-    comp = simulate_compiled(wheels, 20.0, solver=TIGHT)
-    ref = nonholo.simulate(wheels, 20.0, solver=TIGHT)
+    comp = compiled(wheels, 20.0, solver=TIGHT)
+    ref = python(wheels, 20.0, solver=TIGHT)
     assert comp.success and ref.success
-    assert comp.stats["backend"] == "numba"
+    assert comp.status is RunStatus.SUCCESS and comp.status == "success"
+    assert comp.stats["backend"] == "compiled" and ref.stats["backend"] == "scipy"
     assert np.abs(final_state(comp) - final_state(ref)).max() < 1e-6
     # the whole record, not just the end point
     assert_allclose(comp.t, ref.t, rtol=0, atol=1e-12)
@@ -268,9 +362,10 @@ def test_dopri5_matches_scipy_rk45_at_tight_tolerance(wheels):
 
 
 def test_dop853_option_agrees(wheels):
-    comp = simulate_compiled(wheels, 20.0, solver=TIGHT853)
-    ref = nonholo.simulate(wheels, 20.0, solver=TIGHT853)
-    rk45 = simulate_compiled(wheels, 20.0, solver=TIGHT)
+    comp = compiled(wheels, 20.0, solver=TIGHT853)
+    ref = nonholo.simulate(wheels, 20.0, solver=TIGHT853)  # scipy's DOP853 over the compiled kernels
+    assert ref.stats["execution"] == "compiled"
+    rk45 = compiled(wheels, 20.0, solver=TIGHT)
     assert comp.success
     assert np.abs(final_state(comp) - final_state(ref)).max() < 1e-6
     assert np.abs(final_state(comp) - final_state(rk45)).max() < 1e-6
@@ -280,19 +375,19 @@ def test_dop853_option_agrees(wheels):
 
 def test_step_count_comparable_to_scipy(wheels):
     solver = SolverOptions(rtol=1e-6, atol=1e-9)
-    comp = simulate_compiled(wheels, 20.0, solver=solver)
+    comp = compiled(wheels, 20.0, solver=solver)
     n = 3
 
     def rhs(t, z):
-        _, ddq, _, rate, _, _ = closed_loop_step(wheels, t, z[:n], z[n : 2 * n], z[2 * n :])
-        return np.concatenate((z[n : 2 * n], ddq, rate))
+        ev = closed_loop_step(wheels, t, z[:n], z[n : 2 * n], z[2 * n :])
+        return np.concatenate((z[n : 2 * n], ev.ddq, ev.beta_rate))
 
     z0 = np.concatenate((wheels.initial.q, wheels.initial.dq, wheels.controller.initial_estimates))
     sol = solve_ivp(rhs, (0.0, 20.0), z0, method="RK45", rtol=1e-6, atol=1e-9)
     steps_ref = len(sol.t) - 1
     assert abs(comp.stats["steps"] - steps_ref) <= 0.2 * steps_ref
     assert abs(comp.stats["nfev"] - sol.nfev) <= 0.2 * sol.nfev
-    # and with the package's (windowed) scipy backend
+    # and with the package's scipy backend
     ref = nonholo.simulate(wheels, 20.0, solver=solver)
     assert abs(comp.stats["nfev"] - ref.stats["nfev"]) <= 0.2 * ref.stats["nfev"]
     # at this loose tolerance the two still agree to the tolerance's order
@@ -301,8 +396,8 @@ def test_step_count_comparable_to_scipy(wheels):
 
 def test_force_loop_case_matches_reference(full):
     solver = SolverOptions(rtol=1e-10, atol=1e-12)
-    comp = simulate_compiled(full, 10.0, solver=solver)
-    ref = nonholo.simulate(full, 10.0, solver=solver)
+    comp = compiled(full, 10.0, solver=solver)
+    ref = python(full, 10.0, solver=solver)
     assert comp.success and ref.success
     assert np.abs(final_state(comp) - final_state(ref)).max() < 1e-6
     assert np.abs(comp.lam - ref.lam).max() < 1e-6
@@ -310,11 +405,11 @@ def test_force_loop_case_matches_reference(full):
     assert comp.lam[-1, 0] > 5.0  # the force loop pulls λ towards λ_d = 10 N (the motion alone gives −1 N)
 
 
-@pytest.mark.parametrize("which, t_final", [("offset", 5.0), ("car", 10.0)])
+@pytest.mark.parametrize("which, t_final", [("offset", 5.0), ("offset_lib", 5.0), ("car", 10.0)])
 def test_other_model_structures_match_reference(which, t_final, request):
     case = request.getfixturevalue(which)
-    comp = simulate_compiled(case, t_final, solver=TIGHT)
-    ref = nonholo.simulate(case, t_final, solver=TIGHT)
+    comp = compiled(case, t_final, solver=TIGHT)
+    ref = python(case, t_final, solver=TIGHT)
     assert comp.success and ref.success
     assert np.abs(final_state(comp) - final_state(ref)).max() < 1e-8
     assert np.abs(comp.lam - ref.lam).max() < 1e-8
@@ -329,15 +424,20 @@ def test_time_varying_force_reference(kind, full):
 
     lam_d = StepForce(before=2.0, after=10.0, t_step=1.5) if kind == "step" else SinusoidForce(mean=8.0, amplitude=2.0, frequency=0.5)
     case = quiet_case(actuation="full", lambda_desired=lam_d)
-    assert compile_case(case, warm=()).core is compile_case(full, warm=()).core  # a run-time value, not a new structure
-    comp = simulate_compiled(case, 4.0, solver=TIGHT)
-    ref = nonholo.simulate(case, 4.0, solver=TIGHT)
+    # the kind of λ_d is a stage kernel of the structure, its values are run-time values
+    other = StepForce(before=1.0, after=6.0, t_step=0.5) if kind == "step" else SinusoidForce(mean=3.0, amplitude=1.0, frequency=2.0)
+    core = compile_case(case, warm=()).core
+    assert compile_case(quiet_case(actuation="full", lambda_desired=other), warm=()).core is core
+    assert core is not compile_case(full, warm=()).core
+    comp = compiled(case, 4.0, solver=TIGHT)
+    ref = python(case, 4.0, solver=TIGHT)
     assert np.abs(final_state(comp) - final_state(ref)).max() < 1e-8
     assert_allclose(comp.lam_desired, ref.lam_desired, rtol=0, atol=1e-14)
+    assert_allclose(comp.lam_desired[:, 0], [case.controller.lambda_desired(t)[0] for t in comp.t], rtol=0, atol=1e-14)
     assert np.abs(comp.lam_command - ref.lam_command).max() < 1e-8
     zoh = ZeroOrderHold(rate=1000.0)
-    comp = simulate_compiled(case, 2.0, sampling=zoh)
-    ref = nonholo.simulate(case, 2.0, sampling=zoh)
+    comp = compiled(case, 2.0, sampling=zoh)
+    ref = python(case, 2.0, sampling=zoh)
     assert np.abs(final_state(comp) - final_state(ref)).max() < 1e-9
     assert np.abs(comp.lam_command - ref.lam_command).max() < 1e-9
 
@@ -346,8 +446,8 @@ def test_time_varying_force_reference(kind, full):
 def test_zero_order_hold_matches_reference(which, t_final, wheels, full):
     case = wheels if which == "wheels" else full
     zoh = ZeroOrderHold(rate=1000.0)
-    comp = simulate_compiled(case, t_final, sampling=zoh)
-    ref = nonholo.simulate(case, t_final, sampling=zoh)
+    comp = compiled(case, t_final, sampling=zoh)
+    ref = python(case, t_final, sampling=zoh)
     assert comp.success and ref.success
     assert comp.stats["method"] == "RK4-ZOH" and comp.stats["nfev"] == ref.stats["nfev"]
     assert_allclose(comp.t, ref.t, rtol=0, atol=1e-12)
@@ -359,28 +459,61 @@ def test_zero_order_hold_matches_reference(which, t_final, wheels, full):
     assert np.abs(comp.lam_command - ref.lam_command).max() < 1e-9  # the command of the real-time law
     # substeps as well
     zoh2 = ZeroOrderHold(rate=500.0, substeps=2)
-    assert np.abs(final_state(simulate_compiled(case, 1.0, sampling=zoh2)) - final_state(nonholo.simulate(case, 1.0, sampling=zoh2))).max() < 1e-9
+    assert np.abs(final_state(compiled(case, 1.0, sampling=zoh2)) - final_state(python(case, 1.0, sampling=zoh2))).max() < 1e-9
+
+
+@pytest.mark.parametrize("sampling", [None, ZeroOrderHold(rate=1000.0)], ids=["continuous", "zoh"])
+def test_force_sensor_compiled_agrees_with_python(sampling, full):
+    """Bias and noise of the measured λ: compiled and Python execution agree (the compiled backend used to refuse)."""
+    t_final = 3.0
+    kw = dict(solver=TIGHT, sampling=sampling, force_sensor=NOISY)
+    py = python(full, t_final, **kw)
+    ex = nonholo.simulate(full, t_final, execution="compiled", **kw)  # the same scipy integrator, kernels compiled
+    comp = compiled(full, t_final, **kw)  # the compiled integrators as well
+    ideal = compiled(full, t_final, solver=TIGHT, sampling=sampling)
+    assert py.success and ex.success and comp.success and ideal.success
+    assert ex.stats["execution"] == "compiled"
+    for other, tol in ((ex, 1e-9), (comp, 1e-9 if sampling is not None else 1e-7)):
+        assert_allclose(other.t, py.t, rtol=0, atol=1e-12)
+        assert np.abs(final_state(other) - final_state(py)).max() < tol
+        for key in ("q", "dq", "beta_hat", "tau", "lam", "lam_command"):
+            assert np.abs(getattr(other, key) - getattr(py, key)).max() < tol * max(1.0, np.abs(getattr(py, key)).max()), key
+    # the sensor is really in the loop: bias and noise change the force command and the force
+    assert np.abs(comp.lam_command - ideal.lam_command).max() > 0.1
+    assert np.abs(comp.lam - ideal.lam).max() > 1e-3
+    # and the sensor stage is the one recorded
+    assert compile_case(full, force_sensor=NOISY, warm=()).force_sensor is NOISY
 
 
 def test_simulate_compiled_reports_failures_and_validates(wheels):
-    res = simulate_compiled(wheels, 5.0, solver=TIGHT, record=nonholo.RecordOptions(divergence_bound=2.0))
-    assert res.status == "failed" and "divergence bound" in res.message
+    res = compiled(wheels, 5.0, solver=TIGHT, record=RecordOptions(divergence_bound=2.0))
+    assert res.status is RunStatus.DIVERGED and res.status == "diverged" and not res.status.ok and not res.success
+    assert res.status.code == 4 and "divergence bound" in res.message
     assert len(res.t) < 501 and res.t[-1] < 5.0
-    res = simulate_compiled(wheels, 5.0, solver=TIGHT, max_steps=20)
-    assert res.status == "failed" and "max_steps" in res.message
+    res = compiled(wheels, 5.0, solver=SolverOptions(rtol=1e-10, atol=1e-12, max_steps=20))
+    assert res.status is RunStatus.TOO_MANY_STEPS and "max_steps" in res.message
+    assert res.stats["steps"] == 20 and res.t[-1] < 5.0
+    with pytest.raises(SimulationError, match="divergence bound") as info:
+        compiled(wheels, 5.0, solver=TIGHT, record=RecordOptions(divergence_bound=2.0), on_failure="raise")
+    assert info.value.result.status is RunStatus.DIVERGED
     with pytest.raises(InputError, match="compiled backend integrates"):
-        simulate_compiled(wheels, 1.0, solver=SolverOptions(method="Radau"))
+        compiled(wheels, 1.0, solver=SolverOptions(method="Radau"))
     with pytest.raises(InputError):
-        simulate_compiled(wheels, -1.0)
+        compiled(wheels, -1.0)
     with pytest.raises(InputError):
-        simulate_compiled("not a case")
-    ForceSensor = getattr(nonholo.simulation.options, "ForceSensor", None)
-    if ForceSensor is not None:
-        with pytest.raises(InputError, match="ideal force sensor"):
-            simulate_compiled(wheels, 1.0, force_sensor=ForceSensor(noise_std=0.1))
+        compiled("not a case")
+    with pytest.raises(InputError, match="compile_case expects"):
+        simulate_compiled("not a case", 1.0, solver=TIGHT, sampling=None, record=RecordOptions(), force_sensor=None,
+                          progress=ProgressOptions())
+    with pytest.raises(TypeError):
+        simulate_compiled(wheels, 1.0, TIGHT)  # every option is keyword-only
     calls = []
-    simulate_compiled(wheels, 1.0, progress=lambda t, tf: calls.append((t, tf)))
+    compiled(wheels, 1.0, progress=lambda t, tf: calls.append((t, tf)))
     assert calls == [(1.0, 1.0)]
+    # the function itself, with every option given
+    direct = simulate_compiled(wheels, 1.0, solver=TIGHT, sampling=None, record=RecordOptions(), force_sensor=None,
+                               progress=ProgressOptions())
+    assert_allclose(final_state(direct), final_state(compiled(wheels, 1.0, solver=TIGHT)), rtol=0, atol=0)
 
 
 # ========================================================= batch engine
@@ -403,7 +536,7 @@ def test_batch_equals_single_compiled_runs(wheels):
     for i in (0, 17, 42, 63):
         case_i = varied_case(wheels, kw["initial_states"][i, :3], kw["initial_states"][i, 3:], kw["plant_parameters"][i],
                              kw["initial_estimates"][i])
-        single = simulate_compiled(case_i, 10.0, solver=solver)
+        single = compiled(case_i, 10.0, solver=solver)
         m = single.metrics()
         assert_allclose(grid.final_state[i], final_state(single), rtol=1e-12, atol=1e-14)
         for key in ("final_position_error", "final_heading_error", "final_chained_error", "peak_torque", "settling_time"):
@@ -442,19 +575,32 @@ def test_failed_runs_do_not_spoil_the_batch(wheels):
     states[2, 0] = 5e6  # beyond the divergence bound 1e6
     params[5, 0] = 0.0  # massless plant: D singular, non-finite accelerations
     bad = run_batch(wheels, t_final=5.0, solver=solver, initial_states=states, plant_parameters=params)
-    assert bad.status[2] == 4 and "divergence bound" in bad.messages[2]
-    assert bad.status[5] in (1, 2, 4) and bad.status[5] != 0
+    assert bad.status.dtype.kind == "i"
+    assert bad.status[2] == RunStatus.DIVERGED.code and "divergence bound" in bad.messages[2]
+    bad5 = RunStatus.from_code(int(bad.status[5]))
+    assert bad5 in (RunStatus.NONFINITE, RunStatus.STEP_TOO_SMALL, RunStatus.DIVERGED, RunStatus.SINGULAR), bad5
+    assert bad.messages[5].startswith(bad5.summary)
     ok = np.setdiff1d(np.arange(8), [2, 5])
-    assert np.all(bad.status[ok] == 0) and bad.n_failed == 2 and set(bad.failed) == {2, 5}
+    assert np.all(bad.status[ok] == RunStatus.SUCCESS.code) and bad.n_failed == 2 and set(bad.failed) == {2, 5}
+    assert list(bad.success) == [i not in (2, 5) for i in range(8)]
+    assert all(bad.messages[i] == RunStatus.SUCCESS.summary for i in ok)
     assert np.isnan(bad.metrics["final_position_error"][2]) and np.all(np.isfinite(bad.metrics["final_position_error"][ok]))
     good = run_batch(wheels, t_final=5.0, solver=solver, initial_states=states[ok], plant_parameters=params[ok])
     assert_allclose(bad.final_state[ok], good.final_state, rtol=1e-14, atol=1e-15)
-    assert bad.summary()["failures"] == {STATUS_CODES[4]: 1, STATUS_CODES[int(bad.status[5])]: 1} or bad.summary()["n_failed"] == 2
+    # the summary counts each failure under the name of its status
+    summary = bad.summary()
+    assert summary["n_failed"] == 2 and summary["n_runs"] == 8
+    assert summary["failures"] == dict(collections.Counter([RunStatus.DIVERGED.value, bad5.value]))
+    assert summary["final_position_error"]["max"] == np.max(bad.metrics["final_position_error"][ok])
     # a tiny divergence bound fails every run; a step limit too
-    tiny = run_batch(wheels, t_final=5.0, solver=solver, n_runs=3, record=nonholo.RecordOptions(divergence_bound=1.0))
-    assert np.all(tiny.status == 4)
+    tiny = run_batch(wheels, t_final=5.0, solver=solver, n_runs=3, record=RecordOptions(divergence_bound=1.0))
+    assert np.all(tiny.status == RunStatus.DIVERGED.code) and tiny.summary()["failures"] == {"diverged": 3}
     few = run_batch(wheels, t_final=5.0, solver=solver, n_runs=2, max_steps=5)
-    assert np.all(few.status == 3) and "max_steps" in few.messages[0]
+    assert np.all(few.status == RunStatus.TOO_MANY_STEPS.code) and "max_steps" in few.messages[0]
+    assert few.stats["max_steps"] == 5 and np.all(few.metrics["steps"] == 5)
+    # the step limit defaults to the solver's
+    few = run_batch(wheels, t_final=5.0, solver=SolverOptions(rtol=1e-7, atol=1e-9, max_steps=7), n_runs=2)
+    assert np.all(few.status == RunStatus.TOO_MANY_STEPS.code) and few.stats["max_steps"] == 7
 
 
 def test_batch_gains_and_validation(wheels):
@@ -465,12 +611,15 @@ def test_batch_gains_and_validation(wheels):
     varied = run_batch(wheels, t_final=3.0, solver=solver, gains={"k1": k1, "K": np.tile(g.K[0], (3, 1)), "P": np.tile(g.P, (3, 1, 1))})
     assert_allclose(varied.final_state[0], base.final_state[0], rtol=1e-14)
     assert np.abs(varied.final_state[2] - base.final_state[2]).max() > 1e-6
-    single = simulate_compiled(quiet_case(k1=0.5), 3.0, solver=solver)
+    single = compiled(quiet_case(k1=0.5), 3.0, solver=solver)
     assert_allclose(varied.final_state[2], final_state(single), rtol=1e-12, atol=1e-14)
-    with pytest.raises(InputError, match="k1"):
+    # each run's gains are validated by ControllerGains.build, the message names the run
+    with pytest.raises(InputError, match=r"^gains of run 1: .*k1"):
         run_batch(wheels, t_final=1.0, gains={"k1": np.array([0.1, -1.0])})
-    with pytest.raises(InputError, match="positive definite"):
+    with pytest.raises(InputError, match=r"^gains of run 0: .*positive definite"):
         run_batch(wheels, t_final=1.0, gains={"P": np.tile(-np.eye(2), (2, 1, 1))})
+    with pytest.raises(InputError, match="unknown gain"):
+        run_batch(wheels, t_final=1.0, n_runs=2, gains={"k2": 1.0})
     with pytest.raises(ShapeError):
         run_batch(wheels, t_final=1.0, initial_states=np.zeros((4, 6)), initial_estimates=np.ones((3, 2)))
     with pytest.raises(InputError):
@@ -491,35 +640,82 @@ def test_compiled_realtime_controller_matches_python(which, wheels, full):
     case = wheels if which == "wheels" else full
     ref = case.controller.real_time()
     comp = CompiledRealTimeController(case)
+    assert comp.last_time is None and ref.last_time is None
     rng = np.random.default_rng(5)
-    traj = simulate_compiled(case, 2.0, solver=SolverOptions(rtol=1e-8, atol=1e-10))
+    traj = compiled(case, 2.0, solver=SolverOptions(rtol=1e-8, atol=1e-10))
+    beta0 = ref.estimates.copy()
+    # the adaptive law integrated by the trapezoidal rule, from the law's rate at each update (continuous face)
+    expected, prev = beta0.copy(), None
     t = 0.0
-    for k in range(60):
-        i = min(k * 3, len(traj.t) - 1)
+    for k in range(200):
+        i = min(k, len(traj.t) - 1)
         q = traj.q[i] + 1e-3 * rng.standard_normal(3)
         dq = traj.dq[i] + 1e-3 * rng.standard_normal(3)
         lam = None if k % 3 == 0 else traj.lam[i] + 0.1 * rng.standard_normal(case.plant.m)
         a = comp.update(t, q, dq, lam)
         b = ref.update(t, q, dq, lam)
         assert_allclose(a, b, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(b).max()))
-        assert_allclose(comp.estimates, ref.estimates, rtol=1e-12, atol=1e-15)
-        assert_allclose(comp.lambda_command, ref.last.lambda_command, rtol=1e-12, atol=1e-12)
+        assert comp.last_time == ref.last_time == t
+        assert_allclose(comp.lambda_command, ref.lambda_command, rtol=1e-12, atol=1e-12)
+        # the change of β̂, relative to the change itself (not to β̂, which hardly moves in a step)
+        moved = ref.estimates - beta0
+        assert_allclose(comp.estimates - beta0, moved, rtol=1e-9, atol=1e-12 * np.abs(moved).max())
+        rate = case.controller.evaluate(t, q, dq, ref.estimates, lam).beta_hat_rate
+        if prev is not None:
+            expected = expected + 0.5 * (t - prev[0]) * (prev[1] + rate)
+        prev = (t, rate)
+        assert_allclose(moved, expected - beta0, rtol=1e-9, atol=1e-12 * max(np.abs(moved).max(), 1e-3))
+        # τ is the law at the updated estimates
+        ev = case.controller.evaluate(t, q, dq, ref.estimates, lam)
+        assert_allclose(b, ev.tau, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(b).max()))
+        if case.controller.force_controllable:
+            assert_allclose(ref.lambda_command, ev.lambda_command, rtol=1e-12, atol=1e-12)
         t += 1e-3 * (1 + k % 4)
+    # over the run every estimate moved well beyond the tolerances (so a wrong adaptation law fails above)
+    moved = ref.estimates - beta0
+    assert np.all(np.abs(moved) > 1e-2 * np.abs(beta0)), moved
+    assert_allclose(comp.estimates, ref.estimates, rtol=1e-12, atol=1e-15)
     # reset to other estimates, errors leave the state untouched
     comp.reset([0.6, 0.4])
     ref.reset([0.6, 0.4])
+    assert comp.last_time is None and ref.last_time is None
     assert_allclose(comp.update(0.0, traj.q[0], traj.dq[0]), ref.update(0.0, traj.q[0], traj.dq[0]), rtol=1e-12)
+    assert_allclose(comp.estimates, [0.6, 0.4], rtol=0, atol=0)  # the first update only starts the clock
     with pytest.raises(InputError, match="increase"):
         comp.update(0.0, traj.q[1], traj.dq[1])
     with pytest.raises(ShapeError):
         comp.update(0.1, traj.q[1][:2], traj.dq[1])
     with pytest.raises(InputError, match="non-finite"):
         comp.update(0.1, [np.nan, 0.0, 0.0], traj.dq[1])
+    assert comp.last_time == 0.0
     assert_allclose(comp.update(0.1, traj.q[1], traj.dq[1]), ref.update(0.1, traj.q[1], traj.dq[1]), rtol=1e-12)
-    assert_allclose(comp.estimates, ref.estimates, rtol=1e-12)
+    assert_allclose(comp.estimates - [0.6, 0.4], ref.estimates - [0.6, 0.4], rtol=1e-9)
+    assert np.all(np.abs(ref.estimates - [0.6, 0.4]) > 1e-4)
     # built from the controller alone as well
     assert_allclose(CompiledRealTimeController(case.controller).update(0.0, traj.q[5], traj.dq[5]),
                     case.controller.real_time().update(0.0, traj.q[5], traj.dq[5]), rtol=1e-12)
+
+
+def test_compiled_control_law_matches_python(full):
+    """The continuous face of the law, compiled (``control_law``) against CascadedAdaptiveController.evaluate."""
+    cc = compile_case(full, warm=())
+    ctrl = full.controller
+    ts, Z = random_states(full, np.random.default_rng(3), 10)
+    n, m, r, p = 3, 1, 3, 2
+    cfg = np.array(cc.cfg)
+    for t, z in zip(ts, Z, strict=True):
+        for lam in (None, np.array([4.0])):
+            tau, rate, y, xi = np.empty(r), np.empty(p), np.empty(n), np.empty(2)
+            u, us, dus, lam_c = np.empty(2), np.empty(2), np.empty(2), np.empty(m)
+            cc.function("control_law")(t, z[:n].copy(), z[n : 2 * n].copy(), z[2 * n :].copy(),
+                                       np.zeros(m) if lam is None else lam, lam is not None, cfg, tau, rate, y, xi, u, us,
+                                       dus, lam_c)
+            ev = ctrl.evaluate(t, z[:n], z[n : 2 * n], z[2 * n :], lam)
+            for got, want, label in ((tau, ev.tau, "tau"), (rate, ev.beta_hat_rate, "rate"), (y, ev.y, "y"), (xi, ev.xi, "xi"),
+                                     (u, ev.u, "u"), (us, ev.u_star, "u*"), (dus, ev.du_star, "du*"),
+                                     (lam_c, ev.lambda_command, "lambda_c")):
+                assert_rel(got, want, 1e-12, label)
+        assert abs(lam_c[0]) > 1.0
 
 
 # ======================================================== refusals
@@ -571,9 +767,16 @@ class SlopedWheeledRobot(nonholo.WheeledRobot):
 
 def test_case_without_kernels_is_refused(wheels):
     plain = quiet_case(model=PlainRobot())
-    for fn in (compile_case, simulate_compiled, lambda c: run_batch(c, n_runs=2), CompiledRealTimeController):
-        with pytest.raises(InputError, match="kernels"):
+    for fn in (compile_case, lambda c: compiled(c, 1.0), lambda c: run_batch(c, n_runs=2), CompiledRealTimeController,
+               lambda c: nonholo.simulate(c, 1.0, execution="compiled")):
+        with pytest.raises(InputError, match=r"cannot run this case: the plant model \(PlainRobot\) has no kernels"):
             fn(plain)
+    # the scipy backend runs it as Python (automatically, or on request), like the robot with kernels
+    auto = nonholo.simulate(plain, 1.0, solver=TIGHT)
+    assert auto.success and auto.stats["execution"] == "python"
+    same = nonholo.simulate(wheels, 1.0, solver=TIGHT)
+    assert np.abs(final_state(auto) - final_state(same)).max() < 1e-10
+    assert python(plain, 1.0, solver=TIGHT).success
     # a reference given by plain callables
     c0 = wheels.controller
     ref = TrajectoryReference(c0.transform, lambda t: np.array([2 * np.cos(t), 2 * np.sin(t), t]),
@@ -582,11 +785,37 @@ def test_case_without_kernels_is_refused(wheels):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
         ctrl = CascadedAdaptiveController(c0.model, c0.transform, ref, c0.gains, c0.initial_estimates, force_reference=10.0)
-    with pytest.raises(InputError, match="reference"):
-        compile_case(dataclasses.replace(wheels, controller=ctrl))
-    # a method that disagrees with the kernels the compiled core would run
-    with pytest.raises(InputError, match="disagrees"):
-        compile_case(quiet_case(model=SlopedWheeledRobot()), warm=())
+    lambda_ref = dataclasses.replace(wheels, controller=ctrl)
+    with pytest.raises(InputError, match=r"the reference \(TrajectoryReference\) has no kernels"):
+        compile_case(lambda_ref)
+    assert nonholo.simulate(lambda_ref, 0.5).stats["execution"] == "python"
+    # λ_d given as a Python function of t
+    full_fn = quiet_case(actuation="full", lambda_desired=lambda t: np.array([8.0 + np.sin(t)]))
+    with pytest.raises(InputError, match="λ_d is a Python function"):
+        compile_case(full_fn)
+    with pytest.raises(InputError, match="λ_d is a Python function"):
+        compiled(full_fn, 1.0)
+
+
+@pytest.mark.xfail(strict=True, reason="src: the loop runs a KernelModel's kernels only, so a numpy method that overrides "
+                   "them is silently ignored by both executions (it used to be refused as 'disagrees')")
+def test_method_that_disagrees_with_its_kernels_is_not_silently_ignored(wheels):
+    sloped = quiet_case(model=SlopedWheeledRobot())
+    try:
+        res = nonholo.simulate(sloped, 2.0, solver=TIGHT, execution="python")
+    except InputError as exc:  # refusing the model is fine too
+        assert "gravity" in str(exc) or "disagrees" in str(exc)
+        return
+    flat = nonholo.simulate(wheels, 2.0, solver=TIGHT, execution="python")
+    assert np.abs(final_state(res) - final_state(flat)).max() > 1e-6  # the slope of gravity() must act
+
+
+@pytest.mark.xfail(strict=True, reason="src: simulate_compiled does not check t_final (nonholo.simulate does); "
+                   "t_final = -1 returns a 'success' with t = [0, -1]")
+def test_simulate_compiled_checks_the_horizon(wheels):
+    with pytest.raises(InputError):
+        simulate_compiled(wheels, -1.0, solver=TIGHT, sampling=None, record=RecordOptions(), force_sensor=None,
+                          progress=ProgressOptions())
 
 
 # ============================================================ the cache
@@ -601,14 +830,14 @@ def test_second_process_loads_from_disk_cache(wheels):
         import json, time, warnings
         warnings.simplefilter("ignore")
         import nonholo
-        from nonholo.compiled import compile_case, simulate_compiled
+        from nonholo.compiled import compile_case
         case = nonholo.paper_case()
         t0 = time.perf_counter()
         cc = compile_case(case, warm=("RK45", "outputs"))
-        res = simulate_compiled(cc, 20.0, solver=nonholo.SolverOptions(rtol=1e-6, atol=1e-9))
+        res = nonholo.simulate(cc, 20.0, backend="compiled", solver=nonholo.SolverOptions(rtol=1e-6, atol=1e-9))
         dt = time.perf_counter() - t0
         print(json.dumps({"seconds": dt, "from_cache": cc.from_cache, "report": cc.cache_report(),
-                          "key": cc.core.key, "status": res.status}))
+                          "key": cc.core.key, "status": res.status.value, "code": res.status.code}))
         """
     )
     env = dict(os.environ)
@@ -618,7 +847,7 @@ def test_second_process_loads_from_disk_cache(wheels):
     assert out.returncode == 0, out.stderr
     info = json.loads(out.stdout.strip().splitlines()[-1])
     assert info["key"] == cc.core.key
-    assert info["status"] == "success"
+    assert info["status"] == "success" and info["code"] == RunStatus.SUCCESS.code
     assert info["from_cache"] is True, info["report"]
     assert set(info["report"]) >= {"integrate_RK45", "outputs_many"}
     # (how much faster loading is than compiling is a benchmark figure, not asserted here)

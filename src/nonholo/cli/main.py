@@ -53,6 +53,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _announce_compiling() -> None:
+    """Say on stderr, before it starts, that a first use compiles (nonholo.compiled logs it)."""
+    import logging
+
+    log = logging.getLogger("nonholo.compiled")
+    if not log.handlers:
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("  %(message)s"))
+        log.addHandler(handler)
+        log.propagate = False
+
+
 def _progress(t: float, t_final: float) -> None:
     sys.stderr.write(f"\r  simulating: t = {t:6.2f} / {t_final:g} s")
     if t >= t_final:
@@ -97,7 +109,7 @@ def _run_case_report(command: str, run) -> int:
         return 2
     print(report.summary)
     print(f"  wrote {len(report.files)} files to {report.out_dir}")
-    return 0 if report.status == "success" else 1
+    return 0 if report.status == "success" else 1  # RunStatus compares equal to its value
 
 
 def _cmd_models(args) -> int:
@@ -133,6 +145,7 @@ def _cmd_study(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``nonholo`` console script."""
     args = build_parser().parse_args(argv)
+    _announce_compiling()
     try:
         return {"paper": _cmd_paper, "car": _cmd_car, "study": _cmd_study, "models": _cmd_models}[args.command](args)
     except BrokenPipeError:  # output piped into e.g. `head`: the files are written, stop quietly

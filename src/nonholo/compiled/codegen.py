@@ -33,6 +33,7 @@ import builtins
 import hashlib
 import importlib
 import json
+import logging
 import marshal
 import math
 import os
@@ -55,6 +56,11 @@ from . import inline, intrinsics
 
 __all__ = ["GENERATOR_VERSION", "METHODS", "CompilationCacheWarning", "LoadedCore", "cache_dir", "generate_source",
            "load_core", "structure_key"]
+
+LOG = logging.getLogger("nonholo.compiled")
+
+#: Rough cold-compile time of one structure on a 2-core machine, s (benchmarks/bench_simulation.py: cold_compile_s).
+COLD_COMPILE_ESTIMATE_S = 12
 
 #: Bump when the generated code changes in a way the source hashes miss.
 GENERATOR_VERSION = 2
@@ -420,6 +426,9 @@ def load_core(st: LoopStructure) -> LoadedCore:
         if hit is not None:
             return hit
         modname = f"nonholo_core_{key}"
+        if not (persistent and any((cache_dir() / "__pycache__").glob(f"{modname}*.nbi"))):
+            LOG.warning("compiling the closed loop of %s: first use of this model structure, about %d s on 2 cores "
+                        "(cached in %s afterwards)", st.label, COLD_COMPILE_ESTIMATE_S, cache_dir())
         loaded = _load_from_disk(st, key, modname) if persistent else None
         if loaded is None:
             module, path, persistent = _load_in_memory(st, key, modname), None, False
@@ -428,10 +437,3 @@ def load_core(st: LoopStructure) -> LoadedCore:
         core = LoadedCore(module=module, key=key, path=path, persistent=persistent, structure=st)
         _LOADED[key] = core
         return core
-
-
-def is_compiled_before(st: LoopStructure) -> bool:
-    """Whether the module of ``st`` is already on disk (a first use compiles for several seconds)."""
-    key, persistent = structure_key(st)
-    return key in _LOADED or (persistent and (cache_dir() / f"nonholo_core_{key}.py").exists()
-                              and any((cache_dir() / "__pycache__").glob(f"nonholo_core_{key}*.nbi")))

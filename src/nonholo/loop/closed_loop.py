@@ -21,7 +21,7 @@ from .law import (
 )
 from .linalg import lu_solve_vec
 from .markers import entry
-from .plant import force_sensitivity, plant_prepare, plant_solve
+from .plant import force_sensitivity, plant_accel, plant_prepare, plant_solve
 from .stack import stack_empty
 
 __all__ = ["closed_loop", "rhs", "lyapunov", "output_row", "outputs_many", "rhs_many", "rhs_repeat"]
@@ -229,7 +229,7 @@ def output_row(k, t, z, tau_applied, use_tau, cfg, row):
     if use_tau:
         for j in range(k.R):
             tau[j] = tau_applied[j]
-        plant_accel_at(k, q, dq, tau, cfg, ddq, lam)
+        plant_accel(k, q, dq, tau, cfg, ddq, lam)
     ld = stack_empty((k.M,))
     force_desired(k, t, cfg, ld)
     for j in range(k.R):
@@ -266,24 +266,6 @@ def output_row(k, t, z, tau_applied, use_tau, cfg, row):
         for j in range(k.N):
             s += J[a, j] * dq[j]
         row[k.W_RES + a] = s
-
-
-def plant_accel_at(k, q, dq, tau, cfg, ddq, lam):
-    """q̈ and λ of the true plant under a given τ (the recorder's view of a held input)."""
-    pp = stack_empty((k.LPP,))
-    for i in range(k.LPP):
-        pp[i] = cfg[k.O_PP + i]
-    Dl = stack_empty((k.N, k.N))
-    Di = stack_empty((k.N,))
-    J = stack_empty((k.M, k.N))
-    DiJt = stack_empty((k.N, k.M))
-    Sl = stack_empty((k.M, k.M))
-    Si = stack_empty((k.M,))
-    hv = stack_empty((k.N,))
-    rb = stack_empty((k.M,))
-    Bp = stack_empty((k.N, k.R))
-    plant_prepare(k, q, dq, pp, cfg[k.O_STAB], Dl, Di, J, DiJt, Sl, Si, hv, rb, Bp)
-    plant_solve(k, tau, Dl, Di, J, DiJt, Sl, Si, hv, rb, Bp, ddq, lam)
 
 
 @entry
