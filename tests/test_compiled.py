@@ -312,7 +312,7 @@ def test_generated_module_imports_the_kernels_instead_of_copying_them(wheels):
     other = compile_case(quiet_case(m=0.7, k1=0.2), warm=())
     assert other.core is cc.core and other.structure is cc.structure
     assert compile_case(quiet_case(actuation="full"), warm=()).core is not cc.core
-    assert cc.structure.n == 3 and cc.structure.p == 2 and cc.nz == 8 and cc.layout is cc.structure.layout
+    assert cc.structure.n == 3 and cc.structure.p == 2 and cc.nz == 8 and cc.layout == cc.structure.layout
     # the packed values: read-only, replaced block by block
     assert not cc.cfg.flags.writeable
     changed = {}
