@@ -9,10 +9,12 @@ import dataclasses
 import json
 import math
 import warnings
+from fractions import Fraction
 
 import control
 import numpy as np
 import pytest
+import scipy.linalg as sla
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -31,11 +33,11 @@ from nonholo.synthesis import (
     check_gain,
     hinf_norm,
     lmi19_matrix,
+    lmi_problem,
     max_feasible_uncertainty,
     synthesize_gain,
     verify_gain,
 )
-from nonholo.synthesis import lmi as lmi_mod
 
 N3, D1, T05 = 3, 1.0, 0.5
 
@@ -400,9 +402,155 @@ def test_max_feasible_uncertainty_without_gain_bound():
     t4 = max_feasible_uncertainty(4, 1.0)
     t5 = max_feasible_uncertainty(5, 1.0)
     assert t5 <= t4 + 1e-3
-    # the pure LMI is exact for state feedback: sup over K of 1/||(sI-A-BK)^-1 E||
-    # is about 0.705 for n = 4 (found by direct search over K), never exceeded
-    assert 0.65 < t4 < 0.71
+    # the pure LMI is exact for state feedback: its supremum is sup over K of
+    # 1/||(sI-A-BK)^-1 E||, which is 1/sqrt(2) for n = 4, D = 1 (reduced Riccati
+    # bracket below); the result is certified (never above it) and promised within tol = 1e-3
+    assert 1.0 / math.sqrt(2.0) - 1e-3 <= t4 <= 1.0 / math.sqrt(2.0)
+
+
+# --------------------------------------------------------------------------
+# the supremum of T, bracketed without cvxpy
+# --------------------------------------------------------------------------
+# Without a gain bound, (19) is feasible iff some K makes ||(sI - A - BK)^-1 E||_inf < 1/T,
+# so sup T = 1 / inf_K ||(sI - A - BK)^-1 E||_inf.  In (16)-(17) the disturbance E Σ F Y enters
+# y3..yn only and the output F Y is all of Y = (y2..yn): with y2 as the control v, the closed
+# loop w -> Y of any K is the reduced plant
+#     ξ = (y3..yn),  ξ' = D·(subdiagonal) ξ + D e1 v + w,  z = (v, ξ)
+# under a dynamic state feedback (its state is y2).  This is a regular state-feedback H∞
+# problem (D12 = e1), for which no dynamic controller beats the static one: ||·|| < γ is
+# achievable iff  A_rᵀX + X A_r + X (I/γ² - B_r B_rᵀ) X + I = 0  has a stabilising X >= 0.
+# Bisection on γ gives the upper end U of the bracket.  The lower end L is the H∞ norm of an
+# explicit high-gain K: y2' = k (c ξ - y2) with the central reduced gain c = -B_rᵀX and k large.
+def _reduced_plant(n, D):
+    k = n - 2
+    B_r = np.zeros((k, 1))
+    B_r[0, 0] = D
+    return D * np.eye(k, k=-1), B_r
+
+
+def _reduced_riccati_solution(gamma, n, D):
+    """Stabilising X > 0 of the reduced H∞ Riccati equation at level γ (Hamiltonian), or None."""
+    A_r, B_r = _reduced_plant(n, D)
+    k = A_r.shape[0]
+    H = np.block([[A_r, np.eye(k) / gamma**2 - B_r @ B_r.T], [-np.eye(k), -A_r.T]])
+    if np.min(np.abs(np.linalg.eigvals(H).real)) <= 1e-10 * np.max(np.abs(np.linalg.eigvals(H))):
+        return None  # eigenvalues on the imaginary axis: γ not achievable
+    _, Z, sdim = sla.schur(H, output="real", sort="lhp")
+    X1, X2 = Z[:k, :k], Z[k:, :k]
+    if sdim != k or np.linalg.cond(X1) > 1e10:
+        return None
+    X = np.linalg.solve(X1.T, X2.T).T
+    X = 0.5 * (X + X.T)
+    return X if np.min(np.linalg.eigvalsh(X)) > 0 else None
+
+
+def _reduced_gamma_bracket(n, D):
+    """(γ_lo, γ_hi): γ_lo not achievable, γ_hi achievable, γ_hi/γ_lo - 1 <= 1e-12 (bisection)."""
+    lo, hi = 1e-3, 1e3
+    while hi / lo - 1.0 > 1e-12:
+        mid = math.sqrt(lo * hi)
+        if _reduced_riccati_solution(mid, n, D) is None:
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi
+
+
+def _high_gain(n, D, gamma, k):
+    """K of y2' = k' (c ξ - y2), c = -B_rᵀX the central reduced gain at level γ, k' = k (1 + Σ|c|)."""
+    _, B_r = _reduced_plant(n, D)
+    c = -(B_r.T @ _reduced_riccati_solution(gamma, n, D))
+    return k * (1.0 + np.abs(c).sum()) * np.hstack([[[-1.0]], c])
+
+
+def _supremum_bracket(n, D):
+    """(L, U, K): L <= sup T <= U, L = 1/||(sI-A-BK)^-1 E||_inf of the explicit gain K."""
+    lo, hi = _reduced_gamma_bracket(n, D)
+    K = _high_gain(n, D, hi * (1.0 + 2e-4), 1e3)
+    s = chained_error_matrices(n, D, 0.5 * abs(D))
+    return 1.0 / hinf_norm(s.A + s.B @ K, s.E, np.eye(n - 1)), 1.0 / lo, K
+
+
+def test_supremum_bracket_is_tight_and_known():
+    U4 = _supremum_bracket(4, 1.0)[1]
+    assert U4 == pytest.approx(1.0 / math.sqrt(2.0), rel=1e-9)  # n = 4: 1/sqrt(2)
+    assert _supremum_bracket(3, 1.0)[1] == pytest.approx(1.0, rel=1e-9)  # n = 3: |D| (Assumption 1 is the only limit)
+    for n in (5, 6):
+        U = _supremum_bracket(n, 1.0)[1]
+        assert _supremum_bracket(n, -1.0)[1] == pytest.approx(U, rel=1e-9)  # the sign of D does not matter
+        assert U < U4
+
+
+@pytest.mark.parametrize("n,D,tol", [(3, 1.0, 1e-3), (4, 1.0, 1e-3), (5, 1.0, 1e-3), (6, 1.0, 1e-3), (4, -1.0, 1e-3), (5, 2.0, 2e-3)])
+def test_max_feasible_uncertainty_within_tol_of_independent_supremum(n, D, tol):
+    L, U, K = _supremum_bracket(n, D)
+    # the lower end is the H∞ norm of an explicit gain: python-control's frequency response agrees
+    s = chained_error_matrices(n, D, 0.5 * abs(D))
+    grid = grid_hinf(s.A + s.B @ K, s.E, np.eye(n - 1))
+    assert L <= 1.0 / grid <= L * (1.0 + 1e-6)
+    assert 0.0 <= U - L <= 3e-4 * U  # the bracket pins the supremum far inside tol
+    t = max_feasible_uncertainty(n, D, tol=tol)
+    # certified, so never above the supremum; within the promised tol of it (0.7031 at n = 4 fails)
+    assert U - tol <= t <= U * (1.0 + 1e-12), (t, L, U)
+
+
+def test_max_feasible_uncertainty_falls_back_to_riccati(monkeypatch):
+    # reject every solver certificate P = X^-1: the Riccati certificate of the same gains decides
+    monkeypatch.setattr(lmi_problem.SolveSession, "verified", lambda self, cand: False)
+    U = _supremum_bracket(4, 1.0)[1]
+    t = max_feasible_uncertainty(4, 1.0)
+    assert U - 1e-3 <= t <= U
+
+
+def _exactly_negative_definite(M):
+    """Sylvester's criterion on -M in exact rational arithmetic (entries are the floats of M)."""
+    Q = [[-Fraction(float(x)) for x in row] for row in M]
+    m = len(Q)
+    for i in range(m):  # Gaussian elimination without pivoting: all pivots > 0 iff -M > 0
+        if Q[i][i] <= 0:
+            return False
+        for j in range(i + 1, m):
+            f = Q[j][i] / Q[i][i]
+            for k in range(i, m):
+                Q[j][k] -= f * Q[i][k]
+    return True
+
+
+def _exact_inequality18(A, E, F, P):
+    """Left side of (18) at the float matrices A, E, F, P, in exact rationals."""
+    def fr(M):
+        return [[Fraction(float(x)) for x in row] for row in np.atleast_2d(M)]
+
+    def mul(X, Y):
+        return [[sum(X[i][k] * Y[k][j] for k in range(len(Y))) for j in range(len(Y[0]))] for i in range(len(X))]
+
+    def tr(X):
+        return [list(r) for r in zip(*X, strict=True)]
+
+    A, E, F, P = fr(A), fr(E), fr(F), fr(P)
+    terms = [mul(tr(A), P), mul(P, A), mul(mul(P, mul(E, tr(E))), P), mul(tr(F), F)]
+    m = len(A)
+    return [[sum(t[i][j] for t in terms) for j in range(m)] for i in range(m)]
+
+
+def test_high_gain_certificate_is_not_rejected_for_its_scaling():
+    # a gain with ||K|| ~ 7e7 (n = 4) at 0.999 of its own limit T_K: the residual of (18) at its
+    # Riccati P is about -5e-4, far inside the old norm-based rounding guard 1e3 eps (2||A||·||P|| + ...)
+    # (about 1.5e-2), yet valid: (18) and P > 0 are checked here in exact rational arithmetic
+    n, D = 4, 1.0
+    K = _high_gain(n, D, _reduced_gamma_bracket(n, D)[1] * 1.001, 1e2)
+    assert 1e7 < np.linalg.norm(K) < 1e9
+    T = 0.999 * check_gain(K, n, D, 0.5).max_uncertainty
+    cert = check_gain(K, n, D, T)
+    assert cert.admissible, cert.message
+    s = chained_error_matrices(n, D, T)
+    A = s.A + s.B @ K
+    P = cert.P
+    nP = np.linalg.norm(P, 2)
+    old_guard = 1e3 * np.finfo(float).eps * (2 * np.linalg.norm(A, 2) * nP + nP**2 + T**2)
+    assert cert.lmi_residual > -old_guard  # the old check rejected this certificate
+    assert _exactly_negative_definite(_exact_inequality18(A, s.E, s.F, P))
+    assert _exactly_negative_definite(-np.asarray(P))
 
 
 # --------------------------------------------------------------------------
@@ -480,12 +628,12 @@ def test_infeasible_because_of_gain_bound():
 # solver status handling (simulated statuses)
 # --------------------------------------------------------------------------
 def _patch_status(monkeypatch, fake):
-    orig = lmi_mod._Session.solve
+    orig = lmi_problem.SolveSession.solve
 
     def solve(self, kind):
         return fake(orig(self, kind))
 
-    monkeypatch.setattr(lmi_mod._Session, "solve", solve)
+    monkeypatch.setattr(lmi_problem.SolveSession, "solve", solve)
 
 
 def test_optimal_inaccurate_warns_when_verified(monkeypatch):
@@ -504,13 +652,13 @@ def test_solver_failure_raises_synthesis_error(monkeypatch):
 
 
 def test_failed_certificate_raises(monkeypatch):
-    orig = lmi_mod.verify_gain
+    orig = lmi_problem.verify_gain
 
     def bad_verify(*args, **kwargs):
         cert = orig(*args, **kwargs)
         return dataclasses.replace(cert, admissible=False, message="forced failure")
 
-    monkeypatch.setattr(lmi_mod, "verify_gain", bad_verify)
+    monkeypatch.setattr(lmi_problem, "verify_gain", bad_verify)
     with pytest.raises(SynthesisError, match="failed independent verification"):
         synthesize_gain(3, 1.0, 0.5, objective="feasibility")
 

@@ -3,23 +3,38 @@
 LMI (19) synthesis of ``u2 = u2d + K Y`` with cvxpy, and cvxpy-free
 verification of the quadratic-stability condition (18) (H∞ norm by the
 Bruinsma–Steinbuch method, bounded-real Riccati certificate).
+
+Modules, by role:
+
+``error_system``
+    :class:`ChainedErrorSystem` and the matrices ``A, B, E, F`` of (16)–(17);
+    :func:`lmi19_matrix`, the numpy block matrix of (19); :data:`PAPER_GAIN`.
+``certificate``
+    cvxpy-free check of (18): :func:`verify_gain`, :func:`check_gain`,
+    :func:`riccati_certificate`, :class:`GainCertificate`.
+``hinf``
+    H∞ norm (Bruinsma–Steinbuch), spectral abscissa.
+``lmi_problem``
+    The cvxpy (DPP) problems of (19), solve sessions and candidate gains.
+``objectives``
+    One function per objective of :data:`OBJECTIVES`.
+``synthesize``, ``result``
+    :func:`synthesize_gain` and :class:`SynthesisResult`.
+``uncertainty``
+    :func:`max_feasible_uncertainty`, the largest ``T`` for which (19) is feasible.
+``validation``
+    Argument checks shared by the modules.
+``lmi``
+    Compatibility re-export of the names it held before the split.
 """
 
+from .certificate import GainCertificate, check_gain, riccati_certificate, verify_gain
+from .error_system import PAPER_GAIN, ChainedErrorSystem, chained_error_matrices, lmi19_matrix
 from .hinf import hinf_norm, sigma_max_at, spectral_abscissa
-from .lmi import (
-    OBJECTIVES,
-    PAPER_GAIN,
-    ChainedErrorSystem,
-    GainCertificate,
-    SynthesisResult,
-    chained_error_matrices,
-    check_gain,
-    lmi19_matrix,
-    max_feasible_uncertainty,
-    riccati_certificate,
-    synthesize_gain,
-    verify_gain,
-)
+from .objectives import OBJECTIVES
+from .result import SynthesisResult
+from .synthesize import synthesize_gain
+from .uncertainty import max_feasible_uncertainty
 
 __all__ = [
     "OBJECTIVES",
