@@ -14,6 +14,7 @@ import warnings
 
 import numpy as np
 
+from ..synthesis.error_system import PAPER_GAIN
 from ..controllers.cascaded import CascadedAdaptiveController, ControllerGains
 from ..errors import InputError
 from ..models.wheeled import FullyActuatedWheeledRobot, WheeledRobot, WheeledRobotParameters
@@ -25,7 +26,6 @@ from ._common import check_plant, check_reference_constraint, merge_options, res
 __all__ = ["paper_case", "PAPER_GAIN", "PAPER_DEFAULTS"]
 
 #: The gain printed in Section IV-B (MATLAB's LMI solver).
-PAPER_GAIN = (-1.1388, -1.5583)
 
 #: Every override :func:`paper_case` accepts, with its default.
 PAPER_DEFAULTS: dict = {

@@ -68,7 +68,7 @@ def reproduce_paper(out_dir, *, t_final: float = 20.0, solver: SolverOptions = S
     metrics["synthesis"] = case.synthesis.to_dict()
     metrics["gain_source"] = case.info["gain_source"]
     metrics["paper_gain_check"] = {
-        "K": list(PAPER_GAIN),
+        "K": np.asarray(PAPER_GAIN).ravel().tolist(),
         "admissible": bool(paper_gain.admissible),
         "hinf_norm": float(paper_gain.hinf_norm),
         "max_uncertainty": float(paper_gain.max_uncertainty),
