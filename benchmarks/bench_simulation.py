@@ -197,9 +197,9 @@ def main(argv=None) -> dict:
     rows.append(("nonholo.simulate (scipy backend)", t_ref, f"nfev {ref.stats['nfev']}"))
 
     # compiled backend, warm
-    nonholo.simulate(cc, T_FINAL, solver=solver, backend='compiled')
-    t_comp, comp = best_of(lambda: nonholo.simulate(cc, T_FINAL, solver=solver, backend='compiled'), 10 if args.quick else 30)
-    t_int = min(nonholo.simulate(cc, T_FINAL, solver=solver, backend='compiled').stats["wall_time_s"] for _ in range(10))
+    nonholo.simulate(cc, T_FINAL, solver=solver, backend="compiled")
+    t_comp, comp = best_of(lambda: nonholo.simulate(cc, T_FINAL, solver=solver, backend="compiled"), 10 if args.quick else 30)
+    t_int = min(nonholo.simulate(cc, T_FINAL, solver=solver, backend="compiled").stats["wall_time_s"] for _ in range(10))
     rows.append(("compiled simulate_compiled (full result)", t_comp, f"nfev {comp.stats['nfev']}, steps {comp.stats['steps']}"))
     rows.append(("compiled integration only", t_int, f"{t_int / comp.stats['nfev'] * 1e9:.0f} ns per RHS incl. integrator"))
     z_base = sol.y[:, -1]
@@ -208,10 +208,15 @@ def main(argv=None) -> dict:
     # agreement at tight tolerance
     tight = nonholo.SolverOptions(method="RK45", **TIGHT)
     ref_t = nonholo.simulate(case, T_FINAL, solver=tight)
-    comp_t = nonholo.simulate(cc, T_FINAL, solver=tight, backend='compiled')
+    comp_t = nonholo.simulate(cc, T_FINAL, solver=tight, backend="compiled")
     max_diff = float(np.abs(final_state(ref_t) - final_state(comp_t)).max())
     tight8 = nonholo.SolverOptions(method="DOP853", **TIGHT)
-    max_diff_853 = float(np.abs(final_state(nonholo.simulate(case, T_FINAL, solver=tight8)) - final_state(nonholo.simulate(cc, T_FINAL, solver=tight8, backend='compiled'))).max())
+    max_diff_853 = float(
+        np.abs(
+            final_state(nonholo.simulate(case, T_FINAL, solver=tight8))
+            - final_state(nonholo.simulate(cc, T_FINAL, solver=tight8, backend="compiled"))
+        ).max()
+    )
 
     # batch engine
     batch = {}
@@ -225,9 +230,14 @@ def main(argv=None) -> dict:
             times.append(time.perf_counter() - t0)
         t_b = min(times)
         batch[N] = (N / t_b, b)
-        rows.append((f"batch N={N} ({b.stats['threads']} threads)", t_b,
-                     f"{N / t_b:,.0f} runs/s (median {N / float(np.median(times)):,.0f}), failed {b.n_failed}, "
-                     f"mean nfev {b.metrics['nfev'].mean():.0f}"))
+        rows.append(
+            (
+                f"batch N={N} ({b.stats['threads']} threads)",
+                t_b,
+                f"{N / t_b:,.0f} runs/s (median {N / float(np.median(times)):,.0f}), failed {b.n_failed}, "
+                f"mean nfev {b.metrics['nfev'].mean():.0f}",
+            )
+        )
 
     # real-time update
     rt_py = case.controller.real_time()
@@ -256,16 +266,22 @@ def main(argv=None) -> dict:
     threads = batch[10000][1].stats["threads"]
     efficiency = batch[10000][0] / (threads / t_int)
     speedup = t_base / t_comp
-    print(f"nonholo {nonholo.__version__}, numba threads {batch[1000][1].stats['threads']}, python {platform.python_version()}, "
-          f"{platform.machine()}, {os.cpu_count()} CPUs")
-    print(f"paper case, t_final = {T_FINAL:g} s, RK45 rtol = {RTOL:g}, atol = {ATOL:g}; compile_case {t_compile:.2f} s "
-          f"(from disk cache: {from_cache})")
+    print(
+        f"nonholo {nonholo.__version__}, numba threads {batch[1000][1].stats['threads']}, python {platform.python_version()}, "
+        f"{platform.machine()}, {os.cpu_count()} CPUs"
+    )
+    print(
+        f"paper case, t_final = {T_FINAL:g} s, RK45 rtol = {RTOL:g}, atol = {ATOL:g}; compile_case {t_compile:.2f} s "
+        f"(from disk cache: {from_cache})"
+    )
     print(f"{'what':46s} {'time':>12s}  notes")
     for name, t, note in rows:
         print(f"{name:46s} {t * 1e3:10.3f} ms  {note}")
     print(f"single-run speedup (baseline / compiled full result): {speedup:.0f}x; vs scipy backend: {t_ref / t_comp:.0f}x")
-    print(f"final state: baseline vs scipy backend (rtol 1e-6): {diff_base:.2e}; compiled vs scipy backend "
-          f"(rtol 1e-10, atol 1e-12): RK45 {max_diff:.2e}, DOP853 {max_diff_853:.2e}")
+    print(
+        f"final state: baseline vs scipy backend (rtol 1e-6): {diff_base:.2e}; compiled vs scipy backend "
+        f"(rtol 1e-10, atol 1e-12): RK45 {max_diff:.2e}, DOP853 {max_diff_853:.2e}"
+    )
     out = {
         "single_run_speedup": round(speedup, 1),
         "speedup_vs_scipy_backend": round(t_ref / t_comp, 1),

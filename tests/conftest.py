@@ -11,11 +11,11 @@ import nonholo
 
 #: Tolerances (absolute unless stated) used across the tests.
 TOL = {
-    "identity": 1e-12,      # algebraic identities in floating point
-    "fd": 1e-6,             # central finite differences, step 1e-6
-    "lmi": 1e-9,            # LMI certificates
+    "identity": 1e-12,  # algebraic identities in floating point
+    "fd": 1e-6,  # central finite differences, step 1e-6
+    "lmi": 1e-9,  # LMI certificates
     "sim_final_pos": 1e-2,  # m, paper case position error at 20 s (issue 2)
-    "zoh_vs_cont": 1e-4,    # 1 kHz ZOH against continuous control, final state
+    "zoh_vs_cont": 1e-4,  # 1 kHz ZOH against continuous control, final state
 }
 
 

@@ -16,9 +16,9 @@ from nonholo.transforms import car_chained_transform
 
 #: Tolerances of this file.
 TOL = {
-    "identity": 1e-12,   # chained-state identities
-    "fd": 1e-6,          # central differences in time, step 1e-5 s
-    "final_pos": 2e-3,   # m, car final position error at 20 s (measured 3.1e-4 m on the sine)
+    "identity": 1e-12,  # chained-state identities
+    "fd": 1e-6,  # central differences in time, step 1e-5 s
+    "final_pos": 2e-3,  # m, car final position error at 20 s (measured 3.1e-4 m on the sine)
 }
 
 TR = car_chained_transform(0.5)
@@ -45,10 +45,10 @@ def test_chained_reference_satisfies_the_chained_form(ref):
         # ẋ_d = g(x_d) u_d and u̇_d = d/dt u_d
         assert_allclose((xp - xm) / (2 * h), TR.chained_vector_fields(x) @ u, atol=TOL["fd"])
         assert_allclose((up - um) / (2 * h), du, atol=TOL["fd"])
-        assert u[0] == 1.0                                  # u1d = V, away from zero
+        assert u[0] == 1.0  # u1d = V, away from zero
         s = ref.sample(t)
         assert_allclose(TR.to_chained(s.q), x, atol=TOL["identity"])
-        assert_allclose(CAR.constraint_matrix(s.q) @ s.dq, 0.0, atol=TOL["identity"])   # q̇_d admissible
+        assert_allclose(CAR.constraint_matrix(s.q) @ s.dq, 0.0, atol=TOL["identity"])  # q̇_d admissible
         assert abs(s.q[2]) < 0.5 * np.pi
     a1 = nonholo.check_assumption1(ref, 20.0, T=0.5)
     assert a1.D == 1.0 and a1.u1d_min == a1.u1d_max == 1.0
@@ -66,7 +66,7 @@ def test_chained_reference_rejects_bad_input():
 
 def test_car_case_converges_through_the_generic_controller(car, car_result):
     assert type(car.controller) is nonholo.CascadedAdaptiveController
-    assert car.controller.gains.K.shape == (1, 3)            # 3×3 LMI for n = 4
+    assert car.controller.gains.K.shape == (1, 3)  # 3×3 LMI for n = 4
     cert = car.synthesis.certificate
     assert cert.admissible and cert.hinf_norm < 1 and cert.lmi_residual < 0
     assert car.assumption.D == 1.0 and car.assumption.T == 0.5
@@ -81,10 +81,10 @@ def test_car_case_converges_through_the_generic_controller(car, car_result):
     assert m["final_heading_error"] < 1e-2
     assert m["final_chained_error"] < 1e-2
     assert 0 < m["settling_time"] < 10
-    assert np.diff(res.V).max() <= 1e-9 * res.V[0]         # V nonincreasing
+    assert np.diff(res.V).max() <= 1e-9 * res.V[0]  # V nonincreasing
     assert res.V[-1] < 0.5 * res.V[0]
     assert m["max_constraint_residual"] < 1e-6
-    assert np.all(np.abs(res.q[:, 2]) < 0.5 * np.pi)        # stayed inside the chained form's domain
+    assert np.all(np.abs(res.q[:, 2]) < 0.5 * np.pi)  # stayed inside the chained form's domain
 
 
 def test_car_case_options():

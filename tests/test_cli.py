@@ -11,8 +11,20 @@ import pytest
 from nonholo.cli.main import main
 
 REQUIRED_METRICS = [
-    "K", "P", "T", "D", "hinf_norm", "t_final", "final_position_error", "final_heading_error",
-    "final_chained_error", "settling_time", "estimates", "peak_torque", "lambda_final", "lambda_desired",
+    "K",
+    "P",
+    "T",
+    "D",
+    "hinf_norm",
+    "t_final",
+    "final_position_error",
+    "final_heading_error",
+    "final_chained_error",
+    "settling_time",
+    "estimates",
+    "peak_torque",
+    "lambda_final",
+    "lambda_desired",
     "force_controllable",
 ]
 
@@ -35,7 +47,14 @@ def test_paper_command_writes_figures_csv_metrics(paper_out, capsys):
     assert metrics["lambda_desired"] == 10.0
     assert metrics["paper_gain_check"]["admissible"] is True
     pngs = sorted(p.name for p in paper_out.glob("*.png"))
-    for stem in ("fig02_tracking_errors", "fig03_05_chained_states", "fig06_07_estimates", "fig08_path", "fig09_configuration", "fig10_force"):
+    for stem in (
+        "fig02_tracking_errors",
+        "fig03_05_chained_states",
+        "fig06_07_estimates",
+        "fig08_path",
+        "fig09_configuration",
+        "fig10_force",
+    ):
         assert f"{stem}.png" in pngs
         assert (paper_out / f"{stem}.png").stat().st_size > 10_000
     header = (paper_out / "timeseries.csv").read_text().splitlines()[0].split(",")

@@ -193,8 +193,16 @@ class OffsetRobot(KernelModel):
     coordinate_names = ("x", "y", "theta")
     input_names = ("tau_right", "tau_left")
     parameter_names = ("m", "md", "I")
-    kernels = ModelKernels(offset_mass_matrix, offset_coriolis_matrix, offset_gravity, offset_input_matrix,
-                           W.wheeled_constraint_matrix, W.wheeled_constraint_drift, W.wheeled_null_space, offset_regressor)
+    kernels = ModelKernels(
+        offset_mass_matrix,
+        offset_coriolis_matrix,
+        offset_gravity,
+        offset_input_matrix,
+        W.wheeled_constraint_matrix,
+        W.wheeled_constraint_drift,
+        W.wheeled_null_space,
+        offset_regressor,
+    )
 
     def __init__(self, params=None):
         self.params = params if params is not None else OffsetParams()
@@ -303,8 +311,18 @@ def test_generated_module_imports_the_kernels_instead_of_copying_them(wheels):
     assert "def wheeled_mass_matrix" not in src and "def unicycle_to_chained" not in src
     assert "cache=CACHE" in src and "CACHE = True" in src
     # the entry points of the generated module
-    for name in ("rhs", "rhs_many", "rhs_repeat", "output_row", "outputs_many", "plant_accel", "realtime_update",
-                 "control_law", "zoh", *(f"{kind}_{m}" for kind in ("integrate", "batch") for m in ("RK45", "DOP853", "RK23"))):
+    for name in (
+        "rhs",
+        "rhs_many",
+        "rhs_repeat",
+        "output_row",
+        "outputs_many",
+        "plant_accel",
+        "realtime_update",
+        "control_law",
+        "zoh",
+        *(f"{kind}_{m}" for kind in ("integrate", "batch") for m in ("RK45", "DOP853", "RK23")),
+    ):
         assert f"def {name}(" in src, name
         assert callable(cc.function(name)) and cc.function(name) is getattr(cc.module, name)
     assert not hasattr(cc.module, "rt_update")
@@ -483,6 +501,20 @@ def test_force_sensor_compiled_agrees_with_python(sampling, full):
     assert np.abs(comp.lam - ideal.lam).max() > 1e-3
     # and the sensor stage is the one recorded
     assert compile_case(full, force_sensor=NOISY, warm=()).force_sensor is NOISY
+    assert comp.provenance["force_sensor"] is not None and ideal.provenance["force_sensor"] is None
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="src: compile_case(cc, force_sensor=S) returns the CompiledCase unchanged (compiled/core.py, the "
+    "isinstance(case, CompiledCase) early return), so simulate(cc, force_sensor=S) runs the ideal sensor",
+)
+def test_force_sensor_given_with_a_compiled_case_is_used(full):
+    cc = compile_case(full, warm=())
+    want = compiled(full, 1.0, solver=TIGHT, force_sensor=NOISY)
+    got = compiled(cc, 1.0, solver=TIGHT, force_sensor=NOISY)
+    assert np.abs(got.lam_command - want.lam_command).max() < 1e-12
+    assert got.provenance["force_sensor"] is not None
 
 
 def test_simulate_compiled_reports_failures_and_validates(wheels):
@@ -501,18 +533,20 @@ def test_simulate_compiled_reports_failures_and_validates(wheels):
     with pytest.raises(InputError):
         compiled(wheels, -1.0)
     with pytest.raises(InputError):
-        compiled("not a case")
+        compiled("not a case", 1.0)
     with pytest.raises(InputError, match="compile_case expects"):
-        simulate_compiled("not a case", 1.0, solver=TIGHT, sampling=None, record=RecordOptions(), force_sensor=None,
-                          progress=ProgressOptions())
+        simulate_compiled(
+            "not a case", 1.0, solver=TIGHT, sampling=None, record=RecordOptions(), force_sensor=None, progress=ProgressOptions()
+        )
     with pytest.raises(TypeError):
         simulate_compiled(wheels, 1.0, TIGHT)  # every option is keyword-only
     calls = []
     compiled(wheels, 1.0, progress=lambda t, tf: calls.append((t, tf)))
     assert calls == [(1.0, 1.0)]
     # the function itself, with every option given
-    direct = simulate_compiled(wheels, 1.0, solver=TIGHT, sampling=None, record=RecordOptions(), force_sensor=None,
-                               progress=ProgressOptions())
+    direct = simulate_compiled(
+        wheels, 1.0, solver=TIGHT, sampling=None, record=RecordOptions(), force_sensor=None, progress=ProgressOptions()
+    )
     assert_allclose(final_state(direct), final_state(compiled(wheels, 1.0, solver=TIGHT)), rtol=0, atol=0)
 
 
@@ -534,8 +568,9 @@ def test_batch_equals_single_compiled_runs(wheels):
     grid = run_batch(wheels, t_final=10.0, solver=solver, metrics_on="grid", **kw)
     assert grid.n_runs == 64 and grid.n_failed == 0, grid.messages
     for i in (0, 17, 42, 63):
-        case_i = varied_case(wheels, kw["initial_states"][i, :3], kw["initial_states"][i, 3:], kw["plant_parameters"][i],
-                             kw["initial_estimates"][i])
+        case_i = varied_case(
+            wheels, kw["initial_states"][i, :3], kw["initial_states"][i, 3:], kw["plant_parameters"][i], kw["initial_estimates"][i]
+        )
         single = compiled(case_i, 10.0, solver=solver)
         m = single.metrics()
         assert_allclose(grid.final_state[i], final_state(single), rtol=1e-12, atol=1e-14)
@@ -692,8 +727,11 @@ def test_compiled_realtime_controller_matches_python(which, wheels, full):
     assert_allclose(comp.estimates - [0.6, 0.4], ref.estimates - [0.6, 0.4], rtol=1e-9)
     assert np.all(np.abs(ref.estimates - [0.6, 0.4]) > 1e-4)
     # built from the controller alone as well
-    assert_allclose(CompiledRealTimeController(case.controller).update(0.0, traj.q[5], traj.dq[5]),
-                    case.controller.real_time().update(0.0, traj.q[5], traj.dq[5]), rtol=1e-12)
+    assert_allclose(
+        CompiledRealTimeController(case.controller).update(0.0, traj.q[5], traj.dq[5]),
+        case.controller.real_time().update(0.0, traj.q[5], traj.dq[5]),
+        rtol=1e-12,
+    )
 
 
 def test_compiled_control_law_matches_python(full):
@@ -707,13 +745,34 @@ def test_compiled_control_law_matches_python(full):
         for lam in (None, np.array([4.0])):
             tau, rate, y, xi = np.empty(r), np.empty(p), np.empty(n), np.empty(2)
             u, us, dus, lam_c = np.empty(2), np.empty(2), np.empty(2), np.empty(m)
-            cc.function("control_law")(t, z[:n].copy(), z[n : 2 * n].copy(), z[2 * n :].copy(),
-                                       np.zeros(m) if lam is None else lam, lam is not None, cfg, tau, rate, y, xi, u, us,
-                                       dus, lam_c)
+            cc.function("control_law")(
+                t,
+                z[:n].copy(),
+                z[n : 2 * n].copy(),
+                z[2 * n :].copy(),
+                np.zeros(m) if lam is None else lam,
+                lam is not None,
+                cfg,
+                tau,
+                rate,
+                y,
+                xi,
+                u,
+                us,
+                dus,
+                lam_c,
+            )
             ev = ctrl.evaluate(t, z[:n], z[n : 2 * n], z[2 * n :], lam)
-            for got, want, label in ((tau, ev.tau, "tau"), (rate, ev.beta_hat_rate, "rate"), (y, ev.y, "y"), (xi, ev.xi, "xi"),
-                                     (u, ev.u, "u"), (us, ev.u_star, "u*"), (dus, ev.du_star, "du*"),
-                                     (lam_c, ev.lambda_command, "lambda_c")):
+            for got, want, label in (
+                (tau, ev.tau, "tau"),
+                (rate, ev.beta_hat_rate, "rate"),
+                (y, ev.y, "y"),
+                (xi, ev.xi, "xi"),
+                (u, ev.u, "u"),
+                (us, ev.u_star, "u*"),
+                (dus, ev.du_star, "du*"),
+                (lam_c, ev.lambda_command, "lambda_c"),
+            ):
                 assert_rel(got, want, 1e-12, label)
         assert abs(lam_c[0]) > 1.0
 
@@ -767,8 +826,13 @@ class SlopedWheeledRobot(nonholo.WheeledRobot):
 
 def test_case_without_kernels_is_refused(wheels):
     plain = quiet_case(model=PlainRobot())
-    for fn in (compile_case, lambda c: compiled(c, 1.0), lambda c: run_batch(c, n_runs=2), CompiledRealTimeController,
-               lambda c: nonholo.simulate(c, 1.0, execution="compiled")):
+    for fn in (
+        compile_case,
+        lambda c: compiled(c, 1.0),
+        lambda c: run_batch(c, n_runs=2),
+        CompiledRealTimeController,
+        lambda c: nonholo.simulate(c, 1.0, execution="compiled"),
+    ):
         with pytest.raises(InputError, match=r"cannot run this case: the plant model \(PlainRobot\) has no kernels"):
             fn(plain)
     # the scipy backend runs it as Python (automatically, or on request), like the robot with kernels
@@ -779,9 +843,12 @@ def test_case_without_kernels_is_refused(wheels):
     assert python(plain, 1.0, solver=TIGHT).success
     # a reference given by plain callables
     c0 = wheels.controller
-    ref = TrajectoryReference(c0.transform, lambda t: np.array([2 * np.cos(t), 2 * np.sin(t), t]),
-                              lambda t: np.array([-2 * np.sin(t), 2 * np.cos(t), 1.0]),
-                              lambda t: np.array([-2 * np.cos(t), -2 * np.sin(t), 0.0]))
+    ref = TrajectoryReference(
+        c0.transform,
+        lambda t: np.array([2 * np.cos(t), 2 * np.sin(t), t]),
+        lambda t: np.array([-2 * np.sin(t), 2 * np.cos(t), 1.0]),
+        lambda t: np.array([-2 * np.cos(t), -2 * np.sin(t), 0.0]),
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
         ctrl = CascadedAdaptiveController(c0.model, c0.transform, ref, c0.gains, c0.initial_estimates, force_reference=10.0)
@@ -797,8 +864,11 @@ def test_case_without_kernels_is_refused(wheels):
         compiled(full_fn, 1.0)
 
 
-@pytest.mark.xfail(strict=True, reason="src: the loop runs a KernelModel's kernels only, so a numpy method that overrides "
-                   "them is silently ignored by both executions (it used to be refused as 'disagrees')")
+@pytest.mark.xfail(
+    strict=True,
+    reason="src: the loop runs a KernelModel's kernels only, so a numpy method that overrides "
+    "them is silently ignored by both executions (it used to be refused as 'disagrees')",
+)
 def test_method_that_disagrees_with_its_kernels_is_not_silently_ignored(wheels):
     sloped = quiet_case(model=SlopedWheeledRobot())
     try:
@@ -810,12 +880,9 @@ def test_method_that_disagrees_with_its_kernels_is_not_silently_ignored(wheels):
     assert np.abs(final_state(res) - final_state(flat)).max() > 1e-6  # the slope of gravity() must act
 
 
-@pytest.mark.xfail(strict=True, reason="src: simulate_compiled does not check t_final (nonholo.simulate does); "
-                   "t_final = -1 returns a 'success' with t = [0, -1]")
 def test_simulate_compiled_checks_the_horizon(wheels):
     with pytest.raises(InputError):
-        simulate_compiled(wheels, -1.0, solver=TIGHT, sampling=None, record=RecordOptions(), force_sensor=None,
-                          progress=ProgressOptions())
+        simulate_compiled(wheels, -1.0, solver=TIGHT, sampling=None, record=RecordOptions(), force_sensor=None, progress=ProgressOptions())
 
 
 # ============================================================ the cache

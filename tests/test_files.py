@@ -38,16 +38,19 @@ def _siblings(path: Path) -> list[str]:
 
 
 # ------------------------------------------------------------ atomic writes
-@pytest.mark.parametrize("write", [
-    lambda p: files.atomic_write_text(p, "hello\n"),
-    lambda p: files.atomic_write_bytes(p, b"\x00\x01"),
-    lambda p: files.atomic_write_json(p, {"a": 1}),
-    lambda p: files.atomic_write(p, lambda tmp: Path(tmp).write_text("x")),
-])
+@pytest.mark.parametrize(
+    "write",
+    [
+        lambda p: files.atomic_write_text(p, "hello\n"),
+        lambda p: files.atomic_write_bytes(p, b"\x00\x01"),
+        lambda p: files.atomic_write_json(p, {"a": 1}),
+        lambda p: files.atomic_write(p, lambda tmp: Path(tmp).write_text("x")),
+    ],
+)
 def test_written_file_respects_the_umask(tmp_path, umask022, write):
     path = tmp_path / "out.dat"
     assert write(path) == path
-    assert _mode(path) == 0o644   # mkstemp would leave 0o600
+    assert _mode(path) == 0o644  # mkstemp would leave 0o600
     assert _siblings(path) == []
 
 
@@ -61,7 +64,7 @@ def test_umask_077_gives_a_private_file(tmp_path):
 
 
 def test_rerun_replaces_the_file(tmp_path):
-    path = tmp_path / "sub" / "a.txt"   # the folder is created
+    path = tmp_path / "sub" / "a.txt"  # the folder is created
     files.atomic_write_text(path, "first")
     files.atomic_write_text(path, "second")
     assert path.read_text() == "second"
@@ -83,7 +86,7 @@ def test_failed_writer_keeps_the_old_file_and_leaves_no_temporary(tmp_path, exc)
         files.atomic_write(path, writer)
     assert path.read_text() == "old"
     assert _siblings(path) == []
-    assert seen and Path(seen[0]).parent == tmp_path and seen[0].endswith(".png")   # same folder, same suffix
+    assert seen and Path(seen[0]).parent == tmp_path and seen[0].endswith(".png")  # same folder, same suffix
 
 
 def test_json_writes_nan_and_inf_as_null(tmp_path):
@@ -111,16 +114,39 @@ class Point:
 
 def test_to_jsonable_converts_every_documented_type():
     obj = {
-        "i": np.int64(3), "f": np.float64(0.25), "b": np.bool_(True), "arr": np.arange(4).reshape(2, 2),
-        "t": (1, (2, 3)), "p": Path("/a/b"), "e": Colour.RED, "lvl": Level.HIGH, "dc": Point(np.float32(1.5), ("u",)),
-        "s": {3, 1, 2}, "z": 1 + 2j, "none": None, Colour.RED: 1, 2: "two",
+        "i": np.int64(3),
+        "f": np.float64(0.25),
+        "b": np.bool_(True),
+        "arr": np.arange(4).reshape(2, 2),
+        "t": (1, (2, 3)),
+        "p": Path("/a/b"),
+        "e": Colour.RED,
+        "lvl": Level.HIGH,
+        "dc": Point(np.float32(1.5), ("u",)),
+        "s": {3, 1, 2},
+        "z": 1 + 2j,
+        "none": None,
+        Colour.RED: 1,
+        2: "two",
         "nan_array": np.array([np.nan, 1.0, np.inf]),
     }
     out = files.to_jsonable(obj)
     assert out == {
-        "i": 3, "f": 0.25, "b": True, "arr": [[0, 1], [2, 3]], "t": [1, [2, 3]], "p": "/a/b", "e": "red", "lvl": 3,
-        "dc": {"x": 1.5, "tags": ["u"]}, "s": [1, 2, 3], "z": {"real": 1.0, "imag": 2.0}, "none": None,
-        "red": 1, "2": "two", "nan_array": [None, 1.0, None],
+        "i": 3,
+        "f": 0.25,
+        "b": True,
+        "arr": [[0, 1], [2, 3]],
+        "t": [1, [2, 3]],
+        "p": "/a/b",
+        "e": "red",
+        "lvl": 3,
+        "dc": {"x": 1.5, "tags": ["u"]},
+        "s": [1, 2, 3],
+        "z": {"real": 1.0, "imag": 2.0},
+        "none": None,
+        "red": 1,
+        "2": "two",
+        "nan_array": [None, 1.0, None],
     }
     assert type(out["i"]) is int and type(out["b"]) is bool and type(out["f"]) is float
     assert json.loads(files.dumps_json(obj)) == out
@@ -145,7 +171,7 @@ def test_cache_dir_is_created_private(tmp_path, monkeypatch, umask022):
     assert path == tmp_path / "new" / "deeper" / "kernels" and path.is_dir()
     for d in (tmp_path / "new", tmp_path / "new" / "deeper", path):
         assert _mode(d) == 0o700
-    assert _mode(tmp_path) == before           # an existing folder is left alone
+    assert _mode(tmp_path) == before  # an existing folder is left alone
     assert files.cache_dir("kernels") == path  # a second call reuses it
 
 
@@ -274,7 +300,7 @@ def test_kernel_cache_regenerates_an_unsafe_file(tmp_path, monkeypatch, umask022
     path = tmp_path / "tests" / f"{key}.py"
     path.parent.mkdir()
     path.write_text(f"KEY = {key!r}\nMETADATA = '{{}}'\nGOOD = False\n")
-    os.chmod(path, 0o666)      # planted by someone else: must not be executed
+    os.chmod(path, 0o666)  # planted by someone else: must not be executed
     builds = []
 
     def build():
@@ -287,7 +313,7 @@ def test_kernel_cache_regenerates_an_unsafe_file(tmp_path, monkeypatch, umask022
         assert mod.GOOD is True and builds == [1]
         assert _mode(path) == 0o644 and path.read_text() == source
         codegen.clear_memory_cache()
-        assert codegen.load_kernels("tests", key, build).GOOD is True and builds == [1]   # disk hit
+        assert codegen.load_kernels("tests", key, build).GOOD is True and builds == [1]  # disk hit
     finally:
         codegen.clear_memory_cache()
         sys.modules.pop(f"nonholo_generated_{key[:24]}", None)

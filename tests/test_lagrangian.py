@@ -21,10 +21,10 @@ from nonholo.transforms import SymbolicChainedTransform, UnicycleChainedTransfor
 
 #: Tolerances of this file (absolute).
 TOL = {
-    "match": 1e-12,     # generated vs hand-written kernels
+    "match": 1e-12,  # generated vs hand-written kernels
     "identity": 1e-12,  # algebraic identities (J R = 0, regressor)
-    "fd": 1e-7,         # central differences, step 1e-6, on O(1) quantities
-    "track": 2e-2,      # m, final position error on the paper circle at 20 s
+    "fd": 1e-7,  # central differences, step 1e-6, on O(1) quantities
+    "track": 2e-2,  # m, final position error on the paper circle at 20 s
 }
 
 x, y, th, dx, dy, dth = sp.symbols("x y theta dx dy dtheta")
@@ -37,8 +37,15 @@ VALUES = {m: 0.5, I0: 0.5, r: 0.05, L: 0.2}
 
 
 def robot(**kw):
-    args = dict(q=[x, y, th], dq=[dx, dy, dth], kinetic_energy=T_ROBOT, constraints=J_ROBOT, input_matrix=B_ROBOT,
-                parameters=VALUES, unknown=[m, I0])
+    args = dict(
+        q=[x, y, th],
+        dq=[dx, dy, dth],
+        kinetic_energy=T_ROBOT,
+        constraints=J_ROBOT,
+        input_matrix=B_ROBOT,
+        parameters=VALUES,
+        unknown=[m, I0],
+    )
     args.update(kw)
     return from_lagrangian(**args)
 
@@ -56,8 +63,13 @@ def test_symbolic_paper_robot_matches_hand_written(s):
     s = np.array(s)
     q, dq, a, b = s[:3], s[3:6], s[6:9], s[9:]
     for name, args in (
-        ("mass_matrix", (q,)), ("coriolis_matrix", (q, dq)), ("gravity", (q,)), ("input_matrix", (q,)),
-        ("constraint_matrix", (q,)), ("constraint_drift", (q, dq)), ("regressor", (q, dq, a, b)),
+        ("mass_matrix", (q,)),
+        ("coriolis_matrix", (q, dq)),
+        ("gravity", (q,)),
+        ("input_matrix", (q,)),
+        ("constraint_matrix", (q,)),
+        ("constraint_drift", (q, dq)),
+        ("regressor", (q, dq, a, b)),
     ):
         assert_allclose(getattr(SYMBOLIC, name)(*args), getattr(HAND, name)(*args), rtol=0, atol=TOL["match"], err_msg=name)
     # R up to a change of column basis: J R = 0 and the same span
@@ -182,9 +194,11 @@ def test_check_chained_form_fails_for_a_wrong_transform():
     xs, ys, ths, phs, ell = sp.symbols("x y theta phi ell")
     good = nonholo.transforms.car_chained_transform(0.5)
     wrong_state = SymbolicChainedTransform(  # x2 = tan φ / ℓ: the cos³θ is missing
-        [xs, ys, ths, phs], [xs, sp.tan(phs) / ell, sp.tan(ths), ys],
+        [xs, ys, ths, phs],
+        [xs, sp.tan(phs) / ell, sp.tan(ths), ys],
         velocity_matrix=_car_R2(ths, phs, ell),
-        parameters={ell: 0.5}, name="wrong",
+        parameters={ell: 0.5},
+        name="wrong",
     )
     res = check_chained_form(wrong_state, CAR)
     assert not res.ok
@@ -193,8 +207,11 @@ def test_check_chained_form_fails_for_a_wrong_transform():
     bad_R2 = _car_R2(ths, phs, ell)
     bad_R2[2, 0] = 2 * bad_R2[2, 0]
     res = check_chained_form(
-        SymbolicChainedTransform([xs, ys, ths, phs], [xs, sp.tan(phs) / (ell * sp.cos(ths) ** 3), sp.tan(ths), ys],
-                                 velocity_matrix=bad_R2, parameters={ell: 0.5}), CAR)
+        SymbolicChainedTransform(
+            [xs, ys, ths, phs], [xs, sp.tan(phs) / (ell * sp.cos(ths) ** 3), sp.tan(ths), ys], velocity_matrix=bad_R2, parameters={ell: 0.5}
+        ),
+        CAR,
+    )
     assert not res.ok and res.constraint_error > 1e-2 and "J R2" in res.message
     # singular points are found and reported: the car's R2 is singular at |θ| = π/2
     res = check_chained_form(good, CAR, samples=20, box=np.array([[-1, 1], [-1, 1], [1.5707963, 1.5707964], [-1, 1]]))
@@ -203,8 +220,9 @@ def test_check_chained_form_fails_for_a_wrong_transform():
 
 def _car_R2(th_, ph_, ell):
     s, c = sp.sin(th_), sp.cos(th_)
-    return sp.Matrix([[1, 0], [s / c, 0], [sp.tan(ph_) / (ell * c), 0],
-                      [-3 * s * sp.sin(ph_) ** 2 / (ell * c**2), ell * c**3 * sp.cos(ph_) ** 2]])
+    return sp.Matrix(
+        [[1, 0], [s / c, 0], [sp.tan(ph_) / (ell * c), 0], [-3 * s * sp.sin(ph_) ** 2 / (ell * c**2), ell * c**3 * sp.cos(ph_) ** 2]]
+    )
 
 
 def test_symbolic_transform_from_null_space_with_newton_inverse():
@@ -241,7 +259,7 @@ def test_lmi_for_n4_n5_and_conservativeness_with_n():
 
 # ----------------------------------------- an off-axle centre of mass, paper case
 def test_off_axle_robot_tracks_the_paper_circle():
-    model = offset_wheeled_robot(m=0.5, d=0.1, I_c=0.495)   # β = (m, m d, I_c + m d²) = (0.5, 0.05, 0.5)
+    model = offset_wheeled_robot(m=0.5, d=0.1, I_c=0.495)  # β = (m, m d, I_c + m d²) = (0.5, 0.05, 0.5)
     assert_allclose(model.parameter_vector(), [0.5, 0.05, 0.5], atol=1e-15)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
@@ -250,7 +268,7 @@ def test_off_axle_robot_tracks_the_paper_circle():
     res = nonholo.simulate(case, t_final=20.0)
     assert res.success, res.message
     metrics = res.metrics()
-    assert metrics["final_position_error"] < TOL["track"]   # measured 1.2e-3 m
+    assert metrics["final_position_error"] < TOL["track"]  # measured 1.2e-3 m
     assert np.diff(res.V).max() <= 1e-9 * res.V[0]
     assert metrics["max_constraint_residual"] < 1e-6
 
@@ -283,7 +301,7 @@ def test_rejects_dynamics_not_linear_in_the_unknowns(T, match):
 
 def test_rejects_singular_mass_matrix_missing_values_and_bad_symbols():
     with pytest.raises(InputError, match="not positive definite"):
-        robot(kinetic_energy=(m * dx**2 + I0 * dth**2) / 2)   # no kinetic energy along y
+        robot(kinetic_energy=(m * dx**2 + I0 * dth**2) / 2)  # no kinetic energy along y
     with pytest.raises(InputError, match=r"uses \['I0'\], which have no value"):
         robot(parameters={m: 0.5, r: 0.05, L: 0.2}, unknown=[m])
     with pytest.raises(InputError, match=r"unknown parameters \['k'\] are not in parameters"):
@@ -315,7 +333,7 @@ def test_input_checks_of_the_split_validators():
         robot(null_space=sp.Matrix([[1], [0], [0]]))
     k = sp.Symbol("k_free")
     with pytest.raises(InputError, match=r"kinetic_energy uses \['k_free'\].*; constraints depends on unknown parameters \['m'\]"):
-        robot(kinetic_energy=T_ROBOT + k * dx**2, constraints=J_ROBOT * m)   # every problem in one message
+        robot(kinetic_energy=T_ROBOT + k * dx**2, constraints=J_ROBOT * m)  # every problem in one message
 
 
 # ------------------------------------------------------------------ caching
@@ -323,22 +341,22 @@ def test_code_is_generated_once_and_cached(tmp_path, monkeypatch):
     from nonholo import codegen
 
     monkeypatch.setenv("NONHOLO_CACHE_DIR", str(tmp_path))
-    a_sym = sp.Symbol("a_cache_test")   # a structure no other test uses: a guaranteed miss
+    a_sym = sp.Symbol("a_cache_test")  # a structure no other test uses: a guaranteed miss
     kw = dict(kinetic_energy=T_ROBOT + a_sym * dth**2, parameters={**VALUES, a_sym: 0.1}, unknown=[m, I0, a_sym])
     first = robot(**kw)
     files = list((tmp_path / "lagrangian").glob("*.py"))
     assert len(files) == 1 and files[0].stem == first.key
     assert "import math" in files[0].read_text() and "import numpy" not in files[0].read_text()
-    assert not list((tmp_path / "lagrangian").glob(".*"))   # atomic write: no temporary left
+    assert not list((tmp_path / "lagrangian").glob(".*"))  # atomic write: no temporary left
 
     def no_derivation(*args, **kwargs):
         raise AssertionError("the symbolic derivation ran again")
 
     monkeypatch.setattr(lagrangian_module, "_derive", no_derivation)
-    second = robot(**kw)                        # in-process hit
+    second = robot(**kw)  # in-process hit
     assert type(second) is type(first) and second == first
     codegen.clear_memory_cache()
     lagrangian_module._CLASSES.clear()
-    third = robot(**kw)                         # disk hit: imports the file, derives nothing
+    third = robot(**kw)  # disk hit: imports the file, derives nothing
     assert_allclose(third.mass_matrix(np.ones(3)), first.mass_matrix(np.ones(3)), atol=0)
     assert third.symbolic.regressor.shape == (3, 3)

@@ -110,9 +110,8 @@ def _systems():
     out = []
     # lightly damped second-order resonance, zeta = 0.01, peak ~ 1/(2 zeta)
     wn, z = 2.0, 0.01
-    out.append((np.array([[0.0, 1.0], [-wn**2, -2 * z * wn]]), np.array([[0.0], [wn**2]]),
-                np.array([[1.0, 0.0]]), None))
-    for (n, m, p, with_d) in [(3, 1, 1, False), (4, 2, 3, True), (5, 3, 2, False), (6, 1, 2, True)]:
+    out.append((np.array([[0.0, 1.0], [-(wn**2), -2 * z * wn]]), np.array([[0.0], [wn**2]]), np.array([[1.0, 0.0]]), None))
+    for n, m, p, with_d in [(3, 1, 1, False), (4, 2, 3, True), (5, 3, 2, False), (6, 1, 2, True)]:
         A = rng.standard_normal((n, n))
         A -= (np.max(np.linalg.eigvals(A).real) + 0.2) * np.eye(n)
         B = rng.standard_normal((n, m))
@@ -139,7 +138,7 @@ def test_hinf_matches_python_control_grid(idx):
 
 def test_hinf_resonance_value():
     wn, z = 2.0, 0.01
-    A = np.array([[0.0, 1.0], [-wn**2, -2 * z * wn]])
+    A = np.array([[0.0, 1.0], [-(wn**2), -2 * z * wn]])
     g = hinf_norm(A, [[0.0], [wn**2]], [[1.0, 0.0]])
     exact = 1.0 / (2 * z * math.sqrt(1 - z**2))
     assert g == pytest.approx(exact, rel=1e-8)
@@ -239,7 +238,8 @@ def test_verify_gain_unstable_gain():
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
-    k1=st.floats(0.2, 8.0), k2=st.floats(0.2, 8.0),
+    k1=st.floats(0.2, 8.0),
+    k2=st.floats(0.2, 8.0),
 )
 def test_max_uncertainty_is_the_admissibility_threshold(k1, k2):
     # u2 = -k1 y2 - k2 y3 : A + BK = [[-k1, -k2], [1, 0]] is Hurwitz for k1, k2 > 0
@@ -329,8 +329,7 @@ def test_min_gain_is_default_moderate_and_deterministic(results_n3):
 
 def test_min_gain_solver_independent():
     a = synthesize_gain(N3, D1, T05)
-    b = synthesize_gain(N3, D1, T05, solver="SCS",
-                        solver_options=dict(eps_abs=1e-9, eps_rel=1e-9, max_iters=100000))
+    b = synthesize_gain(N3, D1, T05, solver="SCS", solver_options=dict(eps_abs=1e-9, eps_rel=1e-9, max_iters=100000))
     assert b.certificate.admissible
     assert b.gain_norm == pytest.approx(a.gain_norm, rel=0.03)
     np.testing.assert_allclose(b.K, a.K, rtol=0.03, atol=0.03)
@@ -347,8 +346,7 @@ def test_max_decay_beats_min_gain(results_n3):
     assert verify_gain(dec.K, N3, D1, T05, decay_rate=dec.decay_rate).admissible
     # maximal: a decay 0.01 beyond the returned alpha is not certifiable with ||K|| <= 10
     with pytest.raises(InfeasibleError):
-        synthesize_gain(N3, D1, T05, objective="max_decay", gain_bound=10.0,
-                        decay_rate=dec.decay_rate + 0.01)
+        synthesize_gain(N3, D1, T05, objective="max_decay", gain_bound=10.0, decay_rate=dec.decay_rate + 0.01)
 
 
 def test_max_decay_respects_gain_bound():
@@ -394,8 +392,7 @@ def test_max_feasible_uncertainty_decreases_with_n():
         assert res.gain_norm <= g * (1 + 1e-6)
         _assert_result_certified(res)
         with pytest.raises(InfeasibleError):
-            synthesize_gain(n, 1.0, min(1.05 * t, 0.999), objective="feasibility",
-                            gain_bound=g)
+            synthesize_gain(n, 1.0, min(1.05 * t, 0.999), objective="feasibility", gain_bound=g)
 
 
 def test_max_feasible_uncertainty_without_gain_bound():
@@ -518,6 +515,7 @@ def _exactly_negative_definite(M):
 
 def _exact_inequality18(A, E, F, P):
     """Left side of (18) at the float matrices A, E, F, P, in exact rationals."""
+
     def fr(M):
         return [[Fraction(float(x)) for x in row] for row in np.atleast_2d(M)]
 

@@ -12,8 +12,7 @@ constrained plant.
 >>> result.metrics()["final_position_error"]         # doctest: +SKIP
 """
 
-from .version import __version__
-
+from .backends import simulate
 from .cases import CAR_DEFAULTS, PAPER_DEFAULTS, PAPER_GAIN, car_case, paper_case
 from .controllers import CascadedAdaptiveController, ControlEvaluation, ControllerGains, RealTimeController
 from .errors import (
@@ -28,18 +27,15 @@ from .errors import (
     SimulationError,
     SynthesisError,
 )
-from .models import FullyActuatedWheeledRobot, MechanicalModel, WheeledRobot, WheeledRobotParameters
-from .models import LagrangianModel, from_lagrangian
-from .reference import CircleReference, Reference, TrajectoryReference, check_assumption1
-from .reference import ChainedReference
+from .models import FullyActuatedWheeledRobot, LagrangianModel, MechanicalModel, WheeledRobot, WheeledRobotParameters, from_lagrangian
+from .reference import ChainedReference, CircleReference, Reference, TrajectoryReference, check_assumption1
 from .results import SimulationResult
-from .backends import simulate
 from .sensors import ForceSensor
 from .simulation import Case, InitialState, ProgressOptions, RecordOptions, SolverOptions, ZeroOrderHold
 from .status import RunStatus
 from .synthesis import synthesize_gain, verify_gain
-from .transforms import ChainedTransform, UnicycleChainedTransform
-from .transforms import ChainedFormCheck, SymbolicChainedTransform, check_chained_form
+from .transforms import ChainedFormCheck, ChainedTransform, SymbolicChainedTransform, UnicycleChainedTransform, check_chained_form
+from .version import __version__
 
 __all__ = [
     "__version__",

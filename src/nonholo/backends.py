@@ -13,7 +13,7 @@ from __future__ import annotations
 import warnings
 
 from .compiled.core import CompiledCase, compile_case, simulate_compiled
-from .errors import InputError, NonholoWarning
+from .errors import InputError, NonholoWarning, SimulationError
 from .loop.assemble import loop_structure, python_only_reasons
 from .reference.base import check_assumption1
 from .results.simulation_result import SimulationResult
@@ -22,7 +22,6 @@ from .simulation.case import Case
 from .simulation.executor import PythonExecutor
 from .simulation.options import ProgressOptions, RecordOptions, SolverOptions, ZeroOrderHold
 from .simulation.scipy_backend import finite_horizon, simulate_scipy
-from .errors import SimulationError
 
 __all__ = ["BACKENDS", "EXECUTIONS", "simulate", "executor_for"]
 
@@ -141,12 +140,14 @@ def simulate(
     if sampling is not None:
         _warn_sampled_force_loop(base)
     if backend == "compiled":
-        result = simulate_compiled(case, t_final, solver=solver, sampling=sampling, record=record,
-                                   force_sensor=force_sensor, progress=progress)
+        result = simulate_compiled(
+            case, t_final, solver=solver, sampling=sampling, record=record, force_sensor=force_sensor, progress=progress
+        )
     else:
         executor = case if isinstance(case, CompiledCase) and force_sensor is None else executor_for(base, force_sensor, execution)
-        result = simulate_scipy(base, executor, t_final, solver=solver, sampling=sampling, record=record,
-                                force_sensor=force_sensor, progress=progress)
+        result = simulate_scipy(
+            base, executor, t_final, solver=solver, sampling=sampling, record=record, force_sensor=force_sensor, progress=progress
+        )
     if on_failure == "raise" and not result.status.ok:
         raise SimulationError(f"simulation of {base.name!r} failed: {result.message}", result=result)
     return result

@@ -42,7 +42,14 @@ from .errors import InputError
 from .files import cache_dir, dumps_json, import_generated, write_once
 
 __all__ = [
-    "KernelSpec", "cache_dir", "canonical_key", "load_kernels", "generate_source", "metadata", "clear_memory_cache", "GENERATOR_VERSION",
+    "KernelSpec",
+    "cache_dir",
+    "canonical_key",
+    "load_kernels",
+    "generate_source",
+    "metadata",
+    "clear_memory_cache",
+    "GENERATOR_VERSION",
 ]
 
 #: Bumped whenever the generated source changes meaning; part of every key.

@@ -90,8 +90,7 @@ def check_shape(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.shape != tuple(shape):
         raise ShapeError(
-            f"{name} has shape {arr.shape}, expected {tuple(shape)}; "
-            f"pass an array of {int(np.prod(shape))} numbers shaped {tuple(shape)}"
+            f"{name} has shape {arr.shape}, expected {tuple(shape)}; pass an array of {int(np.prod(shape))} numbers shaped {tuple(shape)}"
         )
     return arr
 
@@ -101,8 +100,5 @@ def check_finite(name: str, value) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr)).tolist()
-        raise InputError(
-            f"{name} contains non-finite entries at index {bad}: {arr.tolist()}; "
-            "every entry must be a finite number"
-        )
+        raise InputError(f"{name} contains non-finite entries at index {bad}: {arr.tolist()}; every entry must be a finite number")
     return arr

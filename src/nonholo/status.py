@@ -20,20 +20,43 @@ class RunStatus(str, enum.Enum):
     """
 
     SUCCESS = ("success", 0, "integration reached t_final", "")
-    NONFINITE = ("nonfinite", 1, "the closed loop produced a non-finite value",
-                 "check the gains and initial state; a singular transform or a diverging estimate gives inf/NaN")
-    STEP_TOO_SMALL = ("step_too_small", 2, "the required step size fell below the spacing of floating-point numbers",
-                      "the closed loop is stiff or discontinuous here: loosen rtol/atol or use a sampled controller")
-    TOO_MANY_STEPS = ("too_many_steps", 3, "the integrator exceeded max_steps",
-                      "raise SolverOptions.max_steps or loosen the tolerances")
-    DIVERGED = ("diverged", 4, "the state exceeded the divergence bound",
-                "the loop is unstable for these gains or conditions; lower the gains or raise RecordOptions.divergence_bound")
-    CONTROLLER_FAILED = ("controller_failed", 5, "the controller could not evaluate its law",
-                         "the measured state is not finite or the update times do not increase")
-    SOLVER_FAILED = ("solver_failed", 6, "the scipy integrator stopped",
-                     "see the solver's message; try another method or looser tolerances")
-    SINGULAR = ("singular", 7, "a linear system of the loop was singular",
-                "the chained transform or the mass matrix is singular here (Assumption 3)")
+    NONFINITE = (
+        "nonfinite",
+        1,
+        "the closed loop produced a non-finite value",
+        "check the gains and initial state; a singular transform or a diverging estimate gives inf/NaN",
+    )
+    STEP_TOO_SMALL = (
+        "step_too_small",
+        2,
+        "the required step size fell below the spacing of floating-point numbers",
+        "the closed loop is stiff or discontinuous here: loosen rtol/atol or use a sampled controller",
+    )
+    TOO_MANY_STEPS = ("too_many_steps", 3, "the integrator exceeded max_steps", "raise SolverOptions.max_steps or loosen the tolerances")
+    DIVERGED = (
+        "diverged",
+        4,
+        "the state exceeded the divergence bound",
+        "the loop is unstable for these gains or conditions; lower the gains or raise RecordOptions.divergence_bound",
+    )
+    CONTROLLER_FAILED = (
+        "controller_failed",
+        5,
+        "the controller could not evaluate its law",
+        "the measured state is not finite or the update times do not increase",
+    )
+    SOLVER_FAILED = (
+        "solver_failed",
+        6,
+        "the scipy integrator stopped",
+        "see the solver's message; try another method or looser tolerances",
+    )
+    SINGULAR = (
+        "singular",
+        7,
+        "a linear system of the loop was singular",
+        "the chained transform or the mass matrix is singular here (Assumption 3)",
+    )
     INTERRUPTED = ("interrupted", 8, "the run was interrupted", "rerun; finished work was kept")
 
     def __new__(cls, value: str, code: int, summary: str, fix: str):
@@ -48,7 +71,7 @@ class RunStatus(str, enum.Enum):
         return self.value
 
     @classmethod
-    def from_code(cls, code: int) -> "RunStatus":
+    def from_code(cls, code: int) -> RunStatus:
         """The member with integer ``code``."""
         for member in cls:
             if member.code == int(code):

@@ -51,7 +51,9 @@ def resolve_gain(gain, n: int, assumption, objective: str, named: dict | None = 
         if gain == "lmi":
             return synthesize_gain(n, assumption.D, assumption.T, objective=objective), f"LMI (19), objective {objective}"
         if gain not in named:
-            raise InputError(f"gain={gain!r}; expected 'lmi', {', '.join(repr(k) for k in named)}{' or ' if named else ''}an array K of shape ({n - 1},)")
+            raise InputError(
+                f"gain={gain!r}; expected 'lmi', {', '.join(repr(k) for k in named)}{' or ' if named else ''}an array K of shape ({n - 1},)"
+            )
         gain, source = named[gain]
     else:
         source = "user"

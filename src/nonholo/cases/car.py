@@ -38,23 +38,23 @@ CAR_ESTIMATE_SCALE = (1.4, 0.6, 1.3, 0.8)
 
 #: Every override :func:`car_case` accepts, with its default (SI units).
 CAR_DEFAULTS: dict = {
-    **CAR_PARAMETERS,                 # m (kg), a (m), I_c (kg·m²), I_phi (kg·m²), ell (m)
+    **CAR_PARAMETERS,  # m (kg), a (m), I_c (kg·m²), I_phi (kg·m²), ell (m)
     "model": None,
     "path": "sine",
-    "speed": 1.0,                     # V = u1d = ẋ_d, m/s
-    "amplitude": 0.5,                 # sine: m
-    "wavenumber": 0.5,                # sine: rad/m
-    "lane_width": 1.0,                # lane change: m
-    "lane_length": 1.5,               # lane change: steepness length, m
-    "lane_position": 8.0,             # lane change: centre, m
-    "lateral_offset": 0.3,            # initial error along y, m
-    "q0": None,                       # default: reference pose + lateral_offset
+    "speed": 1.0,  # V = u1d = ẋ_d, m/s
+    "amplitude": 0.5,  # sine: m
+    "wavenumber": 0.5,  # sine: rad/m
+    "lane_width": 1.0,  # lane change: m
+    "lane_length": 1.5,  # lane change: steepness length, m
+    "lane_position": 8.0,  # lane change: centre, m
+    "lateral_offset": 0.3,  # initial error along y, m
+    "q0": None,  # default: reference pose + lateral_offset
     "dq0": (0.0, 0.0, 0.0, 0.0),
-    "initial_estimates": None,        # default: CAR_ESTIMATE_SCALE · β
+    "initial_estimates": None,  # default: CAR_ESTIMATE_SCALE · β
     "k1": 1.0,
     "gain": "lmi",
     "objective": "min_gain",
-    "T": None,                        # Assumption 1: default T = |V|/2
+    "T": None,  # Assumption 1: default T = |V|/2
     "damping": (5.0, 5.0, 0.5, 0.05),  # K_e: ξ damping ≈ K_e/inertia per coordinate
     "adaptation": 1.0,
     "interconnection": True,
@@ -96,8 +96,9 @@ def car_case(**overrides) -> Case:
     if o["path"] == "sine":
         reference = ChainedReference.sine(transform, amplitude=o["amplitude"], wavenumber=o["wavenumber"], speed=o["speed"])
     else:
-        reference = ChainedReference.lane_change(transform, width=o["lane_width"], length=o["lane_length"],
-                                                 position=o["lane_position"], speed=o["speed"])
+        reference = ChainedReference.lane_change(
+            transform, width=o["lane_width"], length=o["lane_length"], position=o["lane_position"], speed=o["speed"]
+        )
     t_final = float(o["t_final"])
     check_reference_constraint(reference, plant, t_final, samples=201, hint="; is the model's wheelbase the case's ell?")
     T = o["T"] if o["T"] is not None else 0.5 * abs(o["speed"])
@@ -106,8 +107,16 @@ def car_case(**overrides) -> Case:
 
     synthesis, gain_source = resolve_gain(o["gain"], n, assumption, o["objective"])
     gains = ControllerGains.build(
-        k1=o["k1"], K=synthesis.K, P=synthesis.P, damping=o["damping"], adaptation=o["adaptation"], force_gain=0.0,
-        n=n, p=plant.p, m=plant.m, interconnection=o["interconnection"],
+        k1=o["k1"],
+        K=synthesis.K,
+        P=synthesis.P,
+        damping=o["damping"],
+        adaptation=o["adaptation"],
+        force_gain=0.0,
+        n=n,
+        p=plant.p,
+        m=plant.m,
+        interconnection=o["interconnection"],
     )
     beta = plant.parameter_vector()
     if o["initial_estimates"] is None:
@@ -136,5 +145,13 @@ def car_case(**overrides) -> Case:
         "plant_parameters": dataclasses.asdict(plant.params) if dataclasses.is_dataclass(plant.params) else repr(plant.params),
         "initial_estimates": beta0.tolist(),
     }
-    return Case(name="car", plant=plant, controller=controller, initial=initial, synthesis=synthesis,
-                assumption=assumption, t_final=t_final, info=info)
+    return Case(
+        name="car",
+        plant=plant,
+        controller=controller,
+        initial=initial,
+        synthesis=synthesis,
+        assumption=assumption,
+        t_final=t_final,
+        info=info,
+    )

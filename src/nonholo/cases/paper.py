@@ -14,12 +14,12 @@ import warnings
 
 import numpy as np
 
-from ..synthesis.error_system import PAPER_GAIN
 from ..controllers.cascaded import CascadedAdaptiveController, ControllerGains
 from ..errors import InputError
 from ..models.wheeled import FullyActuatedWheeledRobot, WheeledRobot, WheeledRobotParameters
 from ..reference.base import CircleReference, check_assumption1
 from ..simulation.case import Case, InitialState
+from ..synthesis.error_system import PAPER_GAIN
 from ..transforms.unicycle import UnicycleChainedTransform
 from ._common import check_plant, check_reference_constraint, merge_options, resolve_gain
 
@@ -111,14 +111,27 @@ def paper_case(**overrides) -> Case:
     K, P = synthesis.K, synthesis.P
 
     gains = ControllerGains.build(
-        k1=o["k1"], K=K, P=P, damping=o["damping"], adaptation=o["adaptation"], force_gain=o["force_gain"],
-        n=n, p=plant.p, m=plant.m, interconnection=o["interconnection"],
+        k1=o["k1"],
+        K=K,
+        P=P,
+        damping=o["damping"],
+        adaptation=o["adaptation"],
+        force_gain=o["force_gain"],
+        n=n,
+        p=plant.p,
+        m=plant.m,
+        interconnection=o["interconnection"],
     )
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         controller = CascadedAdaptiveController(
-            plant, transform, reference, gains, o["initial_estimates"],
-            force_reference=o["lambda_desired"], force_feedforward=o["force_feedforward"],
+            plant,
+            transform,
+            reference,
+            gains,
+            o["initial_estimates"],
+            force_reference=o["lambda_desired"],
+            force_feedforward=o["force_feedforward"],
         )
     for w in caught:  # re-emit at the caller of paper_case
         warnings.warn(w.message, w.category, stacklevel=2)
@@ -130,4 +143,13 @@ def paper_case(**overrides) -> Case:
         "model": plant.name,
         "plant_parameters": dataclasses.asdict(plant.params) if dataclasses.is_dataclass(plant.params) else repr(plant.params),
     }
-    return Case(name="paper", plant=plant, controller=controller, initial=initial, synthesis=synthesis, assumption=assumption, t_final=t_final, info=info)
+    return Case(
+        name="paper",
+        plant=plant,
+        controller=controller,
+        initial=initial,
+        synthesis=synthesis,
+        assumption=assumption,
+        t_final=t_final,
+        info=info,
+    )

@@ -29,7 +29,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force-gain", type=float, default=None, help="force feedback gain K_lambda (default 0.36)")
     p.add_argument("--rtol", type=float, default=1e-8, help="relative tolerance of the integrator")
     p.add_argument("--atol", type=float, default=1e-10, help="absolute tolerance of the integrator")
-    p.add_argument("--backend", default="scipy", choices=["scipy", "compiled"], help="simulation backend (compiled: numba, cached after the first run)")
+    p.add_argument(
+        "--backend", default="scipy", choices=["scipy", "compiled"], help="simulation backend (compiled: numba, cached after the first run)"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     c = sub.add_parser("car", help="simulate the car-like robot (4-D chained form) into an output folder")
@@ -87,15 +89,25 @@ def _cmd_paper(args) -> int:
             return 2
     if args.force_gain is not None:
         overrides["force_gain"] = args.force_gain
-    return _run_case_report("paper", lambda: reproduce_paper(
-        args.out, t_final=args.t_final, solver=SolverOptions(rtol=args.rtol, atol=args.atol),
-        progress=None if args.quiet else _progress, backend=args.backend, **overrides))
+    return _run_case_report(
+        "paper",
+        lambda: reproduce_paper(
+            args.out,
+            t_final=args.t_final,
+            solver=SolverOptions(rtol=args.rtol, atol=args.atol),
+            progress=None if args.quiet else _progress,
+            backend=args.backend,
+            **overrides,
+        ),
+    )
 
 
 def _cmd_car(args) -> int:
     from ..studies.car import run_car
 
-    return _run_case_report("car", lambda: run_car(args.out, t_final=args.t_final, path=args.path, progress=None if args.quiet else _progress))
+    return _run_case_report(
+        "car", lambda: run_car(args.out, t_final=args.t_final, path=args.path, progress=None if args.quiet else _progress)
+    )
 
 
 def _run_case_report(command: str, run) -> int:
@@ -132,8 +144,14 @@ def _cmd_study(args) -> int:
     sys.stderr.write(f"  compiling (first use only) and running {args.runs} simulations...\n")
     try:
         report = robustness_study(
-            args.out, n_runs=args.runs, seed=args.seed, q0_std=q0_std, parameter_std=args.parameter_std,
-            estimate_std=args.estimate_std, t_final=args.t_final, solver=SolverOptions(rtol=args.rtol, atol=args.atol),
+            args.out,
+            n_runs=args.runs,
+            seed=args.seed,
+            q0_std=q0_std,
+            parameter_std=args.parameter_std,
+            estimate_std=args.estimate_std,
+            t_final=args.t_final,
+            solver=SolverOptions(rtol=args.rtol, atol=args.atol),
         )
     except NonholoError as exc:
         sys.stderr.write(f"nonholo study: error: {exc}\n")

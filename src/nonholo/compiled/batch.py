@@ -11,8 +11,8 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from ..errors import InputError, ShapeError
 from ..controllers.cascaded import ControllerGains
+from ..errors import InputError, ShapeError
 from ..results.simulation_result import SETTLING_THRESHOLD
 from ..simulation.executor import RESULT_INDEX
 from ..simulation.options import RecordOptions, SolverOptions
@@ -26,8 +26,15 @@ _RES = RESULT_INDEX
 
 #: Scalar per-run metrics of a batch, in the order of :meth:`BatchResult.to_pandas`.
 SCALAR_METRICS = (
-    "final_position_error", "final_heading_error", "final_chained_error", "peak_torque", "settling_time",
-    "t_end", "nfev", "steps", "rejected",
+    "final_position_error",
+    "final_heading_error",
+    "final_chained_error",
+    "peak_torque",
+    "settling_time",
+    "t_end",
+    "nfev",
+    "steps",
+    "rejected",
 )
 
 
@@ -105,7 +112,6 @@ class BatchResult:
         out: dict = {"n_runs": self.n_runs, "n_failed": self.n_failed}
         fails: dict = {}
         for code in np.unique(self.status[~ok]):
-
             fails[RunStatus.from_code(int(code)).value] = int(np.count_nonzero(self.status == code))
         out["failures"] = fails
         for name in SCALAR_METRICS:
@@ -119,8 +125,7 @@ class BatchResult:
         est = np.asarray(self.metrics["estimates"])[ok]
         for j, nm in enumerate(self.names.get("beta", [f"beta{j}" for j in range(est.shape[1] if est.ndim == 2 else 0)])):
             v = est[:, j]
-            out[f"estimate_{nm}"] = {**{f"p{p:g}": _percentile(v, p) for p in percentiles},
-                                     "mean": float(v.mean()) if v.size else math.nan}
+            out[f"estimate_{nm}"] = {**{f"p{p:g}": _percentile(v, p) for p in percentiles}, "mean": float(v.mean()) if v.size else math.nan}
         out["wall_time_s"] = self.stats.get("wall_time_s")
         out["runs_per_s"] = self.stats.get("runs_per_s")
         return out
@@ -191,8 +196,14 @@ def apply_gains(cc: CompiledCase, CFG: np.ndarray, gains: dict, n_runs: int) -> 
     base = cc.case.controller.gains
     st = cc.structure
     lay = cc.layout
-    defaults = {"k1": base.k1, "K": base.K, "P": base.P, "damping": base.damping, "adaptation": base.adaptation,
-                "force_gain": base.force_gain}
+    defaults = {
+        "k1": base.k1,
+        "K": base.K,
+        "P": base.P,
+        "damping": base.damping,
+        "adaptation": base.adaptation,
+        "force_gain": base.force_gain,
+    }
     for i in range(n_runs):
         values = {**defaults, **{k: _gain_of_run(k, v, i, n_runs) for k, v in gains.items()}}
         try:
@@ -364,14 +375,30 @@ def run_batch(
     fn = cc.function(f"batch_{method}")
     with _threads(threads) as n_threads:
         t0 = time.perf_counter()
-        fn(t_final, Z0, CFG, float(solver.rtol), float(solver.atol), float(solver.max_step), 0.0, int(max_steps),
-           float(record.divergence_bound), SETTLING_THRESHOLD, rec_t, REC, met_t, RES, ZF)
+        fn(
+            t_final,
+            Z0,
+            CFG,
+            float(solver.rtol),
+            float(solver.atol),
+            float(solver.max_step),
+            0.0,
+            int(max_steps),
+            float(record.divergence_bound),
+            SETTLING_THRESHOLD,
+            rec_t,
+            REC,
+            met_t,
+            RES,
+            ZF,
+        )
         wall = time.perf_counter() - t0
     status = RES[:, _RES["status"]].astype(np.int64)
     ok = status == RunStatus.SUCCESS.code
     t_end = RES[:, _RES["t_end"]]
-    messages = tuple(RunStatus.from_code(int(c)).describe(float(t)) if c else RunStatus.SUCCESS.summary
-                     for c, t in zip(status, t_end, strict=True))
+    messages = tuple(
+        RunStatus.from_code(int(c)).describe(float(t)) if c else RunStatus.SUCCESS.summary for c, t in zip(status, t_end, strict=True)
+    )
     nanif = lambda a: np.where(ok, a, np.nan)
     metrics = {
         "final_position_error": nanif(RES[:, _RES["final_position"]]),
@@ -390,15 +417,29 @@ def run_batch(
     if keep_trajectories:
         traj = {"t": rec_t, "q": REC[:, :, :n], "dq": REC[:, :, n : 2 * n], "beta_hat": REC[:, :, 2 * n :]}
     stats = {
-        "backend": "compiled", "method": method, "rtol": solver.rtol, "atol": solver.atol, "t_final": t_final,
-        "threads": n_threads, "wall_time_s": wall, "runs_per_s": N / wall if wall > 0 else math.inf,
-        "nfev_total": int(metrics["nfev"].sum()), "metrics_on": metrics_on, "max_steps": int(max_steps),
+        "backend": "compiled",
+        "method": method,
+        "rtol": solver.rtol,
+        "atol": solver.atol,
+        "t_final": t_final,
+        "threads": n_threads,
+        "wall_time_s": wall,
+        "runs_per_s": N / wall if wall > 0 else math.inf,
+        "nfev_total": int(metrics["nfev"].sum()),
+        "metrics_on": metrics_on,
+        "max_steps": int(max_steps),
         "compiled_core": cc.core.key,
     }
     plant = case.plant
     return BatchResult(
-        metrics=metrics, status=status, messages=messages, final_state=ZF, inputs={"initial_state": Z0, "cfg": CFG},
-        trajectories=traj, stats=stats, names={"q": plant.coordinate_names, "beta": plant.parameter_names},
+        metrics=metrics,
+        status=status,
+        messages=messages,
+        final_state=ZF,
+        inputs={"initial_state": Z0, "cfg": CFG},
+        trajectories=traj,
+        stats=stats,
+        names={"q": plant.coordinate_names, "beta": plant.parameter_names},
     )
 
 

@@ -35,7 +35,6 @@ import importlib
 import json
 import logging
 import marshal
-import math
 import os
 import sys
 import threading
@@ -47,15 +46,24 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, NonholoWarning
-from ..files import UnsafeFileError, cache_dir as package_cache_dir, import_generated, write_once
+from ..files import UnsafeFileError, import_generated, write_once
+from ..files import cache_dir as package_cache_dir
 from ..loop import closed_loop, integrate, plant, realtime, stack
 from ..loop.assemble import python_only_reasons
 from ..loop.markers import PARALLEL, emit_kind
 from ..loop.structure import LoopStructure, erk_constants, loop_constants, python_kernel
 from . import inline, intrinsics
 
-__all__ = ["GENERATOR_VERSION", "METHODS", "CompilationCacheWarning", "LoadedCore", "cache_dir", "generate_source",
-           "load_core", "structure_key"]
+__all__ = [
+    "GENERATOR_VERSION",
+    "METHODS",
+    "CompilationCacheWarning",
+    "LoadedCore",
+    "cache_dir",
+    "generate_source",
+    "load_core",
+    "structure_key",
+]
 
 LOG = logging.getLogger("nonholo.compiled")
 
@@ -73,17 +81,32 @@ METHODS = ("RK45", "DOP853", "RK23")
 
 #: The entry points of the compiled core, by generated name.
 ENTRIES = {
-    "rhs": closed_loop.rhs, "output_row": closed_loop.output_row, "outputs_many": closed_loop.outputs_many,
-    "rhs_many": closed_loop.rhs_many, "rhs_repeat": closed_loop.rhs_repeat, "plant_accel": plant.plant_accel,
-    "realtime_update": realtime.realtime_update, "control_law": realtime.control_law, "zoh": realtime.zoh,
+    "rhs": closed_loop.rhs,
+    "output_row": closed_loop.output_row,
+    "outputs_many": closed_loop.outputs_many,
+    "rhs_many": closed_loop.rhs_many,
+    "rhs_repeat": closed_loop.rhs_repeat,
+    "plant_accel": plant.plant_accel,
+    "realtime_update": realtime.realtime_update,
+    "control_law": realtime.control_law,
+    "zoh": realtime.zoh,
 }
 
 #: Entry points made once per integration method (``integrate_RK45``, ``batch_RK45``, …).
 METHOD_ENTRIES = {"integrate": integrate.integrate, "batch": integrate.integrate_many}
 
-_LOOP_MODULES = ("nonholo.loop.linalg", "nonholo.loop.law", "nonholo.loop.plant", "nonholo.loop.closed_loop",
-                 "nonholo.loop.realtime", "nonholo.loop.integrate", "nonholo.loop.metrics", "nonholo.loop.stack",
-                 "nonholo.loop.structure", "nonholo.loop.markers")
+_LOOP_MODULES = (
+    "nonholo.loop.linalg",
+    "nonholo.loop.law",
+    "nonholo.loop.plant",
+    "nonholo.loop.closed_loop",
+    "nonholo.loop.realtime",
+    "nonholo.loop.integrate",
+    "nonholo.loop.metrics",
+    "nonholo.loop.stack",
+    "nonholo.loop.structure",
+    "nonholo.loop.markers",
+)
 
 
 class CompilationCacheWarning(NonholoWarning):
@@ -100,10 +123,10 @@ def cache_dir() -> Path:
 class _Emit:
     """Everything one generated module contains besides the constants."""
 
-    defs: list = field(default_factory=list)       # (generated name, ast.FunctionDef, decorator source)
-    helpers: dict = field(default_factory=dict)    # generated name -> plain function (njit inline)
-    seen: dict = field(default_factory=dict)       # (id(fn), method) -> generated name
-    attrs: set = field(default_factory=set)        # binding attributes read (after renaming)
+    defs: list = field(default_factory=list)  # (generated name, ast.FunctionDef, decorator source)
+    helpers: dict = field(default_factory=dict)  # generated name -> plain function (njit inline)
+    seen: dict = field(default_factory=dict)  # (id(fn), method) -> generated name
+    attrs: set = field(default_factory=set)  # binding attributes read (after renaming)
 
 
 def _method_dependent(fn) -> bool:
@@ -139,8 +162,10 @@ def _resolve_global(fn, name: str, method, out: _Emit) -> str | None:
         if prev is not obj:
             raise InputError(f"two loop helpers are named {name!r}: {prev.__module__} and {obj.__module__}")
         return None
-    raise InputError(f"loop kernel {fn.__qualname__} uses {name!r} ({type(obj).__name__}); loop kernels may use math, "
-                     "np, stack_empty, loop helpers and other loop kernels only")
+    raise InputError(
+        f"loop kernel {fn.__qualname__} uses {name!r} ({type(obj).__name__}); loop kernels may use math, "
+        "np, stack_empty, loop helpers and other loop kernels only"
+    )
 
 
 def _collect(fn, method: str | None, out: _Emit, alias: str | None = None) -> str:
@@ -326,8 +351,6 @@ def _function_fingerprint(func, seen: set, depth: int = 0) -> list:
     return out
 
 
-
-
 def _loop_digest() -> str:
     h = hashlib.sha256()
     for modname in (*_LOOP_MODULES, inline.__name__, __name__, intrinsics.__name__):
@@ -342,10 +365,17 @@ def structure_key(st: LoopStructure) -> tuple[str, bool]:
     real = [(role, python_kernel(f)) for role, f in st.kernels if f is not None]
     persistent = all(import_path(f) is not None for _, f in real)
     payload = {
-        "generator": GENERATOR_VERSION, "loop": _loop_digest(), "numba": numba.__version__, "numpy": np.__version__,
-        "python": list(sys.version_info[:2]), "sizes": [st.n, st.m, st.r, st.p], "force_loop": st.force_loop,
-        "ref_chained": st.ref_chained, "lengths": [list(x) for x in st.lengths],
-        "kernels": [[role, _function_fingerprint(f, set())] for role, f in real], "fastmath": list(FASTMATH),
+        "generator": GENERATOR_VERSION,
+        "loop": _loop_digest(),
+        "numba": numba.__version__,
+        "numpy": np.__version__,
+        "python": list(sys.version_info[:2]),
+        "sizes": [st.n, st.m, st.r, st.p],
+        "force_loop": st.force_loop,
+        "ref_chained": st.ref_chained,
+        "lengths": [list(x) for x in st.lengths],
+        "kernels": [[role, _function_fingerprint(f, set())] for role, f in real],
+        "fastmath": list(FASTMATH),
     }
     key = hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:32]
     return key, persistent
@@ -393,7 +423,10 @@ def _load_from_disk(st: LoopStructure, key: str, modname: str):
     except (OSError, UnsafeFileError) as exc:
         warnings.warn(
             f"cannot use the compiled-core cache {path.parent} ({exc}); compiling in memory without the on-disk cache "
-            "(set NONHOLO_CACHE_DIR to a writable folder of your own)", CompilationCacheWarning, stacklevel=4)
+            "(set NONHOLO_CACHE_DIR to a writable folder of your own)",
+            CompilationCacheWarning,
+            stacklevel=4,
+        )
         return None
 
 
@@ -401,7 +434,10 @@ def _load_in_memory(st: LoopStructure, key: str, modname: str) -> types.ModuleTy
     warnings.warn(
         f"some kernels of {st.label} cannot be imported by name (defined in __main__, in a function, or a lambda), so "
         "the compiled core is built in memory and not cached on disk; move them to a module to make a second process "
-        "start fast", CompilationCacheWarning, stacklevel=4)
+        "start fast",
+        CompilationCacheWarning,
+        stacklevel=4,
+    )
     module = types.ModuleType(modname)
     module.__dict__["_KERNELS"] = {role: python_kernel(f) for role, f in st.kernels if f is not None}
     exec(compile(generate_source(st, key, False), f"<nonholo-compiled-{key}>", "exec"), module.__dict__)
@@ -418,8 +454,9 @@ def load_core(st: LoopStructure) -> LoadedCore:
     """
     reasons = python_only_reasons(st)
     if reasons:
-        raise InputError("the compiled backend cannot run this case: " + "; ".join(reasons)
-                         + "; use backend='scipy' with execution='python'")
+        raise InputError(
+            "the compiled backend cannot run this case: " + "; ".join(reasons) + "; use backend='scipy' with execution='python'"
+        )
     key, persistent = structure_key(st)
     with _LOAD_LOCK:
         hit = _LOADED.get(key)
@@ -427,8 +464,12 @@ def load_core(st: LoopStructure) -> LoadedCore:
             return hit
         modname = f"nonholo_core_{key}"
         if not (persistent and any((cache_dir() / "__pycache__").glob(f"{modname}*.nbi"))):
-            LOG.warning("compiling the closed loop of %s: first use of this model structure, about %d s on 2 cores "
-                        "(cached in %s afterwards)", st.label, COLD_COMPILE_ESTIMATE_S, cache_dir())
+            LOG.warning(
+                "compiling the closed loop of %s: first use of this model structure, about %d s on 2 cores (cached in %s afterwards)",
+                st.label,
+                COLD_COMPILE_ESTIMATE_S,
+                cache_dir(),
+            )
         loaded = _load_from_disk(st, key, modname) if persistent else None
         if loaded is None:
             module, path, persistent = _load_in_memory(st, key, modname), None, False

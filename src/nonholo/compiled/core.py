@@ -27,7 +27,7 @@ from ..simulation.case import Case
 from ..simulation.executor import RESULT_INDEX, split_records
 from ..simulation.options import ProgressOptions, RecordOptions, SolverOptions, ZeroOrderHold
 from ..simulation.records import build_result
-from ..simulation.scipy_backend import record_grid, run_sampled
+from ..simulation.scipy_backend import finite_horizon, record_grid, run_sampled
 from ..status import RunStatus
 from .codegen import METHODS, LoadedCore, load_core
 
@@ -177,8 +177,22 @@ class CompiledCase:
 
     def zoh(self, n_steps, h, substeps, rec_every, bound, z0, rec_t, rec_z, rec_tau, rec_lamc, res) -> int:
         """The compiled sampled-data loop (see :func:`nonholo.loop.realtime.zoh`)."""
-        return int(self.core.module.zoh(int(n_steps), float(h), int(substeps), int(rec_every), float(bound), arg(z0),
-                                        self._cfg_arg, rec_t, rec_z, rec_tau, rec_lamc, res))
+        return int(
+            self.core.module.zoh(
+                int(n_steps),
+                float(h),
+                int(substeps),
+                int(rec_every),
+                float(bound),
+                arg(z0),
+                self._cfg_arg,
+                rec_t,
+                rec_z,
+                rec_tau,
+                rec_lamc,
+                res,
+            )
+        )
 
     def warm(self, *names: str) -> None:
         """Compile (or load from the disk cache) the named parts now: RK45, DOP853, RK23, batch_RK45, …, outputs, zoh, realtime."""
@@ -187,12 +201,41 @@ class CompiledCase:
         res, empty = np.zeros(len(RESULT_INDEX)), np.zeros(0)
         for name in names:
             if name in METHODS:
-                self.function(f"integrate_{name}")(1e-3, z, cfg, 1e-3, 1e-6, math.inf, 1e-3, 10, 1e6, SETTLING_THRESHOLD,
-                                                   empty, np.zeros((0, nz)), empty, res, np.zeros(nz))
+                self.function(f"integrate_{name}")(
+                    1e-3,
+                    z,
+                    cfg,
+                    1e-3,
+                    1e-6,
+                    math.inf,
+                    1e-3,
+                    10,
+                    1e6,
+                    SETTLING_THRESHOLD,
+                    empty,
+                    np.zeros((0, nz)),
+                    empty,
+                    res,
+                    np.zeros(nz),
+                )
             elif name.startswith("batch_") and name[6:] in METHODS:
-                self.function(name)(1e-3, z.reshape(1, nz).copy(), cfg.reshape(1, -1).copy(), 1e-3, 1e-6, math.inf, 1e-3, 10,
-                                    1e6, SETTLING_THRESHOLD, empty, np.zeros((1, 0, nz)), empty, np.zeros((1, len(res))),
-                                    np.zeros((1, nz)))
+                self.function(name)(
+                    1e-3,
+                    z.reshape(1, nz).copy(),
+                    cfg.reshape(1, -1).copy(),
+                    1e-3,
+                    1e-6,
+                    math.inf,
+                    1e-3,
+                    10,
+                    1e6,
+                    SETTLING_THRESHOLD,
+                    empty,
+                    np.zeros((1, 0, nz)),
+                    empty,
+                    np.zeros((1, len(res))),
+                    np.zeros((1, nz)),
+                )
             elif name == "outputs":
                 self.outputs(np.zeros(1), z.reshape(1, nz))
             elif name == "rhs":
@@ -202,8 +245,9 @@ class CompiledCase:
             elif name == "realtime":
                 state = np.zeros(2 + 2 * st.p)
                 state[2 + st.p :] = z[2 * st.n :]
-                self.function("realtime_update")(0.0, z[: st.n].copy(), z[st.n : 2 * st.n].copy(), np.zeros(st.m), False,
-                                                 state, cfg, np.zeros(st.r), np.zeros(st.m))
+                self.function("realtime_update")(
+                    0.0, z[: st.n].copy(), z[st.n : 2 * st.n].copy(), np.zeros(st.m), False, state, cfg, np.zeros(st.r), np.zeros(st.m)
+                )
             else:
                 raise InputError(f"unknown part {name!r} to warm up")
 
@@ -260,22 +304,53 @@ def _integrate(cc: CompiledCase, t_final: float, solver: SolverOptions, record: 
     grid = record_grid(t_final, record)
     rec_z, zf, res = np.empty((len(grid), cc.nz)), np.empty(cc.nz), np.zeros(len(RESULT_INDEX))
     cc.function(f"integrate_{method}")(
-        t_final, arg(cc.z0), cc._cfg_arg, float(solver.rtol), float(solver.atol), float(solver.max_step), 0.0,
-        int(solver.max_steps), float(record.divergence_bound), SETTLING_THRESHOLD, grid, rec_z, np.zeros(0), res, zf)
+        t_final,
+        arg(cc.z0),
+        cc._cfg_arg,
+        float(solver.rtol),
+        float(solver.atol),
+        float(solver.max_step),
+        0.0,
+        int(solver.max_steps),
+        float(record.divergence_bound),
+        SETTLING_THRESHOLD,
+        grid,
+        rec_z,
+        np.zeros(0),
+        res,
+        zf,
+    )
     nrec = int(res[RESULT_INDEX["records"]])
     status = RunStatus.from_code(int(res[RESULT_INDEX["status"]]))
     t_end = float(res[RESULT_INDEX["t_end"]])
-    detail = {RunStatus.TOO_MANY_STEPS: f"more than max_steps = {solver.max_steps} steps",
-              RunStatus.DIVERGED: f"|z| > {record.divergence_bound:g}"}.get(status, "")
+    detail = {
+        RunStatus.TOO_MANY_STEPS: f"more than max_steps = {solver.max_steps} steps",
+        RunStatus.DIVERGED: f"|z| > {record.divergence_bound:g}",
+    }.get(status, "")
     message = status.summary if status.ok else status.describe(t_end, detail)
-    stats = {"nfev": int(res[RESULT_INDEX["nfev"]]), "steps": int(res[RESULT_INDEX["steps"]]),
-             "rejected": int(res[RESULT_INDEX["rejected"]]), "method": method, "rtol": solver.rtol, "atol": solver.atol}
+    stats = {
+        "nfev": int(res[RESULT_INDEX["nfev"]]),
+        "steps": int(res[RESULT_INDEX["steps"]]),
+        "rejected": int(res[RESULT_INDEX["rejected"]]),
+        "method": method,
+        "rtol": solver.rtol,
+        "atol": solver.atol,
+    }
     return grid[:nrec], rec_z[:nrec], status, message, stats
 
 
-def simulate_compiled(case, t_final: float, *, solver: SolverOptions, sampling: ZeroOrderHold | None,
-                      record: RecordOptions, force_sensor: ForceSensor | None, progress: ProgressOptions):
+def simulate_compiled(
+    case,
+    t_final: float,
+    *,
+    solver: SolverOptions,
+    sampling: ZeroOrderHold | None,
+    record: RecordOptions,
+    force_sensor: ForceSensor | None,
+    progress: ProgressOptions,
+):
     """Simulate the closed loop of ``case`` on [0, t_final] with the compiled core (see :func:`nonholo.simulate`)."""
+    t_final = finite_horizon(t_final)
     cc = compile_case(case, force_sensor=force_sensor, warm=())
     case = cc.case
     t0 = time.perf_counter()
@@ -284,11 +359,22 @@ def simulate_compiled(case, t_final: float, *, solver: SolverOptions, sampling: 
         applied = None
     else:
         ts, states, applied, status, message, stats = run_sampled(cc, cc.z0, t_final, sampling, record)
-    stats.update(backend="compiled", execution="compiled", wall_time_s=time.perf_counter() - t0,
-                 compile_time_s=cc.compile_time_s)
+    stats.update(backend="compiled", execution="compiled", wall_time_s=time.perf_counter() - t0, compile_time_s=cc.compile_time_s)
     t1 = time.perf_counter()
-    result = build_result(case, cc, ts, states, applied, status, message, stats, t_final=t_final, solver=solver,
-                          sampling=sampling, force_sensor=cc.force_sensor)
+    result = build_result(
+        case,
+        cc,
+        ts,
+        states,
+        applied,
+        status,
+        message,
+        stats,
+        t_final=t_final,
+        solver=solver,
+        sampling=sampling,
+        force_sensor=cc.force_sensor,
+    )
     result.stats["record_time_s"] = time.perf_counter() - t1
     result.provenance["compiled_core"] = cc.core.key
     if progress.callback is not None:

@@ -61,8 +61,7 @@ def global_names(node: ast.FunctionDef) -> set[str]:
 
 def binding_attributes(node: ast.FunctionDef) -> set[str]:
     """The ``k.NAME`` attributes a definition reads."""
-    return {n.attr for n in ast.walk(node)
-            if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name) and n.value.id == BINDING}
+    return {n.attr for n in ast.walk(node) if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name) and n.value.id == BINDING}
 
 
 class _Unbind(ast.NodeTransformer):
@@ -98,6 +97,8 @@ def bind_source(node: ast.FunctionDef, name: str, attrs: dict, calls: dict) -> a
     node.name = name
     node = _Unbind(attrs, calls).visit(node)
     return ast.fix_missing_locations(node)
+
+
 class _Renamer(ast.NodeTransformer):
     def __init__(self, mapping: dict, local: set, suffix: str):
         self.mapping, self.local, self.suffix = mapping, local, suffix
@@ -167,5 +168,3 @@ def expand_macros(source: str) -> str:
             node.body = expand(node.body)
     tree.body = kept
     return ast.unparse(ast.fix_missing_locations(tree))
-
-

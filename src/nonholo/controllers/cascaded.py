@@ -83,7 +83,7 @@ class ControllerGains:
     interconnection: bool = True
 
     @classmethod
-    def build(cls, *, k1, K, P, damping, adaptation, force_gain, n: int, p: int, m: int, interconnection: bool = True) -> "ControllerGains":
+    def build(cls, *, k1, K, P, damping, adaptation, force_gain, n: int, p: int, m: int, interconnection: bool = True) -> ControllerGains:
         """Validate and normalise gains; scalars and diagonals are expanded.
 
         Raises
@@ -128,8 +128,14 @@ class ControllerGains:
     def packed(self) -> dict:
         """The gains as the loop's packed blocks (``K1, K, P, KE, GI = Γ⁻¹, G = Γ, KL, IC``)."""
         return {
-            "K1": self.k1, "K": self.K[0], "P": self.P, "KE": self.damping, "GI": np.linalg.inv(self.adaptation),
-            "G": self.adaptation, "KL": self.force_gain, "IC": 1.0 if self.interconnection else 0.0,
+            "K1": self.k1,
+            "K": self.K[0],
+            "P": self.P,
+            "KE": self.damping,
+            "GI": np.linalg.inv(self.adaptation),
+            "G": self.adaptation,
+            "KL": self.force_gain,
+            "IC": 1.0 if self.interconnection else 0.0,
         }
 
 
@@ -209,7 +215,11 @@ class CascadedAdaptiveController:
             raise InputError(f"gains must be a ControllerGains (see ControllerGains.build), got {type(gains).__name__}")
         if transform.n != model.n:
             raise ShapeError(f"transform is for n={transform.n} coordinates but the model has n={model.n}")
-        if gains.K.shape != (1, model.n - 1) or gains.adaptation.shape != (model.p, model.p) or gains.force_gain.shape != (model.m, model.m):
+        if (
+            gains.K.shape != (1, model.n - 1)
+            or gains.adaptation.shape != (model.p, model.p)
+            or gains.force_gain.shape != (model.m, model.m)
+        ):
             raise ShapeError(
                 f"gains are for n={gains.K.shape[1] + 1}, p={gains.adaptation.shape[0]}, m={gains.force_gain.shape[0]} "
                 f"but the model has n={model.n}, p={model.p}, m={model.m}; build them with ControllerGains.build(n=…, p=…, m=…)"
@@ -275,8 +285,17 @@ class CascadedAdaptiveController:
         tau, rate, y, xi = np.empty(r), np.empty(p), np.empty(n), np.empty(2)
         u, us, dus, lam_c = np.empty(2), np.empty(2), np.empty(2), np.empty(m)
         loop_realtime.control_law(k, float(t), q, dq, beta_hat, lam_meas, lam is not None, cfg, tau, rate, y, xi, u, us, dus, lam_c)
-        return ControlEvaluation(tau=tau, beta_hat_rate=rate, y=y, xi=xi, u=u, u_star=us, du_star=dus,
-                                 lambda_desired=self.lambda_desired(t), lambda_command=lam_c)
+        return ControlEvaluation(
+            tau=tau,
+            beta_hat_rate=rate,
+            y=y,
+            xi=xi,
+            u=u,
+            u_star=us,
+            du_star=dus,
+            lambda_desired=self.lambda_desired(t),
+            lambda_command=lam_c,
+        )
 
     def lyapunov(self, y: np.ndarray, xi: np.ndarray, q: np.ndarray, beta_hat: np.ndarray, plant: MechanicalModel) -> float:
         """V of eq. (23) with the true D3 = R2ᵀ D R2 of ``plant`` and β̃ = β − β̂ (the recorder's kernel)."""
@@ -284,10 +303,13 @@ class CascadedAdaptiveController:
         lay = st.layout.cfg
         pp = cfg[lay["PP"][0] : lay["PP"][0] + lay["PP"][1]].copy()
         tp = cfg[lay["TP"][0] : lay["TP"][0] + lay["TP"][1]].copy()
-        return float(loop_closed.lyapunov(k, cfg, np.asarray(q, float), pp, tp, np.asarray(y, float), np.asarray(xi, float),
-                                          np.asarray(beta_hat, float)))
+        return float(
+            loop_closed.lyapunov(
+                k, cfg, np.asarray(q, float), pp, tp, np.asarray(y, float), np.asarray(xi, float), np.asarray(beta_hat, float)
+            )
+        )
 
-    def real_time(self) -> "RealTimeController":
+    def real_time(self) -> RealTimeController:
         """A :class:`RealTimeController` face of this controller."""
         return RealTimeController(self)
 

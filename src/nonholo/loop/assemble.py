@@ -17,12 +17,21 @@ __all__ = ["loop_structure", "pack_parameters", "python_only_reasons"]
 
 #: The method of a stage object each kernel adapts, with its argument count before ``p``.
 _ADAPTED = {
-    "mass_matrix": ("mass_matrix", 1), "coriolis_matrix": ("coriolis_matrix", 2), "gravity": ("gravity", 1),
-    "input_matrix": ("input_matrix", 1), "constraint_matrix": ("constraint_matrix", 1),
-    "constraint_drift": ("constraint_drift", 2), "regressor": ("regressor", 4),
-    "to_chained": ("to_chained", 1), "from_chained": ("from_chained", 1), "velocity_matrix": ("velocity_matrix", 1),
-    "velocity_matrix_rate": ("velocity_matrix_rate", 2), "chained_input": ("chained_input", 2),
-    "position": ("position", 1), "velocity": ("velocity", 1), "acceleration": ("acceleration", 1),
+    "mass_matrix": ("mass_matrix", 1),
+    "coriolis_matrix": ("coriolis_matrix", 2),
+    "gravity": ("gravity", 1),
+    "input_matrix": ("input_matrix", 1),
+    "constraint_matrix": ("constraint_matrix", 1),
+    "constraint_drift": ("constraint_drift", 2),
+    "regressor": ("regressor", 4),
+    "to_chained": ("to_chained", 1),
+    "from_chained": ("from_chained", 1),
+    "velocity_matrix": ("velocity_matrix", 1),
+    "velocity_matrix_rate": ("velocity_matrix_rate", 2),
+    "chained_input": ("chained_input", 2),
+    "position": ("position", 1),
+    "velocity": ("velocity", 1),
+    "acceleration": ("acceleration", 1),
 }
 
 
@@ -124,10 +133,21 @@ def loop_structure(plant, controller, force_sensor) -> LoopStructure:
             fn = found[role][name] if role in found else None
             kernels.append((f"{role}_{name}", fn))
     lengths = tuple((block, _length(obj, what)) for block, (_, obj, what) in stages.items())
-    label = (f"{getattr(plant, 'name', type(plant).__name__)} n={n} m={m} r={r} p={p} "
-             f"force_loop={bool(controller.force_controllable)} reference={'chained' if chained else 'trajectory'}")
-    return LoopStructure(n=n, m=m, r=r, p=p, force_loop=bool(controller.force_controllable), ref_chained=chained,
-                         lengths=lengths, kernels=tuple(kernels), label=label)
+    label = (
+        f"{getattr(plant, 'name', type(plant).__name__)} n={n} m={m} r={r} p={p} "
+        f"force_loop={bool(controller.force_controllable)} reference={'chained' if chained else 'trajectory'}"
+    )
+    return LoopStructure(
+        n=n,
+        m=m,
+        r=r,
+        p=p,
+        force_loop=bool(controller.force_controllable),
+        ref_chained=chained,
+        lengths=lengths,
+        kernels=tuple(kernels),
+        label=label,
+    )
 
 
 def pack_parameters(st: LoopStructure, plant, controller, force_sensor, stabilization: float) -> np.ndarray:

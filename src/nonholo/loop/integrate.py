@@ -17,8 +17,8 @@ import math
 import numpy as np
 from numba import prange
 
-from .markers import entry
 from .closed_loop import rhs
+from .markers import entry
 from .metrics import final_errors, track
 from .stack import stack_empty
 

@@ -59,8 +59,18 @@ STAGE_BLOCKS = (("PP", "pl"), ("CP", "cm"), ("TP", "tr"), ("RTP", "rt"), ("RP", 
 
 #: Layout of the per-run result vector written by the integrators and the sampled loop.
 RESULT_FIELDS = (
-    "status", "t_end", "nfev", "steps", "rejected", "peak", "settling", "final_position", "final_heading",
-    "final_chained", "records", "detail",
+    "status",
+    "t_end",
+    "nfev",
+    "steps",
+    "rejected",
+    "peak",
+    "settling",
+    "final_position",
+    "final_heading",
+    "final_chained",
+    "records",
+    "detail",
 )
 
 
@@ -101,7 +111,7 @@ class LoopStructure:
     label: str = ""
 
     @property
-    def layout(self) -> "Layout":
+    def layout(self) -> Layout:
         return Layout.of(self)
 
     def kernel(self, name: str):
@@ -124,15 +134,36 @@ class Layout:
     naux: int
 
     @classmethod
-    def of(cls, st: LoopStructure) -> "Layout":
+    def of(cls, st: LoopStructure) -> Layout:
         n, m, r, p = st.n, st.m, st.r, st.p
         ny = n - 1
         blocks = list(st.lengths) + [
-            ("K1", 1), ("K", ny), ("P", ny * ny), ("KE", n * n), ("GI", p * p), ("G", p * p), ("KL", m * m),
-            ("IC", 1), ("FF", 1), ("BT", p), ("STAB", 1),
+            ("K1", 1),
+            ("K", ny),
+            ("P", ny * ny),
+            ("KE", n * n),
+            ("GI", p * p),
+            ("G", p * p),
+            ("KL", m * m),
+            ("IC", 1),
+            ("FF", 1),
+            ("BT", p),
+            ("STAB", 1),
         ]
-        rows = [("TAU", r), ("LAM", m), ("LAMD", m), ("LAMC", m), ("Y", n), ("XI", 2), ("V", 1), ("RES", m),
-                ("QD", n), ("XD", n), ("DDQ", n), ("RATE", p)]
+        rows = [
+            ("TAU", r),
+            ("LAM", m),
+            ("LAMD", m),
+            ("LAMC", m),
+            ("Y", n),
+            ("XI", 2),
+            ("V", 1),
+            ("RES", m),
+            ("QD", n),
+            ("XD", n),
+            ("DDQ", n),
+            ("RATE", p),
+        ]
         aux = [("PEAK", 1), ("PE", 1), ("TAU", r), ("LAM", m), ("LAMC", m), ("Y", n), ("XI", 2), ("QD", n), ("XD", n)]
         return cls(*_offsets(blocks), *_offsets(rows), *_offsets(aux))
 
@@ -150,9 +181,20 @@ def loop_constants(st: LoopStructure) -> dict:
     lay = st.layout
     n, m, r, p = st.n, st.m, st.r, st.p
     c = {
-        "N": n, "M": m, "R": r, "P": p, "NY": n - 1, "NZ": 2 * n + p, "M1": m + 1, "NSTATE": 2 + 2 * p,
-        "FC": bool(st.force_loop), "REF_CHAINED": bool(st.ref_chained), "NCFG": lay.ncfg, "NOUT": lay.nout,
-        "NAUX": lay.naux, "NRES": len(RESULT_FIELDS),
+        "N": n,
+        "M": m,
+        "R": r,
+        "P": p,
+        "NY": n - 1,
+        "NZ": 2 * n + p,
+        "M1": m + 1,
+        "NSTATE": 2 + 2 * p,
+        "FC": bool(st.force_loop),
+        "REF_CHAINED": bool(st.ref_chained),
+        "NCFG": lay.ncfg,
+        "NOUT": lay.nout,
+        "NAUX": lay.naux,
+        "NRES": len(RESULT_FIELDS),
     }
     for name, size in st.lengths:
         c["L" + name] = size
@@ -175,29 +217,55 @@ def erk_constants(method: str) -> dict:
     common = {"ERK_SAFETY": 0.9, "ERK_MIN_FACTOR": 0.2, "ERK_MAX_FACTOR": 10.0}
     if method == "DOP853":
         ns = d8.N_STAGES
-        return {**common, "ERK_DOP853": True, "ERK_NS": ns, "ERK_NK": d8.N_STAGES_EXTENDED, "ERK_ORDER": 7,
-                "ERK_EXP": -1.0 / 8, "ERK_A": np.asarray(d8.A, float), "ERK_B": np.asarray(d8.B, float),
-                "ERK_C": np.asarray(d8.C, float), "ERK_E": np.zeros(ns + 1), "ERK_E3": np.asarray(d8.E3, float),
-                "ERK_E5": np.asarray(d8.E5, float), "ERK_D": np.asarray(d8.D, float), "ERK_P": np.zeros((1, 1)),
-                "ERK_NP": 1, "ERK_NQ": 7}
+        return {
+            **common,
+            "ERK_DOP853": True,
+            "ERK_NS": ns,
+            "ERK_NK": d8.N_STAGES_EXTENDED,
+            "ERK_ORDER": 7,
+            "ERK_EXP": -1.0 / 8,
+            "ERK_A": np.asarray(d8.A, float),
+            "ERK_B": np.asarray(d8.B, float),
+            "ERK_C": np.asarray(d8.C, float),
+            "ERK_E": np.zeros(ns + 1),
+            "ERK_E3": np.asarray(d8.E3, float),
+            "ERK_E5": np.asarray(d8.E5, float),
+            "ERK_D": np.asarray(d8.D, float),
+            "ERK_P": np.zeros((1, 1)),
+            "ERK_NP": 1,
+            "ERK_NQ": 7,
+        }
     if method not in ("RK45", "RK23"):
         raise InputError(f"no explicit Runge–Kutta tableau for method {method!r}; expected RK45, RK23 or DOP853")
     cls = {"RK45": RK45, "RK23": RK23}[method]
     ns = cls.n_stages
     A = np.zeros((ns, ns))
     A[:, : cls.A.shape[1]] = cls.A
-    return {**common, "ERK_DOP853": False, "ERK_NS": ns, "ERK_NK": ns + 1, "ERK_ORDER": cls.error_estimator_order,
-            "ERK_EXP": -1.0 / (cls.error_estimator_order + 1), "ERK_A": A, "ERK_B": np.asarray(cls.B, float),
-            "ERK_C": np.asarray(cls.C, float), "ERK_E": np.asarray(cls.E, float), "ERK_E3": np.zeros(ns + 1),
-            "ERK_E5": np.zeros(ns + 1), "ERK_D": np.zeros((4, ns + 1)), "ERK_P": np.asarray(cls.P, float),
-            "ERK_NP": cls.P.shape[1], "ERK_NQ": cls.P.shape[1]}
+    return {
+        **common,
+        "ERK_DOP853": False,
+        "ERK_NS": ns,
+        "ERK_NK": ns + 1,
+        "ERK_ORDER": cls.error_estimator_order,
+        "ERK_EXP": -1.0 / (cls.error_estimator_order + 1),
+        "ERK_A": A,
+        "ERK_B": np.asarray(cls.B, float),
+        "ERK_C": np.asarray(cls.C, float),
+        "ERK_E": np.asarray(cls.E, float),
+        "ERK_E3": np.zeros(ns + 1),
+        "ERK_E5": np.zeros(ns + 1),
+        "ERK_D": np.zeros((4, ns + 1)),
+        "ERK_P": np.asarray(cls.P, float),
+        "ERK_NP": cls.P.shape[1],
+        "ERK_NQ": cls.P.shape[1],
+    }
 
 
 class PythonBinding(types.SimpleNamespace):
     """The binding ``k`` of the Python path: sizes, offsets and the stages' kernels as plain Python functions."""
 
     @classmethod
-    def of(cls, st: LoopStructure, method: str | None = None) -> "PythonBinding":
+    def of(cls, st: LoopStructure, method: str | None = None) -> PythonBinding:
         values = loop_constants(st)
         for name, fn in st.kernels:
             values[name] = python_kernel(fn) if fn is not None else _absent

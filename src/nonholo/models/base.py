@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import abc
 import dataclasses
-from typing import Any, Callable, NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -133,7 +134,7 @@ class MechanicalModel(abc.ABC):
         """Number of inertial parameters β."""
         return len(self.parameter_names)
 
-    def replace(self, **changes: float) -> "MechanicalModel":
+    def replace(self, **changes: float) -> MechanicalModel:
         """A copy of the model with some parameters changed (``dataclasses.replace``)."""
         valid = [f.name for f in dataclasses.fields(self.params)]
         unknown = sorted(set(changes) - set(valid))

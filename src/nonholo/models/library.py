@@ -30,7 +30,8 @@ def lagrangian_wheeled_robot(m: float = 0.5, I0: float = 0.5, r: float = 0.05, L
     x, y, th, dx, dy, dth, ms, I0s, rs, Ls = sp.symbols("x y theta dx dy dtheta m I0 r L")
     s, c = sp.sin(th), sp.cos(th)
     return from_lagrangian(
-        q=[x, y, th], dq=[dx, dy, dth],
+        q=[x, y, th],
+        dq=[dx, dy, dth],
         kinetic_energy=(ms * (dx**2 + dy**2) + I0s * dth**2) / 2,
         constraints=sp.Matrix([[c, s, 0]]),
         input_matrix=sp.Matrix([[-s, -s], [c, c], [Ls, -Ls]]) / rs,
@@ -61,7 +62,8 @@ def offset_wheeled_robot(m: float = 0.5, d: float = 0.1, I_c: float = 0.495, r: 
     s, c = sp.sin(th), sp.cos(th)
     T = ms * (dx**2 + dy**2) / 2 - mds * dth * (dx * c + dy * s) + Ias * dth**2 / 2
     return from_lagrangian(
-        q=[x, y, th], dq=[dx, dy, dth],
+        q=[x, y, th],
+        dq=[dx, dy, dth],
         kinetic_energy=T,
         constraints=sp.Matrix([[c, s, 0]]),
         input_matrix=sp.Matrix([[-s, -s], [c, c], [Ls, -Ls]]) / rs,
@@ -111,8 +113,11 @@ def car_robot(m: float = 1.0, a: float = 0.1, I_c: float = 0.05, I_phi: float = 
     J = sp.Matrix([[s, -c, 0, 0], [sp.sin(th + ph), -sp.cos(th + ph), -ells * sp.cos(ph), 0]])
     B = sp.Matrix([[c, 0], [s, 0], [0, 0], [0, 1]])
     return from_lagrangian(
-        q=[x, y, th, ph], dq=[dx, dy, dth, dph],
-        kinetic_energy=T, constraints=J, input_matrix=B,
+        q=[x, y, th, ph],
+        dq=[dx, dy, dth, dph],
+        kinetic_energy=T,
+        constraints=J,
+        input_matrix=B,
         parameters={ms: m, mas: m * a, Irs: I_c + m * a * a, Ips: I_phi, ells: ell},
         unknown=[ms, mas, Irs, Ips],
         name="car",

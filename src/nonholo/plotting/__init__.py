@@ -2,11 +2,11 @@
 
 from .figures import (
     PAPER_FIGURES,
+    plot_batch_histograms,
     plot_chained_states,
     plot_configuration,
     plot_estimates,
     plot_force,
-    plot_batch_histograms,
     plot_force_error_law,
     plot_lyapunov,
     plot_path,

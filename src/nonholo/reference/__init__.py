@@ -2,10 +2,10 @@
 
 from .base import (
     CIRCLE_KERNELS,
-    ReferenceKernels,
     Assumption1,
     CircleReference,
     Reference,
+    ReferenceKernels,
     ReferenceSample,
     TrajectoryReference,
     check_assumption1,

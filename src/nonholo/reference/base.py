@@ -4,15 +4,26 @@ from __future__ import annotations
 
 import abc
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
 from ..errors import AssumptionError, InputError
 from ..transforms.base import ChainedTransform
 
-__all__ = ["ReferenceKernels", "CIRCLE_KERNELS", "ReferenceSample", "Reference", "TrajectoryReference", "CircleReference", "Assumption1", "check_assumption1", "constraint_residual"]
+__all__ = [
+    "ReferenceKernels",
+    "CIRCLE_KERNELS",
+    "ReferenceSample",
+    "Reference",
+    "TrajectoryReference",
+    "CircleReference",
+    "Assumption1",
+    "check_assumption1",
+    "constraint_residual",
+]
 
 
 @dataclass(frozen=True)
@@ -145,7 +156,13 @@ class CircleReference(TrajectoryReference):
     kernels = CIRCLE_KERNELS
 
     def __init__(self, transform: ChainedTransform, radius: float = 2.0, angular_rate: float = 1.0, center=(0.0, 0.0), phase: float = 0.0):
-        for label, val in (("radius", radius), ("angular_rate", angular_rate), ("phase", phase), ("center x", center[0]), ("center y", center[1])):
+        for label, val in (
+            ("radius", radius),
+            ("angular_rate", angular_rate),
+            ("phase", phase),
+            ("center x", center[0]),
+            ("center y", center[1]),
+        ):
             if not math.isfinite(val):
                 raise InputError(f"circle {label}={val!r} must be finite")
         if radius <= 0:
@@ -188,7 +205,9 @@ class Assumption1:
         return {"D": self.D, "T": self.T, "u1d_min": self.u1d_min, "u1d_max": self.u1d_max, "horizon": list(self.horizon)}
 
 
-def check_assumption1(reference: Reference, t_final: float, *, t_start: float = 0.0, samples: int = 2001, T: float | None = None) -> Assumption1:
+def check_assumption1(
+    reference: Reference, t_final: float, *, t_start: float = 0.0, samples: int = 2001, T: float | None = None
+) -> Assumption1:
     """Compute D and T of Assumption 1 from u1d sampled on [t_start, t_final].
 
     Raises
@@ -215,9 +234,7 @@ def check_assumption1(reference: Reference, t_final: float, *, t_start: float = 
     if T is None:
         T = 0.5 * (half + abs(D))
     elif not (half < T < abs(D)):
-        raise AssumptionError(
-            f"T={T!r} violates Assumption 1 for u1d in [{lo:.6g}, {hi:.6g}]: need {half:.6g} < T < |D| = {abs(D):.6g}"
-        )
+        raise AssumptionError(f"T={T!r} violates Assumption 1 for u1d in [{lo:.6g}, {hi:.6g}]: need {half:.6g} < T < |D| = {abs(D):.6g}")
     return Assumption1(D=D, T=float(T), u1d_min=lo, u1d_max=hi, horizon=(float(t_start), float(t_final)))
 
 

@@ -17,7 +17,8 @@ The path derivatives are derived with sympy and generated as kernels
 from __future__ import annotations
 
 import math
-from typing import Callable, Mapping, NamedTuple
+from collections.abc import Callable, Mapping
+from typing import NamedTuple
 
 import numpy as np
 
@@ -70,8 +71,17 @@ class ChainedReference(Reference):
         transform of dimension < 3.
     """
 
-    def __init__(self, transform: ChainedTransform, path, *, variable, speed: float = 1.0, start: float = 0.0,
-                 parameters: Mapping | None = None, name: str = "chained") -> None:
+    def __init__(
+        self,
+        transform: ChainedTransform,
+        path,
+        *,
+        variable,
+        speed: float = 1.0,
+        start: float = 0.0,
+        parameters: Mapping | None = None,
+        name: str = "chained",
+    ) -> None:
         import sympy
 
         if not isinstance(transform, ChainedTransform):
@@ -135,18 +145,43 @@ class ChainedReference(Reference):
 
     # ------------------------------------------------------------ builders
     @classmethod
-    def sine(cls, transform: ChainedTransform, *, amplitude: float = 0.5, wavenumber: float = 0.5, phase: float = 0.0,
-             offset: float = 0.0, speed: float = 1.0, start: float = 0.0) -> "ChainedReference":
+    def sine(
+        cls,
+        transform: ChainedTransform,
+        *,
+        amplitude: float = 0.5,
+        wavenumber: float = 0.5,
+        phase: float = 0.0,
+        offset: float = 0.0,
+        speed: float = 1.0,
+        start: float = 0.0,
+    ) -> ChainedReference:
         """f(s) = offset + amplitude · sin(wavenumber · s + phase) (m, rad/m, rad)."""
         import sympy
 
         s, A, k, ph, c = sympy.symbols("s A k phase offset")
-        return cls(transform, c + A * sympy.sin(k * s + ph), variable=s, speed=speed, start=start,
-                   parameters={A: amplitude, k: wavenumber, ph: phase, c: offset}, name="sine")
+        return cls(
+            transform,
+            c + A * sympy.sin(k * s + ph),
+            variable=s,
+            speed=speed,
+            start=start,
+            parameters={A: amplitude, k: wavenumber, ph: phase, c: offset},
+            name="sine",
+        )
 
     @classmethod
-    def lane_change(cls, transform: ChainedTransform, *, width: float = 1.0, length: float = 2.0, position: float = 8.0,
-                    offset: float = 0.0, speed: float = 1.0, start: float = 0.0) -> "ChainedReference":
+    def lane_change(
+        cls,
+        transform: ChainedTransform,
+        *,
+        width: float = 1.0,
+        length: float = 2.0,
+        position: float = 8.0,
+        offset: float = 0.0,
+        speed: float = 1.0,
+        start: float = 0.0,
+    ) -> ChainedReference:
         """A smooth lane change f(s) = offset + (width/2)(1 + tanh((s − position)/length)) (m).
 
         ``length`` sets the steepness (the change takes about 4·length in s).
@@ -156,8 +191,15 @@ class ChainedReference(Reference):
         if not (math.isfinite(length) and length > 0):
             raise InputError(f"length={length!r} must be a positive distance (m)")
         s, w, ln, s1, c = sympy.symbols("s w ell_lc s1 offset")
-        return cls(transform, c + w / 2 * (1 + sympy.tanh((s - s1) / ln)), variable=s, speed=speed, start=start,
-                   parameters={w: width, ln: length, s1: position, c: offset}, name="lane-change")
+        return cls(
+            transform,
+            c + w / 2 * (1 + sympy.tanh((s - s1) / ln)),
+            variable=s,
+            speed=speed,
+            start=start,
+            parameters={w: width, ln: length, s1: position, c: offset},
+            name="lane-change",
+        )
 
     # ------------------------------------------------------------- queries
     def kernel_parameters(self) -> np.ndarray:

@@ -11,8 +11,9 @@ runs in the Python path only.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
@@ -143,9 +144,7 @@ class CallableForce:
         def value(t, p, out):
             out[...] = np.asarray(function(t), dtype=float).reshape(out.shape)
 
-        value.__loop_python_only__ = (
-            f"λ_d is a Python function ({function!r}); use ConstantForce, StepForce or SinusoidForce to compile it"
-        )
+        value.__loop_python_only__ = f"λ_d is a Python function ({function!r}); use ConstantForce, StepForce or SinusoidForce to compile it"
         self.kernels = ForceReferenceKernels(value)
 
     def __call__(self, t: float) -> np.ndarray:

@@ -38,7 +38,7 @@ def provenance(case, *, t_final, solver, sampling) -> dict:
         "solver": dataclasses.asdict(solver) if sampling is None else None,
         "sampling": dataclasses.asdict(sampling) if sampling is not None else None,
         "versions": _versions(),
-        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
     }
 
 

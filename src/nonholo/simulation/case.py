@@ -27,7 +27,7 @@ class InitialState:
     dq: np.ndarray
 
     @classmethod
-    def build(cls, q, dq, n: int) -> "InitialState":
+    def build(cls, q, dq, n: int) -> InitialState:
         q = check_finite("initial q", check_shape("initial q", q, (n,))).copy()
         dq = check_finite("initial dq", check_shape("initial dq", dq, (n,))).copy()
         q.setflags(write=False)
@@ -86,8 +86,9 @@ class Case:
             raise InputError(f"Case.assumption must be an Assumption1 (check_assumption1), got {type(self.assumption).__name__}")
         if not (isinstance(self.t_final, (int, float)) and math.isfinite(self.t_final) and self.t_final > 0):
             raise InputError(f"Case.t_final={self.t_final!r} must be a positive finite time in s")
-        if not (isinstance(self.plant_stabilization, (int, float)) and math.isfinite(self.plant_stabilization)
-                and self.plant_stabilization >= 0):
+        if not (
+            isinstance(self.plant_stabilization, (int, float)) and math.isfinite(self.plant_stabilization) and self.plant_stabilization >= 0
+        ):
             raise InputError(f"Case.plant_stabilization={self.plant_stabilization!r} must be a finite number >= 0 (1/s)")
 
     @property

@@ -20,8 +20,20 @@ from .case import Case
 __all__ = ["PythonExecutor", "RECORD_NAMES", "split_records", "RESULT_INDEX"]
 
 #: Names of the recorded row blocks (Layout.row) in a SimulationResult.
-RECORD_NAMES = {"TAU": "tau", "LAM": "lam", "LAMD": "lam_desired", "LAMC": "lam_command", "Y": "y", "XI": "xi", "V": "V",
-                "RES": "constraint_residual", "QD": "q_desired", "XD": "x_desired", "DDQ": "ddq", "RATE": "beta_rate"}
+RECORD_NAMES = {
+    "TAU": "tau",
+    "LAM": "lam",
+    "LAMD": "lam_desired",
+    "LAMC": "lam_command",
+    "Y": "y",
+    "XI": "xi",
+    "V": "V",
+    "RES": "constraint_residual",
+    "QD": "q_desired",
+    "XD": "x_desired",
+    "DDQ": "ddq",
+    "RATE": "beta_rate",
+}
 
 #: Index of each field in the result vector of the integrators and the sampled loop.
 RESULT_INDEX = {name: i for i, name in enumerate(RESULT_FIELDS)}
@@ -69,5 +81,20 @@ class PythonExecutor:
 
     def zoh(self, n_steps, h, substeps, rec_every, bound, z0, rec_t, rec_z, rec_tau, rec_lamc, res) -> int:
         """The sampled-data loop (see :func:`nonholo.loop.realtime.zoh`)."""
-        return int(loop_realtime.zoh(self.k, int(n_steps), float(h), int(substeps), int(rec_every), float(bound),
-                                     np.asarray(z0, dtype=float), self.cfg, rec_t, rec_z, rec_tau, rec_lamc, res))
+        return int(
+            loop_realtime.zoh(
+                self.k,
+                int(n_steps),
+                float(h),
+                int(substeps),
+                int(rec_every),
+                float(bound),
+                np.asarray(z0, dtype=float),
+                self.cfg,
+                rec_t,
+                rec_z,
+                rec_tau,
+                rec_lamc,
+                res,
+            )
+        )

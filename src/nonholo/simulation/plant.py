@@ -32,8 +32,15 @@ def _plant_binding(model, stabilization: float):
     kernels = stage_kernels(model, "pl", "plant model")
     pp = np.asarray(model.kernel_parameters(), dtype=float).ravel() if hasattr(model, "kernel_parameters") else np.zeros(0)
     pp = pp if pp.size else np.zeros(1)
-    k = types.SimpleNamespace(N=model.n, M=model.m, R=model.r, LPP=pp.size, O_PP=0, O_STAB=pp.size,
-                              **{f"pl_{name}": python_kernel(kernels[name]) for name in ROLES["pl"]})
+    k = types.SimpleNamespace(
+        N=model.n,
+        M=model.m,
+        R=model.r,
+        LPP=pp.size,
+        O_PP=0,
+        O_STAB=pp.size,
+        **{f"pl_{name}": python_kernel(kernels[name]) for name in ROLES["pl"]},
+    )
     return k, np.concatenate((pp, [float(stabilization)]))
 
 
@@ -60,8 +67,9 @@ def constrained_dynamics(model, q, dq, tau, stabilization: float = 0.0):
     """
     k, cfg = _plant_binding(model, stabilization)
     ddq, lam = np.empty(model.n), np.empty(model.m)
-    loop_plant.plant_accel(k, check_shape("q", q, (model.n,)), check_shape("dq", dq, (model.n,)),
-                           check_shape("tau", tau, (model.r,)), cfg, ddq, lam)
+    loop_plant.plant_accel(
+        k, check_shape("q", q, (model.n,)), check_shape("dq", dq, (model.n,)), check_shape("tau", tau, (model.r,)), cfg, ddq, lam
+    )
     return ddq, lam
 
 
@@ -123,9 +131,20 @@ def _executor(case: Case, force_sensor) -> PythonExecutor:
 def closed_loop_step(case: Case, t: float, q, dq, beta_hat, force_sensor: ForceSensor | None = None) -> LoopEvaluation:
     """The closed loop of ``case`` at (t, q, q̇, β̂): control law, exact force loop and plant, run as Python."""
     ex = _executor(case, force_sensor)
-    z = np.concatenate((check_shape("q", q, (case.plant.n,)), check_shape("dq", dq, (case.plant.n,)),
-                        check_shape("beta_hat", beta_hat, (case.plant.p,))))
+    z = np.concatenate(
+        (check_shape("q", q, (case.plant.n,)), check_shape("dq", dq, (case.plant.n,)), check_shape("beta_hat", beta_hat, (case.plant.p,)))
+    )
     out = ex.outputs(np.array([float(t)]), z.reshape(1, -1))
-    return LoopEvaluation(tau=out["tau"][0], ddq=out["ddq"][0], lam=out["lam"][0], lam_command=out["lam_command"][0],
-                          lam_desired=out["lam_desired"][0], beta_rate=out["beta_rate"][0], y=out["y"][0], xi=out["xi"][0],
-                          V=float(out["V"][0]), q_desired=out["q_desired"][0], x_desired=out["x_desired"][0])
+    return LoopEvaluation(
+        tau=out["tau"][0],
+        ddq=out["ddq"][0],
+        lam=out["lam"][0],
+        lam_command=out["lam_command"][0],
+        lam_desired=out["lam_desired"][0],
+        beta_rate=out["beta_rate"][0],
+        y=out["y"][0],
+        xi=out["xi"][0],
+        V=float(out["V"][0]),
+        q_desired=out["q_desired"][0],
+        x_desired=out["x_desired"][0],
+    )

@@ -11,8 +11,22 @@ from .case import Case
 __all__ = ["build_result", "case_summary", "STAT_KEYS"]
 
 #: The keys of ``SimulationResult.stats``, the same for every backend (None where a backend has no such number).
-STAT_KEYS = ("backend", "execution", "method", "rtol", "atol", "nfev", "steps", "rejected", "samples", "control_rate_hz",
-             "substeps", "wall_time_s", "record_time_s", "compile_time_s")
+STAT_KEYS = (
+    "backend",
+    "execution",
+    "method",
+    "rtol",
+    "atol",
+    "nfev",
+    "steps",
+    "rejected",
+    "samples",
+    "control_rate_hz",
+    "substeps",
+    "wall_time_s",
+    "record_time_s",
+    "compile_time_s",
+)
 
 
 def case_summary(case: Case) -> dict:
@@ -33,8 +47,21 @@ def case_summary(case: Case) -> dict:
     }
 
 
-def build_result(case: Case, executor, ts, states, applied, status: RunStatus, message: str, stats: dict, *,
-                 t_final: float, solver, sampling, force_sensor) -> SimulationResult:
+def build_result(
+    case: Case,
+    executor,
+    ts,
+    states,
+    applied,
+    status: RunStatus,
+    message: str,
+    stats: dict,
+    *,
+    t_final: float,
+    solver,
+    sampling,
+    force_sensor,
+) -> SimulationResult:
     """The SimulationResult of recorded (ts, states): every derived signal from the executor's recorder kernel.
 
     ``applied`` holds the held input ``tau`` (N, r) and ``lam_command`` of a
@@ -50,8 +77,17 @@ def build_result(case: Case, executor, ts, states, applied, status: RunStatus, m
         if applied is not None:
             out["lam_command"] = np.asarray(applied["lam_command"], dtype=float).copy()
     else:
-        sizes = {"tau": r, "lam": m, "lam_desired": m, "lam_command": m, "y": n, "xi": 2, "constraint_residual": m,
-                 "q_desired": n, "x_desired": n}
+        sizes = {
+            "tau": r,
+            "lam": m,
+            "lam_desired": m,
+            "lam_command": m,
+            "y": n,
+            "xi": 2,
+            "constraint_residual": m,
+            "q_desired": n,
+            "x_desired": n,
+        }
         out = {key: np.zeros((0, s)) for key, s in sizes.items()}
         out["V"] = np.zeros(0)
     if N and not np.all(np.isfinite(states)) and status is RunStatus.SUCCESS:
@@ -63,10 +99,24 @@ def build_result(case: Case, executor, ts, states, applied, status: RunStatus, m
     prov["force_sensor"] = None if force_sensor is None or force_sensor.ideal else force_sensor_record(force_sensor)
     prov["backend"] = full["backend"]
     return SimulationResult(
-        t=ts.copy(), q=states[:, :n].copy(), dq=states[:, n : 2 * n].copy(), lam=out["lam"], lam_desired=out["lam_desired"],
-        lam_command=out["lam_command"], tau=out["tau"], beta_hat=states[:, 2 * n :].copy(), y=out["y"], xi=out["xi"],
-        V=np.asarray(out["V"]).reshape(N), constraint_residual=out["constraint_residual"], q_desired=out["q_desired"],
-        x_desired=out["x_desired"], status=status, message=message, stats=full, provenance=prov,
+        t=ts.copy(),
+        q=states[:, :n].copy(),
+        dq=states[:, n : 2 * n].copy(),
+        lam=out["lam"],
+        lam_desired=out["lam_desired"],
+        lam_command=out["lam_command"],
+        tau=out["tau"],
+        beta_hat=states[:, 2 * n :].copy(),
+        y=out["y"],
+        xi=out["xi"],
+        V=np.asarray(out["V"]).reshape(N),
+        constraint_residual=out["constraint_residual"],
+        q_desired=out["q_desired"],
+        x_desired=out["x_desired"],
+        status=status,
+        message=message,
+        stats=full,
+        provenance=prov,
         case_summary=case_summary(case),
         names={"q": plant.coordinate_names, "tau": plant.input_names, "beta": plant.parameter_names},
     )
@@ -74,5 +124,10 @@ def build_result(case: Case, executor, ts, states, applied, status: RunStatus, m
 
 def force_sensor_record(sensor) -> dict:
     """The defining fields of a force sensor (for provenance)."""
-    return {"bias": sensor.bias, "noise_std": sensor.noise_std, "bandwidth": sensor.bandwidth, "seed": sensor.seed,
-            "components": sensor.components}
+    return {
+        "bias": sensor.bias,
+        "noise_std": sensor.noise_std,
+        "bandwidth": sensor.bandwidth,
+        "seed": sensor.seed,
+        "components": sensor.components,
+    }

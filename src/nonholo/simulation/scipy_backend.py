@@ -24,8 +24,14 @@ from .records import build_result
 
 __all__ = ["simulate_scipy", "record_grid", "sampled_steps", "run_sampled"]
 
-_SOLVERS = {"RK45": scipy.integrate.RK45, "RK23": scipy.integrate.RK23, "DOP853": scipy.integrate.DOP853,
-            "Radau": scipy.integrate.Radau, "BDF": scipy.integrate.BDF, "LSODA": scipy.integrate.LSODA}
+_SOLVERS = {
+    "RK45": scipy.integrate.RK45,
+    "RK23": scipy.integrate.RK23,
+    "DOP853": scipy.integrate.DOP853,
+    "Radau": scipy.integrate.Radau,
+    "BDF": scipy.integrate.BDF,
+    "LSODA": scipy.integrate.LSODA,
+}
 
 
 class _NonFinite(Exception):
@@ -43,8 +49,9 @@ def sampled_steps(t_final: float, sampling: ZeroOrderHold, record: RecordOptions
     h = 1.0 / sampling.rate
     n_steps = int(round(t_final / h))
     if abs(n_steps * h - t_final) > 1e-9 * max(1.0, t_final):
-        raise InputError(f"t_final={t_final} is not a whole number of control periods 1/{sampling.rate} s; "
-                         f"use t_final = {n_steps * h:g} or another rate")
+        raise InputError(
+            f"t_final={t_final} is not a whole number of control periods 1/{sampling.rate} s; use t_final = {n_steps * h:g} or another rate"
+        )
     return n_steps, h, max(1, int(round(record.interval / h)))
 
 
@@ -61,8 +68,9 @@ def _integrate(executor, z0, t_final, solver: SolverOptions, record: RecordOptio
     grid = record_grid(t_final, record)
     ts, states = [0.0], [np.asarray(z0, dtype=float).copy()]
     ir = 1
-    ode = _SOLVERS[solver.method](fun, 0.0, np.asarray(z0, dtype=float), t_final, rtol=solver.rtol, atol=solver.atol,
-                                  max_step=solver.max_step)
+    ode = _SOLVERS[solver.method](
+        fun, 0.0, np.asarray(z0, dtype=float), t_final, rtol=solver.rtol, atol=solver.atol, max_step=solver.max_step
+    )
     status, message, steps = RunStatus.SUCCESS, RunStatus.SUCCESS.summary, 0
     next_report = progress.every
     while ode.status == "running":
@@ -108,20 +116,33 @@ def run_sampled(executor, z0, t_final: float, sampling: ZeroOrderHold, record: R
     rec_t, rec_z = np.empty(size), np.empty((size, 2 * st.n + st.p))
     rec_tau, rec_lamc = np.empty((size, st.r)), np.empty((size, st.m))
     res = np.zeros(len(RESULT_INDEX))
-    executor.zoh(n_steps, h, int(sampling.substeps), rec_every, float(record.divergence_bound), z0, rec_t, rec_z, rec_tau,
-                 rec_lamc, res)
+    executor.zoh(n_steps, h, int(sampling.substeps), rec_every, float(record.divergence_bound), z0, rec_t, rec_z, rec_tau, rec_lamc, res)
     nrec = int(res[RESULT_INDEX["records"]])
     status = RunStatus.from_code(int(res[RESULT_INDEX["status"]]))
     detail = {1: "q is not finite", 2: "dq is not finite", 3: "update times do not increase"}.get(int(res[RESULT_INDEX["detail"]]), "")
     message = status.summary if status.ok else status.describe(float(res[RESULT_INDEX["t_end"]]), detail)
-    stats = {"method": "RK4-ZOH", "control_rate_hz": sampling.rate, "substeps": int(sampling.substeps),
-             "nfev": int(res[RESULT_INDEX["nfev"]]), "steps": int(res[RESULT_INDEX["steps"]])}
+    stats = {
+        "method": "RK4-ZOH",
+        "control_rate_hz": sampling.rate,
+        "substeps": int(sampling.substeps),
+        "nfev": int(res[RESULT_INDEX["nfev"]]),
+        "steps": int(res[RESULT_INDEX["steps"]]),
+    }
     applied = {"tau": rec_tau[:nrec], "lam_command": rec_lamc[:nrec]}
     return rec_t[:nrec], rec_z[:nrec], applied, status, message, stats
 
 
-def simulate_scipy(case: Case, executor, t_final: float, *, solver: SolverOptions, sampling: ZeroOrderHold | None,
-                   record: RecordOptions, force_sensor, progress: ProgressOptions):
+def simulate_scipy(
+    case: Case,
+    executor,
+    t_final: float,
+    *,
+    solver: SolverOptions,
+    sampling: ZeroOrderHold | None,
+    record: RecordOptions,
+    force_sensor,
+    progress: ProgressOptions,
+):
     """Simulate ``case`` with scipy's integrators over the executor's loop kernels (see :func:`nonholo.simulate`)."""
     z0 = np.concatenate((case.initial.q, case.initial.dq, case.controller.initial_estimates))
     t0 = time.perf_counter()
@@ -132,8 +153,20 @@ def simulate_scipy(case: Case, executor, t_final: float, *, solver: SolverOption
         ts, states, applied, status, message, stats = run_sampled(executor, z0, t_final, sampling, record)
     stats.update(backend="scipy", execution=executor.execution, wall_time_s=time.perf_counter() - t0)
     t1 = time.perf_counter()
-    result = build_result(case, executor, ts, states, applied, status, message, stats, t_final=t_final, solver=solver,
-                          sampling=sampling, force_sensor=force_sensor)
+    result = build_result(
+        case,
+        executor,
+        ts,
+        states,
+        applied,
+        status,
+        message,
+        stats,
+        t_final=t_final,
+        solver=solver,
+        sampling=sampling,
+        force_sensor=force_sensor,
+    )
     result.stats["record_time_s"] = time.perf_counter() - t1
     if progress.callback is not None:
         progress.callback(float(ts[-1]) if len(ts) else 0.0, t_final)

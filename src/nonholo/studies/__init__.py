@@ -1,6 +1,6 @@
 """Studies built on the core: the paper reproduction, the force-gain sweep, robustness batches."""
 
-from .robustness import RobustnessReport, robustness_study
 from .paper import FORCE_NOTE, PaperReport, reproduce_paper, write_case_outputs
+from .robustness import RobustnessReport, robustness_study
 
 __all__ = ["RobustnessReport", "robustness_study", "FORCE_NOTE", "PaperReport", "reproduce_paper", "write_case_outputs"]

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..backends import simulate
 from ..cases.car import car_case
 from ..files import atomic_write_text
 from ..simulation.options import SolverOptions
-from ..backends import simulate
 from .paper import CaseReport, write_case_outputs
 
 __all__ = ["CarReport", "run_car", "car_figures"]
@@ -42,7 +42,9 @@ def car_figures() -> tuple:
 CarReport = CaseReport
 
 
-def run_car(out_dir, *, t_final: float = 20.0, path: str = "sine", solver: SolverOptions = SolverOptions(), progress=None, **overrides) -> CarReport:
+def run_car(
+    out_dir, *, t_final: float = 20.0, path: str = "sine", solver: SolverOptions = SolverOptions(), progress=None, **overrides
+) -> CarReport:
     """Simulate the car case and write its figures, time series, metrics and summary into ``out_dir``.
 
     Parameters
@@ -81,15 +83,17 @@ def _fmt(v, spec=".4g"):
 
 def _summary(m: dict) -> str:
     K = np.asarray(m["K"]).ravel()
-    return "\n".join([
-        f"nonholo car: car-like robot (n = 4, chained form), {m['path']} path, t_final = {_fmt(m['t_final'])} s — "
-        f"status {m['status']} ({m['message']})",
-        f"  gain K = [{', '.join(f'{k:.4f}' for k in K)}] ({m['gain_source']}), D = {m['D']:g}, T = {m['T']:g}, "
-        f"||F(sI-A-BK)^-1 E||_inf = {m['hinf_norm']:.4f}, k1 = {m['k1']:g}",
-        f"  final position error {_fmt(m['final_position_error'], '.3e')} m, heading error {_fmt(m['final_heading_error'], '.3e')} rad, "
-        f"||y|| {_fmt(m['final_chained_error'], '.3e')}, settling time (0.02 m) {_fmt(m['settling_time'])} s",
-        f"  estimates {', '.join(f'{n}={v:.4f}' for n, v in zip(m['parameter_names'], m['estimates']))} "
-        f"(true {', '.join(f'{v:g}' for v in m['true_parameters'])}); peak |input| {_fmt(m['peak_torque'])}",
-        f"  V: {_fmt(m['V_initial'])} -> {_fmt(m['V_final'])} (largest increase {_fmt(m['V_max_increase'], '.2e')}); "
-        f"max |J q'| {_fmt(m['max_constraint_residual'], '.2e')}",
-    ])
+    return "\n".join(
+        [
+            f"nonholo car: car-like robot (n = 4, chained form), {m['path']} path, t_final = {_fmt(m['t_final'])} s — "
+            f"status {m['status']} ({m['message']})",
+            f"  gain K = [{', '.join(f'{k:.4f}' for k in K)}] ({m['gain_source']}), D = {m['D']:g}, T = {m['T']:g}, "
+            f"||F(sI-A-BK)^-1 E||_inf = {m['hinf_norm']:.4f}, k1 = {m['k1']:g}",
+            f"  final position error {_fmt(m['final_position_error'], '.3e')} m, heading error {_fmt(m['final_heading_error'], '.3e')} rad, "
+            f"||y|| {_fmt(m['final_chained_error'], '.3e')}, settling time (0.02 m) {_fmt(m['settling_time'])} s",
+            f"  estimates {', '.join(f'{n}={v:.4f}' for n, v in zip(m['parameter_names'], m['estimates']))} "
+            f"(true {', '.join(f'{v:g}' for v in m['true_parameters'])}); peak |input| {_fmt(m['peak_torque'])}",
+            f"  V: {_fmt(m['V_initial'])} -> {_fmt(m['V_final'])} (largest increase {_fmt(m['V_max_increase'], '.2e')}); "
+            f"max |J q'| {_fmt(m['max_constraint_residual'], '.2e')}",
+        ]
+    )

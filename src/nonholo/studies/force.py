@@ -8,11 +8,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..backends import simulate
 from ..cases.paper import paper_case
 from ..errors import ForceNotControllableWarning, InputError
 from ..files import atomic_write_text
 from ..simulation.options import SolverOptions
-from ..backends import simulate
 
 __all__ = ["ForceGainSweep", "force_gain_sweep", "natural_force"]
 
@@ -71,19 +71,25 @@ class ForceGainSweep:
         """Write the table atomically."""
         buf = io.StringIO()
         buf.write("force_gain,lambda_error_simulated,lambda_error_predicted,relative_deviation,lambda_natural,final_position_error\n")
-        for row in zip(self.gains, self.error_simulated, self.error_predicted, self.relative_deviation, self.lambda_natural, self.final_position_error):
+        for row in zip(
+            self.gains, self.error_simulated, self.error_predicted, self.relative_deviation, self.lambda_natural, self.final_position_error
+        ):
             buf.write(",".join(f"{v:.10g}" for v in row) + "\n")
         atomic_write_text(path, buf.getvalue())
 
     def table(self) -> str:
         """A plain-text table."""
         lines = ["  K_lambda   error sim [N]   (1+K)^-1 lam_nat [N]   rel. dev.   pos. error [m]"]
-        for k, es, ep, rd, pe in zip(self.gains, self.error_simulated, self.error_predicted, self.relative_deviation, self.final_position_error):
+        for k, es, ep, rd, pe in zip(
+            self.gains, self.error_simulated, self.error_predicted, self.relative_deviation, self.final_position_error
+        ):
             lines.append(f"  {k:8.3g}   {es:13.6f}   {ep:20.6f}   {rd:9.2e}   {pe:14.3e}")
         return "\n".join(lines)
 
 
-def force_gain_sweep(gains=DEFAULT_GAINS, *, t_final: float = 20.0, solver: SolverOptions = SolverOptions(), backend: str = "scipy", **overrides) -> ForceGainSweep:
+def force_gain_sweep(
+    gains=DEFAULT_GAINS, *, t_final: float = 20.0, solver: SolverOptions = SolverOptions(), backend: str = "scipy", **overrides
+) -> ForceGainSweep:
     """Simulate the fully actuated paper case for each K_λ and compare with the law.
 
     Parameters
@@ -114,4 +120,11 @@ def force_gain_sweep(gains=DEFAULT_GAINS, *, t_final: float = 20.0, solver: Solv
         pred.append(float(lam_nat[0] / (1.0 + k)))
         nat.append(float(lam_nat[0]))
         pos.append(float(res.position_error[-1]))
-    return ForceGainSweep(gains=gains, error_simulated=np.array(sim), error_predicted=np.array(pred), lambda_natural=np.array(nat), final_position_error=np.array(pos), t_final=float(t_final))
+    return ForceGainSweep(
+        gains=gains,
+        error_simulated=np.array(sim),
+        error_predicted=np.array(pred),
+        lambda_natural=np.array(nat),
+        final_position_error=np.array(pos),
+        t_final=float(t_final),
+    )

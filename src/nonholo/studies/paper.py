@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..backends import simulate
 from ..cases import PAPER_GAIN, paper_case
 from ..errors import ForceNotControllableWarning
 from ..files import atomic_write, atomic_write_json, atomic_write_text
 from ..simulation.options import SolverOptions
-from ..backends import simulate
 from ..synthesis import verify_gain
 
 __all__ = ["CaseReport", "PaperReport", "reproduce_paper", "write_case_outputs", "FORCE_NOTE"]
@@ -39,7 +39,9 @@ class CaseReport:
 PaperReport = CaseReport
 
 
-def reproduce_paper(out_dir, *, t_final: float = 20.0, solver: SolverOptions = SolverOptions(), progress=None, backend: str = "scipy", **overrides) -> PaperReport:
+def reproduce_paper(
+    out_dir, *, t_final: float = 20.0, solver: SolverOptions = SolverOptions(), progress=None, backend: str = "scipy", **overrides
+) -> PaperReport:
     """Run the paper case and write its figures, time series and metrics into ``out_dir``.
 
     Parameters
@@ -84,7 +86,13 @@ def reproduce_paper(out_dir, *, t_final: float = 20.0, solver: SolverOptions = S
         metrics["lambda_natural_final"] = float(lam_nat[0]) if lam_nat.size == 1 else lam_nat.tolist()
         metrics["lambda_error_predicted"] = float(np.linalg.norm(np.linalg.solve(np.eye(K_l.shape[0]) + K_l, lam_nat)))
         gains = sorted({0.0, 0.36, 1.0, 3.0, 10.0, 30.0, float(K_l[0, 0])})
-        sweep = force_gain_sweep(gains, t_final=t_final, solver=solver, backend=backend, **{k: v for k, v in overrides.items() if k not in ("force_gain", "force_feedforward")})
+        sweep = force_gain_sweep(
+            gains,
+            t_final=t_final,
+            solver=solver,
+            backend=backend,
+            **{k: v for k, v in overrides.items() if k not in ("force_gain", "force_feedforward")},
+        )
         metrics["force_gain_sweep"] = sweep.to_dict()
         sweep.to_csv(out / "force_gain_sweep.csv")
         files.append(out / "force_gain_sweep.csv")

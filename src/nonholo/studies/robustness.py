@@ -86,8 +86,14 @@ def robustness_study(
     batch = run_batch(case, t_final=t_final, solver=solver, **spread)
     summary = batch.summary()
     summary["stats"] = batch.stats
-    summary["perturbation"] = {"seed": seed, "q0_std": np.atleast_1d(q0_std).tolist(), "parameter_std": parameter_std,
-                               "estimate_std": estimate_std, "n_runs": int(n_runs), "t_final": float(t_final)}
+    summary["perturbation"] = {
+        "seed": seed,
+        "q0_std": np.atleast_1d(q0_std).tolist(),
+        "parameter_std": parameter_std,
+        "estimate_std": estimate_std,
+        "n_runs": int(n_runs),
+        "t_final": float(t_final),
+    }
     summary["case_options"] = case.info["options"]
     files = [atomic_write_json(out / "batch_summary.json", summary)]
     files.append(atomic_write_text(out / "batch_runs.csv", _batch_csv(batch)))
@@ -100,12 +106,14 @@ def robustness_study(
     files.append(path)
     pe = summary.get("final_position_error", {})
     st = summary.get("settling_time", {})
-    text = "\n".join([
-        f"nonholo study: {batch.n_runs} perturbed runs of the paper case, t_final = {t_final:g} s, "
-        f"{batch.stats.get('runs_per_s', float('nan')):,.0f} runs/s on {batch.stats.get('threads', '?')} threads",
-        f"  failed runs: {batch.n_failed}" + (f" ({summary.get('failures')})" if batch.n_failed else ""),
-        f"  final position error [m]: median {pe.get('p50', float('nan')):.3e}, p95 {pe.get('p95', float('nan')):.3e}, max {pe.get('max', float('nan')):.3e}",
-        f"  settling time (0.02 m) [s]: median {st.get('p50', float('nan')):.3g}, p95 {st.get('p95', float('nan')):.3g}",
-        f"  wrote {len(files)} files to {out}",
-    ])
+    text = "\n".join(
+        [
+            f"nonholo study: {batch.n_runs} perturbed runs of the paper case, t_final = {t_final:g} s, "
+            f"{batch.stats.get('runs_per_s', float('nan')):,.0f} runs/s on {batch.stats.get('threads', '?')} threads",
+            f"  failed runs: {batch.n_failed}" + (f" ({summary.get('failures')})" if batch.n_failed else ""),
+            f"  final position error [m]: median {pe.get('p50', float('nan')):.3e}, p95 {pe.get('p95', float('nan')):.3e}, max {pe.get('max', float('nan')):.3e}",
+            f"  settling time (0.02 m) [s]: median {st.get('p50', float('nan')):.3g}, p95 {st.get('p95', float('nan')):.3g}",
+            f"  wrote {len(files)} files to {out}",
+        ]
+    )
     return RobustnessReport(out_dir=out, summary=summary, files=tuple(files), text=text)

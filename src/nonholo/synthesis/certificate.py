@@ -248,8 +248,7 @@ class Inequality18Check:
             out.append(f"P is not positive definite (min eigenvalue {self.p_min:.6g})")
         if not self.residual < -self.residual_guard:
             out.append(
-                f"(18) does not hold at P: max eigenvalue of its left side is "
-                f"{self.residual:.6g} (must be < {-self.residual_guard:.3g})"
+                f"(18) does not hold at P: max eigenvalue of its left side is {self.residual:.6g} (must be < {-self.residual_guard:.3g})"
             )
         return out
 
@@ -433,9 +432,7 @@ def _frequency_domain_problems(shifted_abscissa: float, alpha: float, gamma: flo
     if not shifted_abscissa < 0.0:
         problems.append(f"A+BK{'+alpha*I' if alpha else ''} is not Hurwitz (spectral abscissa {shifted_abscissa:.6g} >= 0)")
     if not gamma < 1.0 - tol:
-        problems.append(
-            f"||F(sI-A_cl)^-1 E||_inf = {gamma:.6g} is not < 1 (K tolerates only T < {max_unc:.6g}, requested T = {T:.6g})"
-        )
+        problems.append(f"||F(sI-A_cl)^-1 E||_inf = {gamma:.6g} is not < 1 (K tolerates only T < {max_unc:.6g}, requested T = {T:.6g})")
     return problems
 
 
@@ -448,8 +445,17 @@ def _riccati_certificate_or_problem(A_s: np.ndarray, sysm: ChainedErrorSystem, g
         return None
 
 
-def _verdict(problems: list[str], sysm: ChainedErrorSystem, alpha: float, abscissa: float, gamma: float, residual: float,
-             p_min: float, max_unc: float, user_P: bool) -> str:
+def _verdict(
+    problems: list[str],
+    sysm: ChainedErrorSystem,
+    alpha: float,
+    abscissa: float,
+    gamma: float,
+    residual: float,
+    p_min: float,
+    max_unc: float,
+    user_P: bool,
+) -> str:
     """Human-readable message of a :class:`GainCertificate`."""
     if problems:
         return "K is NOT admissible: " + "; ".join(problems)

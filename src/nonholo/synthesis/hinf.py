@@ -22,7 +22,6 @@ from ..errors import InputError, ShapeError, check_finite, check_shape
 __all__ = ["hinf_norm", "spectral_abscissa", "sigma_max_at"]
 
 
-
 def spectral_abscissa(A) -> float:
     """Largest real part of the eigenvalues of a square matrix.
 
@@ -67,9 +66,7 @@ def sigma_max_at(A, B, C, D, omega: float) -> float:
 def _as_square(name: str, A) -> np.ndarray:
     arr = np.asarray(A, dtype=float)
     if arr.ndim != 2 or arr.shape[0] != arr.shape[1]:
-        raise ShapeError(
-            f"{name} has shape {arr.shape}, expected a square 2-D array (n, n)"
-        )
+        raise ShapeError(f"{name} has shape {arr.shape}, expected a square 2-D array (n, n)")
     return check_finite(name, arr)
 
 

@@ -224,8 +224,17 @@ class SolveSession:
         Xinv = sla.cho_solve((c, True), np.eye(mdl.m))
         P = 0.5 * (Xinv + Xinv.T)
         K = W @ P
-        return Candidate(K=K, X=X, W=W, P=P, status=status, alpha=float(mdl.alpha.value), T=float(mdl.T.value),
-                         norm=float(np.linalg.norm(K)), bound=bound)
+        return Candidate(
+            K=K,
+            X=X,
+            W=W,
+            P=P,
+            status=status,
+            alpha=float(mdl.alpha.value),
+            T=float(mdl.T.value),
+            norm=float(np.linalg.norm(K)),
+            bound=bound,
+        )
 
     def verified(self, cand: Candidate | None) -> bool:
         """Whether ``cand`` passes :func:`verify_gain` with ``P = X^{-1}`` (the certificate is cached on it)."""
@@ -268,8 +277,11 @@ def infeasible_error(status: str, sess: SolveSession, kind: str, T: float, gain_
         f"for n={mdl.n} ({mdl.num_variables(kind)} scalar variables, LMI block of size "
         f"{3 * mdl.m}x{3 * mdl.m}), D={mdl.D:g}, T={T:g}{extra}. "
         "Hint: reduce T (the uncertainty bound of Assumption 1)"
-        + (", increase gain_bound (it is imposed through the sufficient bound "
-           "W X^-1 W^T <= gain_bound^2 lambda_min(X))" if gain_bound is not None else "")
+        + (
+            ", increase gain_bound (it is imposed through the sufficient bound W X^-1 W^T <= gain_bound^2 lambda_min(X))"
+            if gain_bound is not None
+            else ""
+        )
         + (", lower decay_rate" if decay else "")
         + "; the LMI is more conservative for larger n "
         "(see max_feasible_uncertainty)."

@@ -63,8 +63,9 @@ class ObjectiveOutcome:
     note: str = ""
 
 
-def solve_objective(objective: str, sess: SolveSession, T: float, *, gain_bound: float | None, decay_rate: float,
-                    search_iters: int, decay_tol: float) -> ObjectiveOutcome:
+def solve_objective(
+    objective: str, sess: SolveSession, T: float, *, gain_bound: float | None, decay_rate: float, search_iters: int, decay_tol: float
+) -> ObjectiveOutcome:
     """Run ``objective`` (one of :data:`OBJECTIVES`) on ``sess`` with ``T`` and ``α`` already set on its model.
 
     Parameters

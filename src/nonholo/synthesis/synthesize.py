@@ -132,8 +132,15 @@ def synthesize_gain(
     sess = SolveSession(lmi19_problems(sysm.n, sysm.D, opts.margin), opts.solver, solver_options)
     sess.model.T.value = sysm.T
     sess.model.alpha.value = opts.decay_rate
-    outcome = solve_objective(opts.objective, sess, sysm.T, gain_bound=opts.gain_bound, decay_rate=opts.decay_rate,
-                              search_iters=opts.search_iters, decay_tol=opts.decay_tol)
+    outcome = solve_objective(
+        opts.objective,
+        sess,
+        sysm.T,
+        gain_bound=opts.gain_bound,
+        decay_rate=opts.decay_rate,
+        search_iters=opts.search_iters,
+        decay_tol=opts.decay_tol,
+    )
     cert = outcome.candidate.cert
     if cert is None or not cert.admissible:  # pragma: no cover - guarded by the objectives
         raise unverified_error(outcome.candidate, sess, sysm.T)

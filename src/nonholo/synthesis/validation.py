@@ -139,8 +139,7 @@ def check_assumption1(D, T) -> tuple[float, float]:
         raise InputError(f"T must be > 0 (bound of the uncertainty |d(t) - D| < T), got T={T}")
     if not abs(D) > T:
         raise AssumptionError(
-            f"Assumption 1 requires |D| > T > 0, got D={D}, T={T} (|D|={abs(D)}); "
-            "choose the nominal drift D and the bound T with T < |D|"
+            f"Assumption 1 requires |D| > T > 0, got D={D}, T={T} (|D|={abs(D)}); choose the nominal drift D and the bound T with T < |D|"
         )
     return D, T
 

@@ -6,5 +6,13 @@ from .check import ChainedFormCheck, check_chained_form
 from .symbolic import SymbolicChainedTransform
 from .unicycle import UnicycleChainedTransform
 
-__all__ = ["ChainedTransform", "KernelTransform", "TransformKernels", "UnicycleChainedTransform",
-           "SymbolicChainedTransform", "ChainedFormCheck", "check_chained_form", "car_chained_transform"]
+__all__ = [
+    "ChainedTransform",
+    "KernelTransform",
+    "TransformKernels",
+    "UnicycleChainedTransform",
+    "SymbolicChainedTransform",
+    "ChainedFormCheck",
+    "check_chained_form",
+    "car_chained_transform",
+]

@@ -8,7 +8,8 @@ inverse, the input maps between the chained input u = (u1, u2) and q̇
 from __future__ import annotations
 
 import abc
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 

@@ -29,12 +29,14 @@ def car_chained_transform(ell: float = 0.5) -> SymbolicChainedTransform:
     x, y, th, ph, ells = sp.symbols("x y theta phi ell")
     x1, x2, x3, x4 = sp.symbols("x1:5")
     s, c = sp.sin(th), sp.cos(th)
-    R2 = sp.Matrix([
-        [1, 0],
-        [s / c, 0],
-        [sp.tan(ph) / (ells * c), 0],
-        [-3 * s * sp.sin(ph) ** 2 / (ells * c**2), ells * c**3 * sp.cos(ph) ** 2],
-    ])
+    R2 = sp.Matrix(
+        [
+            [1, 0],
+            [s / c, 0],
+            [sp.tan(ph) / (ells * c), 0],
+            [-3 * s * sp.sin(ph) ** 2 / (ells * c**2), ells * c**3 * sp.cos(ph) ** 2],
+        ]
+    )
     th_x = sp.atan(x3)
     return SymbolicChainedTransform(
         [x, y, th, ph],

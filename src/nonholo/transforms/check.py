@@ -70,10 +70,17 @@ class ChainedFormCheck:
     def to_dict(self) -> dict:
         """JSON-serialisable form."""
         return {
-            "max_error": self.max_error, "input_error": self.input_error, "round_trip_error": self.round_trip_error,
-            "constraint_error": self.constraint_error, "min_singular_value": self.min_singular_value,
-            "min_singular_at": list(self.min_singular_at), "singular_points": [list(p) for p in self.singular_points],
-            "samples": self.samples, "tolerance": self.tolerance, "ok": self.ok, "message": self.message,
+            "max_error": self.max_error,
+            "input_error": self.input_error,
+            "round_trip_error": self.round_trip_error,
+            "constraint_error": self.constraint_error,
+            "min_singular_value": self.min_singular_value,
+            "min_singular_at": list(self.min_singular_at),
+            "singular_points": [list(p) for p in self.singular_points],
+            "samples": self.samples,
+            "tolerance": self.tolerance,
+            "ok": self.ok,
+            "message": self.message,
         }
 
 
@@ -84,7 +91,9 @@ def _box(box, n: int) -> np.ndarray:
     elif b.shape == (2,):
         b = np.tile(b, (n, 1))
     if b.shape != (n, 2) or not np.all(np.isfinite(b)) or np.any(b[:, 1] < b[:, 0]):
-        raise ShapeError(f"box must be a half-width, a (lo, hi) pair or an ({n}, 2) array of finite [lo, hi] rows, got {np.asarray(box).tolist()}")
+        raise ShapeError(
+            f"box must be a half-width, a (lo, hi) pair or an ({n}, 2) array of finite [lo, hi] rows, got {np.asarray(box).tolist()}"
+        )
     return b
 
 
@@ -177,14 +186,27 @@ def check_chained_form(
     if c_err is not None and c_err >= tolerance:
         failed.append(f"J R2 ≠ 0 (max {c_err:.3g}): R2 is not an admissible velocity of the model")
     if singular:
-        failed.append(f"R2 is singular or not finite at {len(singular)} of {int(samples)} samples (first at q = {np.round(singular[0], 4).tolist()})")
+        failed.append(
+            f"R2 is singular or not finite at {len(singular)} of {int(samples)} samples (first at q = {np.round(singular[0], 4).tolist()})"
+        )
     if len(singular) == int(samples):
         smin = 0.0
     ok = not failed
-    msg = (f"chained form confirmed at {int(samples)} random states (max error {max_err:.2g}, min σ(R2) {smin:.3g})"
-           if ok else "not a valid chained form: " + "; ".join(failed))
+    msg = (
+        f"chained form confirmed at {int(samples)} random states (max error {max_err:.2g}, min σ(R2) {smin:.3g})"
+        if ok
+        else "not a valid chained form: " + "; ".join(failed)
+    )
     return ChainedFormCheck(
-        max_error=max_err, input_error=inp_err, round_trip_error=rt_err, constraint_error=c_err,
-        min_singular_value=float(smin), min_singular_at=smin_at, singular_points=tuple(singular),
-        samples=int(samples), tolerance=float(tolerance), ok=ok, message=msg,
+        max_error=max_err,
+        input_error=inp_err,
+        round_trip_error=rt_err,
+        constraint_error=c_err,
+        min_singular_value=float(smin),
+        min_singular_at=smin_at,
+        singular_points=tuple(singular),
+        samples=int(samples),
+        tolerance=float(tolerance),
+        ok=ok,
+        message=msg,
     )

@@ -16,7 +16,7 @@ the kinematics really become chained form.
 from __future__ import annotations
 
 import math
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -53,7 +53,7 @@ def _exprs(label: str, value, n: int) -> list:
     return [sympy.sympify(e) for e in value]
 
 
-def _mat(label: str, value, shape: tuple) -> "object":
+def _mat(label: str, value, shape: tuple) -> object:
     import sympy
 
     try:
@@ -163,7 +163,9 @@ class SymbolicChainedTransform(KernelTransform):
                 continue
             extra = set().union(*(sympy.sympify(e).free_symbols for e in exprs)) - allowed
             if extra:
-                raise InputError(f"{label} uses {sorted(map(str, extra))}, which are not in q and have no value; add them to parameters={{symbol: value}}")
+                raise InputError(
+                    f"{label} uses {sorted(map(str, extra))}, which are not in q and have no value; add them to parameters={{symbol: value}}"
+                )
 
         self.n = n
         self.name = name
@@ -172,8 +174,15 @@ class SymbolicChainedTransform(KernelTransform):
         self._values = np.array(values, dtype=float)
         self._values.setflags(write=False)
         key = codegen.canonical_key(
-            "chained-transform", tuple(qs), tuple(psi), R2, R, Om,
-            None if inv is None else tuple(inv), None if xs is None else tuple(xs), tuple(params),
+            "chained-transform",
+            tuple(qs),
+            tuple(psi),
+            R2,
+            R,
+            Om,
+            None if inv is None else tuple(inv),
+            None if xs is None else tuple(xs),
+            tuple(params),
         )
         self.key = key
 
