@@ -504,11 +504,6 @@ def test_force_sensor_compiled_agrees_with_python(sampling, full):
     assert comp.provenance["force_sensor"] is not None and ideal.provenance["force_sensor"] is None
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="src: compile_case(cc, force_sensor=S) returns the CompiledCase unchanged (compiled/core.py, the "
-    "isinstance(case, CompiledCase) early return), so simulate(cc, force_sensor=S) runs the ideal sensor",
-)
 def test_force_sensor_given_with_a_compiled_case_is_used(full):
     cc = compile_case(full, warm=())
     want = compiled(full, 1.0, solver=TIGHT, force_sensor=NOISY)
@@ -864,11 +859,6 @@ def test_case_without_kernels_is_refused(wheels):
         compiled(full_fn, 1.0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="src: the loop runs a KernelModel's kernels only, so a numpy method that overrides "
-    "them is silently ignored by both executions (it used to be refused as 'disagrees')",
-)
 def test_method_that_disagrees_with_its_kernels_is_not_silently_ignored(wheels):
     sloped = quiet_case(model=SlopedWheeledRobot())
     try:

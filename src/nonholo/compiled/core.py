@@ -265,7 +265,9 @@ def compile_case(case: Case, *, force_sensor: ForceSensor | None = None, warm=("
         If the case is not a Case, or a stage has no compilable kernels (the reasons are named).
     """
     if isinstance(case, CompiledCase):
-        return case
+        if force_sensor is None or force_sensor == case.force_sensor:
+            return case
+        case = case.case  # the same case with another force sensor: its own packed values
     if not isinstance(case, Case):
         raise InputError(f"compile_case expects a nonholo Case (e.g. nonholo.paper_case()), got {type(case).__name__}")
     sensor = ForceSensor() if force_sensor is None else force_sensor

@@ -56,12 +56,42 @@ def _trajectory_adapter(reference, name: str, reason: str):
     return kernel
 
 
+def overridden_methods(obj, names) -> list[str]:
+    """Methods of ``obj`` among the kernels' ``names`` that a subclass redefines in Python.
+
+    A base class lists the methods it computes through its kernels in its own
+    ``KERNEL_BACKED``; a subclass that defines such a method again computes it
+    some other way, so its kernels no longer say what the object does.
+    """
+    out = []
+    for name in names:
+        method = _ADAPTED.get(name, (name, 0))[0]
+        owner = next((cls for cls in type(obj).__mro__ if method in vars(cls)), None)
+        backed = any(method in vars(cls).get("KERNEL_BACKED", ()) for cls in type(obj).__mro__)
+        if owner is not None and backed and method not in vars(owner).get("KERNEL_BACKED", ()):
+            out.append(method)
+    return out
+
+
 def stage_kernels(obj, role: str, what: str) -> dict:
-    """The kernels of ``obj`` for ``role`` by name, adapting methods where it has no ``kernels``."""
+    """The kernels of ``obj`` for ``role`` by name, adapting methods where it has no ``kernels``.
+
+    A method a subclass redefines (see :func:`overridden_methods`) is adapted
+    too: the loop then runs the method (in the Python path only) rather than
+    a kernel that no longer matches it.
+    """
     names = ROLES[role]
     bundle = getattr(obj, "kernels", None)
     if bundle is not None and all(callable(getattr(bundle, f, None)) for f in names):
-        return {f: getattr(bundle, f) for f in names}
+        kernels = {f: getattr(bundle, f) for f in names}
+        for method in overridden_methods(obj, names):
+            reason = (
+                f"the {what} ({type(obj).__name__}) redefines {method}() in Python, so its kernels do not "
+                f"compute what it does; give it a kernel for {method} to compile it"
+            )
+            kernel_name = next(f for f in names if _ADAPTED.get(f, (f,))[0] == method)
+            kernels[kernel_name] = _adapter(obj, *_ADAPTED[kernel_name], reason)
+        return kernels
     reason = f"the {what} ({type(obj).__name__}) has no kernels (allocation-free functions; see docs/architecture.md)"
     if role == "rf":
         return {f: _trajectory_adapter(obj, f, reason) for f in names}

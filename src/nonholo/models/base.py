@@ -172,6 +172,18 @@ class KernelModel(MechanicalModel):
 
     kernels: ModelKernels
 
+    #: The methods computed through the kernels (a subclass that redefines one is run by its method).
+    KERNEL_BACKED = (
+        "mass_matrix",
+        "coriolis_matrix",
+        "gravity",
+        "input_matrix",
+        "constraint_matrix",
+        "constraint_drift",
+        "null_space",
+        "regressor",
+    )
+
     @abc.abstractmethod
     def kernel_parameters(self) -> np.ndarray:
         """The float64 parameter vector p passed to every kernel."""

@@ -118,6 +118,9 @@ class KernelTransform(ChainedTransform):
 
     kernels: TransformKernels
 
+    #: The methods computed through the kernels (a subclass that redefines one is run by its method).
+    KERNEL_BACKED = ("to_chained", "from_chained", "velocity_matrix", "velocity_matrix_rate", "chained_input")
+
     def kernel_parameters(self) -> np.ndarray:
         """Parameter vector passed to the kernels (empty by default)."""
         return np.zeros(0)

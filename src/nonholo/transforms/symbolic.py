@@ -232,7 +232,7 @@ class SymbolicChainedTransform(KernelTransform):
             if guess.shape != (n,) or not np.all(np.isfinite(guess)):
                 raise ShapeError(f"newton_guess must be {n} finite numbers, got {np.asarray(newton_guess).tolist()}")
         self._guess = guess
-        from_chained = getattr(mod, "from_chained", None) or self._newton_kernel
+        from_chained = getattr(mod, "from_chained", None) or self._python_newton_kernel()
         self.kernels = TransformKernels(
             to_chained=mod.to_chained,
             from_chained=from_chained,
@@ -260,6 +260,18 @@ class SymbolicChainedTransform(KernelTransform):
         if self._omega1 is None:
             raise NotImplementedError(f"{self.name}: built from velocity_matrix=, so Ω1 is not known; build it from null_space= to get Ω1")
         return self._call(self._omega1, (2, 2), q)
+
+    def _python_newton_kernel(self):
+        """The Newton inverse as a kernel that runs in the Python path only (numba cannot compile it)."""
+
+        def from_chained(x, p, out):
+            self._newton_kernel(x, p, out)
+
+        from_chained.__loop_python_only__ = (
+            f"the chained transform {self.name!r} has no explicit inverse Ψ⁻¹ (a Newton iteration in numpy); "
+            "give SymbolicChainedTransform(inverse=…) to compile it"
+        )
+        return from_chained
 
     def _newton_kernel(self, x, p, out, *, tol: float = 1e-12, max_iter: int = 60) -> None:
         n = self.n
