@@ -491,7 +491,8 @@ def test_force_sensor_compiled_agrees_with_python(sampling, full):
     ideal = compiled(full, t_final, solver=TIGHT, sampling=sampling)
     assert py.success and ex.success and comp.success and ideal.success
     assert ex.stats["execution"] == "compiled"
-    for other, tol in ((ex, 1e-9), (comp, 1e-9 if sampling is not None else 1e-7)):
+    tol = 1e-9  # the compiled integrators follow scipy's step for step, so the compiled backend agrees as closely
+    for other in (ex, comp):
         assert_allclose(other.t, py.t, rtol=0, atol=1e-12)
         assert np.abs(final_state(other) - final_state(py)).max() < tol
         for key in ("q", "dq", "beta_hat", "tau", "lam", "lam_command"):

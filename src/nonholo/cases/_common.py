@@ -24,8 +24,8 @@ def check_plant(model, n: int, coordinates: str) -> MechanicalModel:
     """A user-given plant must be a MechanicalModel with the case's n coordinates."""
     if not isinstance(model, MechanicalModel):
         raise InputError(f"model must be a nonholo MechanicalModel, got {type(model).__name__}")
-    if model.n != n:
-        raise InputError(f"model has n={model.n} coordinates; this case needs q = {coordinates}")
+    if model.n_coords != n:
+        raise InputError(f"model has n={model.n_coords} coordinates; this case needs q = {coordinates}")
     return model
 
 

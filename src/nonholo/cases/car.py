@@ -114,8 +114,8 @@ def car_case(**overrides) -> Case:
         adaptation=o["adaptation"],
         force_gain=0.0,
         n=n,
-        p=plant.p,
-        m=plant.m,
+        p=plant.n_params,
+        m=plant.n_constraints,
         interconnection=o["interconnection"],
     )
     beta = plant.parameter_vector()

@@ -118,8 +118,8 @@ def paper_case(**overrides) -> Case:
         adaptation=o["adaptation"],
         force_gain=o["force_gain"],
         n=n,
-        p=plant.p,
-        m=plant.m,
+        p=plant.n_params,
+        m=plant.n_constraints,
         interconnection=o["interconnection"],
     )
     with warnings.catch_warnings(record=True) as caught:

@@ -5,14 +5,16 @@ small module that
 
 * imports the stages' kernels (model, transforms, reference, λ_d, force
   sensor) and the loop's helper functions by module and name and wraps them
-  with ``numba.njit(inline="always")``;
+  with ``numba.njit`` (LLVM inlines them into their callers; inlining them in
+  numba's IR instead doubles the compile time and is not faster);
 * fixes the sizes, the packed-parameter offsets and the integrators'
   tableaux (taken from scipy) as module constants — the binding ``k`` of the
   Python path, made of globals;
 * contains the loop kernels of :mod:`nonholo.loop` with the binding removed
   (:mod:`nonholo.compiled.inline`): entry points become
   ``@njit(cache=True)`` functions, kernels that return a value become
-  functions, the others are inlined at their call sites.
+  functions, the others are inlined at their call sites; branches the
+  structure never takes (``if FC:``, ``if R == 2:``) are removed.
 
 That glue is the only generated text; every line of control, plant,
 sampled-loop, recorder and integrator code is the one the Python path runs.
@@ -68,7 +70,7 @@ __all__ = [
 LOG = logging.getLogger("nonholo.compiled")
 
 #: Rough cold-compile time of one structure on a 2-core machine, s (benchmarks/bench_simulation.py: cold_compile_s).
-COLD_COMPILE_ESTIMATE_S = 12
+COLD_COMPILE_ESTIMATE_S = 10
 
 #: Bump when the generated code changes in a way the source hashes miss.
 GENERATOR_VERSION = 2
@@ -170,7 +172,7 @@ def _resolve_global(fn, name: str, method, out: _Emit) -> str | None:
 
 def _collect(fn, method: str | None, out: _Emit, alias: str | None = None) -> str:
     """Add the bound definition of loop kernel ``fn`` (and of what it calls) to ``out``; returns its name."""
-    key = (id(fn), method, alias)
+    key = (id(fn), method)  # an entry collected under its alias keeps that one name
     if key in out.seen:
         return out.seen[key]
     name = _generated_name(fn, method, alias)
@@ -215,7 +217,7 @@ def _header(st: LoopStructure, key: str, persistent: bool) -> list[str]:
         "",
         f"CACHE = {bool(persistent)}",
         "FASTMATH = {" + ", ".join(repr(x) for x in sorted(FASTMATH)) + "}",
-        "_KJIT = dict(inline='always', fastmath=FASTMATH, error_model='numpy')",
+        "_KJIT = dict(fastmath=FASTMATH, error_model='numpy')",
         "",
         "",
         "def _resolve(module, qualname):",
@@ -271,7 +273,8 @@ def generate_source(st: LoopStructure, key: str, persistent: bool) -> str:
     body = []
     for _name, node, deco in out.defs:
         body.append(deco + "\n" + ast.unparse(node))
-    return inline.expand_macros("\n".join(lines) + "\n\n\n" + "\n\n\n".join(body)) + "\n"
+    expanded = inline.expand_macros("\n".join(lines) + "\n\n\n" + "\n\n\n".join(body))
+    return inline.fold_constants(expanded, constants) + "\n"
 
 
 # ------------------------------------------------------------ hashing

@@ -168,3 +168,55 @@ def expand_macros(source: str) -> str:
             node.body = expand(node.body)
     tree.body = kept
     return ast.unparse(ast.fix_missing_locations(tree))
+
+
+class _Fold(ast.NodeTransformer):
+    """Replace ``if`` statements whose test involves only structure constants by the branch taken."""
+
+    def __init__(self, constants: dict):
+        self.constants = constants
+
+    def _value(self, test):
+        names = {n.id for n in ast.walk(test) if isinstance(n, ast.Name)}
+        allowed = (
+            ast.Expression,
+            ast.BoolOp,
+            ast.UnaryOp,
+            ast.Compare,
+            ast.Name,
+            ast.Constant,
+            ast.Load,
+            ast.And,
+            ast.Or,
+            ast.Not,
+            ast.Eq,
+            ast.NotEq,
+            ast.Lt,
+            ast.LtE,
+            ast.Gt,
+            ast.GtE,
+        )
+        expr = ast.Expression(body=test)
+        if not names <= set(self.constants) or not all(isinstance(n, allowed) for n in ast.walk(expr)):
+            return None
+        return bool(eval(compile(ast.fix_missing_locations(expr), "<fold>", "eval"), {"__builtins__": {}}, self.constants))
+
+    def visit_If(self, node):
+        self.generic_visit(node)
+        value = self._value(node.test)
+        if value is None:
+            return node
+        branch = node.body if value else node.orelse
+        return branch or [ast.Pass()]
+
+
+def fold_constants(source: str, constants: dict) -> str:
+    """Prune the branches a structure never takes (``if FC:``, ``if R == 2:``, ``if ERK_DOP853__RK45:``).
+
+    Only tests made of the given boolean and integer constants, literals,
+    comparisons and ``not``/``and``/``or`` are folded; the code that remains
+    is the code that runs, so numba compiles less.
+    """
+    scalars = {k: v for k, v in constants.items() if isinstance(v, (bool, int)) and not isinstance(v, float)}
+    tree = _Fold(scalars).visit(ast.parse(source))
+    return ast.unparse(ast.fix_missing_locations(tree))

@@ -64,7 +64,7 @@ class CompiledRealTimeController:
             self._cfg = pack_parameters(st, ctrl.model, ctrl, ForceSensor(), 0.0)
             checked = False
         c = self.controller
-        self._n, self._m, self._p, self._r = c.model.n, c.model.m, c.model.p, c.model.r
+        self._n, self._m, self._p, self._r = c.model.n_coords, c.model.n_constraints, c.model.n_params, c.model.n_inputs
         self._update = self._module.realtime_update
         self._state = np.zeros(2 + 2 * self._p)
         self._tau = np.zeros(self._r)

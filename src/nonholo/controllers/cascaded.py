@@ -213,28 +213,28 @@ class CascadedAdaptiveController:
     ) -> None:
         if not isinstance(gains, ControllerGains):
             raise InputError(f"gains must be a ControllerGains (see ControllerGains.build), got {type(gains).__name__}")
-        if transform.n != model.n:
-            raise ShapeError(f"transform is for n={transform.n} coordinates but the model has n={model.n}")
+        if transform.n != model.n_coords:
+            raise ShapeError(f"transform is for n={transform.n} coordinates but the model has n={model.n_coords}")
         if (
-            gains.K.shape != (1, model.n - 1)
-            or gains.adaptation.shape != (model.p, model.p)
-            or gains.force_gain.shape != (model.m, model.m)
+            gains.K.shape != (1, model.n_coords - 1)
+            or gains.adaptation.shape != (model.n_params, model.n_params)
+            or gains.force_gain.shape != (model.n_constraints, model.n_constraints)
         ):
             raise ShapeError(
                 f"gains are for n={gains.K.shape[1] + 1}, p={gains.adaptation.shape[0]}, m={gains.force_gain.shape[0]} "
-                f"but the model has n={model.n}, p={model.p}, m={model.m}; build them with ControllerGains.build(n=…, p=…, m=…)"
+                f"but the model has n={model.n_coords}, p={model.n_params}, m={model.n_constraints}; build them with ControllerGains.build(n=…, p=…, m=…)"
             )
         self.model, self.transform, self.reference, self.gains = model, transform, reference, gains
-        beta0 = check_finite("initial_estimates", check_shape("initial_estimates", initial_estimates, (model.p,)))
+        beta0 = check_finite("initial_estimates", check_shape("initial_estimates", initial_estimates, (model.n_params,)))
         beta0 = beta0.copy()
         beta0.setflags(write=False)
         self.initial_estimates = beta0
-        self.force_reference = as_force_reference(force_reference, model.m)
+        self.force_reference = as_force_reference(force_reference, model.n_constraints)
         self.force_feedforward = bool(force_feedforward)
         self.force_controllable = model.force_controllable(transform.from_chained(reference.sample(0.0).x))
         if not self.force_controllable:
             warnings.warn(
-                f"{model.name}: with r = {model.r} inputs for n = {model.n} coordinates (rank B < n) the inputs cannot "
+                f"{model.name}: with r = {model.n_inputs} inputs for n = {model.n_coords} coordinates (rank B < n) the inputs cannot "
                 "act along Jᵀ independently of the motion, so the constraint force λ is set by the motion and λ_d "
                 "cannot be tracked; the force loop is inactive and λ is reported as the motion imposes it",
                 ForceNotControllableWarning,
@@ -258,7 +258,7 @@ class CascadedAdaptiveController:
 
     def lambda_desired(self, t: float) -> np.ndarray:
         """λ_d(t), shape (m,)."""
-        out = np.empty(self.model.m)
+        out = np.empty(self.model.n_constraints)
         self.force_reference.kernels.value(float(t), np.asarray(self.force_reference.kernel_parameters(), float), out)
         return out
 
@@ -276,7 +276,7 @@ class CascadedAdaptiveController:
         lam : array_like, shape (m,), optional
             Measured constraint force (N); only used by the force loop.
         """
-        n, m, r, p = self.model.n, self.model.m, self.model.r, self.model.p
+        n, m, r, p = self.model.n_coords, self.model.n_constraints, self.model.n_inputs, self.model.n_params
         q = check_shape("q", q, (n,))
         dq = check_shape("dq", dq, (n,))
         beta_hat = check_shape("beta_hat", beta_hat, (p,))
@@ -341,16 +341,16 @@ class RealTimeController:
     def reset(self, estimates=None) -> None:
         """Forget the history; restart from β̂(0) or the given estimates."""
         c = self.controller
-        p = c.model.p
+        p = c.model.n_params
         beta = c.initial_estimates if estimates is None else check_finite("estimates", check_shape("estimates", estimates, (p,)))
         self.state = np.zeros(2 + 2 * p)
         self.state[2 + p :] = beta
-        self.lambda_command = np.zeros(c.model.m)
+        self.lambda_command = np.zeros(c.model.n_constraints)
 
     @property
     def estimates(self) -> np.ndarray:
         """Current β̂, shape (p,) (a copy)."""
-        return self.state[2 + self.controller.model.p :].copy()
+        return self.state[2 + self.controller.model.n_params :].copy()
 
     @property
     def last_time(self) -> float | None:
@@ -368,13 +368,13 @@ class RealTimeController:
             If q or q̇ are not of shape (n,).
         """
         c = self.controller
-        n, m = c.model.n, c.model.m
+        n, m = c.model.n_coords, c.model.n_constraints
         q = check_finite("q", check_shape("q", q, (n,)))
         dq = check_finite("dq", check_shape("dq", dq, (n,)))
         lam_meas = np.zeros(m) if lam is None else check_finite("lam", check_shape("lam", lam, (m,)))
         t = float(t)
         _, k, cfg = c.law_binding()
-        tau = np.empty(c.model.r)
+        tau = np.empty(c.model.n_inputs)
         lam_c = np.empty(m)
         code = loop_realtime.realtime_update(k, t, q, dq, lam_meas, lam is not None, self.state, cfg, tau, lam_c)
         if code == loop_realtime.RT_TIME:

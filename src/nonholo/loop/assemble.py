@@ -146,12 +146,12 @@ def _is_chained(reference) -> bool:
 
 def loop_structure(plant, controller, force_sensor) -> LoopStructure:
     """The :class:`LoopStructure` of a plant, a controller (model, transform, reference, λ_d) and a force sensor."""
-    n, m, r, p = int(plant.n), int(plant.m), int(plant.r), int(plant.p)
+    n, m, r, p = int(plant.n_coords), int(plant.n_constraints), int(plant.n_inputs), int(plant.n_params)
     check_sizes(n, m, r, p)
     model = controller.model
-    if (model.n, model.m, model.r, model.p) != (n, m, r, p):
+    if (model.n_coords, model.n_constraints, model.n_inputs, model.n_params) != (n, m, r, p):
         raise ShapeError(
-            f"the controller model has sizes (n, m, r, p) = {(model.n, model.m, model.r, model.p)} but the plant has "
+            f"the controller model has sizes (n, m, r, p) = {(model.n_coords, model.n_constraints, model.n_inputs, model.n_params)} but the plant has "
             f"{(n, m, r, p)}; give the controller a model of the same structure"
         )
     stages = _stages(plant, controller, force_sensor)

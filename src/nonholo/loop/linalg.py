@@ -1,8 +1,7 @@
 """Allocation-free small dense linear algebra for the loop kernels.
 
 Plain functions of arrays and sizes (no binding): the Python path calls
-them as they are, the compiled core wraps them with
-``numba.njit(inline="always")``.
+them as they are, the compiled core wraps them with ``numba.njit``.
 """
 
 from __future__ import annotations

@@ -19,6 +19,7 @@ names in the generated module.
 
 from __future__ import annotations
 
+import functools
 import math
 import types
 from dataclasses import dataclass

@@ -62,12 +62,10 @@ class MechanicalModel(abc.ABC):
 
     Attributes
     ----------
-    n : int
-        Number of generalised coordinates q.
-    m : int
-        Number of constraints (rows of J).
-    r : int
-        Number of inputs τ.
+    n_coords, n_constraints, n_inputs, n_params : int
+        Numbers of coordinates q, constraints (rows of J), inputs τ and
+        inertial parameters β (the paper's n, m, r, p, which remain
+        available as ``n``, ``m``, ``r``, ``p``).
     params : dataclass
         Frozen physical parameters (SI units).
     coordinate_names : tuple of str
@@ -131,8 +129,28 @@ class MechanicalModel(abc.ABC):
     # ------------------------------------------------------------ conveniences
     @property
     def p(self) -> int:
-        """Number of inertial parameters β."""
+        """Number of inertial parameters β (the paper's p; see :attr:`n_params`)."""
         return len(self.parameter_names)
+
+    @property
+    def n_coords(self) -> int:
+        """Number of generalised coordinates q (the paper's n)."""
+        return self.n
+
+    @property
+    def n_constraints(self) -> int:
+        """Number of nonholonomic constraints, the rows of J (the paper's m)."""
+        return self.m
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of inputs τ, the columns of B (the paper's r)."""
+        return self.r
+
+    @property
+    def n_params(self) -> int:
+        """Number of inertial parameters β of the regressor (the paper's p)."""
+        return self.p
 
     def replace(self, **changes: float) -> MechanicalModel:
         """A copy of the model with some parameters changed (``dataclasses.replace``)."""

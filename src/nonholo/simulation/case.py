@@ -80,8 +80,8 @@ class Case:
             raise InputError(f"Case.controller must be a CascadedAdaptiveController, got {type(self.controller).__name__}")
         if not isinstance(self.initial, InitialState):
             raise InputError(f"Case.initial must be an InitialState (InitialState.build(q, dq, n)), got {type(self.initial).__name__}")
-        if self.initial.q.shape != (self.plant.n,):
-            raise ShapeError(f"initial state has {self.initial.q.shape[0]} coordinates but the plant has n = {self.plant.n}")
+        if self.initial.q.shape != (self.plant.n_coords,):
+            raise ShapeError(f"initial state has {self.initial.q.shape[0]} coordinates but the plant has n = {self.plant.n_coords}")
         if not isinstance(self.assumption, Assumption1):
             raise InputError(f"Case.assumption must be an Assumption1 (check_assumption1), got {type(self.assumption).__name__}")
         if not (isinstance(self.t_final, (int, float)) and math.isfinite(self.t_final) and self.t_final > 0):

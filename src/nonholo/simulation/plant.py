@@ -33,9 +33,9 @@ def _plant_binding(model, stabilization: float):
     pp = np.asarray(model.kernel_parameters(), dtype=float).ravel() if hasattr(model, "kernel_parameters") else np.zeros(0)
     pp = pp if pp.size else np.zeros(1)
     k = types.SimpleNamespace(
-        N=model.n,
-        M=model.m,
-        R=model.r,
+        N=model.n_coords,
+        M=model.n_constraints,
+        R=model.n_inputs,
         LPP=pp.size,
         O_PP=0,
         O_STAB=pp.size,
@@ -66,9 +66,15 @@ def constrained_dynamics(model, q, dq, tau, stabilization: float = 0.0):
         λ, the constraint force (N).
     """
     k, cfg = _plant_binding(model, stabilization)
-    ddq, lam = np.empty(model.n), np.empty(model.m)
+    ddq, lam = np.empty(model.n_coords), np.empty(model.n_constraints)
     loop_plant.plant_accel(
-        k, check_shape("q", q, (model.n,)), check_shape("dq", dq, (model.n,)), check_shape("tau", tau, (model.r,)), cfg, ddq, lam
+        k,
+        check_shape("q", q, (model.n_coords,)),
+        check_shape("dq", dq, (model.n_coords,)),
+        check_shape("tau", tau, (model.n_inputs,)),
+        cfg,
+        ddq,
+        lam,
     )
     return ddq, lam
 
@@ -76,7 +82,7 @@ def constrained_dynamics(model, q, dq, tau, stabilization: float = 0.0):
 def force_sensitivity(model, q) -> np.ndarray:
     """∂λ/∂τ = −(J D⁻¹ Jᵀ)⁻¹ J D⁻¹ B, shape (m, r); zero when λ is not assignable."""
     k, cfg = _plant_binding(model, 0.0)
-    n, m, r = model.n, model.m, model.r
+    n, m, r = model.n_coords, model.n_constraints, model.n_inputs
     q = check_shape("q", q, (n,))
     Dl, Di, J, DiJt = np.empty((n, n)), np.empty(n), np.empty((m, n)), np.empty((n, m))
     Sl, Si, hv, rb, Bp = np.empty((m, m)), np.empty(m), np.empty(n), np.empty(m), np.empty((n, r))
@@ -132,7 +138,11 @@ def closed_loop_step(case: Case, t: float, q, dq, beta_hat, force_sensor: ForceS
     """The closed loop of ``case`` at (t, q, q̇, β̂): control law, exact force loop and plant, run as Python."""
     ex = _executor(case, force_sensor)
     z = np.concatenate(
-        (check_shape("q", q, (case.plant.n,)), check_shape("dq", dq, (case.plant.n,)), check_shape("beta_hat", beta_hat, (case.plant.p,)))
+        (
+            check_shape("q", q, (case.plant.n_coords,)),
+            check_shape("dq", dq, (case.plant.n_coords,)),
+            check_shape("beta_hat", beta_hat, (case.plant.n_params,)),
+        )
     )
     out = ex.outputs(np.array([float(t)]), z.reshape(1, -1))
     return LoopEvaluation(

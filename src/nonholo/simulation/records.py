@@ -68,7 +68,7 @@ def build_result(
     sampled run (None for continuous control).
     """
     plant = case.plant
-    n, m, r = plant.n, plant.m, plant.r
+    n, m, r = plant.n_coords, plant.n_constraints, plant.n_inputs
     N = len(ts)
     ts = np.asarray(ts, dtype=float).reshape(N)
     states = np.asarray(states, dtype=float).reshape(N, -1)

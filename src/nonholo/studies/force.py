@@ -23,7 +23,7 @@ def natural_force(case, q, dq) -> np.ndarray:
     """λ the motion alone imposes at (q, q̇) on the true plant (no force along Jᵀ), shape (m,)."""
     from ..simulation.plant import constrained_dynamics
 
-    return constrained_dynamics(case.plant, q, dq, np.zeros(case.plant.r))[1]
+    return constrained_dynamics(case.plant, q, dq, np.zeros(case.plant.n_inputs))[1]
 
 
 @dataclass(frozen=True)

@@ -138,8 +138,8 @@ def check_chained_form(
     if not isinstance(transform, ChainedTransform):
         raise InputError(f"transform must be a nonholo ChainedTransform, got {type(transform).__name__}")
     n = transform.n
-    if model is not None and model.n != n:
-        raise ShapeError(f"transform is for n={n} coordinates but the model has n={model.n}")
+    if model is not None and model.n_coords != n:
+        raise ShapeError(f"transform is for n={n} coordinates but the model has n={model.n_coords}")
     if int(samples) != samples or samples < 1:
         raise InputError(f"samples={samples!r} must be a positive integer")
     b = _box(box, n)
