@@ -111,8 +111,9 @@ class LoopStructure:
     kernels: tuple
     label: str = ""
 
-    @property
+    @functools.cached_property
     def layout(self) -> Layout:
+        """The offsets of the packed blocks (computed once)."""
         return Layout.of(self)
 
     def kernel(self, name: str):
