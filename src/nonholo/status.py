@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import enum
 
-__all__ = ["RunStatus"]
+__all__ = ["RunStatus", "TrackingVerdict", "TRACKING_THRESHOLD", "tracking_verdict"]
 
 
 class RunStatus(str, enum.Enum):
@@ -88,3 +88,40 @@ class RunStatus(str, enum.Enum):
         when = f" at t = {t:.6g} s" if t is not None and self is not RunStatus.SUCCESS else ""
         text = self.summary + when + (f": {detail}" if detail else "")
         return text + (f" ({self.fix})" if self.fix else "")
+
+
+#: Final position error (m) below which a run is judged to track (also the settling-time threshold).
+TRACKING_THRESHOLD = 0.02
+
+
+class TrackingVerdict(str, enum.Enum):
+    """Whether a run tracked: ``converged`` (final position error ≤ threshold), ``not_converged``, ``diverged``.
+
+    ``diverged`` means the integrator did not reach t_final (any failure
+    status) or the final state is not finite.
+    """
+
+    CONVERGED = "converged"
+    NOT_CONVERGED = "not_converged"
+    DIVERGED = "diverged"
+
+    def __str__(self) -> str:
+        return self.value
+
+    @property
+    def code(self) -> int:
+        """0 converged, 1 not converged, 2 diverged (for batch arrays)."""
+        return {"converged": 0, "not_converged": 1, "diverged": 2}[self.value]
+
+    @classmethod
+    def from_code(cls, code: int) -> "TrackingVerdict":
+        return {0: cls.CONVERGED, 1: cls.NOT_CONVERGED, 2: cls.DIVERGED}[int(code)]
+
+
+def tracking_verdict(status: RunStatus, final_position_error: float, threshold: float = TRACKING_THRESHOLD) -> TrackingVerdict:
+    """The verdict of a run from its integrator status and final position error (m)."""
+    import math
+
+    if not RunStatus(status).ok or not math.isfinite(final_position_error):
+        return TrackingVerdict.DIVERGED
+    return TrackingVerdict.CONVERGED if final_position_error <= threshold else TrackingVerdict.NOT_CONVERGED
