@@ -15,10 +15,10 @@ import warnings
 from .compiled.core import CompiledCase, compile_case, simulate_compiled
 from .errors import InputError, NonholoWarning, SimulationError
 from .loop.assemble import loop_structure, python_only_reasons
-from .reference.base import check_assumption1
 from .results.simulation_result import SimulationResult
 from .sensors import ForceSensor
 from .simulation.case import Case
+from .simulation.checks import check_case
 from .simulation.executor import PythonExecutor
 from .simulation.options import ProgressOptions, RecordOptions, SolverOptions, ZeroOrderHold
 from .simulation.scipy_backend import finite_horizon, simulate_scipy
@@ -45,9 +45,9 @@ def _check_options(solver, sampling, record, force_sensor, progress) -> Progress
 
 
 def _check_horizon(case: Case, t_final: float) -> None:
-    """Assumption 1 was checked on the case's horizon; recheck on a longer one."""
-    if t_final > case.assumption.horizon[1] * (1 + 1e-12) and case.assumption.horizon[1] > 0:
-        check_assumption1(case.reference, t_final, T=case.assumption.T)
+    """The case was checked on its horizon; check it again on a longer one."""
+    if t_final > case.t_final * (1 + 1e-12):
+        check_case(case, t_final)
 
 
 def _warn_sampled_force_loop(case: Case) -> None:

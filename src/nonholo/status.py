@@ -114,7 +114,7 @@ class TrackingVerdict(str, enum.Enum):
         return {"converged": 0, "not_converged": 1, "diverged": 2}[self.value]
 
     @classmethod
-    def from_code(cls, code: int) -> "TrackingVerdict":
+    def from_code(cls, code: int) -> TrackingVerdict:
         return {0: cls.CONVERGED, 1: cls.NOT_CONVERGED, 2: cls.DIVERGED}[int(code)]
 
 

@@ -11,12 +11,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, tracking_verdict
 from .io import atomic_write_text
 
 __all__ = ["SimulationResult", "provenance", "SETTLING_THRESHOLD"]
 
-#: Position error (m) whose last exceedance defines ``settling_time``.
-SETTLING_THRESHOLD = 0.02
+#: Position error (m) whose last exceedance defines ``settling_time`` (the tracking threshold).
+SETTLING_THRESHOLD = TRACKING_THRESHOLD
 
 
 def _versions() -> dict:
@@ -82,10 +83,10 @@ class SimulationResult:
         q_d(t).
     x_desired : ndarray, shape (N, n)
         Chained reference x_d(t) = Ψ(q_d(t)).
-    status : str
-        "success" or "failed".
+    status : RunStatus
+        How the integration ended (``RunStatus.SUCCESS`` when it reached t_final).
     message : str
-        What happened.
+        What happened (including the tracking verdict when the run did not track).
     stats : dict
         Solver statistics (function evaluations, wall time, …).
     provenance : dict
@@ -118,8 +119,19 @@ class SimulationResult:
     names: dict = field(default_factory=dict)
 
     @property
+    def verdict(self) -> TrackingVerdict:
+        """Whether the run tracked: converged, not_converged (final position error above :data:`TRACKING_THRESHOLD`) or diverged."""
+        pe = float(self.position_error[-1]) if self.t.size else math.nan
+        return tracking_verdict(RunStatus(self.status), pe, self.stats.get("tracking_threshold") or TRACKING_THRESHOLD)
+
+    @property
+    def converged(self) -> bool:
+        """The run reached t_final and ended within the tracking threshold."""
+        return self.verdict is TrackingVerdict.CONVERGED
+
+    @property
     def success(self) -> bool:
-        """True when the run reached t_final."""
+        """True when the run reached t_final (see :attr:`converged` for whether it tracked)."""
         return self.status == "success"
 
     @property
@@ -144,9 +156,13 @@ class SimulationResult:
             settling = float(self.t[above[-1] + 1])
         dV = np.diff(self.V)
         cs = self.case_summary
+        verdict = self.verdict
         out = {
-            "status": self.status,
+            "status": str(self.status),
             "message": self.message,
+            "converged": verdict is TrackingVerdict.CONVERGED,
+            "tracking_status": verdict.value,
+            "tracking_threshold": self.stats.get("tracking_threshold") or TRACKING_THRESHOLD,
             "t_final": _finite(self.t[-1]) if self.t.size else None,
             "K": cs.get("K"),
             "P": cs.get("P"),

@@ -12,6 +12,7 @@ from ..controllers.cascaded import CascadedAdaptiveController
 from ..errors import InputError, ShapeError, check_finite, check_shape
 from ..models.base import MechanicalModel
 from ..reference.base import Assumption1
+from .checks import check_case
 
 __all__ = ["InitialState", "Case", "DEFAULT_T_FINAL"]
 
@@ -90,6 +91,7 @@ class Case:
             isinstance(self.plant_stabilization, (int, float)) and math.isfinite(self.plant_stabilization) and self.plant_stabilization >= 0
         ):
             raise InputError(f"Case.plant_stabilization={self.plant_stabilization!r} must be a finite number >= 0 (1/s)")
+        check_case(self)
 
     @property
     def reference(self):

@@ -5,13 +5,14 @@ from __future__ import annotations
 import numpy as np
 
 from ..results.simulation_result import SimulationResult, provenance
-from ..status import RunStatus
+from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, tracking_verdict
 from .case import Case
 
 __all__ = ["build_result", "case_summary", "STAT_KEYS"]
 
 #: The keys of ``SimulationResult.stats``, the same for every backend (None where a backend has no such number).
 STAT_KEYS = (
+    "tracking_threshold",
     "backend",
     "execution",
     "method",
@@ -95,6 +96,14 @@ def build_result(
     full = dict.fromkeys(STAT_KEYS)
     full.update(stats)
     full["samples"] = N
+    full["tracking_threshold"] = TRACKING_THRESHOLD
+    if status.ok and N:
+        pe = float(np.hypot(*(states[-1, :2] - out["q_desired"][-1, :2])))
+        if tracking_verdict(status, pe) is not TrackingVerdict.CONVERGED:
+            message = (
+                f"{message}, but the final position error {pe:.3g} m exceeds the tracking threshold "
+                f"{TRACKING_THRESHOLD:g} m: the run did not track (tracking_status not_converged)"
+            )
     prov = provenance(case, t_final=t_final, solver=solver, sampling=sampling)
     prov["force_sensor"] = None if force_sensor is None or force_sensor.ideal else force_sensor_record(force_sensor)
     prov["backend"] = full["backend"]
