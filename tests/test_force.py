@@ -76,8 +76,22 @@ def test_measured_force_bias_and_noise():
 
 def test_feedforward_of_the_estimated_natural_force():
     plain = nonholo.simulate(full_case(force_gain=1.0, t_final=10.0), 10.0)
-    ff = nonholo.simulate(full_case(force_gain=1.0, force_feedforward=True, t_final=10.0), 10.0)
+    with pytest.warns(nonholo.ForceFeedforwardWarning, match="need not converge"):
+        case = full_case(force_gain=1.0, force_feedforward=True, t_final=10.0)
+    ff = nonholo.simulate(case, 10.0)
     assert abs(ff.lam[-1, 0] - 10.0) < abs(plain.lam[-1, 0] - 10.0)
+
+
+def test_feedforward_can_make_the_force_error_worse_and_says_so():
+    """At k1 = 1 the estimates have not converged and the feed-forward overshoots: the warning is not idle."""
+    plain = nonholo.simulate(full_case(force_gain=1.0, k1=1.0), 20.0)
+    with pytest.warns(nonholo.ForceFeedforwardWarning):
+        case = full_case(force_gain=1.0, k1=1.0, force_feedforward=True)
+    ff = nonholo.simulate(case, 20.0)
+    err_plain = plain.lam[-1, 0] - plain.lam_desired[-1, 0]
+    err_ff = ff.lam[-1, 0] - ff.lam_desired[-1, 0]
+    assert err_plain == pytest.approx(-0.50, abs=0.02)
+    assert abs(err_ff) > abs(err_plain)  # measured +0.91 N against -0.50 N
 
 
 def test_two_input_robot_warns_and_reports_honestly():

@@ -130,3 +130,33 @@ def test_failed_run_keeps_what_it_had():
     assert "divergence bound" in res.message
     assert 0 < res.t[-1] < 5.0 and len(res.t) > 10
     assert np.all(np.isfinite(res.q))
+
+
+def test_stats_have_the_same_keys_in_every_backend():
+    case = quiet_case()
+    runs = [
+        nonholo.simulate(case, 0.5),
+        nonholo.simulate(case, 0.5, execution="python"),
+        nonholo.simulate(case, 0.5, backend="compiled"),
+        nonholo.simulate(case, 0.5, sampling=nonholo.ZeroOrderHold(500.0)),
+        nonholo.simulate(case, 0.5, sampling=nonholo.ZeroOrderHold(500.0), backend="compiled"),
+    ]
+    keys = [set(r.stats) for r in runs]
+    assert all(k == keys[0] for k in keys), keys
+    assert [r.stats["backend"] for r in runs] == ["scipy", "scipy", "compiled", "scipy", "compiled"]
+    assert [r.stats["execution"] for r in runs] == ["compiled", "python", "compiled", "compiled", "compiled"]
+
+
+def test_baumgarte_stabilisation_belongs_to_the_plant():
+    import dataclasses
+
+    case = quiet_case()
+    loose = nonholo.SolverOptions(rtol=1e-4, atol=1e-6)
+    plain = nonholo.simulate(case, 10.0, solver=loose)
+    stab = nonholo.simulate(dataclasses.replace(case, plant_stabilization=5.0), 10.0, solver=loose)
+    r0 = np.abs(plain.constraint_residual).max()
+    r1 = np.abs(stab.constraint_residual).max()
+    assert r1 < 0.3 * r0  # the drift of a loose integration is pulled back (measured 6.2e-5 against 3.3e-4 m/s)
+    with pytest.raises(nonholo.InputError, match="plant_stabilization"):
+        dataclasses.replace(case, plant_stabilization=-1.0)
+    assert not hasattr(nonholo.SolverOptions(), "stabilization")

@@ -17,6 +17,7 @@ from .cases import CAR_DEFAULTS, PAPER_DEFAULTS, PAPER_GAIN, car_case, paper_cas
 from .controllers import CascadedAdaptiveController, ControlEvaluation, ControllerGains, RealTimeController
 from .errors import (
     AssumptionError,
+    ForceFeedforwardWarning,
     ForceNotControllableWarning,
     InaccurateSolveWarning,
     InfeasibleError,
@@ -85,5 +86,6 @@ __all__ = [
     "SimulationError",
     "NonholoWarning",
     "InaccurateSolveWarning",
+    "ForceFeedforwardWarning",
     "ForceNotControllableWarning",
 ]

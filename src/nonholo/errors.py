@@ -21,6 +21,7 @@ __all__ = [
     "NonholoWarning",
     "InaccurateSolveWarning",
     "ForceNotControllableWarning",
+    "ForceFeedforwardWarning",
     "check_shape",
     "check_finite",
 ]
@@ -68,6 +69,10 @@ class InaccurateSolveWarning(NonholoWarning):
 
 class ForceNotControllableWarning(NonholoWarning):
     """The inputs cannot act along Jᵀ: the constraint force is set by the motion."""
+
+
+class ForceFeedforwardWarning(NonholoWarning):
+    """The force feed-forward uses estimates that need not converge and can make the force error worse."""
 
 
 def check_shape(name: str, value, shape: tuple[int, ...]) -> np.ndarray:

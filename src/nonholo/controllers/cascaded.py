@@ -29,18 +29,23 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ForceNotControllableWarning, InputError, ShapeError, check_finite, check_shape
+from ..errors import ForceFeedforwardWarning, ForceNotControllableWarning, InputError, ShapeError, check_finite, check_shape
 from ..loop import closed_loop as loop_closed
 from ..loop import realtime as loop_realtime
 from ..loop.assemble import loop_structure, pack_parameters
 from ..loop.structure import PythonBinding
 from ..models.base import MechanicalModel
 from ..reference.base import Reference
+from ..reference.consistency import check_reference
 from ..reference.force import as_force_reference
 from ..sensors import ForceSensor
 from ..transforms.base import ChainedTransform
 
 __all__ = ["ControllerGains", "ControlEvaluation", "CascadedAdaptiveController", "RealTimeController"]
+
+#: The reference is checked against the controller's model and transform on [0, this] s when a controller
+#: is built (a Case checks it again over its whole horizon).
+REFERENCE_CHECK_HORIZON = 1.0
 
 
 def _as_square(name: str, value, size: int) -> np.ndarray:
@@ -231,6 +236,7 @@ class CascadedAdaptiveController:
         self.initial_estimates = beta0
         self.force_reference = as_force_reference(force_reference, model.n_constraints)
         self.force_feedforward = bool(force_feedforward)
+        check_reference(model, transform, reference, REFERENCE_CHECK_HORIZON, samples=21)
         self.force_controllable = model.force_controllable(transform.from_chained(reference.sample(0.0).x))
         if not self.force_controllable:
             warnings.warn(
@@ -241,6 +247,15 @@ class CascadedAdaptiveController:
                 stacklevel=2,
             )
         self._law = None
+        if self.force_feedforward and self.force_controllable:
+            warnings.warn(
+                "force_feedforward subtracts the natural constraint force estimated with β̂, which need not converge "
+                "to β: with unconverged estimates it can make the force error worse (paper case, k1 = 1, K_λ = 1: "
+                "−0.50 N without, +0.91 N with); prefer a larger K_λ, or feed forward only once the estimates are "
+                "trusted (docs/derivation.md)",
+                ForceFeedforwardWarning,
+                stacklevel=2,
+            )
 
     # ------------------------------------------------------------ loop binding
     def loop(self, plant: MechanicalModel | None = None, force_sensor: ForceSensor | None = None):

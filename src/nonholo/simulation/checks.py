@@ -14,11 +14,9 @@ import numpy as np
 
 from ..errors import AssumptionError, InputError, ShapeError
 from ..reference.base import check_assumption1
+from ..reference.consistency import check_reference
 
-__all__ = ["check_sizes_agree", "check_reference", "check_force_controllability", "check_case"]
-
-#: Relative tolerance of the reference checks (violations are relative to the size of q̇_d, x_d, u_d).
-REFERENCE_RTOL = 1e-6
+__all__ = ["check_sizes_agree", "check_force_controllability", "check_case"]
 
 
 def check_sizes_agree(plant, controller) -> None:
@@ -42,73 +40,11 @@ def check_sizes_agree(plant, controller) -> None:
             )
 
 
-def _times(t_final: float, samples: int) -> np.ndarray:
-    return np.linspace(0.0, float(t_final), int(samples))
-
-
-def _first_violation(ts, values, scales, what: str, unit: str, fix: str) -> None:
-    bad = np.nonzero(values > REFERENCE_RTOL * np.maximum(scales, 1.0))[0]
-    if bad.size:
-        i = int(bad[0])
-        raise InputError(
-            f"case check '{what}' fails first at t = {ts[i]:.4g} s with a violation of {values[i]:.3g} {unit} "
-            f"(largest {values.max():.3g} {unit} on [0, {ts[-1]:.4g}] s, tolerance {REFERENCE_RTOL:g} relative): {fix}"
-        )
-
-
-def check_reference(plant, controller, t_final: float, samples: int = 201) -> None:
-    """The reference satisfies J(q_d) q̇_d = 0 and agrees with the controller's transform, on [0, t_final].
-
-    x_d must equal Ψ(q_d) and u_d the chained input of (q_d, q̇_d) for the
-    controller's Ψ; a reference built for another robot (another heading
-    convention, another constraint) fails here instead of running to a wrong
-    answer.
-    """
-    ref, tr = controller.reference, controller.transform
-    ts = _times(t_final, samples)
-    cons, cscale, xerr, xscale, uerr, uscale = (np.zeros(len(ts)) for _ in range(6))
-    for i, t in enumerate(ts):
-        s = ref.sample(float(t))
-        if not (np.all(np.isfinite(s.q)) and np.all(np.isfinite(s.dq))):
-            raise InputError(f"case check 'reference finite' fails at t = {t:.4g} s: q_d or q̇_d is not finite")
-        cons[i] = float(np.abs(plant.constraint_matrix(s.q) @ s.dq).max())
-        cscale[i] = float(np.abs(s.dq).max())
-        xerr[i] = float(np.abs(tr.to_chained(s.q) - s.x).max())
-        xscale[i] = float(np.abs(s.x).max())
-        uerr[i] = float(np.abs(tr.chained_input(s.q, s.dq) - s.u).max())
-        uscale[i] = float(np.abs(s.u).max())
-    _first_violation(
-        ts,
-        cons,
-        cscale,
-        "reference satisfies the constraint J(q_d) q̇_d = 0",
-        "m/s",
-        "the reference moves in a direction the robot cannot (another heading convention or another "
-        "constraint?); build it with this robot's chained transform, e.g. CircleReference(transform)",
-    )
-    _first_violation(
-        ts,
-        xerr,
-        xscale,
-        "x_d = Ψ(q_d) for the controller's transform",
-        "(chained units)",
-        "the reference was built with another chained transform; use the controller's transform",
-    )
-    _first_violation(
-        ts,
-        uerr,
-        uscale,
-        "u_d from q̇_d for the controller's transform",
-        "(chained units)",
-        "the reference was built with another chained transform; use the controller's transform",
-    )
-
-
 def check_force_controllability(plant, controller, t_final: float, samples: int = 51) -> None:
     """With the force loop active, λ must be assignable (rank B = n) all along the reference."""
     if not controller.force_controllable:
         return
-    for t in _times(t_final, samples):
+    for t in np.linspace(0.0, float(t_final), int(samples)):
         q = controller.reference.sample(float(t)).q
         if not plant.force_controllable(q):
             raise InputError(
@@ -124,7 +60,7 @@ def check_case(case, t_final: float | None = None) -> None:
     if not (math.isfinite(horizon) and horizon > 0):
         raise InputError(f"t_final={horizon!r} must be a positive finite time in s")
     check_sizes_agree(case.plant, case.controller)
-    check_reference(case.plant, case.controller, horizon)
+    check_reference(case.plant, case.controller.transform, case.reference, horizon)
     try:
         check_assumption1(case.reference, horizon, T=case.assumption.T)
     except AssumptionError as exc:

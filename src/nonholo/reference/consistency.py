@@ -1,0 +1,74 @@
+"""Consistency of a reference with a model and a chained transform (checked before a run)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["REFERENCE_RTOL", "check_reference"]
+
+#: Relative tolerance of the reference checks (violations are relative to the size of q̇_d, x_d, u_d).
+REFERENCE_RTOL = 1e-6
+
+
+def _times(t_final: float, samples: int) -> np.ndarray:
+    return np.linspace(0.0, float(t_final), int(samples))
+
+
+def _first_violation(ts, values, scales, what: str, unit: str, fix: str) -> None:
+    bad = np.nonzero(values > REFERENCE_RTOL * np.maximum(scales, 1.0))[0]
+    if bad.size:
+        i = int(bad[0])
+        raise InputError(
+            f"case check '{what}' fails first at t = {ts[i]:.4g} s with a violation of {values[i]:.3g} {unit} "
+            f"(largest {values.max():.3g} {unit} on [0, {ts[-1]:.4g}] s, tolerance {REFERENCE_RTOL:g} relative): {fix}"
+        )
+
+
+def check_reference(model, transform, reference, t_final: float, samples: int = 201) -> None:
+    """The reference satisfies J(q_d) q̇_d = 0 and agrees with the controller's transform, on [0, t_final].
+
+    x_d must equal Ψ(q_d) and u_d the chained input of (q_d, q̇_d) for the
+    controller's Ψ; a reference built for another robot (another heading
+    convention, another constraint) fails here instead of running to a wrong
+    answer.
+    """
+    ref, tr, plant = reference, transform, model
+    ts = _times(t_final, samples)
+    cons, cscale, xerr, xscale, uerr, uscale = (np.zeros(len(ts)) for _ in range(6))
+    for i, t in enumerate(ts):
+        s = ref.sample(float(t))
+        if not (np.all(np.isfinite(s.q)) and np.all(np.isfinite(s.dq))):
+            raise InputError(f"case check 'reference finite' fails at t = {t:.4g} s: q_d or q̇_d is not finite")
+        cons[i] = float(np.abs(plant.constraint_matrix(s.q) @ s.dq).max())
+        cscale[i] = float(np.abs(s.dq).max())
+        xerr[i] = float(np.abs(tr.to_chained(s.q) - s.x).max())
+        xscale[i] = float(np.abs(s.x).max())
+        uerr[i] = float(np.abs(tr.chained_input(s.q, s.dq) - s.u).max())
+        uscale[i] = float(np.abs(s.u).max())
+    _first_violation(
+        ts,
+        cons,
+        cscale,
+        "reference satisfies the constraint J(q_d) q̇_d = 0",
+        "m/s",
+        "the reference moves in a direction the robot cannot (another heading convention or another "
+        "constraint?); build it with this robot's chained transform, e.g. CircleReference(transform)",
+    )
+    _first_violation(
+        ts,
+        xerr,
+        xscale,
+        "x_d = Ψ(q_d) for the controller's transform",
+        "(chained units)",
+        "the reference was built with another chained transform; use the controller's transform",
+    )
+    _first_violation(
+        ts,
+        uerr,
+        uscale,
+        "u_d from q̇_d for the controller's transform",
+        "(chained units)",
+        "the reference was built with another chained transform; use the controller's transform",
+    )
