@@ -666,3 +666,9 @@ def test_no_stray_warnings(results_n3):
         warnings.simplefilter("error")
         synthesize_gain(3, 1.0, 0.4, objective="feasibility")
         check_gain(PAPER_GAIN, 3, 1.0, 0.5)
+
+
+def test_gain_with_a_pole_on_the_imaginary_axis_is_inadmissible_not_a_crash():
+    """n = 4, K = (−1, −1, −1): A + BK has eigenvalues on the imaginary axis to rounding; the norm is inf, no LinAlgError."""
+    cert = verify_gain([-1.0, -1.0, -1.0], 4, 1.0, 0.3)
+    assert not cert.admissible

@@ -15,6 +15,8 @@ Balakrishnan & Kabamba (1989): ``γ > σ_max(D)`` is a singular value of
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..errors import InputError, ShapeError, check_finite, check_shape
@@ -59,7 +61,10 @@ def sigma_max_at(A, B, C, D, omega: float) -> float:
         ``σ_max(G(jω))``.
     """
     n = A.shape[0]
-    G = C @ np.linalg.solve(1j * omega * np.eye(n) - A, B) + D
+    try:
+        G = C @ np.linalg.solve(1j * omega * np.eye(n) - A, B) + D
+    except np.linalg.LinAlgError:  # jω is an eigenvalue of A (to rounding): the gain is unbounded there
+        return math.inf
     return float(np.linalg.norm(G, 2))
 
 
@@ -201,6 +206,8 @@ def hinf_norm(A, B, C, D=None, *, rtol: float = 1e-9, max_iter: int = 100) -> fl
         if gamma_lb <= 0.0:
             return 0.0
 
+    if not math.isfinite(gamma_lb):  # a pole on the imaginary axis (to rounding): unbounded gain
+        return math.inf
     gamma = gamma_lb * (1.0 + 2.0 * rtol)
     for _ in range(max_iter):
         gamma = gamma_lb * (1.0 + 2.0 * rtol)
