@@ -160,3 +160,10 @@ def test_baumgarte_stabilisation_belongs_to_the_plant():
     with pytest.raises(nonholo.InputError, match="plant_stabilization"):
         dataclasses.replace(case, plant_stabilization=-1.0)
     assert not hasattr(nonholo.SolverOptions(), "stabilization")
+
+
+@pytest.mark.parametrize("backend", ["scipy", "compiled"])
+def test_max_steps_is_honoured_by_both_backends(backend):
+    res = nonholo.simulate(quiet_case(), 5.0, solver=SolverOptions(rtol=1e-10, atol=1e-12, max_steps=20), backend=backend)
+    assert res.status is nonholo.RunStatus.TOO_MANY_STEPS and "max_steps = 20" in res.message
+    assert res.stats["steps"] == 20 and res.t[-1] < 5.0
