@@ -1,6 +1,8 @@
-"""Pieces shared by the ready-made cases: options, plant check, gains."""
+"""Pieces shared by the ready-made cases: options, built-in model names, plant check, gains."""
 
 from __future__ import annotations
+
+import numbers
 
 import numpy as np
 
@@ -9,15 +11,124 @@ from ..models.base import MechanicalModel
 from ..reference.base import constraint_residual
 from ..synthesis import synthesize_gain, verify_gain
 
-__all__ = ["merge_options", "check_plant", "check_reference_constraint", "resolve_gain"]
+__all__ = [
+    "BUILTIN_MODELS",
+    "merge_options",
+    "check_option",
+    "check_plant",
+    "check_model_choice",
+    "check_reference_constraint",
+    "resolve_gain",
+]
+
+#: The built-in models by name (what ``nonholo models`` lists): ``model=`` of a case accepts these names.
+BUILTIN_MODELS = {
+    "wheeled": "two-wheel robot of Section IV, q = (x, y, theta), tau = wheel torques (r = 2, lambda not assignable)",
+    "wheeled-full": "the same robot with a third input along J^T (r = 3, lambda assignable)",
+    "wheeled-lagrangian": "the paper's robot derived by from_lagrangian (matches 'wheeled' to 1e-12), beta = (m, I0)",
+    "wheeled-offset": "two-wheel robot with its centre of mass d ahead of the axle (from_lagrangian), beta = (m, m d, I_c + m d^2)",
+    "car": "car-like robot, q = (x, y, theta, phi), rear drive force + steering torque, 2 constraints, 4-D chained form (from_lagrangian)",
+}
+
+#: What each kind of option accepts (see :func:`check_option`).
+OPTION_KINDS = {
+    "number": "a real number",
+    "numbers": "a number or an array of numbers",
+    "array": "an array (list, tuple or ndarray) of numbers",
+    "optional number": "None or a real number",
+    "optional array": "None or an array of numbers",
+    "bool": "True or False",
+    "str": "a string",
+    "gain": "a name (string) or an array of numbers",
+    "model": f"a nonholo MechanicalModel or one of the names {list(BUILTIN_MODELS)}",
+}
 
 
-def merge_options(case: str, defaults: dict, overrides: dict) -> dict:
-    """Defaults updated by overrides; unknown keys are refused with the valid ones listed."""
+def _kind_of_default(value) -> str | None:
+    if isinstance(value, bool):
+        return "bool"
+    if isinstance(value, numbers.Real):
+        return "number"
+    if isinstance(value, str):
+        return "str"
+    if isinstance(value, (tuple, list)):
+        return "array"
+    return None
+
+
+def _is_number(v) -> bool:
+    if isinstance(v, (bool, np.bool_)):
+        return False
+    if isinstance(v, np.ndarray):
+        return v.ndim == 0 and v.dtype.kind in "iuf"
+    return isinstance(v, numbers.Real)
+
+
+def _is_array(v) -> bool:
+    if isinstance(v, (str, bytes, dict, set)) or isinstance(v, (bool, np.bool_)):
+        return False
+    try:
+        a = np.asarray(v)
+    except (TypeError, ValueError):
+        return False
+    return a.dtype.kind in "iuf" and a.size > 0
+
+
+def check_option(case: str, key: str, value, kind: str | None) -> None:
+    """Refuse an option value of the wrong type: InputError naming the option, the value and what it accepts.
+
+    Only the type is checked here (finiteness, shapes and ranges are checked where the value is used).
+    """
+    if kind is None:
+        return
+    ok = {
+        "number": lambda v: _is_number(v),
+        "numbers": lambda v: _is_number(v) or _is_array(v),
+        "array": lambda v: _is_array(v) and np.ndim(v) >= 1,
+        "optional number": lambda v: v is None or _is_number(v),
+        "optional array": lambda v: v is None or (_is_array(v) and np.ndim(v) >= 1),
+        "bool": lambda v: isinstance(v, (bool, np.bool_)),
+        "str": lambda v: isinstance(v, str),
+        "gain": lambda v: isinstance(v, str) or (_is_array(v) and np.ndim(v) >= 1),
+        "model": lambda v: v is None or isinstance(v, (str, MechanicalModel)),
+    }[kind](value)
+    if not ok:
+        shown = repr(value)
+        shown = shown if len(shown) <= 60 else shown[:57] + "..."
+        raise InputError(f"{case}: {key}={shown} ({type(value).__name__}) is not allowed; {key} must be {OPTION_KINDS[kind]}")
+
+
+def merge_options(case: str, defaults: dict, overrides: dict, kinds: dict | None = None) -> dict:
+    """Defaults updated by overrides; unknown keys are refused with the valid ones listed, wrong types named.
+
+    ``kinds`` gives the kind of an option (a key of :data:`OPTION_KINDS`) where
+    its default does not tell (None defaults, arrays that also accept a
+    scalar); otherwise the default's type decides (a float default needs a
+    number, a tuple an array, a bool a bool, a str a str).
+    """
     unknown = sorted(set(overrides) - set(defaults))
     if unknown:
         raise InputError(f"unknown {case} option(s) {unknown}; valid options are {sorted(defaults)}")
+    kinds = kinds or {}
+    for key, value in overrides.items():
+        check_option(case, key, value, kinds.get(key, _kind_of_default(defaults[key])))
     return {**defaults, **overrides}
+
+
+def check_model_choice(value, builders: dict, case: str) -> MechanicalModel | None:
+    """A case's ``model=``: None, a MechanicalModel, or a built-in name built by ``builders[name]()``.
+
+    Names of :data:`BUILTIN_MODELS` that do not fit the case are refused with the reason.
+    """
+    if value is None or isinstance(value, MechanicalModel):
+        return value
+    if isinstance(value, str):
+        if value in builders:
+            return builders[value]()
+        if value in BUILTIN_MODELS:
+            raise InputError(f"model={value!r} ({BUILTIN_MODELS[value]}) does not fit {case}; it accepts {sorted(builders)}")
+        raise InputError(f"model={value!r} is not a built-in model; the names are {list(BUILTIN_MODELS)} (nonholo models)")
+    raise InputError(f"model must be {OPTION_KINDS['model']}, got {type(value).__name__}")
 
 
 def check_plant(model, n: int, coordinates: str) -> MechanicalModel:

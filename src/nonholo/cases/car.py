@@ -26,7 +26,7 @@ from ..reference.base import check_assumption1
 from ..reference.chained import ChainedReference
 from ..simulation.case import Case, InitialState
 from ..transforms.car import car_chained_transform
-from ._common import check_plant, check_reference_constraint, merge_options, resolve_gain
+from ._common import check_model_choice, check_plant, check_reference_constraint, merge_options, resolve_gain
 
 __all__ = ["car_case", "CAR_DEFAULTS", "CAR_PATHS", "CAR_ESTIMATE_SCALE"]
 
@@ -61,6 +61,17 @@ CAR_DEFAULTS: dict = {
     "t_final": 20.0,
 }
 
+#: What each option of :data:`CAR_DEFAULTS` accepts where its default does not tell (see ``merge_options``).
+CAR_OPTION_KINDS = {
+    "model": "model",
+    "gain": "gain",
+    "T": "optional number",
+    "q0": "optional array",
+    "initial_estimates": "optional array",
+    "damping": "numbers",
+    "adaptation": "numbers",
+}
+
 
 def car_case(**overrides) -> Case:
     """The car-like robot tracking a sinusoid or a lane change.
@@ -71,7 +82,8 @@ def car_case(**overrides) -> Case:
         Any key of :data:`CAR_DEFAULTS`.  ``m``, ``a``, ``I_c``, ``I_phi``,
         ``ell`` are the true plant parameters (kg, m, kg·m², kg·m², m);
         ``model`` replaces the plant by any model with the car's kinematics
-        (q = (x, y, θ, φ), wheelbase ``ell``); ``path`` is "sine" or
+        (q = (x, y, θ, φ), wheelbase ``ell``) or the name "car" (the built-in
+        car with m, a, I_c, I_phi, ell); ``path`` is "sine" or
         "lane-change"; ``gain`` is "lmi" or an explicit K of shape (3,).
 
     Returns
@@ -81,17 +93,19 @@ def car_case(**overrides) -> Case:
     Raises
     ------
     InputError
-        On an unknown key (the valid keys are listed) or a bad value.
+        On an unknown key (the valid keys are listed), a value of the wrong
+        type (naming the option) or a bad value.
     SynthesisError
         If a user-given K is not admissible for the case's D and T.
     """
-    o = merge_options("car_case", CAR_DEFAULTS, overrides)
+    o = merge_options("car_case", CAR_DEFAULTS, overrides, CAR_OPTION_KINDS)
     if o["path"] not in CAR_PATHS:
         raise InputError(f"path={o['path']!r}; expected one of {list(CAR_PATHS)}")
+    build = lambda: car_robot(m=o["m"], a=o["a"], I_c=o["I_c"], I_phi=o["I_phi"], ell=o["ell"])
     if o["model"] is not None:
-        plant = check_plant(o["model"], 4, "(x, y, θ, φ)")
+        plant = check_plant(check_model_choice(o["model"], {"car": build}, "car_case"), 4, "(x, y, θ, φ)")
     else:
-        plant = car_robot(m=o["m"], a=o["a"], I_c=o["I_c"], I_phi=o["I_phi"], ell=o["ell"])
+        plant = build()
     transform = car_chained_transform(o["ell"])
     if o["path"] == "sine":
         reference = ChainedReference.sine(transform, amplitude=o["amplitude"], wavenumber=o["wavenumber"], speed=o["speed"])
@@ -140,7 +154,11 @@ def car_case(**overrides) -> Case:
     info = {
         "scenario": f"car-like robot, {o['path']} path",
         "gain_source": gain_source,
-        "options": {k: (np.asarray(v).tolist() if isinstance(v, (tuple, list, np.ndarray)) else v) for k, v in o.items() if k != "model"},
+        "options": {
+            k: (np.asarray(v).tolist() if isinstance(v, (tuple, list, np.ndarray)) else v)
+            for k, v in o.items()
+            if k != "model" or isinstance(v, str)
+        },
         "model": plant.name,
         "plant_parameters": dataclasses.asdict(plant.params) if dataclasses.is_dataclass(plant.params) else repr(plant.params),
         "initial_estimates": beta0.tolist(),

@@ -16,14 +16,15 @@ import numpy as np
 
 from ..controllers.cascaded import CascadedAdaptiveController, ControllerGains
 from ..errors import InputError
+from ..models.library import lagrangian_wheeled_robot, offset_wheeled_robot
 from ..models.wheeled import FullyActuatedWheeledRobot, WheeledRobot, WheeledRobotParameters
 from ..reference.base import CircleReference, check_assumption1
 from ..simulation.case import Case, InitialState
 from ..synthesis.error_system import PAPER_GAIN
 from ..transforms.unicycle import UnicycleChainedTransform
-from ._common import check_plant, check_reference_constraint, merge_options, resolve_gain
+from ._common import check_model_choice, check_plant, check_reference_constraint, merge_options, resolve_gain
 
-__all__ = ["paper_case", "PAPER_GAIN", "PAPER_DEFAULTS"]
+__all__ = ["paper_case", "PAPER_GAIN", "PAPER_DEFAULTS", "PAPER_MODELS", "OFFSET_DISTANCE"]
 
 #: The gain printed in Section IV-B (MATLAB's LMI solver).
 
@@ -53,6 +54,40 @@ PAPER_DEFAULTS: dict = {
     "t_final": 20.0,
 }
 
+#: What each option of :data:`PAPER_DEFAULTS` accepts where its default does not tell (see ``merge_options``).
+PAPER_OPTION_KINDS = {
+    "model": "model",
+    "gain": "gain",
+    "T": "optional number",
+    "damping": "numbers",
+    "adaptation": "numbers",
+    "force_gain": "numbers",
+    "lambda_desired": None,  # a number, an array, a force stage or a callable: checked by the controller
+}
+
+#: Built-in model names :func:`paper_case` accepts for ``model=``.
+PAPER_MODELS = ("wheeled", "wheeled-full", "wheeled-lagrangian", "wheeled-offset")
+
+#: Distance d (m) of the centre of mass ahead of the axle for ``model="wheeled-offset"`` (I_c = I0 − m d², so the
+#: inertia about the axle centre stays I0).
+OFFSET_DISTANCE = 0.1
+
+
+def _named_model(name: str, o: dict):
+    m, I0, r, L = o["m"], o["I0"], o["r"], o["L"]
+    if name == "wheeled-offset":
+        I_c = I0 - m * OFFSET_DISTANCE**2
+        if not I_c > 0:
+            raise InputError(
+                f"model='wheeled-offset' with m={m:g}, I0={I0:g}: I_c = I0 - m d^2 = {I_c:.3g} (d = {OFFSET_DISTANCE} m) must be positive; "
+                "raise I0 or give a model built by nonholo.models.offset_wheeled_robot"
+            )
+        return offset_wheeled_robot(m=m, d=OFFSET_DISTANCE, I_c=I_c, r=r, L=L)
+    if name == "wheeled-lagrangian":
+        return lagrangian_wheeled_robot(m=m, I0=I0, r=r, L=L)
+    params = WheeledRobotParameters(m=m, I0=I0, r=r, L=L)
+    return (FullyActuatedWheeledRobot if name == "wheeled-full" else WheeledRobot)(params)
+
 
 def _describe(value):
     """A JSON-friendly description of an option value (repr for objects)."""
@@ -78,7 +113,12 @@ def paper_case(**overrides) -> Case:
         ignored); ``actuation`` is "wheels" (the paper's two torques) or "full"
         (a third input along Jᵀ, so λ is assignable); ``gain`` is "lmi" (solve
         (19) with ``objective``), "paper" (the printed K, verified) or an
-        explicit K of shape (2,).
+        explicit K of shape (2,).  ``model`` may also be a name of
+        :data:`PAPER_MODELS` (as ``nonholo models`` lists them), built with
+        m, I0, r, L ("wheeled-full" is the fully actuated variant; for
+        "wheeled-offset" the centre of mass is :data:`OFFSET_DISTANCE` ahead
+        of the axle, with the same inertia I0 about the axle centre, and
+        β̂(0) = (m̂, m̂ d, Î0) from ``initial_estimates`` unless given).
 
     Returns
     -------
@@ -87,16 +127,25 @@ def paper_case(**overrides) -> Case:
     Raises
     ------
     InputError
-        On an unknown key (the valid keys are listed) or a bad value.
+        On an unknown key (the valid keys are listed), a value of the wrong
+        type (naming the option) or a bad value.
     SynthesisError
         If a user-given K is not admissible for the case's D and T.
     """
-    o = merge_options("paper_case", PAPER_DEFAULTS, overrides)
+    o = merge_options("paper_case", PAPER_DEFAULTS, overrides, PAPER_OPTION_KINDS)
     if o["actuation"] not in ("wheels", "full"):
         raise InputError(f"actuation={o['actuation']!r}; expected 'wheels' (two wheel torques) or 'full' (adds a force along Jᵀ)")
 
     if o["model"] is not None:
-        plant = check_plant(o["model"], 3, "(x, y, θ)")
+        builders = {name: (lambda name=name: _named_model(name, o)) for name in PAPER_MODELS}
+        plant = check_plant(check_model_choice(o["model"], builders, "paper_case"), 3, "(x, y, θ)")
+        full = plant.n_inputs >= plant.n_coords
+        if "actuation" in overrides and (o["actuation"] == "full") != full:
+            raise InputError(
+                f"actuation={o['actuation']!r} but the model {plant.name!r} has {plant.n_inputs} inputs; "
+                "'full' needs an input along Jᵀ (e.g. model='wheeled-full'), 'wheels' the two wheel torques; omit actuation"
+            )
+        o["actuation"] = "full" if full else "wheels"
     else:
         params = WheeledRobotParameters(m=o["m"], I0=o["I0"], r=o["r"], L=o["L"])
         plant = (FullyActuatedWheeledRobot if o["actuation"] == "full" else WheeledRobot)(params)
@@ -122,6 +171,14 @@ def paper_case(**overrides) -> Case:
         m=plant.n_constraints,
         interconnection=o["interconnection"],
     )
+    if "initial_estimates" not in overrides and plant.n_params != len(PAPER_DEFAULTS["initial_estimates"]):
+        if o["model"] != "wheeled-offset":
+            raise InputError(
+                f"the model {plant.name!r} has {plant.n_params} unknown parameters {list(plant.parameter_names)}; "
+                f"give initial_estimates= with {plant.n_params} values"
+            )
+        m_hat, I_hat = PAPER_DEFAULTS["initial_estimates"]
+        o["initial_estimates"] = (m_hat, m_hat * OFFSET_DISTANCE, I_hat)  # β = (m, m d, I_a): the paper's m̂, Î0
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         controller = CascadedAdaptiveController(
@@ -139,7 +196,7 @@ def paper_case(**overrides) -> Case:
     info = {
         "scenario": "paper Section IV",
         "gain_source": gain_source,
-        "options": {k: _describe(v) for k, v in o.items() if k != "model"},
+        "options": {k: _describe(v) for k, v in o.items() if k != "model" or isinstance(v, str)},
         "model": plant.name,
         "plant_parameters": dataclasses.asdict(plant.params) if dataclasses.is_dataclass(plant.params) else repr(plant.params),
     }
