@@ -5,7 +5,7 @@ the wheel axle, driving on a plane tilted by a small angle α (gravity pulls
 along −y).  Its mass m, first moment m·d and inertia about the axle are
 unknown to the controller; it must follow a circle of radius 2 m.
 
-Run:  python examples/own_robot.py      (about 10 s; asserts convergence)
+Run:  python examples/own_robot.py      (about 15 s the first time, 5 s once cached; asserts convergence)
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ import numpy as np
 import sympy as sp
 
 import nonholo
-from nonholo.synthesis import synthesize_gain
 
 # 1. Symbols: coordinates, velocities, parameters --------------------------------
 x, y, th = sp.symbols("x y theta")  # axle centre (m), heading (rad)
@@ -73,7 +72,7 @@ assumption = nonholo.check_assumption1(reference, t_final)
 print(f"Assumption 1: D = {assumption.D:g}, T = {assumption.T:g}")
 
 # 6. The kinematic gain from LMI (19), certified --------------------------------
-synthesis = synthesize_gain(transform.n, assumption.D, assumption.T)
+synthesis = nonholo.synthesize_gain(transform.n, assumption.D, assumption.T)
 print(f"K = {synthesis.K.ravel()}, ||·||∞ = {synthesis.certificate.hinf_norm:.4f}, admissible = {synthesis.certificate.admissible}")
 
 # 7. Gains, controller (the generic one), case ------------------------------------
@@ -84,11 +83,11 @@ gains = nonholo.ControllerGains.build(
     damping=5.0,
     adaptation=0.1,
     force_gain=0.0,
-    n=model.n,
-    p=model.p,
-    m=model.m,
+    n=model.n_coords,  # the paper's n, p, m
+    p=model.n_params,
+    m=model.n_constraints,
 )
-beta0 = model.parameter_vector() * np.array([1.4, 0.6, 0.8])  # 20–40 % off
+beta0 = model.parameter_vector() * np.array([1.4, 0.6, 0.8])  # β̂(0), 20–40 % off
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)  # no force objective here
     controller = nonholo.CascadedAdaptiveController(model, transform, reference, gains, beta0)
@@ -97,7 +96,7 @@ case = nonholo.Case(
     name="my-robot",
     plant=model,
     controller=controller,
-    initial=nonholo.InitialState.build(q0, np.zeros(3), model.n),
+    initial=nonholo.InitialState.build(q0, np.zeros(3), model.n_coords),
     synthesis=synthesis,
     assumption=assumption,
     t_final=t_final,
@@ -111,8 +110,8 @@ print(
     f"heading error {metrics['final_heading_error']:.2e} rad, settling time {metrics['settling_time']} s"
 )
 print(
-    f"estimates {dict(zip(metrics['parameter_names'], np.round(metrics['estimates'], 4)))}, "
-    f"true {dict(zip(model.parameter_names, np.round(model.parameter_vector(), 4)))}"
+    f"estimates {dict(zip(metrics['parameter_names'], np.round(metrics['estimates'], 4).tolist()))}, "
+    f"true {dict(zip(model.parameter_names, np.round(model.parameter_vector(), 4).tolist()))}"
 )
 assert result.success, result.message
 assert metrics["final_position_error"] < 0.02, metrics["final_position_error"]

@@ -18,7 +18,7 @@ from nonholo.transforms import car_chained_transform
 TOL = {
     "identity": 1e-12,  # chained-state identities
     "fd": 1e-6,  # central differences in time, step 1e-5 s
-    "final_pos": 2e-3,  # m, car final position error at 20 s (measured 3.1e-4 m on the sine)
+    "final_pos": 2e-3,  # m, car final position error at 20 s (measured 4.6e-4 m on the sine)
 }
 
 TR = car_chained_transform(0.5)
@@ -33,6 +33,55 @@ def car():
 @pytest.fixture(scope="module")
 def car_result(car):
     return nonholo.simulate(car, t_final=20.0)
+
+
+def test_car_mass_matrix_has_the_steered_wheel_turning_with_the_body():
+    """D of the car against the hand derivation, with the wheel's yaw rate θ̇ + φ̇.
+
+    T = ½ m |v_c|² + ½ I_c θ̇² + ½ I_φ (θ̇ + φ̇)², v_c the velocity of the centre
+    of mass (x + a cos θ, y + a sin θ), so D[θ, θ] = I_c + m a² + I_φ,
+    D[θ, φ] = D[φ, φ] = I_φ, D[x, θ] = −m a sin θ, D[y, θ] = m a cos θ.  A
+    model with ½ I_φ φ̇² (the wheel not turning with the body) has D[θ, φ] = 0.
+    """
+    m, a, I_c, I_phi = 1.3, 0.15, 0.07, 0.02  # not the defaults: no coincidence with CAR_PARAMETERS
+    model = nonholo.models.car_robot(m=m, a=a, I_c=I_c, I_phi=I_phi, ell=0.5)
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        q, dq = rng.uniform(-1.0, 1.0, 4), rng.normal(size=4)
+        D = model.mass_matrix(q)
+        th = q[2]
+        expected = np.array(
+            [
+                [m, 0.0, -m * a * np.sin(th), 0.0],
+                [0.0, m, m * a * np.cos(th), 0.0],
+                [-m * a * np.sin(th), m * a * np.cos(th), I_c + m * a * a + I_phi, I_phi],
+                [0.0, 0.0, I_phi, I_phi],
+            ]
+        )
+        assert_allclose(D[2, 3], I_phi, rtol=1e-12)  # the coupling of heading and steering
+        assert_allclose(D[2, 2], I_c + m * a * a + I_phi, rtol=1e-12)
+        assert_allclose(D, expected, atol=TOL["identity"])
+        # ½ q̇ᵀ D q̇ is the physical kinetic energy
+        vc = dq[:2] + a * dq[2] * np.array([-np.sin(th), np.cos(th)])
+        T = 0.5 * m * vc @ vc + 0.5 * I_c * dq[2] ** 2 + 0.5 * I_phi * (dq[2] + dq[3]) ** 2
+        assert_allclose(0.5 * dq @ D @ dq, T, rtol=1e-12)
+    assert model.parameter_names == ("m", "m_a", "I_r", "I_phi")
+    assert_allclose(model.parameter_vector(), [m, m * a, I_c + m * a * a, I_phi], rtol=1e-12)
+
+
+def test_car_reduced_regressor_has_no_m_a_column():
+    """Along admissible motions R2ᵀY has a zero m_a column (car_robot's docstring); the I_φ column does not vanish."""
+    rng = np.random.default_rng(11)
+    rows = []
+    for _ in range(5):
+        q = np.array([*rng.uniform(-1.0, 1.0, 2), *rng.uniform(-0.6, 0.6, 2)])
+        u, du = rng.normal(size=2), rng.normal(size=2)
+        R2 = TR.velocity_matrix(q)
+        dq = R2 @ u
+        Phi = R2.T @ CAR.regressor(q, dq, dq, R2 @ du + TR.velocity_matrix_rate(q, dq) @ u)
+        assert_allclose(Phi[:, 1], 0.0, atol=TOL["identity"])
+        rows.append(Phi[0, 3])
+    assert np.max(np.abs(rows)) > 1e-3
 
 
 @pytest.mark.parametrize("ref", [ChainedReference.sine(TR), ChainedReference.lane_change(TR)], ids=["sine", "lane-change"])

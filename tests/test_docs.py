@@ -1,4 +1,4 @@
-"""The example script and the README's Python snippet run as written."""
+"""The docs hold: the example and the walk-through run as written, links resolve, stated numbers are measured."""
 
 from __future__ import annotations
 
@@ -6,9 +6,13 @@ import os
 import re
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
+DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 
 
 def _env():
@@ -18,17 +22,45 @@ def _env():
     return env
 
 
-def test_own_robot_example_runs_and_converges():
-    out = subprocess.run([sys.executable, str(ROOT / "examples" / "own_robot.py")], capture_output=True, text=True, env=_env(), timeout=300)
+def _python_blocks(path: Path) -> list[str]:
+    return re.findall(r"```python\n(.*?)```", path.read_text(encoding="utf-8"), flags=re.S)
+
+
+def _run(args, **kw):
+    return subprocess.run([sys.executable, *args], capture_output=True, text=True, env=_env(), timeout=300, **kw)
+
+
+_FINAL_ERROR = re.compile(r"final position error ([0-9.eE+-]+) m")
+
+
+@pytest.fixture(scope="module")
+def example_output():
+    out = _run([str(ROOT / "examples" / "own_robot.py")])
     assert out.returncode == 0, out.stderr[-2000:]
-    assert "status success" in out.stdout
+    return out.stdout
+
+
+def test_own_robot_example_runs_and_converges(example_output):
+    assert "status success" in example_output
+
+
+def test_own_robot_walkthrough_runs_as_written_and_matches_the_example(example_output):
+    """The python blocks of docs/own_robot.md, run in order, define every name they use and give the example's result."""
+    blocks = _python_blocks(ROOT / "docs" / "own_robot.md")
+    assert len(blocks) >= 8, "the walk-through has one block per step"
+    code = "\n".join(blocks) + "\nprint(f\"final position error {metrics['final_position_error']:.2e} m\")\n"
+    out = _run(["-W", "ignore", "-c", code])
+    assert out.returncode == 0, out.stderr[-2000:]
+    doc_error = _FINAL_ERROR.findall(out.stdout)[-1]
+    example_error = _FINAL_ERROR.findall(example_output)[-1]
+    assert doc_error == example_error  # same code, same run
+    assert float(doc_error) < 0.02
 
 
 def test_readme_python_snippet_runs():
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    blocks = _python_blocks(ROOT / "README.md")
     assert blocks, "README has no python block"
-    out = subprocess.run([sys.executable, "-W", "ignore", "-c", "\n".join(blocks)], capture_output=True, text=True, env=_env(), timeout=300)
+    out = _run(["-W", "ignore", "-c", "\n".join(blocks)])
     assert out.returncode == 0, out.stderr[-2000:]
     assert float(out.stdout.strip().splitlines()[0]) < 0.01  # the printed final position error, m
 
@@ -37,3 +69,82 @@ def test_readme_holds_exactly_two_setup_commands_and_ci_uses_one():
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     assert text.count("<!-- main-command -->") == 1 and text.count("<!-- test-command -->") == 1
     assert "test-command" in (ROOT / ".ci" / "run").read_text()
+
+
+# ------------------------------------------------------------------ links
+
+_INLINE_LINK = re.compile(r"!?\[[^\]]*\]\(\s*<?([^)\s>]+)>?(?:\s+[\"'(][^)]*)?\)")
+_REFERENCE_LINK = re.compile(r"^\s{0,3}\[[^\]]+\]:\s*<?(\S+?)>?(?:\s|$)", flags=re.M)
+_HTML_LINK = re.compile(r"""(?:href|src)\s*=\s*["']([^"']+)["']""")
+_RELATIVE_PATH = re.compile(r"(?<![\w/.])(\.{1,2}/[^\s`'\")\]>]+)")  # ./x or ../x written as text or code
+_SCHEME = re.compile(r"^[a-zA-Z][a-zA-Z0-9+.-]*:")
+
+
+def relative_targets(text: str) -> list[str]:
+    """Every relative link target of a Markdown text (inline, reference, HTML) and every ./ or ../ path in it."""
+    found = []
+    for pattern in (_INLINE_LINK, _REFERENCE_LINK, _HTML_LINK, _RELATIVE_PATH):
+        found += pattern.findall(text)
+    out = []
+    for target in found:
+        if _SCHEME.match(target) or target.startswith("#"):
+            continue  # a URL (http:, mailto:, …) or an anchor of the same page
+        target = target.split("#", 1)[0].split("?", 1)[0].rstrip(".,;:")
+        if target and target not in out:
+            out.append(target)
+    return out
+
+
+def broken_links(path: Path, text: str | None = None) -> list[str]:
+    """Targets of ``path`` (or of ``text`` read as if it were at ``path``) that are not files or folders inside ROOT."""
+    text = path.read_text(encoding="utf-8") if text is None else text
+    bad = []
+    for target in relative_targets(text):
+        base = ROOT if target.startswith("/") else path.parent
+        resolved = (base / target.lstrip("/")).resolve()
+        if not resolved.is_relative_to(ROOT):
+            bad.append(f"{target} (outside the repository)")
+        elif not resolved.exists():
+            bad.append(f"{target} (no such file)")
+    return bad
+
+
+def test_link_checker_finds_links_and_paths():
+    doc, readme = ROOT / "docs" / "derivation.md", ROOT / "README.md"
+    text = "see [the errata](../shared/paper/errata.md), `../shared/paper/errata.md`, [web](https://x.org/a), [top](#top)"
+    assert relative_targets(text) == ["../shared/paper/errata.md"]
+    assert broken_links(readme, text) == ["../shared/paper/errata.md (outside the repository)"]
+    assert broken_links(doc, text) == ["../shared/paper/errata.md (no such file)"]  # docs/../shared is not in the repo
+    assert broken_links(doc, "[ok](architecture.md#data-flow) and [src](../src/nonholo/loop/law.py)") == []
+    assert broken_links(doc, "[gone](missing.md)") == ["missing.md (no such file)"]
+    assert broken_links(doc, "[ref]: ../../elsewhere.md") == ["../../elsewhere.md (outside the repository)"]
+
+
+@pytest.mark.parametrize("path", DOCS, ids=[p.name for p in DOCS])
+def test_every_relative_link_resolves_inside_the_repository(path):
+    assert broken_links(path) == []
+
+
+# --------------------------------------------------- numbers stated in docs
+
+
+def test_force_feedforward_numbers_of_the_derivation():
+    """docs/derivation.md §9: fully actuated paper case, k1 = 1, K_λ = 1, λ − λ_d at 20 s with and without λ̂."""
+    import nonholo
+
+    errors, m_hat = {}, {}
+    for ff in (False, True):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the feed-forward may warn that β̂ need not converge: that is the point here
+            case = nonholo.paper_case(actuation="full", k1=1.0, force_gain=1.0, force_feedforward=ff)
+        res = nonholo.simulate(case, t_final=20.0)
+        assert res.success, res.message
+        errors[ff] = float(res.lam[-1, 0] - res.lam_desired[-1, 0])
+        m_hat[ff] = float(res.beta_hat[-1, 0])
+    m, v_omega, k_lambda = 0.5, 2.0, 1.0
+    assert abs(errors[False] - (-m * v_omega / (1 + k_lambda))) < 5e-3  # −0.500 N
+    assert abs(errors[True] - (m_hat[True] - m) * v_omega / (1 + k_lambda)) < 5e-3  # (m̂ − m) v ω / (1 + K_λ)
+    assert abs(errors[True]) > abs(errors[False])  # m̂ = 1.41 ≠ 0.5: the feed-forward makes it worse
+    text = (ROOT / "docs" / "derivation.md").read_text(encoding="utf-8")
+    row = f"| 1.0 | {m_hat[True]:.3f} | {errors[False]:+.3f} N | {errors[True]:+.3f} N (worse) |".replace("-", "−")
+    assert row in text, row

@@ -83,21 +83,30 @@ def car_robot(m: float = 1.0, a: float = 0.1, I_c: float = 0.05, I_phi: float = 
 
     (x, y) is the midpoint of the rear axle, θ the heading, φ the steering
     angle, ℓ (``ell``) the wheelbase.  The centre of mass lies a distance
-    ``a`` ahead of the rear axle, x_c = x + a cos θ, y_c = y + a sin θ, and
+    ``a`` ahead of the rear axle, x_c = x + a cos θ, y_c = y + a sin θ.  The
+    steered wheel (with the steering mechanism) turns with the body: its yaw
+    angle in the plane is θ + φ, so its rotational energy is ½ I_φ (θ̇ + φ̇)²,
+    and
 
-        T = ½ m (ẋ_c² + ẏ_c²) + ½ I_c θ̇² + ½ I_φ φ̇²
-          = ½ m (ẋ² + ẏ²) + m a θ̇ (ẏ cos θ − ẋ sin θ) + ½ (I_c + m a²) θ̇² + ½ I_φ φ̇²,
+        T = ½ m (ẋ_c² + ẏ_c²) + ½ I_c θ̇² + ½ I_φ (θ̇ + φ̇)²
+          = ½ m (ẋ² + ẏ²) + m a θ̇ (ẏ cos θ − ẋ sin θ) + ½ (I_c + m a²) θ̇² + ½ I_φ (θ̇ + φ̇)²,
 
-    linear in β = (m, m_a, I_r, I_phi) with m_a = m a and I_r = I_c + m a²
-    (yaw inertia about the rear axle); I_φ is the inertia of the steering
-    mechanism about its own axis (the front wheel's yaw inertia is lumped
-    into I_c).  Constraints (no lateral slip of either wheel):
+    linear in β = (m, m_a, I_r, I_phi) with m_a = m a and I_r = I_c + m a².
+    m is the total mass (the front wheel's mass included; it moves with the
+    body), I_c the yaw inertia of everything except the steered wheel's own
+    rotation, about the centre of mass, and I_φ the yaw inertia of the
+    steered wheel and steering mechanism about the steering axis.  Hence
+    D[θ, θ] = I_r + I_φ, D[θ, φ] = D[φ, φ] = I_φ: I_φ couples the heading and
+    the steering, and I_r and I_φ stay separately identifiable (I_φ alone
+    sets D[φ, φ]).  Constraints (no lateral slip of either wheel):
 
         ẋ sin θ − ẏ cos θ = 0,
         ẋ sin(θ + φ) − ẏ cos(θ + φ) − ℓ θ̇ cos φ = 0.
 
     Inputs: a driving force F (N) along the rear-wheel heading and a
-    steering torque τ_φ (N·m): B = [[cos θ, 0], [sin θ, 0], [0, 0], [0, 1]].
+    steering torque τ_φ (N·m) between body and steered wheel:
+    B = [[cos θ, 0], [sin θ, 0], [0, 0], [0, 1]] (the reaction −τ_φ on the
+    body and +τ_φ on the wheel do work τ_φ φ̇).
 
     m_a enters D and C but not the reduced dynamics R2ᵀ(D q̈ + C q̇) along
     admissible motions (its column of the reduced regressor R2ᵀY vanishes), so
@@ -109,7 +118,7 @@ def car_robot(m: float = 1.0, a: float = 0.1, I_c: float = 0.05, I_phi: float = 
     x, y, th, ph, dx, dy, dth, dph = sp.symbols("x y theta phi dx dy dtheta dphi")
     ms, mas, Irs, Ips, ells = sp.symbols("m m_a I_r I_phi ell")
     s, c = sp.sin(th), sp.cos(th)
-    T = ms * (dx**2 + dy**2) / 2 + mas * dth * (dy * c - dx * s) + Irs * dth**2 / 2 + Ips * dph**2 / 2
+    T = ms * (dx**2 + dy**2) / 2 + mas * dth * (dy * c - dx * s) + Irs * dth**2 / 2 + Ips * (dth + dph) ** 2 / 2
     J = sp.Matrix([[s, -c, 0, 0], [sp.sin(th + ph), -sp.cos(th + ph), -ells * sp.cos(ph), 0]])
     B = sp.Matrix([[c, 0], [s, 0], [0, 0], [0, 1]])
     return from_lagrangian(
