@@ -70,7 +70,8 @@ def test_lyapunov_derivative_identity(interconnection, rng):
     V̇ = −k1 y1² + Yᵀ P (d(t) S + B K) Y − k1 y1 Yᵀ P g(x) − ξᵀ Kd ξ  [+ (y1 + YᵀPg − N1) ξ1]
 
     This fixes the signs of N, of the adaptation law and the regressor: with
-    any of the paper's printed signs the identity fails.
+    the printed +N, a swapped N, the adaptation sign that (26) implies or a
+    flipped damping the identity fails (test_wrong_signs_break_the_lyapunov_identity).
     """
     case = quiet_case(interconnection=interconnection, force_gain=0.0)
     assert identity_residuals(case, rng, interconnection).max() <= 1.0
