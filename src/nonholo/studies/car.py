@@ -86,7 +86,7 @@ def _summary(m: dict) -> str:
     return "\n".join(
         [
             f"nonholo car: car-like robot (n = 4, chained form), {m['path']} path, t_final = {_fmt(m['t_final'])} s — "
-            f"status {m['status']} ({m['message']})",
+            f"status {m['status']}, tracking {m['tracking_status']} (threshold {m['tracking_threshold']:g} m) ({m['message']})",
             f"  gain K = [{', '.join(f'{k:.4f}' for k in K)}] ({m['gain_source']}), D = {m['D']:g}, T = {m['T']:g}, "
             f"||F(sI-A-BK)^-1 E||_inf = {m['hinf_norm']:.4f}, k1 = {m['k1']:g}",
             f"  final position error {_fmt(m['final_position_error'], '.3e')} m, heading error {_fmt(m['final_heading_error'], '.3e')} rad, "

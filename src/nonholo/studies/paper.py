@@ -155,7 +155,7 @@ def _fmt(v, spec=".4g"):
 def _summary(m: dict, result, sweep=None) -> str:
     K = np.asarray(m["K"]).ravel()
     lines = [
-        f"nonholo paper: Section IV, {'two-wheel robot' if not m['force_controllable'] else 'fully actuated variant (input along J^T)'}, t_final = {_fmt(m['t_final'])} s — status {m['status']} ({m['message']})",
+        f"nonholo paper: Section IV, {'two-wheel robot' if not m['force_controllable'] else 'fully actuated variant (input along J^T)'}, t_final = {_fmt(m['t_final'])} s — status {m['status']}, tracking {m['tracking_status']} (threshold {m['tracking_threshold']:g} m) ({m['message']})",
         f"  gain K = [{', '.join(f'{k:.4f}' for k in K)}] ({m['gain_source']}), D = {m['D']:g}, T = {m['T']:g}, "
         f"||F(sI-A-BK)^-1 E||_inf = {m['hinf_norm']:.4f}",
         f"  paper's K = {m['paper_gain_check']['K']}: admissible = {m['paper_gain_check']['admissible']}, "
