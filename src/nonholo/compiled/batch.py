@@ -17,10 +17,10 @@ from ..results.simulation_result import SETTLING_THRESHOLD
 from ..simulation.executor import RESULT_INDEX
 from ..simulation.options import RecordOptions, SolverOptions
 from ..simulation.scipy_backend import finite_horizon
-from ..status import RunStatus
+from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict
 from .core import CompiledCase, check_method, compile_case
 
-__all__ = ["BatchResult", "perturb", "run_batch"]
+__all__ = ["BatchResult", "BatchInterrupted", "perturb", "run_batch", "batch_verdicts", "NO_VERDICT", "CHUNK_SECONDS"]
 
 _RES = RESULT_INDEX
 
@@ -38,6 +38,22 @@ SCALAR_METRICS = (
 )
 
 
+#: Verdict code of a run that did not finish (interrupted): it has no verdict.
+NO_VERDICT = -1
+
+
+def batch_verdicts(status: np.ndarray, final_position_error: np.ndarray, threshold: float) -> np.ndarray:
+    """:func:`nonholo.status.tracking_verdict` of every run, as ``TrackingVerdict.code`` (``NO_VERDICT`` if interrupted)."""
+    status = np.asarray(status)
+    pe = np.asarray(final_position_error, dtype=float)
+    out = np.full(status.shape, TrackingVerdict.DIVERGED.code, dtype=np.int64)
+    ok = (status == RunStatus.SUCCESS.code) & np.isfinite(pe)
+    out[ok & (pe <= threshold)] = TrackingVerdict.CONVERGED.code
+    out[ok & ~(pe <= threshold)] = TrackingVerdict.NOT_CONVERGED.code
+    out[status == RunStatus.INTERRUPTED.code] = NO_VERDICT
+    return out
+
+
 @dataclass(frozen=True)
 class BatchResult:
     """Per-run results of :func:`run_batch`.
@@ -51,13 +67,16 @@ class BatchResult:
         position error above ``settling_threshold``; inf if still above at the
         end), ``t_end`` (s), ``nfev``, ``steps``, ``rejected`` — shape (N,) —
         and ``estimates`` (final β̂, shape (N, p)).  The final errors,
-        settling time and estimates are NaN for failed runs.
+        settling time and estimates are NaN for failed and unfinished runs.
     status : ndarray of int, shape (N,)
-        0 for success, else the ``code`` of a :class:`nonholo.RunStatus` member.
+        How the integration ended: 0 (reached t_final), else the ``code`` of a
+        :class:`nonholo.RunStatus` member (``INTERRUPTED`` for a run that never
+        ran because the batch was interrupted).
     messages : tuple of str
-        What happened in each run.
+        What happened in each run; a run that reached t_final but did not
+        track says so (its final position error against the threshold).
     final_state : ndarray, shape (N, 2n + p)
-        z = (q, q̇, β̂) where each run stopped.
+        z = (q, q̇, β̂) where each run stopped (NaN for unfinished runs).
     inputs : dict of ndarray
         The varied inputs: ``initial_state`` (N, 2n + p) and the packed
         per-run parameter matrix ``cfg`` (N, ·).
@@ -65,9 +84,20 @@ class BatchResult:
         With ``keep_trajectories``: ``t`` (K,), ``q``, ``dq`` (N, K, n),
         ``beta_hat`` (N, K, p), NaN after a run stopped.
     stats : dict
-        Wall time, runs per second, threads, method, tolerances, …
+        Wall time, runs per second, threads, method, tolerances, chunks, …
     names : dict
         Labels of q and β.
+    verdict : ndarray of int, shape (N,)
+        Whether each run tracked, as ``TrackingVerdict.code``: 0 converged
+        (reached t_final with a final position error ≤ ``tracking_threshold``),
+        1 not converged, 2 diverged (any integrator failure, or a non-finite
+        final error); ``NO_VERDICT`` (−1) for an unfinished run.  Computed
+        from ``status`` and the final position error when not given.
+    tracking_threshold : float
+        The final position error (m) below which a run counts as converged.
+    partial : bool
+        True when the batch was interrupted: only the runs with a status other
+        than ``INTERRUPTED`` ran.
     """
 
     metrics: dict
@@ -78,40 +108,107 @@ class BatchResult:
     trajectories: dict | None = field(default=None, repr=False)
     stats: dict = field(default_factory=dict)
     names: dict = field(default_factory=dict)
+    verdict: np.ndarray | None = field(default=None, repr=False)
+    tracking_threshold: float = TRACKING_THRESHOLD
+    partial: bool = False
+
+    def __post_init__(self) -> None:
+        if self.verdict is None:
+            v = batch_verdicts(self.status, self.metrics["final_position_error"], self.tracking_threshold)
+            object.__setattr__(self, "verdict", v)
 
     @property
     def n_runs(self) -> int:
-        """Number of runs."""
+        """Number of runs (finished or not)."""
         return int(self.status.shape[0])
 
     @property
+    def finished(self) -> np.ndarray:
+        """Boolean mask of the runs that ran (all of them unless the batch was interrupted)."""
+        return self.status != RunStatus.INTERRUPTED.code
+
+    @property
+    def n_finished(self) -> int:
+        """Number of runs that ran."""
+        return int(np.count_nonzero(self.finished))
+
+    @property
+    def n_interrupted(self) -> int:
+        """Number of runs that did not run because the batch was interrupted."""
+        return self.n_runs - self.n_finished
+
+    @property
     def success(self) -> np.ndarray:
-        """Boolean mask of the runs that reached t_final."""
+        """Boolean mask of the runs whose integration reached t_final (whether or not they tracked: see :attr:`converged`)."""
         return self.status == RunStatus.SUCCESS.code
 
     @property
+    def converged(self) -> np.ndarray:
+        """Boolean mask of the runs that reached t_final within the tracking threshold."""
+        return self.verdict == TrackingVerdict.CONVERGED.code
+
+    @property
+    def n_converged(self) -> int:
+        """Number of converged runs."""
+        return int(np.count_nonzero(self.converged))
+
+    @property
+    def n_not_converged(self) -> int:
+        """Number of runs that reached t_final with a final position error above the tracking threshold."""
+        return int(np.count_nonzero(self.verdict == TrackingVerdict.NOT_CONVERGED.code))
+
+    @property
     def n_failed(self) -> int:
-        """Number of failed runs."""
-        return int(np.count_nonzero(~self.success))
+        """Number of runs whose integration failed (did not reach t_final; unfinished runs are not counted)."""
+        return int(np.count_nonzero(self.finished & ~self.success))
 
     @property
     def failed(self) -> np.ndarray:
-        """Indices of the failed runs."""
-        return np.nonzero(~self.success)[0]
+        """Indices of the runs whose integration failed."""
+        return np.nonzero(self.finished & ~self.success)[0]
+
+    def verdict_of(self, i: int) -> TrackingVerdict | None:
+        """The :class:`~nonholo.status.TrackingVerdict` of run i (None if it did not run)."""
+        c = int(self.verdict[i])
+        return None if c == NO_VERDICT else TrackingVerdict.from_code(c)
+
+    def worst(self, k: int = 5) -> np.ndarray:
+        """Indices of the (at most) k worst finished runs: failed ones first (earliest failure first), then the largest final position errors."""
+        fin = np.nonzero(self.finished)[0]
+        if not fin.size:
+            return fin
+        pe = np.asarray(self.metrics["final_position_error"], dtype=float)[fin]
+        bad = ~self.success[fin] | ~np.isfinite(pe)
+        t_end = np.asarray(self.metrics["t_end"], dtype=float)[fin]
+        # sort keys (last is primary): failed first, then earliest stop / largest error
+        order = np.lexsort((np.where(bad, 0.0, -np.nan_to_num(pe, nan=0.0)), np.where(bad, t_end, 0.0), ~bad))
+        return fin[order[: max(0, int(k))]]
 
     def summary(self, percentiles=(5, 25, 50, 75, 95)) -> dict:
-        """Percentiles, mean, min and max of each scalar metric over the successful runs.
+        """Counts, and percentiles, mean, min and max of each scalar metric over the runs that reached t_final.
 
         Returns
         -------
         dict
-            ``{"n_runs", "n_failed", "failures": {message: count}, metric: {"p5": …, "mean": …, …}}``;
-            ``settling_time`` percentiles count inf (never settled) as inf.
+            ``{"n_runs", "n_finished", "n_interrupted", "partial", "n_converged", "n_not_converged",
+            "n_failed", "tracking_threshold", "failures": {status: count}, metric: {"p5": …, "mean": …, …}}``;
+            ``n_failed`` counts integrator failures, ``n_not_converged`` the runs that reached t_final
+            with a final position error above ``tracking_threshold``; ``settling_time`` percentiles count
+            inf (never settled) as inf.
         """
         ok = self.success
-        out: dict = {"n_runs": self.n_runs, "n_failed": self.n_failed}
+        out: dict = {
+            "n_runs": self.n_runs,
+            "n_finished": self.n_finished,
+            "n_interrupted": self.n_interrupted,
+            "partial": bool(self.partial),
+            "n_converged": self.n_converged,
+            "n_not_converged": self.n_not_converged,
+            "n_failed": self.n_failed,
+            "tracking_threshold": float(self.tracking_threshold),
+        }
         fails: dict = {}
-        for code in np.unique(self.status[~ok]):
+        for code in np.unique(self.status[self.finished & ~ok]):
             fails[RunStatus.from_code(int(code)).value] = int(np.count_nonzero(self.status == code))
         out["failures"] = fails
         for name in SCALAR_METRICS:
@@ -131,7 +228,7 @@ class BatchResult:
         return out
 
     def to_pandas(self):
-        """One row per run: the scalar metrics, the final estimates, status and message (needs pandas)."""
+        """One row per run: the scalar metrics, the final estimates, status, verdict and message (needs pandas)."""
         from ..results.io import import_pandas
 
         pd = import_pandas()
@@ -141,8 +238,26 @@ class BatchResult:
         for j, nm in enumerate(self.names.get("beta", [f"beta{j}" for j in range(est.shape[1])])):
             cols[f"{nm}_hat"] = est[:, j]
         cols["status"] = self.status
+        cols["verdict"] = [verdict_name(int(c)) for c in self.verdict]
         cols["message"] = list(self.messages)
         return pd.DataFrame(cols)
+
+
+def verdict_name(code: int) -> str:
+    """The verdict's value for a ``BatchResult.verdict`` code ("" for ``NO_VERDICT``)."""
+    return "" if code == NO_VERDICT else TrackingVerdict.from_code(code).value
+
+
+class BatchInterrupted(KeyboardInterrupt):
+    """:func:`run_batch` was interrupted (Ctrl-C): ``result`` holds the finished runs (``result.partial`` is True).
+
+    A subclass of ``KeyboardInterrupt``, so an interrupt still stops the caller
+    unless it asks for the partial result.
+    """
+
+    def __init__(self, result: BatchResult):
+        super().__init__(f"batch interrupted after {result.n_finished} of {result.n_runs} runs")
+        self.result = result
 
 
 def _percentile(v: np.ndarray, p: float) -> float:
@@ -271,6 +386,9 @@ def run_batch(
     metrics_on: str = "steps",
     threads: int | None = None,
     max_steps: int | None = None,
+    tracking_threshold: float = TRACKING_THRESHOLD,
+    progress=None,
+    chunk: int | None = None,
 ) -> BatchResult:
     """Run many compiled simulations of one case with different inputs, in parallel.
 
@@ -280,6 +398,16 @@ def run_batch(
     (``numba.set_num_threads`` or ``threads``); a run that fails (non-finite
     state, divergence bound, too small a step, more than ``max_steps``) is
     reported in ``status`` / ``messages`` and does not affect the others.
+    Each run also gets a tracking verdict (``BatchResult.verdict``): a run
+    that reached t_final with a final position error above
+    ``tracking_threshold`` is *not converged*, and its message says so.
+
+    The runs go to the compiled core in chunks of about
+    :data:`CHUNK_SECONDS` of work each (compiled code cannot be interrupted
+    inside a chunk), so Ctrl-C is honoured between chunks: the batch then
+    raises :class:`BatchInterrupted` whose ``result`` holds the finished runs
+    (``partial`` True, the others with status ``interrupted``).  The chunking
+    does not change the results: each run is computed alone.
 
     Parameters
     ----------
@@ -319,10 +447,22 @@ def run_batch(
         Number of threads for this call (default: numba's current setting).
     max_steps : int, optional
         Step limit per run (default ``solver.max_steps``).
+    tracking_threshold : float
+        Final position error (m) at or below which a run counts as converged.
+    progress : callable (runs_done, n_runs) -> None, optional
+        Called after each chunk.
+    chunk : int, optional
+        Runs per chunk (default: sized from the measured speed to about
+        :data:`CHUNK_SECONDS` of work, at least one run per thread).
 
     Returns
     -------
     BatchResult
+
+    Raises
+    ------
+    BatchInterrupted
+        On KeyboardInterrupt between chunks, with the partial result.
     """
     cc = compile_case(case, warm=())
     case = cc.case
@@ -335,6 +475,14 @@ def run_batch(
         raise InputError(f"decimate={decimate!r} must be a positive integer")
     if int(max_steps) != max_steps or max_steps < 1:
         raise InputError(f"max_steps={max_steps!r} must be a positive integer")
+    if isinstance(tracking_threshold, bool) or not isinstance(tracking_threshold, (int, float, np.integer, np.floating)):
+        raise InputError(f"tracking_threshold={tracking_threshold!r} must be a positive distance in m")
+    if not (math.isfinite(tracking_threshold) and tracking_threshold > 0):
+        raise InputError(f"tracking_threshold={tracking_threshold!r} must be a positive finite distance in m")
+    if progress is not None and not callable(progress):
+        raise InputError(f"progress must be a callable (runs_done, n_runs) -> None, got {type(progress).__name__}")
+    if chunk is not None and (isinstance(chunk, bool) or int(chunk) != chunk or chunk < 1):
+        raise InputError(f"chunk={chunk!r} must be a positive integer (runs per chunk) or None")
     gains = {} if gains is None else dict(gains)
     n, p, nz = cc.structure.n, cc.structure.p, cc.nz
     per_run_ndim = {"k1": 1, "K": 2, "P": 3, "damping": 3, "adaptation": 3, "force_gain": 3}
@@ -371,48 +519,52 @@ def run_batch(
     else:
         met_t = np.zeros(0)
     RES = np.zeros((N, len(RESULT_INDEX)))
-    ZF = np.empty((N, nz))
+    RES[:, _RES["status"]] = RunStatus.INTERRUPTED.code  # overwritten by every run that runs
+    ZF = np.full((N, nz), np.nan)
     fn = cc.function(f"batch_{method}")
+    args = (float(solver.rtol), float(solver.atol), float(solver.max_step), 0.0, int(max_steps), float(record.divergence_bound))
+    interrupted = False
+    n_chunks = 0
     with _threads(threads) as n_threads:
         t0 = time.perf_counter()
-        fn(
-            t_final,
-            Z0,
-            CFG,
-            float(solver.rtol),
-            float(solver.atol),
-            float(solver.max_step),
-            0.0,
-            int(max_steps),
-            float(record.divergence_bound),
-            SETTLING_THRESHOLD,
-            rec_t,
-            REC,
-            met_t,
-            RES,
-            ZF,
-        )
+        try:
+            cc.warm(f"batch_{method}")  # compile or load before the first chunk (not interruptible inside)
+            t0 = time.perf_counter()
+            done, size = 0, (int(chunk) if chunk is not None else 2 * n_threads)
+            while done < N:
+                a, b = done, min(N, done + size)
+                tc = time.perf_counter()
+                fn(t_final, Z0[a:b], CFG[a:b], *args, SETTLING_THRESHOLD, rec_t, REC[a:b], met_t, RES[a:b], ZF[a:b])
+                elapsed = time.perf_counter() - tc
+                done, n_chunks = b, n_chunks + 1
+                if chunk is None:
+                    size = _next_chunk(b - a, elapsed, n_threads)
+                if progress is not None:
+                    progress(done, N)
+        except KeyboardInterrupt:
+            interrupted = True
         wall = time.perf_counter() - t0
     status = RES[:, _RES["status"]].astype(np.int64)
+    ran = status != RunStatus.INTERRUPTED.code
+    n_ran = int(np.count_nonzero(ran))
     ok = status == RunStatus.SUCCESS.code
-    t_end = RES[:, _RES["t_end"]]
-    messages = tuple(
-        RunStatus.from_code(int(c)).describe(float(t)) if c else RunStatus.SUCCESS.summary for c, t in zip(status, t_end, strict=True)
-    )
+    t_end = np.where(ran, RES[:, _RES["t_end"]], np.nan)
     nanif = lambda a: np.where(ok, a, np.nan)
     metrics = {
         "final_position_error": nanif(RES[:, _RES["final_position"]]),
         "final_heading_error": nanif(RES[:, _RES["final_heading"]]),
         "final_chained_error": nanif(RES[:, _RES["final_chained"]]),
-        "peak_torque": RES[:, _RES["peak"]].copy(),
+        "peak_torque": np.where(ran, RES[:, _RES["peak"]], np.nan),
         "settling_time": nanif(RES[:, _RES["settling"]]),
-        "t_end": t_end.copy(),
+        "t_end": t_end,
         "nfev": RES[:, _RES["nfev"]].astype(np.int64),
         "steps": RES[:, _RES["steps"]].astype(np.int64),
         "rejected": RES[:, _RES["rejected"]].astype(np.int64),
         "estimates": np.where(ok[:, None], ZF[:, 2 * n :], np.nan),
         "settling_threshold": SETTLING_THRESHOLD,
     }
+    verdict = batch_verdicts(status, metrics["final_position_error"], tracking_threshold)
+    messages = tuple(_messages(status, t_end, metrics["final_position_error"], verdict, tracking_threshold))
     traj = None
     if keep_trajectories:
         traj = {"t": rec_t, "q": REC[:, :, :n], "dq": REC[:, :, n : 2 * n], "beta_hat": REC[:, :, 2 * n :]}
@@ -424,14 +576,15 @@ def run_batch(
         "t_final": t_final,
         "threads": n_threads,
         "wall_time_s": wall,
-        "runs_per_s": N / wall if wall > 0 else math.inf,
+        "runs_per_s": n_ran / wall if wall > 0 else math.inf,
+        "chunks": n_chunks,
         "nfev_total": int(metrics["nfev"].sum()),
         "metrics_on": metrics_on,
         "max_steps": int(max_steps),
         "compiled_core": cc.core.key,
     }
     plant = case.plant
-    return BatchResult(
+    result = BatchResult(
         metrics=metrics,
         status=status,
         messages=messages,
@@ -440,7 +593,46 @@ def run_batch(
         trajectories=traj,
         stats=stats,
         names={"q": plant.coordinate_names, "beta": plant.parameter_names},
+        verdict=verdict,
+        tracking_threshold=float(tracking_threshold),
+        partial=interrupted,
     )
+    if interrupted:
+        raise BatchInterrupted(result)
+    return result
+
+
+#: Wall time (s) of work handed to the compiled core at a time: Ctrl-C is honoured between chunks.
+CHUNK_SECONDS = 0.2
+
+
+def _next_chunk(last: int, elapsed: float, n_threads: int) -> int:
+    """Runs in the next chunk: about CHUNK_SECONDS of work at the last chunk's speed, growing at most 4× at a time."""
+    if elapsed <= 0:
+        return 4 * last
+    target = int(last * CHUNK_SECONDS / elapsed)
+    return max(n_threads, min(4 * last, target))
+
+
+def _messages(status, t_end, final_position_error, verdict, threshold):
+    """One message per run: the integrator's outcome, and whether a run that reached t_final tracked."""
+    done = RunStatus.SUCCESS.summary
+    not_conv = TrackingVerdict.NOT_CONVERGED.code
+    for c, t, pe, v in zip(status.tolist(), t_end.tolist(), final_position_error.tolist(), verdict.tolist(), strict=True):
+        if c == RunStatus.SUCCESS.code:
+            if v == not_conv:
+                yield (
+                    f"{done}, but the final position error {pe:.3g} m exceeds the tracking threshold {threshold:g} m: "
+                    "the run did not track (verdict not_converged)"
+                )
+            elif v == TrackingVerdict.DIVERGED.code:
+                yield f"{done}, but the final position error is not finite (verdict diverged)"
+            else:
+                yield done
+        elif c == RunStatus.INTERRUPTED.code:
+            yield RunStatus.INTERRUPTED.describe()
+        else:
+            yield RunStatus.from_code(c).describe(t)
 
 
 def _std(name: str, value, size: int) -> np.ndarray:
@@ -513,8 +705,26 @@ def perturb(
     q = cc.z0[:n] + s_q * xi[:, :n]
     dq = cc.z0[n : 2 * n] + s_dq * xi[:, n : 2 * n]
     out = {"initial_states": np.hstack([q, dq])}
+    if not np.all(np.isfinite(out["initial_states"])):
+        raise InputError("the q0 / dq0 standard deviations are so large that some initial states are not finite numbers")
     if np.any(s_pp > 0):
-        out["plant_parameters"] = kp * np.exp(s_pp * xi[:, 2 * n : 2 * n + L])
+        out["plant_parameters"] = _scaled("plant_parameters", kp, s_pp, xi[:, 2 * n : 2 * n + L])
     if np.any(s_b > 0):
-        out["initial_estimates"] = cc.z0[2 * n :] * np.exp(s_b * xi[:, 2 * n + L :])
+        out["initial_estimates"] = _scaled("initial_estimates", cc.z0[2 * n :], s_b, xi[:, 2 * n + L :])
     return out
+
+
+def _scaled(name: str, nominal: np.ndarray, sigma: np.ndarray, xi: np.ndarray) -> np.ndarray:
+    """nominal · exp(σ ξ), refused if a non-zero nominal value would become 0 or inf (exp under- or overflows)."""
+    with np.errstate(over="ignore", under="ignore"):
+        v = nominal * np.exp(sigma * xi)
+    bad = ((v == 0) | ~np.isfinite(v)) & (nominal != 0)
+    if np.any(bad):
+        runs = np.unique(np.nonzero(bad)[0])
+        cols = sorted(set(np.nonzero(bad)[1].tolist()))
+        raise InputError(
+            f"{name}: the relative standard deviation(s) {sigma[cols].tolist()} of entries {cols} are so large that "
+            f"exp(σ ξ) under- or overflows: {runs.size} run(s) (e.g. run {int(runs[0])}) would get a value of 0 or inf; "
+            "use a spread of a few units at most (σ = 1 already spans a factor e² ≈ 7.4 at 2σ)"
+        )
+    return v
