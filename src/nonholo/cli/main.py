@@ -1,58 +1,345 @@
-"""The ``nonholo`` command line."""
+"""The ``nonholo`` command line.
+
+Mistakes in the options are reported before anything runs, as one line on
+stderr with exit code 2 (never a traceback); a run that fails exits 1; Ctrl-C
+stops a command within about a second, keeps what has finished, prints one
+line and exits 130.
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
+import re
 import sys
+import time
+from pathlib import Path
 
-__all__ = ["main", "build_parser"]
+from ..cases import BUILTIN_MODELS
+from ..version import __version__
 
-BUILTIN_MODELS = {
-    "wheeled": "two-wheel robot of Section IV, q = (x, y, theta), tau = wheel torques (r = 2, lambda not assignable)",
-    "wheeled-full": "the same robot with a third input along J^T (r = 3, lambda assignable)",
-    "wheeled-lagrangian": "the paper's robot derived by from_lagrangian (matches 'wheeled' to 1e-12), beta = (m, I0)",
-    "wheeled-offset": "two-wheel robot with its centre of mass d ahead of the axle (from_lagrangian), beta = (m, m d, I_c + m d^2)",
-    "car": "car-like robot, q = (x, y, theta, phi), rear drive force + steering torque, 2 constraints, 4-D chained form (from_lagrangian)",
-}
+__all__ = ["main", "build_parser", "BUILTIN_MODELS", "EXIT_USAGE", "EXIT_FAILED", "EXIT_INTERRUPTED"]
+
+#: Exit codes: a mistake in the command line, a run that failed, Ctrl-C (128 + SIGINT).
+EXIT_USAGE, EXIT_FAILED, EXIT_INTERRUPTED = 2, 1, 130
+
+#: Recording interval of ``nonholo paper`` / ``nonholo car`` (s, the default RecordOptions) and the recorded columns
+#: (state z = (q, q̇, β̂) and the recorder's outputs) used to estimate their memory.
+RECORD_INTERVAL = 0.01
+RECORD_COLUMNS = {"paper": 32, "car": 45}
+#: The memory a recorded sample takes while the outputs are written (CSV, figures), as a multiple of its columns.
+RECORD_COPIES = 4
+#: Memory one run of ``nonholo study`` needs (inputs, results, its CSV row), bytes (an upper estimate).
+STUDY_BYTES_PER_RUN = 2048
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose mistakes are one line on stderr (no usage block) and exit code 2."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows every default in --help."""
+
+
+# ---------------------------------------------------------------- option types
+def _number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+
+
+def _horizon(text: str) -> float:
+    v = _number(text)
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: the horizon must be a finite number of seconds > 0")
+    return v
+
+
+def _tolerance(text: str) -> float:
+    v = _number(text)
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: a tolerance must be a finite number > 0")
+    return v
+
+
+def _std(text: str) -> float:
+    v = _number(text)
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: a standard deviation must be a finite number >= 0")
+    return v
+
+
+def _finite(text: str) -> float:
+    v = _number(text)
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: give a finite number")
+    return v
+
+
+def _integer(text: str, minimum: int, what: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer; {what}") from None
+    if v < minimum:
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed; {what}")
+    return v
+
+
+def _runs(text: str) -> int:
+    return _integer(text, 1, "the number of runs must be an integer >= 1")
+
+
+def _seed(text: str) -> int:
+    return _integer(text, 0, "the seed must be an integer >= 0")
+
+
+def _q0_std(text: str) -> tuple[float, ...]:
+    parts = text.split(",")
+    try:
+        values = tuple(float(v) for v in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of numbers; give 'sx,sy,stheta' or one number") from None
+    if len(values) not in (1, 3):
+        raise argparse.ArgumentTypeError(f"{text!r} has {len(values)} values; give 3 (x, y, theta in m, m, rad) or 1 for all")
+    if not all(math.isfinite(v) and v >= 0 for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: standard deviations must be finite numbers >= 0")
+    return values
+
+
+def _gain(text: str):
+    if text in ("lmi", "paper"):
+        return text
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 2 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r} is not 'lmi', 'paper' or two finite numbers 'k1,k2' (e.g. -1.1388,-1.5583)")
+    return values
+
+
+#: A value that starts with '-' but is a number or a list of numbers (-1.5, -1e3, -inf, -1.1,-1.5).
+_NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
+
+
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """``--gain -1.1,-1.5`` → ``--gain=-1.1,-1.5``: argparse would take a value starting with '-' for an option."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if a.startswith("--") and "=" not in a and len(a) > 2 and i + 1 < len(argv) and _NEGATIVE_VALUE.match(argv[i + 1]):
+            out.append(f"{a}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="nonholo", description="Motion/force tracking control of nonholonomic mechanical systems.")
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = _Parser(
+        prog="nonholo", description="Motion/force tracking control of nonholonomic mechanical systems.", formatter_class=_Formatter
+    )
+    parser.add_argument("--version", action="version", version=f"nonholo {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{paper,car,study,models}")
 
-    p = sub.add_parser("paper", help="reproduce Section IV of the paper into an output folder")
-    p.add_argument("--out", required=True, help="output folder (created)")
-    p.add_argument("--t-final", type=float, default=20.0, help="horizon in s (default 20)")
-    p.add_argument("--gain", default="lmi", help="'lmi' (solve (19)), 'paper' (printed K) or 'k1,k2'")
+    def command(name: str, help: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=help, description=help, formatter_class=_Formatter)
+
+    p = command("paper", "reproduce Section IV of the paper into an output folder")
+    p.add_argument("--out", required=True, default=argparse.SUPPRESS, help="output folder (created; must not be a file)")
+    p.add_argument("--t-final", type=_horizon, default=20.0, help="horizon in s")
+    p.add_argument(
+        "--gain", type=_gain, default="lmi", help="'lmi' (solve (19)), 'paper' (printed K) or 'k1,k2' (e.g. --gain -1.1388,-1.5583)"
+    )
     p.add_argument("--objective", default="min_gain", choices=["min_gain", "feasibility", "max_decay"], help="LMI objective")
-    p.add_argument("--actuation", default="wheels", choices=["wheels", "full"], help="two wheel torques, or with an input along J^T")
-    p.add_argument("--force-gain", type=float, default=None, help="force feedback gain K_lambda (default 0.36)")
-    p.add_argument("--rtol", type=float, default=1e-8, help="relative tolerance of the integrator")
-    p.add_argument("--atol", type=float, default=1e-10, help="absolute tolerance of the integrator")
+    p.add_argument(
+        "--model",
+        choices=list(BUILTIN_MODELS),
+        default=argparse.SUPPRESS,
+        help="plant model, a name of 'nonholo models' (default: 'wheeled', or 'wheeled-full' with --actuation full)",
+    )
+    p.add_argument(
+        "--actuation",
+        choices=["wheels", "full"],
+        default=argparse.SUPPRESS,
+        help="two wheel torques, or with an input along J^T (default: wheels, or what --model has)",
+    )
+    p.add_argument("--force-gain", type=_finite, default=argparse.SUPPRESS, help="force feedback gain K_lambda (default: 0.36)")
+    p.add_argument("--rtol", type=_tolerance, default=1e-8, help="relative tolerance of the integrator")
+    p.add_argument("--atol", type=_tolerance, default=1e-10, help="absolute tolerance of the integrator")
     p.add_argument(
         "--backend", default="scipy", choices=["scipy", "compiled"], help="simulation backend (compiled: numba, cached after the first run)"
     )
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
-    c = sub.add_parser("car", help="simulate the car-like robot (4-D chained form) into an output folder")
-    c.add_argument("--out", required=True, help="output folder (created)")
-    c.add_argument("--t-final", type=float, default=20.0, help="horizon in s (default 20)")
+    c = command("car", "simulate the car-like robot (4-D chained form) into an output folder")
+    c.add_argument("--out", required=True, default=argparse.SUPPRESS, help="output folder (created; must not be a file)")
+    c.add_argument("--t-final", type=_horizon, default=20.0, help="horizon in s")
     c.add_argument("--path", default="sine", choices=["sine", "lane-change"], help="reference path y = f(x)")
     c.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
-    b = sub.add_parser("study", help="robustness study: many perturbed runs of the paper case on the batch engine")
-    b.add_argument("--out", required=True, help="output folder (created)")
-    b.add_argument("--runs", type=int, default=10_000, help="number of runs (default 10000)")
-    b.add_argument("--seed", type=int, default=0, help="seed of the perturbations")
-    b.add_argument("--q0-std", default="0.5,0.5,0.3", help="std of the q(0) offsets x,y,theta (m, m, rad)")
-    b.add_argument("--parameter-std", type=float, default=0.3, help="relative (log-normal) std of m, I0, r, L")
-    b.add_argument("--estimate-std", type=float, default=0.3, help="relative (log-normal) std of the initial estimates")
-    b.add_argument("--t-final", type=float, default=20.0, help="horizon in s (default 20)")
-    b.add_argument("--rtol", type=float, default=1e-6, help="relative tolerance (default 1e-6)")
-    b.add_argument("--atol", type=float, default=1e-9, help="absolute tolerance (default 1e-9)")
+    b = command("study", "robustness study: many perturbed runs of the paper case on the batch engine")
+    b.add_argument("--out", required=True, default=argparse.SUPPRESS, help="output folder (created; must not be a file)")
+    b.add_argument("--runs", type=_runs, default=10_000, help="number of runs (>= 1)")
+    b.add_argument("--seed", type=_seed, default=0, help="seed of the perturbations (>= 0)")
+    b.add_argument("--q0-std", type=_q0_std, default="0.5,0.5,0.3", help="std of the q(0) offsets x,y,theta (m, m, rad), >= 0")
+    b.add_argument("--parameter-std", type=_std, default=0.3, help="relative (log-normal) std of the true m, I0, r, L, >= 0")
+    b.add_argument("--estimate-std", type=_std, default=0.3, help="relative (log-normal) std of the initial estimates, >= 0")
+    b.add_argument("--t-final", type=_horizon, default=20.0, help="horizon in s")
+    b.add_argument("--rtol", type=_tolerance, default=1e-6, help="relative tolerance")
+    b.add_argument("--atol", type=_tolerance, default=1e-9, help="absolute tolerance")
+    b.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
-    sub.add_parser("models", help="list the built-in models")
+    command("models", "list the built-in models (the names --model and model= accept)")
     return parser
+
+
+# ---------------------------------------------------------------- checks before running
+class _UsageError(Exception):
+    """A mistake in the command line found after parsing (one line, exit 2)."""
+
+
+def _check_out(text: str) -> Path:
+    """The output folder: refuse an empty name, a file, a path under a file or an unwritable place (creates the folder)."""
+    if not text.strip():
+        raise _UsageError("argument --out: '' is empty; give the folder to write into (created if missing)")
+    out = Path(text).expanduser()
+    if out.exists() and not out.is_dir():
+        raise _UsageError(f"argument --out: {text!r} is an existing file; give a folder (created if missing)")
+    for parent in out.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise _UsageError(f"argument --out: {text!r} lies under the file {str(parent)!r}; give a folder that is not inside a file")
+            break
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        import tempfile
+
+        fd, probe = tempfile.mkstemp(dir=out, prefix=".nonholo-write-test-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        raise _UsageError(f"argument --out: cannot write into {text!r} ({reason}); give a folder you can write to") from None
+    return out
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation (MemAvailable on Linux), or None if unknown."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def _gb(n: float) -> str:
+    return f"{n / 1e9:.3g} GB"
+
+
+def _check_record_memory(command: str, t_final: float) -> None:
+    """Refuse a horizon whose recorded time series would not fit in memory."""
+    avail = available_memory()
+    if avail is None:
+        return
+    samples = t_final / RECORD_INTERVAL + 1
+    cols = RECORD_COLUMNS[command]
+    need = samples * cols * 8
+    if need * RECORD_COPIES > avail:
+        t_max = (avail / (RECORD_COPIES * cols * 8) - 1) * RECORD_INTERVAL
+        raise _UsageError(
+            f"argument --t-final: {t_final:g} s is too long: recording {samples:.3g} samples (one every {RECORD_INTERVAL:g} s) "
+            f"x {cols} columns x 8 bytes = {_gb(need)}, about {_gb(need * RECORD_COPIES)} while the outputs are written, "
+            f"more than the {_gb(avail)} of memory available; use --t-final <= {t_max:.3g}, or simulate in Python with "
+            "nonholo.simulate(..., record=nonholo.RecordOptions(interval=...)) to record less often"
+        )
+
+
+def _check_study_memory(runs: int) -> None:
+    avail = available_memory()
+    if avail is not None and runs * STUDY_BYTES_PER_RUN > avail:
+        raise _UsageError(
+            f"argument --runs: {runs} runs need about {_gb(runs * STUDY_BYTES_PER_RUN)} of memory for their inputs, results "
+            f"and CSV rows, more than the {_gb(avail)} available; use --runs <= {avail // STUDY_BYTES_PER_RUN}, or several "
+            "studies with different --seed"
+        )
+
+
+# ---------------------------------------------------------------- progress
+class _Progress:
+    """Progress on stderr: a live line (carriage returns) on a terminal, at most about ten plain lines otherwise."""
+
+    def __init__(self, label: str, quiet: bool = False, stream=None):
+        self.label, self.quiet = label, quiet
+        self.stream = sys.stderr if stream is None else stream
+        try:
+            self.tty = bool(self.stream.isatty())
+        except (AttributeError, ValueError):
+            self.tty = False
+        self.started = False
+        self.value = None
+        self.t_start = time.perf_counter()
+        self._next_fraction = 0.0
+        self._last_draw = -math.inf
+        self._open_line = False
+        self._finished = False
+
+    def _write(self, text: str) -> None:
+        self.stream.write(text)
+        self.stream.flush()
+
+    def _report(self, fraction: float, text: str, final: bool) -> None:
+        if self.quiet or self._finished:
+            return
+        self._finished = final
+        if self.tty:
+            now = time.perf_counter()
+            if final or now - self._last_draw >= 0.1:
+                self._last_draw = now
+                self._write(f"\r  {text}\x1b[K" + ("\n" if final else ""))
+                self._open_line = not final
+        elif final or fraction >= self._next_fraction:
+            self._write(f"  {text}\n")
+            self._next_fraction = math.floor(fraction * 10 + 1e-9) / 10 + 0.1
+
+    def time(self, t: float, t_final: float) -> None:
+        """Callback of a simulation: t of t_final s."""
+        self.started, self.value = True, t
+        frac = t / t_final if t_final > 0 else 1.0
+        self._report(frac, f"{self.label}: t = {t:6.2f} / {t_final:g} s", final=t >= t_final)
+
+    def runs(self, done: int, total: int) -> None:
+        """Callback of a batch: runs done of total."""
+        now = time.perf_counter()
+        if not self.started:  # the speed is measured from the first report (after loading or compiling)
+            self._first = (now, done)
+        self.started, self.value = True, done
+        t1, d1 = self._first
+        text = f"{self.label}: {done:,} / {total:,} runs ({100 * done / total:.0f} %)"
+        if now > t1 and done > d1:
+            rate = (done - d1) / (now - t1)
+            text += f", {rate:,.0f} runs/s" + (f", about {(total - done) / rate:.0f} s left" if done < total else "")
+        self._report(done / total, text, final=done >= total)
+
+    def end_line(self) -> None:
+        """End a live line (before another message)."""
+        if self._open_line:
+            self._write("\n")
+            self._open_line = False
 
 
 def _announce_compiling() -> None:
@@ -67,35 +354,39 @@ def _announce_compiling() -> None:
         log.propagate = False
 
 
-def _progress(t: float, t_final: float) -> None:
-    sys.stderr.write(f"\r  simulating: t = {t:6.2f} / {t_final:g} s")
-    if t >= t_final:
-        sys.stderr.write("\n")
+def _say(text: str) -> None:
+    sys.stderr.write(text + "\n")
     sys.stderr.flush()
+
+
+# ---------------------------------------------------------------- commands
+def _progress_options(progress: _Progress, t_final: float):
+    from ..simulation.options import ProgressOptions
+
+    return ProgressOptions(callback=progress.time, every=t_final / 200)
 
 
 def _cmd_paper(args) -> int:
     from ..simulation.options import SolverOptions
     from ..studies.paper import reproduce_paper
 
-    overrides = {"actuation": args.actuation, "objective": args.objective}
-    if args.gain in ("lmi", "paper"):
-        overrides["gain"] = args.gain
-    else:
-        try:
-            overrides["gain"] = [float(v) for v in args.gain.split(",")]
-        except ValueError:
-            sys.stderr.write(f"nonholo paper: --gain {args.gain!r} is not 'lmi', 'paper' or two numbers 'k1,k2'\n")
-            return 2
-    if args.force_gain is not None:
-        overrides["force_gain"] = args.force_gain
+    _check_record_memory("paper", args.t_final)
+    out = _check_out(args.out)
+    overrides = {"objective": args.objective, "gain": args.gain}
+    for key in ("actuation", "model", "force_gain"):
+        if hasattr(args, key):
+            overrides[key] = getattr(args, key)
+    progress = _Progress("simulating", quiet=args.quiet)
     return _run_case_report(
         "paper",
+        args,
+        out,
+        progress,
         lambda: reproduce_paper(
-            args.out,
+            out,
             t_final=args.t_final,
             solver=SolverOptions(rtol=args.rtol, atol=args.atol),
-            progress=None if args.quiet else _progress,
+            progress=_progress_options(progress, args.t_final),
             backend=args.backend,
             **overrides,
         ),
@@ -105,23 +396,74 @@ def _cmd_paper(args) -> int:
 def _cmd_car(args) -> int:
     from ..studies.car import run_car
 
+    _check_record_memory("car", args.t_final)
+    out = _check_out(args.out)
+    progress = _Progress("simulating", quiet=args.quiet)
     return _run_case_report(
-        "car", lambda: run_car(args.out, t_final=args.t_final, path=args.path, progress=None if args.quiet else _progress)
+        "car",
+        args,
+        out,
+        progress,
+        lambda: run_car(out, t_final=args.t_final, path=args.path, progress=_progress_options(progress, args.t_final)),
     )
 
 
-def _run_case_report(command: str, run) -> int:
-    """Run a study that writes a folder; 2 on bad input, 1 if the simulation failed."""
+def _run_case_report(command: str, args, out: Path, progress: _Progress, run) -> int:
+    """Run a case that writes a folder; 2 on bad input, 1 if the simulation failed, 130 on Ctrl-C."""
     from ..errors import NonholoError
 
+    started = time.time()
     try:
         report = run()
+    except KeyboardInterrupt:
+        progress.end_line()
+        _say(_interrupted_case(command, args, out, progress, started))
+        return EXIT_INTERRUPTED
     except NonholoError as exc:
-        sys.stderr.write(f"nonholo {command}: error: {exc}\n")
-        return 2
+        progress.end_line()
+        _say(f"nonholo {command}: error: {exc}")
+        return EXIT_USAGE
     print(report.summary)
     print(f"  wrote {len(report.files)} files to {report.out_dir}")
-    return 0 if report.status == "success" else 1  # RunStatus compares equal to its value
+    return 0 if report.status == "success" else EXIT_FAILED  # RunStatus compares equal to its value
+
+
+def _interrupted_case(command: str, args, out: Path, progress: _Progress, started: float) -> str:
+    """After Ctrl-C in paper/car: metrics.json with status interrupted once the simulation had started; the line to print."""
+    import json
+
+    from ..files import atomic_write_json
+
+    if not progress.started:
+        return f"nonholo {command}: interrupted before the simulation started; nothing written to {out}"
+    path = out / "metrics.json"
+    t = progress.value
+    try:
+        fresh = path.is_file() and path.stat().st_mtime >= started - 1.0
+        if fresh:  # the simulation finished and its metrics were written: the folder is incomplete, say so
+            metrics = json.loads(path.read_text(encoding="utf-8"))
+            metrics["simulation_status"] = metrics.get("status")
+            metrics["status"] = "interrupted"
+            metrics["interrupted_while"] = "writing the outputs (figures, CSV or summary may be missing)"
+            where = "while writing the outputs"
+        else:
+            if t >= args.t_final:
+                what = f"after the simulation reached t_final = {args.t_final:g} s, before its metrics were written"
+            else:
+                what = f"at t = {t:.6g} s of {args.t_final:g} s"
+            metrics = {
+                "status": "interrupted",
+                "message": f"interrupted by the user (SIGINT) {what}; no metric was computed",
+                "t_reached": t,
+                "t_final": args.t_final,
+                "command": f"nonholo {command}",
+                "options": {k: v for k, v in vars(args).items() if k != "command"},
+            }
+            where = what
+        atomic_write_json(path, metrics)
+    except (OSError, ValueError) as exc:
+        return f"nonholo {command}: interrupted; could not write {path}: {exc}"
+    return f"nonholo {command}: interrupted {where}; wrote {path} with status interrupted"
 
 
 def _cmd_models(args) -> int:
@@ -134,43 +476,65 @@ def _cmd_models(args) -> int:
 def _cmd_study(args) -> int:
     from ..errors import NonholoError
     from ..simulation.options import SolverOptions
-    from ..studies.robustness import robustness_study
+    from ..studies.robustness import StudyInterrupted, robustness_study
 
-    try:
-        q0_std = [float(v) for v in args.q0_std.split(",")]
-    except ValueError:
-        sys.stderr.write(f"nonholo study: --q0-std {args.q0_std!r} is not a comma-separated list of numbers\n")
-        return 2
-    sys.stderr.write(f"  compiling (first use only) and running {args.runs} simulations...\n")
+    q0_std = args.q0_std if isinstance(args.q0_std, tuple) else _q0_std(args.q0_std)
+    _check_study_memory(args.runs)
+    out = _check_out(args.out)
+    progress = _Progress("running", quiet=args.quiet)
+    if not args.quiet:
+        _say(f"  nonholo study: {args.runs:,} perturbed runs of the paper case (a first use compiles first)")
     try:
         report = robustness_study(
-            args.out,
+            out,
             n_runs=args.runs,
             seed=args.seed,
-            q0_std=q0_std,
+            q0_std=q0_std * 3 if len(q0_std) == 1 else q0_std,
             parameter_std=args.parameter_std,
             estimate_std=args.estimate_std,
             t_final=args.t_final,
             solver=SolverOptions(rtol=args.rtol, atol=args.atol),
+            progress=progress.runs,
         )
+    except StudyInterrupted as exc:
+        progress.end_line()
+        _say(exc.report.text)
+        return EXIT_INTERRUPTED
+    except KeyboardInterrupt:
+        progress.end_line()
+        _say(f"nonholo study: interrupted before any run finished; nothing written to {out}")
+        return EXIT_INTERRUPTED
     except NonholoError as exc:
-        sys.stderr.write(f"nonholo study: error: {exc}\n")
-        return 2
+        progress.end_line()
+        _say(f"nonholo study: error: {exc}")
+        return EXIT_USAGE
     print(report.text)
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``nonholo`` console script."""
-    args = build_parser().parse_args(argv)
+    """Entry point of the ``nonholo`` console script; returns the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    try:
+        args = parser.parse_args(_join_negative_values(argv))
+    except SystemExit as exc:  # --help, --version (0) or a mistake (2, already reported in one line)
+        return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_USAGE
     _announce_compiling()
     try:
         return {"paper": _cmd_paper, "car": _cmd_car, "study": _cmd_study, "models": _cmd_models}[args.command](args)
+    except _UsageError as exc:
+        _say(f"nonholo {args.command}: error: {exc}")
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        _say(f"nonholo {args.command}: interrupted")
+        return EXIT_INTERRUPTED
     except BrokenPipeError:  # output piped into e.g. `head`: the files are written, stop quietly
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as exc:
+        _say(f"nonholo {args.command}: error: {exc}")
+        return EXIT_FAILED
 
 
 if __name__ == "__main__":  # pragma: no cover
