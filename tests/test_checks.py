@@ -28,7 +28,7 @@ def paper():
 
 def rebuild(case, **changes):
     """A hand-built Case from the parts of ``case`` (what a user writes)."""
-    fields = {f.name: getattr(case, f.name) for f in dataclasses.fields(case)}
+    fields = {f.name: getattr(case, f.name) for f in dataclasses.fields(case) if f.init}
     fields.update(changes)
     return Case(**fields)
 

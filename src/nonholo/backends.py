@@ -35,8 +35,13 @@ def _check_options(solver, sampling, record, force_sensor, progress) -> Progress
             raise InputError(f"{name} must be a nonholo {kind.__name__}, got {type(value).__name__}")
     if sampling is not None and not isinstance(sampling, ZeroOrderHold):
         raise InputError(f"sampling must be a nonholo ZeroOrderHold or None, got {type(sampling).__name__}")
-    if force_sensor is not None and not isinstance(force_sensor, ForceSensor):
-        raise InputError(f"force_sensor must be a nonholo ForceSensor or None, got {type(force_sensor).__name__}")
+    if force_sensor is not None and not (
+        hasattr(getattr(force_sensor, "kernels", None), "offset") and callable(getattr(force_sensor, "kernel_parameters", None))
+    ):
+        raise InputError(
+            f"force_sensor must be a force-sensor stage (e.g. nonholo.ForceSensor: kernels.offset and "
+            f"kernel_parameters()) or None, got {type(force_sensor).__name__}"
+        )
     if progress is None or isinstance(progress, ProgressOptions):
         return progress or ProgressOptions()
     if callable(progress):
@@ -139,6 +144,11 @@ def simulate(
     _check_horizon(base, t_final)
     if sampling is not None:
         _warn_sampled_force_loop(base)
+    if backend == "compiled" and execution == "python":
+        raise InputError(
+            "execution='python' runs the kernels as Python under scipy's integrators; use "
+            "backend='scipy' with it (the compiled backend always runs compiled code)"
+        )
     if backend == "compiled":
         result = simulate_compiled(
             case, t_final, solver=solver, sampling=sampling, record=record, force_sensor=force_sensor, progress=progress

@@ -26,13 +26,14 @@ class ForceSensorKernels(NamedTuple):
 
 
 def force_sensor_offset(t, p, out):
-    """p = (bias, amplitude, count, ω_1 … ω_count, φ_1 … φ_count): bias + amplitude Σ sin(ω_i t + φ_i)."""
+    """p = (bias, amplitude, count, ω_1 … ω_K, φ_1 … φ_K): bias + amplitude Σ_{i ≤ count} sin(ω_i t + φ_i)."""
     v = p[0]
     if p[1] != 0.0:
         count = int(p[2])
+        half = (p.shape[0] - 3) // 2
         s = 0.0
         for i in range(count):
-            s += math.sin(p[3 + i] * t + p[3 + count + i])
+            s += math.sin(p[3 + i] * t + p[3 + half + i])
         v += p[1] * s
     for i in range(out.shape[0]):
         out[i] = v
@@ -83,17 +84,20 @@ class ForceSensor:
             )
         if int(self.seed) != self.seed or self.seed < 0:
             raise InputError(f"ForceSensor.seed={self.seed!r} must be a non-negative integer")
-        count = int(self.components) if self.noise_std > 0 else 0
+        # every component is packed even without noise, so noise on or off keeps the block length (and
+        # with it the compiled structure): only the count of active components changes
+        components = int(self.components)
+        count = components if self.noise_std > 0 else 0
         rng = np.random.default_rng(int(self.seed))
-        omega = 2 * np.pi * rng.uniform(0.0, self.bandwidth, int(self.components))
-        phase = rng.uniform(0.0, 2 * np.pi, int(self.components))
-        amp = self.noise_std * math.sqrt(2.0 / self.components) if count else 0.0
-        packed = np.concatenate(([self.bias, amp, float(count)], omega[:count], phase[:count]))
+        omega = 2 * np.pi * rng.uniform(0.0, self.bandwidth, components)
+        phase = rng.uniform(0.0, 2 * np.pi, components)
+        amp = self.noise_std * math.sqrt(2.0 / components) if count else 0.0
+        packed = np.concatenate(([self.bias, amp, float(count)], omega, phase))
         packed.setflags(write=False)
         object.__setattr__(self, "_packed", packed)
 
     def kernel_parameters(self) -> np.ndarray:
-        """(bias, amplitude, count, ω (count), φ (count))."""
+        """(bias, amplitude, active count, ω (components), φ (components))."""
         return self._packed
 
     @property

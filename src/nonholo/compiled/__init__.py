@@ -8,9 +8,9 @@ runs — bound to the stage kernels of the case, compiled with numba and cached
 on disk (see :mod:`nonholo.compiled.codegen`).
 
 >>> import nonholo
->>> from nonholo.compiled import simulate_compiled, run_batch, perturb   # doctest: +SKIP
+>>> from nonholo.compiled import run_batch, perturb                      # doctest: +SKIP
 >>> case = nonholo.paper_case()                                         # doctest: +SKIP
->>> result = simulate_compiled(case)                                    # doctest: +SKIP
+>>> result = nonholo.simulate(case, backend="compiled")                  # doctest: +SKIP
 >>> batch = run_batch(case, **perturb(case, 1000, seed=1, q0=0.5))      # doctest: +SKIP
 >>> batch.summary()["final_position_error"]["p95"]                      # doctest: +SKIP
 """

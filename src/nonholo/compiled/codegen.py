@@ -129,6 +129,7 @@ class _Emit:
     helpers: dict = field(default_factory=dict)  # generated name -> plain function (njit inline)
     seen: dict = field(default_factory=dict)  # (id(fn), method) -> generated name
     attrs: set = field(default_factory=set)  # binding attributes read (after renaming)
+    consts: dict = field(default_factory=dict)  # module-level numeric constants the kernels read
 
 
 def _method_dependent(fn) -> bool:
@@ -156,6 +157,11 @@ def _resolve_global(fn, name: str, method, out: _Emit) -> str | None:
     if obj is None:
         raise InputError(f"loop kernel {fn.__qualname__} uses {name!r}, which is not defined in {fn.__module__}")
     if obj is stack.stack_empty or name in ("math", "np", "prange") or hasattr(builtins, name):
+        return None
+    if isinstance(obj, (bool, int, float)) and not callable(obj):
+        prev = out.consts.setdefault(name, obj)
+        if prev != obj:
+            raise InputError(f"two loop constants are named {name!r} with different values ({prev!r}, {obj!r})")
         return None
     if inline.is_loop_kernel(obj):
         return _collect(obj, method if _method_dependent(obj) else None, out)
@@ -268,6 +274,8 @@ def generate_source(st: LoopStructure, key: str, persistent: bool) -> str:
     lines.append("# loop helpers, imported by module and name")
     for name, fn in sorted(out.helpers.items()):
         lines.append(f"{name} = njit(**_KJIT)(_resolve({fn.__module__!r}, {fn.__qualname__!r}))")
+    lines.append("# constants of the loop modules")
+    lines += [f"{name} = {_literal(value)}" for name, value in sorted(out.consts.items())]
     lines.append("# the binding: sizes, flags, offsets and tableaux")
     lines += [f"{name} = {_literal(constants[name])}" for name in sorted(constants) if name in out.attrs]
     body = []

@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 import threading
 import time
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -123,7 +122,16 @@ class CompiledCase:
         return bool(rep) and all(v == "disk" for v in rep.values())
 
     def with_values(self, **blocks) -> np.ndarray:
-        """A copy of :attr:`cfg` with some packed blocks replaced (``PP=…, K1=…``, see Layout)."""
+        """A copy of :attr:`cfg` with some packed blocks replaced (``PP=…, K1=…``, see Layout).
+
+        The plant's kernel parameters (``PP``) and its β (``BT``, used by V) describe one plant: give
+        both (``plant.kernel_parameters()``, ``plant.parameter_vector()``) or neither.
+        """
+        if ("PP" in blocks) != ("BT" in blocks):
+            raise InputError(
+                "with_values: PP (the plant's kernel parameters) and BT (its β, for V) describe one plant; "
+                "give both, from plant.kernel_parameters() and plant.parameter_vector()"
+            )
         cfg = self.cfg.copy()
         for name, v in blocks.items():
             if name not in self.layout.cfg:
@@ -173,6 +181,7 @@ class CompiledCase:
         self.core.module.outputs_many(ts, Z, arg(self.cfg if cfg is None else cfg), TAU, use_tau, out)
         return split_records(self.structure, out)
 
+    #: The former name of :meth:`outputs`.
     evaluate = outputs
 
     def zoh(self, n_steps, h, substeps, rec_every, bound, z0, rec_t, rec_z, rec_tau, rec_lamc, res) -> int:
@@ -252,7 +261,6 @@ class CompiledCase:
                 raise InputError(f"unknown part {name!r} to warm up")
 
 
-_COMPILED: dict = {}
 _COMPILED_LOCK = threading.Lock()
 
 
@@ -271,12 +279,10 @@ def compile_case(case: Case, *, force_sensor: ForceSensor | None = None, warm=("
     if not isinstance(case, Case):
         raise InputError(f"compile_case expects a nonholo Case (e.g. nonholo.paper_case()), got {type(case).__name__}")
     sensor = ForceSensor() if force_sensor is None else force_sensor
-    key = (id(case), sensor)
+    key = ("compiled-case", sensor)
     with _COMPILED_LOCK:
-        hit = _COMPILED.get(key)
-    if hit is not None and hit[0]() is case:
-        cc = hit[1]
-    else:
+        cc = case.memo.get(key)
+    if cc is None:
         t0 = time.perf_counter()
         ctrl = case.controller
         st = loop_structure(case.plant, ctrl, sensor)
@@ -289,11 +295,7 @@ def compile_case(case: Case, *, force_sensor: ForceSensor | None = None, warm=("
         cc.__dict__["_cfg_writable"] = np.array(cfg, order="C")
         object.__setattr__(cc, "compile_time_s", time.perf_counter() - t0)
         with _COMPILED_LOCK:
-            try:
-                ref = weakref.ref(case, lambda _r, _k=key, _d=_COMPILED: _d.pop(_k, None))
-                _COMPILED[key] = (ref, cc)
-            except TypeError:  # not weak-referenceable: do not memoise
-                pass
+            case.memo[key] = cc
     if warm:
         t0 = time.perf_counter()
         cc.warm(*warm)

@@ -7,6 +7,7 @@ import numpy as np
 from ..controllers.cascaded import CascadedAdaptiveController, RealTimeController
 from ..errors import InputError, check_finite, check_shape
 from ..loop.assemble import loop_structure, pack_parameters
+from ..loop.realtime import RT_BAD_DQ, RT_BAD_Q, RT_MESSAGES, RT_TIME
 from ..sensors import ForceSensor
 from ..simulation.case import Case
 from .codegen import load_core
@@ -32,8 +33,7 @@ class CompiledRealTimeController:
     Raises
     ------
     InputError
-        If the controller's model, transform or reference has no kernels, or
-        the force loop is active with a time-varying λ_d.
+        If a stage of the controller has no compilable kernels (the reason is named).
 
     Examples
     --------
@@ -102,19 +102,19 @@ class CompiledRealTimeController:
             self._state[:] = saved
 
     def _fail(self, code: int, t: float, q, dq) -> None:
-        if code == 1:
+        if code == RT_BAD_Q:
             check_finite("q", q)
-        if code == 2:
+        if code == RT_BAD_DQ:
             check_finite("dq", dq)
-        if code == 3:
+        if code == RT_TIME:
             raise InputError(f"update times must increase: got t={t} after t={self._state[1]}")
-        raise InputError(f"compiled controller update failed with code {code}")
+        raise InputError(f"compiled controller update failed: {RT_MESSAGES.get(code, f'code {code}')}")
 
     # ---------------------------------------------------------------- public
     def reset(self, estimates=None) -> None:
         """Forget the history; restart from β̂(0) or the given estimates."""
         c = self.controller
-        beta = c.initial_estimates if estimates is None else check_shape("estimates", estimates, (self._p,))
+        beta = c.initial_estimates if estimates is None else check_finite("estimates", check_shape("estimates", estimates, (self._p,)))
         self._lam_c[:] = 0.0
         self._state[:] = 0.0
         self._state[2 + self._p :] = np.asarray(beta, dtype=float)
@@ -162,7 +162,7 @@ class CompiledRealTimeController:
         if lam is None:
             lamv, has = self._lam0, False
         else:
-            lamv, has = np.array(lam, dtype=np.float64).reshape(self._m), True
+            lamv, has = np.array(check_finite("lam", check_shape("lam", lam, (self._m,))), dtype=np.float64), True
         if not (q.flags.c_contiguous and q.flags.writeable):
             q = np.array(q, order="C")
         if not (dq.flags.c_contiguous and dq.flags.writeable):

@@ -57,6 +57,27 @@ def _as_square(name: str, value, size: int) -> np.ndarray:
     return check_finite(name, check_shape(name, arr, (size, size)))
 
 
+def _check_gain_definiteness(P, damping, adaptation, force_gain) -> None:
+    """P and Γ symmetric positive definite, K_e positive definite, I + K_λ positive definite."""
+    for label, M in (("P", P), ("adaptation (Γ)", adaptation)):
+        if not np.allclose(M, M.T, rtol=1e-10, atol=1e-12):
+            raise InputError(f"{label} must be symmetric")
+        if np.linalg.eigvalsh(M).min() <= 0:
+            raise InputError(f"{label} must be positive definite; smallest eigenvalue {np.linalg.eigvalsh(M).min():.3g}")
+    ke_min = float(np.linalg.eigvalsh(0.5 * (damping + damping.T)).min())
+    if ke_min <= 0:
+        raise InputError(
+            f"damping (K_e) must be positive definite (the derivation needs Kd = R2ᵀ K_e R2 > 0); its smallest "
+            f"eigenvalue is {ke_min:.3g}; use e.g. K_e = 5 I"
+        )
+    I_K = np.eye(force_gain.shape[0]) + force_gain
+    if np.linalg.eigvalsh(0.5 * (I_K + I_K.T)).min() <= 0:
+        raise InputError(
+            f"force_gain K_λ={force_gain.tolist()} makes I + K_λ not positive definite; the force error "
+            "(I + K_λ)⁻¹ λ_nat would not exist or grow; use K_λ > −1 (e.g. K_λ ≥ 0)"
+        )
+
+
 @dataclass(frozen=True)
 class ControllerGains:
     """Gains of the cascaded adaptive law.
@@ -98,37 +119,47 @@ class ControllerGains:
             positive definite, a K_e that is not positive definite, or K_λ with
             I + K_λ not positive definite (e.g. K_λ ≤ −1).
         """
-        k1 = float(k1)
-        if not np.isfinite(k1) or k1 <= 0:
-            raise InputError(f"k1={k1!r} must be a positive finite number (eq. 15)")
         K = np.asarray(K, dtype=float)
         if K.ndim == 1:
             K = K.reshape(1, -1)
-        K = check_finite("K", check_shape("K", K, (1, n - 1)))
-        P = _as_square("P", P, n - 1)
-        damping = _as_square("damping (K_e)", damping, n)
-        adaptation = _as_square("adaptation (Γ)", adaptation, p)
-        force_gain = _as_square("force_gain (K_λ)", force_gain, m)
-        for label, M in (("P", P), ("adaptation (Γ)", adaptation)):
-            if not np.allclose(M, M.T, rtol=1e-10, atol=1e-12):
-                raise InputError(f"{label} must be symmetric")
-            if np.linalg.eigvalsh(M).min() <= 0:
-                raise InputError(f"{label} must be positive definite; smallest eigenvalue {np.linalg.eigvalsh(M).min():.3g}")
-        ke_min = float(np.linalg.eigvalsh(0.5 * (damping + damping.T)).min())
-        if ke_min <= 0:
-            raise InputError(
-                f"damping (K_e) must be positive definite (the derivation needs Kd = R2ᵀ K_e R2 > 0); its smallest "
-                f"eigenvalue is {ke_min:.3g}; use e.g. K_e = 5 I"
-            )
-        I_K = np.eye(m) + force_gain
-        if np.linalg.eigvalsh(0.5 * (I_K + I_K.T)).min() <= 0:
-            raise InputError(
-                f"force_gain K_λ={force_gain.tolist()} makes I + K_λ not positive definite; the force error "
-                "(I + K_λ)⁻¹ λ_nat would not exist or grow; use K_λ > −1 (e.g. K_λ ≥ 0)"
-            )
-        for a in (K, P, damping, adaptation, force_gain):
+        return cls(
+            k1=k1,
+            K=check_shape("K", K, (1, n - 1)),
+            P=_as_square("P", P, n - 1),
+            damping=_as_square("damping (K_e)", damping, n),
+            adaptation=_as_square("adaptation (Γ)", adaptation, p),
+            force_gain=_as_square("force_gain (K_λ)", force_gain, m),
+            interconnection=interconnection,
+        )
+
+    def __post_init__(self) -> None:
+        """Every gain is checked however the object is made (``build`` only expands scalars and diagonals)."""
+        if isinstance(self.k1, bool) or not isinstance(self.k1, (int, float, np.floating, np.integer)):
+            raise InputError(f"k1={self.k1!r} must be a positive finite number (eq. 15)")
+        k1 = float(self.k1)
+        if not np.isfinite(k1) or k1 <= 0:
+            raise InputError(f"k1={k1!r} must be a positive finite number (eq. 15)")
+        arrays = {}
+        for name, label in (
+            ("K", "K"),
+            ("P", "P"),
+            ("damping", "damping (K_e)"),
+            ("adaptation", "adaptation (Γ)"),
+            ("force_gain", "force_gain (K_λ)"),
+        ):
+            a = check_finite(label, np.array(getattr(self, name), dtype=float))
+            if a.ndim != 2 or (name != "K" and a.shape[0] != a.shape[1]):
+                raise ShapeError(f"{label} must be a {'row' if name == 'K' else 'square'} matrix, got shape {a.shape}")
+            arrays[name] = a
+        n = arrays["damping"].shape[0]
+        check_shape("K", arrays["K"], (1, n - 1))
+        check_shape("P", arrays["P"], (n - 1, n - 1))
+        _check_gain_definiteness(arrays["P"], arrays["damping"], arrays["adaptation"], arrays["force_gain"])
+        for name, a in arrays.items():
             a.setflags(write=False)
-        return cls(k1=k1, K=K, P=P, damping=damping, adaptation=adaptation, force_gain=force_gain, interconnection=bool(interconnection))
+            object.__setattr__(self, name, a)
+        object.__setattr__(self, "k1", k1)
+        object.__setattr__(self, "interconnection", bool(self.interconnection))
 
     def packed(self) -> dict:
         """The gains as the loop's packed blocks (``K1, K, P, KE, GI = Γ⁻¹, G = Γ, KL, IC``)."""

@@ -24,13 +24,16 @@ from .markers import entry
 from .plant import plant_accel
 from .stack import stack_empty
 
-__all__ = ["RT_OK", "RT_BAD_Q", "RT_BAD_DQ", "RT_TIME", "realtime_update", "zoh"]
+__all__ = ["RT_OK", "RT_BAD_Q", "RT_BAD_DQ", "RT_TIME", "RT_MESSAGES", "realtime_update", "control_law", "zoh"]
 
 #: Return codes of :func:`realtime_update`.
 RT_OK = 0
 RT_BAD_Q = 1
 RT_BAD_DQ = 2
 RT_TIME = 3
+
+#: What each non-zero code of :func:`realtime_update` means.
+RT_MESSAGES = {RT_BAD_Q: "q is not finite", RT_BAD_DQ: "dq is not finite", RT_TIME: "update times do not increase"}
 
 
 @entry
@@ -43,12 +46,12 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
     """
     for i in range(k.N):
         if not math.isfinite(q[i]):
-            return 1
+            return RT_BAD_Q
     for i in range(k.N):
         if not math.isfinite(dq[i]):
-            return 2
+            return RT_BAD_DQ
     if state[0] != 0.0 and not (t - state[1] > 0.0):
-        return 3
+        return RT_TIME
     pp = stack_empty((k.LPP,))
     cp = stack_empty((k.LCP,))
     tp = stack_empty((k.LTP,))
@@ -89,7 +92,7 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
     lam_hat = stack_empty((k.M,))
     force_split(k, q, beta, cfg, cp, tp, u, dus, Phi, Nv, Kd, xi, R2, tau_m, Mm, lam_hat)
     force_input(k, t, cfg, tau_m, Mm, lam_hat, lam_meas, has_lam, tau, lam_c)
-    return 0
+    return RT_OK
 
 
 def force_input(k, t, cfg, tau_m, Mm, lam_hat, lam_meas, has_lam, tau, lam_c):
@@ -200,6 +203,7 @@ def zoh(k, n_steps, hc, sub, rec_every, bound, z0, cfg, rec_t, rec_z, rec_tau, r
     status = k.S_SUCCESS
     detail = 0
     ir = 0
+    steps = 0
     t_end = 0.0
     for step in range(n_steps + 1):
         t = step * hc
@@ -230,20 +234,25 @@ def zoh(k, n_steps, hc, sub, rec_every, bound, z0, cfg, rec_t, rec_z, rec_tau, r
         for a in range(k.M):
             lam[a] += off[a]
         has_lam = True
+        steps += 1
         big = 0.0
         finite = True
         for i in range(k.N):
             if not (math.isfinite(q[i]) and math.isfinite(dq[i])):
                 finite = False
             big = max(big, abs(q[i]), abs(dq[i]))
+        for j in range(k.P):
+            if not math.isfinite(state[2 + k.P + j]):
+                finite = False
+            big = max(big, abs(state[2 + k.P + j]))
         if not finite or big > bound:
             status = k.S_DIVERGED
             t_end = t + hc
             break
     res[k.RES_STATUS] = status
     res[k.RES_T_END] = t_end
-    res[k.RES_NFEV] = 4.0 * sub * n_steps
-    res[k.RES_STEPS] = n_steps
+    res[k.RES_NFEV] = 4.0 * sub * steps
+    res[k.RES_STEPS] = steps
     res[k.RES_RECORDS] = ir
     res[k.RES_DETAIL] = detail
     return status

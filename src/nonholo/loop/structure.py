@@ -20,7 +20,6 @@ names in the generated module.
 from __future__ import annotations
 
 import functools
-import math
 import types
 from dataclasses import dataclass
 
@@ -54,9 +53,6 @@ ROLES = {
     "fr": ("value",),
     "fs": ("offset",),
 }
-
-#: Parameter blocks of the stages, in the order of :data:`ROLES` that own one.
-STAGE_BLOCKS = (("PP", "pl"), ("CP", "cm"), ("TP", "tr"), ("RTP", "rt"), ("RP", "ref"), ("FR", "fr"), ("FS", "fs"))
 
 #: Layout of the per-run result vector written by the integrators and the sampled loop.
 RESULT_FIELDS = (
@@ -125,7 +121,27 @@ class LoopStructure:
 class Layout:
     """Offsets of the packed parameter vector (``cfg``), the recorded row (``row``) and the rhs aux row (``aux``).
 
-    Each maps a block name to ``(offset, size)``.
+    Each maps a block name to ``(offset, size)``.  The blocks of ``cfg``:
+
+    ======  ==============================================================
+    PP      the true plant's kernel parameters
+    CP      the controller model's kernel parameters
+    TP      the controller's chained transform's parameters
+    RTP     the reference's transform's parameters
+    RP      the reference's parameters
+    FR      the force reference λ_d(t)'s parameters
+    FS      the force sensor's parameters
+    K1      k1 of (15)
+    K       K of (16), (n − 1)
+    P       P of (18), (n − 1) × (n − 1), row-major
+    KE      K_e (the ξ damping is Kd = R2ᵀ K_e R2), n × n
+    GI, G   Γ⁻¹ and Γ, p × p
+    KL      K_λ, m × m
+    IC      1.0 to keep Yᵀ P g(x) in N1, else 0.0
+    FF      1.0 with the force feed-forward λ̂, else 0.0
+    BT      the true β of the plant (for β̃ in V only)
+    STAB    the plant's Baumgarte gain α
+    ======  ==============================================================
     """
 
     cfg: dict
@@ -286,9 +302,3 @@ def check_sizes(n: int, m: int, r: int, p: int) -> None:
         raise InputError(f"the closed loop needs n ≥ 3, m ≥ 1, r ≥ 1, p ≥ 1; got n={n}, m={m}, r={r}, p={p}")
     if not all(isinstance(v, int) for v in (n, m, r, p)):
         raise InputError("model sizes must be integers")
-
-
-def finite_or_raise(name: str, v: float) -> float:
-    if not math.isfinite(v):
-        raise InputError(f"{name}={v!r} must be finite")
-    return v

@@ -159,11 +159,14 @@ class CallableForce:
 
 def as_force_reference(value, m: int):
     """A force-reference stage for λ_d given as a number, an array (m,), a stage or a function of t."""
-    if isinstance(value, (ConstantForce, StepForce, SinusoidForce, CallableForce)):
-        return value
+    if hasattr(getattr(value, "kernels", None), "value") and callable(getattr(value, "kernel_parameters", None)):
+        size = getattr(value, "size", None)
+        if isinstance(value, ConstantForce) and size not in (1, m):
+            raise ShapeError(f"ConstantForce has {size} values; give one number or one per constraint (m = {m})")
+        return value  # a force-reference stage (its own kernel and packed values)
     if callable(value):
         return CallableForce(value, m)
     arr = np.atleast_1d(np.asarray(value, dtype=float))
     if arr.size not in (1, m):
         raise ShapeError(f"force_reference has {arr.size} values; give one number or one per constraint (m = {m})")
-    return ConstantForce(float(arr[0]) if arr.size == 1 else tuple(arr.tolist()))
+    return ConstantForce(float(arr[0]) if m == 1 else tuple(np.broadcast_to(arr, (m,)).tolist()))

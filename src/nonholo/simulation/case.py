@@ -62,6 +62,9 @@ class Case:
         index-1 model, whose residual J q̇ is only integration error).
     info : dict
         Provenance: how the case was built (JSON-serialisable).
+    memo : dict
+        Objects derived from the case and cached with it (executors, compiled bindings), keyed by what
+        else they depend on; they live as long as the case.
     """
 
     name: str
@@ -73,6 +76,7 @@ class Case:
     t_final: float = DEFAULT_T_FINAL
     plant_stabilization: float = 0.0
     info: dict = field(default_factory=dict)
+    memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.plant, MechanicalModel):

@@ -12,7 +12,6 @@ These functions run that text as Python for one state.
 from __future__ import annotations
 
 import types
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -121,17 +120,12 @@ class LoopEvaluation:
     x_desired: np.ndarray
 
 
-_EXECUTORS: dict = {}
-
-
 def _executor(case: Case, force_sensor) -> PythonExecutor:
-    key = (id(case), id(force_sensor))
-    hit = _EXECUTORS.get(key)
-    if hit is None or hit[0]() is not case:
-        ex = PythonExecutor(case, ForceSensor() if force_sensor is None else force_sensor)
-        hit = (weakref.ref(case, lambda _r, _k=key, _d=_EXECUTORS: _d.pop(_k, None)), ex)
-        _EXECUTORS[key] = hit
-    return hit[1]
+    sensor = ForceSensor() if force_sensor is None else force_sensor
+    key = ("python-executor", sensor)
+    if key not in case.memo:
+        case.memo[key] = PythonExecutor(case, sensor)
+    return case.memo[key]
 
 
 def closed_loop_step(case: Case, t: float, q, dq, beta_hat, force_sensor: ForceSensor | None = None) -> LoopEvaluation:

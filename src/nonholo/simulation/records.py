@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..results.simulation_result import SimulationResult, provenance
+from ..sensors import ForceSensor
 from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, tracking_verdict
 from .case import Case
 
@@ -105,7 +106,8 @@ def build_result(
                 f"{TRACKING_THRESHOLD:g} m: the run did not track (tracking_status not_converged)"
             )
     prov = provenance(case, t_final=t_final, solver=solver, sampling=sampling)
-    prov["force_sensor"] = None if force_sensor is None or force_sensor.ideal else force_sensor_record(force_sensor)
+    ideal = force_sensor is None or bool(getattr(force_sensor, "ideal", False))
+    prov["force_sensor"] = None if ideal else force_sensor_record(force_sensor)
     prov["backend"] = full["backend"]
     return SimulationResult(
         t=ts.copy(),
@@ -133,6 +135,8 @@ def build_result(
 
 def force_sensor_record(sensor) -> dict:
     """The defining fields of a force sensor (for provenance)."""
+    if not isinstance(sensor, ForceSensor):
+        return {"type": type(sensor).__name__, "parameters": np.asarray(sensor.kernel_parameters(), float).tolist()}
     return {
         "bias": sensor.bias,
         "noise_std": sensor.noise_std,

@@ -16,6 +16,7 @@ import numpy as np
 import scipy.integrate
 
 from ..errors import InputError
+from ..loop.realtime import RT_MESSAGES
 from ..status import RunStatus
 from .case import Case
 from .executor import RESULT_INDEX
@@ -119,7 +120,7 @@ def run_sampled(executor, z0, t_final: float, sampling: ZeroOrderHold, record: R
     executor.zoh(n_steps, h, int(sampling.substeps), rec_every, float(record.divergence_bound), z0, rec_t, rec_z, rec_tau, rec_lamc, res)
     nrec = int(res[RESULT_INDEX["records"]])
     status = RunStatus.from_code(int(res[RESULT_INDEX["status"]]))
-    detail = {1: "q is not finite", 2: "dq is not finite", 3: "update times do not increase"}.get(int(res[RESULT_INDEX["detail"]]), "")
+    detail = RT_MESSAGES.get(int(res[RESULT_INDEX["detail"]]), "")
     message = status.summary if status.ok else status.describe(float(res[RESULT_INDEX["t_end"]]), detail)
     stats = {
         "method": "RK4-ZOH",
