@@ -167,3 +167,46 @@ def test_max_steps_is_honoured_by_both_backends(backend):
     res = nonholo.simulate(quiet_case(), 5.0, solver=SolverOptions(rtol=1e-10, atol=1e-12, max_steps=20), backend=backend)
     assert res.status is nonholo.RunStatus.TOO_MANY_STEPS and "max_steps = 20" in res.message
     assert res.stats["steps"] == 20 and res.t[-1] < 5.0
+
+
+def test_closed_loop_step_uses_the_sensor_it_is_given():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        case = nonholo.paper_case(actuation="full", force_gain=1.0)
+    from nonholo.simulation import closed_loop_step
+
+    s = case.reference.sample(0.3)
+    beta = case.controller.initial_estimates
+    a = closed_loop_step(case, 0.3, s.q, s.dq, beta, nonholo.ForceSensor(bias=5.0)).lam_command
+    b = closed_loop_step(case, 0.3, s.q, s.dq, beta, nonholo.ForceSensor(bias=-5.0)).lam_command
+    assert abs(float(a[0] - b[0])) == pytest.approx(10.0 * 1.0 / 2.0, rel=1e-6)  # K_λ/(1 + K_λ) per N of bias
+
+
+def test_a_case_and_what_is_cached_with_it_are_freed():
+    import gc
+    import weakref
+
+    case = quiet_case()
+    nonholo.simulate(case, 0.2)
+    nonholo.simulate(case, 0.2, backend="compiled")
+    ref = weakref.ref(case)
+    del case
+    gc.collect()
+    assert ref() is None
+
+
+def test_sampled_run_that_stops_early_counts_the_steps_it_took():
+    res = nonholo.simulate(quiet_case(), 5.0, sampling=ZeroOrderHold(100.0), record=nonholo.RecordOptions(divergence_bound=3.05))
+    assert not res.status.ok
+    assert res.stats["steps"] == round(res.t[-1] * 100) + 1 < 500
+
+
+def test_turning_sensor_noise_on_does_not_change_the_compiled_structure():
+    from nonholo.compiled import compile_case
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        case = nonholo.paper_case(actuation="full")
+    ideal = compile_case(case, warm=())
+    noisy = compile_case(case, force_sensor=nonholo.ForceSensor(noise_std=0.2, seed=3), warm=())
+    assert noisy.core.key == ideal.core.key and noisy is not ideal
