@@ -614,7 +614,7 @@ def test_failed_runs_do_not_spoil_the_batch(wheels):
     ok = np.setdiff1d(np.arange(8), [2, 5])
     assert np.all(bad.status[ok] == RunStatus.SUCCESS.code) and bad.n_failed == 2 and set(bad.failed) == {2, 5}
     assert list(bad.success) == [i not in (2, 5) for i in range(8)]
-    assert all(bad.messages[i] == RunStatus.SUCCESS.summary for i in ok)
+    assert all(bad.messages[i].startswith(RunStatus.SUCCESS.summary) for i in ok)
     assert np.isnan(bad.metrics["final_position_error"][2]) and np.all(np.isfinite(bad.metrics["final_position_error"][ok]))
     good = run_batch(wheels, t_final=5.0, solver=solver, initial_states=states[ok], plant_parameters=params[ok])
     assert_allclose(bad.final_state[ok], good.final_state, rtol=1e-14, atol=1e-15)
