@@ -15,12 +15,13 @@ on disk (see :mod:`nonholo.compiled.codegen`).
 >>> batch.summary()["final_position_error"]["p95"]                      # doctest: +SKIP
 """
 
-from .batch import BatchResult, perturb, run_batch
+from .batch import BatchInterrupted, BatchResult, perturb, run_batch
 from .codegen import CompilationCacheWarning, cache_dir
 from .core import CompiledCase, compile_case, simulate_compiled
 from .realtime import CompiledRealTimeController
 
 __all__ = [
+    "BatchInterrupted",
     "BatchResult",
     "CompilationCacheWarning",
     "CompiledCase",
