@@ -368,6 +368,136 @@ def _threads(threads):
             numba.set_num_threads(old)
 
 
+def _check_batch_options(metrics_on, decimate, max_steps, tracking_threshold, progress, chunk) -> None:
+    """Refuse malformed batch options before any run."""
+    if metrics_on not in ("steps", "grid"):
+        raise InputError(f"metrics_on={metrics_on!r}; expected 'steps' or 'grid'")
+    if int(decimate) != decimate or decimate < 1:
+        raise InputError(f"decimate={decimate!r} must be a positive integer")
+    if int(max_steps) != max_steps or max_steps < 1:
+        raise InputError(f"max_steps={max_steps!r} must be a positive integer")
+    if isinstance(tracking_threshold, bool) or not isinstance(tracking_threshold, (int, float, np.integer, np.floating)):
+        raise InputError(f"tracking_threshold={tracking_threshold!r} must be a positive distance in m")
+    if not (math.isfinite(tracking_threshold) and tracking_threshold > 0):
+        raise InputError(f"tracking_threshold={tracking_threshold!r} must be a positive finite distance in m")
+    if progress is not None and not callable(progress):
+        raise InputError(f"progress must be a callable (runs_done, n_runs) -> None, got {type(progress).__name__}")
+    if chunk is not None and (isinstance(chunk, bool) or int(chunk) != chunk or chunk < 1):
+        raise InputError(f"chunk={chunk!r} must be a positive integer (runs per chunk) or None")
+
+
+def _batch_inputs(cc, n_runs, initial_states, q0, dq0, plant_parameters, initial_estimates, gains):
+    """The per-run initial states Z0 (N, 2n + p) and packed parameters CFG (N, ·), checked."""
+    gains = {} if gains is None else dict(gains)
+    n, p = cc.structure.n, cc.structure.p
+    per_run_ndim = {"k1": 1, "K": 2, "P": 3, "damping": 3, "adaptation": 3, "force_gain": 3}
+    g_arrays = [v for key, v in gains.items() if np.ndim(v) == per_run_ndim.get(key, -1)]
+    N = _n_runs(n_runs, initial_states, q0, dq0, plant_parameters, initial_estimates, *g_arrays)
+    Z0 = np.tile(cc.z0, (N, 1))
+    if initial_states is not None:
+        if q0 is not None or dq0 is not None:
+            raise InputError("give either initial_states or q0 / dq0, not both")
+        Z0[:, : 2 * n] = _rows("initial_states", initial_states, N, 2 * n)
+    if q0 is not None:
+        Z0[:, :n] = _rows("q0", q0, N, n)
+    if dq0 is not None:
+        Z0[:, n : 2 * n] = _rows("dq0", dq0, N, n)
+    if initial_estimates is not None:
+        Z0[:, 2 * n :] = _rows("initial_estimates", initial_estimates, N, p)
+    CFG = np.tile(cc.cfg, (N, 1))
+    if plant_parameters is not None:
+        o, size = cc.layout.cfg["PP"]
+        CFG[:, o : o + size] = _rows("plant_parameters", plant_parameters, N, size)
+    if gains:
+        apply_gains(cc, CFG, gains, N)
+    return Z0, CFG
+
+
+def _grid(t_final: float, dt: float) -> np.ndarray:
+    k = int(round(t_final / dt))
+    return np.linspace(0.0, t_final, k + 1) if k >= 1 else np.array([0.0, t_final])
+
+
+def _batch_grids(t_final, record, keep_trajectories, decimate, metrics_on):
+    """(trajectory instants, metric instants); empty arrays when not wanted."""
+    rec_t = _grid(t_final, record.interval * decimate) if keep_trajectories else np.zeros(0)
+    met_t = _grid(t_final, record.interval) if metrics_on == "grid" else np.zeros(0)
+    return rec_t, met_t
+
+
+def _run_chunks(cc, method, t_final, Z0, CFG, args, rec_t, met_t, out, n_threads, chunk, progress):
+    """Run the batch chunk by chunk (Ctrl-C is honoured between chunks); returns (wall time, chunks, interrupted)."""
+    fn = cc.function(f"batch_{method}")
+    N = Z0.shape[0]
+    RES, REC, ZF = out["RES"], out["REC"], out["ZF"]
+    n_chunks, interrupted = 0, False
+    t0 = time.perf_counter()
+    try:
+        cc.warm(f"batch_{method}")  # compile or load before the first chunk (not interruptible inside)
+        t0 = time.perf_counter()
+        done, size = 0, (int(chunk) if chunk is not None else 2 * n_threads)
+        while done < N:
+            a, b = done, min(N, done + size)
+            tc = time.perf_counter()
+            fn(t_final, Z0[a:b], CFG[a:b], *args, SETTLING_THRESHOLD, rec_t, REC[a:b], met_t, RES[a:b], ZF[a:b])
+            elapsed = time.perf_counter() - tc
+            done, n_chunks = b, n_chunks + 1
+            if chunk is None:
+                size = _next_chunk(b - a, elapsed, n_threads)
+            if progress is not None:
+                progress(done, N)
+    except KeyboardInterrupt:
+        interrupted = True
+    return time.perf_counter() - t0, n_chunks, interrupted
+
+
+def _batch_result(cc, Z0, CFG, out, rec_t, tracking_threshold, interrupted) -> BatchResult:
+    """The BatchResult of the filled result rows (metrics NaN where a run failed or did not run)."""
+    RES, REC, ZF = out["RES"], out["REC"], out["ZF"]
+    n = cc.structure.n
+    status = RES[:, _RES["status"]].astype(np.int64)
+    ran = status != RunStatus.INTERRUPTED.code
+    ok = status == RunStatus.SUCCESS.code
+    t_end = np.where(ran, RES[:, _RES["t_end"]], np.nan)
+
+    def nanif(a):
+        return np.where(ok, a, np.nan)
+
+    metrics = {
+        "final_position_error": nanif(RES[:, _RES["final_position"]]),
+        "final_heading_error": nanif(RES[:, _RES["final_heading"]]),
+        "final_chained_error": nanif(RES[:, _RES["final_chained"]]),
+        "peak_torque": np.where(ran, RES[:, _RES["peak"]], np.nan),
+        "settling_time": nanif(RES[:, _RES["settling"]]),
+        "t_end": t_end,
+        "nfev": RES[:, _RES["nfev"]].astype(np.int64),
+        "steps": RES[:, _RES["steps"]].astype(np.int64),
+        "rejected": RES[:, _RES["rejected"]].astype(np.int64),
+        "estimates": np.where(ok[:, None], ZF[:, 2 * n :], np.nan),
+        "settling_threshold": SETTLING_THRESHOLD,
+    }
+    verdict = batch_verdicts(status, metrics["final_position_error"], tracking_threshold)
+    messages = tuple(_messages(status, t_end, metrics["final_position_error"], verdict, tracking_threshold))
+    traj = None
+    if rec_t is not None:
+        traj = {"t": rec_t, "q": REC[:, :, :n], "dq": REC[:, :, n : 2 * n], "beta_hat": REC[:, :, 2 * n :]}
+    stats = {"backend": "compiled", "nfev_total": int(metrics["nfev"].sum()), "compiled_core": cc.core.key}
+    plant = cc.case.plant
+    return BatchResult(
+        metrics=metrics,
+        status=status,
+        messages=messages,
+        final_state=ZF,
+        inputs={"initial_state": Z0, "cfg": CFG},
+        trajectories=traj,
+        stats=stats,
+        names={"q": plant.coordinate_names, "beta": plant.parameter_names},
+        verdict=verdict,
+        tracking_threshold=float(tracking_threshold),
+        partial=interrupted,
+    )
+
+
 def run_batch(
     case,
     *,
@@ -465,137 +595,34 @@ def run_batch(
         On KeyboardInterrupt between chunks, with the partial result.
     """
     cc = compile_case(case, warm=())
-    case = cc.case
-    t_final = finite_horizon(case.t_final if t_final is None else t_final)
+    t_final = finite_horizon(cc.case.t_final if t_final is None else t_final)
     method = check_method(solver)
     max_steps = solver.max_steps if max_steps is None else max_steps
-    if metrics_on not in ("steps", "grid"):
-        raise InputError(f"metrics_on={metrics_on!r}; expected 'steps' or 'grid'")
-    if int(decimate) != decimate or decimate < 1:
-        raise InputError(f"decimate={decimate!r} must be a positive integer")
-    if int(max_steps) != max_steps or max_steps < 1:
-        raise InputError(f"max_steps={max_steps!r} must be a positive integer")
-    if isinstance(tracking_threshold, bool) or not isinstance(tracking_threshold, (int, float, np.integer, np.floating)):
-        raise InputError(f"tracking_threshold={tracking_threshold!r} must be a positive distance in m")
-    if not (math.isfinite(tracking_threshold) and tracking_threshold > 0):
-        raise InputError(f"tracking_threshold={tracking_threshold!r} must be a positive finite distance in m")
-    if progress is not None and not callable(progress):
-        raise InputError(f"progress must be a callable (runs_done, n_runs) -> None, got {type(progress).__name__}")
-    if chunk is not None and (isinstance(chunk, bool) or int(chunk) != chunk or chunk < 1):
-        raise InputError(f"chunk={chunk!r} must be a positive integer (runs per chunk) or None")
-    gains = {} if gains is None else dict(gains)
-    n, p, nz = cc.structure.n, cc.structure.p, cc.nz
-    per_run_ndim = {"k1": 1, "K": 2, "P": 3, "damping": 3, "adaptation": 3, "force_gain": 3}
-    g_arrays = [v for k, v in gains.items() if np.ndim(v) == per_run_ndim.get(k, -1)]
-    N = _n_runs(n_runs, initial_states, q0, dq0, plant_parameters, initial_estimates, *g_arrays)
-    Z0 = np.tile(cc.z0, (N, 1))
-    if initial_states is not None:
-        if q0 is not None or dq0 is not None:
-            raise InputError("give either initial_states or q0 / dq0, not both")
-        Z0[:, : 2 * n] = _rows("initial_states", initial_states, N, 2 * n)
-    if q0 is not None:
-        Z0[:, :n] = _rows("q0", q0, N, n)
-    if dq0 is not None:
-        Z0[:, n : 2 * n] = _rows("dq0", dq0, N, n)
-    if initial_estimates is not None:
-        Z0[:, 2 * n :] = _rows("initial_estimates", initial_estimates, N, p)
-    CFG = np.tile(cc.cfg, (N, 1))
-    if plant_parameters is not None:
-        o, s = cc.layout.cfg["PP"]
-        CFG[:, o : o + s] = _rows("plant_parameters", plant_parameters, N, s)
-    if gains:
-        apply_gains(cc, CFG, gains, N)
-    if keep_trajectories:
-        dt_tr = record.interval * decimate
-        k_tr = int(round(t_final / dt_tr))
-        rec_t = np.linspace(0.0, t_final, k_tr + 1) if k_tr >= 1 else np.array([0.0, t_final])
-        REC = np.full((N, len(rec_t), nz), np.nan)
-    else:
-        rec_t = np.zeros(0)
-        REC = np.zeros((N, 0, nz))
-    if metrics_on == "grid":
-        k_m = int(round(t_final / record.interval))
-        met_t = np.linspace(0.0, t_final, k_m + 1) if k_m >= 1 else np.array([0.0, t_final])
-    else:
-        met_t = np.zeros(0)
-    RES = np.zeros((N, len(RESULT_INDEX)))
-    RES[:, _RES["status"]] = RunStatus.INTERRUPTED.code  # overwritten by every run that runs
-    ZF = np.full((N, nz), np.nan)
-    fn = cc.function(f"batch_{method}")
+    _check_batch_options(metrics_on, decimate, max_steps, tracking_threshold, progress, chunk)
+    Z0, CFG = _batch_inputs(cc, n_runs, initial_states, q0, dq0, plant_parameters, initial_estimates, gains)
+    rec_t, met_t = _batch_grids(t_final, record, keep_trajectories, decimate, metrics_on)
+    N, nz = Z0.shape
+    out = {
+        "RES": np.zeros((N, len(RESULT_INDEX))),
+        "REC": np.full((N, len(rec_t), nz), np.nan) if keep_trajectories else np.zeros((N, 0, nz)),
+        "ZF": np.full((N, nz), np.nan),
+    }
+    out["RES"][:, _RES["status"]] = RunStatus.INTERRUPTED.code  # overwritten by every run that runs
     args = (float(solver.rtol), float(solver.atol), float(solver.max_step), 0.0, int(max_steps), float(record.divergence_bound))
-    interrupted = False
-    n_chunks = 0
     with _threads(threads) as n_threads:
-        t0 = time.perf_counter()
-        try:
-            cc.warm(f"batch_{method}")  # compile or load before the first chunk (not interruptible inside)
-            t0 = time.perf_counter()
-            done, size = 0, (int(chunk) if chunk is not None else 2 * n_threads)
-            while done < N:
-                a, b = done, min(N, done + size)
-                tc = time.perf_counter()
-                fn(t_final, Z0[a:b], CFG[a:b], *args, SETTLING_THRESHOLD, rec_t, REC[a:b], met_t, RES[a:b], ZF[a:b])
-                elapsed = time.perf_counter() - tc
-                done, n_chunks = b, n_chunks + 1
-                if chunk is None:
-                    size = _next_chunk(b - a, elapsed, n_threads)
-                if progress is not None:
-                    progress(done, N)
-        except KeyboardInterrupt:
-            interrupted = True
-        wall = time.perf_counter() - t0
-    status = RES[:, _RES["status"]].astype(np.int64)
-    ran = status != RunStatus.INTERRUPTED.code
-    n_ran = int(np.count_nonzero(ran))
-    ok = status == RunStatus.SUCCESS.code
-    t_end = np.where(ran, RES[:, _RES["t_end"]], np.nan)
-    nanif = lambda a: np.where(ok, a, np.nan)
-    metrics = {
-        "final_position_error": nanif(RES[:, _RES["final_position"]]),
-        "final_heading_error": nanif(RES[:, _RES["final_heading"]]),
-        "final_chained_error": nanif(RES[:, _RES["final_chained"]]),
-        "peak_torque": np.where(ran, RES[:, _RES["peak"]], np.nan),
-        "settling_time": nanif(RES[:, _RES["settling"]]),
-        "t_end": t_end,
-        "nfev": RES[:, _RES["nfev"]].astype(np.int64),
-        "steps": RES[:, _RES["steps"]].astype(np.int64),
-        "rejected": RES[:, _RES["rejected"]].astype(np.int64),
-        "estimates": np.where(ok[:, None], ZF[:, 2 * n :], np.nan),
-        "settling_threshold": SETTLING_THRESHOLD,
-    }
-    verdict = batch_verdicts(status, metrics["final_position_error"], tracking_threshold)
-    messages = tuple(_messages(status, t_end, metrics["final_position_error"], verdict, tracking_threshold))
-    traj = None
-    if keep_trajectories:
-        traj = {"t": rec_t, "q": REC[:, :, :n], "dq": REC[:, :, n : 2 * n], "beta_hat": REC[:, :, 2 * n :]}
-    stats = {
-        "backend": "compiled",
-        "method": method,
-        "rtol": solver.rtol,
-        "atol": solver.atol,
-        "t_final": t_final,
-        "threads": n_threads,
-        "wall_time_s": wall,
-        "runs_per_s": n_ran / wall if wall > 0 else math.inf,
-        "chunks": n_chunks,
-        "nfev_total": int(metrics["nfev"].sum()),
-        "metrics_on": metrics_on,
-        "max_steps": int(max_steps),
-        "compiled_core": cc.core.key,
-    }
-    plant = case.plant
-    result = BatchResult(
-        metrics=metrics,
-        status=status,
-        messages=messages,
-        final_state=ZF,
-        inputs={"initial_state": Z0, "cfg": CFG},
-        trajectories=traj,
-        stats=stats,
-        names={"q": plant.coordinate_names, "beta": plant.parameter_names},
-        verdict=verdict,
-        tracking_threshold=float(tracking_threshold),
-        partial=interrupted,
+        wall, n_chunks, interrupted = _run_chunks(cc, method, t_final, Z0, CFG, args, rec_t, met_t, out, n_threads, chunk, progress)
+    result = _batch_result(cc, Z0, CFG, out, rec_t if keep_trajectories else None, tracking_threshold, interrupted)
+    result.stats.update(
+        method=method,
+        rtol=solver.rtol,
+        atol=solver.atol,
+        t_final=t_final,
+        threads=n_threads,
+        wall_time_s=wall,
+        runs_per_s=int(np.count_nonzero(result.status != RunStatus.INTERRUPTED.code)) / wall if wall > 0 else math.inf,
+        chunks=n_chunks,
+        metrics_on=metrics_on,
+        max_steps=int(max_steps),
     )
     if interrupted:
         raise BatchInterrupted(result)
