@@ -86,6 +86,8 @@ ENTRIES = {
     "rhs": closed_loop.rhs,
     "output_row": closed_loop.output_row,
     "outputs_many": closed_loop.outputs_many,
+    "held_input_row": closed_loop.held_input_row,
+    "held_outputs_many": closed_loop.held_outputs_many,
     "rhs_many": closed_loop.rhs_many,
     "rhs_repeat": closed_loop.rhs_repeat,
     "plant_accel": plant.plant_accel,

@@ -176,9 +176,11 @@ class CompiledCase:
         ts = arg(np.atleast_1d(np.asarray(ts, dtype=float)))
         Z = arg(Z, (len(ts), self.nz))
         out = np.zeros((len(ts), self.layout.nout))
-        use_tau = tau is not None
-        TAU = arg(tau, (len(ts), self.structure.r)) if use_tau else np.zeros((len(ts), self.structure.r))
-        self.core.module.outputs_many(ts, Z, arg(self.cfg if cfg is None else cfg), TAU, use_tau, out)
+        cfg = arg(self.cfg if cfg is None else cfg)
+        if tau is None:
+            self.core.module.outputs_many(ts, Z, cfg, out)
+        else:
+            self.core.module.held_outputs_many(ts, Z, cfg, arg(tau, (len(ts), self.structure.r)), out)
         return split_records(self.structure, out)
 
     #: The former name of :meth:`outputs`.

@@ -200,12 +200,8 @@ def lyapunov(k, cfg, q, pp, tp, y, xi, beta):
 
 
 @entry
-def output_row(k, t, z, tau_applied, use_tau, cfg, row):
-    """Everything a SimulationResult records at one instant, at the offsets ``k.W_*``.
-
-    With ``use_tau`` the plant is driven by ``tau_applied`` (the input a sampled
-    controller held) instead of the continuous law.
-    """
+def output_row(k, t, z, cfg, row):
+    """Everything a SimulationResult records at one instant of the continuous loop, at the offsets ``k.W_*``."""
     dz = stack_empty((k.NZ,))
     aux = stack_empty((k.NAUX,))
     rhs(k, t, z, cfg, dz, aux)
@@ -226,10 +222,6 @@ def output_row(k, t, z, tau_applied, use_tau, cfg, row):
         lam[a] = aux[k.A_LAM + a]
     for j in range(k.R):
         tau[j] = aux[k.A_TAU + j]
-    if use_tau:
-        for j in range(k.R):
-            tau[j] = tau_applied[j]
-        plant_accel(k, q, dq, tau, cfg, ddq, lam)
     ld = stack_empty((k.M,))
     force_desired(k, t, cfg, ld)
     for j in range(k.R):
@@ -269,10 +261,40 @@ def output_row(k, t, z, tau_applied, use_tau, cfg, row):
 
 
 @entry
-def outputs_many(k, ts, Z, cfg, TAU, use_tau, OUT):
-    """output_row at every (ts[i], Z[i]); TAU[i] is the applied input when use_tau."""
+def held_input_row(k, t, z, tau_applied, cfg, row):
+    """:func:`output_row` of a sampled loop: the plant driven by the held input ``tau_applied`` (τ, q̈, λ replaced)."""
+    output_row(k, t, z, cfg, row)
+    q = stack_empty((k.N,))
+    dq = stack_empty((k.N,))
+    for i in range(k.N):
+        q[i] = z[i]
+        dq[i] = z[k.N + i]
+    tau = stack_empty((k.R,))
+    for j in range(k.R):
+        tau[j] = tau_applied[j]
+    ddq = stack_empty((k.N,))
+    lam = stack_empty((k.M,))
+    plant_accel(k, q, dq, tau, cfg, ddq, lam)
+    for j in range(k.R):
+        row[k.W_TAU + j] = tau[j]
+    for a in range(k.M):
+        row[k.W_LAM + a] = lam[a]
+    for i in range(k.N):
+        row[k.W_DDQ + i] = ddq[i]
+
+
+@entry
+def outputs_many(k, ts, Z, cfg, OUT):
+    """output_row at every (ts[i], Z[i]) (continuous control)."""
     for i in range(ts.shape[0]):
-        output_row(k, ts[i], Z[i], TAU[i], use_tau, cfg, OUT[i])
+        output_row(k, ts[i], Z[i], cfg, OUT[i])
+
+
+@entry
+def held_outputs_many(k, ts, Z, cfg, TAU, OUT):
+    """held_input_row at every (ts[i], Z[i]) with the held input TAU[i] (sampled control)."""
+    for i in range(ts.shape[0]):
+        held_input_row(k, ts[i], Z[i], TAU[i], cfg, OUT[i])
 
 
 @entry

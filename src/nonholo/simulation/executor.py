@@ -74,9 +74,11 @@ class PythonExecutor:
         """Every recorded quantity at (ts[i], Z[i]) (with the applied input ``tau`` (N, r) if given)."""
         ts = np.asarray(ts, dtype=float)
         out = np.zeros((len(ts), self.structure.layout.nout))
-        use_tau = tau is not None
-        TAU = np.asarray(tau, dtype=float) if use_tau else np.zeros((len(ts), self.structure.r))
-        loop_closed.outputs_many(self.k, ts, np.asarray(Z, dtype=float), self.cfg, TAU, use_tau, out)
+        Z = np.asarray(Z, dtype=float)
+        if tau is None:
+            loop_closed.outputs_many(self.k, ts, Z, self.cfg, out)
+        else:
+            loop_closed.held_outputs_many(self.k, ts, Z, self.cfg, np.asarray(tau, dtype=float), out)
         return split_records(self.structure, out)
 
     def zoh(self, n_steps, h, substeps, rec_every, bound, z0, rec_t, rec_z, rec_tau, rec_lamc, res) -> int:
