@@ -21,11 +21,14 @@ from .simulation.case import Case
 from .simulation.checks import check_case
 from .simulation.executor import PythonExecutor
 from .simulation.options import ProgressOptions, RecordOptions, SolverOptions, ZeroOrderHold
-from .simulation.scipy_backend import finite_horizon, simulate_scipy
+from .simulation.scipy_backend import check_record_fits, finite_horizon, simulate_scipy
 
 __all__ = ["BACKENDS", "EXECUTIONS", "simulate", "executor_for"]
 
 BACKENDS = ("scipy", "compiled")
+
+#: Most plant steps of one sampled run (rate × substeps × t_final).
+MAX_SAMPLED_STEPS = 1e10
 EXECUTIONS = ("auto", "compiled", "python")
 
 
@@ -142,6 +145,15 @@ def simulate(
     t_final = finite_horizon(base.t_final if t_final is None else t_final)
     progress = _check_options(solver, sampling, record, force_sensor, progress)
     _check_horizon(base, t_final)
+    n, p = base.plant.n_coords, base.plant.n_params
+    check_record_fits(t_final, record, 2 * n + p + 6 * n + 4 * base.plant.n_constraints + base.plant.n_inputs + p + 3)
+    if sampling is not None:
+        steps = t_final * sampling.rate * sampling.substeps
+        if steps > MAX_SAMPLED_STEPS:
+            raise InputError(
+                f"sampling at {sampling.rate:g} Hz with {sampling.substeps} substeps over {t_final:g} s is {steps:.3g} plant "
+                f"steps (more than {MAX_SAMPLED_STEPS:.0e}); lower the rate or the horizon"
+            )
     if sampling is not None:
         _warn_sampled_force_loop(base)
     if backend == "compiled" and execution == "python":

@@ -22,6 +22,7 @@ __all__ = [
     "InaccurateSolveWarning",
     "ForceNotControllableWarning",
     "ForceFeedforwardWarning",
+    "check_number",
     "check_shape",
     "check_finite",
 ]
@@ -73,6 +74,30 @@ class ForceNotControllableWarning(NonholoWarning):
 
 class ForceFeedforwardWarning(NonholoWarning):
     """The force feed-forward uses estimates that need not converge and can make the force error worse."""
+
+
+def check_number(
+    name: str, value, *, positive: bool = False, nonnegative: bool = False, finite: bool = True, integer: bool = False
+) -> float:
+    """``value`` as a float (or int with ``integer``), or InputError naming ``name``, the value and what is expected.
+
+    Strings, bools and other non-numbers are refused (``"1.0"`` is not a number here).
+    """
+    import numbers
+
+    kind = "an integer" if integer else "a number"
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise InputError(f"{name}={value!r} must be {kind}, got {type(value).__name__}")
+    v = float(value)
+    if (finite or integer) and not np.isfinite(v):
+        raise InputError(f"{name}={value!r} must be a finite number")
+    if integer and v != int(v):
+        raise InputError(f"{name}={value!r} must be a whole number")
+    if positive and not v > 0:
+        raise InputError(f"{name}={value!r} must be positive")
+    if nonnegative and not v >= 0:
+        raise InputError(f"{name}={value!r} must be >= 0")
+    return int(v) if integer else v
 
 
 def check_shape(name: str, value, shape: tuple[int, ...]) -> np.ndarray:

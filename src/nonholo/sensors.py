@@ -14,9 +14,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, check_number
 
 __all__ = ["ForceSensorKernels", "ForceSensor", "force_sensor_offset"]
+
+
+#: Most sinusoids of the noise model (each adds two packed numbers).
+MAX_COMPONENTS = 4096
 
 
 class ForceSensorKernels(NamedTuple):
@@ -74,16 +78,13 @@ class ForceSensor:
     kernels = ForceSensorKernels(force_sensor_offset)
 
     def __post_init__(self) -> None:
-        for name in ("bias", "noise_std", "bandwidth"):
-            if not math.isfinite(getattr(self, name)):
-                raise InputError(f"ForceSensor.{name}={getattr(self, name)!r} must be finite")
-        if self.noise_std < 0 or self.bandwidth <= 0 or int(self.components) != self.components or self.components < 1:
-            raise InputError(
-                f"ForceSensor needs noise_std >= 0 (got {self.noise_std}), bandwidth > 0 Hz (got {self.bandwidth}) and "
-                f"a whole number of components >= 1 (got {self.components})"
-            )
-        if int(self.seed) != self.seed or self.seed < 0:
-            raise InputError(f"ForceSensor.seed={self.seed!r} must be a non-negative integer")
+        check_number("ForceSensor.bias", self.bias)
+        check_number("ForceSensor.noise_std", self.noise_std, nonnegative=True)
+        check_number("ForceSensor.bandwidth", self.bandwidth, positive=True)
+        check_number("ForceSensor.components", self.components, positive=True, integer=True)
+        if self.components > MAX_COMPONENTS:
+            raise InputError(f"ForceSensor.components={self.components!r} is more than {MAX_COMPONENTS} sinusoids")
+        check_number("ForceSensor.seed", self.seed, nonnegative=True, integer=True)
         # every component is packed even without noise, so noise on or off keeps the block length (and
         # with it the compiled structure): only the count of active components changes
         components = int(self.components)

@@ -5,12 +5,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..errors import InputError
+from ..errors import InputError, check_number
 from ..sensors import ForceSensor
 
 __all__ = ["SolverOptions", "ZeroOrderHold", "RecordOptions", "ProgressOptions", "ForceSensor"]
 
 _SCIPY_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+
+#: Fastest zero-order hold accepted, Hz (beyond it the sampled loop is continuous control at great cost).
+MAX_CONTROL_RATE = 1e7
 
 
 @dataclass(frozen=True)
@@ -43,12 +46,15 @@ class SolverOptions:
     def __post_init__(self) -> None:
         if self.method not in _SCIPY_METHODS:
             raise InputError(f"unknown solver method {self.method!r}; valid methods are {list(_SCIPY_METHODS)}")
-        for name in ("rtol", "atol", "max_step"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and v > 0):
-                raise InputError(f"SolverOptions.{name}={v!r} must be a positive number")
-        if isinstance(self.max_steps, bool) or int(self.max_steps) != self.max_steps or self.max_steps < 1:
-            raise InputError(f"SolverOptions.max_steps={self.max_steps!r} must be a positive integer")
+        check_number("SolverOptions.rtol", self.rtol, positive=True)
+        check_number("SolverOptions.atol", self.atol, positive=True)
+        check_number("SolverOptions.max_step", self.max_step, positive=True, finite=False)
+        if self.rtol < 1e-14 or self.rtol >= 1.0:
+            raise InputError(
+                f"SolverOptions.rtol={self.rtol!r} must lie in [1e-14, 1) (scipy's solvers cannot do better "
+                "than about 100 machine epsilons)"
+            )
+        check_number("SolverOptions.max_steps", self.max_steps, positive=True, integer=True)
 
 
 @dataclass(frozen=True)
@@ -65,10 +71,13 @@ class ZeroOrderHold:
     substeps: int = 1
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.rate) and self.rate > 0):
-            raise InputError(f"ZeroOrderHold.rate={self.rate!r} must be a positive frequency in Hz")
-        if int(self.substeps) != self.substeps or self.substeps < 1:
-            raise InputError(f"ZeroOrderHold.substeps={self.substeps!r} must be a positive integer")
+        check_number("ZeroOrderHold.rate", self.rate, positive=True)
+        if self.rate > MAX_CONTROL_RATE:
+            raise InputError(
+                f"ZeroOrderHold.rate={self.rate!r} Hz is above {MAX_CONTROL_RATE:g} Hz; a sampled controller "
+                "that fast is continuous control: use sampling=None"
+            )
+        check_number("ZeroOrderHold.substeps", self.substeps, positive=True, integer=True)
 
 
 @dataclass(frozen=True)
@@ -87,10 +96,8 @@ class RecordOptions:
     divergence_bound: float = 1e6
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.interval) and self.interval > 0):
-            raise InputError(f"RecordOptions.interval={self.interval!r} must be a positive time in s")
-        if not (self.divergence_bound > 0):
-            raise InputError("RecordOptions.divergence_bound must be positive")
+        check_number("RecordOptions.interval", self.interval, positive=True)
+        check_number("RecordOptions.divergence_bound", self.divergence_bound, positive=True, finite=False)
 
 
 @dataclass(frozen=True)
@@ -112,5 +119,4 @@ class ProgressOptions:
     def __post_init__(self) -> None:
         if self.callback is not None and not callable(self.callback):
             raise InputError(f"ProgressOptions.callback must be callable (t, t_final) -> None, got {self.callback!r}")
-        if not (isinstance(self.every, (int, float)) and math.isfinite(self.every) and self.every > 0):
-            raise InputError(f"ProgressOptions.every={self.every!r} must be a positive time in s")
+        check_number("ProgressOptions.every", self.every, positive=True)

@@ -39,6 +39,29 @@ class _NonFinite(Exception):
     pass
 
 
+def record_samples(t_final: float, record: RecordOptions) -> int:
+    """Number of recorded samples on [0, t_final]."""
+    return max(1, int(round(t_final / record.interval))) + 1
+
+
+def check_record_fits(t_final: float, record: RecordOptions, columns: int) -> None:
+    """Refuse a recording that would not fit in memory (samples × columns × 8 bytes, with room to spare)."""
+    import os
+
+    samples = record_samples(t_final, record)
+    need = 3.0 * samples * max(columns, 1) * 8.0
+    try:
+        avail = float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not a POSIX system
+        avail = 8e9
+    if need > 0.5 * avail:
+        raise InputError(
+            f"recording {samples:,} samples of {columns} signals ({need / 1e9:.3g} GB) does not fit in the "
+            f"{avail / 1e9:.3g} GB of free memory; record less: a larger RecordOptions(interval=…) than "
+            f"{record.interval:g} s or a shorter t_final than {t_final:g} s"
+        )
+
+
 def record_grid(t_final: float, record: RecordOptions) -> np.ndarray:
     """The recording instants on [0, t_final]."""
     n_rec = int(round(t_final / record.interval))
@@ -69,9 +92,19 @@ def _integrate(executor, z0, t_final, solver: SolverOptions, record: RecordOptio
     grid = record_grid(t_final, record)
     ts, states = [0.0], [np.asarray(z0, dtype=float).copy()]
     ir = 1
-    ode = _SOLVERS[solver.method](
-        fun, 0.0, np.asarray(z0, dtype=float), t_final, rtol=solver.rtol, atol=solver.atol, max_step=solver.max_step
-    )
+    try:  # the solver evaluates the right-hand side to choose its first step
+        ode = _SOLVERS[solver.method](
+            fun, 0.0, np.asarray(z0, dtype=float), t_final, rtol=solver.rtol, atol=solver.atol, max_step=solver.max_step
+        )
+    except _NonFinite as exc:
+        status = RunStatus.NONFINITE
+        return (
+            np.array(ts),
+            np.array(states),
+            status,
+            status.describe(float(exc.args[0])),
+            {"nfev": 1, "steps": 0, "method": solver.method, "rtol": solver.rtol, "atol": solver.atol},
+        )
     status, message, steps = RunStatus.SUCCESS, RunStatus.SUCCESS.summary, 0
     next_report = progress.every
     while ode.status == "running":
