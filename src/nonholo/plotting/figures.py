@@ -198,9 +198,14 @@ def plot_batch_histograms(batch, ax=None):
     if pe.size:
         axes[0].hist(pe, bins=np.geomspace(pe.min(), pe.max() * (1 + 1e-9), 40))
         axes[0].set_xscale("log")
+    thr = float(getattr(batch, "tracking_threshold", 0.02))
+    axes[0].axvline(thr, color="C3", linestyle="--", label=f"tracking threshold {thr:g} m")
+    axes[0].legend(loc="upper left")
     axes[0].set_xlabel("final position error [m]")
     axes[0].set_ylabel("runs")
-    axes[0].set_title(f"{ok.sum()} successful of {batch.n_runs} runs")
+    n_conv = int(getattr(batch, "n_converged", ok.sum()))
+    n_not = int(getattr(batch, "n_not_converged", 0))
+    axes[0].set_title(f"{n_conv} converged, {n_not} not converged, {batch.n_failed} failed of {batch.n_runs} runs")
     if len(axes) > 1:
         st = np.asarray(batch.metrics["settling_time"])[ok]
         st = st[np.isfinite(st)]
