@@ -28,7 +28,7 @@ from ..errors import InputError, SynthesisError, check_finite, check_shape
 from ..files import to_jsonable
 from .error_system import ChainedErrorSystem, chained_error_matrices
 from .hinf import hinf_norm
-from .validation import check_decay_rate, check_gain_shape, check_real, readonly_copy
+from .validation import as_float_array, check_decay_rate, check_gain_shape, check_real, readonly_copy
 
 __all__ = [
     "GainCertificate",
@@ -278,15 +278,28 @@ def check_inequality18(A_s, E, F, P) -> Inequality18Check:
     Returns
     -------
     Inequality18Check
+
+    Raises
+    ------
+    InputError
+        The left side of (18) or its rounding bound overflows (entries of
+        ``P`` or ``A_s`` far too large to be a certificate).
     """
     m = A_s.shape[0]
     G = E @ E.T
-    FtF = F.T @ F
-    L = A_s.T @ P + P @ A_s + P @ G @ P + FtF
-    L = 0.5 * (L + L.T)
+    with np.errstate(over="ignore", invalid="ignore"):
+        FtF = F.T @ F
+        L = A_s.T @ P + P @ A_s + P @ G @ P + FtF
+        L = 0.5 * (L + L.T)
+        aA, aP = np.abs(A_s), np.abs(P)
+        bound = aA.T @ aP + aP @ aA + aP @ np.abs(G) @ aP + np.abs(FtF)
+    if not (np.all(np.isfinite(L)) and np.all(np.isfinite(bound))):
+        raise InputError(
+            f"(18) cannot be evaluated in floating point: its left side overflows for max |P| = {float(np.max(np.abs(P))):.3g} "
+            f"and max |A+BK| = {float(np.max(np.abs(A_s))):.3g}; a certificate P (and the gain K) must have entries of moderate size "
+            "(P can be rescaled: (18) needs P E Eᵀ P of the order of FᵀF)"
+        )
     eig_L = np.linalg.eigvalsh(L)
-    aA, aP = np.abs(A_s), np.abs(P)
-    bound = aA.T @ aP + aP @ aA + aP @ np.abs(G) @ aP + np.abs(FtF)
     k = 2 * m + 4
     gamma_k = k * _EPS / (1.0 - k * _EPS)
     guard = _ROUNDING_SAFETY * (gamma_k * float(np.linalg.norm(bound, "fro")) + m * _EPS * float(np.max(np.abs(eig_L))))
@@ -412,7 +425,7 @@ def _check_tol(tol) -> float:
 
 def _symmetric_certificate(P, m: int) -> np.ndarray:
     """``P`` of shape (m, m), finite and symmetric (to 1e-8 relative), symmetrised."""
-    P = check_finite("P", check_shape("P", P, (m, m)))
+    P = check_finite("P", check_shape("P", as_float_array("P", P, f"a symmetric ({m}, {m}) matrix"), (m, m)))
     asym = float(np.max(np.abs(P - P.T)))
     if asym > 1e-8 * max(1.0, float(np.max(np.abs(P)))):
         raise InputError(f"P must be symmetric; max |P - Pᵀ| = {asym:.3g}")

@@ -23,6 +23,9 @@ from ..errors import InputError, ShapeError, check_finite, check_shape
 
 __all__ = ["hinf_norm", "spectral_abscissa", "sigma_max_at"]
 
+#: B or C whose largest entry is beyond 2^±this is rescaled before the iteration (see :func:`hinf_norm`).
+_EXTREME_EXPONENT = 64
+
 
 def spectral_abscissa(A) -> float:
     """Largest real part of the eigenvalues of a square matrix.
@@ -178,6 +181,24 @@ def hinf_norm(A, B, C, D=None, *, rtol: float = 1e-9, max_iter: int = 100) -> fl
     sigma_d = float(np.linalg.norm(D, 2)) if D.size else 0.0
     if n == 0 or m == 0 or p == 0:
         return sigma_d
+    # ‖c C G b B‖ = c b ‖C G B‖: B or C of extreme size (e.g. a tiny F = T I) is scaled by a power of two (exact)
+    # to entries of order one, so that γ² in the Hamiltonian neither underflows (a singular R) nor overflows.
+    b_exp = _binary_exponent(B)
+    c_exp = _binary_exponent(C)
+    if max(abs(b_exp), abs(c_exp)) > _EXTREME_EXPONENT and not np.any(D):
+        B, C = np.ldexp(B, -b_exp), np.ldexp(C, -c_exp)
+        return float(np.ldexp(_hinf_norm_scaled(A, B, C, D, rtol, max_iter, sigma_d=0.0), b_exp + c_exp))
+    return _hinf_norm_scaled(A, B, C, D, rtol, max_iter, sigma_d=sigma_d)
+
+
+def _binary_exponent(M: np.ndarray) -> int:
+    """``e`` with ``max |M| = f 2^e``, ``0.5 <= f < 1`` (0 for a zero matrix)."""
+    peak = float(np.max(np.abs(M))) if M.size else 0.0
+    return int(np.frexp(peak)[1]) if peak > 0 else 0
+
+
+def _hinf_norm_scaled(A, B, C, D, rtol: float, max_iter: int, *, sigma_d: float) -> float:
+    """The Bruinsma–Steinbuch iteration of :func:`hinf_norm` on checked, scaled data."""
     poles = np.linalg.eigvals(A)
     if np.max(poles.real) >= 0.0:
         return float("inf")

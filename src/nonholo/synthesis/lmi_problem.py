@@ -18,8 +18,10 @@ when a problem is built.
 from __future__ import annotations
 
 import functools
+import inspect
 import time
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,6 +38,7 @@ __all__ = [
     "Candidate",
     "SolveSession",
     "check_solver",
+    "check_solver_options",
     "raise_for_status",
     "infeasible_error",
     "unverified_error",
@@ -202,6 +205,11 @@ class SolveSession:
             status = str(prob.status)
         except cp.error.SolverError as exc:
             status = f"solver_error ({exc})"
+        except (TypeError, ValueError, OverflowError) as exc:
+            if not self.options:
+                raise
+            # the solver refuses a setting (unknown name, wrong type or range): the caller's solver_options
+            raise InputError(f"solver_options={_shown(self.options)} refused by {self.solver}: {exc}") from None
         finally:
             self.time += time.perf_counter() - t0
             self.n_solves += 1
@@ -262,6 +270,75 @@ def check_solver(solver) -> str:
     if name not in installed:
         raise InputError(f"solver {solver!r} is not installed; installed: {installed}")
     return name
+
+
+#: Keyword arguments of cvxpy's ``Problem.solve`` that solver_options may set (the others would change the problem).
+_CVXPY_SOLVE_OPTIONS = ("verbose", "warm_start", "ignore_dpp", "enforce_dpp", "canon_backend")
+
+
+def _shown(value, limit: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _solver_settings(solver: str) -> tuple[str, ...] | None:
+    """The names of the settings ``solver`` accepts, where the solver can tell (Clarabel); else None."""
+    if solver != "CLARABEL":
+        return None
+    try:
+        import clarabel
+
+        names = {a for a in dir(clarabel.DefaultSettings()) if not a.startswith("_") and a != "default"}
+    except Exception:  # pragma: no cover - Clarabel missing or without DefaultSettings
+        return None
+    return tuple(sorted(names | {"use_quad_obj"}))
+
+
+def check_solver_options(solver: str, solver_options) -> dict:
+    """``solver_options`` as a dict of settings for ``solver`` (an installed name from :func:`check_solver`).
+
+    ``None`` means no settings.  Keys must be strings; ``solver`` itself and
+    cvxpy's problem-changing arguments (``gp``, ``qcp``, ...) are refused, and
+    for Clarabel every key must be one of its settings or one of
+    :data:`_CVXPY_SOLVE_OPTIONS`.  Other solvers check their settings when
+    called (a refusal is then an :class:`~nonholo.errors.InputError` too).
+
+    Raises
+    ------
+    InputError
+        Not a mapping, a key that is not a string, or an unknown setting
+        (the valid ones are listed where the solver can tell).
+    """
+    if solver_options is None:
+        return {}
+    if not isinstance(solver_options, Mapping):
+        raise InputError(
+            f"solver_options={_shown(solver_options)} ({type(solver_options).__name__}) must be a dict of settings of "
+            f"the solver {solver}, e.g. {{'max_iter': 200}} for CLARABEL, or None"
+        )
+    options = dict(solver_options)
+    bad_keys = [k for k in options if not isinstance(k, str)]
+    if bad_keys:
+        raise InputError(f"solver_options keys must be setting names (strings); got {bad_keys[0]!r} ({type(bad_keys[0]).__name__})")
+    import cvxpy as cp
+
+    solve_args = set(inspect.signature(cp.Problem._solve).parameters) - {"self", "kwargs"}
+    reserved = sorted((solve_args | {"solver", "method"}) - set(_CVXPY_SOLVE_OPTIONS))
+    clash = sorted(set(options) & set(reserved))
+    if clash:
+        raise InputError(
+            f"solver_options may not set {clash}: solver= chooses the solver, and {[r for r in reserved if r != 'solver']} would change the problem; "
+            f"cvxpy's {list(_CVXPY_SOLVE_OPTIONS)} and the solver's own settings are allowed"
+        )
+    settings = _solver_settings(solver)
+    if settings is not None:
+        unknown = sorted(set(options) - set(settings) - set(_CVXPY_SOLVE_OPTIONS))
+        if unknown:
+            raise InputError(
+                f"unknown solver_options {unknown} for {solver}; valid settings are {list(settings)} "
+                f"and cvxpy's {list(_CVXPY_SOLVE_OPTIONS)}"
+            )
+    return options
 
 
 def infeasible_error(status: str, sess: SolveSession, kind: str, T: float, gain_bound: float | None, decay: float) -> InfeasibleError:

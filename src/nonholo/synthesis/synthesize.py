@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import InaccurateSolveWarning, InputError
 from .error_system import ChainedErrorSystem, chained_error_matrices
-from .lmi_problem import SolveSession, check_solver, lmi19_problems, unverified_error
+from .lmi_problem import SolveSession, check_solver, check_solver_options, lmi19_problems, unverified_error
 from .objectives import OBJECTIVES, ObjectiveOutcome, solve_objective
 from .result import SynthesisResult
 from .validation import check_decay_rate, check_gain_bound, check_positive, check_positive_int, readonly_copy
@@ -97,7 +97,8 @@ def synthesize_gain(
     solver : str, default "CLARABEL"
         cvxpy SDP solver.
     solver_options : dict, optional
-        Passed to ``Problem.solve``.
+        Settings of the solver, passed to ``Problem.solve`` (for Clarabel,
+        unknown names are refused with the valid ones listed).
     search_iters : int, default 24
         Golden-section iterations for ``"min_gain"``.
     decay_tol : float, default 1e-4
@@ -113,7 +114,8 @@ def synthesize_gain(
     ------
     InputError
         Bad ``n``, ``T <= 0``, ``margin <= 0``, ``gain_bound <= 0``,
-        unknown objective or solver.
+        unknown objective or solver, ``solver_options`` that is not a dict
+        of the solver's settings (or that the solver refuses).
     AssumptionError
         ``|D| <= T`` (Assumption 1).
     InfeasibleError
@@ -129,6 +131,7 @@ def synthesize_gain(
     """
     sysm = chained_error_matrices(n, D, T)
     opts = _check_options(objective, gain_bound, decay_rate, margin, solver, search_iters, decay_tol)
+    solver_options = check_solver_options(opts.solver, solver_options)
     sess = SolveSession(lmi19_problems(sysm.n, sysm.D, opts.margin), opts.solver, solver_options)
     sess.model.T.value = sysm.T
     sess.model.alpha.value = opts.decay_rate

@@ -26,6 +26,7 @@ __all__ = [
     "check_decay_rate",
     "check_gain_bound",
     "check_gain_shape",
+    "as_float_array",
     "readonly_copy",
 ]
 
@@ -71,10 +72,10 @@ def check_real(name: str, value) -> float:
     Raises
     ------
     InputError
-        Not a real number, or not finite.
+        Not a real number (strings such as ``"1.0"`` included), or not finite.
     """
-    if isinstance(value, bool):
-        raise InputError(f"{name} must be a real number, got {value!r}")
+    if isinstance(value, (bool, np.bool_, str, bytes, bytearray)):
+        raise InputError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -200,12 +201,49 @@ def check_gain_shape(K, n: int, name: str = "K") -> np.ndarray:
         Non-finite entries.
     """
     m = n - 1
-    arr = np.asarray(K, dtype=float)
+    arr = as_float_array(name, K, f"({m},) or (1, {m}) gains")
     if arr.shape == (m,):
         arr = arr.reshape(1, m)
     if arr.shape != (1, m):
         raise ShapeError(f"{name} has shape {arr.shape}, expected ({m},) or (1, {m}) for n={n} (one gain per error state y2..y{n})")
     return check_finite(name, arr)
+
+
+def as_float_array(name: str, value, expected: str = "numbers") -> np.ndarray:
+    """``value`` as a float array; InputError naming ``name`` for text, containers of non-numbers or ragged lists.
+
+    Strings (``"1.0"`` too), bytes, complex or boolean entries and objects that
+    are not numbers are refused; ``None`` entries become NaN (refused later by
+    the finiteness checks).
+
+    Raises
+    ------
+    InputError
+        ``value`` is not an array of real numbers (``expected`` says what is).
+    """
+
+    def refuse(detail: str) -> InputError:
+        shown = repr(value)
+        shown = shown if len(shown) <= 60 else shown[:57] + "..."
+        return InputError(f"{name}={shown} must be an array of real numbers ({expected}); {detail}")
+
+    if isinstance(value, (str, bytes, bytearray, dict, set, frozenset)):
+        raise refuse(f"got {type(value).__name__}")
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise refuse(f"it cannot be read as an array ({exc})") from None
+    if raw.dtype.kind in "iuf":
+        return raw.astype(float, copy=False)
+    if raw.dtype.kind != "O":
+        raise refuse(f"its entries are of type {raw.dtype}")
+    bad = [v for v in raw.ravel().tolist() if not (v is None or (isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))))]
+    if bad:
+        raise refuse(f"entry {bad[0]!r} ({type(bad[0]).__name__}) is not a real number")
+    try:
+        return raw.astype(float)
+    except (TypeError, ValueError) as exc:  # pragma: no cover - every entry is a real number or None
+        raise refuse(str(exc)) from None
 
 
 def readonly_copy(a) -> np.ndarray:
