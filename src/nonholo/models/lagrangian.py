@@ -28,7 +28,7 @@ import itertools
 import keyword
 import math
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -118,7 +118,34 @@ def _matrix(label: str, value, shape_hint: str):
         M = sympy.Matrix(value)
     except Exception as exc:
         raise InputError(f"{label} must be a sympy Matrix {shape_hint}, got {type(value).__name__} ({exc})") from None
+    if M.has(*_NON_FINITE()):
+        raise InputError(f"{label} = {_short(M)} has non-finite entries (nan, oo or zoo); every entry must be a finite expression")
     return M
+
+
+def _NON_FINITE() -> tuple:
+    import sympy
+
+    return (sympy.nan, sympy.zoo, sympy.oo, -sympy.oo)
+
+
+def _energy(label: str, value):
+    """T or V as a sympy expression: text is parsed, None and what is not a finite scalar expression refused."""
+    import sympy
+
+    if value is None:
+        raise InputError(f"{label} must be a sympy expression (or 0), got None")
+    try:
+        e = sympy.sympify(value)
+    except (sympy.SympifyError, SyntaxError, TypeError, ValueError) as exc:
+        raise InputError(
+            f"{label}={_short(repr(value))} cannot be read as a sympy expression: {_short(' '.join(str(exc).split()), 200)}"
+        ) from None
+    if not isinstance(e, sympy.Expr):
+        raise InputError(f"{label} must be a scalar sympy expression, got {type(e).__name__} ({_short(e)})")
+    if e.has(*_NON_FINITE()):
+        raise InputError(f"{label} = {_short(e)} is not finite (contains nan, oo or zoo)")
+    return e
 
 
 def _free(expr) -> set:
@@ -489,14 +516,21 @@ class LagrangianModel(KernelModel):
     def _check_positive_definite(self) -> None:
         rng = np.random.default_rng(0)
         for q in rng.uniform(-1.0, 1.0, (PD_SAMPLES, self.n)):
-            D = self.mass_matrix(q)
+            try:
+                with np.errstate(over="ignore", invalid="ignore"):  # huge parameter values: refused just below
+                    D = self.mass_matrix(q)
+            except OverflowError:
+                D = np.full((self.n, self.n), np.inf)
             if not np.all(np.isfinite(D)):
-                raise InputError(f"{self.name}: the mass matrix D(q) is not finite at q = {np.round(q, 4).tolist()} with {self.params}")
-            ev = np.linalg.eigvalsh(0.5 * (D + D.T))
+                raise InputError(
+                    f"{self.name}: the mass matrix D(q) is not finite at q = {np.round(q, 4).tolist()} with {self.params}; "
+                    "give finite parameter values of physical size"
+                )
+            ev = np.linalg.eigvalsh(0.5 * D + 0.5 * D.T)  # halves first: D + Dᵀ may overflow
             if ev[0] <= 1e-10 * max(1.0, abs(ev[-1])):
                 raise InputError(
                     f"{self.name}: the mass matrix D(q) = ∂²T/∂q̇² is not positive definite at q = {np.round(q, 4).tolist()} "
-                    f"with {self.params} (eigenvalues {np.round(ev, 6).tolist()}); D is singular or indefinite. Every "
+                    f"with {self.params} (eigenvalues {[float(format(e, '.6g')) for e in ev]}); D is singular or indefinite. Every "
                     "velocity must carry kinetic energy: check that T has a term for each coordinate and that masses "
                     "and inertias are positive"
                 )
@@ -668,11 +702,14 @@ def from_lagrangian(
     ...     constraints=sympy.Matrix([[sympy.cos(th), sympy.sin(th), 0]]),
     ...     input_matrix=B, parameters={m: 0.5, I0: 0.5}, unknown=[m, I0])
     """
+    if not isinstance(name, str) or not name.strip():
+        raise InputError(f"name must be a non-empty string (the model name), got {name!r}")
     qs, dqs = _check_coordinates(q, dq)
     params, values = _check_parameters(parameters, qs, dqs)
     unk = _check_unknown(unknown, values)
     T, V, J, B, R_user = _check_expressions(kinetic_energy, potential_energy, constraints, input_matrix, null_space, len(qs))
     _check_free_symbols(qs, dqs, params, unk, T=T, V=V, J=J, B=B, R=R_user)
+    _check_finite_at_values(values, T=T, V=V, J=J, B=B, R=R_user)
     input_names = _input_names(input_names, B.shape[1])
     return _make_model(qs, dqs, T, V, J, B, R_user, params, values, unk, name, input_names)
 
@@ -705,6 +742,8 @@ def _parameter_value(s, v, coordinates: set) -> float:
         raise InputError(
             f"parameter name {s.name!r} is not a valid field name; use a Python identifier without a leading underscore (e.g. 'I_c')"
         )
+    if isinstance(v, (str, bytes, bytearray, bool, np.bool_)):  # float("0.2") would pass a string for a number
+        raise InputError(f"parameter {s} = {v!r} ({type(v).__name__}) is not a number; give its true value in SI units")
     try:
         fv = float(v)
     except (TypeError, ValueError):
@@ -744,10 +783,9 @@ def _check_unknown(unknown, values: dict) -> list:
 
 def _check_expressions(kinetic_energy, potential_energy, constraints, input_matrix, null_space, n: int):
     """T, V and the matrices J (m × n, 1 ≤ m < n), B (n × r) and R (n × (n − m) or None)."""
-    import sympy
 
-    T = sympy.sympify(kinetic_energy)
-    V = sympy.sympify(potential_energy)
+    T = _energy("kinetic_energy", kinetic_energy)
+    V = _energy("potential_energy", potential_energy)
     J = _matrix("constraints", constraints, "(m × n)")
     B = _matrix("input_matrix", input_matrix, "(n × r)")
     m = J.shape[0]
@@ -801,11 +839,34 @@ def _check_free_symbols(qs, dqs, params, unk, *, T, V, J, B, R) -> None:
         raise InputError("from_lagrangian: " + "; ".join(problems))
 
 
+def _check_finite_at_values(values: dict, **exprs) -> None:
+    """Refuse parameter values for which T, V, J, B or R is infinite or undefined (e.g. B = (…)/r with r = 0)."""
+    import sympy
+
+    names = {"T": "kinetic_energy", "V": "potential_energy", "J": "constraints", "B": "input_matrix", "R": "null_space"}
+    subs = {s: sympy.Float(v) for s, v in values.items()}
+    for label, e in exprs.items():
+        if e is None:
+            continue
+        ev = e.xreplace(subs)
+        if ev.has(*_NON_FINITE()):
+            shown = ", ".join(f"{s} = {v:g}" for s, v in values.items())
+            raise InputError(
+                f"{names[label]} is not finite with the given parameter values ({shown}): {_short(ev)}; "
+                "a value makes it divide by zero (e.g. a wheel radius r = 0); give physical values (r > 0)"
+            )
+
+
 def _input_names(input_names, r: int) -> tuple[str, ...]:
     """The names of τ: given (one per input) or ``tau_1 … tau_r``."""
     if input_names is None:
         return tuple(f"tau_{i + 1}" for i in range(r))
-    names = tuple(str(s) for s in input_names)
+    if isinstance(input_names, (str, bytes)) or not isinstance(input_names, Iterable):
+        raise InputError(f"input_names={input_names!r} must be a list of {r} strings (one name per input), or None")
+    names = tuple(input_names)
+    bad = [s for s in names if not isinstance(s, str)]
+    if bad:
+        raise InputError(f"input_names must be strings; got {bad[0]!r} ({type(bad[0]).__name__})")
     if len(names) != r:
         raise InputError(f"input_names has {len(names)} names for {r} inputs")
     return names
