@@ -6,7 +6,7 @@ import numbers
 
 import numpy as np
 
-from ..errors import InputError, SynthesisError
+from ..errors import InputError, SynthesisError, check_number
 from ..models.base import MechanicalModel
 from ..reference.base import constraint_residual
 from ..synthesis import synthesize_gain, verify_gain
@@ -18,6 +18,7 @@ __all__ = [
     "check_plant",
     "check_model_choice",
     "check_reference_constraint",
+    "check_horizon",
     "resolve_gain",
 ]
 
@@ -138,6 +139,14 @@ def check_plant(model, n: int, coordinates: str) -> MechanicalModel:
     if model.n_coords != n:
         raise InputError(f"model has n={model.n_coords} coordinates; this case needs q = {coordinates}")
     return model
+
+
+def check_horizon(case: str, t_final) -> float:
+    """The horizon ``t_final`` (s) of a case as a finite float > 0, checked before the reference is sampled."""
+    try:
+        return check_number("t_final", t_final, positive=True)
+    except InputError as exc:
+        raise InputError(f"{case}: {exc}; t_final is the horizon in s, a finite number > 0 (e.g. t_final=20.0)") from None
 
 
 def check_reference_constraint(reference, plant, t_final: float, *, samples: int = 501, hint: str = "") -> None:

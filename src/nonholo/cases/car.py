@@ -26,7 +26,7 @@ from ..reference.base import check_assumption1
 from ..reference.chained import ChainedReference
 from ..simulation.case import Case, InitialState
 from ..transforms.car import car_chained_transform
-from ._common import check_model_choice, check_plant, check_reference_constraint, merge_options, resolve_gain
+from ._common import check_horizon, check_model_choice, check_plant, check_reference_constraint, merge_options, resolve_gain
 
 __all__ = ["car_case", "CAR_DEFAULTS", "CAR_PATHS", "CAR_ESTIMATE_SCALE"]
 
@@ -101,6 +101,9 @@ def car_case(**overrides) -> Case:
     o = merge_options("car_case", CAR_DEFAULTS, overrides, CAR_OPTION_KINDS)
     if o["path"] not in CAR_PATHS:
         raise InputError(f"path={o['path']!r}; expected one of {list(CAR_PATHS)}")
+    if not (np.isfinite(o["ell"]) and o["ell"] > 0):  # a number (merge_options)
+        raise InputError(f"car_case: ell={o['ell']!r} must be a positive wheelbase (m, the distance between the axles), e.g. ell=0.3")
+    t_final = check_horizon("car_case", o["t_final"])  # before the reference is sampled on [0, t_final]
     build = lambda: car_robot(m=o["m"], a=o["a"], I_c=o["I_c"], I_phi=o["I_phi"], ell=o["ell"])
     if o["model"] is not None:
         plant = check_plant(check_model_choice(o["model"], {"car": build}, "car_case"), 4, "(x, y, θ, φ)")
@@ -113,7 +116,6 @@ def car_case(**overrides) -> Case:
         reference = ChainedReference.lane_change(
             transform, width=o["lane_width"], length=o["lane_length"], position=o["lane_position"], speed=o["speed"]
         )
-    t_final = float(o["t_final"])
     check_reference_constraint(reference, plant, t_final, samples=201, hint="; is the model's wheelbase the case's ell?")
     T = o["T"] if o["T"] is not None else 0.5 * abs(o["speed"])
     assumption = check_assumption1(reference, t_final, T=T, samples=401)

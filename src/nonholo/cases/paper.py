@@ -22,7 +22,7 @@ from ..reference.base import CircleReference, check_assumption1
 from ..simulation.case import Case, InitialState
 from ..synthesis.error_system import PAPER_GAIN
 from ..transforms.unicycle import UnicycleChainedTransform
-from ._common import check_model_choice, check_plant, check_reference_constraint, merge_options, resolve_gain
+from ._common import check_horizon, check_model_choice, check_plant, check_reference_constraint, merge_options, resolve_gain
 
 __all__ = ["paper_case", "PAPER_GAIN", "PAPER_DEFAULTS", "PAPER_MODELS", "OFFSET_DISTANCE"]
 
@@ -149,9 +149,9 @@ def paper_case(**overrides) -> Case:
     else:
         params = WheeledRobotParameters(m=o["m"], I0=o["I0"], r=o["r"], L=o["L"])
         plant = (FullyActuatedWheeledRobot if o["actuation"] == "full" else WheeledRobot)(params)
+    t_final = check_horizon("paper_case", o["t_final"])  # before the reference is sampled on [0, t_final]
     transform = UnicycleChainedTransform()
     reference = CircleReference(transform, radius=o["radius"], angular_rate=o["angular_rate"])
-    t_final = float(o["t_final"])
     check_reference_constraint(reference, plant, t_final)
     assumption = check_assumption1(reference, t_final, T=o["T"])
     n = transform.n

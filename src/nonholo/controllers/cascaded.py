@@ -39,6 +39,7 @@ from ..reference.base import Reference
 from ..reference.consistency import check_reference
 from ..reference.force import as_force_reference
 from ..sensors import ForceSensor
+from ..synthesis.validation import as_float_array
 from ..transforms.base import ChainedTransform
 
 __all__ = ["ControllerGains", "ControlEvaluation", "CascadedAdaptiveController", "RealTimeController"]
@@ -49,7 +50,11 @@ REFERENCE_CHECK_HORIZON = 1.0
 
 
 def _as_square(name: str, value, size: int) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
+    arr = as_float_array(name, value, f"a number, {size} numbers or a ({size}, {size}) matrix")
+    # finite before inf · I makes NaN off the diagonal (a RuntimeWarning)
+    if arr.ndim == 0 and not np.isfinite(arr):
+        raise InputError(f"{name}={float(arr)!r} must be a finite number (or an array of finite numbers)")
+    arr = check_finite(name, arr)
     if arr.ndim == 0:
         arr = float(arr) * np.eye(size)
     elif arr.ndim == 1 and arr.shape == (size,):

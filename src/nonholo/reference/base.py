@@ -23,7 +23,32 @@ __all__ = [
     "Assumption1",
     "check_assumption1",
     "constraint_residual",
+    "MAGNITUDE_LIMIT",
+    "check_reference_number",
 ]
+
+#: Largest magnitude a reference parameter may have (m, rad, s, their rates): beyond it the kernels' powers
+#: (ρ ω², V² f⁽ⁿ⁾, the normal matrix R2ᵀ R2) overflow.
+MAGNITUDE_LIMIT = 1e12
+
+
+def check_reference_number(label: str, value) -> float:
+    """A reference parameter as a finite float with ``|value| <= MAGNITUDE_LIMIT`` (strings and bools refused)."""
+    import numbers
+
+    if isinstance(value, (bool, np.bool_)) or not (
+        isinstance(value, numbers.Real) or (isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf")
+    ):
+        raise InputError(f"{label}={value!r} must be a real number, got {type(value).__name__}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise InputError(f"{label}={value!r} must be finite")
+    if abs(v) > MAGNITUDE_LIMIT:
+        raise InputError(
+            f"{label}={value!r} is out of range: |{label}| must be <= {MAGNITUDE_LIMIT:g} (SI units), "
+            "beyond which the reference's derivatives overflow"
+        )
+    return v
 
 
 @dataclass(frozen=True)
@@ -163,8 +188,7 @@ class CircleReference(TrajectoryReference):
             ("center x", center[0]),
             ("center y", center[1]),
         ):
-            if not math.isfinite(val):
-                raise InputError(f"circle {label}={val!r} must be finite")
+            check_reference_number(f"circle {label}", val)
         if radius <= 0:
             raise InputError(f"circle radius={radius!r} must be positive (m)")
         self.radius, self.angular_rate, self.phase = float(radius), float(angular_rate), float(phase)
@@ -240,6 +264,8 @@ def check_assumption1(
 
 def constraint_residual(reference: Reference, model, t_final: float, *, samples: int = 501) -> float:
     """max |J(q_d) q̇_d| over [0, t_final]: the reference must satisfy constraint (2)."""
+    if not (isinstance(t_final, (int, float, np.floating, np.integer)) and math.isfinite(t_final) and t_final > 0):
+        raise InputError(f"t_final={t_final!r} must be a finite horizon > 0 (s) to check the reference's constraint on [0, t_final]")
     worst = 0.0
     for t in np.linspace(0.0, t_final, samples):
         s = reference.sample(t)

@@ -16,7 +16,6 @@ The path derivatives are derived with sympy and generated as kernels
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
 from typing import NamedTuple
 
@@ -25,7 +24,7 @@ import numpy as np
 from .. import codegen
 from ..errors import InputError
 from ..transforms.base import ChainedTransform
-from .base import Reference, ReferenceSample
+from .base import Reference, ReferenceSample, check_reference_number
 
 __all__ = ["ChainedReference", "ChainedReferenceKernels"]
 
@@ -90,8 +89,7 @@ class ChainedReference(Reference):
         if n < 3:
             raise InputError(f"a chained reference needs n ≥ 3, the transform has n = {n}")
         for label, v in (("speed", speed), ("start", start)):
-            if not (isinstance(v, (int, float, np.floating)) and math.isfinite(v)):
-                raise InputError(f"{label}={v!r} must be a finite number")
+            check_reference_number(label, v)
         if speed == 0:
             raise InputError("speed=0 makes u1d = 0, which violates Assumption 1 (u1d must stay away from zero); give V ≠ 0")
         if not isinstance(variable, sympy.Symbol):
@@ -101,9 +99,9 @@ class ChainedReference(Reference):
         for s, v in (parameters or {}).items():
             if not isinstance(s, sympy.Symbol):
                 raise InputError(f"parameter key {s!r} is not a sympy Symbol")
-            fv = float(v)
-            if not math.isfinite(fv):
-                raise InputError(f"path parameter {s} = {v!r} is not finite")
+            if isinstance(v, sympy.Expr) and v.is_number and v.is_real:
+                v = float(v)  # sympy.pi, sympy.Rational(1, 2), ...
+            fv = check_reference_number(f"path parameter {s}", v)
             params.append(s)
             values.append(fv)
         extra = f.free_symbols - {variable} - set(params)
@@ -159,6 +157,8 @@ class ChainedReference(Reference):
         """f(s) = offset + amplitude · sin(wavenumber · s + phase) (m, rad/m, rad)."""
         import sympy
 
+        for label, v in (("amplitude", amplitude), ("wavenumber", wavenumber), ("phase", phase), ("offset", offset)):
+            check_reference_number(label, v)
         s, A, k, ph, c = sympy.symbols("s A k phase offset")
         return cls(
             transform,
@@ -188,7 +188,9 @@ class ChainedReference(Reference):
         """
         import sympy
 
-        if not (math.isfinite(length) and length > 0):
+        for label, v in (("width", width), ("length", length), ("position", position), ("offset", offset)):
+            check_reference_number(label, v)
+        if not length > 0:
             raise InputError(f"length={length!r} must be a positive distance (m)")
         s, w, ln, s1, c = sympy.symbols("s w ell_lc s1 offset")
         return cls(

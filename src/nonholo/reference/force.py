@@ -18,6 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import InputError, ShapeError
+from ..synthesis.validation import as_float_array, check_real
 
 __all__ = [
     "ForceReferenceKernels",
@@ -37,8 +38,7 @@ class ForceReferenceKernels(NamedTuple):
 
 def _finite(name, *values):
     for v in values:
-        if not math.isfinite(v):
-            raise InputError(f"{name} must be finite, got {v!r}")
+        check_real(name, v)  # a real number (not a string such as "1.0"), finite
 
 
 def constant_force_value(t, p, out):
@@ -84,7 +84,7 @@ class ConstantForce(_ForceStage):
     kernels = ForceReferenceKernels(constant_force_value)
 
     def __post_init__(self):
-        v = np.atleast_1d(np.asarray(self.value, dtype=float))
+        v = np.atleast_1d(as_float_array("ConstantForce.value", self.value, "a number or one number per constraint"))
         if v.ndim != 1 or v.size == 0:
             raise ShapeError(f"ConstantForce.value must be a number or a 1-D sequence, got {self.value!r}")
         _finite("ConstantForce.value", *v.tolist())
@@ -166,7 +166,13 @@ def as_force_reference(value, m: int):
         return value  # a force-reference stage (its own kernel and packed values)
     if callable(value):
         return CallableForce(value, m)
-    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    arr = np.atleast_1d(
+        as_float_array(
+            "force_reference (λ_d, lambda_desired of a case)",
+            value,
+            f"a number, one per constraint (m = {m}), a force stage such as ConstantForce or a function of t",
+        )
+    )
     if arr.size not in (1, m):
         raise ShapeError(f"force_reference has {arr.size} values; give one number or one per constraint (m = {m})")
     return ConstantForce(float(arr[0]) if m == 1 else tuple(np.broadcast_to(arr, (m,)).tolist()))
