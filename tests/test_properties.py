@@ -19,8 +19,8 @@ contract today, marked ``xfail(strict=True, raises=<what they raise now>)`` with
 the source location in the reason.  A fix flips the entry to XPASS, which fails
 the run: then delete the entry and the matching exclusion that keeps those
 inputs out of the hypothesis strategies meanwhile (a clause of the group's
-``*_known_bug`` predicate, ``NOT_A_NUMBER_STRICT`` for numeric strings, or a
-comment marked "excluded").
+``*_known_bug`` predicate or a comment marked "excluded").  A table with no
+known violation is empty (its test is reported as skipped).
 
 Settings: examples are drawn deterministically (``derandomize``) without the
 example database, horizons are at most 0.2 s, every call runs under an alarm
@@ -43,7 +43,6 @@ import pytest
 import sympy as sp
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from numba.core.errors import TypingError as NumbaTypingError
 
 import nonholo
 from nonholo import (
@@ -174,9 +173,8 @@ NOT_A_NUMBER = st.one_of(
     st.dictionaries(st.sampled_from(["a", "b"]), st.integers(0, 3), max_size=2),
     st.sampled_from([object(), {1, 2}, b"1", 1j, [[1.0], [2.0, 3.0]]]),
 )
-#: NOT_A_NUMBER without None (where None is a documented default) and without numeric strings or bytes, which
-#: float() accepts (see the "numeric-str" entries of the KNOWN tables).
-NOT_A_NUMBER_STRICT = NOT_A_NUMBER.filter(lambda v: v is not None and not (isinstance(v, (str, bytes)) and _parses_as_float(v)))
+#: NOT_A_NUMBER without None (where None is a documented default); numeric strings and bytes stay in.
+NOT_A_NUMBER_STRICT = NOT_A_NUMBER.filter(lambda v: v is not None)
 NON_FINITE = st.sampled_from([math.nan, math.inf, -math.inf, np.float64("nan"), np.array(np.nan)])
 NON_POSITIVE = st.one_of(st.sampled_from([0.0, -0.0, 0, -1, -1e300]), st.floats(max_value=0.0, allow_nan=False, allow_infinity=False))
 #: Finite gains, tiny ones included.
@@ -188,20 +186,6 @@ def _is_inf(v) -> bool:
         return bool(np.isinf(v))
     except (TypeError, ValueError):
         return False
-
-
-def _is_nan(v) -> bool:
-    try:
-        return bool(np.isnan(v))
-    except (TypeError, ValueError):
-        return False
-
-
-def _is_not_a_number(v) -> bool:
-    """Not an int/float/numpy real scalar (strings, None, containers, objects, complex)."""
-    return not (
-        isinstance(v, (int, float, np.floating, np.integer)) or (isinstance(v, np.ndarray) and v.ndim == 0 and v.dtype.kind in "iuf")
-    )
 
 
 def wrong_shape(n: int):
@@ -240,15 +224,6 @@ PAPER_ARRAYS = {"q0": 3, "dq0": 3, "initial_estimates": 2}
 PAPER_CHOICES = ("actuation", "objective", "gain", "model")
 
 
-def paper_known_bug(key, value) -> bool:
-    """Inputs of KNOWN_PAPER (kept out of the strategies until fixed)."""
-    return (
-        (key == "t_final" and (_is_nan(value) or _is_inf(value)))
-        or (key in ("damping", "adaptation") and _is_inf(value))
-        or (key == "lambda_desired" and value is not None and _is_not_a_number(value))
-    )
-
-
 @QUICK
 @given(key=st.text(min_size=1, max_size=12).filter(lambda k: k not in PAPER_DEFAULTS))
 def test_paper_case_unknown_key_lists_the_valid_keys(key):
@@ -263,7 +238,6 @@ def test_paper_case_unknown_key_lists_the_valid_keys(key):
 def test_paper_case_numeric_option_refuses_non_numbers(key, value):
     """A numeric option given a non-number, a numeric string or NaN/inf is an InputError."""
     assume(not (key == "T" and value is None))  # T=None is the documented default
-    assume(not paper_known_bug(key, value))
     refused(quiet, nonholo.paper_case, gain="paper", **{key: value})
 
 
@@ -348,60 +322,7 @@ def test_paper_case_valid_overrides_build_a_case_that_simulates_without_nan(warm
         assert_finite_result(result, t_final)
 
 
-KNOWN_PAPER = [
-    pytest.param(
-        dict(t_final=math.nan),
-        id="t_final=nan",
-        marks=xfail(
-            "cases/paper.py checks the reference's constraint (cases/_common.py check_reference_constraint -> "
-            "reference/base.py constraint_residual, np.linspace(0, nan)) before the horizon is validated; "
-            "LinAlgError from transforms/base.py:26 solve_normal2",
-            np.linalg.LinAlgError,
-        ),
-    ),
-    pytest.param(
-        dict(t_final=math.inf),
-        id="t_final=inf",
-        marks=xfail("as t_final=nan: LinAlgError from transforms/base.py:26 (horizon not checked before sampling)", np.linalg.LinAlgError),
-    ),
-    pytest.param(
-        dict(damping=math.inf),
-        id="damping=inf",
-        marks=xfail(
-            "controllers/cascaded.py:54 _as_square computes inf * eye (RuntimeWarning: invalid value) before check_finite", RuntimeWarning
-        ),
-    ),
-    pytest.param(
-        dict(adaptation=math.inf),
-        id="adaptation=inf",
-        marks=xfail("controllers/cascaded.py:54 _as_square computes inf * eye (RuntimeWarning) before check_finite", RuntimeWarning),
-    ),
-    pytest.param(
-        dict(lambda_desired="abc"),
-        id="lambda_desired=str",
-        marks=xfail("reference/force.py:169 float(value) raises ValueError (lambda_desired has no type check in paper_case)", ValueError),
-    ),
-    pytest.param(
-        dict(lambda_desired={"a": 1}),
-        id="lambda_desired=dict",
-        marks=xfail("reference/force.py:169 float(value) raises TypeError", TypeError),
-    ),
-    pytest.param(
-        dict(lambda_desired="1.0"),
-        id="lambda_desired=numeric-str",
-        marks=xfail("reference/force.py:169 float(value) accepts a string for a number", ACCEPTED),
-    ),
-    pytest.param(
-        dict(radius=1e300),
-        id="radius=1e300",
-        marks=xfail("transforms/base.py:21 overflows (RuntimeWarning) on a huge but finite radius; no range check", RuntimeWarning),
-    ),
-    pytest.param(
-        dict(angular_rate=1e300),
-        id="angular_rate=1e300",
-        marks=xfail("reference/base.py:139 overflows (RuntimeWarning) on a huge angular rate; no range check", RuntimeWarning),
-    ),
-]
+KNOWN_PAPER: list = []
 
 
 @pytest.mark.parametrize("overrides", KNOWN_PAPER)
@@ -411,17 +332,11 @@ def test_paper_case_known_contract_violations(overrides):
 
 
 # =========================================================================== car_case
-#: excluded: "a" (the centre of mass may lie on or behind the rear axle), "I_c" (I_r = I_c + m a² > 0 suffices),
-#: "ell" (KNOWN_CAR).
-CAR_POSITIVE = ("m", "I_phi", "k1", "t_final")
-CAR_NUMBERS = CAR_POSITIVE + ("ell", "a", "I_c", "speed", "amplitude", "wavenumber", "lateral_offset", "T", "damping", "adaptation")
+#: excluded: "a" (the centre of mass may lie on or behind the rear axle), "I_c" (I_r = I_c + m a² > 0 suffices).
+CAR_POSITIVE = ("m", "I_phi", "ell", "k1", "t_final")
+CAR_NUMBERS = CAR_POSITIVE + ("a", "I_c", "speed", "amplitude", "wavenumber", "lateral_offset", "T", "damping", "adaptation")
 CAR_LANE = ("lane_width", "lane_length", "lane_position")
 CAR_ARRAYS = {"q0": 4, "dq0": 4, "initial_estimates": 4}
-
-
-def car_known_bug(key, value) -> bool:
-    """Inputs of KNOWN_CAR (kept out of the strategies until fixed)."""
-    return key == "t_final" and _is_inf(value)
 
 
 @QUICK
@@ -438,7 +353,6 @@ def test_car_case_unknown_key_lists_the_valid_keys(key):
 def test_car_case_numeric_option_refuses_non_numbers(key, value):
     """A numeric option given a non-number, a numeric string or NaN/inf is an InputError."""
     assume(not (key == "T" and value is None))
-    assume(not car_known_bug(key, value))
     refused(nonholo.car_case, **{key: value})
 
 
@@ -495,41 +409,7 @@ def test_car_case_valid_overrides_build_a_finite_case_or_refuse(speed, amplitude
         assert np.all(np.isfinite(arr))
 
 
-KNOWN_CAR = [
-    pytest.param(
-        dict(ell=-1.0),
-        id="ell=-1",
-        marks=xfail("cases/car.py / models/library.py car_robot accept a negative wheelbase and return a Case", ACCEPTED),
-    ),
-    pytest.param(
-        dict(ell=0.0),
-        id="ell=0",
-        marks=xfail(
-            "ell is not checked > 0 (cases/car.py, transforms/car.py car_chained_transform); the generated transform kernel "
-            "divides by ell (RuntimeWarning: divide by zero, via transforms/base.py:137)",
-            RuntimeWarning,
-        ),
-    ),
-    pytest.param(
-        dict(t_final=math.inf),
-        id="t_final=inf",
-        marks=xfail(
-            "cases/car.py samples the reference on [0, inf] (check_reference_constraint) before the horizon is checked: "
-            "ValueError 'math domain error' from the generated reference kernel",
-            ValueError,
-        ),
-    ),
-    pytest.param(
-        dict(speed=1e300),
-        id="speed=1e300",
-        marks=xfail("no range check: the generated reference kernel overflows (RuntimeWarning: overflow in scalar power)", RuntimeWarning),
-    ),
-    pytest.param(
-        dict(wavenumber=1e300),
-        id="wavenumber=1e300",
-        marks=xfail("no range check: the generated reference kernel overflows (RuntimeWarning)", RuntimeWarning),
-    ),
-]
+KNOWN_CAR: list = []
 
 
 @pytest.mark.parametrize("overrides", KNOWN_CAR)
@@ -562,18 +442,6 @@ POSITIVE_FIELDS = {
     (ForceSensor, "components"),
     (ProgressOptions, "every"),
 }
-#: Fields that validate their type today (the others are in KNOWN_OPTIONS).
-TYPE_CHECKED = {(SolverOptions, "rtol"), (SolverOptions, "atol"), (SolverOptions, "max_step"), (ProgressOptions, "every")}
-INTEGER_FIELDS = {(SolverOptions, "max_steps"), (ZeroOrderHold, "substeps"), (ForceSensor, "seed"), (ForceSensor, "components")}
-
-
-def option_known_bug(which, value) -> bool:
-    """Inputs of KNOWN_OPTIONS (kept out of the strategies until fixed)."""
-    if _is_not_a_number(value):
-        return which not in TYPE_CHECKED
-    if which in INTEGER_FIELDS and not math.isfinite(float(value)):
-        return True
-    return which in {(SolverOptions, "rtol"), (SolverOptions, "atol")} and _is_inf(value) and value > 0
 
 
 @QUICK
@@ -585,7 +453,6 @@ def test_option_objects_refuse_non_numbers_and_non_finite_values(which, value):
     """Every numeric field of SolverOptions, RecordOptions, ZeroOrderHold, ForceSensor, ProgressOptions refuses non-numbers and NaN/inf."""
     assume(not (which in INF_ALLOWED and _is_inf(value) and value > 0))
     assume(not isinstance(value, bool))  # bools pass as 1/0: not treated as malformed here
-    assume(not option_known_bug(which, value))
     cls, field = which
     refused(cls, **{field: value})
 
@@ -721,73 +588,7 @@ def test_simulate_failure_raises_simulation_error_with_the_partial_result(warm_c
     assert exc.result is not None and not exc.result.success
 
 
-KNOWN_OPTIONS = [
-    pytest.param(
-        lambda: SolverOptions(max_steps="abc"),
-        id="SolverOptions(max_steps=str)",
-        marks=xfail("simulation/options.py:50 int(self.max_steps) raises ValueError", ValueError),
-    ),
-    pytest.param(
-        lambda: SolverOptions(max_steps=None),
-        id="SolverOptions(max_steps=None)",
-        marks=xfail("simulation/options.py:50 int(None) raises TypeError", TypeError),
-    ),
-    pytest.param(
-        lambda: SolverOptions(max_steps=math.inf),
-        id="SolverOptions(max_steps=inf)",
-        marks=xfail("simulation/options.py:50 int(inf) raises OverflowError", OverflowError),
-    ),
-    pytest.param(
-        lambda: SolverOptions(rtol=math.inf),
-        id="SolverOptions(rtol=inf)",
-        marks=xfail("simulation/options.py:48 SolverOptions accepts rtol=inf (only > 0 is checked, not finiteness)", ACCEPTED),
-    ),
-    pytest.param(
-        lambda: SolverOptions(atol=math.inf),
-        id="SolverOptions(atol=inf)",
-        marks=xfail("simulation/options.py:48 SolverOptions accepts atol=inf (error control silently off)", ACCEPTED),
-    ),
-    pytest.param(
-        lambda: RecordOptions(interval="abc"),
-        id="RecordOptions(interval=str)",
-        marks=xfail("simulation/options.py:90 math.isfinite(str) raises TypeError", TypeError),
-    ),
-    pytest.param(
-        lambda: RecordOptions(divergence_bound=None),
-        id="RecordOptions(divergence_bound=None)",
-        marks=xfail("simulation/options.py:92 None > 0 raises TypeError", TypeError),
-    ),
-    pytest.param(
-        lambda: ZeroOrderHold(rate="abc"),
-        id="ZeroOrderHold(rate=str)",
-        marks=xfail("simulation/options.py:68 math.isfinite(str) raises TypeError", TypeError),
-    ),
-    pytest.param(
-        lambda: ZeroOrderHold(substeps=None),
-        id="ZeroOrderHold(substeps=None)",
-        marks=xfail("simulation/options.py:70 int(None) raises TypeError", TypeError),
-    ),
-    pytest.param(
-        lambda: ZeroOrderHold(substeps=math.nan),
-        id="ZeroOrderHold(substeps=nan)",
-        marks=xfail("simulation/options.py:70 int(nan) raises ValueError", ValueError),
-    ),
-    pytest.param(
-        lambda: ForceSensor(bias="abc"),
-        id="ForceSensor(bias=str)",
-        marks=xfail("sensors.py:78 ForceSensor.__post_init__: math.isfinite(str) raises TypeError", TypeError),
-    ),
-    pytest.param(
-        lambda: ForceSensor(components=None),
-        id="ForceSensor(components=None)",
-        marks=xfail("sensors.py:80 ForceSensor.__post_init__: int(None) raises TypeError", TypeError),
-    ),
-    pytest.param(
-        lambda: ForceSensor(seed=math.nan),
-        id="ForceSensor(seed=nan)",
-        marks=xfail("sensors.py:85 ForceSensor.__post_init__: int(nan) raises ValueError", ValueError),
-    ),
-]
+KNOWN_OPTIONS: list = []
 
 
 @pytest.mark.parametrize("build", KNOWN_OPTIONS)
@@ -796,37 +597,9 @@ def test_option_objects_known_contract_violations(build):
     refused(build)
 
 
-def _scipy_backend_non_finite():
-    """The private exception that escapes today (Exception if it is gone, so that collection never breaks)."""
-    from nonholo.simulation import scipy_backend
-
-    return getattr(scipy_backend, "_NonFinite", Exception)
-
-
 KNOWN_SIMULATE = [
-    pytest.param(
-        dict(solver=SolverOptions(rtol=math.inf)),
-        id="scipy-rtol=inf",
-        marks=xfail(
-            "simulation/scipy_backend.py:66 (_integrate) the private _NonFinite escapes simulate (scipy's step-size guess is NaN); "
-            "the compiled backend returns status nonfinite",
-            _scipy_backend_non_finite(),
-        ),
-    ),
-    pytest.param(
-        dict(record=RecordOptions(interval=1e-300)),
-        id="record-interval=1e-300",
-        marks=xfail("simulation/scipy_backend.py:45 record_grid: np.linspace with ~1e298 samples raises ValueError", ValueError),
-    ),
-    pytest.param(
-        dict(sampling=ZeroOrderHold(rate=1e30), t_final=0.1),
-        id="zoh-rate=1e30",
-        marks=xfail(
-            "compiled/core.py:190 passes ~1e29 control periods to the compiled zoh loop: numba TypingError "
-            "(an OverflowError on an earlier revision); no bound on the number of periods",
-            (OverflowError, NumbaTypingError),
-        ),
-    ),
+    # fixed: rtol = inf and a 1e30 Hz hold are now refused by SolverOptions and ZeroOrderHold themselves
+    pytest.param(dict(record=RecordOptions(interval=1e-300)), id="record-interval=1e-300"),
 ]
 
 
@@ -863,15 +636,15 @@ def test_synthesize_gain_refuses_assumption1_violations(D, T):
     refused(synthesize_gain, 3, D, T)
 
 
-# excluded (KNOWN_SYNTHESIS): solver_options that is not a mapping of the solver's settings.
 @QUICK
 @given(
-    key=st.sampled_from(["objective", "gain_bound", "decay_rate", "margin", "solver", "search_iters", "decay_tol"]),
+    key=st.sampled_from(["objective", "gain_bound", "decay_rate", "margin", "solver", "solver_options", "search_iters", "decay_tol"]),
     value=st.one_of(NOT_A_NUMBER_STRICT, NON_FINITE, st.sampled_from([-1.0, -1, 0.0])),
 )
 def test_synthesize_gain_refuses_malformed_options(key, value):
-    """Objective, bounds, margin, solver and iteration options, malformed, are an InputError."""
+    """Objective, bounds, margin, solver, solver settings and iteration options, malformed, are an InputError."""
     assume(not (key == "decay_rate" and value == 0))  # decay_rate 0 is the default
+    assume(not (key == "solver_options" and isinstance(value, dict) and not value))  # {}: no settings
     if key == "solver" and isinstance(value, str):
         assume(value.upper() not in ("CLARABEL", "SCS", "SCIPY", "HIGHS", "OSQP", "ECOS", "MOSEK", "CVXOPT"))
     refused(synthesize_gain, 3, 1.0, 0.5, **{key: value})
@@ -901,28 +674,7 @@ def test_synthesize_gain_result_is_independently_admissible(n, D, ratio, objecti
     assert verify_gain(res.K, n, D, T, res.P, decay_rate=res.requested_decay_rate).admissible
 
 
-KNOWN_SYNTHESIS = [
-    pytest.param(
-        dict(solver_options="abc"),
-        id="solver_options=str",
-        marks=xfail("synthesis/lmi_problem.py:188 dict(solver_options) raises ValueError (not checked to be a mapping)", ValueError),
-    ),
-    pytest.param(
-        dict(solver_options=1.0),
-        id="solver_options=float",
-        marks=xfail("synthesis/lmi_problem.py:188 dict(1.0) raises TypeError", TypeError),
-    ),
-    pytest.param(
-        dict(solver_options={"bogus": 1}),
-        id="solver_options=unknown-key",
-        marks=xfail("synthesis/lmi_problem.py:201 the solver's TypeError for an unknown setting escapes Problem.solve", TypeError),
-    ),
-    pytest.param(
-        dict(D="1.0"),
-        id="D=numeric-str",
-        marks=xfail("synthesis/validation.py:79 check_real uses float(value), which accepts a string for a number", ACCEPTED),
-    ),
-]
+KNOWN_SYNTHESIS: list = []
 
 
 @pytest.mark.parametrize("kwargs", KNOWN_SYNTHESIS)
@@ -958,15 +710,20 @@ def test_verify_gain_never_raises_for_a_finite_gain_and_is_consistent(n, data, D
         assert "NOT admissible" in cert.message
 
 
-# excluded (KNOWN_VERIFY): K or P that are not numbers at all (strings, dicts, ragged lists).
 @QUICK
 @given(data=st.data(), n=st.integers(3, 5))
 def test_verify_gain_refuses_malformed_gain_and_certificate(data, n):
-    """K of the wrong shape or with NaN/inf, a P of the wrong shape / not symmetric / not finite: ShapeError or InputError."""
-    what = data.draw(st.sampled_from(["K shape", "K nan", "P shape", "P nan", "P asym"]), label="what")
+    """K or P that are not numbers, of the wrong shape or with NaN/inf, a P not symmetric or too large: ShapeError or InputError."""
+    what = data.draw(st.sampled_from(["K type", "K shape", "K nan", "P type", "P shape", "P nan", "P asym", "P huge"]), label="what")
     K = [-1.0] * (n - 1)
     P = None
-    if what == "K shape":
+    if what == "K type":
+        K = data.draw(NOT_A_NUMBER, label="K")
+    elif what == "P type":
+        P = data.draw(NOT_A_NUMBER_STRICT, label="P")  # P=None is the default (a Riccati certificate)
+    elif what == "P huge":
+        P = np.eye(n - 1) * data.draw(st.sampled_from([1e160, 1e200, 1e300]), label="scale")
+    elif what == "K shape":
         K = data.draw(wrong_shape(n - 1).filter(lambda v: np.shape(v) not in ((n - 1,), (1, n - 1))), label="K")
     elif what == "K nan":
         K = data.draw(st.lists(st.sampled_from([math.nan, math.inf, -math.inf, None]), min_size=n - 1, max_size=n - 1), label="K")
@@ -990,47 +747,7 @@ def test_verify_gain_refuses_malformed_scalars(which, value):
     refused(verify_gain, [-1.1388, -1.5583], args["n"], args["D"], args["T"], decay_rate=args["decay_rate"], tol=args["tol"])
 
 
-KNOWN_VERIFY = [
-    pytest.param(
-        dict(K="abc"),
-        id="K=str",
-        marks=xfail("synthesis/validation.py:203 check_gain_shape: np.asarray(K, dtype=float) raises ValueError", ValueError),
-    ),
-    pytest.param(
-        dict(K={"a": 1}),
-        id="K=dict",
-        marks=xfail("synthesis/validation.py:203 np.asarray(dict, dtype=float) raises TypeError", TypeError),
-    ),
-    pytest.param(
-        dict(K=[[1.0, 2.0], [3.0]]),
-        id="K=ragged",
-        marks=xfail("synthesis/validation.py:203 np.asarray(ragged, dtype=float) raises ValueError", ValueError),
-    ),
-    pytest.param(
-        dict(P="abc"),
-        id="P=str",
-        marks=xfail(
-            "errors.py:95 check_shape: np.asarray(P, dtype=float) raises ValueError (also every other check_shape caller)", ValueError
-        ),
-    ),
-    pytest.param(
-        dict(P=np.eye(2) * 1e300),
-        id="P=1e300*I",
-        marks=xfail("synthesis/certificate.py:285 check_inequality18 overflows (RuntimeWarning) on a huge but finite P", RuntimeWarning),
-    ),
-    pytest.param(
-        dict(T=1e-300),
-        id="T=1e-300",
-        marks=xfail(
-            "synthesis/hinf.py:93 _hamiltonian: np.linalg.solve of a singular R for a tiny T raises LinAlgError", np.linalg.LinAlgError
-        ),
-    ),
-    pytest.param(
-        dict(D="1.0"),
-        id="D=numeric-str",
-        marks=xfail("synthesis/validation.py:79 check_real uses float(value), which accepts a string for a number", ACCEPTED),
-    ),
-]
+KNOWN_VERIFY: list = []
 
 
 @pytest.mark.parametrize("kwargs", KNOWN_VERIFY)
@@ -1038,6 +755,17 @@ def test_verify_gain_known_contract_violations(kwargs):
     """Regression inputs that break the contract today: each must get an InputError (or ShapeError)."""
     args = {"K": [-1.1388, -1.5583], "n": 3, "D": 1.0, "T": 0.5, "P": None, **kwargs}
     refused(verify_gain, args.pop("K"), args.pop("n"), args.pop("D"), args.pop("T"), args.pop("P"))
+
+
+@pytest.mark.parametrize("T", [1e-300, 1e-200, 1e-30])
+def test_verify_gain_certifies_a_tiny_uncertainty_bound(T):
+    """A tiny but valid T (T² underflows) is certified like any other: F = T I is scaled out of the H∞ iteration."""
+    cert, exc = outcome(verify_gain, [-1.1388, -1.5583], 3, 1.0, T)
+    assert exc is None, exc
+    assert cert.admissible, cert.message
+    reference = verify_gain([-1.1388, -1.5583], 3, 1.0, 0.5)
+    assert cert.hinf_norm / T == pytest.approx(reference.hinf_norm / 0.5, rel=1e-6)
+    assert cert.max_uncertainty == pytest.approx(reference.max_uncertainty, rel=1e-6)
 
 
 # =========================================================================== from_lagrangian
@@ -1145,10 +873,20 @@ ILL_POSED = {
     "R-not-null": {"null_space": sp.Matrix([[1, 0], [0, 1], [0, 0]])},
     "R-zero": {"null_space": sp.zeros(3, 2)},
     "input-names-count": {"input_names": ["a"]},
+    "T-unparsable-str": {"kinetic_energy": "m*dx**"},
+    "V-unparsable-str": {"potential_energy": "abc("},
+    "T-None": {"kinetic_energy": None},
+    "V-None": {"potential_energy": None},
+    "J-with-nan": {"constraints": sp.Matrix([[sp.nan, _S, 0]])},
+    "B-with-zoo": {"input_matrix": sp.Matrix([[-_S, -_S], [_C, _C], [sp.zoo, -L_]])},
+    "name-None": {"name": None},
+    "input-names-int": {"input_names": 3},
+    "input-names-str": {"input_names": "ab"},
+    "parameter-numeric-str": {"parameters": {**ROBOT["parameters"], L_: "0.2"}},
+    "r=0-makes-B-infinite": {"parameters": {**ROBOT["parameters"], R_: 0.0}},
 }
 
 
-# excluded (KNOWN_LAGRANGIAN): unparsable or None energies, NaN in J, a non-string name, non-iterable input_names.
 @pytest.mark.parametrize("change", list(ILL_POSED.values()), ids=list(ILL_POSED))
 def test_from_lagrangian_refuses_ill_posed_input(change):
     """Ill-posed coordinates, parameters, unknowns, energies or matrices are an InputError (or ShapeError)."""
@@ -1168,62 +906,7 @@ def test_from_lagrangian_valid_values_give_a_finite_model(m, I0, r, L):
     assert model.n_params == 2
 
 
-def _zero_radius_input_matrix():
-    model = robot(parameters={**ROBOT["parameters"], R_: 0.0})
-    return model.input_matrix(np.zeros(3))
-
-
-KNOWN_LAGRANGIAN = [
-    pytest.param(
-        lambda: robot(kinetic_energy="m*dx**"),
-        id="T=unparsable-str",
-        marks=xfail("models/lagrangian.py:749 sympy.sympify(kinetic_energy) raises SympifyError", sp.SympifyError),
-    ),
-    pytest.param(
-        lambda: robot(potential_energy="abc("),
-        id="V=unparsable-str",
-        marks=xfail("models/lagrangian.py:750 sympy.sympify(potential_energy) raises SympifyError", sp.SympifyError),
-    ),
-    pytest.param(
-        lambda: robot(kinetic_energy=None),
-        id="T=None",
-        marks=xfail("models/lagrangian.py:271 None is sympified to None, then T.diff raises AttributeError", AttributeError),
-    ),
-    pytest.param(
-        lambda: robot(potential_energy=None),
-        id="V=None",
-        marks=xfail("models/lagrangian.py:304 derivative of None raises TypeError", TypeError),
-    ),
-    pytest.param(
-        lambda: robot(constraints=sp.Matrix([[sp.nan, _S, 0]])),
-        id="J-with-nan",
-        marks=xfail("models/lagrangian.py:258 the rank check's SVD of a NaN matrix raises LinAlgError", np.linalg.LinAlgError),
-    ),
-    pytest.param(
-        lambda: robot(name=None),
-        id="name=None",
-        marks=xfail("models/lagrangian.py:141 re on a non-string name raises TypeError", TypeError),
-    ),
-    pytest.param(
-        lambda: robot(input_names=3),
-        id="input_names=int",
-        marks=xfail("models/lagrangian.py:808 _input_names iterates an int: TypeError", TypeError),
-    ),
-    pytest.param(
-        lambda: robot(parameters={**ROBOT["parameters"], L_: "0.2"}),
-        id="parameter=numeric-str",
-        marks=xfail("models/lagrangian.py:709 _parameter_value uses float(v), which accepts a string for a number", ACCEPTED),
-    ),
-    pytest.param(
-        _zero_radius_input_matrix,
-        id="r=0-makes-B-infinite",
-        marks=xfail(
-            "from_lagrangian accepts values for which B = (…)/r is infinite (r = 0); the generated input_matrix kernel then "
-            "divides by zero (RuntimeWarning, ZeroDivisionError outside pytest's filter); no finiteness check of J, B at sample states",
-            RuntimeWarning,
-        ),
-    ),
-]
+KNOWN_LAGRANGIAN: list = []
 
 
 @pytest.mark.parametrize("call", KNOWN_LAGRANGIAN)
