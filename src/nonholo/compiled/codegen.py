@@ -69,8 +69,8 @@ __all__ = [
 
 LOG = logging.getLogger("nonholo.compiled")
 
-#: Rough cold-compile time of one structure on a 2-core machine, s (benchmarks/bench_simulation.py: cold_compile_s).
-COLD_COMPILE_ESTIMATE_S = 10
+#: Range of the cold-compile time of one structure on a 2-core machine, s (benchmarks/bench_simulation.py: cold_compile_s).
+COLD_COMPILE_ESTIMATE_S = (10, 15)
 
 #: Bump when the generated code changes in a way the source hashes miss.
 GENERATOR_VERSION = 2
@@ -478,9 +478,9 @@ def load_core(st: LoopStructure) -> LoadedCore:
         modname = f"nonholo_core_{key}"
         if not (persistent and any((cache_dir() / "__pycache__").glob(f"{modname}*.nbi"))):
             LOG.warning(
-                "compiling the closed loop of %s: first use of this model structure, about %d s on 2 cores (cached in %s afterwards)",
+                "compiling the closed loop of %s: first use of this model structure, about %d–%d s on 2 cores (cached in %s afterwards)",
                 st.label,
-                COLD_COMPILE_ESTIMATE_S,
+                *COLD_COMPILE_ESTIMATE_S,
                 cache_dir(),
             )
         loaded = _load_from_disk(st, key, modname) if persistent else None

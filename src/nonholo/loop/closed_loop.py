@@ -11,12 +11,10 @@ from __future__ import annotations
 import math
 
 from .law import (
-    adaptation_rate,
-    control_terms,
     force_command_offset,
     force_desired,
     force_sensor_offset,
-    force_split,
+    law_at_estimates,
     unpack_kernel_parameters,
 )
 from .linalg import lu_solve_vec
@@ -71,23 +69,13 @@ def resolve_force_loop(k, t, cfg, tau_m, Mm, lam_hat, Dl, Di, J, DiJt, Sl, Si, h
 
 def closed_loop(k, t, q, dq, beta, cfg, pp, cp, tp, rtp, rp, tau, ddq, lam, lam_c, rate, y, xi, qd, xd):
     """One evaluation of the closed loop at (t, q, q̇, β̂): τ, q̈, λ, λ_c, dβ̂/dt, y, ξ, q_d, x_d."""
-    x = stack_empty((k.N,))
-    dqd = stack_empty((k.N,))
     u = stack_empty((2,))
-    ud = stack_empty((2,))
     us = stack_empty((2,))
     dus = stack_empty((2,))
-    Nv = stack_empty((2,))
-    R2 = stack_empty((k.N, 2))
-    dR2 = stack_empty((k.N, 2))
-    Phi = stack_empty((2, k.P))
-    Kd = stack_empty((2, 2))
-    control_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Kd)
-    adaptation_rate(k, cfg, Phi, xi, rate)
     tau_m = stack_empty((k.R,))
     Mm = stack_empty((k.R, k.M))
     lam_hat = stack_empty((k.M,))
-    force_split(k, q, beta, cfg, cp, tp, u, dus, Phi, Nv, Kd, xi, R2, tau_m, Mm, lam_hat)
+    law_at_estimates(k, t, q, dq, beta, cfg, cp, tp, rtp, rp, xd, qd, u, us, dus, y, xi, rate, tau_m, Mm, lam_hat)
     Dl = stack_empty((k.N, k.N))
     Di = stack_empty((k.N,))
     J = stack_empty((k.M, k.N))

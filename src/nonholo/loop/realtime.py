@@ -18,6 +18,7 @@ from .law import (
     force_desired,
     force_sensor_offset,
     force_split,
+    law_at_estimates,
     unpack_kernel_parameters,
 )
 from .markers import entry
@@ -128,22 +129,12 @@ def control_law(k, t, q, dq, beta, lam_meas, has_lam, cfg, tau, rate, y, xi, u, 
     rtp = stack_empty((k.LRTP,))
     rp = stack_empty((k.LRP,))
     unpack_kernel_parameters(k, cfg, pp, cp, tp, rtp, rp)
-    x = stack_empty((k.N,))
     xd = stack_empty((k.N,))
     qd = stack_empty((k.N,))
-    dqd = stack_empty((k.N,))
-    ud = stack_empty((2,))
-    Nv = stack_empty((2,))
-    R2 = stack_empty((k.N, 2))
-    dR2 = stack_empty((k.N, 2))
-    Phi = stack_empty((2, k.P))
-    Kd = stack_empty((2, 2))
-    control_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Kd)
-    adaptation_rate(k, cfg, Phi, xi, rate)
     tau_m = stack_empty((k.R,))
     Mm = stack_empty((k.R, k.M))
     lam_hat = stack_empty((k.M,))
-    force_split(k, q, beta, cfg, cp, tp, u, dus, Phi, Nv, Kd, xi, R2, tau_m, Mm, lam_hat)
+    law_at_estimates(k, t, q, dq, beta, cfg, cp, tp, rtp, rp, xd, qd, u, us, dus, y, xi, rate, tau_m, Mm, lam_hat)
     force_input(k, t, cfg, tau_m, Mm, lam_hat, lam_meas, has_lam, tau, lam_c)
 
 
