@@ -366,7 +366,6 @@ def simulate_compiled(
     else:
         ts, states, applied, status, message, stats = run_sampled(cc, cc.z0, t_final, sampling, record)
     stats.update(backend="compiled", execution="compiled", wall_time_s=time.perf_counter() - t0, compile_time_s=cc.compile_time_s)
-    t1 = time.perf_counter()
     result = build_result(
         case,
         cc,
@@ -381,7 +380,6 @@ def simulate_compiled(
         sampling=sampling,
         force_sensor=cc.force_sensor,
     )
-    result.stats["record_time_s"] = time.perf_counter() - t1
     result.provenance["compiled_core"] = cc.core.key
     if progress.callback is not None:
         progress.callback(float(ts[-1]) if len(ts) else 0.0, t_final)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from ..results.simulation_result import SimulationResult, provenance
@@ -69,6 +71,7 @@ def build_result(
     ``applied`` holds the held input ``tau`` (N, r) and ``lam_command`` of a
     sampled run (None for continuous control).
     """
+    started = time.perf_counter()
     plant = case.plant
     n, m, r = plant.n_coords, plant.n_constraints, plant.n_inputs
     N = len(ts)
@@ -109,7 +112,7 @@ def build_result(
     ideal = force_sensor is None or bool(getattr(force_sensor, "ideal", False))
     prov["force_sensor"] = None if ideal else force_sensor_record(force_sensor)
     prov["backend"] = full["backend"]
-    return SimulationResult(
+    result = SimulationResult(
         t=ts.copy(),
         q=states[:, :n].copy(),
         dq=states[:, n : 2 * n].copy(),
@@ -131,6 +134,8 @@ def build_result(
         case_summary=case_summary(case),
         names={"q": plant.coordinate_names, "tau": plant.input_names, "beta": plant.parameter_names},
     )
+    result.stats["record_time_s"] = time.perf_counter() - started
+    return result
 
 
 def force_sensor_record(sensor) -> dict:

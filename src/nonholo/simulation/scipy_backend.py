@@ -186,7 +186,6 @@ def simulate_scipy(
     else:
         ts, states, applied, status, message, stats = run_sampled(executor, z0, t_final, sampling, record)
     stats.update(backend="scipy", execution=executor.execution, wall_time_s=time.perf_counter() - t0)
-    t1 = time.perf_counter()
     result = build_result(
         case,
         executor,
@@ -201,7 +200,6 @@ def simulate_scipy(
         sampling=sampling,
         force_sensor=force_sensor,
     )
-    result.stats["record_time_s"] = time.perf_counter() - t1
     if progress.callback is not None:
         progress.callback(float(ts[-1]) if len(ts) else 0.0, t_final)
     return result
