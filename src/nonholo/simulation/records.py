@@ -145,7 +145,7 @@ def build_result(
         stats=full,
         provenance=prov,
         case_summary=case_summary(case),
-        names={"q": plant.coordinate_names, "tau": plant.input_names, "beta": plant.parameter_names},
+        names=result_names(case),
         voltage=out["voltage"],
         current_reference=out["current_reference"],
         V_e=np.asarray(out["V_e"]).reshape(N),
@@ -153,6 +153,19 @@ def build_result(
     )
     result.stats["record_time_s"] = time.perf_counter() - started
     return result
+
+
+def result_names(case: Case) -> dict:
+    """Labels of the records: names of q, τ, β and their units, and the chained states' units (for figures and tables).
+
+    ``units`` maps "q", "tau", "beta" (the plant's :attr:`~nonholo.models.MechanicalModel.units`) and "x", "u"
+    (the transform's ``chained_units`` and ``chained_input_units``; empty when the transform states none).
+    """
+    plant, transform = case.plant, case.controller.transform
+    units = {kind: list(u) for kind, u in plant.units.items()}
+    units["x"] = list(getattr(transform, "chained_units", ()) or ())
+    units["u"] = list(getattr(transform, "chained_input_units", ()) or ())
+    return {"q": plant.coordinate_names, "tau": plant.input_names, "beta": plant.parameter_names, "units": units}
 
 
 def electric_records(case: Case, states: np.ndarray) -> dict:
