@@ -148,3 +148,84 @@ def test_force_feedforward_numbers_of_the_derivation():
     text = (ROOT / "docs" / "derivation.md").read_text(encoding="utf-8")
     row = f"| 1.0 | {m_hat[True]:.3f} | {errors[False]:+.3f} N | {errors[True]:+.3f} N (worse) |".replace("-", "−")
     assert row in text, row
+
+
+# ------------------------------------------------------------------ the docs site (mkdocs.yml, tools/mkdocs_hooks.py)
+
+
+def _site_tools():
+    for name in ("mkdocs", "material", "mkdocstrings", "mkdocstrings_handlers.python", "yaml"):
+        pytest.importorskip(name, reason=f"the docs site needs {name}: pip install '.[docs]'")
+
+
+def _hooks():
+    sys.path.insert(0, str(ROOT / "tools"))
+    try:
+        import mkdocs_hooks
+    finally:
+        sys.path.remove(str(ROOT / "tools"))
+    return mkdocs_hooks
+
+
+def _build_site(config: Path, site: Path):
+    env = _env() | {"NO_MKDOCS_2_WARNING": "1"}
+    args = [sys.executable, "-m", "mkdocs", "build", "--strict", "-f", str(config), "-d", str(site)]
+    return subprocess.run(args, capture_output=True, text=True, env=env, timeout=300)
+
+
+def test_site_hooks_find_the_public_packages_and_rewrite_the_readme_links():
+    pytest.importorskip("mkdocs", reason="the docs site needs mkdocs: pip install '.[docs]'")
+    hooks = _hooks()
+    parts = hooks.public_parts()
+    expected = ["cases", "compiled", "conditions", "controllers", "errors", "models", "motors", "plants", "plotting"]
+    expected += ["reference", "results", "scenarios", "simulation", "studies", "synthesis", "transforms"]
+    assert set(expected) <= set(parts), sorted(set(expected) - set(parts))
+    assert "cli" not in parts and "loop" not in parts and "version" not in parts  # no __all__: not public API
+    assert hooks.readme_page("see [d](docs/derivation.md#x) and [e](examples/own_robot.py)") == (
+        "see [d](derivation.md#x) and [e](examples/own_robot.py)"
+    )
+    assert "simulate" in hooks.top_level_names() and "paper_case" in hooks.top_level_names()
+
+
+def test_docs_site_builds_strictly_with_every_page_and_the_api_reference(tmp_path):
+    """`mkdocs build --strict`: the README (home page), every docs/*.md, one reference page per public package."""
+    _site_tools()
+    out = _build_site(ROOT / "mkdocs.yml", tmp_path / "site")
+    assert out.returncode == 0, out.stderr[-3000:]
+    site = tmp_path / "site"
+    home = (site / "index.html").read_text(encoding="utf-8")
+    assert "Motion/force tracking control of nonholonomic mechanical systems" in home
+    assert 'href="derivation/"' in home  # README's docs/derivation.md link, made relative to the site
+    for page in sorted((ROOT / "docs").glob("*.md")):
+        assert (site / page.stem / "index.html").is_file(), f"docs/{page.name} is not in the site"
+    for part in _hooks().public_parts():
+        html = (site / "reference" / part / "index.html").read_text(encoding="utf-8")
+        assert f'id="nonholo.{part}"' in html, part
+    results = (site / "reference" / "results" / "index.html").read_text(encoding="utf-8")
+    assert 'id="nonholo.results.SimulationResult.metrics"' in results  # members are rendered, not just the module
+    api = (site / "reference" / "index.html").read_text(encoding="utf-8")
+    assert "nonholo.simulate" in api and "backends/#nonholo.backends.simulate" in api  # top-level names link to their docs
+
+
+def test_docs_site_build_fails_on_a_broken_link_anchor_or_reference(tmp_path):
+    """The same site with a link to a missing page, a missing anchor and an unknown API name: each is named, the build fails."""
+    _site_tools()
+    import yaml
+
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    for path in (ROOT / "docs").iterdir():
+        (docs / path.name).symlink_to(path)
+    (docs / "broken.md").write_text(
+        "# Broken\n\n[gone](missing_page.md), [anchor](architecture.md#no-such-section), [api][nonholo.no_such_name]\n",
+        encoding="utf-8",
+    )
+    config = yaml.safe_load((ROOT / "mkdocs.yml").read_text(encoding="utf-8"))
+    config["docs_dir"] = str(docs)
+    config["hooks"] = [str(ROOT / hook) for hook in config["hooks"]]
+    config["plugins"][1]["mkdocstrings"]["handlers"]["python"]["paths"] = [str(ROOT / "src")]
+    (tmp_path / "mkdocs.yml").write_text(yaml.safe_dump(config, allow_unicode=True), encoding="utf-8")
+    out = _build_site(tmp_path / "mkdocs.yml", tmp_path / "site")
+    assert out.returncode != 0
+    for named in ("missing_page.md", "no-such-section", "nonholo.no_such_name"):
+        assert named in out.stderr, (named, out.stderr[-3000:])

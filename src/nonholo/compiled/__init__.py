@@ -7,6 +7,8 @@ the loop kernels of :mod:`nonholo.loop` — the same functions the Python path
 runs — bound to the stage kernels of the case, compiled with numba and cached
 on disk (see :mod:`nonholo.compiled.codegen`).
 
+Examples
+--------
 >>> import nonholo
 >>> from nonholo.compiled import run_batch, perturb                      # doctest: +SKIP
 >>> case = nonholo.paper_case()                                         # doctest: +SKIP

@@ -711,11 +711,6 @@ def run_batch(
         compiled out (the conditions' blocks when ``case.conditions`` is
         ideal, the safeguards' without safeguards) has no effect.
 
-    With a digital controller (``case.conditions.control_rate``) every run
-    is the sampled-data loop :func:`nonholo.loop.realtime.zoh` (its metrics
-    at the control instants; ``solver`` and ``metrics_on`` do not apply, and
-    trajectories are not kept).
-
     Returns
     -------
     BatchResult
@@ -724,6 +719,13 @@ def run_batch(
     ------
     BatchInterrupted
         On KeyboardInterrupt between chunks, with the partial result.
+
+    Notes
+    -----
+    With a digital controller (``case.conditions.control_rate``) every run
+    is the sampled-data loop :func:`nonholo.loop.realtime.zoh` (its metrics
+    at the control instants; ``solver`` and ``metrics_on`` do not apply, and
+    trajectories are not kept).
     """
     cc = compile_case(case, warm=())
     t_final = finite_horizon(cc.case.t_final if t_final is None else t_final)

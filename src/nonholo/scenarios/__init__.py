@@ -1,12 +1,14 @@
 """Scenario files: one TOML file describes a whole study (model, true plant, reference, gains, conditions, safeguards).
 
->>> from nonholo.scenarios import load_scenario, find_scenario   # doctest: +SKIP
->>> scenario = load_scenario(find_scenario("paper"))             # doctest: +SKIP
->>> scenario.case, scenario.simulate_options                     # doctest: +SKIP
-
 The schema (:data:`~nonholo.scenarios.schema.SECTIONS`) is one definition,
 read by the validator, the resolver, the resolved-file writer and the
 generated reference ``docs/scenarios.md`` (``python -m nonholo.scenarios.docs``).
+
+Examples
+--------
+>>> from nonholo.scenarios import load_scenario, find_scenario   # doctest: +SKIP
+>>> scenario = load_scenario(find_scenario("paper"))             # doctest: +SKIP
+>>> scenario.case, scenario.simulate_options                     # doctest: +SKIP
 """
 
 from .loader import Scenario, load_scenario, loads_scenario

@@ -31,6 +31,8 @@ class SolverOptions:
         Largest number of accepted steps (both backends); the run stops
         with status ``too_many_steps`` beyond it.
 
+    Notes
+    -----
     The plant's Baumgarte stabilisation is a property of the plant
     (``Case.plant_stabilization``), progress reporting is
     :class:`ProgressOptions`.

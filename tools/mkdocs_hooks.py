@@ -1,0 +1,70 @@
+"""mkdocs hooks of the docs site (mkdocs.yml): the README as the home page and one API reference page per public package.
+
+* ``index.md`` is README.md, with its links into ``docs/`` made relative to the site (``docs/x.md`` → ``x.md``);
+  any other relative link of the README is left as written, so ``mkdocs build --strict`` fails on it unless it
+  resolves in the site.
+* ``reference/<name>.md`` is a mkdocstrings page (``::: nonholo.<name>``) for every public part of the package:
+  each subpackage and top-level module of ``src/nonholo`` that declares ``__all__``; ``reference/index.md`` is the
+  top-level ``nonholo`` API. A new package appears in the site without editing mkdocs.yml.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+from mkdocs.structure.files import File
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "src" / "nonholo"
+_DOCS_LINK = re.compile(r"(\]\(\s*<?)docs/")
+_DECLARES_ALL = re.compile(r"^__all__\s*[:=]", flags=re.M)
+
+
+def readme_page(text: str) -> str:
+    """The README's Markdown as the site's home page: links ``docs/x`` become ``x`` (the site's root is docs/)."""
+    return _DOCS_LINK.sub(r"\1", text)
+
+
+def public_parts(package: Path = PACKAGE) -> list[str]:
+    """Names of the subpackages and modules of ``package`` that declare ``__all__`` (sorted; no private ones)."""
+    names = []
+    for path in sorted(package.iterdir()):
+        source = path / "__init__.py" if path.is_dir() else path
+        if path.name.startswith("_") or source.suffix != ".py" or not source.is_file():
+            continue
+        if _DECLARES_ALL.search(source.read_text(encoding="utf-8")):
+            names.append(path.stem)
+    return names
+
+
+def reference_page(name: str | None) -> str:
+    """The Markdown of the reference page of ``nonholo.<name>`` (the top-level API when ``name`` is None)."""
+    if name is None:
+        names = "\n".join(f"- [`nonholo.{n}`][nonholo.{n}]" for n in top_level_names() if not n.startswith("_"))
+        parts = "\n".join(f"- [`nonholo.{part}`]({part}.md)" for part in public_parts())
+        return (
+            "# API reference\n\n::: nonholo\n    options:\n      show_root_heading: false\n      members: false\n\n"
+            f"## The names of `import nonholo`\n\nEach is documented in the package that defines it.\n\n{names}\n\n"
+            f"## The packages\n\n{parts}\n"
+        )
+    return f"---\ntitle: nonholo.{name}\n---\n\n::: nonholo.{name}\n"
+
+
+def top_level_names(package: Path = PACKAGE) -> list[str]:
+    """The names of ``nonholo.__all__``, read from the source (importing nonholo is not needed to build the site)."""
+    tree = ast.parse((package / "__init__.py").read_text(encoding="utf-8"))
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == "__all__" for t in node.targets):
+            return [ast.literal_eval(elt) for elt in node.value.elts]
+    return []
+
+
+def on_files(files, config):
+    """Add the home page and the reference pages to the site's files (mkdocs event)."""
+    files.append(File.generated(config, "index.md", content=readme_page((ROOT / "README.md").read_text(encoding="utf-8"))))
+    files.append(File.generated(config, "reference/index.md", content=reference_page(None)))
+    for part in public_parts():
+        files.append(File.generated(config, f"reference/{part}.md", content=reference_page(part)))
+    return files
