@@ -18,6 +18,7 @@ __all__ = [
     "SynthesisError",
     "InfeasibleError",
     "SimulationError",
+    "ResultFileError",
     "NonholoWarning",
     "InaccurateSolveWarning",
     "ForceNotControllableWarning",
@@ -58,6 +59,10 @@ class SimulationError(NonholoError, RuntimeError):
     def __init__(self, message: str, result=None):
         super().__init__(message)
         self.result = result
+
+
+class ResultFileError(InputError):
+    """A saved result (``result.npz``) is missing, damaged, altered or not a nonholo result file."""
 
 
 class NonholoWarning(UserWarning):

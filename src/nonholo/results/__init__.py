@@ -1,6 +1,18 @@
-"""Result objects and atomic file output."""
+"""Result objects, atomic file output, and saving/loading results (:mod:`nonholo.results.store`)."""
 
 from .io import atomic_write, atomic_write_json, atomic_write_text
-from .simulation_result import SETTLING_THRESHOLD, SimulationResult
+from .simulation_result import SETTLING_THRESHOLD, SimulationResult, schema_path
+from .store import RESULT_FILE, ResultFileError, load_result, save_result
 
-__all__ = ["SimulationResult", "SETTLING_THRESHOLD", "atomic_write", "atomic_write_json", "atomic_write_text"]
+__all__ = [
+    "SimulationResult",
+    "SETTLING_THRESHOLD",
+    "RESULT_FILE",
+    "ResultFileError",
+    "load_result",
+    "save_result",
+    "schema_path",
+    "atomic_write",
+    "atomic_write_json",
+    "atomic_write_text",
+]

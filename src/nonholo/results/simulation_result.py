@@ -8,13 +8,15 @@ import io
 import math
 import platform
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, tracking_verdict
-from .io import atomic_write_text
+from ..units import rate_unit
+from .io import atomic_write_json, atomic_write_text
 
-__all__ = ["SimulationResult", "provenance", "SETTLING_THRESHOLD"]
+__all__ = ["SimulationResult", "provenance", "SETTLING_THRESHOLD", "schema_path"]
 
 #: Position error (m) whose last exceedance defines ``settling_time`` (the tracking threshold).
 SETTLING_THRESHOLD = TRACKING_THRESHOLD
@@ -56,6 +58,11 @@ def _drive_record(case) -> dict | None:
 
 def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def _residual_unit(force_unit: str) -> str:
+    """The unit of a row of J q̇ whose constraint force is in ``force_unit`` (their product is a power, W)."""
+    return {"N": "m/s", "N·m": "rad/s"}.get(force_unit, "")
 
 
 def _finite(x):
@@ -288,53 +295,173 @@ class SimulationResult:
         r = self.current.shape[1]
         return [f"{name}{j + 1}" for j in range(r) for name in ("L", "R", "kb")]
 
-    def columns(self) -> dict[str, np.ndarray]:
-        """Named 1-D columns of every recorded series (for CSV or pandas)."""
+    @property
+    def units(self) -> dict:
+        """Units of the records by kind, from the model and the transform (``names["units"]``).
+
+        Keys "q", "tau", "beta" (the plant's coordinates, inputs and parameters), "x" and "u" (the chained
+        states and inputs, empty when the transform states none) and "lambda" (the constraint forces: the
+        model's ``constraint_units`` when it states them, else N for each row, the unit of constraints on
+        velocities in m/s as the shipped models have).  Each is a list as long as its names.
+        """
+        given = self.names.get("units") or {}
+        n, r, p, m = self.q.shape[1], self.tau.shape[1], self.beta_hat.shape[1], self.lam.shape[1]
+        out = {}
+        for kind, size in (("q", n), ("tau", r), ("beta", p), ("x", n), ("u", 2), ("lambda", m)):
+            u = list(given.get(kind) or ())
+            out[kind] = u if len(u) == size else (["N"] * m if kind == "lambda" else [""] * size)
+        return out
+
+    def _series(self) -> list[tuple[str, np.ndarray, str, str]]:
+        """(column name, 1-D series, unit, description) of every recorded series, in the CSV's order."""
         qn = self.names.get("q") or [f"q{i}" for i in range(self.q.shape[1])]
         tn = self.names.get("tau") or [f"tau{i}" for i in range(self.tau.shape[1])]
         bn = self.names.get("beta") or [f"beta{i}" for i in range(self.beta_hat.shape[1])]
-        cols = {"t": self.t}
+        u = self.units
+        rows = [("t", self.t, "s", "time")]
         for i, nme in enumerate(qn):
-            cols[nme] = self.q[:, i]
-            cols[f"d{nme}"] = self.dq[:, i]
-            cols[f"{nme}_desired"] = self.q_desired[:, i]
+            rows.append((nme, self.q[:, i], u["q"][i], f"coordinate {nme} of the plant"))
+            rows.append((f"d{nme}", self.dq[:, i], rate_unit(u["q"][i]), f"velocity of {nme}"))
+            rows.append((f"{nme}_desired", self.q_desired[:, i], u["q"][i], f"reference {nme}_d(t)"))
         for i in range(self.y.shape[1]):
-            cols[f"y{i + 1}"] = self.y[:, i]
-        cols["xi1"], cols["xi2"] = self.xi[:, 0], self.xi[:, 1]
+            rows.append((f"y{i + 1}", self.y[:, i], u["x"][i], f"chained tracking error x{i + 1} - x{i + 1}_d"))
+        for i in range(2):
+            rows.append((f"xi{i + 1}", self.xi[:, i], u["u"][i], f"xi{i + 1} = u{i + 1} - u{i + 1}* (eq. 21)"))
         for i, nme in enumerate(tn):
-            cols[nme] = self.tau[:, i]
+            rows.append((nme, self.tau[:, i], u["tau"][i], f"input {nme}"))
         for i, nme in enumerate(bn):
-            cols[f"{nme}_hat"] = self.beta_hat[:, i]
+            rows.append((f"{nme}_hat", self.beta_hat[:, i], u["beta"][i], f"estimate of the parameter {nme}"))
         for j in range(self.lam.shape[1]):
             sfx = "" if self.lam.shape[1] == 1 else str(j + 1)
-            cols[f"lambda{sfx}"] = self.lam[:, j]
-            cols[f"lambda{sfx}_desired"] = self.lam_desired[:, j]
-            cols[f"constraint_residual{sfx}"] = self.constraint_residual[:, j]
-        cols["V"] = self.V
+            unit = u["lambda"][j]
+            rows.append((f"lambda{sfx}", self.lam[:, j], unit, f"constraint force lambda{sfx}"))
+            rows.append((f"lambda{sfx}_desired", self.lam_desired[:, j], unit, f"force reference lambda{sfx}_d"))
+            rows.append((f"constraint_residual{sfx}", self.constraint_residual[:, j], _residual_unit(unit), f"row {j + 1} of J(q) dq"))
+        rows.append(("V", self.V, "", "Lyapunov function (23) (mixed units: no single unit)"))
         if self.electric:
             for j in range(self.current.shape[1]):
-                cols[f"current{j + 1}"] = self.current[:, j]
-                cols[f"current{j + 1}_reference"] = self.current_reference[:, j]
-                cols[f"current{j + 1}_filtered"] = self.current_filtered[:, j]
-                cols[f"voltage{j + 1}"] = self.voltage[:, j]
+                rows.append((f"current{j + 1}", self.current[:, j], "A", f"motor current i{j + 1}"))
+                rows.append((f"current{j + 1}_reference", self.current_reference[:, j], "A", f"reference current i{j + 1}*"))
+                rows.append((f"current{j + 1}_filtered", self.current_filtered[:, j], "A", f"filtered command i_f{j + 1}"))
+                rows.append((f"voltage{j + 1}", self.voltage[:, j], "V", f"applied motor voltage v{j + 1}"))
             for i, nme in enumerate(self._electrical_names()):
-                cols[f"{nme}_hat"] = self.electrical_estimates[:, i]
-            cols["V_e"] = self.V_e
-        return cols
+                unit = {"L": "H", "R": "Ω", "kb": "V·s/rad"}[nme.rstrip("0123456789")]
+                rows.append((f"{nme}_hat", self.electrical_estimates[:, i], unit, f"estimate of the motor parameter {nme}"))
+            rows.append(("V_e", self.V_e, "", "extended Lyapunov function (E9) (mixed units)"))
+        return rows
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """Named 1-D columns of every recorded series (for CSV or pandas); units in :meth:`schema`."""
+        return {name: a for name, a, _, _ in self._series()}
+
+    def schema(self) -> dict[str, dict]:
+        """``{column: {"unit": ..., "description": ...}}`` of :meth:`columns` (the sidecar of timeseries.csv).
+
+        The unit is "" where a column has none (a chained state that is a pure number is "1").
+        """
+        return {name: {"unit": unit, "description": text} for name, _, unit, text in self._series()}
+
+    def metric_units(self) -> dict[str, object]:
+        """Units of the keys of :meth:`metrics` (a list for a per-parameter or per-row entry; "" for a pure number)."""
+        u = self.units
+        lam = u["lambda"][0] if len(set(u["lambda"])) == 1 else u["lambda"]
+        tau = u["tau"][0] if len(set(u["tau"])) == 1 else u["tau"]
+        out = {
+            "tracking_threshold": "m",
+            "t_final": "s",
+            "T": "",
+            "D": "",
+            "hinf_norm": "",
+            "final_position_error": "m",
+            "final_heading_error": u["q"][2] if len(u["q"]) > 2 else "rad",
+            "final_chained_error": "(mixed: " + ", ".join(x or "-" for x in u["x"]) + ")",
+            "settling_time": "s",
+            "settling_threshold": "m",
+            "estimates": u["beta"],
+            "true_parameters": u["beta"],
+            "true_parameters_after_payload": u["beta"],
+            "peak_torque": tau,
+            "iae": "m·s",
+            "rms_position_error": "m",
+            "control_energy": "(" + " or ".join(sorted(set(u["tau"]))) + ")²·s",
+            "lambda_final": lam,
+            "lambda_desired": lam,
+            "lambda_error_final": lam,
+            "lambda_natural_final": lam,
+            "lambda_error_predicted": lam,
+            "max_constraint_residual": _residual_unit(lam if isinstance(lam, str) else lam[0]),
+            "wall_time_s": "s",
+            "t_reached": "s",
+        }
+        if self.electric:
+            r = self.current.shape[1]
+            out.update(
+                peak_voltage="V",
+                peak_current="A",
+                final_current_error="A",
+                electrical_estimates=["H", "Ω", "V·s/rad"] * r,
+                true_electrical_parameters=["H", "Ω", "V·s/rad"] * r,
+            )
+        return out
 
     def to_pandas(self):
-        """The records as a pandas DataFrame (pandas must be installed)."""
+        """The records as a pandas DataFrame (pandas must be installed), one column per :meth:`columns` entry.
+
+        ``df.attrs["units"]`` maps each column to its unit and ``df.attrs["descriptions"]`` to what it is
+        (:meth:`schema`); ``df.attrs["names"]`` holds the names and units by kind (``names``).
+        """
         from .io import import_pandas
 
         pd = import_pandas()
+        df = pd.DataFrame(self.columns())
+        schema = self.schema()
+        df.attrs["units"] = {k: v["unit"] for k, v in schema.items()}
+        df.attrs["descriptions"] = {k: v["description"] for k, v in schema.items()}
+        df.attrs["names"] = {
+            "q": list(self.names.get("q", ())),
+            "tau": list(self.names.get("tau", ())),
+            "beta": list(self.names.get("beta", ())),
+            "units": self.units,
+        }
+        return df
 
-        return pd.DataFrame(self.columns())
+    def to_csv(self, path, *, schema: bool = True) -> Path:
+        """Write every series to ``path`` as CSV, atomically, and its schema beside it.
 
-    def to_csv(self, path) -> None:
-        """Write every series to ``path`` as CSV, atomically."""
+        Parameters
+        ----------
+        path : path-like
+            The CSV file (header: the names of :meth:`columns`, unchanged).
+        schema : bool
+            Also write ``<stem>.schema.json`` (``timeseries.csv`` → ``timeseries.schema.json``): for each column,
+            in the CSV's order, its unit and description (:meth:`schema`).
+
+        Returns
+        -------
+        Path
+            The CSV file.
+        """
         cols = self.columns()
         names = list(cols)
         data = np.column_stack([cols[k] for k in names])
         buf = io.StringIO()
         np.savetxt(buf, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
-        atomic_write_text(path, buf.getvalue())
+        path = atomic_write_text(path, buf.getvalue())
+        if schema:
+            atomic_write_json(schema_path(path), {"file": path.name, "format": "csv", "columns": self.schema()})
+        return path
+
+    def save(self, path) -> Path:
+        """Write the whole result to one ``.npz`` file (every array bit for bit, all metadata); see :mod:`nonholo.results.store`.
+
+        ``nonholo.load_result(path)`` reads it back; a folder ``path`` gets ``result.npz`` inside.
+        """
+        from .store import save_result
+
+        return save_result(self, path)
+
+
+def schema_path(csv_path) -> Path:
+    """The schema sidecar of a CSV file: ``timeseries.csv`` → ``timeseries.schema.json``."""
+    csv_path = Path(csv_path)
+    return csv_path.with_name(csv_path.stem + ".schema.json")

@@ -1,0 +1,132 @@
+"""Saving and loading results exactly; units in the CSV schema, the DataFrame and metrics.json."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import warnings
+import zipfile
+
+import numpy as np
+import pytest
+
+import nonholo
+from nonholo.errors import NonholoError, ResultFileError
+from nonholo.results import RESULT_FILE, load_result, schema_path
+
+T_FINAL = 2.0
+
+
+@pytest.fixture(scope="module")
+def paper_result():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        case = nonholo.paper_case(t_final=T_FINAL)
+    return nonholo.simulate(case, T_FINAL)
+
+
+@pytest.fixture(scope="module")
+def car_result():
+    return nonholo.simulate(nonholo.car_case(t_final=T_FINAL), T_FINAL)
+
+
+def _assert_identical(a, b):
+    assert type(a) is type(b)
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray):
+            assert x.dtype == y.dtype and x.shape == y.shape, f.name
+            assert x.tobytes() == y.tobytes(), f"{f.name} differs"  # bit for bit (NaN included)
+        else:
+            assert x == y, f"{f.name} differs"
+            assert type(x) is type(y), f.name
+
+
+@pytest.mark.parametrize("which", ["paper_result", "car_result"])
+def test_save_load_round_trip_is_exact(which, request, tmp_path):
+    result = request.getfixturevalue(which)
+    path = result.save(tmp_path / "run.npz")
+    back = load_result(path)
+    _assert_identical(result, back)
+    # what plots and animations need is there, with its units
+    assert back.names["units"] == result.names["units"] and back.provenance["plant_parameters"] == result.provenance["plant_parameters"]
+    assert (
+        back.case_summary["K"] == result.case_summary["K"]
+        and back.case_summary["true_parameters"] == result.case_summary["true_parameters"]
+    )
+    assert back.status is result.status and back.verdict is result.verdict
+    # the loaded result behaves as the original
+    assert json.dumps(back.metrics(), default=str) == json.dumps(result.metrics(), default=str)
+    assert list(back.columns()) == list(result.columns())
+    # a folder holding result.npz loads too
+    (tmp_path / "out").mkdir()
+    result.save(tmp_path / "out")
+    assert (tmp_path / "out" / RESULT_FILE).is_file()
+    _assert_identical(result, nonholo.load_result(tmp_path / "out"))
+
+
+def test_tuples_nonfinite_numbers_and_arrays_in_metadata_survive(paper_result, tmp_path):
+    odd = dataclasses.replace(
+        paper_result,
+        stats={**paper_result.stats, "nan": float("nan"), "inf": -np.inf, "pair": (1, "a"), "arr": np.arange(3.0), "nested": {"__x__": 1}},
+    )
+    back = load_result(odd.save(tmp_path / "odd.npz"))
+    assert np.isnan(back.stats["nan"]) and back.stats["inf"] == -np.inf and back.stats["pair"] == (1, "a")
+    assert back.stats["arr"].tobytes() == np.arange(3.0).tobytes() and back.stats["nested"] == {"__x__": 1}
+    with pytest.raises(nonholo.InputError, match=r"cannot save stats\.bad: a object"):
+        dataclasses.replace(paper_result, stats={"bad": object()}).save(tmp_path / "bad.npz")
+
+
+def test_absent_damaged_or_altered_files_raise_a_clear_error(paper_result, tmp_path):
+    with pytest.raises(ResultFileError, match="no result file at"):
+        load_result(tmp_path / "missing.npz")
+    with pytest.raises(ResultFileError, match=r"folder without result\.npz"):
+        load_result(tmp_path)
+    path = paper_result.save(tmp_path / "run.npz")
+    data = path.read_bytes()
+    (tmp_path / "truncated.npz").write_bytes(data[: len(data) // 2])
+    with pytest.raises(ResultFileError, match="not a readable nonholo result file"):
+        load_result(tmp_path / "truncated.npz")
+    np.savez(tmp_path / "plain.npz", t=np.zeros(3))
+    with pytest.raises(ResultFileError, match="not a nonholo result"):
+        load_result(tmp_path / "plain.npz")
+    # an array replaced by another one of the same shape: caught by its checksum
+    with np.load(path) as z:
+        members = {k: z[k] for k in z.files}
+    members["q"] = members["q"] + 1e-12
+    np.savez(tmp_path / "altered.npz", **members)
+    with pytest.raises(ResultFileError, match="array 'q' does not match its checksum"):
+        load_result(tmp_path / "altered.npz")
+    # the error is a package error and a ValueError
+    assert issubclass(ResultFileError, NonholoError) and issubclass(ResultFileError, ValueError)
+    assert zipfile.is_zipfile(path)
+
+
+def test_csv_schema_and_dataframe_carry_the_units(paper_result, car_result, tmp_path):
+    pytest.importorskip("pandas")
+    for result, chained in ((paper_result, ("rad", "m", "m")), (car_result, ("m", "1/m", "1", "m"))):
+        csv = result.to_csv(tmp_path / "timeseries.csv")
+        schema = json.loads(schema_path(csv).read_text())
+        header = csv.read_text().splitlines()[0].split(",")
+        assert list(schema["columns"]) == header  # one entry per column, in order
+        units = {k: v["unit"] for k, v in schema["columns"].items()}
+        assert [units[f"y{i + 1}"] for i in range(len(chained))] == list(chained)
+        assert units["t"] == "s" and units["x"] == "m" and units["dx"] == "m/s" and units["theta"] == "rad" and units["dtheta"] == "rad/s"
+        df = result.to_pandas()
+        assert df.attrs["units"] == units and list(df.columns) == header
+    car_units = car_result.to_pandas().attrs["units"]
+    assert car_units["y1"] == "m" and car_units["y2"] == "1/m"  # car: x1 = x in m, x2 a curvature in 1/m
+    assert car_units["f_drive"] == "N" and car_units["tau_steer"] == "N·m" and car_units["m_a_hat"] == "kg·m"
+    paper_units = paper_result.to_pandas().attrs["units"]
+    assert paper_units["y1"] == "rad" and paper_units["tau_right"] == "N·m" and paper_units["I0_hat"] == "kg·m²"
+    assert paper_units["lambda"] == "N" and paper_units["constraint_residual"] == "m/s"
+
+
+def test_metric_units_cover_the_metrics_with_units(paper_result, car_result):
+    for result in (paper_result, car_result):
+        units, metrics = result.metric_units(), result.metrics()
+        assert set(units) - {"lambda_natural_final", "lambda_error_predicted", "t_reached"} <= set(metrics)
+        assert units["final_position_error"] == "m" and units["settling_time"] == "s"
+        assert units["estimates"] == list(result.names["units"]["beta"])
+    assert car_result.metric_units()["peak_torque"] == ["N", "N·m"]
+    assert paper_result.metric_units()["peak_torque"] == "N·m" and paper_result.metric_units()["lambda_final"] == "N"
