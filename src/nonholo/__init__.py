@@ -32,7 +32,7 @@ from .errors import (
 from .models import FullyActuatedWheeledRobot, LagrangianModel, MechanicalModel, WheeledRobot, WheeledRobotParameters, from_lagrangian
 from .motors import CurrentLoop, ElectricDrive, MotorParameters
 from .reference import ChainedReference, CircleReference, Reference, TrajectoryReference, check_assumption1
-from .results import SimulationResult
+from .results import ResultFileError, SimulationResult, load_result
 from .sensors import ForceSensor
 from .simulation import Case, InitialState, ProgressOptions, RecordOptions, SolverOptions, ZeroOrderHold
 from .status import RunStatus
@@ -70,6 +70,8 @@ __all__ = [
     "ZeroOrderHold",
     "RecordOptions",
     "SimulationResult",
+    "load_result",
+    "ResultFileError",
     "MechanicalModel",
     "WheeledRobot",
     "WheeledRobotParameters",
