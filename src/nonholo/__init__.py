@@ -6,6 +6,8 @@ nonholonomic constraints → chained form → LMI-certified kinematic gains →
 adaptive backstepping to torques with a force loop → simulation of the true
 constrained plant.
 
+Examples
+--------
 >>> import nonholo
 >>> case = nonholo.paper_case()                      # doctest: +SKIP
 >>> result = nonholo.simulate(case, t_final=20.0)    # doctest: +SKIP
