@@ -201,6 +201,7 @@ def test_docs_site_builds_strictly_with_every_page_and_the_api_reference(tmp_pat
     for part in _hooks().public_parts():
         html = (site / "reference" / part / "index.html").read_text(encoding="utf-8")
         assert f'id="nonholo.{part}"' in html, part
+        assert html.count(f'id="nonholo.{part}.') >= 1, f"the page of nonholo.{part} documents none of its names"
     results = (site / "reference" / "results" / "index.html").read_text(encoding="utf-8")
     assert 'id="nonholo.results.SimulationResult.metrics"' in results  # members are rendered, not just the module
     api = (site / "reference" / "index.html").read_text(encoding="utf-8")

@@ -49,16 +49,38 @@ def reference_page(name: str | None) -> str:
             f"## The names of `import nonholo`\n\nEach is documented in the package that defines it.\n\n{names}\n\n"
             f"## The packages\n\n{parts}\n"
         )
-    return f"---\ntitle: nonholo.{name}\n---\n\n::: nonholo.{name}\n"
+    page = f"---\ntitle: nonholo.{name}\n---\n\n::: nonholo.{name}\n"
+    parts = lazy_parts(name)
+    if parts:  # the package's names are loaded on first use: document the modules that define them
+        page += "    options:\n      members: false\n\n"
+        page += "".join(f"::: nonholo.{name}.{part}\n    options:\n      heading_level: 2\n\n" for part in parts)
+    return page
+
+
+def _static_all(source: Path) -> list[str] | None:
+    """``__all__`` of a module read from its source when it is a literal list or tuple of strings, else None."""
+    tree = ast.parse(source.read_text(encoding="utf-8"))
+    for node in tree.body:
+        targets = node.targets if isinstance(node, ast.Assign) else [node.target] if isinstance(node, ast.AnnAssign) else []
+        if any(getattr(t, "id", None) == "__all__" for t in targets):
+            try:
+                return list(ast.literal_eval(node.value))
+            except ValueError:
+                return None
+    return None
+
+
+def lazy_parts(name: str, package: Path = PACKAGE) -> list[str]:
+    """The public modules of the subpackage ``name`` when its ``__all__`` is not a literal (names loaded lazily), else []."""
+    init = package / name / "__init__.py"
+    if not init.is_file() or _static_all(init) is not None:
+        return []
+    return public_parts(package / name)
 
 
 def top_level_names(package: Path = PACKAGE) -> list[str]:
     """The names of ``nonholo.__all__``, read from the source (importing nonholo is not needed to build the site)."""
-    tree = ast.parse((package / "__init__.py").read_text(encoding="utf-8"))
-    for node in tree.body:
-        if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == "__all__" for t in node.targets):
-            return [ast.literal_eval(elt) for elt in node.value.elts]
-    return []
+    return _static_all(package / "__init__.py") or []
 
 
 def on_files(files, config):
