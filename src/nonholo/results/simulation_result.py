@@ -14,6 +14,7 @@ import numpy as np
 
 from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, tracking_verdict
 from ..units import rate_unit
+from .context import run_context
 from .io import atomic_write_json, atomic_write_text
 
 __all__ = ["SimulationResult", "provenance", "SETTLING_THRESHOLD", "schema_path"]
@@ -43,9 +44,42 @@ def provenance(case, *, t_final, solver, sampling) -> dict:
         "conditions": None if case.conditions.ideal else case.conditions.to_dict(),
         "safeguards": case.controller.safeguards.to_dict() if case.controller.safeguards.active else None,
         "drive": _drive_record(case),
+        "model": getattr(case.plant, "name", type(case.plant).__name__),
+        "transform": type(case.controller.transform).__name__,
+        "reference": _short_repr(case.controller.reference),
+        "force_reference": _short_repr(getattr(case.controller, "force_reference", None)),
+        "gains": _gain_record(case.controller.gains),
         "versions": _versions(),
+        **run_context(),
         "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
     }
+
+
+def _short_repr(obj, limit: int = 400) -> str | None:
+    """``repr(obj)`` cut to ``limit`` characters (None for None)."""
+    if obj is None:
+        return None
+    text = repr(obj)
+    if text.startswith("<") and " object at 0x" in text:  # the default repr: name the class and its plain attributes
+        plain = {k: v for k, v in vars(obj).items() if not k.startswith("_") and _plain(v)}
+        text = f"{type(obj).__name__}({', '.join(f'{k}={v!r}' for k, v in plain.items())})"
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def _plain(v) -> bool:
+    """A number, a string, or a short tuple of numbers (what a one-line description shows)."""
+    if isinstance(v, (bool, int, float, str)):
+        return True
+    return isinstance(v, tuple) and len(v) <= 6 and all(isinstance(x, (int, float)) for x in v)
+
+
+def _gain_record(gains) -> dict:
+    """The controller gains beyond K and P (which ``case_summary`` holds): k1, the damping and adaptation matrices, K_λ."""
+    out = {"k1": float(gains.k1)}
+    for name in ("damping", "adaptation", "force_gain"):
+        value = getattr(gains, name, None)
+        out[name] = None if value is None else np.asarray(value, dtype=float).tolist()
+    return out
 
 
 def _drive_record(case) -> dict | None:

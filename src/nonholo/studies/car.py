@@ -9,8 +9,9 @@ import numpy as np
 from ..backends import simulate
 from ..cases.car import car_case
 from ..files import atomic_write_text
+from ..report import write_case_report
 from ..simulation.options import RecordOptions, SolverOptions
-from .paper import CaseReport, conditions_lines, failure_message, status_text, write_case_outputs
+from .paper import CaseReport, case_title, conditions_lines, estimates_text, failure_message, status_text, unit_text, write_case_outputs
 
 __all__ = ["CarReport", "run_car", "car_outputs", "car_figures"]
 
@@ -105,6 +106,8 @@ def car_outputs(
     files = write_case_outputs(out, case, result, metrics, figures=car_figures())
     summary = _summary(metrics, result)
     files.append(atomic_write_text(out / "summary.txt", summary + "\n"))
+    title = case_title(metrics, "nonholo car: the car-like robot")
+    files.append(write_case_report(out, metrics, title=title, summary=summary, files=files))
     return CarReport(
         out_dir=out, metrics=metrics, files=tuple(files), summary=summary, status=result.status, error=failure_message(case, result)
     )
@@ -116,8 +119,7 @@ def _fmt(v, spec=".4g"):
 
 def _summary(m: dict, result) -> str:
     K = np.asarray(m["K"]).ravel()
-    scenario = m.get("scenario", {}).get("name")
-    title = f"nonholo run {scenario}" if scenario else "nonholo car"
+    title = case_title(m, "nonholo car")
     return "\n".join(
         [
             f"{title}: car-like robot (n = 4, chained form), {m['path']} path, t_final = {_fmt(m['t_final'])} s — "
@@ -126,8 +128,7 @@ def _summary(m: dict, result) -> str:
             f"||F(sI-A-BK)^-1 E||_inf = {m['hinf_norm']:.4f}, k1 = {m['k1']:g}",
             f"  final position error {_fmt(m['final_position_error'], '.3e')} m, heading error {_fmt(m['final_heading_error'], '.3e')} rad, "
             f"||y|| {_fmt(m['final_chained_error'], '.3e')}, settling time (0.02 m) {_fmt(m['settling_time'])} s",
-            f"  estimates {', '.join(f'{n}={v:.4f}' for n, v in zip(m['parameter_names'], m['estimates']))} "
-            f"(true {', '.join(f'{v:g}' for v in m['true_parameters'])}); peak |input| {_fmt(m['peak_torque'])}",
+            f"  estimates {estimates_text(m)}; peak |input| {_fmt(m['peak_torque'])} {unit_text(m, 'peak_torque')}",
             f"  V: {_fmt(m['V_initial'])} -> {_fmt(m['V_final'])} (largest increase {_fmt(m['V_max_increase'], '.2e')}); "
             f"max |J q'| {_fmt(m['max_constraint_residual'], '.2e')}",
             *conditions_lines(result),

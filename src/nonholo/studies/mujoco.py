@@ -20,6 +20,8 @@ from ..backends import simulate
 from ..cases import PAPER_DEFAULTS, paper_case
 from ..errors import ForceNotControllableWarning, InputError
 from ..files import atomic_write, atomic_write_json, atomic_write_text
+from ..report import write_case_report
+from ..results import schema_path
 from ..simulation.options import RecordOptions, ZeroOrderHold
 from ..status import RunStatus
 from .paper import FORCE_NOTE, CaseReport, failure_message, status_text, write_case_outputs
@@ -175,11 +177,12 @@ def run_mujoco_paper(
     if RunStatus(mj.status).ok:
         metrics["comparison"] = _comparison(mj, ideal, plant.effective)
     files = write_case_outputs(out, case, mj, metrics)
-    ideal.to_csv(out / "ideal_timeseries.csv")
-    files.append(out / "ideal_timeseries.csv")
+    files += [ideal.to_csv(out / "ideal_timeseries.csv"), schema_path(out / "ideal_timeseries.csv")]
     files += _write_figures(out, mj, ideal, plant.effective, metrics)
     summary = _summary(metrics)
     files.append(atomic_write_text(out / "summary.txt", summary + "\n"))
+    title = "nonholo paper --plant mujoco: Section IV on a MuJoCo robot"
+    files.append(write_case_report(out, metrics, title=title, summary=summary, files=files))
     return CaseReport(out_dir=out, metrics=metrics, files=tuple(files), summary=summary, status=mj.status, error=failure_message(case, mj))
 
 

@@ -14,6 +14,8 @@ from ..cases.paper import ELECTRIC_OPTIONS
 from ..conditions import Conditions
 from ..errors import ForceNotControllableWarning, SimulationError
 from ..files import atomic_write, atomic_write_json, atomic_write_text, to_jsonable
+from ..report import write_case_report
+from ..results import RESULT_FILE, schema_path
 from ..simulation.options import RecordOptions, SolverOptions
 from ..status import RunStatus
 from ..synthesis import verify_gain
@@ -164,6 +166,7 @@ def paper_outputs(
         _drive_comparison(out, result, torque_twin(), metrics, files)
     summary = _summary(metrics, result, table)
     files.append(atomic_write_text(out / "summary.txt", summary + "\n"))
+    files.append(write_case_report(out, metrics, title=case_title(metrics, "nonholo paper: Section IV"), summary=summary, files=files))
     return CaseReport(
         out_dir=out, metrics=metrics, files=tuple(files), summary=summary, status=result.status, error=failure_message(case, result)
     )
@@ -265,10 +268,10 @@ def write_case_outputs(out: Path, case, result, metrics: dict, figures=None) -> 
     if failed:
         mark_failed(metrics, case, result)
     metrics["assumption1"] = case.assumption.to_dict()
+    metrics["units"] = result.metric_units()
     metrics["provenance"] = result.provenance
     files = [atomic_write_json(out / "metrics.json", metrics)]
-    result.to_csv(out / "timeseries.csv")
-    files.append(out / "timeseries.csv")
+    files += [result.to_csv(out / "timeseries.csv"), schema_path(out / "timeseries.csv"), result.save(out / RESULT_FILE)]
     skipped = {}
     for stem, fn in figures:
         try:
@@ -337,10 +340,28 @@ def electric_lines(m: dict) -> list[str]:
     return lines
 
 
+def unit_text(m: dict, key: str) -> str:
+    """The unit of metric ``key`` as metrics.json's ``units`` states it ("N·m", or "N / N·m" for one per input)."""
+    unit = (m.get("units") or {}).get(key) or ""
+    return " / ".join(dict.fromkeys(unit)) if isinstance(unit, list) else unit
+
+
+def estimates_text(m: dict) -> str:
+    """``m=0.4998 kg, I0=0.5003 kg·m² (true 0.5, 0.5)``: the final estimates with their units."""
+    units = (m.get("units") or {}).get("estimates") or [""] * len(m["parameter_names"])
+    est = ", ".join(f"{n}={v:.4f}{' ' + u if u else ''}" for n, v, u in zip(m["parameter_names"], m["estimates"], units))
+    return f"{est} (true {', '.join(f'{v:g}' for v in m['true_parameters'])})"
+
+
+def case_title(m: dict, command: str) -> str:
+    """The title of a case's summary and report: ``nonholo run NAME`` for a scenario, else ``command``."""
+    scenario = m.get("scenario", {}).get("name")
+    return f"nonholo run {scenario}" if scenario else command
+
+
 def _summary(m: dict, result, sweep=None) -> str:
     K = np.asarray(m["K"]).ravel()
-    scenario = m.get("scenario", {}).get("name")
-    title = f"nonholo run {scenario}" if scenario else "nonholo paper: Section IV"
+    title = case_title(m, "nonholo paper: Section IV")
     lines = [
         f"{title}, {'two-wheel robot' if not m['force_controllable'] else 'fully actuated variant (input along J^T)'}"
         f"{' driven by DC motors (Section V)' if m.get('peak_voltage') is not None else ''}, t_final = {_fmt(m['t_final'])} s — status {status_text(m)}, tracking {m['tracking_status']} (threshold {m['tracking_threshold']:g} m) ({m['message']})",
@@ -350,8 +371,7 @@ def _summary(m: dict, result, sweep=None) -> str:
         f"for T < {m['paper_gain_check']['max_uncertainty']:.4f}",
         f"  final position error {_fmt(m['final_position_error'], '.3e')} m, heading error {_fmt(m['final_heading_error'], '.3e')} rad, "
         f"||y|| {_fmt(m['final_chained_error'], '.3e')}, settling time (0.02 m) {_fmt(m['settling_time'])} s",
-        f"  estimates {', '.join(f'{n}={v:.4f}' for n, v in zip(m['parameter_names'], m['estimates']))} "
-        f"(true {', '.join(f'{v:g}' for v in m['true_parameters'])}{_after_payload(m)}); peak |tau| {_fmt(m['peak_torque'])}",
+        f"  estimates {estimates_text(m)}{_after_payload(m)}; peak |tau| {_fmt(m['peak_torque'])} {unit_text(m, 'peak_torque')}",
         f"  lambda(t_final) = {_fmt(m['lambda_final'])} N, lambda_d = {_fmt(m['lambda_desired'])} N, force_controllable = {m['force_controllable']}",
     ]
     lines += conditions_lines(result)

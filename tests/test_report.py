@@ -1,0 +1,248 @@
+"""report.html: self-contained, with the case, the metrics and their units, warnings and provenance; rendered in headless Chromium.
+
+The Chromium tests need Debian's ``chromium`` (``.ci/run`` installs it); without it they are skipped, saying so.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+import shutil
+import subprocess
+import warnings
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import nonholo
+from nonholo.errors import InputError
+from nonholo.report import REPORT_FILE, Section, Table, write_report
+from nonholo.studies.car import run_car
+from nonholo.studies.paper import reproduce_paper
+
+T_FINAL = 2.0
+BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
+
+
+class _Page(HTMLParser):
+    """The parts of a page the tests look at: title, section ids, <img> sources, table cells, external references."""
+
+    def __init__(self):
+        super().__init__()
+        self.title, self.sections, self.images, self.cells, self.external = "", [], [], [], []
+        self._in, self._cell = None, None
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "title":
+            self._in = "title"
+        elif tag == "section":
+            self.sections.append(a.get("id"))
+        elif tag == "img":
+            self.images.append(a.get("src", ""))
+        elif tag in ("td", "th"):
+            self._cell = ""
+        for key in ("src", "href"):
+            v = a.get(key) or ""
+            if tag in ("img", "script", "link") and v and not v.startswith("data:"):
+                self.external.append(v)
+
+    def handle_endtag(self, tag):
+        if tag == "title":
+            self._in = None
+        elif tag in ("td", "th") and self._cell is not None:
+            self.cells.append(self._cell.strip())
+            self._cell = None
+
+    def handle_data(self, data):
+        if self._in == "title":
+            self.title += data
+        if self._cell is not None:
+            self._cell += data
+
+
+def _parse(path: Path) -> _Page:
+    page = _Page()
+    page.feed(path.read_text(encoding="utf-8"))
+    return page
+
+
+@pytest.fixture(scope="module")
+def paper_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        report = reproduce_paper(out, t_final=T_FINAL)
+    return out, report
+
+
+@pytest.fixture(scope="module")
+def car_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("car")
+    return out, run_car(out, t_final=T_FINAL)
+
+
+# ------------------------------------------------------------------ content (no browser)
+@pytest.mark.parametrize("which", ["paper_dir", "car_dir"])
+def test_report_is_self_contained_and_embeds_every_figure(which, request):
+    out, report = request.getfixturevalue(which)
+    path = out / REPORT_FILE
+    assert path in report.files and path.is_file()
+    page = _parse(path)
+    pngs = sorted(p for p in out.iterdir() if p.suffix == ".png")
+    assert len(page.images) == len(pngs) >= 5
+    assert all(src.startswith("data:image/png;base64,") for src in page.images)
+    embedded = sorted(base64.b64decode(s.split(",", 1)[1]) for s in page.images)
+    assert embedded == sorted(p.read_bytes() for p in pngs)  # every figure of the folder, byte for byte
+    assert page.external == []  # nothing fetched from elsewhere
+    for section in ("warnings", "case", "gains-and-certificate", "metrics", "figures", "provenance"):
+        assert section in page.sections, section
+
+
+def test_paper_report_states_the_case_units_certificate_warning_and_provenance(paper_dir):
+    out, report = paper_dir
+    page = _parse(out / REPORT_FILE)
+    text = (out / REPORT_FILE).read_text(encoding="utf-8")
+    cells = page.cells
+    assert page.title == "nonholo paper: Section IV"
+    # metrics with their units (from the model): a value cell followed by its unit
+    i = cells.index("final_position_error")
+    assert float(cells[i + 1]) == pytest.approx(report.metrics["final_position_error"], rel=1e-5) and cells[i + 2] == "m"
+    i = cells.index("peak_torque")
+    assert cells[i + 2] == "N·m"
+    # parameters with units, the certificate
+    assert cells[cells.index("I0") + 2] == "kg·m²" and cells[cells.index("L") + 2] == "m"
+    assert "admissible" in cells and cells[cells.index("admissible") + 1] == "yes"
+    # the unassignable λ_d and the short horizon's non-convergence are warned about
+    assert "ForceNotControllableWarning" in text and "Not converged" in text
+    # provenance: version, commit (or its absence), command line, time
+    for key in ("nonholo", "git commit", "command line", "created (UTC)"):
+        assert key in cells
+    assert cells[cells.index("nonholo") + 1] == nonholo.__version__
+
+
+def test_car_report_carries_the_car_units(car_dir):
+    out, _ = car_dir
+    cells = _parse(out / REPORT_FILE).cells
+    assert cells[cells.index("m_a") + 2] == "kg·m" and cells[cells.index("ell") + 2] == "m"
+    assert cells[cells.index("peak_torque") + 2] == "[N, N·m]"
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["units"]["estimates"] == ["kg", "kg·m", "kg·m²", "kg·m²"]
+    schema = json.loads((out / "timeseries.schema.json").read_text())["columns"]
+    assert schema["y1"]["unit"] == "m" and schema["y2"]["unit"] == "1/m" and schema["y3"]["unit"] == "1"
+
+
+def test_metrics_json_has_units_provenance_and_the_saved_result(paper_dir):
+    out, report = paper_dir
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["units"]["final_position_error"] == "m" and m["units"]["estimates"] == ["kg", "kg·m²"] and m["units"]["lambda_final"] == "N"
+    prov = m["provenance"]
+    assert prov["versions"]["nonholo"] == nonholo.__version__ and prov["command_line"] and prov["created"]
+    assert "git" in prov and prov["model"] == "wheeled" and prov["transform"] == "UnicycleChainedTransform"
+    assert prov["reference"].startswith("CircleReference(") and "radius=2.0" in prov["reference"]
+    schema = json.loads((out / "timeseries.schema.json").read_text())["columns"]
+    assert schema["y1"]["unit"] == "rad" and schema["y2"]["unit"] == "m"  # the paper robot's x1 is θ
+    loaded = nonholo.load_result(out)  # the folder's result.npz
+    header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
+    table = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1)
+    for i, name in enumerate(("x", "y", "theta")):
+        np.testing.assert_allclose(table[:, header.index(name)], loaded.q[:, i], rtol=1e-9, atol=1e-12)
+    assert loaded.metrics()["final_position_error"] == report.metrics["final_position_error"]
+
+
+def test_write_report_escapes_text_and_refuses_bad_input(tmp_path):
+    path = write_report(
+        tmp_path,
+        title="<b>x</b> & y",
+        sections=[Section("S", {"a<": 1.5}, units={"a<": "m"}), Section("T", Table(rows=[{"c": "<i>"}], units={"c": "s"}))],
+    )
+    text = path.read_text()
+    assert "<b>x</b>" not in text and "&lt;b&gt;x&lt;/b&gt; &amp; y" in text and "&lt;i&gt;" in text
+    with pytest.raises(InputError, match="not a folder"):
+        write_report(tmp_path / "missing", title="x")
+    with pytest.raises(InputError, match="content of type"):
+        write_report(tmp_path, title="x", sections=[Section("bad", 3.0)])
+
+
+# ------------------------------------------------------------------ in Chromium
+def _browser() -> str:
+    for name in BROWSERS:
+        found = shutil.which(name)
+        if found:
+            return found
+    pytest.skip("no headless Chromium on PATH (tried " + ", ".join(BROWSERS) + "); .ci/run installs Debian's chromium")
+
+
+_CHECK = """<script>
+window.addEventListener("load", function () {
+  var imgs = Array.prototype.slice.call(document.images);
+  var out = document.createElement("pre");
+  out.id = "nonholo-check";
+  out.textContent = JSON.stringify({
+    images: imgs.length,
+    loaded: imgs.filter(function (i) { return i.complete && i.naturalWidth > 0 && i.naturalHeight > 0; }).length,
+    title: document.title,
+    h1: (document.querySelector("h1") || {}).textContent || "",
+    metricRows: document.querySelectorAll("#metrics table tbody tr").length,
+    width: document.documentElement.scrollWidth
+  });
+  document.body.appendChild(out);
+});
+</script>"""
+
+
+def _chromium(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    cmd = [_browser(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--hide-scrollbars", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
+
+
+def _dom_check(report: Path, tmp_path: Path) -> dict:
+    """Load a copy of the report with a script that records, after the load event, what the page holds."""
+    probe = tmp_path / f"probe-{report.parent.name}.html"
+    probe.write_text(report.read_text(encoding="utf-8").replace("</body>", _CHECK + "</body>"), encoding="utf-8")
+    done = _chromium("--virtual-time-budget=10000", "--dump-dom", probe.as_uri())
+    found = re.search(r'<pre id="nonholo-check">(.*?)</pre>', done.stdout, re.S)
+    assert found, f"the probe did not run in Chromium: {done.stderr[-2000:]}"
+    return json.loads(found.group(1).replace("&quot;", '"').replace("&amp;", "&"))
+
+
+def _screenshot_stats(page: Path, png: Path, size=(1280, 1800)) -> tuple[float, float]:
+    """(grey-level variance, share of non-white pixels) of a screenshot of ``page``."""
+    from PIL import Image, ImageStat
+
+    done = _chromium(f"--window-size={size[0]},{size[1]}", f"--screenshot={png}", page.as_uri())
+    assert png.is_file(), f"Chromium wrote no screenshot: {done.stderr[-2000:]}"
+    grey = Image.open(png).convert("L")
+    assert grey.size == size
+    values = np.asarray(grey, dtype=float)
+    return float(ImageStat.Stat(grey).var[0]), float(np.mean(values < 245))
+
+
+def test_report_renders_in_chromium(paper_dir, tmp_path):
+    out, report = paper_dir
+    path = out / REPORT_FILE
+    variance, ink = _screenshot_stats(path, tmp_path / "report.png")
+    blank = tmp_path / "blank.html"
+    blank.write_text("<!DOCTYPE html><html><body></body></html>")
+    blank_variance, blank_ink = _screenshot_stats(blank, tmp_path / "blank.png")
+    assert blank_variance < 1.0 and blank_ink < 0.001  # the measure tells a blank page
+    assert variance > 200.0 and ink > 0.02, (variance, ink)
+    dom = _dom_check(path, tmp_path)
+    n_png = sum(1 for p in report.files if Path(p).suffix == ".png")
+    assert dom["images"] == n_png and dom["loaded"] == n_png, dom  # every figure decoded
+    assert dom["title"] == dom["h1"] == "nonholo paper: Section IV"
+    assert dom["metricRows"] >= 20 and dom["width"] <= 1400, dom
+
+
+def test_the_chromium_probe_sees_a_broken_figure(paper_dir, tmp_path):
+    out, _ = paper_dir
+    text = (out / REPORT_FILE).read_text(encoding="utf-8")
+    first = text.index("data:image/png;base64,") + len("data:image/png;base64,")
+    broken = tmp_path / "broken" / REPORT_FILE
+    broken.parent.mkdir()
+    broken.write_text(text[:first] + "AAAA" + text[first + 4000 :], encoding="utf-8")
+    dom = _dom_check(broken, tmp_path)
+    assert dom["loaded"] == dom["images"] - 1
