@@ -227,10 +227,23 @@ def strongly_connected(graph: dict[str, set[str]]) -> list[set[str]]:
 
 
 # -- the checks ---------------------------------------------------------------------------------------
-def check_cycles(idx: PackageIndex) -> list[Offence]:
-    """(a) Cycles between nodes; each reported with one cycle and every import inside it."""
+#: Imports left out of rule (a), each exactly one (importer module, imported module) with its reason; each must
+#: be an import inside a function (``test_allowed_imports_are_lazy``), so importing the importer never loads it.
+ALLOWED_IMPORTS = {
+    ("nonholo.results.simulation_result", "nonholo.plotting.figures"): (
+        "SimulationResult.plot() hands the result to the figures the commands write; results sits below plotting, "
+        "so the method imports plotting when it is called (results never loads matplotlib or plotting on import)"
+    ),
+}
+
+
+def check_cycles(idx: PackageIndex, allowed=None) -> list[Offence]:
+    """(a) Cycles between nodes; each reported with one cycle and every import inside it (``allowed`` imports left out)."""
+    allowed = ALLOWED_IMPORTS if allowed is None else allowed
     edges: dict[tuple[str, str], list[ImportSite]] = defaultdict(list)
     for site in idx.sites:
+        if (site.importer, site.target) in allowed:
+            continue
         a, b = idx.node(site.importer), idx.node(site.target)
         if a != b and idx.package not in (a, b):
             edges[a, b].append(site)
@@ -402,6 +415,18 @@ def test_no_import_cycles_between_subpackages(index):
     offences = check_cycles(index)
     if offences:
         pytest.fail(report("import cycle(s) between subpackages", offences), pytrace=False)
+
+
+def test_allowed_imports_are_lazy(index):
+    """Every allowed import exists and sits inside a function (never at a module's top level)."""
+    for (importer, target), reason in ALLOWED_IMPORTS.items():
+        assert reason and importer in index.modules and target in index.modules, (importer, target)
+        sites = [s for s in index.sites if (s.importer, s.target) == (importer, target)]
+        assert sites, f"{importer} no longer imports {target}: remove the allowance"
+        path = SRC / (importer.replace(".", "/") + ".py")
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        top_level = {n.lineno for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom))}
+        assert not top_level & {s.line for s in sites}, f"{importer} imports {target} at module level; import it inside the method"
 
 
 def test_no_upward_imports(index):

@@ -155,7 +155,7 @@ def test_car_cli_writes_metrics(tmp_path, capsys):
     for key in ("K", "T", "D", "final_position_error", "estimates", "parameter_names", "assumption1", "synthesis"):
         assert key in metrics, key
     assert len(metrics["K"][0]) == 3 and metrics["parameter_names"] == ["m", "m_a", "I_r", "I_phi"]
-    assert (tmp_path / "timeseries.csv").exists() and (tmp_path / "path.png").stat().st_size > 10_000
+    assert (tmp_path / "timeseries.csv").exists() and (tmp_path / "fig08_path.png").stat().st_size > 10_000
     out = capsys.readouterr().out
     assert "nonholo car" in out and "final position error" in out
     assert main(["models"]) == 0 and "car " in capsys.readouterr().out

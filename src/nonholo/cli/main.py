@@ -102,6 +102,27 @@ def _integer(text: str, minimum: int, what: str) -> int:
     return v
 
 
+def _figure_formats(text: str) -> tuple[str, ...]:
+    from ..plotting.output import parse_formats
+
+    try:
+        return parse_formats(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _format_option(parser: argparse.ArgumentParser) -> None:
+    """``--format``: the file formats of the figures a command writes."""
+    parser.add_argument(
+        "--format",
+        dest="figure_format",
+        type=_figure_formats,
+        default=("png",),
+        metavar="png|svg|pdf",
+        help="file format of the figures; a comma list writes each, e.g. png,pdf",
+    )
+
+
 def _runs(text: str) -> int:
     return _integer(text, 1, "the number of runs must be an integer >= 1")
 
@@ -304,7 +325,10 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     d = _study_defaults()
+    for figures in (p, c, k, s, w):
+        _format_option(figures)
     b = command("study", "robustness study: the sweep of the shipped scenario 'robustness' (scenarios/robustness.toml, docs/sweeps.md)")
+    _format_option(b)
     b.add_argument("--out", required=True, default=argparse.SUPPRESS, help="output folder (created; must not be a file)")
     b.add_argument(
         "--runs", type=_runs, default=argparse.SUPPRESS, help=f"number of runs, the scenario's sweep.samples (default: {d['samples']})"
@@ -837,7 +861,10 @@ def main(argv: list[str] | None = None) -> int:
             "study": _cmd_study,
             "models": _cmd_models,
         }
-        return commands[args.command](args)
+        from ..plotting.output import figure_formats
+
+        with figure_formats(getattr(args, "figure_format", None) or ("png",)):
+            return commands[args.command](args)
     except _UsageError as exc:
         _say(f"nonholo {args.command}: error: {exc}")
         return EXIT_USAGE

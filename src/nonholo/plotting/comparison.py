@@ -12,6 +12,8 @@ matplotlib.use("Agg", force=False)
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .style import DESIRED, label, names_of, pretty, set_titles, units_of
+
 __all__ = ["plot_comparison_paths", "plot_comparison_errors", "plot_comparison_torques", "plot_robustness"]
 
 _STYLE = {"kinematic": dict(linestyle=":", linewidth=1.2)}
@@ -23,15 +25,28 @@ def plot_comparison_paths(runs: dict):
     first = next(iter(runs.values()))
     for i, (name, r) in enumerate(runs.items()):
         ax.plot(r.q[:, 0], r.q[:, 1], color=f"C{i}", label=name, **_STYLE.get(name, {"linewidth": 1.4}))
-    ax.plot(first.q_desired[:, 0], first.q_desired[:, 1], "k--", linewidth=1.0, label="desired", zorder=10)
+        if r.q.shape[0]:
+            ax.plot(r.q[-1, 0], r.q[-1, 1], "s", color=f"C{i}", ms=5, zorder=8)
+    ax.plot(first.q_desired[:, 0], first.q_desired[:, 1], label="desired", **{**DESIRED, "color": "k", "zorder": 10})
     ax.plot(first.q[0, 0], first.q[0, 1], "ko", label="start", zorder=11)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
+    ax.plot(first.q_desired[-1, 0], first.q_desired[-1, 1], "kX", ms=8, label="desired end (■: each run's end)", zorder=11)
+    units = units_of(first, "q", first.q.shape[1])
+    ax.set_xlabel(label("x", units[0]))
+    ax.set_ylabel(label("y", units[1]))
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title("Paths under identical conditions")
+    _titles(fig, "Paths under identical conditions", runs, ax)
     return fig
+
+
+def _titles(fig, title: str, runs: dict, ax) -> None:
+    """The title and the case subtitle of the first run that records its case (the kinematic ideal does not)."""
+    recorded = [r for r in runs.values() if getattr(r, "provenance", None)]
+    if recorded:
+        set_titles(fig, title, recorded[0], ax)
+    else:
+        fig.suptitle(title, fontsize=11, fontweight="bold")
 
 
 def plot_comparison_errors(runs: dict):
@@ -48,7 +63,7 @@ def plot_comparison_errors(runs: dict):
     for ax in axes:
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=8)
-    axes[0].set_title("Tracking error")
+    _titles(fig, "Tracking error", runs, axes[0])
     return fig
 
 
@@ -57,7 +72,7 @@ def plot_comparison_torques(runs: dict):
     torque = {k: r for k, r in runs.items() if hasattr(r, "tau")}
     first = next(iter(torque.values()))
     r_inputs = first.tau.shape[1]
-    names = first.names.get("tau", tuple(f"tau_{j}" for j in range(r_inputs)))
+    names, units = names_of(first, "tau", r_inputs), units_of(first, "tau", r_inputs)
     fig, axes = plt.subplots(r_inputs, 1, figsize=(7.5, 2.6 * r_inputs), sharex=True, layout="constrained", squeeze=False)
     for i, (name, r) in enumerate(runs.items()):
         if name not in torque:
@@ -65,11 +80,11 @@ def plot_comparison_torques(runs: dict):
         for j in range(r_inputs):
             axes[j, 0].plot(r.t, r.tau[:, j], color=f"C{i}", label=name, linewidth=1.0)
     for j in range(r_inputs):
-        axes[j, 0].set_ylabel(f"{names[j]} [N·m]")
+        axes[j, 0].set_ylabel(label(pretty(names[j]), units[j]))
         axes[j, 0].grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("time t [s]")
     axes[0, 0].legend(fontsize=8)
-    axes[0, 0].set_title("Inputs (the kinematic ideal has none)")
+    _titles(fig, "Inputs (the kinematic ideal has none)", torque, axes[0, 0])
     return fig
 
 

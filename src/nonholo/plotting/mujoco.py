@@ -42,10 +42,10 @@ def _speed_rate(res):
 def plot_mujoco_path(mj, ideal, ax=None):
     """The x–y paths of the MuJoCo and the ideal run on top of the desired circle."""
     fig, ax = _axes(ax, figsize=(5.5, 5.5))
-    ax.plot(mj.q_desired[:, 0], mj.q_desired[:, 1], "k--", lw=1, label="desired $q_d$")
     ax.plot(ideal.q[:, 0], ideal.q[:, 1], label="ideal constraint", **_IDEAL)
     ax.plot(mj.q[:, 0], mj.q[:, 1], ls=":", label="MuJoCo", **_MUJOCO)
-    ax.plot(mj.q[0, 0], mj.q[0, 1], "ko", ms=4, label="start")
+    ax.plot(mj.q_desired[:, 0], mj.q_desired[:, 1], "k--", lw=1.2, zorder=5, label="desired $q_d$ (on top)")
+    ax.plot(mj.q[0, 0], mj.q[0, 1], "ko", ms=4, label="start", zorder=6)
     _end_inset(ax, mj, ideal)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -67,7 +67,7 @@ def _end_inset(ax, mj, ideal, half_width=0.01):
         inset.plot(res.q[last, 0], res.q[last, 1], ls=ls, **style)
         inset.plot(res.q[-1, 0], res.q[-1, 1], "o", ms=4, color=style["color"])
     last = mj.t >= mj.t[-1] - span
-    inset.plot(mj.q_desired[last, 0], mj.q_desired[last, 1], "k--", lw=1)
+    inset.plot(mj.q_desired[last, 0], mj.q_desired[last, 1], "k--", lw=1, zorder=5)
     inset.plot(xd, yd, "k+", ms=8)
     inset.set_xlim(xd - half_width, xd + half_width)
     inset.set_ylim(yd - half_width, yd + half_width)

@@ -226,6 +226,34 @@ class SimulationResult:
         """θ − θ_d wrapped to [−π, π), shape (N,), rad."""
         return _wrap(self.q[:, 2] - self.q_desired[:, 2])
 
+    def plot(self, kind: str = "all", *, plant=None):
+        """The figures of this run, the same ones the commands write; never calls ``show()``.
+
+        Parameters
+        ----------
+        kind : str
+            "all", or one of: "tracking_errors" (fig02), "chained_states" (fig03_05), "estimates" (fig06_07),
+            "path" (fig08), "configuration" (fig09), "force" (fig10), "lyapunov", "torques", and for an
+            electric drive "currents", "voltages", "electrical_estimates"
+            (:data:`nonholo.plotting.figures.RESULT_FIGURES`).
+        plant : MechanicalModel, optional
+            The true plant (``case.plant``): the force figure then overlays λ_nat, the force the motion alone
+            imposes (−m v ω for the paper's robot).
+
+        Returns
+        -------
+        matplotlib.figure.Figure or dict of str to Figure
+            The figure of ``kind``, or ``{kind: Figure}`` for "all". Close them with ``plt.close(fig)``.
+
+        Raises
+        ------
+        InputError
+            ``kind`` is not a figure of this result.
+        """
+        from ..plotting.figures import result_figures  # plotting sits above results: imported on use
+
+        return result_figures(self, kind, plant=plant)
+
     def _control_energy(self) -> float:
         """∫τᵀτ dt: trapezoidal for continuous control, exact (left sums of the held τ) for a sampled run."""
         tt = np.sum(self.tau**2, axis=1)

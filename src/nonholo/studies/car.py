@@ -17,26 +17,14 @@ __all__ = ["CarReport", "run_car", "car_outputs", "car_figures"]
 
 
 def car_figures() -> tuple:
-    """(file stem, plot function) of every figure ``nonholo car`` writes (imports matplotlib)."""
-    from ..plotting.figures import (
-        plot_chained_states,
-        plot_configuration,
-        plot_estimates,
-        plot_lyapunov,
-        plot_path,
-        plot_torques,
-        plot_tracking_errors,
-    )
+    """(file stem, plot function) of every figure ``nonholo car`` writes (imports matplotlib).
 
-    return (
-        ("tracking_errors", plot_tracking_errors),
-        ("chained_states", plot_chained_states),
-        ("estimates", plot_estimates),
-        ("path", plot_path),
-        ("configuration", plot_configuration),
-        ("torques", plot_torques),
-        ("lyapunov", plot_lyapunov),
-    )
+    The same figures under the same names as ``nonholo paper`` (:data:`nonholo.plotting.PAPER_FIGURES`:
+    ``fig02_tracking_errors`` … ``fig10_force``, ``lyapunov``, ``torques``).
+    """
+    from ..plotting.figures import PAPER_FIGURES
+
+    return PAPER_FIGURES
 
 
 #: The report of :func:`run_car`.

@@ -27,7 +27,7 @@ import numpy as np
 from ..backends import simulate
 from ..controllers.baselines import BASELINES, KanayamaGains, baseline_case
 from ..errors import ForceNotControllableWarning, InputError
-from ..files import atomic_write, atomic_write_text
+from ..files import atomic_write_text
 from ..simulation.kinematic import simulate_kinematic
 from ..status import TRACKING_THRESHOLD
 from ..units import guess_unit
@@ -324,7 +324,7 @@ def write_comparison(out: Path, result: ComparisonResult, robust: list[dict] | N
         ("comparison_errors.png", plot_comparison_errors),
         ("comparison_torques.png", plot_comparison_torques),
     ):
-        files.append(_save(out / fname, fn(result.runs)))
+        files.extend(_save(out / fname, fn(result.runs)))
     if robust:
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
@@ -332,16 +332,15 @@ def write_comparison(out: Path, result: ComparisonResult, robust: list[dict] | N
         for r in robust:
             w.writerow([_cell(r[c]) for c in ROBUST_COLUMNS])
         files.append(atomic_write_text(out / "comparison_robustness.csv", buf.getvalue()))
-        files.append(_save(out / "comparison_robustness.png", plot_robustness(robust)))
+        files.extend(_save(out / "comparison_robustness.png", plot_robustness(robust)))
     return files
 
 
-def _save(path: Path, fig) -> Path:
-    import matplotlib.pyplot as plt
+def _save(path: Path, fig) -> list[Path]:
+    """The figure in every format of :func:`nonholo.plotting.output.figure_formats` (png by default)."""
+    from ..plotting.output import save_figure
 
-    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ import numpy as np
 from ..backends import simulate
 from ..cases import PAPER_DEFAULTS, paper_case
 from ..errors import ForceNotControllableWarning, InputError
-from ..files import atomic_write, atomic_write_json, atomic_write_text
+from ..files import atomic_write_json, atomic_write_text
 from ..report import write_case_report
 from ..results import schema_path
 from ..simulation.options import RecordOptions, ZeroOrderHold
@@ -187,9 +187,8 @@ def run_mujoco_paper(
 
 
 def _write_figures(out: Path, mj, ideal, eff, metrics: dict) -> list[Path]:
-    import matplotlib.pyplot as plt
-
     from ..plotting.mujoco import MUJOCO_FIGURES
+    from ..plotting.output import save_figure
 
     files, skipped = [], {}
     for stem, fn in MUJOCO_FIGURES:
@@ -200,10 +199,7 @@ def _write_figures(out: Path, mj, ideal, eff, metrics: dict) -> list[Path]:
                 raise
             skipped[stem] = f"{type(exc).__name__}: {exc}"
             continue
-        path = out / f"{stem}.png"
-        atomic_write(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=120, format="png"))
-        plt.close(fig)
-        files.append(path)
+        files.extend(save_figure(fig, out / stem))
     if skipped:
         metrics.setdefault("figures_not_written", {}).update(skipped)
         atomic_write_json(out / "metrics.json", metrics)

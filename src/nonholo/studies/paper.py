@@ -13,7 +13,7 @@ from ..cases import PAPER_GAIN, paper_case
 from ..cases.paper import ELECTRIC_OPTIONS
 from ..conditions import Conditions
 from ..errors import ForceNotControllableWarning, SimulationError
-from ..files import atomic_write, atomic_write_json, atomic_write_text, to_jsonable
+from ..files import atomic_write_json, atomic_write_text, to_jsonable
 from ..report import write_case_report
 from ..results import RESULT_FILE, schema_path
 from ..simulation.options import RecordOptions, SolverOptions
@@ -174,9 +174,8 @@ def paper_outputs(
 
 def _force_study(out: Path, case, result, metrics: dict, sweep, files: list):
     """The force-gain sweep of a force-controllable case: CSV, figure, metrics (rewritten)."""
-    import matplotlib.pyplot as plt
-
     from ..plotting.figures import plot_force_error_law
+    from ..plotting.output import save_figure
     from .force import natural_force
 
     lam_nat = natural_force(case, result.q[-1], result.dq[-1])
@@ -187,20 +186,15 @@ def _force_study(out: Path, case, result, metrics: dict, sweep, files: list):
     metrics["force_gain_sweep"] = table.to_dict()
     table.to_csv(out / "force_gain_sweep.csv")
     files.append(out / "force_gain_sweep.csv")
-    fig = plot_force_error_law(table)
-    path = out / "force_error_vs_gain.png"
-    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
-    plt.close(fig)
-    files.append(path)
+    files.extend(save_figure(plot_force_error_law(table), out / "force_error_vs_gain"))
     files[0] = atomic_write_json(out / "metrics.json", metrics)
     return table
 
 
 def _drive_comparison(out: Path, electric, torque, metrics: dict, files: list) -> None:
     """Voltage-driven against torque-driven: metrics (rewritten) and drive_comparison.png."""
-    import matplotlib.pyplot as plt
-
     from ..plotting.figures import plot_drive_comparison
+    from ..plotting.output import save_figure
 
     me, mt = electric.metrics(), torque.metrics()
     keys = ("final_position_error", "settling_time", "peak_torque", "iae", "control_energy")
@@ -210,11 +204,7 @@ def _drive_comparison(out: Path, electric, torque, metrics: dict, files: list) -
         "torque_driven": {k: mt[k] for k in keys},
         "max_position_difference": float(np.abs(electric.q[:n, :2] - torque.q[:n, :2]).max()),
     }
-    fig = plot_drive_comparison(electric, torque)
-    path = out / "drive_comparison.png"
-    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
-    plt.close(fig)
-    files.append(path)
+    files.extend(save_figure(plot_drive_comparison(electric, torque), out / "drive_comparison"))
     files[0] = atomic_write_json(out / "metrics.json", metrics)
 
 
@@ -248,19 +238,20 @@ def write_case_outputs(out: Path, case, result, metrics: dict, figures=None) -> 
     metrics : dict
         ``result.metrics()`` plus any case-specific entries; completed in place (a failed run's are
         marked by :func:`mark_failed`).
-    figures : sequence of (stem, plot function), optional
+    figures : sequence of (stem, plot function (result, plant=None)), optional
         Defaults to :data:`nonholo.plotting.PAPER_FIGURES`, with
         :data:`~nonholo.plotting.figures.ELECTRIC_FIGURES` (currents, voltages, electrical estimates)
-        for an electric drive.
+        for an electric drive. Each is written in the formats of
+        :func:`nonholo.plotting.output.figure_formats` (png by default); the true plant is passed to
+        draw λ_nat on the force figure.
 
     Returns
     -------
     list of Path
         The files written (atomically).
     """
-    import matplotlib.pyplot as plt
-
     from ..plotting.figures import ELECTRIC_FIGURES, PAPER_FIGURES
+    from ..plotting.output import save_figure
 
     failed = not RunStatus(result.status).ok
     if figures is None:
@@ -275,16 +266,13 @@ def write_case_outputs(out: Path, case, result, metrics: dict, figures=None) -> 
     skipped = {}
     for stem, fn in figures:
         try:
-            fig = fn(result)
+            fig = fn(result, plant=case.plant)
         except Exception as exc:  # a partial series may not plot; the failed run's data are written all the same
             if not failed:
                 raise
             skipped[stem] = f"{type(exc).__name__}: {exc}"
             continue
-        path = out / f"{stem}.png"
-        atomic_write(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=120, format="png"))
-        plt.close(fig)
-        files.append(path)
+        files.extend(save_figure(fig, out / stem))
     if skipped:
         metrics["figures_not_written"] = skipped
         files[0] = atomic_write_json(out / "metrics.json", metrics)

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..compiled.batch import SCALAR_METRICS, BatchResult, verdict_name
 from ..errors import ForceNotControllableWarning, InputError
-from ..files import atomic_write, atomic_write_json, atomic_write_text
+from ..files import atomic_write_json, atomic_write_text
 from ..scenarios import find_scenario, loads_scenario
 from ..scenarios.loader import dumps_toml
 from ..scenarios.sweep import Variable
@@ -280,12 +280,9 @@ def _write_study_files(sc, out: Path, n_runs: int, status: str, stats: dict, tab
         atomic_write_json(out / "batch_summary.json", summary),
     ]
     if status == "complete":
-        import matplotlib.pyplot as plt
+        from ..plotting.output import save_figure
 
-        fig = plot_batch_histograms(batch)
-        atomic_write(out / "batch_histograms.png", lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
-        plt.close(fig)
-        files.append(out / "batch_histograms.png")
+        files.extend(save_figure(plot_batch_histograms(batch), out / "batch_histograms"))
     return batch, summary, files
 
 

@@ -462,12 +462,11 @@ def _write_reruns(run: _Run, worst: list[dict]) -> list[dict]:
     return rows
 
 
-def _save_figure(path: Path, fig) -> Path:
-    import matplotlib.pyplot as plt
+def _save_figure(path: Path, fig) -> list[Path]:
+    """The figure in every format of :func:`nonholo.plotting.output.figure_formats` (png by default)."""
+    from ..plotting.output import save_figure
 
-    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def _finalize(run: _Run, stats: dict, figures: bool) -> SweepReport:
@@ -479,12 +478,12 @@ def _finalize(run: _Run, stats: dict, figures: bool) -> SweepReport:
     body = acc.to_dict()
     body["worst_runs"] = _write_reruns(run, body["worst_runs"])
     if figures:
-        files.append(_save_figure(out / FIGURES[0], plot_sweep_histograms(acc)))
+        files.extend(_save_figure(out / FIGURES[0], plot_sweep_histograms(acc)))
         envelopes = _envelopes(sc) if spec.envelope_runs else []
-        files.append(_save_figure(out / FIGURES[1], plot_error_envelopes(envelopes, acc.threshold)))
+        files.extend(_save_figure(out / FIGURES[1], plot_error_envelopes(envelopes, acc.threshold)))
         body["envelope_runs"] = [{"run": e["run"], "status": e["status"], "final_position_error": float(e["error"][-1])} for e in envelopes]
         if acc.shares:
-            files.append(_save_figure(out / FIGURES[2], plot_success_share(acc)))
+            files.extend(_save_figure(out / FIGURES[2], plot_success_share(acc)))
     stats["finalize_wall_time_s"] = time.perf_counter() - t0
     summary = {
         "status": "complete",

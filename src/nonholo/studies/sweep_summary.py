@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from ..results import SETTLING_THRESHOLD
 from ..scenarios.sweep import SweepSpec, Variable
 from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict
 
@@ -237,8 +238,8 @@ def _axes(ax, nrows: int, ncols: int, figsize):
 
 _LABELS = {
     "final_position_error": "final position error [m]",
-    "settling_time": "settling time (0.02 m) [s]",
-    "peak_torque": "peak torque [N·m]",
+    "settling_time": f"settling time (error last above {SETTLING_THRESHOLD:g} m) [s]",
+    "peak_torque": "peak input max |τ_j| [N·m]",
     "control_energy": "control energy ∫τᵀτ dt [(N·m)²·s]",
 }
 
@@ -258,9 +259,14 @@ def plot_sweep_histograms(acc: SweepAccumulator, ax=None):
             c = np.add.reduceat(counts[lo:hi], np.arange(0, hi - lo, step))
             a.bar(e[:-1], c, width=np.diff(e), align="edge", color="tab:blue", alpha=0.8)
         if log:
+            import matplotlib.ticker as mticker
+
             a.set_xscale("log")
+            a.xaxis.set_minor_formatter(mticker.NullFormatter())  # minor labels of a narrow decade collide
         if name == "final_position_error":
-            a.axvline(acc.threshold, color="tab:red", ls="--", label=f"tracking threshold {acc.threshold:g} m")
+            a.axvline(acc.threshold, color="tab:red", ls="--", lw=1.6, zorder=5, label=f"tracking threshold {acc.threshold:g} m")
+            lo, hi = a.get_xlim()
+            a.set_xlim(min(lo, acc.threshold / 2), max(hi, acc.threshold * 2))  # the threshold always in view
             a.legend(fontsize=8)
         title = _LABELS[name] + (f"  ({n_inf} never settled)" if name == "settling_time" and n_inf else "")
         a.set_xlabel(title)

@@ -1,0 +1,243 @@
+"""Figures read from their plotted data: desired drawn above the actual and visible, units from the model, one unit
+per axis, log axes for decaying errors, the threshold on histograms, λ_nat on the force figure, result.plot, --format.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import warnings
+from types import SimpleNamespace
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+from matplotlib.colors import to_rgba
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+import nonholo
+from nonholo.cli.main import main
+from nonholo.errors import InputError
+from nonholo.plotting.figures import (
+    figure_kinds,
+    plot_batch_histograms,
+    plot_chained_states,
+    plot_configuration,
+    plot_estimates,
+    plot_force,
+    plot_path,
+    plot_torques,
+    plot_tracking_errors,
+)
+from nonholo.plotting.output import figure_formats, parse_formats, save_figure
+
+T_FINAL = 3.0
+
+
+@pytest.fixture(scope="module")
+def paper_case():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        return nonholo.paper_case(t_final=T_FINAL)
+
+
+@pytest.fixture(scope="module")
+def paper_run(paper_case):
+    return nonholo.simulate(paper_case, T_FINAL)
+
+
+@pytest.fixture(scope="module")
+def car_run():
+    case = nonholo.car_case(t_final=T_FINAL)
+    return nonholo.simulate(case, T_FINAL)
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+def _line_with_data(ax, x, y) -> tuple[int, Line2D]:
+    """The (draw index, line) of ``ax`` whose data are (x, y); fails when there is none."""
+    for k, line in enumerate(ax.get_lines()):
+        lx, ly = line.get_xdata(), line.get_ydata()
+        if len(lx) == len(x) and np.allclose(lx, x, atol=0, rtol=0) and np.allclose(ly, y, atol=0, rtol=0, equal_nan=True):
+            return k, line
+    raise AssertionError(f"no line with the given data on the axis {ax.get_ylabel()!r}")
+
+
+def _assert_desired_above_and_visible(ax, actual_xy, desired_xy) -> None:
+    ka, actual = _line_with_data(ax, *actual_xy)
+    kd, desired = _line_with_data(ax, *desired_xy)
+    # drawn above: a higher zorder, or the same zorder and drawn later
+    assert (desired.get_zorder(), kd) > (actual.get_zorder(), ka), "the desired line is drawn under the actual one"
+    assert desired.get_linestyle() in ("--", "-.", ":"), f"desired linestyle {desired.get_linestyle()!r} is not broken"
+    assert actual.get_linestyle() == "-"
+    assert desired.get_visible() and (desired.get_alpha() is None or desired.get_alpha() >= 0.8)
+    assert desired.get_linewidth() >= 1.0
+    gap = np.abs(np.subtract(to_rgba(desired.get_color())[:3], to_rgba(actual.get_color())[:3])).sum()
+    assert gap > 0.5, f"desired and actual colours differ by {gap:.2f} only"
+
+
+def _units_in(text: str) -> list[str]:
+    return re.findall(r"\[([^\]]*)\]", text)
+
+
+def test_desired_path_is_drawn_above_the_actual_one_and_visible(paper_run):
+    fig = plot_path(paper_run)
+    ax = fig.axes[0]
+    q, qd = paper_run.q, paper_run.q_desired
+    _assert_desired_above_and_visible(ax, (q[:, 0], q[:, 1]), (qd[:, 0], qd[:, 1]))
+    assert ax.get_aspect() == 1.0  # equal scales
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    xs, ys = np.concatenate([q[:, 0], qd[:, 0]]), np.concatenate([q[:, 1], qd[:, 1]])
+    assert x0 < xs.min() and x1 > xs.max() and y0 < ys.min() and y1 > ys.max()  # a frame around both paths
+    labels = [line.get_label() for line in ax.get_lines()]
+    assert {"robot start", "robot end", "desired start", "desired end"} <= set(labels)
+    assert ax.collections, "no heading arrows"
+
+
+def test_a_desired_path_drawn_under_the_actual_one_is_caught(paper_run):
+    """The check fails on the old figure (desired drawn first, same zorder)."""
+    fig, ax = plt.subplots()
+    q, qd = paper_run.q, paper_run.q_desired
+    ax.plot(qd[:, 0], qd[:, 1], "--")
+    ax.plot(q[:, 0], q[:, 1])
+    with pytest.raises(AssertionError, match="drawn under"):
+        _assert_desired_above_and_visible(ax, (q[:, 0], q[:, 1]), (qd[:, 0], qd[:, 1]))
+
+
+def test_desired_signals_are_above_in_the_time_figures(car_run):
+    res = car_run
+    x = res.y + res.x_desired
+    for i, ax in enumerate(plot_chained_states(res).axes):
+        _assert_desired_above_and_visible(ax, (res.t, x[:, i]), (res.t, res.x_desired[:, i]))
+    for i, ax in enumerate(plot_configuration(res).axes):
+        _assert_desired_above_and_visible(ax, (res.t, res.q[:, i]), (res.t, res.q_desired[:, i]))
+
+
+def test_axis_labels_carry_the_units_of_the_model(paper_run, car_run):
+    car = [ax.get_ylabel() for ax in plot_chained_states(car_run).axes]
+    assert [_units_in(s) for s in car] == [["m"], ["1/m"], ["-"], ["m"]]  # x1 = x, x2 a curvature, x3 = tan θ, x4 = y
+    paper = [ax.get_ylabel() for ax in plot_chained_states(paper_run).axes]
+    assert [_units_in(s) for s in paper] == [["rad"], ["m"], ["m"]]
+    conf = [_units_in(ax.get_ylabel()) for ax in plot_configuration(car_run).axes]
+    assert conf == [["m"], ["m"], ["rad"], ["rad"]]
+    torques = [_units_in(ax.get_ylabel()) for ax in plot_torques(car_run).axes]
+    assert torques == [["N"], ["N·m"]]  # a force and a torque: two axes
+
+
+def test_no_axis_mixes_units(paper_run, car_run, paper_case):
+    for res in (paper_run, car_run):
+        for kind, fig in res.plot("all").items():
+            for ax in fig.axes:
+                units = _units_in(ax.get_ylabel())
+                assert len(units) <= 1, f"{kind}: axis {ax.get_ylabel()!r} mixes units"
+    est = plot_estimates(paper_run)
+    assert sorted(_units_in(ax.get_ylabel())[0] for ax in est.axes) == ["kg", "kg·m²"]
+    car_est = plot_estimates(car_run)
+    assert len(car_est.axes) == len(set(car_run.names["units"]["beta"]))  # one axis per unit
+
+
+def test_the_tracking_errors_have_a_log_axis_of_their_magnitude(paper_run):
+    fig = plot_tracking_errors(paper_run)
+    logs = [ax for ax in fig.axes if ax.get_yscale() == "log"]
+    assert logs, "no log-scale panel"
+    shown = set()
+    for ax in logs:
+        for line in ax.get_lines():
+            for i in range(paper_run.y.shape[1]):
+                mag = np.abs(paper_run.y[:, i])
+                if len(line.get_ydata()) == len(mag) and np.allclose(line.get_ydata(), np.where(mag > 0, mag, np.nan), equal_nan=True):
+                    shown.add(i)
+    assert shown == set(range(paper_run.y.shape[1]))
+
+
+def test_the_force_figure_overlays_the_natural_force(paper_run, paper_case):
+    res = paper_run
+    ax = plot_force(res, plant=paper_case.plant).axes[0]
+    th = res.q[:, 2]
+    v = -res.dq[:, 0] * np.sin(th) + res.dq[:, 1] * np.cos(th)  # the paper robot moves along (−sin θ, cos θ)
+    expected = -paper_case.plant.params.m * v * res.dq[:, 2]
+    nat = [line for line in ax.get_lines() if "nat" in line.get_label()]
+    assert len(nat) == 1 and "-m" in nat[0].get_label()
+    assert np.abs(nat[0].get_ydata() - expected).max() <= 1e-6 * max(1.0, np.abs(expected).max())
+    _assert_desired_above_and_visible(ax, (res.t, res.lam[:, 0]), (res.t, res.lam_desired[:, 0]))
+    assert nat[0].get_zorder() > _line_with_data(ax, res.t, res.lam[:, 0])[1].get_zorder()  # λ_nat over λ it equals
+    assert plot_force(res).axes[0].texts, "without the plant the figure says λ_nat is not drawn"
+
+
+def test_coinciding_true_values_stay_visible(paper_run):
+    """Two parameters of one unit with the same true value: distinct dash patterns and labels that do not overlap."""
+    units = {**paper_run.names["units"], "beta": ["kg", "kg"]}
+    res = dataclasses.replace(paper_run, names={**paper_run.names, "units": units})
+    fig = plot_estimates(res)
+    assert len(fig.axes) == 1
+    ax = fig.axes[0]
+    true = [line for line in ax.get_lines() if line.get_label().startswith("true")]
+    assert len(true) == 2 and np.allclose(true[0].get_ydata(), true[1].get_ydata())
+    assert true[0]._dash_pattern != true[1]._dash_pattern  # noqa: SLF001 - matplotlib keeps the dash pattern private
+    est = [line for line in ax.get_lines() if line.get_label().startswith("estimate")]
+    assert all(t.get_zorder() > e.get_zorder() for t in true for e in est)
+    offsets = [a.xyann for a in ax.texts]
+    assert len(offsets) == 2 and offsets[0] != offsets[1]
+
+
+def test_the_histogram_marks_the_batch_threshold():
+    rng = np.random.default_rng(1)
+    errors = 10 ** rng.uniform(-4, -1, 200)
+    batch = SimpleNamespace(
+        success=np.ones(200, bool),
+        metrics={"final_position_error": errors, "settling_time": rng.uniform(1, 10, 200)},
+        tracking_threshold=0.005,
+        n_converged=int((errors <= 0.005).sum()),
+        n_not_converged=int((errors > 0.005).sum()),
+        n_failed=0,
+        n_runs=200,
+    )
+    ax = plot_batch_histograms(batch).axes[0]
+    lines = [line for line in ax.get_lines() if np.allclose(line.get_xdata(), 0.005)]
+    assert len(lines) == 1 and "0.005" in lines[0].get_label()
+    assert ax.get_xscale() == "log" and ax.get_xlim()[0] < 0.005 < ax.get_xlim()[1]
+
+
+def test_result_plot_returns_every_figure_and_never_shows(paper_run, monkeypatch):
+    def refuse(*args, **kwargs):
+        raise AssertionError("show() called")
+
+    monkeypatch.setattr(plt, "show", refuse)
+    monkeypatch.setattr(Figure, "show", refuse)
+    figures = paper_run.plot()
+    assert tuple(figures) == figure_kinds(paper_run) and len(figures) == 8
+    assert all(isinstance(f, Figure) for f in figures.values())
+    assert isinstance(paper_run.plot("path"), Figure)
+    for fig in figures.values():
+        assert fig.get_suptitle() and "paper" in fig.axes[0].get_title(loc="left")  # title and the case subtitle
+    with pytest.raises(InputError, match="currents"):
+        paper_run.plot("currents")  # an electric figure of a torque-driven run
+
+
+def test_formats_are_checked_and_written(paper_run, tmp_path):
+    assert parse_formats("png, PDF,png") == ("png", "pdf")
+    with pytest.raises(InputError, match="bmp"):
+        parse_formats("bmp")
+    with figure_formats("svg,pdf"):
+        files = save_figure(paper_run.plot("lyapunov"), tmp_path / "lyapunov.png")
+    assert [p.name for p in files] == ["lyapunov.svg", "lyapunov.pdf"]
+    assert files[0].read_text().lstrip().startswith("<?xml") and b"%PDF" in files[1].read_bytes()[:8]
+
+
+def test_the_format_option_writes_svg_figures(tmp_path, capsys):
+    out = tmp_path / "car"
+    assert main(["car", "--out", str(out), "--t-final", "2", "--quiet", "--format", "svg"]) == 0
+    svgs = sorted(p.stem for p in out.glob("*.svg"))
+    assert svgs == sorted(stem for stem, _ in nonholo.plotting.PAPER_FIGURES)  # the paper's names for the same figures
+    assert not list(out.glob("*.png"))
+    assert main(["car", "--out", str(out), "--format", "bmp"]) == 2
+    assert "bmp" in capsys.readouterr().err
