@@ -88,6 +88,7 @@ table { border-collapse: collapse; margin: 6px 0 12px; font-size: 14px; }
 th, td { border: 1px solid var(--line); padding: 4px 10px; text-align: left; vertical-align: top; }
 th { background: var(--band); font-weight: 600; }
 td.num { font-variant-numeric: tabular-nums; font-family: "SFMono-Regular", Menlo, Consolas, monospace; font-size: 13px; }
+td.wide { min-width: 18em; }
 td.unit { color: var(--muted); white-space: nowrap; }
 tbody tr:nth-child(even) { background: #fafbfc; }
 pre { white-space: pre-wrap; word-break: break-word; background: var(--band); border: 1px solid var(--line); padding: 10px 12px; overflow-x: auto; font-size: 13px; }
@@ -183,7 +184,7 @@ def _rows_table(table: Table) -> str:
         cells = []
         for c in cols:
             v = row.get(c)
-            cls = ' class="num"' if _is_number(v) else ""
+            cls = ' class="num"' if _is_number(v) else (' class="wide"' if isinstance(v, str) and len(v) > 40 else "")
             cells.append(f"<td{cls}>{_esc(format_value(v))}</td>")
         body.append("<tr>" + "".join(cells) + "</tr>")
     return f"<table><thead><tr>{''.join(head(c) for c in cols)}</tr></thead><tbody>{''.join(body)}</tbody></table>"

@@ -27,7 +27,7 @@ import numpy as np
 from ..backends import simulate
 from ..controllers.baselines import BASELINES, KanayamaGains, baseline_case
 from ..errors import ForceNotControllableWarning, InputError
-from ..files import atomic_write_text
+from ..files import atomic_write_json, atomic_write_text
 from ..simulation.kinematic import simulate_kinematic
 from ..status import TRACKING_THRESHOLD
 from ..units import guess_unit
@@ -343,6 +343,45 @@ def _save(path: Path, fig) -> list[Path]:
     return save_figure(fig, path)
 
 
+def _write_record(out: Path, name: str, result: ComparisonResult, robust: list[dict], summary: str, files: list) -> list[Path]:
+    """metrics.json (the tables, their units, provenance), result.npz (the paper controller's run) and report.html."""
+    from ..report import Section, Table, format_value, provenance_section, write_report
+    from ..results import RESULT_FILE
+
+    main = result.runs.get("paper") or next(iter(result.runs.values()))
+    mu = main.metric_units()
+    units = {c: mu.get(c, "") for c in COLUMNS if c != "controller"}
+    units.update(target_energy=mu["control_energy"], median_final_error="m", p95_final_error="m", converged_share="", runs="", failed="")
+    metrics = {
+        "status": "complete",
+        "scenario": name,
+        "rule": result.rule,
+        "target_energy": result.target_energy,
+        "comparison": [{c: r[c] for c in (*COLUMNS, "gains", "tuning")} for r in result.rows],
+        "robustness": [{c: r[c] for c in ROBUST_COLUMNS} for r in robust],
+        "saved_run": "paper" if "paper" in result.runs else next(iter(result.runs)),
+        "units": units,
+        "provenance": main.provenance,
+    }
+    written = [atomic_write_json(out / "metrics.json", metrics), main.save(out / RESULT_FILE)]
+    lagging = [
+        f"{r['controller']} did not converge (final position error {format_value(r['final_position_error'])} m)"
+        for r in result.rows
+        if not r["converged"]
+    ]
+    sections = [Section("Warnings", lagging, css_class="warnings")] if lagging else []
+    sections += [
+        Section("Comparison", Table(rows=metrics["comparison"], columns=(*COLUMNS, "gains", "tuning"), units=units), note=result.rule),
+        Section("Figures", None),
+    ]
+    if robust:
+        sections.append(Section("Mismatch study", Table(rows=metrics["robustness"], columns=ROBUST_COLUMNS, units=units)))
+    sections += [Section("Summary", summary, preformatted=True, note="summary.txt"), provenance_section(main.provenance)]
+    title = f"nonholo compare {name}: the paper's controller against the baselines"
+    written.append(write_report(out, title=title, subtitle=f"{len(result.rows)} controllers", sections=sections, files=[*files, *written]))
+    return written
+
+
 @dataclass(frozen=True)
 class CompareReport:
     """What ``nonholo compare`` wrote: the folder, the files, the comparison, the robustness rows, a summary."""
@@ -393,4 +432,5 @@ def run_compare(scenario, out_dir, *, controllers=None, mismatch: int = 0, seed:
         )
     summary = "\n".join(lines)
     files.append(atomic_write_text(out / "summary.txt", summary + "\n"))
+    files += _write_record(out, scenario.name, result, robust, summary, files)
     return CompareReport(out_dir=out, files=tuple(files), comparison=result, robustness=tuple(robust), summary=summary)
