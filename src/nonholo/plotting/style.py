@@ -159,12 +159,14 @@ def _condition_words(res) -> list[str]:
     sampling = prov.get("sampling") or {}
     rate = (res.stats or {}).get("control_rate_hz") or sampling.get("rate_hz")
     if rate:
-        words.append(f"sampled at {_fmt(float(rate))} Hz")
+        words.append(f"sampled at {float(rate):g} Hz")
     if cs.get("drive") == "electric":
         words.append("DC-motor drive")
     limits = input_limits(res)
     if limits is not None and np.isfinite(limits).any():
-        words.append("input limit " + ", ".join(_fmt(float(v)) for v in np.unique(limits[np.isfinite(limits)])))
+        units = set(units_of(res, "tau", res.tau.shape[1]))
+        unit = f" {units.pop()}" if len(units) == 1 else ""
+        words.append("input limit " + ", ".join(_fmt(float(v)) for v in np.unique(limits[np.isfinite(limits)])) + unit)
     payload = cs.get("payload")
     if payload:
         words.append(f"payload at t = {_fmt(payload['time'])} s")
