@@ -217,7 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="nonholo", description="Motion/force tracking control of nonholonomic mechanical systems.", formatter_class=_Formatter
     )
     parser.add_argument("--version", action="version", version=f"nonholo {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="{paper,car,run,compare,scenarios,sweep,study,models}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{paper,car,run,compare,scenarios,sweep,study,animate,models}")
 
     def command(name: str, help: str) -> argparse.ArgumentParser:
         return sub.add_parser(name, help=help, description=help, formatter_class=_Formatter)
@@ -360,6 +360,7 @@ def build_parser() -> argparse.ArgumentParser:
     _cluster_options(b)
     b.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
+    _animate_options(command("animate", "animate a saved result: the robot (body, wheels, heading), its desired point and trail"))
     command("models", "list the built-in models (the names --model and model= accept)")
     return parser
 
@@ -841,6 +842,53 @@ def _cmd_study(args) -> int:
     )
 
 
+# ---------------------------------------------------------------- nonholo animate
+def _positive(text: str) -> float:
+    v = _finite(text)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: give a number > 0")
+    return v
+
+
+def _view(text: str):
+    return text if text in ("auto", "path") else _positive(text)
+
+
+def _animate_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("dir", metavar="DIR", help="an output folder of nonholo paper, car or run (its result.npz), or a result file")
+    p.add_argument("--out", required=True, default=argparse.SUPPRESS, help="the file to write: .gif (pillow) or .mp4 (the extra nonholo[video])")
+    p.add_argument("--fps", type=lambda s: _integer(s, 1, "--fps must be an integer >= 1"), default=20, help="frames per second")
+    p.add_argument("--speed", type=_positive, default=1.0, help="simulated seconds per second of video (2: twice real time)")
+    p.add_argument("--window", type=_view, default="auto", help="'path' (the whole path), a width in m that follows the robot, or 'auto'")
+    p.add_argument("--trail", type=_positive, default=None, help="seconds of path shown behind the robot (default: all of it)")
+    p.add_argument("--scale", type=_positive, default=1.0, help="the robot drawn this many times its true size")
+    p.add_argument("--size", type=_positive, default=5.0, help="width of the picture, inches")
+    p.add_argument("--dpi", type=lambda s: _integer(s, 10, "--dpi must be an integer >= 10"), default=100, help="pixels per inch")
+
+
+def _cmd_animate(args) -> int:
+    from ..errors import InputError, NonholoError
+    from ..plotting.animation import animate_result, frame_count
+    from ..results import load_result
+
+    out = Path(args.out).expanduser()
+    if out.is_dir():
+        raise _UsageError(f"argument --out: {args.out!r} is a folder; give the file to write, e.g. {str(out / 'animation.gif')!r}")
+    try:
+        result = load_result(Path(args.dir).expanduser())
+        options = {k: getattr(args, k) for k in ("fps", "speed", "size", "dpi", "scale", "trail", "window")}
+        path = animate_result(result, out, **options)
+    except InputError as exc:
+        raise _UsageError(str(exc)) from None
+    except NonholoError as exc:
+        _say(f"nonholo animate: error: {exc}")
+        return EXIT_FAILED
+    duration = float(result.t[-1] - result.t[0])
+    frames = frame_count(duration, args.fps, args.speed)
+    print(f"wrote {path}: {frames} frames at {args.fps} fps, {frames / args.fps:.2f} s of video for {duration:g} s simulated")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``nonholo`` console script; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -860,6 +908,7 @@ def main(argv: list[str] | None = None) -> int:
             "sweep": _cmd_sweep,
             "study": _cmd_study,
             "models": _cmd_models,
+            "animate": _cmd_animate,
         }
         from ..plotting.output import figure_formats
 

@@ -8,7 +8,9 @@ command line reads) can be imported without matplotlib.
 * :mod:`~nonholo.plotting.comparison`: overlays of ``nonholo compare``; :mod:`~nonholo.plotting.mujoco`: the
   MuJoCo run beside the ideal one;
 * :mod:`~nonholo.plotting.style`: styles (desired dashed and on top), labels and units from the result,
-  the case subtitle; :mod:`~nonholo.plotting.output`: :func:`save_figure` and ``--format`` (png, svg, pdf).
+  the case subtitle; :mod:`~nonholo.plotting.output`: :func:`save_figure` and ``--format`` (png, svg, pdf);
+* :mod:`~nonholo.plotting.animation`: :func:`animate_result` (GIF, or MP4 with ``nonholo[video]``) of the robot,
+  its desired point and trail — ``nonholo animate``.
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ _EXPORTS = {
     "figure_formats": "output",
     "parse_formats": "output",
     "FIGURE_FORMATS": "output",
+    "animate_result": "animation",
+    "RobotAnimation": "animation",
 }
 
 __all__ = list(_EXPORTS)

@@ -1,0 +1,242 @@
+"""Animations (nonholo.plotting.animation, `nonholo animate`): frame count, motion, the drawn robot, errors."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import sys
+import warnings
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import nonholo
+from nonholo.cli.main import main
+from nonholo.errors import InputError
+from nonholo.plotting.animation import (
+    MAX_FRAMES,
+    MissingVideoError,
+    RobotAnimation,
+    animate_result,
+    frame_count,
+    robot_geometry,
+    robot_outline,
+)
+
+SMALL = {"size": 2.0, "dpi": 40}  # 80 × 80 px: fast to draw
+
+
+@pytest.fixture(scope="module")
+def car_result():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.NonholoWarning)
+        return nonholo.simulate(nonholo.car_case(), t_final=20.0)  # the sine path, 20 m long
+
+
+def _gif_frames(path) -> tuple[int, list[int], list[np.ndarray]]:
+    with Image.open(path) as im:
+        durations, frames = [], []
+        for i in range(im.n_frames):
+            im.seek(i)
+            durations.append(im.info["duration"])
+            frames.append(np.asarray(im.convert("RGB"), dtype=int))
+        return im.n_frames, durations, frames
+
+
+def _angle(segment_start, segment_end) -> float:
+    d = np.asarray(segment_end) - np.asarray(segment_start)
+    return math.atan2(d[1], d[0])
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def test_gif_has_fps_times_duration_over_speed_frames_and_the_robot_moves(paper_result, tmp_path):
+    fps, speed = 2, 4.0
+    duration = paper_result.t[-1] - paper_result.t[0]  # 20 s
+    path = animate_result(paper_result, tmp_path / "paper.gif", fps=fps, speed=speed, **SMALL)
+    n, durations, frames = _gif_frames(path)
+    assert n == round(fps * duration / speed) == 10
+    assert durations == [1000 // fps] * n  # ms per frame: the video lasts duration / speed = 5 s
+    changed = [np.abs(a - b).sum() for a, b in itertools.pairwise(frames)]
+    assert min(changed) > 0  # every frame differs from the one before (the robot, its trail, the clock)
+    assert frame_count(duration, 5, 1.0) == 100 and frame_count(duration, 5, 2.5) == 40 and frame_count(0.01, 5, 1.0) == 2
+
+
+def test_frames_follow_the_result_and_the_paper_robot_faces_its_motion(paper_result):
+    anim = RobotAnimation(paper_result, fps=2, speed=4.0, **SMALL)
+    res, g = paper_result, anim.geometry
+    assert g.kind == "differential" and g.heading_offset == pytest.approx(math.pi / 2)  # rolls along (−sin θ, cos θ)
+    assert (g.wheel_radius, g.half_track) == (0.05, 0.2)  # r, L of the plant
+    assert np.allclose(anim.times, np.linspace(0.0, 20.0, 10))
+    i = 4
+    anim.draw(i)
+    x, y, theta = (np.interp(anim.times[i], res.t, res.q[:, j]) for j in range(3))
+    heading = anim.artists["heading"].get_xydata()
+    assert np.allclose(heading[0], (x, y), atol=1e-12)  # the robot is where the result says
+    dx, dy = (np.interp(anim.times[i], res.t, res.dq[:, j]) for j in range(2))
+    assert abs(_wrap(_angle(heading[0], heading[1]) - math.atan2(dy, dx))) < 1e-3  # heading = direction of motion
+    assert abs(_wrap(_angle(heading[0], heading[1]) - theta - math.pi / 2)) < 1e-12
+    for patch in anim.artists["wheels"]:  # the wheels sit L either side of the axle centre, 2 r long
+        corners = patch.get_xy()[:4]
+        assert math.hypot(*(corners.mean(axis=0) - (x, y))) == pytest.approx(0.2, abs=1e-12)
+        assert math.hypot(*(corners[1] - corners[0])) == pytest.approx(0.1, abs=1e-12)
+    xd, yd = (np.interp(anim.times[i], res.t, res.q_desired[:, j]) for j in range(2))
+    assert np.allclose(anim.artists["desired_point"].get_xydata()[0], (xd, yd), atol=1e-12)
+    trail = anim.artists["trail"].get_xydata()
+    assert np.allclose(trail[-1], (x, y)) and len(trail) > 100  # the trail is the recorded path up to now
+
+
+def test_the_car_is_drawn_with_its_steering_angle(car_result):
+    anim = RobotAnimation(car_result, fps=10, **SMALL)
+    g = anim.geometry
+    assert g.kind == "car" and g.steering_index == 3 and g.wheelbase == 0.5 and g.heading_offset == 0.0
+    i = int(np.argmax(np.abs(anim.poses[:, 3])))
+    x, y, theta, phi = anim.poses[i]
+    assert abs(phi) > 0.05  # a frame where the car steers visibly
+    assert phi == pytest.approx(np.interp(anim.times[i], car_result.t, car_result.q[:, 3]), abs=1e-12)
+    anim.draw(i)
+    *rear, front = (patch.get_xy()[:4] for patch in anim.artists["wheels"])
+    for wheel in rear:
+        assert abs(_wrap(_angle(wheel[0], wheel[1]) - theta)) < 1e-12
+    assert abs(_wrap(_angle(front[0], front[1]) - theta - phi)) < 1e-12  # the steered wheel turned by φ
+    assert np.allclose(front.mean(axis=0), (x + 0.5 * math.cos(theta), y + 0.5 * math.sin(theta)), atol=1e-12)  # ℓ ahead
+    straight = robot_outline(g, x, y, theta, 0.0)["wheels"][-1]
+    assert np.abs(straight - front).max() > 0.005  # steering changes the drawing
+
+
+def test_blitted_frames_are_the_full_drawings(paper_result):
+    """With a fixed view only the moving parts are redrawn per frame: the same pixels as drawing each frame in full."""
+    anim = RobotAnimation(paper_result, fps=1, speed=4.0, **SMALL)
+    fast = list(anim.frames())
+    full = [anim.image(i) for i in range(anim.times.size)]
+    assert len(fast) == 5 and all(np.array_equal(a, b) for a, b in zip(fast, full))
+    assert not all(np.array_equal(fast[0], f) for f in fast[1:])
+
+
+def test_the_view_follows_a_small_robot(car_result, paper_result):
+    car = RobotAnimation(car_result, fps=2, **SMALL)
+    assert car.window == pytest.approx(6 * 1.5 * 0.5)  # "auto": the car is small against its path, follow it
+    car.draw(5)
+    x, y = car.poses[5, :2]
+    assert np.mean(car.axes.get_xlim()) == pytest.approx(x) and np.mean(car.axes.get_ylim()) == pytest.approx(y)
+    assert RobotAnimation(car_result, fps=2, window="path", **SMALL).window is None
+    assert RobotAnimation(paper_result, fps=1, speed=10, **SMALL).window is None  # the paper robot is large enough
+
+
+def test_a_saved_result_animates_like_the_result(paper_result, tmp_path):
+    folder = tmp_path / "run"
+    folder.mkdir()
+    paper_result.save(folder)
+    loaded = nonholo.load_result(folder)
+    a = RobotAnimation(paper_result, fps=1, speed=10, **SMALL)
+    b = RobotAnimation(loaded, fps=1, speed=10, **SMALL)
+    assert np.array_equal(a.poses, b.poses) and a.geometry == b.geometry
+
+
+@pytest.mark.parametrize(
+    ("options", "named"),
+    [
+        ({"fps": 0}, "fps=0 must be positive"),
+        ({"fps": 2.5}, "fps=2.5 must be a whole number"),
+        ({"speed": -1.0}, "speed=-1.0 must be positive"),
+        ({"speed": float("nan")}, "speed=nan must be a finite number"),
+        ({"window": "wide"}, "window='wide' is not valid; expected 'auto', 'path' or a width in metres"),
+        ({"window": 0.0}, "window=0.0 must be positive"),
+        ({"trail": -2.0}, "trail=-2.0 must be positive"),
+        ({"scale": 0}, "scale=0 must be positive"),
+        ({"fps": 60, "speed": 1e-3}, f"more than {MAX_FRAMES}; raise speed"),
+    ],
+)
+def test_bad_options_are_input_errors_naming_them(paper_result, tmp_path, options, named):
+    with pytest.raises(InputError, match=named.replace("(", r"\(").replace(")", r"\)")):
+        animate_result(paper_result, tmp_path / "x.gif", **(SMALL | options))
+    assert not (tmp_path / "x.gif").exists()
+
+
+def test_unknown_suffix_and_a_result_without_time_are_refused(paper_result, tmp_path):
+    with pytest.raises(InputError, match=r"unknown suffix '\.avi'; give a file ending in \.gif or \.mp4"):
+        animate_result(paper_result, tmp_path / "x.avi")
+    for t in ([0.0], [1.0, 1.0], []):  # checked before anything else is read
+        with pytest.raises(InputError, match="expected at least two, over a positive duration"):
+            RobotAnimation(SimpleNamespace(t=np.array(t)))
+
+
+def test_mp4_without_the_video_extra_names_it(paper_result, tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "imageio", None)  # import imageio now fails
+    with pytest.raises(MissingVideoError, match=r"nonholo\[video\]") as info:
+        animate_result(paper_result, tmp_path / "x.mp4")
+    assert isinstance(info.value, InputError) and isinstance(info.value, ImportError)
+    assert "write a .gif" in str(info.value)
+    assert not (tmp_path / "x.mp4").exists()
+
+
+def test_mp4_has_the_expected_frame_count(paper_result, tmp_path):
+    pytest.importorskip("imageio_ffmpeg", reason="MP4 needs the extra nonholo[video]")
+    import imageio.v2 as imageio
+
+    path = animate_result(paper_result, tmp_path / "paper.mp4", fps=2, speed=4.0, size=2.0, dpi=80)
+    reader = imageio.get_reader(path)
+    try:
+        assert reader.count_frames() == 10
+        assert reader.get_meta_data()["fps"] == pytest.approx(2.0)
+    finally:
+        reader.close()
+
+
+# ------------------------------------------------------------------ nonholo animate
+
+
+def test_cli_animates_an_output_folder(paper_result, tmp_path, capsys):
+    folder = tmp_path / "run"
+    folder.mkdir()
+    paper_result.save(folder)
+    out = tmp_path / "movie.gif"
+    code = main(["animate", str(folder), "--out", str(out), "--fps", "2", "--speed", "4", "--size", "2", "--dpi", "40"])
+    assert code == 0, capsys.readouterr().err
+    assert _gif_frames(out)[0] == 10
+    assert f"wrote {out}: 10 frames at 2 fps, 5.00 s of video for 20 s simulated" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--out", "a.gif", "--fps", "0"], "--fps must be an integer >= 1"),
+        (["--out", "a.gif", "--fps", "2.5"], "'2.5' is not an integer"),
+        (["--out", "a.gif", "--speed", "-2"], "give a number > 0"),
+        (["--out", "a.gif", "--window", "wide"], "'wide' is not a number"),
+        ([], "the following arguments are required: --out"),
+    ],
+)
+def test_cli_bad_options_exit_2_in_one_line(tmp_path, capsys, args, message):
+    assert main(["animate", str(tmp_path), *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1, err
+
+
+def test_cli_missing_result_or_bad_out_exit_2(paper_result, tmp_path, capsys):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["animate", str(empty), "--out", str(tmp_path / "a.gif")]) == 2
+    err = capsys.readouterr().err
+    assert "nonholo animate: error:" in err and "result.npz" in err and str(empty) in err, err
+    assert main(["animate", str(tmp_path / "nowhere"), "--out", str(tmp_path / "a.gif")]) == 2
+    assert "no result file" in capsys.readouterr().err
+    paper_result.save(empty)
+    assert main(["animate", str(empty), "--out", str(tmp_path / "a.avi")]) == 2
+    assert "give a file ending in .gif or .mp4" in capsys.readouterr().err
+    assert main(["animate", str(empty), "--out", str(tmp_path)]) == 2
+    assert "is a folder; give the file to write" in capsys.readouterr().err
+    assert not (tmp_path / "a.gif").exists()
+
+
+def test_robot_geometry_defaults_without_sizes(paper_result):
+    """A result whose provenance has no plant parameters (a user's robot): sized from its path, facing its motion."""
+    bare = SimpleNamespace(names={"q": ("x", "y", "theta")}, provenance={}, q=paper_result.q, dq=paper_result.dq)
+    g = robot_geometry(bare)
+    extent = np.ptp(paper_result.q[:, :2], axis=0).max()
+    assert g.kind == "differential" and g.half_track == pytest.approx(0.015 * extent)
+    assert g.heading_offset == pytest.approx(math.pi / 2)  # read from the motion
