@@ -105,7 +105,7 @@ def test_desired_path_is_drawn_above_the_actual_one_and_visible(paper_run):
 
 def test_a_desired_path_drawn_under_the_actual_one_is_caught(paper_run):
     """The check fails on the old figure (desired drawn first, same zorder)."""
-    fig, ax = plt.subplots()
+    _, ax = plt.subplots()
     q, qd = paper_run.q, paper_run.q_desired
     ax.plot(qd[:, 0], qd[:, 1], "--")
     ax.plot(q[:, 0], q[:, 1])
@@ -182,7 +182,7 @@ def test_coinciding_true_values_stay_visible(paper_run):
     ax = fig.axes[0]
     true = [line for line in ax.get_lines() if line.get_label().startswith("true")]
     assert len(true) == 2 and np.allclose(true[0].get_ydata(), true[1].get_ydata())
-    assert true[0]._dash_pattern != true[1]._dash_pattern  # noqa: SLF001 - matplotlib keeps the dash pattern private
+    assert true[0]._dash_pattern != true[1]._dash_pattern  # matplotlib keeps the dash pattern private
     est = [line for line in ax.get_lines() if line.get_label().startswith("estimate")]
     assert all(t.get_zorder() > e.get_zorder() for t in true for e in est)
     offsets = [a.xyann for a in ax.texts]
@@ -241,3 +241,34 @@ def test_the_format_option_writes_svg_figures(tmp_path, capsys):
     assert not list(out.glob("*.png"))
     assert main(["car", "--out", str(out), "--format", "bmp"]) == 2
     assert "bmp" in capsys.readouterr().err
+
+
+def test_conditions_the_result_records_are_marked(paper_run):
+    """The payload's time on the time axes, the input limit on the inputs, the projection box on the estimates."""
+    prov = {
+        **paper_run.provenance,
+        "conditions": {"torque_limit": 0.3},
+        "safeguards": {"projection_lower": 0.1, "projection_upper": [2.0, None]},
+    }
+    summary = {**paper_run.case_summary, "payload": {"time": 1.5, "true_parameters_after": [0.8, 0.55]}}
+    res = dataclasses.replace(paper_run, provenance=prov, case_summary=summary)
+    for ax in plot_torques(res).axes:
+        levels = sorted(
+            float(line.get_ydata()[0])
+            for line in ax.get_lines()
+            if len(line.get_ydata()) == 2 and line.get_ydata()[0] == line.get_ydata()[1]
+        )
+        assert levels == [-0.3, 0.3]
+        assert any(np.allclose(line.get_xdata(), 1.5) for line in ax.get_lines()), "payload time not marked"
+    m_axis = plot_estimates(res).axes[0]
+    true_m = next(line for line in m_axis.get_lines() if line.get_label().startswith("true"))
+    assert np.allclose(true_m.get_ydata(), np.where(res.t >= 1.5, 0.8, 0.5))  # the true value steps at the payload
+    flat = {round(float(line.get_ydata()[0]), 9) for line in m_axis.get_lines() if len(line.get_ydata()) == 2}
+    assert {0.1, 2.0} <= flat  # the projection box of m
+    assert "payload at t = 1.5 s" in m_axis.get_title(loc="left") and "input limit 0.3 N·m" in m_axis.get_title(loc="left")
+
+
+def test_the_force_note_names_the_model_inputs(car_run):
+    ax = plot_force(car_run).axes[0]
+    note = ax.get_legend().get_title().get_text()
+    assert "f_drive" in note and "τ_steer" in note and "wheel" not in note
