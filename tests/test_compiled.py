@@ -909,3 +909,52 @@ def test_second_process_loads_from_disk_cache(wheels):
     assert info["from_cache"] is True, info["report"]
     assert set(info["report"]) >= {"integrate_RK45", "outputs_many"}
     # (how much faster loading is than compiling is a benchmark figure, not asserted here)
+
+
+COLD_SCRIPT = """
+import json, sys, warnings
+warnings.simplefilter("ignore")
+import nonholo
+from nonholo.compiled import codegen, compile_case
+if sys.argv[1] == "warm":
+    def refuse(*args, **kwargs):
+        raise AssertionError("generate_source called although the module file is intact")
+    codegen.generate_source = refuse
+cc = compile_case(nonholo.paper_case(), warm=())
+cc.warm("RK45", "outputs")
+res = nonholo.simulate(cc, 5.0, backend="compiled")
+print(json.dumps({"report": cc.cache_report(), "q": res.q[-1].tolist(), "tau": res.tau[-1].tolist()}))
+"""
+
+
+def test_cold_and_warm_processes_run_the_same_cached_code(tmp_path):
+    """On a cold cache the recorder is compiled by a child process (and read here from the cache) while this one
+    compiles the integrator; a second process imports the intact generated file without generating it and
+    reads everything from the cache."""
+    env = {**os.environ, "NONHOLO_CACHE_DIR": str(tmp_path / "cache")}
+    env["PYTHONPATH"] = str(Path(nonholo.__file__).resolve().parents[1]) + os.pathsep + env.get("PYTHONPATH", "")
+    runs = {}
+    for mode in ("cold", "warm"):
+        out = subprocess.run([sys.executable, "-c", COLD_SCRIPT, mode], capture_output=True, text=True, env=env, timeout=600)
+        assert out.returncode == 0, out.stderr
+        runs[mode] = json.loads(out.stdout.strip().splitlines()[-1])
+    assert runs["cold"]["report"]["integrate_RK45"] == "compiled"
+    assert runs["cold"]["report"]["outputs_many"] == "disk"  # compiled by the child, read from the cache
+    assert set(runs["warm"]["report"].values()) == {"disk"}, runs["warm"]["report"]
+    # compiled here or read from the cache: the same code up to the last bits (measured 1e-15)
+    assert_allclose(runs["warm"]["q"], runs["cold"]["q"], rtol=1e-13, atol=1e-13)
+    assert_allclose(runs["warm"]["tau"], runs["cold"]["tau"], rtol=1e-12, atol=1e-12)
+
+
+def test_truncated_generated_module_is_generated_again(wheels, tmp_path):
+    from nonholo.compiled import codegen
+
+    cc = compile_case(wheels, warm=())
+    text = cc.core.path.read_text(encoding="utf-8")
+    copy = tmp_path / cc.core.path.name
+    copy.write_text(text, encoding="utf-8")
+    assert codegen._intact(copy)
+    copy.write_text(text[: len(text) // 2], encoding="utf-8")  # a write cut short
+    assert not codegen._intact(copy)
+    copy.write_text(text.replace("N = 3", "N = 4", 1), encoding="utf-8")  # an edit
+    assert not codegen._intact(copy)

@@ -18,6 +18,7 @@ Examples
 """
 
 from .batch import BatchInterrupted, BatchResult, perturb, run_batch
+from .child import in_disk_cache
 from .codegen import CompilationCacheWarning, cache_dir
 from .core import CompiledCase, compile_case, simulate_compiled
 from .realtime import CompiledRealTimeController
@@ -30,6 +31,7 @@ __all__ = [
     "CompiledRealTimeController",
     "cache_dir",
     "compile_case",
+    "in_disk_cache",
     "perturb",
     "run_batch",
     "simulate_compiled",

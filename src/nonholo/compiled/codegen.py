@@ -231,7 +231,7 @@ def _header(st: LoopStructure, key: str, persistent: bool) -> list[str]:
         "",
         f"CACHE = {bool(persistent)}",
         "FASTMATH = {" + ", ".join(repr(x) for x in sorted(FASTMATH)) + "}",
-        "_KJIT = dict(fastmath=FASTMATH, error_model='numpy')",
+        "_KJIT = dict(fastmath=FASTMATH, error_model='numpy', no_cpython_wrapper=True, no_cfunc_wrapper=True)",
         "",
         "",
         "def _resolve(module, qualname):",
@@ -286,11 +286,12 @@ def generate_source(st: LoopStructure, key: str, persistent: bool) -> str:
     lines += [f"{name} = {_literal(value)}" for name, value in sorted(out.consts.items())]
     lines.append("# the binding: sizes, flags, offsets and tableaux")
     lines += [f"{name} = {_literal(constants[name])}" for name in sorted(constants) if name in out.attrs]
-    body = []
-    for _name, node, deco in out.defs:
-        body.append(deco + "\n" + ast.unparse(node))
-    expanded = inline.expand_macros("\n".join(lines) + "\n\n\n" + "\n\n\n".join(body))
-    return inline.fold_constants(expanded, constants) + "\n"
+    tree = ast.parse("\n".join(lines))
+    for _name, node, deco in out.defs:  # prune each definition first: less to inline
+        node.decorator_list = [ast.parse(deco[1:], mode="eval").body]
+        tree.body.append(inline.fold_constants(node, constants))
+    tree = inline.fold_constants(inline.expand_macros(tree), constants)
+    return ast.unparse(ast.fix_missing_locations(tree)) + "\n"
 
 
 # ------------------------------------------------------------ hashing
@@ -434,12 +435,39 @@ _LOADED: dict[str, LoadedCore] = {}
 _LOAD_LOCK = threading.Lock()
 
 
+_DIGEST_LINE = "# nonholo source digest: "
+
+
+def _with_digest(src: str) -> str:
+    """The module text with a last line holding the SHA-256 of the text before it."""
+    return f"{src}{_DIGEST_LINE}{hashlib.sha256(src.encode()).hexdigest()}\n"
+
+
+def _intact(path: Path) -> bool:
+    """Whether ``path`` holds a whole generated module (its digest line matches the text above it).
+
+    The key in the file name already fixes what the text is (it hashes the loop's and the generator's own
+    sources), so an intact file need not be generated again: that saves the generator's second or so in every
+    new process.  A truncated or edited file fails the check and is generated anew.
+    """
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return False
+    body, sep, digest = text.rstrip("\n").rpartition("\n" + _DIGEST_LINE)
+    return bool(sep) and hashlib.sha256((body + "\n").encode()).hexdigest() == digest
+
+
 def _load_from_disk(st: LoopStructure, key: str, modname: str):
     """Write (once) and import the module; None when the cache folder cannot be used."""
     path = cache_dir() / f"{modname}.py"
-    src = generate_source(st, key, True)
     try:
-        write_once(path, src)
+        if _intact(path) and os.access(path.parent, os.W_OK):
+            try:
+                return import_generated(path, modname), path
+            except UnsafeFileError:
+                pass  # someone else's file, or group-writable: write_once replaces it below
+        write_once(path, _with_digest(generate_source(st, key, True)))
         if not os.access(path.parent, os.W_OK):
             raise OSError(f"{path.parent} is not writable")
         return import_generated(path, modname), path

@@ -28,6 +28,7 @@ from ..simulation.options import ProgressOptions, RecordOptions, SolverOptions, 
 from ..simulation.records import build_result
 from ..simulation.scipy_backend import finite_horizon, record_grid, run_sampled
 from ..status import RunStatus
+from .child import compile_in_child, in_disk_cache
 from .codegen import METHODS, LoadedCore, load_core
 
 __all__ = ["CompiledCase", "compile_case", "simulate_compiled", "arg", "check_method"]
@@ -211,85 +212,60 @@ class CompiledCase:
             )
         )
 
-    def warm(self, *names: str) -> None:
-        """Compile (or load from the disk cache) the named parts now: RK45, DOP853, RK23, batch_RK45, …, outputs, zoh, realtime."""
+    def warm(self, *names: str, parallel: bool = True) -> int:
+        """Compile (or load from the disk cache) the named parts now: RK45, DOP853, RK23, batch_RK45, …, outputs, held_outputs, zoh, realtime.
+
+        With a cold cache and more than one part to compile, the parts after the first are compiled in a child
+        process (:mod:`nonholo.compiled.child`) while this one compiles the first, and then read from the
+        cache: on two cores that hides the recorder's compilation behind the integrator's (``parallel=False``
+        compiles everything here).  A process that compiled the integrator itself can differ from one that read
+        it from the cache in the last bit of a result (1e-15 m after a 5 s run: the kernels it calls resolve to this
+        process's own compilation); :mod:`nonholo.studies.sweep` therefore runs its chunks from cached code only.
+        Returns how many of the calls were not in the disk cache.
+        """
+        calls = [call for name in names for call in self._warm_calls(name)]
+        cold = [call for call in calls if not in_disk_cache(self.function(call[0]))]
+        if cold and self.core.persistent:
+            child = compile_in_child(self.core, cold[1:]) if parallel and len(cold) > 1 else None
+            for fname, args in cold[:1] if child is not None else cold:
+                self.function(fname)(*args)
+            if child is not None:
+                child.wait()
+        for fname, args in calls:
+            self.function(fname)(*args)
+        return len(cold)
+
+    def _warm_calls(self, name: str) -> list:
+        """The calls ``(function name, arguments)`` that compile the part ``name`` (tiny arguments of the run-time types)."""
         nz, st = self.nz, self.structure
         z, cfg = self.z0.copy(), self.cfg.copy()
         res, empty = np.zeros(len(RESULT_INDEX)), np.zeros(0)
-        for name in names:
-            if name in METHODS:
-                self.function(f"integrate_{name}")(
-                    1e-3,
-                    z,
-                    cfg,
-                    1e-3,
-                    1e-6,
-                    math.inf,
-                    1e-3,
-                    10,
-                    1e6,
-                    SETTLING_THRESHOLD,
-                    empty,
-                    np.zeros((0, nz)),
-                    empty,
-                    res,
-                    np.zeros(nz),
-                )
-            elif name.startswith("batch_") and name[6:] in METHODS:
-                self.function(name)(
-                    1e-3,
-                    z.reshape(1, nz).copy(),
-                    cfg.reshape(1, -1).copy(),
-                    1e-3,
-                    1e-6,
-                    math.inf,
-                    1e-3,
-                    10,
-                    1e6,
-                    SETTLING_THRESHOLD,
-                    empty,
-                    np.zeros((1, 0, nz)),
-                    empty,
-                    np.zeros((1, len(res))),
-                    np.zeros((1, nz)),
-                )
-            elif name == "outputs":
-                self.outputs(np.zeros(1), z.reshape(1, nz))
-            elif name == "rhs":
-                self.rhs(0.0, z)
-            elif name == "zoh":
-                buf = np.zeros((2, st.r))
-                self.zoh(
-                    1,
-                    1e-3,
-                    1,
-                    1,
-                    1e6,
-                    SETTLING_THRESHOLD,
-                    0,
-                    0.0,
-                    z,
-                    buf,
-                    np.zeros(2),
-                    np.zeros((2, nz)),
-                    np.zeros((2, st.r)),
-                    np.zeros((2, st.m)),
-                    res,
-                    np.zeros(nz),
-                )
-            elif name == "realtime":
-                nstate = loop_constants(st)["NSTATE"]
-                state = np.zeros(nstate)
-                state[2 + st.p : 2 + 2 * st.p] = z[2 * st.n : 2 * st.n + st.p]
-                q, dq = z[: st.n].copy(), z[st.n : 2 * st.n].copy()
-                if st.electric:
-                    self.function("realtime_update_electric")(
-                        0.0, q, dq, np.zeros(st.r), np.zeros(st.m), False, state, cfg, np.zeros(st.r), np.zeros(st.m)
-                    )
-                else:
-                    self.function("realtime_update")(0.0, q, dq, np.zeros(st.m), False, state, cfg, np.zeros(st.r), np.zeros(st.m))
-            else:
-                raise InputError(f"unknown part {name!r} to warm up")
+        lim = (1e-3, 1e-6, math.inf, 1e-3, 10, 1e6, SETTLING_THRESHOLD)
+        if name in METHODS:
+            return [(f"integrate_{name}", (1e-3, z, cfg, *lim, empty, np.zeros((0, nz)), empty, res, np.zeros(nz)))]
+        if name.startswith("batch_") and name[6:] in METHODS:
+            zs, cfgs = z.reshape(1, nz).copy(), cfg.reshape(1, -1).copy()
+            return [(name, (1e-3, zs, cfgs, *lim, empty, np.zeros((1, 0, nz)), empty, np.zeros((1, len(res))), np.zeros((1, nz))))]
+        if name == "outputs":
+            return [("outputs_many", (np.zeros(1), z.reshape(1, nz).copy(), cfg, np.zeros((1, self.layout.nout))))]
+        if name == "held_outputs":
+            tau = np.zeros((1, st.r))
+            return [("held_outputs_many", (np.zeros(1), z.reshape(1, nz).copy(), cfg, tau, np.zeros((1, self.layout.nout))))]
+        if name == "rhs":
+            return [("rhs", (0.0, z, cfg, np.empty(nz), np.empty(self.layout.naux)))]
+        if name == "zoh":
+            rec = (np.zeros(2), np.zeros((2, nz)), np.zeros((2, st.r)), np.zeros((2, st.m)))
+            return [("zoh", (1, 1e-3, 1, 1, 1e6, SETTLING_THRESHOLD, 0, 0.0, z, cfg, np.zeros((2, st.r)), *rec, res, np.zeros(nz)))]
+        if name == "realtime":
+            nstate = loop_constants(st)["NSTATE"]
+            state = np.zeros(nstate)
+            state[2 + st.p : 2 + 2 * st.p] = z[2 * st.n : 2 * st.n + st.p]
+            q, dq = z[: st.n].copy(), z[st.n : 2 * st.n].copy()
+            if st.electric:
+                args = (0.0, q, dq, np.zeros(st.r), np.zeros(st.m), False, state, cfg, np.zeros(st.r), np.zeros(st.m))
+                return [("realtime_update_electric", args)]
+            return [("realtime_update", (0.0, q, dq, np.zeros(st.m), False, state, cfg, np.zeros(st.r), np.zeros(st.m)))]
+        raise InputError(f"unknown part {name!r} to warm up")
 
 
 _COMPILED_LOCK = threading.Lock()
@@ -387,6 +363,9 @@ def simulate_compiled(
     """Simulate the closed loop of ``case`` on [0, t_final] with the compiled core (see :func:`nonholo.simulate`)."""
     t_final = finite_horizon(t_final)
     cc = compile_case(case, force_sensor=force_sensor, warm=())
+    t0 = time.perf_counter()
+    if cc.warm(*((check_method(solver), "outputs") if sampling is None else ("zoh", "held_outputs"))):
+        object.__setattr__(cc, "compile_time_s", cc.compile_time_s + time.perf_counter() - t0)
     case = cc.case
     t0 = time.perf_counter()
     if sampling is None:

@@ -19,12 +19,11 @@ Nothing is copied by hand: the Python path runs the same function objects.
 from __future__ import annotations
 
 import ast
-import copy
 import inspect
 import itertools
 import textwrap
 
-__all__ = ["BINDING", "is_loop_kernel", "kernel_tree", "returns_value", "bind_source", "expand_macros"]
+__all__ = ["BINDING", "is_loop_kernel", "kernel_tree", "returns_value", "bind_source", "copy_tree", "expand_macros", "fold_constants"]
 
 #: The name of the binding parameter of every loop kernel.
 BINDING = "k"
@@ -44,6 +43,22 @@ def kernel_tree(fn) -> ast.FunctionDef:
         raise TypeError(f"{fn.__qualname__} is not a plain function")
     node.decorator_list = []
     return node
+
+
+def copy_tree(node):
+    """A deep copy of an AST (nodes, lists and their leaves): ``copy.deepcopy`` is ten times slower on syntax trees."""
+    if isinstance(node, list):
+        return [copy_tree(x) for x in node]
+    if not isinstance(node, ast.AST) or isinstance(node, ast.expr_context):
+        return node  # leaves (str, int, None) and the shared Load/Store/Del markers
+    new = node.__class__.__new__(node.__class__)
+    for name in node._fields:
+        if hasattr(node, name):
+            setattr(new, name, copy_tree(getattr(node, name)))
+    for name in node._attributes:
+        if hasattr(node, name):
+            setattr(new, name, getattr(node, name))
+    return new
 
 
 def returns_value(node: ast.FunctionDef) -> bool:
@@ -90,7 +105,7 @@ class _Unbind(ast.NodeTransformer):
 
 def bind_source(node: ast.FunctionDef, name: str, attrs: dict, calls: dict) -> ast.FunctionDef:
     """The definition with the binding removed, renamed ``name``; ``attrs`` and ``calls`` rename bound names."""
-    node = copy.deepcopy(node)
+    node = copy_tree(node)
     if not node.args.args or node.args.args[0].arg != BINDING:
         raise SyntaxError(f"{node.name}: a loop kernel takes the binding {BINDING!r} first")
     node.args.args = node.args.args[1:]
@@ -107,13 +122,13 @@ class _Renamer(ast.NodeTransformer):
         if node.id in self.mapping:
             if not isinstance(node.ctx, ast.Load):
                 raise SyntaxError(f"macro parameter {node.id!r} is assigned to")
-            return copy.deepcopy(self.mapping[node.id])
+            return copy_tree(self.mapping[node.id])
         if node.id in self.local:
             node.id = node.id + self.suffix
         return node
 
 
-def expand_macros(source: str) -> str:
+def expand_macros(source: str | ast.Module) -> str | ast.Module:
     """Inline every ``@macro`` function of ``source`` at its call statements (AST level).
 
     A macro is a function whose calls are statements ``f(a, b, …)``: each call
@@ -122,8 +137,9 @@ def expand_macros(source: str) -> str:
     ``return`` nor assign to their parameters.  This flattens the closed loop
     into a few large functions, which numba compiles far faster than nested
     ``inline="always"`` calls (whose IR copies grow quadratically).
+    A parsed module is expanded in place and returned; a text gives a text.
     """
-    tree = ast.parse(source)
+    tree = ast.parse(source) if isinstance(source, str) else source
     macros: dict = {}
     kept = []
     for node in tree.body:
@@ -148,7 +164,7 @@ def expand_macros(source: str) -> str:
         return out
 
     def inline(macro, call):
-        fn = copy.deepcopy(macro)
+        fn = copy_tree(macro)
         params = [a.arg for a in fn.args.args]
         if len(call.args) != len(params) or call.keywords:
             raise SyntaxError(f"macro {fn.name} takes {len(params)} positional arguments, got {len(call.args)}")
@@ -167,7 +183,7 @@ def expand_macros(source: str) -> str:
         if isinstance(node, ast.FunctionDef):
             node.body = expand(node.body)
     tree.body = kept
-    return ast.unparse(ast.fix_missing_locations(tree))
+    return ast.unparse(ast.fix_missing_locations(tree)) if isinstance(source, str) else tree
 
 
 class _Fold(ast.NodeTransformer):
@@ -210,13 +226,16 @@ class _Fold(ast.NodeTransformer):
         return branch or [ast.Pass()]
 
 
-def fold_constants(source: str, constants: dict) -> str:
+def fold_constants(source: str | ast.AST, constants: dict) -> str | ast.AST:
     """Prune the branches a structure never takes (``if FC:``, ``if R == 2:``, ``if ERK_DOP853__RK45:``).
 
     Only tests made of the given boolean and integer constants, literals,
     comparisons and ``not``/``and``/``or`` are folded; the code that remains
-    is the code that runs, so numba compiles less.
+    is the code that runs, so numba compiles less.  A tree (a module or a
+    definition) is folded in place and returned; a text gives a text.
     """
     scalars = {k: v for k, v in constants.items() if isinstance(v, (bool, int)) and not isinstance(v, float)}
+    if not isinstance(source, str):
+        return _Fold(scalars).visit(source)
     tree = _Fold(scalars).visit(ast.parse(source))
     return ast.unparse(ast.fix_missing_locations(tree))

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from ..compiled import compile_case, run_batch
+from ..compiled import compile_case, in_disk_cache, run_batch
 from ..scenarios import Scenario
 from ..scenarios.schema import section
 from ..scenarios.sweep import SweepSpec, Variable
@@ -350,15 +350,6 @@ def _compiled_in_process(cc) -> bool:
     return False
 
 
-def _in_disk_cache(fn, name: str) -> bool:
-    """Whether numba's disk cache holds an index of the compiled function ``name`` (the dispatcher ``fn``)."""
-    from pathlib import Path
-
-    folder = getattr(getattr(fn, "stats", None), "cache_path", None)
-    module = getattr(getattr(fn, "py_func", None), "__module__", None)  # the generated core's module: one per structure
-    return bool(folder and module) and any(Path(folder).glob(f"{module}.{name}-*.nbi"))
-
-
 def _compile_in_child(scenario: Scenario) -> None:
     """Compile a sweep's batch kernel into the disk cache in a child process (nothing happens if that fails: the caller compiles)."""
     import os
@@ -427,7 +418,7 @@ class ChunkRunner:
         """
         name = "zoh_many" if self.scenario.case.conditions.sampled else f"batch_{self.scenario.solver.method}"
         fn = self.cc.function(name)
-        if child_first and not _in_disk_cache(fn, name):
+        if child_first and not in_disk_cache(fn):
             _compile_in_child(self.scenario)
         self.run(self.spec.draws(0, 1))
         self.compiled_here = _compiled_in_process(self.cc)
