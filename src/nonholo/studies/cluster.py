@@ -8,8 +8,8 @@ bounded number of tasks in flight, and hands each result to the caller as it lan
 compiles it (the compiled core is read from the worker's cache, ``NONHOLO_CACHE_DIR`` or
 ``~/.cache/nonholo``) and keeps it for the next chunks.
 
-``dask[distributed]`` and ``pyarrow`` are the optional extra ``nonholo[cluster]``; :func:`require` names it
-when a module is missing.
+``dask[distributed]`` is the optional extra ``nonholo[cluster]`` (pyarrow, which writes the tables, is a
+dependency of nonholo and listed in the extra too); :func:`require` names the extra when a module is missing.
 """
 
 from __future__ import annotations
