@@ -246,3 +246,46 @@ def test_the_chromium_probe_sees_a_broken_figure(paper_dir, tmp_path):
     broken.write_text(text[:first] + "AAAA" + text[first + 4000 :], encoding="utf-8")
     dom = _dom_check(broken, tmp_path)
     assert dom["loaded"] == dom["images"] - 1
+
+
+# ------------------------------------------------------------------ the commands of many runs
+def test_compare_writes_metrics_with_units_the_paper_run_and_a_report(tmp_path):
+    from nonholo.scenarios import find_scenario, load_scenario
+    from nonholo.studies.compare import COLUMNS, run_compare
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        scenario = load_scenario(find_scenario("paper"), overrides={"simulation.t_final": T_FINAL})
+    report = run_compare(scenario, tmp_path, controllers=["paper", "paper-nonadaptive"])
+    names = {p.name for p in report.files}
+    assert {"metrics.json", "result.npz", REPORT_FILE} <= names
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert [r["controller"] for r in m["comparison"]] == ["paper", "paper-nonadaptive"]
+    assert m["units"]["final_position_error"] == "m" and m["units"]["peak_torque"] == "N·m" and m["units"]["iae"] == "m·s"
+    saved = nonholo.load_result(tmp_path)
+    assert saved.metrics()["final_position_error"] == m["comparison"][0]["final_position_error"]  # the paper controller's run
+    page = _parse(tmp_path / REPORT_FILE)
+    assert page.title.startswith("nonholo compare paper") and "comparison" in page.sections
+    assert len(page.images) == sum(1 for p in tmp_path.iterdir() if p.suffix == ".png") >= 3
+    assert "final_position_error [m]" in " ".join(page.cells)
+    assert set(COLUMNS) <= {c.split(" [")[0] for c in page.cells}
+
+
+def test_sweep_writes_units_the_nominal_run_and_a_report(tmp_path):
+    pytest.importorskip("pyarrow")
+    from nonholo.studies.sweep import load_sweep, run_sweep
+
+    scenario = load_sweep("robustness", samples=4, overrides={"simulation.t_final": T_FINAL})
+    report = run_sweep(scenario, tmp_path / "sweep", threads=1)
+    out = report.out_dir
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["units"]["final_position_error"] == "m" and summary["units"]["peak_torque"] == "N·m"
+    assert summary["units"]["settling_time"] == "s" and summary["units"]["t_final"] == "s"
+    assert summary["provenance"]["command_line"] and "git" in summary["provenance"]
+    nominal = nonholo.load_result(out)  # the base scenario's run, what `nonholo animate` shows
+    assert nominal.t[-1] == pytest.approx(T_FINAL) and nominal.provenance["case"] == "paper"
+    page = _parse(out / REPORT_FILE)
+    assert page.title == "nonholo sweep robustness" and {"outcome", "metrics", "figures", "worst-runs"} <= set(page.sections)
+    i = page.cells.index("final_position_error")
+    assert page.cells[i + 1] == "m"
+    assert len(page.images) == len(list(out.glob("fig_*.png"))) >= 2

@@ -130,3 +130,23 @@ def test_metric_units_cover_the_metrics_with_units(paper_result, car_result):
         assert units["estimates"] == list(result.names["units"]["beta"])
     assert car_result.metric_units()["peak_torque"] == ["N", "N·m"]
     assert paper_result.metric_units()["peak_torque"] == "N·m" and paper_result.metric_units()["lambda_final"] == "N"
+
+
+def test_a_subclass_comes_back_as_itself(paper_result, tmp_path):
+    from nonholo.plants.mujoco_result import MujocoResult  # importing it does not import mujoco
+
+    n = paper_result.t.size
+    base = {f.name: getattr(paper_result, f.name) for f in dataclasses.fields(paper_result)}
+    extra = dict(
+        lam_model=np.full((n, 1), -1.0),
+        wheel_slip=np.zeros((n, 2)),
+        wheel_normal=np.ones((n, 2)),
+        wheel_traction=np.zeros((n, 2)),
+        lift=np.linspace(0.0, 1e-6, n),
+    )
+    mj = MujocoResult(**base, **extra)
+    back = load_result(mj.save(tmp_path / "mj.npz"))
+    _assert_identical(mj, back)
+    with np.load(tmp_path / "mj.npz") as z:
+        meta = json.loads(z["__metadata__"].tobytes())
+    assert meta["class"] == "nonholo.plants.mujoco_result:MujocoResult" and set(extra) <= set(meta["arrays"])

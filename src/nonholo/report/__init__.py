@@ -7,6 +7,7 @@ the command line call them; this package imports neither.
 
 from .case import case_sections, case_warnings, provenance_section, status_badges, write_case_report
 from .html import FIGURES_TITLE, REPORT_FILE, Heading, Section, Table, figure_files, format_value, render_report, write_report
+from .summary import summary_sections, write_summary_report
 
 __all__ = [
     "REPORT_FILE",
@@ -23,4 +24,6 @@ __all__ = [
     "case_warnings",
     "provenance_section",
     "status_badges",
+    "summary_sections",
+    "write_summary_report",
 ]

@@ -27,13 +27,17 @@ import numpy as np
 from ..compiled.batch import SCALAR_METRICS, BatchResult, verdict_name
 from ..errors import ForceNotControllableWarning, InputError
 from ..files import atomic_write_json, atomic_write_text
+from ..report import write_summary_report
+from ..results import run_context
 from ..scenarios import find_scenario, loads_scenario
 from ..scenarios.loader import dumps_toml
 from ..scenarios.sweep import Variable
 from ..simulation.options import SolverOptions
 from ..status import RunStatus, TrackingVerdict
+from ..version import __version__
 from .cluster import require
-from .sweep import RESOLVED, SweepInterrupted, read_runs, run_sweep, scenario_of_run
+from .sweep import RESOLVED, SweepInterrupted, read_runs, run_sweep, scenario_of_run, summary_units
+from .sweep_runs import table_columns
 
 __all__ = [
     "RobustnessReport",
@@ -275,6 +279,8 @@ def _write_study_files(sc, out: Path, n_runs: int, status: str, stats: dict, tab
 
     batch = _batch_of(sc, table, n_runs)
     summary = _study_summary(batch, sc, out, status, stats)
+    summary["units"] = summary_units(table_columns(sc.sweep, sc))
+    summary["provenance"] = {**sc.provenance, "nonholo": __version__, **run_context()}
     files = [
         atomic_write_text(out / "batch_runs.csv", _batch_csv(batch, table, _effective_inputs(sc, table))),
         atomic_write_json(out / "batch_summary.json", summary),
@@ -284,6 +290,11 @@ def _write_study_files(sc, out: Path, n_runs: int, status: str, stats: dict, tab
 
         files.extend(save_figure(plot_batch_histograms(batch), out / "batch_histograms"))
     return batch, summary, files
+
+
+def _study_report(out: Path, summary: dict, text: str) -> Path:
+    """report.html of the study (batch_summary.json's tables, every figure of the folder), replacing the sweep's."""
+    return write_summary_report(out, summary, title="nonholo study: robustness of the paper case", text=text)
 
 
 def _finished_table(out: Path):
@@ -369,6 +380,7 @@ def robustness_study(
     table = read_runs(out)
     batch, summary, files = _write_study_files(sc, out, sc.sweep.n_runs, "complete", report.summary["stats"], table)
     text = report.text + "\n  rerun one alone in Python (a SimulationResult):\n    " + summary["worst_runs"][0]["rerun"]
+    _study_report(out, summary, text)  # report.html, already among the sweep's files
     return RobustnessReport(out_dir=out, summary=summary, files=(*report.files, *files), text=text, batch=batch)
 
 
