@@ -19,6 +19,7 @@ __all__ = [
     "InfeasibleError",
     "SimulationError",
     "ResultFileError",
+    "MissingExtraError",
     "NonholoWarning",
     "InaccurateSolveWarning",
     "ForceNotControllableWarning",
@@ -63,6 +64,14 @@ class SimulationError(NonholoError, RuntimeError):
 
 class ResultFileError(InputError):
     """A saved result (``result.npz``) is missing, damaged, altered or not a nonholo result file."""
+
+
+class MissingExtraError(InputError, ImportError):
+    """An optional dependency is not installed; the message names the extra (``nonholo[...]``) that brings it.
+
+    One class for every extra (``nonholo[mujoco]``, ``nonholo[cluster]``, ``nonholo[video]``, …), so a caller
+    can catch them all; the plants, studies and plotting packages raise subclasses of it.
+    """
 
 
 class NonholoWarning(UserWarning):

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, NonholoError, check_number
+from ..errors import InputError, MissingExtraError, NonholoError, check_number
 from ..results.simulation_result import SimulationResult
 from ..sensors import ForceSensor
 from ..simulation.case import Case
@@ -46,7 +46,7 @@ EXTRA = "nonholo[mujoco]"
 DEFAULT_MODEL = Path(__file__).resolve().parent / "assets" / "diffdrive.xml"
 
 
-class MissingMujocoError(NonholoError, ImportError):
+class MissingMujocoError(MissingExtraError):
     """mujoco is not installed: ``pip install "nonholo[mujoco]"``."""
 
 

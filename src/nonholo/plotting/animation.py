@@ -27,7 +27,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
-from ..errors import InputError, check_number
+from ..errors import InputError, MissingExtraError, check_number
 from ..files import atomic_write
 
 __all__ = [
@@ -61,7 +61,7 @@ FOLLOW_BELOW, FOLLOW_LENGTHS = 0.05, 6.0
 _ROBOT, _DESIRED, _WHEEL = "tab:blue", "tab:red", "0.15"
 
 
-class MissingVideoError(InputError, ImportError):
+class MissingVideoError(MissingExtraError):
     """MP4 needs the optional extra ``nonholo[video]`` (imageio, imageio-ffmpeg), which is not installed."""
 
 
@@ -241,7 +241,7 @@ class RobotAnimation:
         Seconds of path kept behind the robot (None: all of it).
     window : {"auto", "path"} or float
         The view: ``"path"`` the whole path, a number a square window of that width (m) that follows the
-        robot, ``"auto"`` the whole path unless the robot would be drawn smaller than :data:`FOLLOW_BELOW` of it,
+        robot (re-centred on it when it leaves the middle half), ``"auto"`` the whole path unless the robot would be drawn smaller than :data:`FOLLOW_BELOW` of it,
         then a window :data:`FOLLOW_LENGTHS` robot lengths wide.
 
     Attributes
@@ -252,6 +252,8 @@ class RobotAnimation:
         Simulated time of each frame, s.
     poses : ndarray, shape (F, 4)
         (x, y, θ, φ) of the robot at each frame (φ = 0 without steering), m, m, rad, rad.
+    centres : ndarray, shape (F, 2), or None
+        Centre of the following view at each frame, m (None for the whole path's view).
     geometry : RobotGeometry
         How the robot is drawn (at ``scale``).
     artists : dict
@@ -278,6 +280,7 @@ class RobotAnimation:
         self.desired = self._poses(desired)[:, :2] if self._desired_path is not None else np.full((self.times.size, 2), np.nan)
         self._path = np.asarray(result.q, dtype=float)[:, list(self.geometry.index[:2])]
         self.window = self._window(window)
+        self.centres = self._centres()
         self.figure = self._figure(result, size)
         self.artists = self._artists()
 
@@ -318,9 +321,21 @@ class RobotAnimation:
         lo, hi = np.minimum(lo, (lo + hi) / 2 - 0.2 * span), np.maximum(hi, (lo + hi) / 2 + 0.2 * span)
         return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
 
+    def _centres(self) -> np.ndarray | None:
+        """Centre of the following view at each frame: moved onto the robot when it leaves the middle half."""
+        if self.window is None:
+            return None
+        centres = np.empty((self.times.size, 2))
+        centre = self.poses[0, :2]
+        for i, pose in enumerate(self.poses[:, :2]):
+            if np.abs(pose - centre).max() > self.window / 4:
+                centre = pose
+            centres[i] = centre
+        return centres
+
     def _follow(self, i: int) -> None:
         half = self.window / 2
-        x, y = self.poses[i, :2]
+        x, y = self.centres[i]
         self.axes.set_xlim(x - half, x + half)
         self.axes.set_ylim(y - half, y + half)
 
@@ -399,13 +414,13 @@ class RobotAnimation:
     def frames(self, blit: bool = True):
         """Draw every frame in turn and yield each as an RGB image, shape (H, W, 3), uint8.
 
-        With ``blit`` and a fixed view (``window`` None) the still parts are drawn once and only the moving
-        ones per frame (the same pixels as :meth:`image`, several times faster).
+        With ``blit`` the still parts (axes, grid, legend) are drawn once per view and only the moving ones per
+        frame: the same pixels as :meth:`image`, several times faster.
         """
         canvas = self.figure.canvas
         yield self.image(0)
         self.figure.set_layout_engine("none")  # the layout of frame 0 holds for all: not recomputed per frame
-        if not blit or self.window is not None:
+        if not blit:
             for i in range(1, self.times.size):
                 yield self.image(i)
             return
@@ -413,13 +428,15 @@ class RobotAnimation:
         for artist in moving:
             artist.set_animated(True)
         try:
-            canvas.draw()
-            background = canvas.copy_from_bbox(self.figure.bbox)
+            background = None
             for i in range(1, self.times.size):
                 self.draw(i)
+                if background is None or (self.centres is not None and not np.array_equal(self.centres[i], self.centres[i - 1])):
+                    canvas.draw()  # the still parts of this view
+                    background = canvas.copy_from_bbox(self.figure.bbox)
                 canvas.restore_region(background)
                 for artist in moving:
-                    self.axes.draw_artist(artist)
+                    self.figure.draw_artist(artist)
                 yield np.asarray(canvas.buffer_rgba())[:, :, :3].copy()
         finally:
             for artist in moving:

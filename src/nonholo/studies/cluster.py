@@ -25,7 +25,7 @@ import warnings
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from ..errors import ForceNotControllableWarning, InputError
+from ..errors import ForceNotControllableWarning, InputError, MissingExtraError
 
 __all__ = [
     "MissingExtraError",
@@ -58,10 +58,6 @@ _FILE_KEYS = (
 )
 #: The keys a security file takes (keyword arguments of distributed.security.Security).
 SECURITY_KEYS = (*_FILE_KEYS, "require_encryption", "tls_min_version", "tls_ciphers")
-
-
-class MissingExtraError(InputError, ImportError):
-    """An optional dependency of ``nonholo[cluster]`` is not installed."""
 
 
 def require(module: str, what: str = "sweeps"):
