@@ -103,6 +103,20 @@ def test_desired_path_is_drawn_above_the_actual_one_and_visible(paper_run):
     assert ax.collections, "no heading arrows"
 
 
+@pytest.mark.parametrize("run", ["paper_run", "car_run"])
+def test_the_heading_arrows_point_along_the_motion(run, request):
+    """The paper's robot moves along (−sin θ, cos θ), the car along (cos θ, sin θ): the arrows follow the velocity."""
+    res = request.getfixturevalue(run)
+    arrows = plot_path(res).axes[0].collections[0]
+    start = arrows.get_offsets()
+    direction = np.column_stack([arrows.U, arrows.V])
+    for (x, y), d in zip(start, direction):
+        k = int(np.argmin(np.hypot(res.q[:, 0] - x, res.q[:, 1] - y)))
+        v = res.dq[k, :2]
+        if np.hypot(*v) > 1e-3:
+            assert np.dot(d, v) / (np.hypot(*d) * np.hypot(*v)) > 0.9, f"arrow at t = {res.t[k]:.2f} s is off the motion"
+
+
 def test_a_desired_path_drawn_under_the_actual_one_is_caught(paper_run):
     """The check fails on the old figure (desired drawn first, same zorder)."""
     _, ax = plt.subplots()

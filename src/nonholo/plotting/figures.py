@@ -16,6 +16,7 @@ from .style import (
     ACTUAL,
     DESIRED,
     NATURAL,
+    body_heading,
     by_unit,
     grid,
     heading_index,
@@ -231,7 +232,7 @@ def _heading_arrows(ax, x, y, heading, color, count=8, length=0.035) -> None:
         width=0.0045,
         headwidth=4.5,
         headlength=5,
-        zorder=3,
+        zorder=7,
         label="heading θ",
     )
 
@@ -244,7 +245,7 @@ def _path_figure(xs, ys, margin=0.08):
     ratio = (span_y + 2 * margin * big) / (span_x + 2 * margin * big)
     wide = ratio < 0.6
     width = 9.0 if wide else 6.4
-    height = float(np.clip(width * ratio, 2.2, 7.5)) + (2.0 if wide else 1.2)
+    height = float(np.clip(width * ratio, 2.2, 7.5)) + (2.0 if wide else 0.6)
     fig, axes = new_figure(1, 1, figsize=(width, height), sharex=False)
     return fig, axes[0, 0], wide
 
@@ -258,9 +259,9 @@ def plot_path(res, plant=None):
     fig, ax, wide = _path_figure(xs, ys)
     ax.plot(x, y, label="robot $q$", **ACTUAL)
     ax.plot(xd, yd, label="desired $q_d$", **DESIRED)
-    h = heading_index(res)
-    heading = res.q[:, h] if h is not None else np.arctan2(np.gradient(y), np.gradient(x))
-    _heading_arrows(ax, x, y, heading, ACTUAL["color"])
+    heading = body_heading(res)
+    if heading is not None:
+        _heading_arrows(ax, x, y, heading, "#08306b")
     if x.size:
         ax.plot(x[0], y[0], "o", color=ACTUAL["color"], ms=8, zorder=6, label="robot start")
         ax.plot(x[-1], y[-1], "s", color=ACTUAL["color"], ms=7, zorder=6, label="robot end")
@@ -311,10 +312,9 @@ def natural_force(res, plant) -> np.ndarray:
 
 
 def _natural_formula(res, lam_nat) -> str:
-    """ "= −m v ω" when λ_nat equals −m v ω of the recorded planar motion and the true m (to 1e-6), else "".
+    """The legend's "= −m v ω" when λ_nat equals −m v ω of the recorded planar motion and the true m (to 1e-6), else "".
 
-    v is the signed speed along the body axis the planar velocity lies on ((cos θ, sin θ) or (−sin θ, cos θ),
-    whichever the motion follows), ω = θ̇.
+    v is the signed speed along the body's forward axis (:func:`~nonholo.plotting.style.body_heading`), ω = θ̇.
     """
     p = res.beta_hat.shape[1]
     names = names_of(res, "beta", p)
@@ -322,9 +322,8 @@ def _natural_formula(res, lam_nat) -> str:
     h = heading_index(res)
     if lam_nat.shape[1] != 1 or "m" not in names or true is None or h is None:
         return ""
-    th, dx, dy = res.q[:, h], res.dq[:, 0], res.dq[:, 1]
-    along = (dx * np.cos(th) + dy * np.sin(th), -dx * np.sin(th) + dy * np.cos(th))
-    v = max(along, key=lambda a: float(np.abs(a).sum()))
+    th = body_heading(res)
+    v = res.dq[:, 0] * np.cos(th) + res.dq[:, 1] * np.sin(th)
     formula = -true[names.index("m")] * v * res.dq[:, h]
     scale = max(float(np.abs(lam_nat).max()), 1e-12)
     for sign, text in ((1.0, " $= -m\\,v\\,\\omega$"), (-1.0, " $= m\\,v\\,\\omega$")):

@@ -33,6 +33,7 @@ __all__ = [
     "input_limits",
     "projection_bounds",
     "heading_index",
+    "body_heading",
     "grid",
     "new_figure",
 ]
@@ -226,6 +227,25 @@ def heading_index(res) -> int | None:
         if units[i] == "rad":
             return i
     return None
+
+
+def body_heading(res):
+    """The direction the body points in the plane, shape (N,), rad: the heading angle q[h] plus the offset of its forward axis.
+
+    The forward axis is the one of (cos θ, sin θ) and (−sin θ, cos θ) that the recorded planar velocity follows
+    (models differ in where θ = 0 points: the paper's robot moves along (−sin θ, cos θ)); without a heading
+    coordinate, the direction of the planar velocity. None for a run without samples.
+    """
+    if not res.t.size:
+        return None
+    h = heading_index(res)
+    dx, dy = res.dq[:, 0], res.dq[:, 1]
+    if h is None:
+        return np.arctan2(dy, dx)
+    th = res.q[:, h]
+    along = float(np.abs(dx * np.cos(th) + dy * np.sin(th)).sum())
+    across = float(np.abs(-dx * np.sin(th) + dy * np.cos(th)).sum())
+    return th + (np.pi / 2 if across > along else 0.0)
 
 
 def grid(ax, log: bool = False) -> None:
