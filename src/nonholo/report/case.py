@@ -151,9 +151,12 @@ def _metrics_section(metrics: Mapping, units: Mapping) -> Section:
         and not isinstance(v, Mapping)
         and not (isinstance(v, list) and v and isinstance(v[0], Mapping))
     }
-    return Section(
-        "Metrics", rows, units=units, note="as in metrics.json (units from the model and the transform; — where a run has no such value)"
-    )
+    shown = {k: v for k, v in rows.items() if v is not None}
+    empty = [k for k, v in rows.items() if v is None]
+    note = "as in metrics.json; units from the model and the transform"
+    if empty:
+        note += "; no value for this run: " + ", ".join(empty)
+    return Section("Metrics", shown, units=units, note=note)
 
 
 def _block_sections(metrics: Mapping, units: Mapping) -> list[Section]:
