@@ -150,3 +150,9 @@ def test_a_subclass_comes_back_as_itself(paper_result, tmp_path):
     with np.load(tmp_path / "mj.npz") as z:
         meta = json.loads(z["__metadata__"].tobytes())
     assert meta["class"] == "nonholo.plants.mujoco_result:MujocoResult" and set(extra) <= set(meta["arrays"])
+    # its own columns are in the CSV and, with their units, in the schema beside it
+    csv = back.to_csv(tmp_path / "timeseries.csv")
+    schema = json.loads(schema_path(csv).read_text())["columns"]
+    assert list(schema) == csv.read_text().splitlines()[0].split(",")
+    assert schema["slip_right"]["unit"] == "m/s" and schema["lambda_model"]["unit"] == "N" and schema["lift"]["unit"] == "m"
+    assert back.metric_units()["max_wheel_slip"] == "m/s"

@@ -86,13 +86,21 @@ class MujocoResult(SimulationResult):
             out.update(self._slip_metrics())
         return out
 
-    def columns(self) -> dict[str, np.ndarray]:
-        """:meth:`SimulationResult.columns` plus ``lambda_model``, the wheels' slip, normal and traction forces, and ``lift``."""
-        cols = super().columns()
-        cols["lambda_model"] = self.lam_model[:, 0]
+    def series(self) -> list[tuple[str, np.ndarray, str, str]]:
+        """:meth:`SimulationResult.series` plus ``lambda_model``, the wheels' slip, normal and traction forces, and ``lift``."""
+        force = self.units["lambda"][0]
+        rows = [("lambda_model", self.lam_model[:, 0], force, "lambda of the ideal-constraint model at the measured motion")]
         for k, side in enumerate(("right", "left")):
-            cols[f"slip_{side}"] = self.wheel_slip[:, k]
-            cols[f"normal_{side}"] = self.wheel_normal[:, k]
-            cols[f"traction_{side}"] = self.wheel_traction[:, k]
-        cols["lift"] = self.lift
-        return cols
+            rows.append((f"slip_{side}", self.wheel_slip[:, k], "m/s", f"longitudinal slip of the {side} wheel"))
+            rows.append((f"normal_{side}", self.wheel_normal[:, k], "N", f"vertical floor force on the {side} wheel"))
+            rows.append((f"traction_{side}", self.wheel_traction[:, k], "N", f"horizontal floor force on the {side} wheel"))
+        rows.append(("lift", self.lift, "m", "height of the axle centre above its rest height"))
+        return super().series() + rows
+
+    def metric_units(self) -> dict[str, object]:
+        """:meth:`SimulationResult.metric_units` plus the units of the contact measurements."""
+        force = self.units["lambda"][0]
+        slip = {k: "m/s" for k in ("max_wheel_slip", "max_lateral_slip", "final_lateral_slip", "slip_threshold")}
+        forces = {k: force for k in ("lambda_model_final", "lambda_vs_model_final", "lambda_vs_model_rms_second_half")}
+        other = {"slip_time": "s", "last_slip_time": "s", "max_traction_ratio": "", "min_wheel_normal": "N", "max_lift": "m"}
+        return {**super().metric_units(), **slip, **forces, **other}

@@ -374,8 +374,12 @@ class SimulationResult:
             out[kind] = u if len(u) == size else (["N"] * m if kind == "lambda" else [""] * size)
         return out
 
-    def _series(self) -> list[tuple[str, np.ndarray, str, str]]:
-        """(column name, 1-D series, unit, description) of every recorded series, in the CSV's order."""
+    def series(self) -> list[tuple[str, np.ndarray, str, str]]:
+        """(column name, 1-D series of shape (N,), unit, description) of every recorded series, in the CSV's order.
+
+        The one list behind :meth:`columns`, :meth:`schema`, :meth:`to_csv` and :meth:`to_pandas`; a subclass
+        with records of its own extends it (``super().series() + [...]``).
+        """
         qn = self.names.get("q") or [f"q{i}" for i in range(self.q.shape[1])]
         tn = self.names.get("tau") or [f"tau{i}" for i in range(self.tau.shape[1])]
         bn = self.names.get("beta") or [f"beta{i}" for i in range(self.beta_hat.shape[1])]
@@ -414,14 +418,14 @@ class SimulationResult:
 
     def columns(self) -> dict[str, np.ndarray]:
         """Named 1-D columns of every recorded series (for CSV or pandas); units in :meth:`schema`."""
-        return {name: a for name, a, _, _ in self._series()}
+        return {name: a for name, a, _, _ in self.series()}
 
     def schema(self) -> dict[str, dict]:
         """``{column: {"unit": ..., "description": ...}}`` of :meth:`columns` (the sidecar of timeseries.csv).
 
         The unit is "" where a column has none (a chained state that is a pure number is "1").
         """
-        return {name: {"unit": unit, "description": text} for name, _, unit, text in self._series()}
+        return {name: {"unit": unit, "description": text} for name, _, unit, text in self.series()}
 
     def metric_units(self) -> dict[str, object]:
         """Units of the keys of :meth:`metrics` (a list for a per-parameter or per-row entry; "" for a pure number)."""
