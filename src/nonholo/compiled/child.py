@@ -1,0 +1,105 @@
+"""Compiling parts of a generated core in a child process, into numba's disk cache.
+
+numba compiles one function at a time per process (it holds a global lock), so
+on a machine with two cores a cold start that needs two independent parts (the
+integrator and the recorder, say) can have a second process compile one of
+them while the first compiles the other; the first then reads it from the disk
+cache.  The child gets the module's path and the functions' numba signatures
+(the types of the arguments the parent would call them with) on its standard
+input, compiles them and exits; if it fails, nothing is lost: the parent
+compiles what is not in the cache itself.
+
+Run as ``python -m nonholo.compiled.child`` (by :func:`compile_in_child` only).
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import subprocess
+import sys
+from pathlib import Path
+
+__all__ = ["in_disk_cache", "compile_in_child", "ChildCompile", "main"]
+
+#: How long the parent waits for a child before compiling the rest itself, s.
+CHILD_TIMEOUT_S = 600.0
+
+
+def in_disk_cache(dispatcher) -> bool:
+    """Whether numba's disk cache holds an index of the compiled function ``dispatcher`` (of a generated core)."""
+    folder = getattr(getattr(dispatcher, "stats", None), "cache_path", None)
+    func = getattr(dispatcher, "py_func", None)
+    module, name = getattr(func, "__module__", None), getattr(func, "__qualname__", None)
+    return bool(folder and module and name) and any(Path(folder).glob(f"{module}.{name}-*.nbi"))
+
+
+class ChildCompile:
+    """A running child compilation; :meth:`wait` returns True when it finished without error."""
+
+    def __init__(self, process: subprocess.Popen | None):
+        self.process = process
+
+    def wait(self, timeout: float = CHILD_TIMEOUT_S) -> bool:
+        if self.process is None:
+            return False
+        try:
+            return self.process.wait(timeout=timeout) == 0
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
+            return False
+
+
+def compile_in_child(core, calls) -> ChildCompile:
+    """Start compiling ``calls`` ((function name, arguments) pairs) of the loaded ``core`` in a child process.
+
+    Parameters
+    ----------
+    core : nonholo.compiled.codegen.LoadedCore
+        A core with an on-disk module (``core.path``).
+    calls : sequence of (str, tuple)
+        Function names of the module and example arguments (only their numba types are sent).
+
+    Returns
+    -------
+    ChildCompile
+        Its :meth:`~ChildCompile.wait` blocks until the child is done; a child that could not start waits for nothing.
+    """
+    from numba import typeof
+
+    if core.path is None or not calls:
+        return ChildCompile(None)
+    job = {
+        "path": str(core.path),
+        "module": core.module.__name__,
+        "calls": [(name, tuple(typeof(a) for a in args)) for name, args in calls],
+    }
+    try:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "nonholo.compiled.child"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env={**os.environ, "NUMBA_NUM_THREADS": "1"},
+        )
+        proc.stdin.write(pickle.dumps(job))
+        proc.stdin.close()
+    except (OSError, pickle.PicklingError):
+        return ChildCompile(None)
+    return ChildCompile(proc)
+
+
+def main() -> int:
+    """The child: read the job from standard input, import the module, compile each signature."""
+    from ..files import import_generated
+
+    job = pickle.loads(sys.stdin.buffer.read())
+    module = import_generated(job["path"], job["module"])
+    for name, signature in job["calls"]:
+        getattr(module, name).compile(signature)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover - run in a child process
+    sys.exit(main())
