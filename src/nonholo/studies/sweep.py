@@ -22,7 +22,6 @@ machines, or the interruptions.
 from __future__ import annotations
 
 import datetime
-import datetime
 import json
 import math
 import shlex
@@ -35,8 +34,6 @@ import numpy as np
 
 from ..errors import ForceNotControllableWarning, InputError
 from ..files import atomic_write, atomic_write_json, atomic_write_text
-from ..report import write_summary_report
-from ..results import RESULT_FILE, run_context
 from ..report import write_summary_report
 from ..results import RESULT_FILE, run_context
 from ..scenarios import Scenario, ScenarioError, find_scenario, load_scenario, loads_scenario
@@ -492,7 +489,6 @@ def _finalize(run: _Run, stats: dict, figures: bool) -> SweepReport:
         if acc.shares:
             files.extend(_save_figure(out / FIGURES[2], plot_success_share(acc)))
         files.append(_save_nominal(out, sc))
-        files.append(_save_nominal(out, sc))
     stats["finalize_wall_time_s"] = time.perf_counter() - t0
     summary = {
         "status": "complete",
@@ -509,26 +505,6 @@ def _finalize(run: _Run, stats: dict, figures: bool) -> SweepReport:
     files += [atomic_write_json(out / SUMMARY_JSON, summary), atomic_write_text(out / SUMMARY_TXT, text + "\n")]
     files.append(write_summary_report(out, summary, title=f"nonholo sweep {sc.name}", text=text, files=files))
     return SweepReport(out_dir=out, summary=summary, text=text, files=tuple(files), scenario=sc)
-
-
-def summary_units(columns) -> dict:
-    """The ``units`` map of summary.json: each metric's unit from its column of the table, and the horizon's and threshold's."""
-    units = {c.name: c.unit for c in columns if c.unit and c.unit != "–"}
-    estimates = [c.name for c in columns if c.name.startswith("final_estimate.") and c.name in units]
-    units.update({"estimate_" + name.split(".", 1)[1]: units[name] for name in estimates})  # batch_summary.json's keys
-    return {**units, "t_final": "s", "tracking_threshold": "m"}
-
-
-def _now() -> str:
-    return datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
-
-
-def _save_nominal(out: Path, scenario: Scenario) -> Path:
-    """The base scenario's run (no draw applied) as the folder's result.npz (what ``nonholo animate`` reads)."""
-    from ..backends import simulate
-
-    result = simulate(scenario.case, solver=scenario.solver, record=scenario.record, backend="compiled")
-    return result.save(out / RESULT_FILE)
 
 
 def summary_units(columns) -> dict:
