@@ -108,21 +108,24 @@ def test_the_car_is_drawn_with_its_steering_angle(car_result):
     assert np.abs(straight - front).max() > 0.005  # steering changes the drawing
 
 
-def test_blitted_frames_are_the_full_drawings(paper_result):
-    """With a fixed view only the moving parts are redrawn per frame: the same pixels as drawing each frame in full."""
-    anim = RobotAnimation(paper_result, fps=1, speed=4.0, **SMALL)
+@pytest.mark.parametrize("which", ["paper", "car"])
+def test_blitted_frames_are_the_full_drawings(paper_result, car_result, which):
+    """Only the moving parts are redrawn per frame (the still ones once per view): the same pixels as full drawings."""
+    anim = RobotAnimation(paper_result if which == "paper" else car_result, fps=1, speed=4.0 if which == "paper" else 1.0, **SMALL)
     fast = list(anim.frames())
     full = [anim.image(i) for i in range(anim.times.size)]
-    assert len(fast) == 5 and all(np.array_equal(a, b) for a, b in zip(fast, full))
+    assert len(fast) == anim.times.size and all(np.array_equal(a, b) for a, b in zip(fast, full))
     assert not all(np.array_equal(fast[0], f) for f in fast[1:])
 
 
 def test_the_view_follows_a_small_robot(car_result, paper_result):
     car = RobotAnimation(car_result, fps=2, **SMALL)
-    assert car.window == pytest.approx(6 * 1.5 * 0.5)  # "auto": the car is small against its path, follow it
-    car.draw(5)
-    x, y = car.poses[5, :2]
-    assert np.mean(car.axes.get_xlim()) == pytest.approx(x) and np.mean(car.axes.get_ylim()) == pytest.approx(y)
+    assert car.window == pytest.approx(6 * 1.5 * 0.5)  # "auto": the car is small against its 20 m path, follow it
+    assert np.abs(car.poses[:, :2] - car.centres).max() <= car.window / 4  # the robot stays in the middle half
+    assert len(np.unique(car.centres, axis=0)) > 5  # the view moves with it
+    car.draw(25)
+    assert car.axes.get_xlim() == pytest.approx(car.centres[25, 0] + np.array([-0.5, 0.5]) * car.window)
+    assert car.axes.get_ylim() == pytest.approx(car.centres[25, 1] + np.array([-0.5, 0.5]) * car.window)
     assert RobotAnimation(car_result, fps=2, window="path", **SMALL).window is None
     assert RobotAnimation(paper_result, fps=1, speed=10, **SMALL).window is None  # the paper robot is large enough
 

@@ -360,9 +360,10 @@ class RobotAnimation:
     def _artists(self) -> dict:
         ax = self.axes
         path = self._desired_path if self._desired_path is not None else np.empty((0, 2))
-        # the desired path dashed on top of the robot's (both stay visible where they coincide), the robot above both
-        desired_path = ax.plot(*path.T, color=_DESIRED, linestyle="--", dashes=(5, 3), linewidth=1.2, zorder=2.5, label="desired path")[0]
-        trail = ax.plot([], [], color=_ROBOT, linewidth=1.6, zorder=2, label="robot's path")[0]
+        # the desired path dashed on top of the robot's (both stay visible where they coincide), the robot above both;
+        # every moving part above the still ones (the spines: 2.5), so that blitting draws them in the same order
+        desired_path = ax.plot(*path.T, color=_DESIRED, linestyle="--", dashes=(5, 3), linewidth=1.2, zorder=2.8, label="desired path")[0]
+        trail = ax.plot([], [], color=_ROBOT, linewidth=1.6, zorder=2.7, label="robot's path")[0]
         body = ax.add_patch(Polygon(np.zeros((5, 2)), closed=True, facecolor=_ROBOT, alpha=0.35, edgecolor=_ROBOT, zorder=3))
         n_wheels = 3 if self.geometry.kind == "car" else 2
         wheels = [
