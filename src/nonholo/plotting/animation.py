@@ -29,6 +29,7 @@ from matplotlib.patches import Polygon
 
 from ..errors import InputError, MissingExtraError, check_number
 from ..files import atomic_write
+from .style import ACTUAL, DESIRED
 
 __all__ = [
     "ANIMATION_FORMATS",
@@ -57,8 +58,9 @@ MAX_FRAMES = 3000
 #: with a window this many robot lengths wide.
 FOLLOW_BELOW, FOLLOW_LENGTHS = 0.05, 6.0
 
-#: Colours of the drawing: the robot and its trail (actual, solid), the desired point and path (dashed, on top).
-_ROBOT, _DESIRED, _WHEEL = "tab:blue", "tab:red", "0.15"
+#: Colours of the drawing: the robot and its trail (the figures' actual style), the desired point and path (their
+#: desired style: dashed, on top), the wheels.
+_ROBOT, _DESIRED, _WHEEL = ACTUAL["color"], DESIRED["color"], "0.15"
 
 
 class MissingVideoError(MissingExtraError):
@@ -362,8 +364,8 @@ class RobotAnimation:
         path = self._desired_path if self._desired_path is not None else np.empty((0, 2))
         # the desired path dashed on top of the robot's (both stay visible where they coincide), the robot above both;
         # every moving part above the still ones (the spines: 2.5), so that blitting draws them in the same order
-        desired_path = ax.plot(*path.T, color=_DESIRED, linestyle="--", dashes=(5, 3), linewidth=1.2, zorder=2.8, label="desired path")[0]
-        trail = ax.plot([], [], color=_ROBOT, linewidth=1.6, zorder=2.7, label="robot's path")[0]
+        desired_path = ax.plot(*path.T, **(DESIRED | {"linewidth": 1.2, "zorder": 2.8}), label="desired path")[0]
+        trail = ax.plot([], [], **(ACTUAL | {"zorder": 2.7}), label="robot's path")[0]
         body = ax.add_patch(Polygon(np.zeros((5, 2)), closed=True, facecolor=_ROBOT, alpha=0.35, edgecolor=_ROBOT, zorder=3))
         n_wheels = 3 if self.geometry.kind == "car" else 2
         wheels = [
