@@ -20,10 +20,18 @@ import subprocess
 import sys
 from pathlib import Path
 
-__all__ = ["in_disk_cache", "compile_in_child", "ChildCompile", "main"]
+__all__ = ["in_disk_cache", "spare_core", "compile_in_child", "ChildCompile", "main"]
 
 #: How long the parent waits for a child before compiling the rest itself, s.
 CHILD_TIMEOUT_S = 600.0
+
+
+def spare_core() -> bool:
+    """Whether this process may use a second core (a child compiling on the only core would only slow it down)."""
+    try:
+        return len(os.sched_getaffinity(0)) >= 2
+    except AttributeError:  # pragma: no cover - not on Linux
+        return (os.cpu_count() or 1) >= 2
 
 
 def in_disk_cache(dispatcher) -> bool:

@@ -28,7 +28,7 @@ from ..simulation.options import ProgressOptions, RecordOptions, SolverOptions, 
 from ..simulation.records import build_result
 from ..simulation.scipy_backend import finite_horizon, record_grid, run_sampled
 from ..status import RunStatus
-from .child import compile_in_child, in_disk_cache
+from .child import compile_in_child, in_disk_cache, spare_core
 from .codegen import METHODS, LoadedCore, load_core
 
 __all__ = ["CompiledCase", "compile_case", "simulate_compiled", "arg", "check_method"]
@@ -226,7 +226,7 @@ class CompiledCase:
         calls = [call for name in names for call in self._warm_calls(name)]
         cold = [call for call in calls if not in_disk_cache(self.function(call[0]))]
         if cold and self.core.persistent:
-            child = compile_in_child(self.core, cold[1:]) if parallel and len(cold) > 1 else None
+            child = compile_in_child(self.core, cold[1:]) if parallel and len(cold) > 1 and spare_core() else None
             for fname, args in cold[:1] if child is not None else cold:
                 self.function(fname)(*args)
             if child is not None:
