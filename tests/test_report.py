@@ -289,3 +289,17 @@ def test_sweep_writes_units_the_nominal_run_and_a_report(tmp_path):
     i = page.cells.index("final_position_error")
     assert page.cells[i + 1] == "m"
     assert len(page.images) == len(list(out.glob("fig_*.png"))) >= 2
+
+
+def test_a_failed_run_still_writes_its_result_and_a_report_that_says_so(tmp_path):
+    from nonholo.simulation.options import SolverOptions
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        report = reproduce_paper(tmp_path, t_final=T_FINAL, solver=SolverOptions(max_steps=30))
+    assert report.error and report.status == "too_many_steps"
+    saved = nonholo.load_result(tmp_path)
+    assert saved.status is nonholo.RunStatus.TOO_MANY_STEPS and saved.t[-1] < T_FINAL
+    text = (tmp_path / REPORT_FILE).read_text(encoding="utf-8")
+    assert "The run did not complete (status failed)" in text and "max_steps" in text
+    assert 'class="badge bad">status failed' in text

@@ -46,7 +46,7 @@ def case_warnings(metrics: Mapping, notes: Sequence[str] = ()) -> list[str]:
     if metrics.get("force_controllable") is False and wants_force:
         out.append(
             "ForceNotControllableWarning: λ_d is not assignable with these inputs (J D⁻¹ B = 0): the constraint force "
-            f"follows the motion, λ(t_final) = {_short(metrics.get('lambda_final'))} N against λ_d = {_short(lam_d)} N."
+            f"follows the motion: λ = {_short(metrics.get('lambda_final'))} N at the end of the run against λ_d = {_short(lam_d)} N."
         )
     for stem, why in (metrics.get("figures_not_written") or {}).items():
         out.append(f"Figure {stem} was not written: {why}")
