@@ -303,3 +303,19 @@ def test_a_failed_run_still_writes_its_result_and_a_report_that_says_so(tmp_path
     text = (tmp_path / REPORT_FILE).read_text(encoding="utf-8")
     assert "The run did not complete (status failed)" in text and "max_steps" in text
     assert 'class="badge bad">status failed' in text
+
+
+def test_each_figure_is_embedded_once_in_the_best_format(tmp_path):
+    from PIL import Image
+
+    from nonholo.report import figure_files
+
+    Image.new("RGB", (8, 6), "red").save(tmp_path / "a.png")
+    svg = '<svg xmlns="http://www.w3.org/2000/svg" width="8" height="6"><rect width="8" height="6"/></svg>'
+    (tmp_path / "a.svg").write_text(svg)
+    (tmp_path / "b.svg").write_text(svg)
+    (tmp_path / "c.pdf").write_bytes(b"%PDF-1.4\n")
+    assert [p.name for p in figure_files(tmp_path)] == ["a.png", "b.svg", "c.pdf"]
+    page = _parse(write_report(tmp_path, title="figures"))
+    assert [s.split(";")[0] for s in page.images] == ["data:image/png", "data:image/svg+xml"]
+    assert 'href="c.pdf"' in (tmp_path / REPORT_FILE).read_text()  # a PDF is linked, not embedded
