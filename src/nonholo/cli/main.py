@@ -856,7 +856,7 @@ def _view(text: str):
 
 def _animate_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("dir", metavar="DIR", help="an output folder of nonholo paper, car or run (its result.npz), or a result file")
-    p.add_argument("--out", required=True, default=argparse.SUPPRESS, help="the file to write: .gif (pillow) or .mp4 (the extra nonholo[video])")
+    p.add_argument("--out", required=True, default=argparse.SUPPRESS, help="the file to write: .gif, or .mp4 (extra nonholo[video])")
     p.add_argument("--fps", type=lambda s: _integer(s, 1, "--fps must be an integer >= 1"), default=20, help="frames per second")
     p.add_argument("--speed", type=_positive, default=1.0, help="simulated seconds per second of video (2: twice real time)")
     p.add_argument("--window", type=_view, default="auto", help="'path' (the whole path), a width in m that follows the robot, or 'auto'")
