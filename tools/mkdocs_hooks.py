@@ -1,8 +1,8 @@
 """mkdocs hooks of the docs site (mkdocs.yml): the README as the home page and one API reference page per public package.
 
-* ``index.md`` is README.md, with its links into ``docs/`` made relative to the site (``docs/x.md`` → ``x.md``);
-  any other relative link of the README is left as written, so ``mkdocs build --strict`` fails on it unless it
-  resolves in the site.
+* the home page (``index.html``) is README.md, with its links into ``docs/`` made relative to the site
+  (``docs/x.md`` → ``x.md``); any other relative link of the README is left as written, so
+  ``mkdocs build --strict`` fails on it (naming README.md) unless it resolves in the site.
 * ``reference/<name>.md`` is a mkdocstrings page (``::: nonholo.<name>``) for every public part of the package:
   each subpackage and top-level module of ``src/nonholo`` that declares ``__all__``; ``reference/index.md`` is the
   top-level ``nonholo`` API. A new package appears in the site without editing mkdocs.yml.
@@ -85,7 +85,8 @@ def top_level_names(package: Path = PACKAGE) -> list[str]:
 
 def on_files(files, config):
     """Add the home page and the reference pages to the site's files (mkdocs event)."""
-    files.append(File.generated(config, "index.md", content=readme_page((ROOT / "README.md").read_text(encoding="utf-8"))))
+    # named README.md in the site too (mkdocs makes it the home page, index.html): messages name the file to fix
+    files.append(File.generated(config, "README.md", content=readme_page((ROOT / "README.md").read_text(encoding="utf-8"))))
     files.append(File.generated(config, "reference/index.md", content=reference_page(None)))
     for part in public_parts():
         files.append(File.generated(config, f"reference/{part}.md", content=reference_page(part)))
