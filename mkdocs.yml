@@ -36,6 +36,8 @@ plugins:
           paths: [src]
           options:
             docstring_style: numpy
+            extensions:
+              - tools/griffe_sphinx_roles.py:SphinxRoles
             docstring_options:
               ignore_init_summary: true
             merge_init_into_class: true

@@ -187,6 +187,26 @@ def test_site_hooks_find_the_public_packages_and_rewrite_the_readme_links():
     assert "simulate" in hooks.top_level_names() and "paper_case" in hooks.top_level_names()
 
 
+def test_sphinx_roles_of_docstrings_become_optional_links():
+    pytest.importorskip("griffe", reason="the docs site needs griffe (mkdocstrings[python]): pip install '.[docs]'")
+    sys.path.insert(0, str(ROOT / "tools"))
+    try:
+        from griffe_sphinx_roles import rewrite_roles
+    finally:
+        sys.path.remove(str(ROOT / "tools"))
+    link = '<autoref identifier="{}" optional><code>{}</code></autoref>'
+    assert (
+        rewrite_roles("see :class:`~nonholo.results.SimulationResult`.")
+        == f"see {link.format('nonholo.results.SimulationResult', 'SimulationResult')}."
+    )
+    assert rewrite_roles(":func:`simulate`", "nonholo.backends", {"simulate": 1}) == link.format("nonholo.backends.simulate", "simulate")
+    assert rewrite_roles(":meth:`Case.replace`") == link.format("Case.replace", "Case.replace")  # not found: shown as code
+    assert rewrite_roles(":data:`the schema <nonholo.scenarios.schema.SECTIONS>`") == link.format(
+        "nonholo.scenarios.schema.SECTIONS", "the schema"
+    )
+    assert rewrite_roles("no roles, `code` and [a](b.md)") == "no roles, `code` and [a](b.md)"
+
+
 def test_docs_site_builds_strictly_with_every_page_and_the_api_reference(tmp_path):
     """`mkdocs build --strict`: the README (home page), every docs/*.md, one reference page per public package."""
     _site_tools()
@@ -206,6 +226,8 @@ def test_docs_site_builds_strictly_with_every_page_and_the_api_reference(tmp_pat
     assert 'id="nonholo.results.SimulationResult.metrics"' in results  # members are rendered, not just the module
     api = (site / "reference" / "index.html").read_text(encoding="utf-8")
     assert "nonholo.simulate" in api and "backends/#nonholo.backends.simulate" in api  # top-level names link to their docs
+    simulation = (site / "reference" / "simulation" / "index.html").read_text(encoding="utf-8")
+    assert ":class:`" not in simulation and 'href="#nonholo.simulation.ProgressOptions"><code>ProgressOptions</code>' in simulation
 
 
 def test_docs_site_build_fails_on_a_broken_link_anchor_or_reference(tmp_path):
@@ -224,7 +246,9 @@ def test_docs_site_build_fails_on_a_broken_link_anchor_or_reference(tmp_path):
     config = yaml.safe_load((ROOT / "mkdocs.yml").read_text(encoding="utf-8"))
     config["docs_dir"] = str(docs)
     config["hooks"] = [str(ROOT / hook) for hook in config["hooks"]]
-    config["plugins"][1]["mkdocstrings"]["handlers"]["python"]["paths"] = [str(ROOT / "src")]
+    python = config["plugins"][1]["mkdocstrings"]["handlers"]["python"]
+    python["paths"] = [str(ROOT / "src")]
+    python["options"]["extensions"] = [str(ROOT / extension) for extension in python["options"]["extensions"]]
     (tmp_path / "mkdocs.yml").write_text(yaml.safe_dump(config, allow_unicode=True), encoding="utf-8")
     out = _build_site(tmp_path / "mkdocs.yml", tmp_path / "site")
     assert out.returncode != 0
