@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 import sys
 import warnings
 from types import SimpleNamespace
@@ -152,10 +153,11 @@ def test_a_saved_result_animates_like_the_result(paper_result, tmp_path):
         ({"trail": -2.0}, "trail=-2.0 must be positive"),
         ({"scale": 0}, "scale=0 must be positive"),
         ({"fps": 60, "speed": 1e-3}, f"more than {MAX_FRAMES}; raise speed"),
+        ({"size": 20.0, "dpi": 100}, "a GIF of 400 frames of 2000 × 1712 px needs 1.4 GB of memory, more than 1 GB"),
     ],
 )
 def test_bad_options_are_input_errors_naming_them(paper_result, tmp_path, options, named):
-    with pytest.raises(InputError, match=named.replace("(", r"\(").replace(")", r"\)")):
+    with pytest.raises(InputError, match=re.escape(named)):
         animate_result(paper_result, tmp_path / "x.gif", **(SMALL | options))
     assert not (tmp_path / "x.gif").exists()
 

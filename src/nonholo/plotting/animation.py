@@ -35,6 +35,7 @@ __all__ = [
     "ANIMATION_FORMATS",
     "VIDEO_EXTRA",
     "MAX_FRAMES",
+    "GIF_MAX_BYTES",
     "FOLLOW_BELOW",
     "FOLLOW_LENGTHS",
     "MissingVideoError",
@@ -50,9 +51,11 @@ __all__ = [
 ANIMATION_FORMATS = (".gif", ".mp4")
 #: The optional extra that writes MP4 (imageio, imageio-ffmpeg).
 VIDEO_EXTRA = "nonholo[video]"
-#: The most frames one animation may have (a GIF is built in memory, ≈ 0.25 MB a frame at the default size): raise
-#: ``speed`` or lower ``fps`` beyond.
+#: The most frames one animation may have: raise ``speed`` or lower ``fps`` beyond.
 MAX_FRAMES = 3000
+#: The most memory a GIF's frames may take (bytes; one byte a pixel, the GIF is built in memory): 400 frames of
+#: the default 496 × 496 px take 0.1 GB.
+GIF_MAX_BYTES = 1_000_000_000
 
 #: ``window="auto"`` follows the robot when it would be drawn smaller than this fraction of the whole path's view,
 #: with a window this many robot lengths wide.
@@ -459,6 +462,17 @@ def _video_writer():
     return imageio.get_writer
 
 
+def _check_gif_memory(animation: RobotAnimation) -> None:
+    width, height = animation.figure.canvas.get_width_height()
+    frames = animation.times.size
+    need = frames * width * height
+    if need > GIF_MAX_BYTES:
+        raise InputError(
+            f"a GIF of {frames} frames of {width} × {height} px needs {need / 1e9:.1f} GB of memory, more than "
+            f"{GIF_MAX_BYTES / 1e9:g} GB; lower size or dpi, lower fps or raise speed, or write an .mp4 (streamed to disk)"
+        )
+
+
 def _write_gif(animation: RobotAnimation, tmp: str) -> None:
     from PIL import Image
 
@@ -499,7 +513,8 @@ def animate_result(
     Raises
     ------
     InputError
-        A bad option (named, with what is valid), an unknown suffix, a result with fewer than two times.
+        A bad option (named, with what is valid), an unknown suffix, a result with fewer than two times, a GIF
+        larger than :data:`GIF_MAX_BYTES` in memory.
     MissingVideoError
         MP4 without the extra ``nonholo[video]``.
     """
@@ -510,5 +525,6 @@ def animate_result(
     get_writer = _video_writer() if suffix == ".mp4" else None
     animation = RobotAnimation(result, fps=fps, speed=speed, size=size, dpi=dpi, scale=scale, trail=trail, window=window)
     if suffix == ".gif":
+        _check_gif_memory(animation)
         return atomic_write(path, lambda tmp: _write_gif(animation, tmp))
     return atomic_write(path, lambda tmp: _write_mp4(animation, tmp, get_writer))
