@@ -245,3 +245,9 @@ def test_robot_geometry_defaults_without_sizes(paper_result):
     extent = np.ptp(paper_result.q[:, :2], axis=0).max()
     assert g.kind == "differential" and g.half_track == pytest.approx(0.015 * extent)
     assert g.heading_offset == pytest.approx(math.pi / 2)  # read from the motion
+
+
+def test_a_result_that_is_not_a_planar_robot_is_refused():
+    line = SimpleNamespace(names={"q": ("x", "y")}, provenance={}, q=np.zeros((3, 2)), dq=np.zeros((3, 2)))
+    with pytest.raises(InputError, match=r"q of size 2; expected a planar robot, q ⊇ \(x, y, θ\)"):
+        robot_geometry(line)

@@ -855,12 +855,12 @@ def _view(text: str):
 
 
 def _animate_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("dir", metavar="DIR", help="an output folder of nonholo paper, car or run (its result.npz), or a result file")
+    p.add_argument("dir", metavar="DIR", help="an output folder of a nonholo command (its result.npz), or a result file")
     p.add_argument("--out", required=True, default=argparse.SUPPRESS, help="the file to write: .gif, or .mp4 (extra nonholo[video])")
     p.add_argument("--fps", type=lambda s: _integer(s, 1, "--fps must be an integer >= 1"), default=20, help="frames per second")
     p.add_argument("--speed", type=_positive, default=1.0, help="simulated seconds per second of video (2: twice real time)")
     p.add_argument("--window", type=_view, default="auto", help="'path' (the whole path), a width in m that follows the robot, or 'auto'")
-    p.add_argument("--trail", type=_positive, default=None, help="seconds of path shown behind the robot (default: all of it)")
+    p.add_argument("--trail", type=_positive, default=None, help="seconds of path shown behind the robot (None: all of it)")
     p.add_argument("--scale", type=_positive, default=1.0, help="the robot drawn this many times its true size")
     p.add_argument("--size", type=_positive, default=5.0, help="width of the picture, inches")
     p.add_argument("--dpi", type=lambda s: _integer(s, 10, "--dpi must be an integer >= 10"), default=100, help="pixels per inch")
