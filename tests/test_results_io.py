@@ -73,6 +73,13 @@ def test_tuples_nonfinite_numbers_and_arrays_in_metadata_survive(paper_result, t
     back = load_result(odd.save(tmp_path / "odd.npz"))
     assert np.isnan(back.stats["nan"]) and back.stats["inf"] == -np.inf and back.stats["pair"] == (1, "a")
     assert back.stats["arr"].tobytes() == np.arange(3.0).tobytes() and back.stats["nested"] == {"__x__": 1}
+    from pathlib import Path
+
+    held = nonholo.Conditions(disturbance=nonholo.InputDisturbance(kind="sinusoid", amplitude=(0.1, 0.2), frequency=2.0))
+    with_objects = dataclasses.replace(paper_result, provenance={**paper_result.provenance, "held": held, "file": Path("a/b.toml")})
+    back = load_result(with_objects.save(tmp_path / "objects.npz"))
+    assert back.provenance == with_objects.provenance and isinstance(back.provenance["held"], nonholo.Conditions)
+    assert isinstance(back.provenance["file"], Path)
     with pytest.raises(nonholo.InputError, match=r"cannot save stats\.bad: a object"):
         dataclasses.replace(paper_result, stats={"bad": object()}).save(tmp_path / "bad.npz")
 

@@ -14,7 +14,9 @@ A zip archive as written by :func:`numpy.savez_compressed`, read back with
   ``message``, ``stats``, ``provenance``, ``case_summary``, ``names``) in a
   tagged JSON that keeps what plain JSON loses: tuples
   (``{"__tuple__": [...]}``), NaN and ±inf (``{"__float__": "nan"}``), enums of
-  :mod:`nonholo.status` (``{"__enum__": "RunStatus", "value": ...}``) and
+  :mod:`nonholo.status` (``{"__enum__": "RunStatus", "value": ...}``), paths,
+  nonholo's dataclasses such as a case's ``Conditions`` (``{"__dataclass__":
+  "module:qualname", "fields": {...}}``, rebuilt from their fields) and
   arrays inside a dict (a member ``__meta_array_<i>__``,
   ``{"__array__": i}``).  Loading therefore gives metadata equal (``==``) to
   what was saved.
@@ -32,7 +34,7 @@ import importlib
 import json
 import math
 import zipfile
-from pathlib import Path
+from pathlib import Path, PurePath
 
 import numpy as np
 
@@ -73,6 +75,12 @@ def _encode(obj, arrays: list, where: str):
     if isinstance(obj, np.ndarray):
         arrays.append(obj)
         return {"__array__": len(arrays) - 1}
+    if isinstance(obj, PurePath):
+        return {"__path__": str(obj)}
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        cls = type(obj)
+        fields = {f.name: _encode(getattr(obj, f.name), arrays, f"{where}.{f.name}") for f in dataclasses.fields(obj) if f.init}
+        return {"__dataclass__": f"{cls.__module__}:{cls.__qualname__}", "fields": fields}
     if isinstance(obj, tuple):
         return {"__tuple__": [_encode(v, arrays, f"{where}[{i}]") for i, v in enumerate(obj)]}
     if isinstance(obj, list):
@@ -83,7 +91,7 @@ def _encode(obj, arrays: list, where: str):
         return {"__dict__": [[_encode(k, arrays, where), _encode(v, arrays, f"{where}.{k}")] for k, v in obj.items()]}
     raise InputError(
         f"cannot save {where}: a {type(obj).__name__} is not one of the types a result file stores "
-        "(None, bool, int, float, str, enum, numpy array, list, tuple, dict); store it as one of those"
+        "(None, bool, int, float, str, enum, path, dataclass, numpy array, list, tuple, dict); store it as one of those"
     )
 
 
@@ -102,7 +110,27 @@ def _decode(obj, arrays: dict):
         return arrays[_META_ARRAY.format(obj["__array__"])]
     if "__dict__" in obj:
         return {_decode(k, arrays): _decode(v, arrays) for k, v in obj["__dict__"]}
+    if "__path__" in obj:
+        return Path(obj["__path__"])
+    if "__dataclass__" in obj:
+        return _rebuild_dataclass(obj["__dataclass__"], {k: _decode(v, arrays) for k, v in obj["fields"].items()})
     return {k: _decode(v, arrays) for k, v in obj.items()}
+
+
+def _rebuild_dataclass(name: str, fields: dict):
+    """The nonholo dataclass ``module:qualname`` built from its fields; its fields as a dict when it cannot be (another package's
+    class, or one whose fields changed), so that a result always loads."""
+    module, _, qualname = name.partition(":")
+    if module == "nonholo" or module.startswith("nonholo."):
+        try:
+            cls = importlib.import_module(module)
+            for part in qualname.split("."):
+                cls = getattr(cls, part)
+            if dataclasses.is_dataclass(cls):
+                return cls(**fields)
+        except (ImportError, AttributeError, TypeError, ValueError):
+            pass
+    return fields
 
 
 def _digest(a: np.ndarray) -> str:
