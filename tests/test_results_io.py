@@ -80,8 +80,11 @@ def test_tuples_nonfinite_numbers_and_arrays_in_metadata_survive(paper_result, t
     back = load_result(with_objects.save(tmp_path / "objects.npz"))
     assert back.provenance == with_objects.provenance and isinstance(back.provenance["held"], nonholo.Conditions)
     assert isinstance(back.provenance["file"], Path)
-    with pytest.raises(nonholo.InputError, match=r"cannot save stats\.bad: a object"):
-        dataclasses.replace(paper_result, stats={"bad": object()}).save(tmp_path / "bad.npz")
+    odd_object = object()
+    back = load_result(dataclasses.replace(paper_result, stats={"opaque": odd_object}).save(tmp_path / "opaque.npz"))
+    assert back.stats == {"opaque": repr(odd_object)}  # what a file cannot hold is kept as its repr
+    with pytest.raises(nonholo.InputError, match="not a SimulationResult"):
+        nonholo.results.save_result({"t": 1}, tmp_path / "x.npz")
 
 
 def test_absent_damaged_or_altered_files_raise_a_clear_error(paper_result, tmp_path):

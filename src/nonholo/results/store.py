@@ -19,7 +19,9 @@ A zip archive as written by :func:`numpy.savez_compressed`, read back with
   "module:qualname", "fields": {...}}``, rebuilt from their fields) and
   arrays inside a dict (a member ``__meta_array_<i>__``,
   ``{"__array__": i}``).  Loading therefore gives metadata equal (``==``) to
-  what was saved.
+  what was saved.  Any other object (say a user's model object in a case's
+  options) is kept as its ``repr`` (``{"__object__": "module:qualname", "repr": ...}``,
+  loaded as that string), so that saving never stops a command.
 
 Output folders hold the run as :data:`RESULT_FILE` (``result.npz``); :func:`load_result`
 takes the file or such a folder.
@@ -89,10 +91,8 @@ def _encode(obj, arrays: list, where: str):
         if all(isinstance(k, str) for k in obj) and not any(k.startswith("__") and k.endswith("__") for k in obj):
             return {k: _encode(v, arrays, f"{where}.{k}") for k, v in obj.items()}
         return {"__dict__": [[_encode(k, arrays, where), _encode(v, arrays, f"{where}.{k}")] for k, v in obj.items()]}
-    raise InputError(
-        f"cannot save {where}: a {type(obj).__name__} is not one of the types a result file stores "
-        "(None, bool, int, float, str, enum, path, dataclass, numpy array, list, tuple, dict); store it as one of those"
-    )
+    cls = type(obj)
+    return {"__object__": f"{cls.__module__}:{cls.__qualname__}", "repr": repr(obj)}  # not storable: kept as its repr
 
 
 def _decode(obj, arrays: dict):
@@ -112,6 +112,8 @@ def _decode(obj, arrays: dict):
         return {_decode(k, arrays): _decode(v, arrays) for k, v in obj["__dict__"]}
     if "__path__" in obj:
         return Path(obj["__path__"])
+    if "__object__" in obj:
+        return obj["repr"]
     if "__dataclass__" in obj:
         return _rebuild_dataclass(obj["__dataclass__"], {k: _decode(v, arrays) for k, v in obj["fields"].items()})
     return {k: _decode(v, arrays) for k, v in obj.items()}
@@ -162,7 +164,9 @@ def save_result(result, path) -> Path:
     if path.is_dir():
         path = path / RESULT_FILE
     cls = type(result)
-    if not dataclasses.is_dataclass(result):
+    from .simulation_result import SimulationResult
+
+    if not isinstance(result, SimulationResult):
         raise InputError(f"save_result: {cls.__name__} is not a SimulationResult; pass the result of nonholo.simulate")
     members, fields, extra = {}, {}, []
     for f in dataclasses.fields(result):
