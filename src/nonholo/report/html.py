@@ -7,9 +7,9 @@ base64), so ``report.html`` can be mailed or archived alone.
 from __future__ import annotations
 
 import base64
+import dataclasses
 import datetime
 import html
-import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -107,7 +107,7 @@ footer { padding: 14px 40px; color: var(--muted); font-size: 13px; border-top: 1
 
 # ------------------------------------------------------------------ values
 def format_value(value) -> str:
-    """A value as the report shows it: numbers to 6 significant digits, None as "—", short lists inline, others as JSON."""
+    """A value as the report shows it: numbers to 6 significant digits, None as "—", lists and mappings inline, others as text."""
     if value is None:
         return "—"
     if isinstance(value, bool):
@@ -125,14 +125,10 @@ def format_value(value) -> str:
     if isinstance(value, Mapping):
         return ", ".join(f"{k} = {format_value(v)}" for k, v in value.items()) or "{}"
     if isinstance(value, (list, tuple)):
-        if all(isinstance(v, (int, float)) or v is None for v in value):
-            return "[" + ", ".join(format_value(v) for v in value) + "]"
-        if all(isinstance(v, (list, tuple)) for v in value) and len(value) <= 8:
-            return "[" + ", ".join(format_value(v) for v in value) + "]"
-    try:
-        return json.dumps(value, ensure_ascii=False, default=str)
-    except (TypeError, ValueError):
-        return str(value)
+        return "[" + ", ".join(format_value(v) for v in value) + "]"
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return f"{type(value).__name__}({', '.join(f'{f.name}={format_value(getattr(value, f.name))}' for f in dataclasses.fields(value))})"
+    return str(value)
 
 
 def _is_number(value) -> bool:
