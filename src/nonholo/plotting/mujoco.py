@@ -13,6 +13,8 @@ matplotlib.use("Agg", force=False)
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .style import set_titles
+
 __all__ = [
     "plot_mujoco_path",
     "plot_mujoco_errors",
@@ -50,7 +52,7 @@ def plot_mujoco_path(mj, ideal, ax=None):
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_title("Path of the axle centre")
+    set_titles(fig, "Path of the axle centre", mj, ax)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper right", fontsize=8)
     return fig
@@ -89,7 +91,7 @@ def plot_mujoco_errors(mj, ideal, ax=None):
     axes[0].set_ylabel("position error [m]")
     axes[-1].set_ylabel(r"|heading error| [rad]")
     axes[-1].set_xlabel("time t [s]")
-    axes[0].set_title("Tracking error: MuJoCo robot against the ideal-constraint model")
+    set_titles(fig, "Tracking error: MuJoCo robot against the ideal-constraint model", mj, axes[0])
     for a in axes:
         a.grid(True, which="both", alpha=0.3)
         a.legend(fontsize=8)
@@ -108,7 +110,7 @@ def plot_wheel_slip(mj, ax=None, threshold=None):
     ax.set_yscale("symlog", linthresh=1e-3)
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("slip speed [m/s]")
-    ax.set_title("Measured slip (MuJoCo)")
+    set_titles(fig, "Measured slip (MuJoCo)", mj, ax)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     return fig
@@ -132,7 +134,7 @@ def plot_lateral_force(mj, ideal, translational_mass=None, ax=None):
         )
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("force along $J^T$ [N]")
-    ax.set_title("Constraint force: measured contact force and the prediction")
+    set_titles(fig, "Constraint force: measured contact force and the prediction", mj, ax)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     return fig
