@@ -289,14 +289,33 @@ def test_rejects_constraint_matrix_of_wrong_shape():
         ((m**2 * (dx**2 + dy**2) + I0 * dth**2) / 2, r"not linear in the unknown parameters.*m\*\*2"),
         ((sp.sin(m) * (dx**2 + dy**2) + I0 * dth**2) / 2, r"not linear in the unknown parameters.*sin\(m\)"),
         ((m * I0 * (dx**2 + dy**2) + I0 * dth**2) / 2, r"nonlinear in \['I0', 'm'\]"),
-        (((m + r) * (dx**2 + dy**2) + I0 * dth**2) / 2, r"independent of all unknown parameters.*add \['r'\] to unknown="),
-        (((m + 1) * (dx**2 + dy**2) + I0 * dth**2) / 2, r"independent of all unknown parameters.*make its coefficient a parameter"),
+        (((m + r) * m * (dx**2 + dy**2) + I0 * dth**2) / 2, r"row 0 \(x\).*m\*\*2\*x_ddot_r.*nonlinear in \['m'\]"),
     ],
-    ids=["m**2", "sin(m)", "m*I0", "known-parameter term", "constant term"],
+    ids=["m**2", "sin(m)", "m*I0", "m*(m + r): a known term beside a nonlinear one"],
 )
 def test_rejects_dynamics_not_linear_in_the_unknowns(T, match):
     with pytest.raises(InputError, match=match):
         robot(kinetic_energy=T)
+
+
+@pytest.mark.parametrize(
+    "T, known",
+    [
+        (((m + r) * (dx**2 + dy**2) + I0 * dth**2) / 2, lambda q, dq, v, a: np.array([0.05 * a[0], 0.05 * a[1], 0.0])),
+        (((m + 1) * (dx**2 + dy**2) + I0 * dth**2) / 2, lambda q, dq, v, a: np.array([a[0], a[1], 0.0])),
+    ],
+    ids=["known-parameter term", "constant term"],
+)
+def test_terms_independent_of_the_unknowns_are_known_terms(T, known, rng):
+    """A term no unknown multiplies is accepted as Y0 (docs/derivation.md §11): D q̈_r + C q̇_r + G = Y β + Y0."""
+    model = robot(kinetic_energy=T)
+    assert model.has_known_terms and model.parameter_names == ("m", "I0")
+    for _ in range(8):
+        q, dq, v, a = rng.normal(size=(4, 3))
+        D = model.mass_matrix(q)
+        assert_allclose(model.regressor(q, dq, v, a) @ model.parameter_vector() + model.known_terms(q, dq, v, a), D @ a, atol=1e-12)
+        assert_allclose(model.known_terms(q, dq, v, a), known(q, dq, v, a), atol=1e-12)
+    assert not robot().has_known_terms  # no such term: Y0 ≡ 0 and the loop folds the known-term code away
 
 
 def test_rejects_singular_mass_matrix_missing_values_and_bad_symbols():

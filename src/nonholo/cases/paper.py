@@ -17,11 +17,13 @@ import numpy as np
 
 from ..conditions import Conditions
 from ..controllers.cascaded import CascadedAdaptiveController, ControllerGains
+from ..controllers.composite import CompositeAdaptation
 from ..errors import InputError
 from ..models.library import lagrangian_wheeled_robot, offset_wheeled_robot
 from ..models.wheeled import FullyActuatedWheeledRobot, WheeledRobot, WheeledRobotParameters
 from ..motors import DEFAULT_ELECTRICAL_ADAPTATION, DEFAULT_MOTOR, CurrentLoop, ElectricDrive, nominal_motor
 from ..reference.base import CircleReference, check_assumption1
+from ..reference.excitation import DEFAULT_SPEED_VARIATION, DEFAULT_VARIATION_RATE, ExcitingCircleReference
 from ..simulation.case import Case, InitialState
 from ..synthesis.error_system import PAPER_GAIN
 from ..transforms.unicycle import UnicycleChainedTransform
@@ -54,6 +56,11 @@ PAPER_DEFAULTS: dict = {
     "dq0": (0.0, 0.0, 0.0),
     "radius": 2.0,
     "angular_rate": 1.0,
+    "reference": "circle",  # "circle" (the paper's) or "exciting" (the circle with a speed variation, docs/identification.md)
+    "speed_variation": DEFAULT_SPEED_VARIATION,  # ε of reference="exciting"
+    "variation_rate": DEFAULT_VARIATION_RATE,  # Ω of reference="exciting", rad/s
+    "adapt": True,  # True, False or the names of the adapted parameters (the others fixed at their nominal values)
+    "composite": None,  # None (the paper's (27)), True (the default CompositeAdaptation) or a CompositeAdaptation
     "t_final": 20.0,
     "conditions": None,  # a nonholo.Conditions (None: the ideal loop)
     "safeguards": None,  # a nonholo.AdaptationSafeguards (None: the paper's law)
@@ -88,7 +95,12 @@ PAPER_OPTION_KINDS = {
     "electrical_adaptation": None,
     "current_filter": "optional number",
     "initial_current": "numbers",
+    "adapt": None,  # checked by the controller
+    "composite": None,  # checked below
 }
+
+#: The references :func:`paper_case` accepts for ``reference=``.
+PAPER_REFERENCES = ("circle", "exciting")
 
 #: Built-in model names :func:`paper_case` accepts for ``model=``.
 PAPER_MODELS = ("wheeled", "wheeled-full", "wheeled-lagrangian", "wheeled-offset")
@@ -153,6 +165,15 @@ def paper_case(**overrides) -> Case:
         unlimited), ``current_gain`` (K_i, V/A), ``electrical_adaptation``
         (Γ_e for L, R, k_b), ``current_filter`` (T_f, s) and
         ``initial_current`` (A) go with it.
+        ``reference="exciting"`` replaces the circle by the persistently
+        exciting circle with a speed variation (``speed_variation`` ε,
+        ``variation_rate`` Ω; :class:`~nonholo.reference.ExcitingCircleReference`).
+        ``adapt`` names the adapted parameters (e.g. ``("m",)``; True all,
+        False none): the others are fixed at the plant's true values (or at
+        ``initial_estimates`` when given).  ``composite=True`` (or a
+        :class:`~nonholo.controllers.composite.CompositeAdaptation`) adds the
+        prediction error of the filtered dynamics to the adaptation
+        (docs/identification.md).
 
     Returns
     -------
@@ -186,7 +207,7 @@ def paper_case(**overrides) -> Case:
         plant = (FullyActuatedWheeledRobot if o["actuation"] == "full" else WheeledRobot)(params)
     t_final = check_horizon("paper_case", o["t_final"])  # before the reference is sampled on [0, t_final]
     transform = UnicycleChainedTransform()
-    reference = CircleReference(transform, radius=o["radius"], angular_rate=o["angular_rate"])
+    reference = _reference(o, overrides, transform)
     check_reference_constraint(reference, plant, t_final)
     assumption = check_assumption1(reference, t_final, T=o["T"])
     n = transform.n
@@ -214,6 +235,7 @@ def paper_case(**overrides) -> Case:
             )
         m_hat, I_hat = PAPER_DEFAULTS["initial_estimates"]
         o["initial_estimates"] = (m_hat, m_hat * OFFSET_DISTANCE, I_hat)  # β = (m, m d, I_a): the paper's m̂, Î0
+    o["initial_estimates"] = _fixed_at_true_values(o, overrides, plant)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         controller = CascadedAdaptiveController(
@@ -226,6 +248,8 @@ def paper_case(**overrides) -> Case:
             force_feedforward=o["force_feedforward"],
             safeguards=o["safeguards"],
             current_loop=current_loop,
+            adapt=o["adapt"],
+            composite=_composite(o["composite"]),
         )
     for w in caught:  # re-emit at the caller of paper_case
         warnings.warn(w.message, w.category, stacklevel=2)
@@ -233,7 +257,11 @@ def paper_case(**overrides) -> Case:
     info = {
         "scenario": "paper Section IV",
         "gain_source": gain_source,
-        "options": {k: _describe(v) for k, v in o.items() if (k != "model" or isinstance(v, str)) and not _electric_default(k, o)},
+        "options": {
+            k: _describe(v)
+            for k, v in o.items()
+            if (k != "model" or isinstance(v, str)) and not _electric_default(k, o) and not _identification_default(k, o)
+        },
         "model": plant.name,
         "plant_parameters": dataclasses.asdict(plant.params) if dataclasses.is_dataclass(plant.params) else repr(plant.params),
     }
@@ -249,6 +277,64 @@ def paper_case(**overrides) -> Case:
         info=info,
         drive=drive,
     )
+
+
+def _reference(o: dict, overrides: dict, transform):
+    """The paper's circle, or with ``reference="exciting"`` the circle with a speed variation (ε, Ω)."""
+    if o["reference"] not in PAPER_REFERENCES:
+        raise InputError(f"reference={o['reference']!r}; expected one of {list(PAPER_REFERENCES)}")
+    if o["reference"] == "circle":
+        given = [key for key in ("speed_variation", "variation_rate") if key in overrides and overrides[key] != PAPER_DEFAULTS[key]]
+        if given:
+            raise InputError(f"paper_case: {given} shape the exciting reference; add reference='exciting'")
+        return CircleReference(transform, radius=o["radius"], angular_rate=o["angular_rate"])
+    return ExcitingCircleReference(
+        transform,
+        radius=o["radius"],
+        angular_rate=o["angular_rate"],
+        speed_variation=o["speed_variation"],
+        variation_rate=o["variation_rate"],
+    )
+
+
+def _fixed_at_true_values(o: dict, overrides: dict, plant) -> tuple:
+    """β̂(0) with the parameters that ``adapt`` fixes at the plant's true values (they are known), unless
+    ``initial_estimates`` was given (its values are then the nominal ones)."""
+    adapt = o["adapt"]
+    if "initial_estimates" in overrides or isinstance(adapt, bool) or not isinstance(adapt, (tuple, list)):
+        return o["initial_estimates"]
+    beta0 = np.array(o["initial_estimates"], dtype=float)
+    if beta0.shape != (plant.n_params,):
+        return o["initial_estimates"]  # the controller names the shape error
+    true = plant.parameter_vector()
+    for j, name in enumerate(plant.parameter_names):
+        if name not in adapt:
+            beta0[j] = true[j]
+    return tuple(beta0)
+
+
+def _composite(value):
+    """``composite=``: None, True (the default CompositeAdaptation) or a CompositeAdaptation."""
+    if value is None or value is False:
+        return None
+    if value is True:
+        return CompositeAdaptation()
+    if isinstance(value, CompositeAdaptation):
+        return value
+    raise InputError(f"composite={value!r} must be None, True or a nonholo CompositeAdaptation(bandwidth=…, weight=…)")
+
+
+#: The options of docs/identification.md, left out of a case's provenance while at their defaults (it stays as before).
+IDENTIFICATION_OPTIONS = ("reference", "speed_variation", "variation_rate", "adapt", "composite")
+
+
+def _identification_default(key: str, o: dict) -> bool:
+    """An identification option at its default (with the paper's circle, ε and Ω do not apply)."""
+    if key not in IDENTIFICATION_OPTIONS:
+        return False
+    if key in ("speed_variation", "variation_rate"):
+        return o["reference"] == "circle"
+    return o[key] is PAPER_DEFAULTS[key] or o[key] == PAPER_DEFAULTS[key]
 
 
 def _electric_default(key: str, o: dict) -> bool:

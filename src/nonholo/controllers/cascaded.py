@@ -32,6 +32,7 @@ import numpy as np
 from ..conditions import Conditions
 from ..errors import ForceFeedforwardWarning, ForceNotControllableWarning, InputError, ShapeError, check_finite, check_shape
 from ..loop import closed_loop as loop_closed
+from ..loop import identification as loop_identification
 from ..loop import realtime as loop_realtime
 from ..loop.assemble import loop_structure, pack_parameters
 from ..loop.structure import PythonBinding
@@ -43,6 +44,7 @@ from ..reference.force import as_force_reference
 from ..sensors import ForceSensor
 from ..synthesis.validation import as_float_array
 from ..transforms.base import ChainedTransform
+from .composite import CompositeAdaptation
 from .current import resolve_current_loop
 from .safeguards import AdaptationSafeguards
 
@@ -245,8 +247,15 @@ class CascadedAdaptiveController:
         Subtract the estimated natural constraint force in λ_c (full actuation only).
     safeguards : AdaptationSafeguards, optional
         Projection and σ-leakage of the adaptive law (off by default: the paper's (27)).
-    adapt : bool
-        False freezes the estimates at β̂(0) (Γ⁻¹ = 0: the non-adaptive baseline, "nominal parameters").
+    adapt : bool or sequence of str
+        Which parameters are adapted: True all, False none (Γ⁻¹ = 0: the non-adaptive baseline, "nominal
+        parameters"), or the names of the adapted ones (a subset of ``model.parameter_names``); the others stay at
+        their nominal values β̂(0), i.e. they join the known terms Y0 (docs/derivation.md §11): Γ⁻¹ is
+        (Γ_aa)⁻¹ on the adapted block and zero elsewhere, and V of (23) weighs β̃ by Γ with the cross blocks
+        between adapted and fixed parameters removed.
+    composite : CompositeAdaptation, optional
+        Add the prediction error of the filtered reduced dynamics to the adaptation (docs/identification.md):
+        dβ̂/dt = −Γ⁻¹ (Φᵀ ξ + Wᵀ R (W β̂ − τ_f)).  None: the paper's (27).
     current_loop : CurrentLoop, optional
         The voltage law of an electrically driven robot (:class:`nonholo.motors.CurrentLoop`, docs/electric.md):
         the torque law (27) becomes the reference current i* = τ*/(N k_t), and the real-time face takes
@@ -266,8 +275,9 @@ class CascadedAdaptiveController:
         force_reference=0.0,
         force_feedforward: bool = False,
         safeguards: AdaptationSafeguards | None = None,
-        adapt: bool = True,
+        adapt=True,
         current_loop: CurrentLoop | None = None,
+        composite: CompositeAdaptation | None = None,
     ) -> None:
         if not isinstance(gains, ControllerGains):
             raise InputError(f"gains must be a ControllerGains (see ControllerGains.build), got {type(gains).__name__}")
@@ -293,7 +303,12 @@ class CascadedAdaptiveController:
             raise InputError(f"safeguards must be an AdaptationSafeguards, got {type(safeguards).__name__}")
         safeguards.check(gains.adaptation, beta0)
         self.safeguards = safeguards
-        self.adapt = bool(adapt)
+        self.adapt = adapted_parameters(adapt, model.parameter_names)
+        if composite is not None and not isinstance(composite, CompositeAdaptation):
+            raise InputError(f"composite must be a nonholo CompositeAdaptation or None, got {type(composite).__name__}")
+        if composite is not None and current_loop is not None:
+            raise InputError("composite adaptation is not available with an electric drive (current_loop); drop one of them")
+        self.composite = composite
         if current_loop is not None and not isinstance(current_loop, CurrentLoop):
             raise InputError(f"current_loop must be a nonholo CurrentLoop or None, got {type(current_loop).__name__}")
         if current_loop is not None:
@@ -323,6 +338,23 @@ class CascadedAdaptiveController:
                 stacklevel=2,
             )
 
+    @property
+    def adaptation_mask(self) -> np.ndarray:
+        """Which β̂ are adapted, shape (p,) of bool (from ``adapt``)."""
+        names = self.model.parameter_names
+        if self.adapt is True or self.adapt is False:
+            return np.full(len(names), bool(self.adapt))
+        return np.array([name in self.adapt for name in names])
+
+    def adaptation_packed(self) -> dict:
+        """The packed blocks GI (the adaptation rate) and G (the weight of β̃ in V) for the adapted parameters.
+
+        GI = (Γ_aa)⁻¹ on the adapted block a and 0 elsewhere; G = Γ with the blocks between adapted and fixed
+        parameters zeroed, so that V = ½ β̃_aᵀ Γ_aa β̃_a + ½ β̃_fᵀ Γ_ff β̃_f (the second part constant: the fixed
+        estimates do not move).  All adapted: Γ⁻¹ and Γ; none: 0 and Γ (as before).
+        """
+        return masked_adaptation(self.gains.adaptation, self.adaptation_mask)
+
     # ------------------------------------------------------------ loop binding
     @property
     def electric(self) -> bool:
@@ -351,6 +383,9 @@ class CascadedAdaptiveController:
 
     def evaluate(self, t: float, q, dq, beta_hat, lam=None) -> ControlEvaluation:
         """Evaluate the control law at one instant.
+
+        With composite adaptation the returned rate is the paper's −Γ⁻¹ Φᵀ ξ (this face has no filter state);
+        the closed loop, the sampled loop and :meth:`real_time` add the prediction term.
 
         Parameters
         ----------
@@ -395,6 +430,15 @@ class CascadedAdaptiveController:
                 k, 0.0, cfg, np.asarray(q, float), pp, tp, np.asarray(y, float), np.asarray(xi, float), np.asarray(beta_hat, float)
             )
         )
+
+    def composite_initial_state(self, q, dq) -> np.ndarray:
+        """The composite filter states at t = 0, (z_W, z_τ) of shape (2p + 2,), that make W β − τ_f ≡ 0 from the start."""
+        if self.composite is None:
+            raise InputError("composite_initial_state: this controller has no composite adaptation (composite=None)")
+        _, k, cfg = self.law_binding()
+        out = np.empty(2 * self.model.n_params + 2)
+        loop_identification.composite_initial_state(k, np.asarray(q, float), np.asarray(dq, float), cfg, out)
+        return out
 
     def real_time(self, conditions=None) -> RealTimeController:
         """A :class:`RealTimeController` face of this controller (with the torque and rate limits of ``conditions``)."""
@@ -506,6 +550,42 @@ class RealTimeController:
             raise InputError(f"the real-time law could not be evaluated at t={t}: {loop_realtime.RT_MESSAGES.get(code, f'code {code}')}")
         self.lambda_command = lam_c
         return out
+
+
+def adapted_parameters(adapt, names) -> bool | tuple:
+    """``adapt`` normalised: True (all adapted), False (none) or the tuple of the adapted names, in model order.
+
+    Raises
+    ------
+    InputError
+        ``adapt`` is neither a bool nor a sequence of names of ``names`` (the valid names are listed).
+    """
+    if isinstance(adapt, (bool, np.bool_)):
+        return bool(adapt)
+    if isinstance(adapt, str) or not isinstance(adapt, (list, tuple)):
+        raise InputError(f"adapt={adapt!r} must be True, False or a tuple of parameter names from {list(names)}, e.g. adapt=('m',)")
+    bad = [a for a in adapt if a not in names]
+    if bad:
+        raise InputError(f"adapt names {bad}, which are not parameters of the model; valid names: {list(names)}")
+    chosen = tuple(n for n in names if n in adapt)
+    if len(chosen) == len(names):
+        return True
+    return chosen if chosen else False
+
+
+def masked_adaptation(gamma: np.ndarray, mask: np.ndarray) -> dict:
+    """GI = (Γ_aa)⁻¹ embedded (zero outside the adapted block a = ``mask``) and G = Γ without the a–f cross blocks."""
+    p = gamma.shape[0]
+    gi = np.zeros((p, p))
+    a = np.flatnonzero(mask)
+    if a.size:
+        gi[np.ix_(a, a)] = np.linalg.inv(gamma[np.ix_(a, a)])
+    g = np.array(gamma, dtype=float)
+    f = np.flatnonzero(~np.asarray(mask, bool))
+    if a.size and f.size:
+        g[np.ix_(a, f)] = 0.0
+        g[np.ix_(f, a)] = 0.0
+    return {"GI": gi, "G": g}
 
 
 def checked_current(controller: CascadedAdaptiveController, current) -> np.ndarray | None:

@@ -26,6 +26,7 @@ _ADAPTED = {
     "constraint_matrix": ("constraint_matrix", 1),
     "constraint_drift": ("constraint_drift", 2),
     "regressor": ("regressor", 4),
+    "known_terms": ("known_terms", 4),
     "to_chained": ("to_chained", 1),
     "from_chained": ("from_chained", 1),
     "velocity_matrix": ("velocity_matrix", 1),
@@ -183,12 +184,26 @@ def loop_structure(plant, controller, force_sensor, conditions: Conditions | Non
         + (" conditions" if not conditions.ideal else "")
         + (" safeguards" if controller.safeguards.active else "")
         + (f" law={controller.kind}" if getattr(controller, "law_code", 0) else "")
-        + (" electric" if _current_loop(controller) is not None else ""),
+        + (" electric" if _current_loop(controller) is not None else "")
+        + (" known-terms" if _has_known_terms(model) else "")
+        + (" composite" if _composite(controller) is not None else ""),
         conditions=not conditions.ideal,
         safeguards=controller.safeguards.active,
         law=int(getattr(controller, "law_code", 0)),
         electric=_current_loop(controller) is not None,
+        known_terms=_has_known_terms(model),
+        composite=_composite(controller) is not None,
     )
+
+
+def _composite(controller):
+    """The controller's composite adaptation (None: the paper's law)."""
+    return getattr(controller, "composite", None)
+
+
+def _has_known_terms(model) -> bool:
+    """Whether the controller's model has known terms Y0 (:attr:`~nonholo.models.MechanicalModel.has_known_terms`)."""
+    return bool(getattr(model, "has_known_terms", False))
 
 
 def _current_loop(controller):
@@ -232,9 +247,13 @@ def pack_parameters(
     blocks.update(conditions.packed(plant))
     blocks.update(controller.safeguards.packed(controller.initial_estimates))
     blocks["BG"] = controller.baseline_gains_packed() if hasattr(controller, "baseline_gains_packed") else np.zeros(9)
-    if not getattr(controller, "adapt", True):
+    if callable(getattr(controller, "adaptation_packed", None)):
+        blocks.update(controller.adaptation_packed())  # Γ⁻¹ on the adapted parameters only (adapt=)
+    elif not getattr(controller, "adapt", True):
         blocks["GI"] = np.zeros_like(np.asarray(blocks["GI"]))  # Γ⁻¹ = 0: the estimates stay at β̂(0)
     blocks.update(electric_blocks(st, controller, drive))
+    if st.composite:
+        blocks.update(controller.composite.packed())
     for name, value in blocks.items():
         o, size = lay.cfg[name]
         v = np.asarray(value, dtype=float).ravel()

@@ -14,6 +14,7 @@ import math
 
 from .conditions import input_offset, saturate, true_beta_offset, true_parameters
 from .electric import electric_energy, electric_loop
+from .identification import composite_filter_rate, filtered_dynamics_terms, prediction_term, reduced_input, regressor_row
 from .law import (
     force_command_offset,
     force_desired,
@@ -71,8 +72,10 @@ def resolve_force_loop(k, t, cfg, tau_m, Mm, lam_hat, Dl, Di, J, DiJt, Sl, Si, h
         lam_c[a] = c0[a] - s
 
 
-def closed_loop(k, t, q, dq, beta, cfg, pp, cp, tp, rtp, rp, tau, ddq, lam, lam_c, rate, y, xi, qd, xd):
+def closed_loop(k, t, q, dq, beta, pred, cfg, pp, cp, tp, rtp, rp, tau, ddq, lam, lam_c, rate, y, xi, qd, xd):
     """One evaluation of the closed loop at (t, q, q̇, β̂): τ, q̈, λ, λ_c, dβ̂/dt, y, ξ, q_d, x_d.
+
+    ``pred`` is the composite adaptation's prediction term Wᵀ R (W β̂ − τ_f) (read only under ``k.CA``).
 
     τ is the applied input (after the torque limit); the plant is driven by
     τ + d(t) − τ_f(ω) under the conditions.  With the force loop, λ_c is
@@ -84,7 +87,7 @@ def closed_loop(k, t, q, dq, beta, cfg, pp, cp, tp, rtp, rp, tau, ddq, lam, lam_
     tau_m = stack_empty((k.R,))
     Mm = stack_empty((k.R, k.M))
     lam_hat = stack_empty((k.M,))
-    law_at_estimates(k, t, q, dq, beta, cfg, cp, tp, rtp, rp, xd, qd, u, us, dus, y, xi, rate, tau_m, Mm, lam_hat)
+    law_at_estimates(k, t, q, dq, beta, pred, cfg, cp, tp, rtp, rp, xd, qd, u, us, dus, y, xi, rate, tau_m, Mm, lam_hat)
     Dl = stack_empty((k.N, k.N))
     Di = stack_empty((k.N,))
     J = stack_empty((k.M, k.N))
@@ -196,8 +199,29 @@ def rhs(k, t, z, cfg, dz, aux):
             dfilt,
             rate_e,
         )
+    elif k.CA:
+        Pm = stack_empty((2, k.P))
+        Cm = stack_empty((2, k.P))
+        p0 = stack_empty((2,))
+        c0 = stack_empty((2,))
+        filtered_dynamics_terms(k, q, dq, cp, tp, Pm, Cm, p0, c0)
+        zw = stack_empty((k.NPHI,))
+        zt = stack_empty((2,))
+        for j in range(2 * k.P):
+            zw[j] = z[k.Z_CW + j]
+        zt[0] = z[k.Z_CT]
+        zt[1] = z[k.Z_CT + 1]
+        pred = stack_empty((k.P,))
+        prediction_term(k, cfg, Pm, p0, zw, zt, beta, pred)
+        closed_loop(k, t, q, dq, beta, pred, cfg, pp, cp, tp, rtp, rp, tau, ddq, lam, lam_c, rate, y, xi, qd, xd)
+        tu = stack_empty((2,))
+        reduced_input(k, q, cp, tp, tau, tu)
+        dzw = stack_empty((k.NPHI,))
+        dzt = stack_empty((2,))
+        composite_filter_rate(k, cfg, Pm, Cm, p0, c0, zw, zt, tu, dzw, dzt)
     else:
-        closed_loop(k, t, q, dq, beta, cfg, pp, cp, tp, rtp, rp, tau, ddq, lam, lam_c, rate, y, xi, qd, xd)
+        pred = stack_empty((k.P,))  # not read without composite adaptation
+        closed_loop(k, t, q, dq, beta, pred, cfg, pp, cp, tp, rtp, rp, tau, ddq, lam, lam_c, rate, y, xi, qd, xd)
     peak = 0.0
     tt = 0.0
     for j in range(k.R):
@@ -239,6 +263,15 @@ def rhs(k, t, z, cfg, dz, aux):
             dz[k.Z_BE + a] = rate_e[a]
             if not math.isfinite(rate_e[a]):
                 ok = False
+    elif k.CA:
+        for j in range(2 * k.P):
+            dz[k.Z_CW + j] = dzw[j]
+            if not math.isfinite(dzw[j]):
+                ok = False
+        dz[k.Z_CT] = dzt[0]
+        dz[k.Z_CT + 1] = dzt[1]
+        if not (math.isfinite(dzt[0]) and math.isfinite(dzt[1])):
+            ok = False
     return ok
 
 
@@ -328,6 +361,10 @@ def output_row(k, t, z, cfg, row):
     if k.CD:
         true_parameters(k, t, cfg, pp)
     row[k.W_V] = lyapunov(k, t, cfg, q, pp, tp, y, xi, beta)
+    phi = stack_empty((k.NPHI,))
+    regressor_row(k, t, q, dq, cfg, cp, tp, rtp, rp, phi)
+    for j in range(2 * k.P):
+        row[k.W_PHI + j] = phi[j]
     if k.EL:
         for j in range(k.R):
             row[k.W_VOLT + j] = aux[k.A_VOLT + j]

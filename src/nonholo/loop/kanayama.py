@@ -100,7 +100,7 @@ def kanayama_command(k, cfg, q, qd, dqd, ddqd, w, wc, dwc, e):
     dwc[1] = dwr + dvr * (ky * e[1] + kt * math.sin(e[2])) + vr * (ky * dey + kt * math.cos(e[2]) * det)
 
 
-def kanayama_terms(k, q, dq, cfg, cp, qd, dqd, ddqd, u, us, dus, xi, Nv, R2, dR2, Phi, Kd):
+def kanayama_terms(k, q, dq, cfg, cp, qd, dqd, ddqd, u, us, dus, xi, Nv, R2, dR2, Phi, Phi0, Kd):
     """The state-dependent terms of the baseline laws in the slots of the paper's law (see the module docstring)."""
     psi = q[2] + cfg[k.O_BG + 8]
     unicycle_velocity_matrix(k, psi, dq, R2, dR2)
@@ -113,7 +113,7 @@ def kanayama_terms(k, q, dq, cfg, cp, qd, dqd, ddqd, u, us, dus, xi, Nv, R2, dR2
     cross = cfg[k.O_BG + 3]
     Nv[0] = -cross * e[0]
     Nv[1] = -cross * math.sin(e[2]) / cfg[k.O_BG + 1]
-    regressor_product(k, q, dq, cp, us, dus, R2, dR2, Phi)
+    regressor_product(k, q, dq, cp, us, dus, R2, dR2, Phi, Phi0)
     Kd[0, 0] = cfg[k.O_BG + 4]
     Kd[0, 1] = cfg[k.O_BG + 5]
     Kd[1, 0] = cfg[k.O_BG + 6]

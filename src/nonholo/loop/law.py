@@ -15,8 +15,9 @@ Equations (docs/derivation.md):
 
 * virtual controls (15)–(16): u1* = u1d − k1 y1, u2* = u2d + K Y;
 * ξ = u − u* (21), N = (y1 + Yᵀ P g(x), Yᵀ P B), Kd = R2ᵀ K_e R2;
-* (27) corrected: R2ᵀ B τ = Φ β̂ − N − Kd ξ, dβ̂/dt = −Γ⁻¹ Φᵀ ξ, with
-  Φ β = D3 u̇* + C3 u* + G3 from the regressor at (R2 u*, R2 u̇* + Ṙ2 u*);
+* (27) corrected: R2ᵀ B τ = Φ β̂ + Φ0 − N − Kd ξ, dβ̂/dt = −Γ⁻¹ Φᵀ ξ, with
+  Φ β + Φ0 = D3 u̇* + C3 u* + G3 from the regressor Y and the known terms Y0
+  at (R2 u*, R2 u̇* + Ṙ2 u*) (Φ0 = R2ᵀ Y0 only under ``k.KT``, §11);
 * the force term −Jᵀ λ_c, λ_c = λ_d − K_λ (λ − λ_d) (− λ̂ with feed-forward).
 """
 
@@ -132,8 +133,11 @@ def coupling_term(k, cfg, x, y, Nv):
     Nv[1] = py0
 
 
-def regressor_product(k, q, dq, cp, us, dus, R2, dR2, Phi):
-    """Φ = R2ᵀ Y(q, q̇, R2 u*, R2 u̇* + Ṙ2 u*), so that Φ β = D3 u̇* + C3 u* + G3 (no acceleration measured)."""
+def regressor_product(k, q, dq, cp, us, dus, R2, dR2, Phi, Phi0):
+    """Φ = R2ᵀ Y and Φ0 = R2ᵀ Y0 at (q, q̇, R2 u*, R2 u̇* + Ṙ2 u*): Φ β + Φ0 = D3 u̇* + C3 u* + G3 (no acceleration measured).
+
+    Φ0, the known terms (docs/derivation.md §11), is zero unless the controller's model has some (``k.KT``).
+    """
     dqr = stack_empty((k.N,))
     ddqr = stack_empty((k.N,))
     for i in range(k.N):
@@ -147,6 +151,16 @@ def regressor_product(k, q, dq, cp, us, dus, R2, dR2, Phi):
             for i in range(k.N):
                 s += R2[i, a] * Yr[i, j]
             Phi[a, j] = s
+    Phi0[0] = 0.0
+    Phi0[1] = 0.0
+    if k.KT:
+        Y0 = stack_empty((k.N,))
+        k.cm_known_terms(q, dq, dqr, ddqr, cp, Y0)
+        for a in range(2):
+            s = 0.0
+            for i in range(k.N):
+                s += R2[i, a] * Y0[i]
+            Phi0[a] = s
 
 
 def reduced_damping(k, cfg, R2, Kd):
@@ -166,10 +180,10 @@ def reduced_damping(k, cfg, R2, Kd):
             Kd[a, b] = s
 
 
-def control_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Kd):
+def control_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Phi0, Kd):
     """Every term of the law that depends on the measured state only (not on β̂ or λ).
 
-    Writes x = Ψ(q), x_d, q_d, q̇_d, u, u_d, u*, u̇*, y, ξ = u − u*, N, R2, Ṙ2, Φ and Kd.
+    Writes x = Ψ(q), x_d, q_d, q̇_d, u, u_d, u*, u̇*, y, ξ = u − u*, N, R2, Ṙ2, Φ, Φ0 and Kd.
     """
     dud = stack_empty((2,))
     reference_chained(k, t, rtp, rp, qd, dqd, xd, ud, dud)
@@ -181,27 +195,36 @@ def control_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, 
     xi[0] = u[0] - us[0]
     xi[1] = u[1] - us[1]
     coupling_term(k, cfg, x, y, Nv)
-    regressor_product(k, q, dq, cp, us, dus, R2, dR2, Phi)
+    regressor_product(k, q, dq, cp, us, dus, R2, dR2, Phi, Phi0)
     reduced_damping(k, cfg, R2, Kd)
 
 
-def adaptation_rate(k, cfg, Phi, xi, beta, rate):
-    """dβ̂/dt = −Γ⁻¹ Φᵀ ξ (27, corrected sign), with the safeguards (leakage, projection) when the structure has them."""
+def adaptation_rate(k, cfg, Phi, xi, pred, beta, rate):
+    """dβ̂/dt = −Γ⁻¹ Φᵀ ξ (27, corrected sign), with the safeguards (leakage, projection) when the structure has them.
+
+    With composite adaptation (``k.CA``) the prediction term ``pred`` = Wᵀ R (W β̂ − τ_f) joins Φᵀ ξ (C3);
+    ``pred`` is not read otherwise.
+    """
     for a in range(k.P):
         s = 0.0
         for b in range(k.P):
-            s += cfg[k.O_GI + a * k.P + b] * (Phi[0, b] * xi[0] + Phi[1, b] * xi[1])
+            g = Phi[0, b] * xi[0] + Phi[1, b] * xi[1]
+            if k.CA:
+                g += pred[b]
+            s += cfg[k.O_GI + a * k.P + b] * g
         rate[a] = -s
     if k.SG:
         safeguard_rate(k, cfg, beta, rate)
 
 
-def chained_force(k, beta, Phi, Nv, Kd, xi, w):
-    """w = Φ β̂ − N − Kd ξ, the generalised force along R2 that (27) asks for."""
+def chained_force(k, beta, Phi, Phi0, Nv, Kd, xi, w):
+    """w = Φ β̂ + Φ0 − N − Kd ξ, the generalised force along R2 that (27) asks for (Φ0: the known terms, ``k.KT``)."""
     for a in range(2):
         s = 0.0
         for j in range(k.P):
             s += Phi[a, j] * beta[j]
+        if k.KT:
+            s += Phi0[a]
         w[a] = s - Nv[a] - (Kd[a, 0] * xi[0] + Kd[a, 1] * xi[1])
 
 
@@ -293,7 +316,7 @@ def input_pseudoinverse_split(k, B, fm, J, tau_m, Mm):
 
 
 def estimated_natural_force(k, q, beta, cp, tp, u, dus, R2, B, J, tau_m, lam_hat):
-    """λ̂ = −(J Jᵀ)⁻¹ J (B τ_m − Y(q, R2u, R2u, R2 u̇* + Ṙ2(q, R2u) u) β̂): the force the motion alone would cause."""
+    """λ̂ = −(J Jᵀ)⁻¹ J (B τ_m − Y(q, R2u, R2u, R2 u̇* + Ṙ2(q, R2u) u) β̂ − Y0(…)): the force the motion alone would cause."""
     v = stack_empty((k.N,))
     for i in range(k.N):
         v[i] = R2[i, 0] * u[0] + R2[i, 1] * u[1]
@@ -304,6 +327,11 @@ def estimated_natural_force(k, q, beta, cp, tp, u, dus, R2, B, J, tau_m, lam_hat
         acc[i] = (R2[i, 0] * dus[0] + R2[i, 1] * dus[1]) + (dR2v[i, 0] * u[0] + dR2v[i, 1] * u[1])
     Yf = stack_empty((k.N, k.P))
     k.cm_regressor(q, v, v, acc, cp, Yf)
+    Y0f = stack_empty((k.N,))
+    for i in range(k.N):
+        Y0f[i] = 0.0
+    if k.KT:
+        k.cm_known_terms(q, v, v, acc, cp, Y0f)
     bt = stack_empty((k.N,))
     for i in range(k.N):
         s = 0.0
@@ -312,7 +340,7 @@ def estimated_natural_force(k, q, beta, cp, tp, u, dus, R2, B, J, tau_m, lam_hat
         s2 = 0.0
         for j in range(k.P):
             s2 += Yf[i, j] * beta[j]
-        bt[i] = s - s2
+        bt[i] = s - s2 - Y0f[i]
     JJ = stack_empty((k.M, k.M))
     for a in range(k.M):
         for b in range(k.M):
@@ -329,7 +357,7 @@ def estimated_natural_force(k, q, beta, cp, tp, u, dus, R2, B, J, tau_m, lam_hat
         lam_hat[a] = -lam_hat[a]
 
 
-def force_split(k, q, beta, cfg, cp, tp, u, dus, Phi, Nv, Kd, xi, R2, tau_m, Mm, lam_hat):
+def force_split(k, q, beta, cfg, cp, tp, u, dus, Phi, Phi0, Nv, Kd, xi, R2, tau_m, Mm, lam_hat):
     """τ = τ_m + Mm λ_c: the input for the motion (27) and its part along Jᵀ (the force loop).
 
     Without the force loop (``k.FC`` false) Mm and λ̂ are zero.  With it, the
@@ -338,7 +366,7 @@ def force_split(k, q, beta, cfg, cp, tp, u, dus, Phi, Nv, Kd, xi, R2, tau_m, Mm,
     estimated natural force when feed-forward is on.
     """
     w = stack_empty((2,))
-    chained_force(k, beta, Phi, Nv, Kd, xi, w)
+    chained_force(k, beta, Phi, Phi0, Nv, Kd, xi, w)
     for a in range(k.M):
         lam_hat[a] = 0.0
     if not k.FC:

@@ -19,7 +19,7 @@ CTRL_PAPER = 0
 CTRL_KANAYAMA = 1
 
 
-def law_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Kd):
+def law_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Phi0, Kd):
     """The state-dependent terms of the structure's law (see :func:`nonholo.loop.law.control_terms`).
 
     For a baseline, u, u*, u̇*, ξ are (v, ω), its command, the command's rate
@@ -27,7 +27,7 @@ def law_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus,
     for comparison).
     """
     if k.CTRL == 0:
-        control_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Kd)
+        control_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Phi0, Kd)
     else:
         dud = stack_empty((2,))
         reference_chained(k, t, rtp, rp, qd, dqd, xd, ud, dud)
@@ -36,11 +36,13 @@ def law_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus,
         k.tr_to_chained(q, tp, x)
         for i in range(k.N):
             y[i] = x[i] - xd[i]
-        kanayama_terms(k, q, dq, cfg, cp, qd, dqd, ddqd, u, us, dus, xi, Nv, R2, dR2, Phi, Kd)
+        kanayama_terms(k, q, dq, cfg, cp, qd, dqd, ddqd, u, us, dus, xi, Nv, R2, dR2, Phi, Phi0, Kd)
 
 
-def law_at_estimates(k, t, q, dq, beta, cfg, cp, tp, rtp, rp, xd, qd, u, us, dus, y, xi, rate, tau_m, Mm, lam_hat):
+def law_at_estimates(k, t, q, dq, beta, pred, cfg, cp, tp, rtp, rp, xd, qd, u, us, dus, y, xi, rate, tau_m, Mm, lam_hat):
     """The law for given β̂: :func:`law_terms`, the adaptation rate and :func:`force_split` (τ = τ_m + Mm λ_c).
+
+    ``pred`` is the composite adaptation's prediction term (read only under ``k.CA``).
 
     Writes x_d, q_d, u, u*, u̇*, y, ξ, dβ̂/dt, τ_m, Mm and λ̂; the other terms stay in its own scratch.
     """
@@ -51,7 +53,8 @@ def law_at_estimates(k, t, q, dq, beta, cfg, cp, tp, rtp, rp, xd, qd, u, us, dus
     R2 = stack_empty((k.N, 2))
     dR2 = stack_empty((k.N, 2))
     Phi = stack_empty((2, k.P))
+    Phi0 = stack_empty((2,))
     Kd = stack_empty((2, 2))
-    law_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Kd)
-    adaptation_rate(k, cfg, Phi, xi, beta, rate)
-    force_split(k, q, beta, cfg, cp, tp, u, dus, Phi, Nv, Kd, xi, R2, tau_m, Mm, lam_hat)
+    law_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Phi0, Kd)
+    adaptation_rate(k, cfg, Phi, xi, pred, beta, rate)
+    force_split(k, q, beta, cfg, cp, tp, u, dus, Phi, Phi0, Nv, Kd, xi, R2, tau_m, Mm, lam_hat)

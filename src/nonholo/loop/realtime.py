@@ -20,6 +20,7 @@ from numba import prange
 
 from .conditions import measurement_noise, project_estimates, saturate, slew
 from .electric import electric_segment, finite_currents, motor_torque, realtime_voltage
+from .identification import composite_prediction_state, composite_store_rate, implicit_estimate_step
 from .law import (
     adaptation_rate,
     force_input,
@@ -99,16 +100,31 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
     R2 = stack_empty((k.N, 2))
     dR2 = stack_empty((k.N, 2))
     Phi = stack_empty((2, k.P))
+    Phi0 = stack_empty((2,))
     Kd = stack_empty((2, 2))
-    law_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Kd)
+    law_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Phi0, Kd)
     beta = stack_empty((k.P,))
     for j in range(k.P):
         beta[j] = state[2 + k.P + j]
     rate = stack_empty((k.P,))
-    adaptation_rate(k, cfg, Phi, xi, beta, rate)
+    pred = stack_empty((k.P,))
+    stiff = stack_empty((k.P, k.P))
+    if k.CA:
+        composite_prediction_state(k, t, q, dq, cfg, cp, tp, state, beta, stiff, pred)
+    adaptation_rate(k, cfg, Phi, xi, pred, beta, rate)
     had_last = state[0] != 0.0
     dt = t - state[1]
-    if had_last:
+    if had_last and k.CA:
+        last = stack_empty((k.P,))
+        delta = stack_empty((k.P,))
+        for j in range(k.P):
+            last[j] = state[2 + j]
+        implicit_estimate_step(k, dt, stiff, last, rate, delta)
+        for j in range(k.P):
+            beta[j] = beta[j] + delta[j]
+        if k.SG:
+            project_estimates(k, cfg, beta)
+    elif had_last:
         for j in range(k.P):
             beta[j] = beta[j] + 0.5 * dt * (state[2 + j] + rate[j])
         if k.SG:
@@ -121,7 +137,7 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
     tau_m = stack_empty((k.R,))
     Mm = stack_empty((k.R, k.M))
     lam_hat = stack_empty((k.M,))
-    force_split(k, q, beta, cfg, cp, tp, u, dus, Phi, Nv, Kd, xi, R2, tau_m, Mm, lam_hat)
+    force_split(k, q, beta, cfg, cp, tp, u, dus, Phi, Phi0, Nv, Kd, xi, R2, tau_m, Mm, lam_hat)
     force_input(k, t, cfg, tau_m, Mm, lam_hat, lam_meas, has_lam, tau, lam_c)
     if k.CD:
         prev = stack_empty((k.R,))
@@ -131,6 +147,8 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
         saturate(k, cfg, tau)
     for j in range(k.R):
         state[2 + 2 * k.P + j] = tau[j]
+    if k.CA:
+        composite_store_rate(k, q, dq, cfg, cp, tp, tau, state)
     return RT_OK
 
 
@@ -168,7 +186,10 @@ def control_law(k, t, q, dq, beta, lam_meas, has_lam, cfg, tau, rate, y, xi, u, 
     tau_m = stack_empty((k.R,))
     Mm = stack_empty((k.R, k.M))
     lam_hat = stack_empty((k.M,))
-    law_at_estimates(k, t, q, dq, beta, cfg, cp, tp, rtp, rp, xd, qd, u, us, dus, y, xi, rate, tau_m, Mm, lam_hat)
+    pred = stack_empty((k.P,))
+    for j in range(k.P):
+        pred[j] = 0.0  # the continuous face has no filter state: the paper's rate (27)
+    law_at_estimates(k, t, q, dq, beta, pred, cfg, cp, tp, rtp, rp, xd, qd, u, us, dus, y, xi, rate, tau_m, Mm, lam_hat)
     force_input(k, t, cfg, tau_m, Mm, lam_hat, lam_meas, has_lam, tau, lam_c)
 
 
@@ -226,6 +247,9 @@ def record_sample(k, ir, t, q, dq, cur, state, tau, lamc, rec_t, rec_z, rec_tau,
             rec_z[ir, k.Z_IF + j] = state[k.S_IF + j]
         for a in range(k.PE):
             rec_z[ir, k.Z_BE + a] = state[k.S_BE + a]
+    if k.CA:
+        for j in range(2 * k.P + 2):
+            rec_z[ir, k.Z_CW + j] = state[k.S_CZ + j]
     for j in range(k.R):
         rec_tau[ir, j] = tau[j]
     for a in range(k.M):

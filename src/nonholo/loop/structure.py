@@ -38,6 +38,7 @@ __all__ = [
     "Layout",
     "PythonBinding",
     "electric_sizes",
+    "composite_sizes",
     "erk_constants",
     "loop_constants",
     "python_kernel",
@@ -49,7 +50,7 @@ __all__ = [
 #: fr: the desired constraint force λ_d(t), fs: the force sensor (λ_meas − λ).
 ROLES = {
     "pl": ("mass_matrix", "coriolis_matrix", "gravity", "input_matrix", "constraint_matrix", "constraint_drift"),
-    "cm": ("input_matrix", "constraint_matrix", "regressor"),
+    "cm": ("input_matrix", "constraint_matrix", "regressor", "known_terms"),
     "tr": ("to_chained", "chained_input", "velocity_matrix", "velocity_matrix_rate"),
     "rt": ("to_chained", "from_chained", "chained_input", "velocity_matrix", "velocity_matrix_rate"),
     "rf": ("position", "velocity", "acceleration"),
@@ -116,6 +117,11 @@ class LoopStructure:
     electric : bool
         Whether the inputs are driven by DC motors through the controller's current loop (``k.EL``;
         :mod:`nonholo.loop.electric`): z gains the currents, the command filter and β̂_e.
+    known_terms : bool
+        Whether the controller's model has known terms Y0 that (27) feeds forward (``k.KT``; docs/derivation.md §11).
+    composite : bool
+        Whether the adaptation is composite (``k.CA``; :mod:`nonholo.loop.identification`): z gains the filter
+        states z_W (2p) and z_τ (2), and the real-time state the same states and their held rates.
     """
 
     n: int
@@ -131,6 +137,8 @@ class LoopStructure:
     safeguards: bool = False
     law: int = 0
     electric: bool = False
+    known_terms: bool = False
+    composite: bool = False
 
     @functools.cached_property
     def layout(self) -> Layout:
@@ -186,6 +194,8 @@ class Layout:
     SGU     projection upper bounds of β̂
     SGS     σ of the leakage, 1/s
     SGB     β̂₀, the leakage centre
+    CAF     composite adaptation (size 0 without): a of the filter a/(s + a), 1/s
+    CAR     its prediction-error weight R, 2 × 2
     BG      baseline gains (K_x, K_y, K_θ, c, K_4 row-major, φ0; zero for the paper's law)
     EM      electric drive (size 0 without): the true motors' (L, R, k_t, k_b, N) per input
     EN      the current loop's nominal (N k_t, N) per input
@@ -197,7 +207,8 @@ class Layout:
     ======  ==============================================================
 
     The rows add VOLT (v, V), IREF (i*, A) and VE (V_e) with an electric drive, and the aux
-    row VOLT and IREF (all of size 0 without).
+    row VOLT and IREF (all of size 0 without).  Every row ends with PHI, the law's regressor Φ (2 × p,
+    row-major) for the excitation diagnostic.
     """
 
     cfg: dict
@@ -249,6 +260,7 @@ class Layout:
             ("BG", 9),
         ]
         blocks += _electric_blocks(st)
+        blocks += [("CAF", 1 if st.composite else 0), ("CAR", 4 if st.composite else 0)]
         rows = [
             ("TAU", r),
             ("LAM", m),
@@ -265,6 +277,7 @@ class Layout:
             ("VOLT", r if st.electric else 0),
             ("IREF", r if st.electric else 0),
             ("VE", 1 if st.electric else 0),
+            ("PHI", 2 * p),
         ]
         aux = [("PEAK", 1), ("PE", 1), ("TT", 1), ("TAU", r), ("LAM", m), ("LAMC", m), ("Y", n), ("XI", 2), ("QD", n), ("XD", n)]
         aux += [("VOLT", r if st.electric else 0), ("IREF", r if st.electric else 0)]
@@ -303,6 +316,25 @@ def electric_sizes(st: LoopStructure) -> dict:
     }
 
 
+def composite_sizes(st: LoopStructure, nz: int, nstate: int) -> dict:
+    """Offsets of the composite filter states: z_W at Z_CW (2p), z_τ at Z_CT (2) after the ``nz`` other states of z,
+    and in the real-time state the filter states S_CZ (2p + 2) and their held rates S_CR (2p + 2) after ``nstate``.
+
+    Without composite adaptation NZ and NSTATE are unchanged (the offsets are then unused).
+    """
+    nc = 2 * st.p + 2 if st.composite else 0
+    return {
+        "NPHI": 2 * st.p,
+        "NCZ": 2 * st.p + 2,
+        "NZ": nz + nc,
+        "Z_CW": nz,
+        "Z_CT": nz + 2 * st.p,
+        "NSTATE": nstate + 2 * nc,
+        "S_CZ": nstate,
+        "S_CR": nstate + nc,
+    }
+
+
 def _offsets(blocks) -> tuple[dict, int]:
     out, o = {}, 0
     for name, size in blocks:
@@ -323,10 +355,13 @@ def loop_constants(st: LoopStructure) -> dict:
         "NY": n - 1,
         "M1": m + 1,
         **electric_sizes(st),
+        **composite_sizes(st, electric_sizes(st)["NZ"], electric_sizes(st)["NSTATE"]),
         "EL": bool(st.electric),
         "FC": bool(st.force_loop),
         "CD": bool(st.conditions),
         "SG": bool(st.safeguards),
+        "KT": bool(st.known_terms),
+        "CA": bool(st.composite),
         "CTRL": int(st.law),
         "NDIST": DISTURBANCE_COMPONENTS,
         "REF_CHAINED": bool(st.ref_chained),

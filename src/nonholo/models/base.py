@@ -18,7 +18,13 @@ import numpy as np
 from ..errors import InputError
 from ..units import guess_unit
 
-__all__ = ["MechanicalModel", "ModelKernels", "KernelModel", "validate_parameters"]
+__all__ = ["MechanicalModel", "ModelKernels", "KernelModel", "validate_parameters", "zero_known_terms"]
+
+
+def zero_known_terms(q, dq, dq_ref, ddq_ref, p, out):
+    """Y0 = 0: the known terms of a model whose dynamics are all Y β (every hand-written model)."""
+    for i in range(out.shape[0]):
+        out[i] = 0.0
 
 
 class ModelKernels(NamedTuple):
@@ -35,7 +41,10 @@ class ModelKernels(NamedTuple):
     ``coriolis_matrix(q, dq, p, out (n, n))``, ``gravity(q, p, out (n,))``,
     ``input_matrix(q, p, out (n, r))``, ``constraint_matrix(q, p, out (m, n))``,
     ``constraint_drift(q, dq, p, out (m,))``, ``null_space(q, p, out (n, n − m))``,
-    ``regressor(q, dq, dq_ref, ddq_ref, p, out (n, n_params))``.
+    ``regressor(q, dq, dq_ref, ddq_ref, p, out (n, n_params))``,
+    ``known_terms(q, dq, dq_ref, ddq_ref, p, out (n,))``: the part Y0 of
+    ``D q̈_r + C q̇_r + G = Y β + Y0`` that the known parameters make (zero by
+    default, :func:`zero_known_terms`).
     """
 
     mass_matrix: Callable
@@ -46,6 +55,7 @@ class ModelKernels(NamedTuple):
     constraint_drift: Callable
     null_space: Callable
     regressor: Callable
+    known_terms: Callable = zero_known_terms
 
 
 def validate_parameters(params: Any, positive: tuple[str, ...] = ()) -> None:
@@ -131,6 +141,18 @@ class MechanicalModel(abc.ABC):
     @abc.abstractmethod
     def parameter_vector(self) -> np.ndarray:
         """The true inertial parameters β, shape (p,), ordered as parameter_names."""
+
+    def known_terms(self, q: np.ndarray, dq: np.ndarray, dq_ref: np.ndarray, ddq_ref: np.ndarray) -> np.ndarray:
+        """Y0(q, q̇, q̇_r, q̈_r), shape (n,): the terms of D q̈_r + C q̇_r + G no unknown multiplies (N or N·m).
+
+        ``D q̈_r + C q̇_r + G = Y β + Y0`` (docs/derivation.md §11); zero unless the model has known terms.
+        """
+        return np.zeros(self.n)
+
+    @property
+    def has_known_terms(self) -> bool:
+        """Whether Y0 can be nonzero (the loop then feeds it forward in (27); ``k.KT``)."""
+        return False
 
     # ------------------------------------------------------------ conveniences
     @property
@@ -218,6 +240,7 @@ class KernelModel(MechanicalModel):
         "constraint_drift",
         "null_space",
         "regressor",
+        "known_terms",
     )
 
     @abc.abstractmethod
@@ -260,3 +283,10 @@ class KernelModel(MechanicalModel):
 
     def regressor(self, q, dq, dq_ref, ddq_ref):
         return self._call(self.kernels.regressor, (self.n, self.p), q, dq, dq_ref, ddq_ref)
+
+    def known_terms(self, q, dq, dq_ref, ddq_ref):
+        return self._call(self.kernels.known_terms, (self.n,), q, dq, dq_ref, ddq_ref)
+
+    @property
+    def has_known_terms(self) -> bool:
+        return self.kernels.known_terms is not zero_known_terms

@@ -12,10 +12,12 @@ with the same interface as the hand-written robot:
 * ``G(q) = ∂V/∂q``, ``J``, ``J̇ q̇ = Σ_i (∂J/∂q_i) q̇_i q̇``, ``B``,
 * a basis ``R(q)`` of ker J (given, or built by Cramer's rule on the best
   conditioned pivot columns, common factors removed, checked ``J R = 0``),
-* the regressor ``Y(q, q̇, q̇_r, q̈_r)`` with
-  ``D q̈_r + C q̇_r + G = Y β`` (Property 2, eq. 3 corrected), β the
-  ``unknown`` parameters in order; dynamics that are not linear in β are
-  refused, naming the offending term.
+* the regressor ``Y(q, q̇, q̇_r, q̈_r)`` and the known terms
+  ``Y0(q, q̇, q̇_r, q̈_r)`` with ``D q̈_r + C q̇_r + G = Y β + Y0``
+  (Property 2, eq. 3 corrected; docs/derivation.md §11), β the ``unknown``
+  parameters in order and Y0 the terms no unknown multiplies (made of the
+  known parameters, those in ``parameters`` and not in ``unknown``);
+  dynamics that are not linear in β are refused, naming the offending term.
 
 The numeric code is generated once (see :mod:`nonholo.codegen`) and cached
 on disk and in-process.
@@ -37,11 +39,13 @@ import numpy as np
 from .. import codegen
 from ..errors import InputError, ShapeError
 from ..units import guess_unit
-from .base import KernelModel, ModelKernels, validate_parameters
+from .base import KernelModel, ModelKernels, validate_parameters, zero_known_terms
 
 __all__ = ["from_lagrangian", "LagrangianModel", "LagrangianSymbolic"]
 
 _KERNEL_NAMES = ModelKernels._fields
+#: Version of the generated kernel set (part of the cache key: 2 added ``known_terms``).
+KERNEL_SET_VERSION = 2
 #: Random configurations (q ∈ [−1, 1]^n, seed 0) at which D > 0 is checked.
 PD_SAMPLES = 16
 
@@ -70,6 +74,8 @@ class LagrangianSymbolic:
         J̇(q, q̇) q̇.
     null_space : sympy.Matrix, (n, n − m)
     regressor : sympy.Matrix, (n, p)
+    known_terms : sympy.Matrix, (n, 1)
+        Y0: the terms of D q̈_r + C q̇_r + G independent of the unknowns.
     """
 
     q: tuple
@@ -88,6 +94,7 @@ class LagrangianSymbolic:
     constraint_drift: Any
     null_space: Any
     regressor: Any
+    known_terms: Any
 
 
 _SYMBOLIC_FIELDS = [f.name for f in dataclasses.fields(LagrangianSymbolic)]
@@ -377,40 +384,25 @@ def _check_linear_in_unknowns(Ei, i: int, name: str, beta: list) -> None:
             )
 
 
-def _check_no_free_term(Ei, i: int, name: str, beta: list, params) -> None:
-    """Refuse a row of D q̈_r + C q̇_r + G with a term that no unknown multiplies."""
-    import sympy
+def _regressor(E, q, unknown):
+    """(Y, Y0) with E = Y β + Y0 (Property 2 with known terms), E = D q̈_r + C q̇_r + G; refuses E not linear in β.
 
-    indep = _simp(Ei.xreplace({b: 0 for b in beta}))
-    if indep != 0:
-        bad = list(sympy.Add.make_args(sympy.expand(indep)))
-        involved = sorted({str(s) for t in bad for s in t.free_symbols if s in set(params)})
-        hint = (
-            f"add {involved} to unknown= (they are then estimated too)"
-            if involved
-            else "make its coefficient a parameter symbol and add it to unknown="
-        )
-        raise InputError(
-            f"row {i} ({name}) of D q̈_r + C q̇_r + G contains {', '.join(_short(t, 60) for t in bad[:3])}, "
-            f"a term independent of all unknown parameters {[str(s) for s in beta]}, so it cannot be written as Y β; {hint}"
-        )
-
-
-def _regressor(E, q, params, unknown):
-    """Y with E = Y β (Property 2), E = D q̈_r + C q̇_r + G; refuses E not linear in β."""
+    Y0 = E at β = 0: the terms no unknown multiplies, made of the known parameters (docs/derivation.md §11).
+    """
     import sympy
 
     n = len(q)
     beta = list(unknown)
     zero = {b: 0 for b in beta}
     Y = sympy.zeros(n, len(beta))
+    Y0 = sympy.zeros(n, 1)
     for i in range(n):
         Ei = sympy.expand(E[i])
         _check_linear_in_unknowns(Ei, i, str(q[i]), beta)
-        _check_no_free_term(Ei, i, str(q[i]), beta, params)
+        Y0[i] = _simp(Ei.xreplace(zero))
         for j, b in enumerate(beta):
             Y[i, j] = _simp(sympy.diff(Ei, b).xreplace(zero))
-    return Y
+    return Y, Y0
 
 
 def _derive(q, dq, T, V, J, B, params, unknown, R_user, values) -> dict:
@@ -425,7 +417,7 @@ def _derive(q, dq, T, V, J, B, params, unknown, R_user, values) -> dict:
     R = _null_space(J, q, params, values, R_user, rng)
     taken = {str(s) for s in _free(T) | _free(V) | _free(J) | _free(B) | set(q) | set(dq) | set(params)}
     dq_ref, ddq_ref = _reference_symbols(q, taken)
-    Y = _regressor(D * sympy.Matrix(ddq_ref) + C * sympy.Matrix(dq_ref) + G, q, params, unknown)
+    Y, Y0 = _regressor(D * sympy.Matrix(ddq_ref) + C * sympy.Matrix(dq_ref) + G, q, unknown)
     return {
         "q": tuple(q),
         "dq": tuple(dq),
@@ -443,6 +435,7 @@ def _derive(q, dq, T, V, J, B, params, unknown, R_user, values) -> dict:
         "constraint_drift": drift,
         "null_space": R,
         "regressor": Y,
+        "known_terms": Y0,
     }
 
 
@@ -460,6 +453,7 @@ def _build_source(key: str, sym: dict) -> str:
         K("constraint_drift", (("q", q), ("dq", dq)), sym["constraint_drift"], vector=True),
         K("null_space", (("q", q),), sym["null_space"]),
         K("regressor", (("q", q), ("dq", dq), ("dq_ref", dqr), ("ddq_ref", ddqr)), sym["regressor"]),
+        K("known_terms", (("q", q), ("dq", dq), ("dq_ref", dqr), ("ddq_ref", ddqr)), sym["known_terms"], vector=True),
     ]
     meta = {
         "kind": "lagrangian",
@@ -469,6 +463,7 @@ def _build_source(key: str, sym: dict) -> str:
         "coordinate_names": [str(s) for s in q],
         "parameter_fields": [str(s) for s in params],
         "unknown": [str(s) for s in sym["unknown"]],
+        "known_terms": bool(any(e != 0 for e in sym["known_terms"])),
         "symbolic": {k: sympy.srepr(sympy.ImmutableMatrix(v) if isinstance(v, sympy.MatrixBase) else v) for k, v in sym.items()},
     }
     return codegen.generate_source(key, specs, params, meta)
@@ -607,6 +602,8 @@ def _model_class(key: str, module, meta: dict, name: str, input_names: tuple, de
     cname = _class_name(name)
     Parameters = _parameters_class(cname, name, fields)
     kernels = ModelKernels(**{k: getattr(module, k) for k in _KERNEL_NAMES})
+    if not meta["known_terms"]:
+        kernels = kernels._replace(known_terms=zero_known_terms)  # Y0 ≡ 0: the loop folds the known-term code away
     unknown = meta["unknown"]
     attrs = {
         "__doc__": (
@@ -668,7 +665,9 @@ def from_lagrangian(
         that of :meth:`LagrangianModel.kernel_parameters`.
     unknown : sequence of sympy.Symbol
         The parameters β the controller adapts (a subset of ``parameters``);
-        D q̈_r + C q̇_r + G must be linear in them, with no other term.
+        D q̈_r + C q̇_r + G must be affine in them: ``Y β + Y0`` with Y0
+        (:meth:`~nonholo.models.MechanicalModel.known_terms`) the terms of the
+        known parameters, which the controller feeds forward.
     potential_energy : sympy.Expr, default 0
         V(q), in J.
     null_space : sympy.Matrix, shape (n, n − m), optional
@@ -695,7 +694,7 @@ def from_lagrangian(
         Ill-posed input: q/dq of different lengths or not symbols, symbols
         without a value (listed), non-finite values, unknown parameters not
         in ``parameters``, T not quadratic in q̇, dynamics not linear in the
-        unknowns (the term is named), a term independent of all unknowns,
+        unknowns (the term is named),
         D not positive definite at random states, a null space with J R ≠ 0.
     ShapeError
         ``constraints`` not m × n with 1 ≤ m < n, ``input_matrix`` not n × r,
@@ -911,7 +910,7 @@ def _make_model(qs, dqs, T, V, J, B, R_user, params, values, unk, name, input_na
     Jm = sympy.ImmutableMatrix(J)
     Bm = sympy.ImmutableMatrix(B)
     Rm = None if R_user is None else sympy.ImmutableMatrix(R_user)
-    key = codegen.canonical_key("lagrangian", tuple(qs), tuple(dqs), T, V, Jm, Bm, tuple(params), tuple(unk), Rm)
+    key = codegen.canonical_key("lagrangian", KERNEL_SET_VERSION, tuple(qs), tuple(dqs), T, V, Jm, Bm, tuple(params), tuple(unk), Rm)
 
     def build() -> str:
         R = None if R_user is None else sympy.Matrix(R_user)

@@ -14,9 +14,10 @@ per machine, through the on-disk cache).
 
 from __future__ import annotations
 
+from ..errors import InputError
 from .lagrangian import LagrangianModel, from_lagrangian
 
-__all__ = ["lagrangian_wheeled_robot", "offset_wheeled_robot", "car_robot", "CAR_PARAMETERS"]
+__all__ = ["lagrangian_wheeled_robot", "offset_wheeled_robot", "car_robot", "CAR_PARAMETERS", "OFFSET_PARAMETERS"]
 
 
 def lagrangian_wheeled_robot(m: float = 0.5, I0: float = 0.5, r: float = 0.05, L: float = 0.2) -> LagrangianModel:
@@ -42,7 +43,13 @@ def lagrangian_wheeled_robot(m: float = 0.5, I0: float = 0.5, r: float = 0.05, L
     )
 
 
-def offset_wheeled_robot(m: float = 0.5, d: float = 0.1, I_c: float = 0.495, r: float = 0.05, L: float = 0.2) -> LagrangianModel:
+#: The inertial parameters of :func:`offset_wheeled_robot`, any non-empty subset of which may be unknown.
+OFFSET_PARAMETERS = ("m", "m_d", "I_a")
+
+
+def offset_wheeled_robot(
+    m: float = 0.5, d: float = 0.1, I_c: float = 0.495, r: float = 0.05, L: float = 0.2, unknown=OFFSET_PARAMETERS
+) -> LagrangianModel:
     """The two-wheel robot with its centre of mass a distance d ahead of the axle.
 
     q = (x, y, θ) is the axle centre, the heading (−sin θ, cos θ) as in the
@@ -54,12 +61,20 @@ def offset_wheeled_robot(m: float = 0.5, d: float = 0.1, I_c: float = 0.495, r: 
     T is linear in β = (m, m_d, I_a) with m_d = m d (kg·m) and
     I_a = I_c + m d² (kg·m², inertia about the axle centre), which are the
     unknowns.  The defaults give I_a = 0.5, the paper's I0.
+
+    ``unknown`` chooses which of ``("m", "m_d", "I_a")`` the controller adapts; the others are known and their
+    terms form Y0 (e.g. ``unknown=("m", "I_a")``: the first moment m d is known, docs/derivation.md §11).
     """
     import sympy as sp
 
     x, y, th, dx, dy, dth = sp.symbols("x y theta dx dy dtheta")
     ms, mds, Ias, rs, Ls = sp.symbols("m m_d I_a r L")
     s, c = sp.sin(th), sp.cos(th)
+    symbols = {"m": ms, "m_d": mds, "I_a": Ias}
+    if isinstance(unknown, str) or not unknown or any(u not in symbols for u in unknown) or len(set(unknown)) != len(tuple(unknown)):
+        raise InputError(
+            f"offset_wheeled_robot: unknown={unknown!r}; expected a non-empty tuple of distinct names from {list(OFFSET_PARAMETERS)}"
+        )
     T = ms * (dx**2 + dy**2) / 2 - mds * dth * (dx * c + dy * s) + Ias * dth**2 / 2
     return from_lagrangian(
         q=[x, y, th],
@@ -68,8 +83,10 @@ def offset_wheeled_robot(m: float = 0.5, d: float = 0.1, I_c: float = 0.495, r: 
         constraints=sp.Matrix([[c, s, 0]]),
         input_matrix=sp.Matrix([[-s, -s], [c, c], [Ls, -Ls]]) / rs,
         parameters={ms: m, mds: m * d, Ias: I_c + m * d * d, rs: r, Ls: L},
-        unknown=[ms, mds, Ias],
-        name="wheeled-offset",
+        unknown=[symbols[u] for u in OFFSET_PARAMETERS if u in unknown],
+        name="wheeled-offset"
+        if tuple(unknown) == OFFSET_PARAMETERS
+        else "wheeled-offset-known-" + "-".join(sorted(set(OFFSET_PARAMETERS) - set(unknown))),
         input_names=("tau_right", "tau_left"),
     )
 

@@ -12,6 +12,7 @@ from .base import (
     constraint_residual,
 )
 from .chained import ChainedReference, ChainedReferenceKernels
+from .excitation import ExcitingCircleReference
 from .force import ConstantForce, SinusoidForce, StepForce
 
 __all__ = [
@@ -29,4 +30,5 @@ __all__ = [
     "constraint_residual",
     "ChainedReference",
     "ChainedReferenceKernels",
+    "ExcitingCircleReference",
 ]

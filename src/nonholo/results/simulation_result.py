@@ -15,6 +15,7 @@ import numpy as np
 from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, tracking_verdict
 from ..units import rate_unit
 from .context import run_context
+from .identification import identification_metrics
 from .io import atomic_write_json, atomic_write_text
 
 __all__ = ["SimulationResult", "provenance", "SETTLING_THRESHOLD", "schema_path"]
@@ -157,6 +158,9 @@ class SimulationResult:
     V_e : ndarray, shape (N,)
         The extended Lyapunov function V + ½ eᵀ L e + ½ β̃_eᵀ Γ_e β̃_e (E9), e = i − i_f; equal to V when
         torque-driven.
+    regressor : ndarray, shape (N, 2 p)
+        The law's regressor Φ (2 × p, row-major) at each record, for the excitation diagnostic
+        (:mod:`nonholo.results.identification`); (N, 0) when not recorded.
     """
 
     t: np.ndarray
@@ -185,11 +189,12 @@ class SimulationResult:
     voltage: np.ndarray | None = None
     electrical_estimates: np.ndarray | None = None
     V_e: np.ndarray | None = None
+    regressor: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         """Electric records default to (N, 0) (torque-driven) and V_e to V."""
         n_t = np.asarray(self.t).shape[0]
-        for name in ("current", "current_filtered", "current_reference", "voltage", "electrical_estimates"):
+        for name in ("current", "current_filtered", "current_reference", "voltage", "electrical_estimates", "regressor"):
             if getattr(self, name) is None:
                 object.__setattr__(self, name, np.zeros((n_t, 0)))
         if self.V_e is None:
@@ -319,10 +324,21 @@ class SimulationResult:
             "V_max_increase": _finite(max(0.0, float(dV.max())) if dV.size else 0.0),
             "max_constraint_residual": _finite(np.abs(self.constraint_residual).max()),
             **self._electric_metrics(),
+            **self.identification(),
             "wall_time_s": self.stats.get("wall_time_s"),
             "nfev": self.stats.get("nfev"),
         }
         return out
+
+    def identification(self, window: float | None = None) -> dict:
+        """The identification keys of :meth:`metrics` (:func:`nonholo.results.identification.identification_metrics`):
+        estimate_errors, excitation_min_eigenvalue, information_condition_number, estimates_trusted, …"""
+        cs = self.case_summary
+        true = (cs.get("payload") or {}).get("true_parameters_after") or cs.get("true_parameters")
+        kw = {} if window is None else {"window": window}
+        return identification_metrics(
+            self.t, self.beta_hat, self.regressor, true, self.names.get("beta", ()), adapted=cs.get("adapted_parameters"), **kw
+        )
 
     def _electric_metrics(self) -> dict:
         """peak_voltage (V), peak_current (A), final_current_error max_j |i_j − i*_j| (A), electrical_estimates, V_e; None when torque-driven."""
@@ -458,6 +474,11 @@ class SimulationResult:
             "max_constraint_residual": _residual_unit(lam if isinstance(lam, str) else lam[0]),
             "wall_time_s": "s",
             "t_reached": "s",
+            "estimate_errors": "",
+            "excitation_window": "s",
+            "excitation_min_eigenvalue": "(Φ units)²·s",
+            "information_min_eigenvalue": "(Φ units)²·s",
+            "information_condition_number": "",
         }
         if self.electric:
             r = self.current.shape[1]

@@ -281,6 +281,17 @@ SECTIONS: tuple[Section, ...] = (
         (
             _case("radius", "number", "radius of the reference circle", "m", families=_PAPER, **_POSITIVE),
             _case("angular_rate", "number", "angular rate θ̇_d of the reference (nonzero, Assumption 1)", "rad/s", families=_PAPER),
+            _case(
+                "kind",
+                "string",
+                "`circle` (the paper's) or `exciting` (the circle at the rate ω (1 + ε sin Ω t): persistently exciting, "
+                "docs/identification.md)",
+                option="reference",
+                families=_PAPER,
+                choices=("circle", "exciting"),
+            ),
+            _case("speed_variation", "number", "exciting reference: ε, the relative speed variation, in [0, 1)", families=_PAPER),
+            _case("variation_rate", "number", "exciting reference: Ω", "rad/s", families=_PAPER, **_POSITIVE),
             _case("lambda_desired", "numbers", "desired constraint force λ_d, one per constraint", "N", families=_PAPER, length="m"),
             _case("path", "string", "reference path y = f(x)", families=_CAR, choices=("sine", "lane-change")),
             _case("speed", "number", "forward speed V = ẋ_d (nonzero, Assumption 1)", "m/s", families=_CAR),
@@ -344,6 +355,13 @@ SECTIONS: tuple[Section, ...] = (
             ),
             _case("force_feedforward", "bool", "feed forward the estimated natural force", families=_PAPER),
             _case("interconnection", "bool", "keep the interconnection term of the backstepping law"),
+            _case(
+                "composite",
+                "bool",
+                "composite adaptation: add the prediction error of the filtered dynamics (docs/identification.md)",
+                families=_PAPER,
+                default=False,
+            ),
         ),
     ),
     Section(

@@ -146,7 +146,8 @@ def _check_drive(case: Case) -> None:
 
 
 def initial_vector(case: Case) -> np.ndarray:
-    """z(0) = (q(0), q̇(0), β̂(0)), continued for an electric drive by (i(0), i_f(0), β̂_e(0)).
+    """z(0) = (q(0), q̇(0), β̂(0)), continued for an electric drive by (i(0), i_f(0), β̂_e(0)), or with composite
+    adaptation by the filter states (z_W(0), z_τ(0)) (:mod:`nonholo.loop.identification`).
 
     The command filter starts at the reference current of the law at t = 0, i_f(0) = i*(0) = τ*(0)/(N k_t)
     (no filter error at the start), β̂_e(0) at the current loop's nominal values.
@@ -157,4 +158,6 @@ def initial_vector(case: Case) -> np.ndarray:
         r = case.plant.n_inputs
         tau0 = ctrl.evaluate(0.0, case.initial.q, case.initial.dq, ctrl.initial_estimates).tau
         parts += [case.drive.initial_currents(r), tau0 / ctrl.current_loop.torque_per_ampere(r), ctrl.current_loop.initial_estimates(r)]
+    if getattr(ctrl, "composite", None) is not None:
+        parts.append(ctrl.composite_initial_state(case.initial.q, case.initial.dq))  # W β − τ_f ≡ 0 from t = 0
     return np.concatenate(parts).astype(float)

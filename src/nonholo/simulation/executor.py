@@ -36,6 +36,7 @@ RECORD_NAMES = {
     "VOLT": "voltage",
     "IREF": "current_reference",
     "VE": "V_e",
+    "PHI": "regressor",
 }
 
 #: Index of each field in the result vector of the integrators and the sampled loop.

@@ -57,7 +57,15 @@ def case_summary(case: Case) -> dict:
         },
         "drive": "torque" if case.drive is None else "electric",
         "true_electrical_parameters": None if case.drive is None else case.drive.true_estimates(case.plant.n_inputs).tolist(),
+        "adapted_parameters": [nm for nm, a in zip(case.plant.parameter_names, _adaptation_mask(case.controller)) if a],
+        "composite": None if getattr(case.controller, "composite", None) is None else case.controller.composite.describe(),
     }
+
+
+def _adaptation_mask(controller) -> list:
+    """Which β̂ the controller adapts (all when it does not say)."""
+    mask = getattr(controller, "adaptation_mask", None)
+    return list(mask) if mask is not None else [True] * controller.model.n_params
 
 
 def build_result(
@@ -107,6 +115,7 @@ def build_result(
         out = {key: np.zeros((0, s)) for key, s in sizes.items()}
         out["V"] = np.zeros(0)
         out["V_e"] = np.zeros(0)
+        out["regressor"] = np.zeros((0, 2 * plant.n_params))
     if N and not np.all(np.isfinite(states)) and status is RunStatus.SUCCESS:
         status, message = RunStatus.NONFINITE, RunStatus.NONFINITE.describe()
     full = dict.fromkeys(STAT_KEYS)
@@ -149,6 +158,7 @@ def build_result(
         voltage=out["voltage"],
         current_reference=out["current_reference"],
         V_e=np.asarray(out["V_e"]).reshape(N),
+        regressor=out.get("regressor"),
         **electric,
     )
     result.stats["record_time_s"] = time.perf_counter() - started

@@ -164,6 +164,8 @@ def paper_outputs(
         table = _force_study(out, case, result, metrics, sweep, files)
     if torque_twin is not None and RunStatus(result.status).ok:
         _drive_comparison(out, result, torque_twin(), metrics, files)
+    if _identification_run(case) and result.t.size:
+        _identification_figure(out, result, files)
     summary = _summary(metrics, result, table)
     files.append(atomic_write_text(out / "summary.txt", summary + "\n"))
     files.append(write_case_report(out, metrics, title=case_title(metrics, "nonholo paper: Section IV"), summary=summary, files=files))
@@ -206,6 +208,19 @@ def _drive_comparison(out: Path, electric, torque, metrics: dict, files: list) -
     }
     files.extend(save_figure(plot_drive_comparison(electric, torque), out / "drive_comparison"))
     files[0] = atomic_write_json(out / "metrics.json", metrics)
+
+
+def _identification_run(case) -> bool:
+    """A run about identification (composite adaptation or the exciting reference): it gets identification.png."""
+    return getattr(case.controller, "composite", None) is not None or getattr(case.controller.reference, "name", "") == "exciting-circle"
+
+
+def _identification_figure(out: Path, result, files: list) -> None:
+    """identification.png: estimate errors, window excitation, information condition number (docs/identification.md)."""
+    from ..plotting.identification import plot_identification
+    from ..plotting.output import save_figure
+
+    files.extend(save_figure(plot_identification(result), out / "identification"))
 
 
 def failure_message(case, result) -> str | None:
@@ -364,6 +379,8 @@ def _summary(m: dict, result, sweep=None) -> str:
     ]
     lines += conditions_lines(result)
     lines += electric_lines(m)
+    if m.get("identification_verdict"):
+        lines.append("  identification: " + m["identification_verdict"])
     if not m["force_controllable"]:
         lines.append("  NOTE: " + FORCE_NOTE)
     elif "lambda_error_predicted" in m:

@@ -1,0 +1,172 @@
+"""Identification figures of a run: persistent excitation and the estimate errors (docs/identification.md).
+
+The regressor Φ (2 × p) of the law is recorded at every sample (the recorder's row block PHI, written by
+:func:`nonholo.loop.identification.regressor_row`, the law's own kernel).  From it:
+
+* the information matrix ``I(t) = ∫_0^t Φᵀ Φ dt`` (trapezoidal on the records) and its condition number;
+* the excitation over a sliding window, ``λ_min(∫_{t−T}^{t} Φᵀ Φ dt)`` for every window end t ≥ T; the run is
+  persistently exciting over T when the smallest of these stays away from zero (PE: ∫ Φᵀ Φ ≥ α I over every
+  window);
+* the relative estimate errors ``|β̂_j − β_j| / |β_j|`` where the true values are known;
+* whether the estimates can be trusted: excitation above :data:`EXCITATION_THRESHOLD` and the estimates
+  settled (each moved by less than :data:`SETTLED_TOLERANCE` of its final value over the last window).
+
+Units: Φ β is a generalised force of the chained dynamics, so Φᵀ Φ integrates (force / parameter unit)² · s;
+for the paper's robot (β = (m, I0) in kg, kg·m²) λ_min is in (N·m/kg)² s-like mixed units, and the threshold
+is stated for that parametrisation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = [
+    "EXCITATION_WINDOW",
+    "EXCITATION_THRESHOLD",
+    "SETTLED_TOLERANCE",
+    "information_matrices",
+    "window_excitation",
+    "identification_metrics",
+    "IDENTIFICATION_KEYS",
+]
+
+#: Length T of the sliding window of the excitation diagnostic, s.
+EXCITATION_WINDOW = 10.0
+#: The smallest window eigenvalue λ_min(∫_{t−T}^t Φᵀ Φ dt) above which the run counts as exciting (the trust rule).
+EXCITATION_THRESHOLD = 1e-2
+#: Estimates are settled when each moved by less than this fraction of its final value over the last window.
+SETTLED_TOLERANCE = 0.01
+
+#: The keys :func:`identification_metrics` adds to metrics.json.
+IDENTIFICATION_KEYS = (
+    "estimate_errors",
+    "excitation_window",
+    "excitation_min_eigenvalue",
+    "information_min_eigenvalue",
+    "information_condition_number",
+    "estimates_settled",
+    "estimates_trusted",
+    "identification_verdict",
+)
+
+
+def _finite(x):
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def information_matrices(t: np.ndarray, regressor: np.ndarray, columns=None) -> np.ndarray:
+    """I(t_i) = ∫_0^{t_i} Φᵀ Φ dt at every record, shape (N, p, p) (trapezoidal).
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Record times, s.
+    regressor : ndarray, shape (N, 2 p)
+        Φ at each record, row-major (the result's ``regressor``).
+    columns : sequence of int, optional
+        The parameters to keep (the adapted ones); all by default.
+    """
+    t = np.asarray(t, dtype=float)
+    N = t.size
+    phi = np.asarray(regressor, dtype=float).reshape(N, 2, -1)
+    if columns is not None:
+        phi = phi[:, :, list(columns)]
+    g = np.einsum("nai,naj->nij", phi, phi)
+    out = np.zeros_like(g)
+    if N > 1:
+        dt = np.diff(t)[:, None, None]
+        out[1:] = np.cumsum(0.5 * dt * (g[1:] + g[:-1]), axis=0)
+    return out
+
+
+def window_excitation(t: np.ndarray, info: np.ndarray, window: float) -> tuple[np.ndarray, np.ndarray]:
+    """(t_end, λ_min) of ∫_{t−T}^{t} Φᵀ Φ dt for the record times t ≥ t_0 + T (I interpolated at t − T)."""
+    t = np.asarray(t, dtype=float)
+    if t.size < 2 or t[-1] - t[0] < window:
+        return np.zeros(0), np.zeros(0)
+    ends = np.nonzero(t >= t[0] + window - 1e-12)[0]
+    starts = t[ends] - window
+    flat = info.reshape(t.size, -1)
+    lower = np.stack([np.interp(starts, t, flat[:, c]) for c in range(flat.shape[1])], axis=1).reshape(-1, *info.shape[1:])
+    W = info[ends] - lower
+    return t[ends], np.linalg.eigvalsh(0.5 * (W + np.swapaxes(W, 1, 2)))[:, 0]
+
+
+def identification_metrics(t, beta_hat, regressor, true_beta, names, *, adapted=None, window: float = EXCITATION_WINDOW) -> dict:
+    """The identification keys of metrics.json (:data:`IDENTIFICATION_KEYS`).
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+    beta_hat : ndarray, shape (N, p)
+    regressor : ndarray, shape (N, 2 p)
+        Φ at each record ((N, 0): not recorded, the excitation keys are then None).
+    true_beta : sequence of float or None
+        The true β (after a payload, the values then); None when unknown (no errors).
+    names : sequence of str
+        Parameter names.
+    adapted : sequence of str, optional
+        The adapted parameters (the excitation is that of their columns); all by default.
+    window : float
+        T of the sliding window, s.
+
+    Returns
+    -------
+    dict
+        ``estimate_errors`` {name: relative error} (None where the true value is 0 or unknown),
+        ``excitation_min_eigenvalue`` (the smallest window λ_min over the run), the information matrix's
+        smallest eigenvalue and condition number, ``estimates_settled``, ``estimates_trusted`` and a
+        one-line ``identification_verdict``.
+    """
+    t = np.asarray(t, dtype=float)
+    beta_hat = np.asarray(beta_hat, dtype=float)
+    names = list(names)
+    out = dict.fromkeys(IDENTIFICATION_KEYS)
+    out["excitation_window"] = float(window)
+    if t.size == 0:
+        return out
+    if true_beta is not None:
+        tb = np.asarray(true_beta, dtype=float)
+        out["estimate_errors"] = {
+            nm: (_finite(abs(beta_hat[-1, j] - tb[j]) / abs(tb[j])) if tb[j] != 0 else None) for j, nm in enumerate(names)
+        }
+    cols = [j for j, nm in enumerate(names) if adapted is None or nm in adapted]
+    regressor = np.asarray(regressor, dtype=float)
+    if regressor.ndim == 2 and regressor.shape[1] == 2 * len(names) and cols:
+        info = information_matrices(t, regressor, cols)
+        ev = np.linalg.eigvalsh(0.5 * (info[-1] + info[-1].T))
+        out["information_min_eigenvalue"] = _finite(ev[0])
+        out["information_condition_number"] = _finite(ev[-1] / ev[0]) if ev[0] > 0 else None
+        _, lam = window_excitation(t, info, window)
+        out["excitation_min_eigenvalue"] = _finite(lam.min()) if lam.size else None
+    last = t >= t[-1] - window
+    if cols and t[-1] - t[0] >= window:
+        seg = beta_hat[last][:, cols]
+        scale = np.maximum(np.abs(seg[-1]), 1e-12)
+        out["estimates_settled"] = bool(np.all((seg.max(axis=0) - seg.min(axis=0)) / scale <= SETTLED_TOLERANCE))
+    exc = out["excitation_min_eigenvalue"]
+    out["estimates_trusted"] = bool(exc is not None and exc >= EXCITATION_THRESHOLD and out["estimates_settled"])
+    out["identification_verdict"] = _verdict(out, window)
+    return out
+
+
+def _verdict(m: dict, window: float) -> str:
+    """One sentence for the summary: can the estimates be trusted, and why (not)."""
+    exc = m["excitation_min_eigenvalue"]
+    rule = (
+        f"rule: min over {window:g} s windows of λ_min(∫Φᵀ Φ dt) ≥ {EXCITATION_THRESHOLD:g} and every estimate moved "
+        f"< {100 * SETTLED_TOLERANCE:g} % over the last window"
+    )
+    if exc is None:
+        return f"estimates not assessed: the run is shorter than one excitation window ({rule})"
+    if m["estimates_trusted"]:
+        return f"estimates can be trusted: excitation {exc:.3g} and settled ({rule})"
+    why = []
+    if exc < EXCITATION_THRESHOLD:
+        why.append(f"the reference is not persistently exciting (excitation {exc:.3g})")
+    if not m["estimates_settled"]:
+        why.append("the estimates are still moving")
+    return f"estimates cannot be trusted: {' and '.join(why)} ({rule})"
