@@ -59,5 +59,6 @@ def plot_identification(res, window: float = EXCITATION_WINDOW, others=None):
         grid(a, log=True)
         if a.get_legend_handles_labels()[0]:
             a.legend(fontsize=8, loc="best")
-    set_titles(fig, "Identification: estimate errors and persistent excitation", res)
+    law = "composite adaptation" if (res.case_summary or {}).get("composite") else "the adaptive law (27)"
+    set_titles(fig, f"Identification with {law}: estimate errors and persistent excitation", res)
     return fig
