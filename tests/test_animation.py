@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import re
@@ -125,10 +126,76 @@ def test_the_view_follows_a_small_robot(car_result, paper_result):
     assert np.abs(car.poses[:, :2] - car.centres).max() <= car.window / 4  # the robot stays in the middle half
     assert len(np.unique(car.centres, axis=0)) > 5  # the view moves with it
     car.draw(25)
-    assert car.axes.get_xlim() == pytest.approx(car.centres[25, 0] + np.array([-0.5, 0.5]) * car.window)
-    assert car.axes.get_ylim() == pytest.approx(car.centres[25, 1] + np.array([-0.5, 0.5]) * car.window)
+    (x0, x1), (y0, y1) = car.axes.get_xlim(), car.axes.get_ylim()
+    assert ((x0 + x1) / 2, (y0 + y1) / 2) == pytest.approx(tuple(car.centres[25]))  # centred on the view's centre
+    assert min(x1 - x0, y1 - y0) == pytest.approx(car.window)  # the window, widened to the axes' shape
+    box = car.axes.get_window_extent(car.figure.canvas.get_renderer())
+    assert (y1 - y0) / (x1 - x0) == pytest.approx(box.height / box.width)  # equal scales on x and y
     assert RobotAnimation(car_result, fps=2, window="path", **SMALL).window is None
     assert RobotAnimation(paper_result, fps=1, speed=10, **SMALL).window is None  # the paper robot is large enough
+
+
+def _inside(points, ax) -> bool:
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    p = np.asarray(points)
+    return bool(((p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= y0) & (p[:, 1] <= y1)).all())
+
+
+@pytest.mark.parametrize(
+    ("which", "options"),
+    [
+        ("paper", {"window": "auto", **SMALL}),
+        ("car", {"window": "auto", **SMALL}),  # the view follows the car
+        ("car", {"window": "path", **SMALL}),
+        ("car", {"window": "path", "size": 4.96, "dpi": 100}),  # the default size: 496 × 256 px
+        ("paper", {"window": "path", "size": 2.56, "dpi": 100}),  # 256 px wide: the legend in fewer columns
+    ],
+)
+def test_every_frame_shows_the_whole_robot_and_every_label(paper_result, car_result, which, options):
+    """The drawn outline (body, wheels, heading) inside the view at every frame; the texts inside the picture."""
+    anim = RobotAnimation(paper_result if which == "paper" else car_result, fps=1, speed=2.0, **options)
+    fig, ax, a = anim.figure, anim.axes, anim.artists
+    picture = fig.bbox.padded(0.5)  # half a pixel of rounding
+    for i, _ in enumerate(anim.frames()):  # the last frame: the car at the end of its path (x = 20 m)
+        for part in (a["body"], *a["wheels"]):
+            assert _inside(part.get_xy(), ax), (i, part.get_xy(), ax.get_xlim(), ax.get_ylim())
+        assert _inside(a["heading"].get_xydata(), ax), i
+        renderer = fig.canvas.get_renderer()
+        label, clock = (a[k].get_window_extent(renderer) for k in ("label", "clock"))
+        for text in (label, clock, a["legend"].get_window_extent(renderer), ax.xaxis.label.get_window_extent(renderer)):
+            assert picture.contains(text.x0, text.y0) and picture.contains(text.x1, text.y1), (i, text, fig.bbox)
+        assert not label.overlaps(clock), (label, clock)
+        around = fig.get_tightbbox(renderer)  # every drawn text (tick labels of the view, titles, legend), inches
+        assert around.x0 >= -0.01 and around.y0 >= -0.01, around
+        assert around.x1 <= fig.get_figwidth() + 0.01 and around.y1 <= fig.get_figheight() + 0.01, around
+    assert "t = 20.00 s" in a["clock"].get_text()
+
+
+def test_a_long_case_name_is_shortened_and_kept_off_the_clock(paper_result):
+    long = dataclasses.replace(paper_result, provenance=dict(paper_result.provenance, case="wheeled-offset, " + "a long name " * 5))
+    anim = RobotAnimation(long, fps=1, speed=4.0, size=2.56, dpi=100)  # 256 px wide
+    anim.draw(anim.times.size - 1)
+    anim.figure.canvas.draw()
+    renderer = anim.figure.canvas.get_renderer()
+    label, clock = (anim.artists[k].get_window_extent(renderer) for k in ("label", "clock"))
+    assert anim.artists["label"].get_text().endswith("…\n")  # shortened, on the line above the clock
+    assert label.x0 >= 0 and label.x1 <= anim.figure.bbox.width and label.y1 <= anim.figure.bbox.height
+    assert label.y1 > clock.y1 + 0.8 * clock.height  # its text a line above the clock's
+
+
+def test_axis_labels_are_the_results_names_and_units(paper_result):
+    anim = RobotAnimation(paper_result, fps=1, speed=10, **SMALL)
+    assert (anim.axes.get_xlabel(), anim.axes.get_ylabel()) == ("x [m]", "y [m]")
+    named = SimpleNamespace(
+        t=paper_result.t,
+        q=paper_result.q,
+        dq=paper_result.dq,
+        q_desired=paper_result.q_desired,
+        names={"q": ("east", "north", "heading"), "units": {"q": ("km", "km", "rad")}},
+        provenance={},
+    )
+    anim = RobotAnimation(named, fps=1, speed=10, **SMALL)
+    assert (anim.axes.get_xlabel(), anim.axes.get_ylabel()) == ("east [km]", "north [km]")
 
 
 def test_a_saved_result_animates_like_the_result(paper_result, tmp_path):
@@ -152,7 +219,15 @@ def test_a_saved_result_animates_like_the_result(paper_result, tmp_path):
         ({"window": 0.0}, "window=0.0 must be positive"),
         ({"trail": -2.0}, "trail=-2.0 must be positive"),
         ({"scale": 0}, "scale=0 must be positive"),
-        ({"fps": 60, "speed": 1e-3}, f"more than {MAX_FRAMES}; raise speed"),
+        ({"fps": 50, "speed": 1e-3}, f"more than {MAX_FRAMES}; raise speed"),
+        ({"fps": 30}, "a GIF cannot play at fps=30: it stores frame delays in whole hundredths of a second (at least 2)"),
+        ({"fps": 60}, "so its fps must be one of 1, 2, 4, 5, 10, 20, 25, 50; choose one of those (e.g. fps=50), or write an .mp4"),
+        ({"fps": 3}, "(e.g. fps=4)"),
+        ({"fps": 100}, "a GIF cannot play at fps=100"),
+        (
+            {"size": 0.8, "dpi": 200},
+            "a picture of 160 × 160 px (size × dpi) is too small for its labels at dpi=200; raise size or lower dpi",
+        ),
         ({"size": 20.0, "dpi": 100}, "a GIF of 400 frames of 2000 × 1712 px needs 1.4 GB of memory, more than 1 GB"),
     ],
 )
@@ -160,6 +235,29 @@ def test_bad_options_are_input_errors_naming_them(paper_result, tmp_path, option
     with pytest.raises(InputError, match=re.escape(named)):
         animate_result(paper_result, tmp_path / "x.gif", **(SMALL | options))
     assert not (tmp_path / "x.gif").exists()
+
+
+@pytest.mark.parametrize("fps", [1, 4, 25, 50, 30, 60])
+def test_a_gif_plays_for_the_duration_the_command_reports(paper_result, tmp_path, capsys, fps):
+    """GIF delays are whole hundredths of a second (≥ 2): the fps it can play are kept exact, the others refused."""
+    folder = tmp_path / "run"
+    folder.mkdir()
+    paper_result.save(folder)
+    out = tmp_path / "movie.gif"
+    code = main(["animate", str(folder), "--out", str(out), "--fps", str(fps), "--speed", str(2.5 * fps), "--size", "2", "--dpi", "40"])
+    captured = capsys.readouterr()
+    if fps in (30, 60):  # 3/100 s a frame would play 10 % fast; 1/100 s is shown as 1/10 s, 6 times slow
+        assert code == 2 and not out.exists()
+        assert "must be one of 1, 2, 4, 5, 10, 20, 25, 50" in captured.err and "write an .mp4" in captured.err, captured.err
+        assert captured.err.count("\n") == 1
+        return
+    assert code == 0, captured.err
+    reported = re.search(r"(\d+) frames at (\d+) fps, ([\d.]+) s of video", captured.out)
+    frames, _, seconds = int(reported[1]), int(reported[2]), float(reported[3])
+    n, durations, _ = _gif_frames(out)
+    assert n == frames == 8
+    assert sum(durations) / 1000 == pytest.approx(seconds, abs=0.005)  # the GIF lasts what the command says
+    assert seconds == pytest.approx(20.0 / (2.5 * fps), abs=0.005)  # duration / speed
 
 
 def test_unknown_suffix_and_a_result_without_time_are_refused(paper_result, tmp_path):
@@ -212,7 +310,11 @@ def test_cli_animates_an_output_folder(paper_result, tmp_path, capsys):
         (["--out", "a.gif", "--fps", "0"], "--fps must be an integer >= 1"),
         (["--out", "a.gif", "--fps", "2.5"], "'2.5' is not an integer"),
         (["--out", "a.gif", "--speed", "-2"], "give a number > 0"),
-        (["--out", "a.gif", "--window", "wide"], "'wide' is not a number"),
+        (
+            ["--out", "a.gif", "--window", "wide"],
+            "argument --window: 'wide' is not allowed: give auto, path or a width in m (a number > 0)",
+        ),
+        (["--out", "a.gif", "--window", "-1"], "argument --window: '-1' is not allowed: give auto, path or a width in m (a number > 0)"),
         ([], "the following arguments are required: --out"),
     ],
 )

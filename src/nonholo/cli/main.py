@@ -851,13 +851,23 @@ def _positive(text: str) -> float:
 
 
 def _view(text: str):
-    return text if text in ("auto", "path") else _positive(text)
+    if text in ("auto", "path"):
+        return text
+    try:
+        return _positive(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: give auto, path or a width in m (a number > 0)") from None
 
 
 def _animate_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("dir", metavar="DIR", help="an output folder of a nonholo command (its result.npz), or a result file")
     p.add_argument("--out", required=True, default=argparse.SUPPRESS, help="the file to write: .gif, or .mp4 (extra nonholo[video])")
-    p.add_argument("--fps", type=lambda s: _integer(s, 1, "--fps must be an integer >= 1"), default=20, help="frames per second")
+    p.add_argument(
+        "--fps",
+        type=lambda s: _integer(s, 1, "--fps must be an integer >= 1"),
+        default=20,
+        help="frames per second (a GIF: 1, 2, 4, 5, 10, 20, 25 or 50; an MP4: any)",
+    )
     p.add_argument("--speed", type=_positive, default=1.0, help="simulated seconds per second of video (2: twice real time)")
     p.add_argument("--window", type=_view, default="auto", help="'path' (the whole path), a width in m that follows the robot, or 'auto'")
     p.add_argument("--trail", type=_positive, default=None, help="seconds of path shown behind the robot (None: all of it)")

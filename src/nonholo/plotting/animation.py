@@ -10,12 +10,15 @@ direction the robot faces from its motion (the paper's robot rolls along (−sin
 GIF is written with pillow (:class:`matplotlib.animation.PillowWriter`, always available); MP4 needs the optional
 extra ``nonholo[video]`` (imageio and imageio-ffmpeg, which ships an ffmpeg binary). The video lasts
 ``duration / speed`` seconds at ``fps`` frames per second: ``round(fps · duration / speed)`` frames, from the first
-to the last recorded time.
+to the last recorded time. A GIF stores each frame's delay in whole hundredths of a second, and browsers slow delays
+under 2/100 s to 1/10 s: a GIF plays exactly only at the frame rates :data:`GIF_FPS` (1/fps a whole number of
+hundredths, at least 2), and is refused at any other (an MP4 plays any).
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,16 +29,18 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
+from matplotlib.transforms import Bbox
 
 from ..errors import InputError, MissingExtraError, check_number
 from ..files import atomic_write
-from .style import ACTUAL, DESIRED
+from .style import ACTUAL, DESIRED, label, names_of, pretty, units_of
 
 __all__ = [
     "ANIMATION_FORMATS",
     "VIDEO_EXTRA",
     "MAX_FRAMES",
     "GIF_MAX_BYTES",
+    "GIF_FPS",
     "FOLLOW_BELOW",
     "FOLLOW_LENGTHS",
     "MissingVideoError",
@@ -43,6 +48,7 @@ __all__ = [
     "robot_geometry",
     "robot_outline",
     "frame_count",
+    "check_gif_fps",
     "RobotAnimation",
     "animate_result",
 ]
@@ -56,6 +62,9 @@ MAX_FRAMES = 3000
 #: The most memory a GIF's frames may take (bytes; one byte a pixel, the GIF is built in memory): 400 frames of
 #: the default 496 × 496 px take 0.1 GB.
 GIF_MAX_BYTES = 1_000_000_000
+#: The frame rates a GIF plays exactly: its frame delays are whole hundredths of a second, at least 2 (browsers
+#: show shorter delays as 1/10 s), so 100/fps must be a whole number ≥ 2.
+GIF_FPS = tuple(fps for fps in range(1, 51) if 100 % fps == 0)
 
 #: ``window="auto"`` follows the robot when it would be drawn smaller than this fraction of the whole path's view,
 #: with a window this many robot lengths wide.
@@ -219,6 +228,23 @@ def frame_count(duration: float, fps: int, speed: float) -> int:
     return n
 
 
+def check_gif_fps(fps) -> int:
+    """``fps`` if a GIF plays it exactly (one of :data:`GIF_FPS`), else :class:`~nonholo.errors.InputError` naming those.
+
+    A GIF stores each frame's delay in whole hundredths of a second, and browsers show delays under 2/100 s as
+    1/10 s: at fps=30 a frame would last 3/100 s (the video 10 % fast), at fps=60 1/100 s (shown 6 times slower).
+    """
+    fps = check_number("fps", fps, positive=True, integer=True)
+    if fps not in GIF_FPS:
+        nearest = min(GIF_FPS, key=lambda allowed: (abs(allowed - fps), -allowed))
+        raise InputError(
+            f"a GIF cannot play at fps={fps}: it stores frame delays in whole hundredths of a second (at least 2), "
+            f"so its fps must be one of {', '.join(map(str, GIF_FPS))}; choose one of those (e.g. fps={nearest}), "
+            f"or write an .mp4, which plays any fps"
+        )
+    return fps
+
+
 def _check_result(result) -> None:
     t = np.asarray(getattr(result, "t", ()), dtype=float)
     if t.ndim != 1 or t.size < 2 or not np.isfinite(t[[0, -1]]).all() or not t[-1] > t[0]:
@@ -233,7 +259,8 @@ class RobotAnimation:
     result : SimulationResult
         What to animate (q, q_d over t).
     fps : int
-        Frames per second of the video.
+        Frames per second of the video (a GIF plays only :data:`GIF_FPS` exactly: :func:`animate_result`
+        refuses others for a GIF).
     speed : float
         Simulated seconds per video second (2: twice as fast as real time).
     size : float
@@ -245,9 +272,17 @@ class RobotAnimation:
     trail : float or None
         Seconds of path kept behind the robot (None: all of it).
     window : {"auto", "path"} or float
-        The view: ``"path"`` the whole path, a number a square window of that width (m) that follows the
-        robot (re-centred on it when it leaves the middle half), ``"auto"`` the whole path unless the robot would be drawn smaller than :data:`FOLLOW_BELOW` of it,
-        then a window :data:`FOLLOW_LENGTHS` robot lengths wide.
+        The view: ``"path"`` the whole path (and the robot drawn at every frame), a number a window at least
+        that wide (m) that follows the robot (re-centred on it when it leaves the middle half, or sooner so
+        that the drawn robot stays whole), ``"auto"`` the whole path unless the robot would be drawn smaller
+        than :data:`FOLLOW_BELOW` of it, then a window :data:`FOLLOW_LENGTHS` robot lengths wide. Both are
+        widened to the axes' shape (equal scales).
+
+    Notes
+    -----
+    The figure is laid out once (:meth:`_layout`) for all frames: the legend, the case's name, the clock at its
+    widest and the tick labels of every view inside the picture; the axis labels are the result's names and
+    units of x and y (``result.names``).
 
     Attributes
     ----------
@@ -261,9 +296,18 @@ class RobotAnimation:
         Centre of the following view at each frame, m (None for the whole path's view).
     geometry : RobotGeometry
         How the robot is drawn (at ``scale``).
+    reach : float
+        The farthest any part of the drawn robot gets from its reference point (x, y), m: the views keep it
+        whole (the whole path's view is sized from the drawn outlines of every frame).
     artists : dict
         The drawn objects: ``body`` (Polygon), ``wheels`` (list of Polygon), ``heading``, ``trail``,
-        ``desired_path``, ``desired_point`` (Line2D), ``clock`` (Text, the right-hand title).
+        ``desired_path``, ``desired_point`` (Line2D), ``clock`` (Text, the right-hand title), ``label`` (Text,
+        the case's name, the left-hand title), ``legend``.
+
+    Raises
+    ------
+    InputError
+        A bad option, or a picture too small (``size`` · ``dpi``) for its labels.
     """
 
     def __init__(
@@ -284,10 +328,13 @@ class RobotAnimation:
         self._desired_path = desired[:, list(self.geometry.index[:2])] if desired.ndim == 2 and desired.shape[0] == t.size else None
         self.desired = self._poses(desired)[:, :2] if self._desired_path is not None else np.full((self.times.size, 2), np.nan)
         self._path = np.asarray(result.q, dtype=float)[:, list(self.geometry.index[:2])]
+        self._outline, self.reach = self._outlines()
+        self._whole = self._extent()
         self.window = self._window(window)
         self.centres = self._centres()
         self.figure = self._figure(result, size)
         self.artists = self._artists()
+        self._layout()
 
     def _poses(self, q) -> np.ndarray:
         g = self.geometry
@@ -297,6 +344,18 @@ class RobotAnimation:
             if col is not None:
                 out[:, j] = np.interp(self.times, self._t, np.asarray(q, dtype=float)[:, col])
         return out
+
+    def _outlines(self) -> tuple[np.ndarray, float]:
+        """Every vertex of the drawn robot (body, wheels, heading) at every frame, shape (k, 2), m; and its reach."""
+        points, reach = [], 0.0
+        for x, y, theta, phi in self.poses:
+            if not np.isfinite((x, y, theta, phi)).all():
+                continue
+            outline = robot_outline(self.geometry, x, y, theta, phi)
+            drawn = np.vstack((outline["body"], *outline["wheels"], outline["heading"]))
+            points.append(drawn)
+            reach = max(reach, float(np.hypot(drawn[:, 0] - x, drawn[:, 1] - y).max()))
+        return (np.vstack(points) if points else np.empty((0, 2))), reach
 
     def _length(self) -> float:
         """The drawn robot's length, m."""
@@ -308,44 +367,68 @@ class RobotAnimation:
         if window == "path":
             return None
         if window == "auto":
-            x0, x1, y0, y1 = self._extent()
+            x0, x1, y0, y1 = self._whole
             return None if self._length() >= FOLLOW_BELOW * max(x1 - x0, y1 - y0) else FOLLOW_LENGTHS * self._length()
         if isinstance(window, str):
             raise InputError(f"window={window!r} is not valid; expected 'auto', 'path' or a width in metres")
         return check_number("window", window, positive=True)
 
     def _extent(self) -> tuple[float, float, float, float]:
-        """Limits (x0, x1, y0, y1) of the whole path's view, m (at least 0.4 as high as wide, and the reverse)."""
+        """Limits (x0, x1, y0, y1) of the whole path's view, m: the paths and the robot drawn at every frame, with
+        3 % of room, at least 0.4 as high as wide (and the reverse)."""
         xy = self._path
         if self._desired_path is not None:
             xy = np.vstack((xy, self._desired_path))
+        xy = np.vstack((xy, self._outline))  # the robot drawn at every frame, whole
         xy = xy[np.isfinite(xy).all(axis=1)]
-        reach = 0.75 * self._length()
-        lo, hi = xy.min(axis=0) - reach, xy.max(axis=0) + reach
+        lo, hi = xy.min(axis=0), xy.max(axis=0)
+        pad = 0.03 * max(float((hi - lo).max()), 1e-9)  # a little room between the drawing and the frame
+        lo, hi = lo - pad, hi + pad
         span = max(float((hi - lo).max()), 1e-9)
         lo, hi = np.minimum(lo, (lo + hi) / 2 - 0.2 * span), np.maximum(hi, (lo + hi) / 2 + 0.2 * span)
         return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
 
     def _centres(self) -> np.ndarray | None:
-        """Centre of the following view at each frame: moved onto the robot when it leaves the middle half."""
+        """Centre of the following view at each frame: moved onto the robot when it leaves the middle half (or
+        nearer the middle, so that the drawn robot stays whole, when it is longer than a quarter of the view)."""
         if self.window is None:
             return None
         centres = np.empty((self.times.size, 2))
         centre = self.poses[0, :2]
+        leave = max(0.0, min(self.window / 4, self.window / 2 - 1.02 * self.reach))
         for i, pose in enumerate(self.poses[:, :2]):
-            if np.abs(pose - centre).max() > self.window / 4:
+            if np.abs(pose - centre).max() > leave:
                 centre = pose
             centres[i] = centre
         return centres
 
-    def _follow(self, i: int) -> None:
+    def _fit(self, x0: float, x1: float, y0: float, y1: float) -> tuple[float, float, float, float]:
+        """The limits widened about their middle to the axes' shape: equal scales on x and y."""
+        ratio = self._ratio
+        if (y1 - y0) < ratio * (x1 - x0):
+            half, mid = ratio * (x1 - x0) / 2, (y0 + y1) / 2
+            return x0, x1, mid - half, mid + half
+        half, mid = (y1 - y0) / ratio / 2, (x0 + x1) / 2
+        return mid - half, mid + half, y0, y1
+
+    def _view(self, i: int) -> tuple[float, float, float, float]:
+        """The limits (x0, x1, y0, y1) of frame i's view, m, with equal scales."""
+        if self.window is None:
+            return self._fit(*self._whole)
         half = self.window / 2
         x, y = self.centres[i]
-        self.axes.set_xlim(x - half, x + half)
-        self.axes.set_ylim(y - half, y + half)
+        return self._fit(x - half, x + half, y - half, y + half)
+
+    def _set_view(self, i: int) -> None:
+        x0, x1, y0, y1 = self._view(i)
+        self.axes.set_xlim(x0, x1)
+        self.axes.set_ylim(y0, y1)
+
+    def _follow(self, i: int) -> None:
+        self._set_view(i)
 
     def _figure(self, result, size: float) -> Figure:
-        x0, x1, y0, y1 = self._extent() if self.window is None else (-self.window / 2, self.window / 2, -self.window / 2, self.window / 2)
+        x0, x1, y0, y1 = self._whole if self.window is None else (-self.window / 2, self.window / 2, -self.window / 2, self.window / 2)
         aspect = (y1 - y0) / (x1 - x0)
         width_px = 16 * max(10, round(size * self.dpi / 16))  # multiples of 16 px: what video codecs want
         height_px = 16 * max(10, round(width_px * min(max(aspect, 0.5), 1.5) / 16))
@@ -354,11 +437,12 @@ class RobotAnimation:
         ax = fig.add_subplot()
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
-        ax.set_aspect("equal", adjustable="box")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
+        n, (ix, iy) = np.asarray(result.q).shape[1], self.geometry.index[:2]
+        names, units = names_of(result, "q", n), units_of(result, "q", n)
+        ax.set_xlabel(label(pretty(names[ix]), units[ix]))  # as the figures label them: x [m]
+        ax.set_ylabel(label(pretty(names[iy]), units[iy]))
         ax.grid(True, alpha=0.3, linewidth=0.6)
-        ax.set_title(str((result.provenance or {}).get("case") or "nonholo"), fontsize=10, loc="left")
+        self._case = str((result.provenance or {}).get("case") or "nonholo")
         self.axes = ax
         return fig
 
@@ -377,8 +461,9 @@ class RobotAnimation:
         heading = ax.plot([], [], color=_WHEEL, linewidth=1.5, marker="o", markevery=[0], markersize=3, zorder=3.5)[0]
         desired_point = ax.plot([], [], "o", color=_DESIRED, markersize=6, markerfacecolor="none", markeredgewidth=2, zorder=6)[0]
         desired_point.set_label("desired point")
+        case = ax.set_title(self._case, fontsize=10, loc="left")
         clock = ax.set_title(" ", fontsize=10, loc="right")  # outside the axes: nothing moves under the still parts
-        self.figure.legend(loc="outside lower center", ncols=3, fontsize=8, frameon=False)
+        legend = self._legend(3)
         return {
             "body": body,
             "wheels": wheels,
@@ -387,7 +472,83 @@ class RobotAnimation:
             "desired_path": desired_path,
             "desired_point": desired_point,
             "clock": clock,
+            "label": case,
+            "legend": legend,
         }
+
+    def _legend(self, ncols: int):
+        return self.figure.legend(loc="outside lower center", ncols=ncols, fontsize=8, frameon=False)
+
+    def _clock(self, now: float) -> str:
+        return f"t = {now:.2f} s" + (f"  ({self.speed:g}×)" if self.speed != 1 else "")
+
+    def _decorations(self, renderer):
+        """The box (px) around everything drawn around the axes over every view: tick labels, axis labels, titles.
+
+        A following view of fixed width has the same tick spacing everywhere: its widest tick labels (most digits,
+        a minus sign) are those of the views farthest left, right, down and up, which are measured with the first.
+        """
+        views = [0]
+        if self.centres is not None:
+            views += sorted({int(np.argmin(self.centres[:, j])) for j in (0, 1)} | {int(np.argmax(self.centres[:, j])) for j in (0, 1)})
+        boxes = []
+        for i in views:
+            self._set_view(i)
+            boxes.append(self.axes.get_tightbbox(renderer))
+        return Bbox.union(boxes)
+
+    def _layout(self) -> None:
+        """Lay the figure out once for every frame: the widest clock, every view's tick labels, all inside the picture.
+
+        A first layout (matplotlib's constrained one, without fixed aspect, which it handles badly) places the
+        legend (fewer columns when three do not fit) and the axes; then the axes are moved in until the
+        decorations of every view (a following view's tick labels change) fit, twice (the limits follow the
+        axes' shape: equal scales). A case label that would run into the clock goes one line up.
+        """
+        fig, ax, a = self.figure, self.axes, self.artists
+        width, height = fig.bbox.width, fig.bbox.height
+        a["clock"].set_text(max((self._clock(t) for t in self.times[[0, -1]]), key=len))
+        renderer = fig.canvas.get_renderer()
+        with warnings.catch_warnings():  # a picture too small for matplotlib's layout is reported below
+            warnings.filterwarnings("ignore", "constrained_layout not applied", UserWarning)
+            for ncols in (3, 2, 1):
+                if ncols != 3:  # a legend is arranged when made: make it again
+                    a["legend"].remove()
+                    a["legend"] = self._legend(ncols)
+                fig.canvas.draw()
+                if a["legend"].get_window_extent(renderer).width <= width:
+                    break
+            above = "\n" if a["label"].get_window_extent(renderer).x1 > a["clock"].get_window_extent(renderer).x0 - 4 else ""
+            a["label"].set_text(self._case + above)  # "\n": one line above the clock
+            case = self._case
+            while len(case) > 1 and a["label"].get_window_extent(renderer).x1 > width - 4:  # too long for the picture
+                case = case[:-1]
+                a["label"].set_text(case.rstrip() + "…" + above)
+            fig.canvas.draw()
+        fig.set_layout_engine("none")  # this layout holds for every frame
+        pad = 4 * self.dpi / 72
+        legend_top = a["legend"].get_window_extent(renderer).y1
+        margins = np.zeros(4)  # room for the decorations left, below, right, above the axes, px: only ever grown
+        for _ in range(6):
+            box = ax.get_window_extent(renderer)
+            self._ratio = box.height / box.width
+            around = self._decorations(renderer)
+            fits = fig.bbox.padded(0.5).contains(around.x0, around.y0) and fig.bbox.padded(0.5).contains(around.x1, around.y1)
+            if fits and around.y0 >= legend_top:
+                break
+            margins = np.maximum(margins, (box.x0 - around.x0, box.y0 - around.y0, around.x1 - box.x1, around.y1 - box.y1))
+            x0, y0 = margins[0] + pad, legend_top + margins[1] + pad
+            x1, y1 = width - margins[2] - pad, height - margins[3] - pad
+            if not (x1 - x0 > 10 and y1 - y0 > 10):
+                fits = False
+                break
+            ax.set_position([x0 / width, y0 / height, (x1 - x0) / width, (y1 - y0) / height])
+        if not fits:
+            raise InputError(
+                f"a picture of {width:.0f} × {height:.0f} px (size × dpi) is too small for its labels at dpi={self.dpi}; "
+                f"raise size or lower dpi"
+            )
+        self._set_view(0)
 
     def draw(self, i: int) -> None:
         """Show frame ``i`` (0 ≤ i < len(times)): the robot, its trail and the desired point at ``times[i]``."""
@@ -402,7 +563,7 @@ class RobotAnimation:
         shown = (self._t <= now) & (self._t >= (-np.inf if self.trail is None else now - self.trail))
         a["trail"].set_data(np.append(self._path[shown, 0], x), np.append(self._path[shown, 1], y))
         a["desired_point"].set_data(self.desired[i, :1], self.desired[i, 1:2])
-        a["clock"].set_text(f"t = {self.times[i]:.2f} s" + (f"  ({self.speed:g}×)" if self.speed != 1 else ""))
+        a["clock"].set_text(self._clock(self.times[i]))
         if self.window is not None:
             self._follow(i)
 
@@ -424,8 +585,7 @@ class RobotAnimation:
         frame: the same pixels as :meth:`image`, several times faster.
         """
         canvas = self.figure.canvas
-        yield self.image(0)
-        self.figure.set_layout_engine("none")  # the layout of frame 0 holds for all: not recomputed per frame
+        yield self.image(0)  # the layout (made once, see _layout) holds for every frame
         if not blit:
             for i in range(1, self.times.size):
                 yield self.image(i)
@@ -477,7 +637,7 @@ def _write_gif(animation: RobotAnimation, tmp: str) -> None:
     from PIL import Image
 
     images = [Image.fromarray(frame).quantize(colors=255, method=Image.Quantize.FASTOCTREE) for frame in animation.frames()]
-    duration = 1000.0 / animation.fps  # ms per frame
+    duration = 10 * (100 // check_gif_fps(animation.fps))  # ms per frame, a whole number of hundredths (pillow's unit is ms)
     images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=duration, loop=0, disposal=1)
 
 
@@ -514,7 +674,8 @@ def animate_result(
     ------
     InputError
         A bad option (named, with what is valid), an unknown suffix, a result with fewer than two times, a GIF
-        larger than :data:`GIF_MAX_BYTES` in memory.
+        at a frame rate it cannot play exactly (not one of :data:`GIF_FPS`), a GIF larger than
+        :data:`GIF_MAX_BYTES` in memory, a picture too small for its labels.
     MissingVideoError
         MP4 without the extra ``nonholo[video]``.
     """
@@ -523,6 +684,8 @@ def animate_result(
     if suffix not in ANIMATION_FORMATS:
         raise InputError(f"cannot write an animation to {str(path)!r}: unknown suffix {path.suffix!r}; give a file ending in .gif or .mp4")
     get_writer = _video_writer() if suffix == ".mp4" else None
+    if suffix == ".gif":
+        check_gif_fps(fps)
     animation = RobotAnimation(result, fps=fps, speed=speed, size=size, dpi=dpi, scale=scale, trail=trail, window=window)
     if suffix == ".gif":
         _check_gif_memory(animation)
