@@ -6,6 +6,8 @@ The Chromium tests need Debian's ``chromium`` (``.ci/run`` installs it); without
 from __future__ import annotations
 
 import base64
+import html
+import io
 import json
 import re
 import shutil
@@ -19,6 +21,7 @@ import pytest
 
 import nonholo
 from nonholo.errors import InputError
+from nonholo.plotting.output import DPI, figure_formats, figure_preview, parse_formats, save_figure
 from nonholo.report import REPORT_FILE, Section, Table, write_report
 from nonholo.studies.car import run_car
 from nonholo.studies.paper import reproduce_paper
@@ -33,6 +36,7 @@ class _Page(HTMLParser):
     def __init__(self):
         super().__init__()
         self.title, self.sections, self.images, self.cells, self.external = "", [], [], [], []
+        self.image_files = []  # the data-file of each <img>: the figure file it shows
         self._in, self._cell = None, None
 
     def handle_starttag(self, tag, attrs):
@@ -43,6 +47,7 @@ class _Page(HTMLParser):
             self.sections.append(a.get("id"))
         elif tag == "img":
             self.images.append(a.get("src", ""))
+            self.image_files.append(a.get("data-file"))
         elif tag in ("td", "th"):
             self._cell = ""
         for key in ("src", "href"):
@@ -92,14 +97,78 @@ def test_report_is_self_contained_and_embeds_every_figure(which, request):
     path = out / REPORT_FILE
     assert path in report.files and path.is_file()
     page = _parse(path)
-    pngs = sorted(p for p in out.iterdir() if p.suffix == ".png")
+    pngs = sorted(Path(p) for p in report.files if Path(p).suffix == ".png")  # the figures this run wrote
     assert len(page.images) == len(pngs) >= 5
     assert all(src.startswith("data:image/png;base64,") for src in page.images)
-    embedded = sorted(base64.b64decode(s.split(",", 1)[1]) for s in page.images)
-    assert embedded == sorted(p.read_bytes() for p in pngs)  # every figure of the folder, byte for byte
+    assert _embedded(page) == sorted(p.read_bytes() for p in pngs)  # every figure of the run, byte for byte
     assert page.external == []  # nothing fetched from elsewhere
+    assert "every figure is embedded" in path.read_text(encoding="utf-8")
     for section in ("warnings", "case", "gains-and-certificate", "metrics", "figures", "provenance"):
         assert section in page.sections, section
+
+
+def _embedded(page: _Page) -> list[bytes]:
+    """The decoded bytes of the page's images, sorted."""
+    return sorted(base64.b64decode(s.split(",", 1)[1]) for s in page.images)
+
+
+def _quiet_paper(out: Path, formats: str):
+    with warnings.catch_warnings(), figure_formats(formats):
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        return reproduce_paper(out, t_final=T_FINAL)
+
+
+def test_a_reused_folder_embeds_this_runs_figures_only(tmp_path):
+    from PIL import Image
+
+    # an earlier PNG run left figures here: one of a name the paper run writes, one of a name it does not
+    Image.new("RGB", (40, 30), "red").save(tmp_path / "fig02_tracking_errors.png")
+    Image.new("RGB", (40, 30), "blue").save(tmp_path / "fig99_earlier_run.png")
+    stale = {p.read_bytes() for p in tmp_path.iterdir()}
+    report = _quiet_paper(tmp_path, "svg")
+    page = _parse(tmp_path / REPORT_FILE)
+    svgs = sorted(Path(p) for p in report.files if Path(p).suffix == ".svg")
+    assert len(svgs) >= 5 and all(src.startswith("data:image/svg+xml;base64,") for src in page.images)
+    assert _embedded(page) == sorted(p.read_bytes() for p in svgs)  # the new metrics' own figures, byte for byte
+    assert not stale & set(_embedded(page))
+    assert "fig99_earlier_run" not in (tmp_path / REPORT_FILE).read_text(encoding="utf-8")  # nor listed among the files
+
+
+def test_pdf_only_figures_are_embedded_as_png_previews(tmp_path):
+    from PIL import Image
+
+    report = _quiet_paper(tmp_path, "pdf")
+    text = (tmp_path / REPORT_FILE).read_text(encoding="utf-8")
+    page = _parse(tmp_path / REPORT_FILE)
+    pdfs = [Path(p) for p in report.files if Path(p).suffix == ".pdf"]
+    assert len(pdfs) >= 5 and not list(tmp_path.glob("*.png")) and not list(tmp_path.glob("*.svg"))  # only the PDFs asked for
+    assert len(page.images) == len(pdfs) and all(src.startswith("data:image/png;base64,") for src in page.images)
+    assert sorted(page.image_files) == sorted(p.name for p in pdfs)
+    for pdf, src in zip(page.image_files, page.images, strict=True):  # each preview is its PDF's figure: the same page size
+        pdf = tmp_path / pdf
+        width_pt, height_pt = map(float, re.search(rb"/MediaBox \[ *0 0 ([\d.]+) ([\d.]+) *\]", pdf.read_bytes()).groups())
+        png = Image.open(io.BytesIO(base64.b64decode(src.split(",", 1)[1])))
+        assert png.size == pytest.approx((width_pt / 72 * DPI, height_pt / 72 * DPI), abs=1.5), pdf.name
+        assert f'<a href="{pdf.name}">{pdf.name}</a> (shown here as PNG)' in text
+    assert "every figure is embedded" in text and "linked, not embedded" not in text
+
+
+def test_a_pdf_preview_is_used_only_while_its_file_is_unchanged(tmp_path):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(3, 2))
+    ax.plot([0, 1], [0, 1])
+    [pdf] = save_figure(fig, tmp_path / "line", "pdf")
+    assert figure_preview(pdf)[:8] == b"\x89PNG\r\n\x1a\n"
+    page = _parse(write_report(tmp_path, title="t", files=[pdf]))
+    assert len(page.images) == 1 and "every figure is embedded" in (tmp_path / REPORT_FILE).read_text()
+    pdf.write_bytes(b"%PDF-1.4 another figure\n")  # rewritten by something else: its preview no longer holds
+    assert figure_preview(pdf) is None
+    page = _parse(write_report(tmp_path, title="t", files=[pdf]))
+    assert page.images == [] and "1 of 1 figures is linked, not embedded" in (tmp_path / REPORT_FILE).read_text()
+    fig, _ = plt.subplots()
+    assert [p.suffix for p in save_figure(fig, tmp_path / "both", "png,pdf")] == [".png", ".pdf"]
+    assert figure_preview(tmp_path / "both.pdf") is None  # a PNG file exists: no preview kept
 
 
 def test_paper_report_states_the_case_units_certificate_warning_and_provenance(paper_dir):
@@ -269,6 +338,17 @@ def test_compare_writes_metrics_with_units_the_paper_run_and_a_report(tmp_path):
     assert len(page.images) == sum(1 for p in tmp_path.iterdir() if p.suffix == ".png") >= 3
     assert "final_position_error [m]" in " ".join(page.cells)
     assert set(COLUMNS) <= {c.split(" [")[0] for c in page.cells}
+    _assert_case_sections(page, tmp_path / REPORT_FILE, "the paper controller's run")
+
+
+def _assert_case_sections(page: _Page, path: Path, shown: str) -> None:
+    """The case (model, parameters with units, reference) and the gains with the LMI certificate, saying which run."""
+    assert {"case", "gains-and-certificate"} <= set(page.sections)
+    cells, text = page.cells, html.unescape(path.read_text(encoding="utf-8"))
+    assert cells[cells.index("model") + 1] == "wheeled" and cells[cells.index("reference") + 1].startswith("CircleReference(")
+    assert cells[cells.index("I0") + 2] == "kg·m²" and cells[cells.index("L") + 2] == "m"
+    assert cells[cells.index("admissible") + 1] == "yes" and "K (kinematic gain, eq. 19)" in cells
+    assert shown in text
 
 
 def test_sweep_writes_units_the_nominal_run_and_a_report(tmp_path):
@@ -289,6 +369,21 @@ def test_sweep_writes_units_the_nominal_run_and_a_report(tmp_path):
     i = page.cells.index("final_position_error")
     assert page.cells[i + 1] == "m"
     assert len(page.images) == len(list(out.glob("fig_*.png"))) >= 2
+    _assert_case_sections(page, out / REPORT_FILE, "the base scenario's nominal run")
+
+
+def test_study_report_shows_the_nominal_case_and_its_own_figures(tmp_path):
+    pytest.importorskip("pyarrow")
+    from nonholo.studies.robustness import robustness_study
+
+    report = robustness_study(tmp_path, n_runs=4, seed=3, t_final=T_FINAL, threads=1)
+    page = _parse(tmp_path / REPORT_FILE)
+    assert page.title == "nonholo study: robustness of the paper case"
+    _assert_case_sections(page, tmp_path / REPORT_FILE, "the base scenario's nominal run")
+    pngs = sorted(Path(p) for p in set(report.files) if Path(p).suffix == ".png")
+    assert "batch_histograms.png" in {p.name for p in pngs} and len(pngs) >= 3  # the sweep's figures and the study's
+    assert sorted(page.image_files) == sorted(p.name for p in pngs)
+    assert _embedded(page) == sorted(p.read_bytes() for p in pngs)
 
 
 def test_a_failed_run_still_writes_its_result_and_a_report_that_says_so(tmp_path):
@@ -303,6 +398,8 @@ def test_a_failed_run_still_writes_its_result_and_a_report_that_says_so(tmp_path
     text = (tmp_path / REPORT_FILE).read_text(encoding="utf-8")
     assert "The run did not complete (status failed)" in text and "max_steps" in text
     assert 'class="badge bad">status failed' in text
+    assert report.metrics["settling_time"] is None  # never settled: the summary shows n/a with no unit after it
+    assert re.search(r"settling time \(0\.02 m\) n/a$", report.summary, re.M), report.summary
 
 
 def test_each_figure_is_embedded_once_in_the_best_format(tmp_path):
@@ -318,4 +415,23 @@ def test_each_figure_is_embedded_once_in_the_best_format(tmp_path):
     assert [p.name for p in figure_files(tmp_path)] == ["a.png", "b.svg", "c.pdf"]
     page = _parse(write_report(tmp_path, title="figures"))
     assert [s.split(";")[0] for s in page.images] == ["data:image/png", "data:image/svg+xml"]
-    assert 'href="c.pdf"' in (tmp_path / REPORT_FILE).read_text()  # a PDF is linked, not embedded
+    text = (tmp_path / REPORT_FILE).read_text()
+    assert 'href="c.pdf"' in text  # a PDF nonholo did not write (no preview) is linked, not embedded
+    assert "1 of 3 figures is linked, not embedded" in text and "every figure is embedded" not in text
+
+
+# ------------------------------------------------------------------ wording of the figure formats
+def test_figure_format_option_and_its_errors_read_well(capsys):
+    from nonholo.cli.main import EXIT_USAGE, main
+
+    for empty in ("", " , ", []):
+        with pytest.raises(InputError, match=r"^no figure format given .*; give one or more of png, svg, pdf") as err:
+            parse_formats(empty)
+        assert "no format is not allowed" not in str(err.value)
+    with pytest.raises(InputError, match=r"^figure format 'gif' is not allowed; give one or more of png, svg, pdf"):
+        parse_formats("png,gif")
+    assert main(["paper", "--help"]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "(default: png)" in out and "('png',)" not in out
+    assert main(["paper", "--format", "", "--out", "unused"]) == EXIT_USAGE
+    assert "argument --format: no figure format given" in capsys.readouterr().err

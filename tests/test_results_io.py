@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import sys
 import warnings
 import zipfile
 
@@ -95,7 +96,7 @@ def test_absent_damaged_or_altered_files_raise_a_clear_error(paper_result, tmp_p
     path = paper_result.save(tmp_path / "run.npz")
     data = path.read_bytes()
     (tmp_path / "truncated.npz").write_bytes(data[: len(data) // 2])
-    with pytest.raises(ResultFileError, match="not a readable nonholo result file"):
+    with pytest.raises(ResultFileError, match=r"not a zip archive .*: it is truncated or not a nonholo result"):
         load_result(tmp_path / "truncated.npz")
     np.savez(tmp_path / "plain.npz", t=np.zeros(3))
     with pytest.raises(ResultFileError, match="not a nonholo result"):
@@ -110,6 +111,38 @@ def test_absent_damaged_or_altered_files_raise_a_clear_error(paper_result, tmp_p
     # the error is a package error and a ValueError
     assert issubclass(ResultFileError, NonholoError) and issubclass(ResultFileError, ValueError)
     assert zipfile.is_zipfile(path)
+
+
+def test_a_file_that_is_not_a_result_says_so_and_what_to_give(paper_result, tmp_path, capsys):
+    from nonholo.cli.main import EXIT_USAGE, main
+
+    paper_result.save(tmp_path / RESULT_FILE)
+    (tmp_path / "metrics.json").write_text('{"status": "success"}\n')
+    for load in (load_result, nonholo.load_result):
+        with pytest.raises(ResultFileError) as err:
+            load(tmp_path / "metrics.json")
+        text = str(err.value)
+        assert "metrics.json is not a nonholo result file" in text and "allow_pickle" not in text  # not numpy's advice
+        assert f"give {tmp_path / RESULT_FILE} or the folder {tmp_path}" in text  # the result beside it
+    # with no result beside it: what a result file is
+    (tmp_path / "other").mkdir()
+    np.save(tmp_path / "other" / "array.npy", np.zeros(3))
+    with pytest.raises(ResultFileError, match=r"array\.npy is not a nonholo result file .*give a result\.npz written by result\.save\(\)"):
+        load_result(tmp_path / "other" / "array.npy")
+    # nonholo animate DIR/metrics.json: a usage error in one line, with the same advice
+    code = main(["animate", str(tmp_path / "metrics.json"), "--out", str(tmp_path / "a.gif")])
+    err = capsys.readouterr().err
+    assert code == EXIT_USAGE and "is not a nonholo result file" in err and "allow_pickle" not in err and str(tmp_path / RESULT_FILE) in err
+    assert not (tmp_path / "a.gif").exists()
+
+
+def test_to_pandas_without_pandas_names_the_extra(paper_result, monkeypatch):
+    from nonholo.errors import InputError, MissingExtraError
+
+    monkeypatch.setitem(sys.modules, "pandas", None)  # import pandas now raises ImportError
+    with pytest.raises(MissingExtraError, match=r"to_pandas\(\) needs pandas.*pip install 'nonholo\[pandas\]'") as err:
+        paper_result.to_pandas()
+    assert isinstance(err.value, ImportError) and isinstance(err.value, InputError)  # caught as either
 
 
 def test_csv_schema_and_dataframe_carry_the_units(paper_result, car_result, tmp_path):

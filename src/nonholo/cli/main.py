@@ -117,7 +117,7 @@ def _format_option(parser: argparse.ArgumentParser) -> None:
         "--format",
         dest="figure_format",
         type=_figure_formats,
-        default=("png",),
+        default="png",  # a str default goes through type= too (argparse), so --help shows "(default: png)"
         metavar="png|svg|pdf",
         help="file format of the figures; a comma list writes each, e.g. png,pdf",
     )

@@ -5,7 +5,7 @@ folder; :func:`write_case_report` builds a single run's report from its metrics.
 the command line call them; this package imports neither.
 """
 
-from .case import case_sections, case_warnings, provenance_section, status_badges, write_case_report
+from .case import case_overview_sections, case_sections, case_warnings, provenance_section, status_badges, write_case_report
 from .html import FIGURES_TITLE, REPORT_FILE, Heading, Section, Table, figure_files, format_value, render_report, write_report
 from .summary import summary_sections, write_summary_report
 
@@ -21,6 +21,7 @@ __all__ = [
     "format_value",
     "write_case_report",
     "case_sections",
+    "case_overview_sections",
     "case_warnings",
     "provenance_section",
     "status_badges",

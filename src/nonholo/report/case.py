@@ -12,7 +12,7 @@ from pathlib import Path
 from ..units import guess_unit
 from .html import FIGURES_TITLE, Heading, Section, Table, format_value, write_report
 
-__all__ = ["write_case_report", "case_sections", "case_warnings", "provenance_section", "status_badges"]
+__all__ = ["write_case_report", "case_sections", "case_overview_sections", "case_warnings", "provenance_section", "status_badges"]
 
 #: metrics.json entries shown in their own sections (not in the metrics table).
 _STRUCTURED = ("synthesis", "provenance", "assumption1", "units", "K", "P", "gain_source", "message", "parameter_names")
@@ -67,7 +67,7 @@ def _parameters(prov: Mapping, units: Mapping, metrics: Mapping) -> tuple[dict, 
     return params, {k: known.get(k) or guess_unit(k, "beta") for k in params}
 
 
-def _case_section(metrics: Mapping, units: Mapping) -> Section:
+def _case_section(metrics: Mapping, units: Mapping, note: str = "") -> Section:
     prov = metrics.get("provenance") or {}
     info = prov.get("case_info") or {}
     head = {
@@ -104,7 +104,7 @@ def _case_section(metrics: Mapping, units: Mapping) -> Section:
     content = [head, "Plant parameters", params, "Unknown parameters β", estimates]
     if options:
         content += ["Case options", options]
-    return Section("Case", _labelled(content), units=p_units)
+    return Section("Case", _labelled(content), units={**p_units, "horizon t_final": "s"}, note=note)
 
 
 def _labelled(content: list) -> list:
@@ -204,6 +204,31 @@ def provenance_section(prov: Mapping) -> Section:
     return Section("Provenance", {k: v for k, v in values.items() if v is not None})
 
 
+def case_overview_sections(metrics: Mapping, *, note: str = "") -> list[Section]:
+    """The "Case" section (model, parameters with units, reference, β) and "Gains and certificate" (K, P, the LMI's).
+
+    Parameters
+    ----------
+    metrics : mapping
+        A run's metrics.json dictionary (with ``units``, ``provenance`` and, for the certificate, ``synthesis``), e.g.
+        the representative run of a command of many runs.
+    note : str
+        Said under the "Case" heading (e.g. which run the tables show).
+
+    Returns
+    -------
+    list of Section
+        The sections the metrics allow (none without provenance or gains).
+    """
+    units = metrics.get("units") or {}
+    secs = []
+    if metrics.get("provenance"):
+        secs.append(_case_section(metrics, units, note))
+    if metrics.get("K") is not None:
+        secs.append(_gains_section(metrics))
+    return secs
+
+
 def case_sections(metrics: Mapping, *, summary: str = "", notes: Sequence[str] = ()) -> list[Section]:
     """The sections of a case report: warnings, case, gains and certificate, metrics, other blocks, summary, provenance."""
     units = metrics.get("units") or {}
@@ -211,10 +236,7 @@ def case_sections(metrics: Mapping, *, summary: str = "", notes: Sequence[str] =
     warn = case_warnings(metrics, notes)
     if warn:
         secs.append(Section("Warnings", warn, css_class="warnings"))
-    if metrics.get("provenance"):
-        secs.append(_case_section(metrics, units))
-    if metrics.get("K") is not None:
-        secs.append(_gains_section(metrics))
+    secs += case_overview_sections(metrics)
     secs.append(_metrics_section(metrics, units))
     secs.append(Section(FIGURES_TITLE, None))
     secs += _block_sections(metrics, units)
@@ -243,7 +265,7 @@ def write_case_report(
     notes : sequence of str
         Extra warnings of the command.
     figures, files : sequence of path, optional
-        The figures to embed and the files written (default: the folder's).
+        The figures to embed (default: those among ``files``) and the files written (default: the folder's).
     """
     prov = metrics.get("provenance") or {}
     subtitle = " · ".join(

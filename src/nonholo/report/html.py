@@ -1,7 +1,8 @@
 """A self-contained HTML report: sections of tables and text, embedded figures, one CSS block; standard library only.
 
 Everything a page shows is escaped with :func:`html.escape`; figures are embedded as ``data:`` URIs (PNG or SVG,
-base64), so ``report.html`` can be mailed or archived alone.
+base64; a figure written as PDF alone is shown by the PNG preview :func:`nonholo.plotting.output.save_figure` kept
+of it), so ``report.html`` can be mailed or archived alone.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..files import atomic_write_text
+from ..plotting.output import figure_preview
 
 __all__ = ["REPORT_FILE", "FIGURES_TITLE", "Heading", "Section", "Table", "write_report", "render_report", "figure_files", "format_value"]
 
@@ -230,8 +232,9 @@ def _section_html(sec: Section) -> str:
 def figure_files(out_dir, files=None) -> list[Path]:
     """The figures to embed: of ``files`` (or, when None, of every file in ``out_dir``), one file per figure.
 
-    A figure written in several formats is embedded once (PNG, else SVG); a PDF alone is linked.  The order is
-    that of ``files`` (sorted file names when globbing).
+    A figure written in several formats is embedded once (PNG, else SVG); a PDF alone is shown by its PNG preview
+    (when this process wrote it) or linked.  The order is that of ``files`` (sorted file names when globbing); files
+    that are not figures (CSV, JSON, …) are left out.
     """
     out_dir = Path(out_dir)
     pool = sorted(out_dir.iterdir()) if files is None else [Path(f) for f in files]
@@ -246,20 +249,27 @@ def figure_files(out_dir, files=None) -> list[Path]:
     return chosen
 
 
-def _figure_html(path: Path, out_dir: Path) -> str:
+def _figure_html(path: Path, out_dir: Path) -> tuple[str, bool]:
+    """(the figure's HTML, whether it is embedded)."""
     try:
         rel = path.relative_to(out_dir).as_posix()
     except ValueError:
         rel = path.name
     caption = path.stem.replace("_", " ")
     mime = _EMBED.get(path.suffix.lower())
-    if mime is None:
-        return f'<figure><p><a href="{_esc(rel)}">{_esc(rel)}</a> (not embedded: open the file)</p></figure>'
-    data = base64.b64encode(path.read_bytes()).decode("ascii")
+    link = f'<a href="{_esc(rel)}">{_esc(rel)}</a>'
+    if mime is not None:
+        content, caption_html = path.read_bytes(), _esc(rel)
+    else:  # a PDF: its PNG preview, when this process wrote it
+        content, mime = figure_preview(path), "image/png"
+        caption_html = f"{link} (shown here as PNG)"
+    if content is None:
+        return f"<figure><p>{link} (not embedded: open the file)</p></figure>", False
+    data = base64.b64encode(content).decode("ascii")
     return (
         f'<figure><img src="data:{mime};base64,{data}" alt="{_esc(caption)}" data-file="{_esc(rel)}">'
-        f"<figcaption>{_esc(rel)}</figcaption></figure>"
-    )
+        f"<figcaption>{caption_html}</figcaption></figure>"
+    ), True
 
 
 # ------------------------------------------------------------------ page
@@ -284,13 +294,19 @@ def render_report(
     if files:
         secs.append(Section("Files", ", ".join(files), note="written into this folder beside this page"))
     nav = "".join(f'<a href="#{_anchor(s.title)}">{_esc(s.title)}</a>' for s in secs)
-    parts = []
+    parts, linked = [], 0
     for s in secs:
         if s.title == FIGURES_TITLE and s.content is None:
-            figs = "".join(_figure_html(f, out_dir) for f in figures)
+            shown = [_figure_html(f, out_dir) for f in figures]
+            linked += sum(1 for _, embedded in shown if not embedded)
+            figs = "".join(h for h, _ in shown)
             parts.append(f'<section id="figures"><h2>Figures</h2><div class="figures">{figs}</div></section>')
         else:
             parts.append(_section_html(s))
+    if linked:
+        kept = f"{linked} of {len(figures)} figures {'is' if linked == 1 else 'are'} linked, not embedded: keep the folder with it"
+    else:
+        kept = "a self-contained page: every figure is embedded" if figures else "a self-contained page"
     badge_html = "".join(f'<span class="badge {_esc(kind)}">{_esc(text)}</span>' for text, kind in badges)
     stamp = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
     return (
@@ -301,7 +317,7 @@ def render_report(
         + (f"<p>{badge_html}</p>" if badge_html else "")
         + (f"<p>{_esc(subtitle)}</p>" if subtitle else "")
         + f"</header><nav>{nav}</nav><main>{''.join(parts)}</main>"
-        f"<footer>written by nonholo on {_esc(stamp)} — a self-contained page: every figure is embedded</footer></body></html>\n"
+        f"<footer>written by nonholo on {_esc(stamp)} — {_esc(kept)}</footer></body></html>\n"
     )
 
 
@@ -328,10 +344,12 @@ def write_report(
     sections : sequence of Section
         In order; a :class:`Section` with ``css_class="warnings"`` and a list of str is drawn as an alert box.
     figures : sequence of path, optional
-        The figure files to embed (:func:`figure_files` picks one format per figure); default every PNG/SVG/PDF in
-        ``out_dir``.
+        The figure files to embed (:func:`figure_files` picks one format per figure); default the figures among
+        ``files``, so a command that lists the files it wrote embeds its own figures and never an earlier run's left
+        in a reused folder.
     files : sequence of path, optional
-        The files the command wrote (listed at the end); default the folder's files.
+        The files the command wrote (listed at the end); default the folder's files (and then its figures: give
+        ``files`` or ``figures`` when the folder may hold other runs' files).
 
     Returns
     -------
@@ -341,7 +359,7 @@ def write_report(
     out = Path(out_dir)
     if not out.is_dir():
         raise InputError(f"write_report: {out} is not a folder; give the output folder the command wrote")
-    figs = figure_files(out, figures)
+    figs = figure_files(out, files if figures is None else figures)
     if files is None:
         names = sorted(p.name for p in out.iterdir() if p.is_file() and not p.name.startswith("."))
     else:

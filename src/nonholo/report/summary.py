@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from .case import provenance_section
+from .case import case_overview_sections, provenance_section
 from .html import FIGURES_TITLE, Section, Table, write_report
 
 __all__ = ["summary_sections", "write_summary_report"]
@@ -50,8 +50,21 @@ def _warnings(summary: Mapping) -> list[str]:
     return out
 
 
-def summary_sections(summary: Mapping, *, text: str = "", provenance: Mapping | None = None) -> list[Section]:
-    """Warnings, outcome counts, varied inputs, the metrics' percentiles with units, figures, worst runs, summary, provenance."""
+#: The "Case" section when the command simulated no nominal run (no figures, or interrupted).
+_NO_CASE = (
+    "The base scenario's nominal run was not simulated by this command (it is simulated with the figures), so its model, "
+    "parameters, gains and certificate are not shown here; the scenario is in scenario.resolved.toml."
+)
+
+#: What the "Case" section of a sweep's or a study's report shows.
+CASE_NOTE = "the base scenario's nominal run (no draw applied), saved as result.npz; each run draws the keys listed under Varied inputs"
+
+
+def summary_sections(summary: Mapping, *, text: str = "", provenance: Mapping | None = None, case: Mapping | None = None) -> list[Section]:
+    """Warnings, outcome counts, varied inputs, the metrics' percentiles with units, figures, worst runs, the case, summary, provenance.
+
+    ``case`` is the metrics.json dictionary of the base scenario's nominal run (see :func:`write_summary_report`).
+    """
     units = summary.get("units") or {}
     secs = []
     warn = _warnings(summary)
@@ -73,6 +86,7 @@ def summary_sections(summary: Mapping, *, text: str = "", provenance: Mapping | 
     if worst:
         cols = [c for c in ("run", "status", "verdict", "final_position_error", "message", "rerun") if c in worst[0]]
         secs.append(Section("Worst runs", Table(rows=worst, columns=cols, units={"final_position_error": "m"})))
+    secs += case_overview_sections(case, note=CASE_NOTE) if case else [Section("Case", _NO_CASE)]
     if text:
         secs.append(Section("Summary", text, preformatted=True))
     if provenance:
@@ -81,7 +95,15 @@ def summary_sections(summary: Mapping, *, text: str = "", provenance: Mapping | 
 
 
 def write_summary_report(
-    out_dir, summary: Mapping, *, title: str, text: str = "", provenance: Mapping | None = None, figures=None, files: Sequence | None = None
+    out_dir,
+    summary: Mapping,
+    *,
+    title: str,
+    text: str = "",
+    provenance: Mapping | None = None,
+    case: Mapping | None = None,
+    figures=None,
+    files: Sequence | None = None,
 ) -> Path:
     """Write ``report.html`` of a sweep or a study into ``out_dir`` (see :func:`nonholo.report.write_report`).
 
@@ -97,8 +119,11 @@ def write_summary_report(
         The printed summary (summary.txt).
     provenance : mapping, optional
         Versions, command line, git commit, the scenario file (default: ``summary["provenance"]``).
+    case : mapping, optional
+        The metrics.json dictionary of the base scenario's nominal run (with ``units``, ``provenance``,
+        ``synthesis``): the report's "Case" and "Gains and certificate" sections.
     figures, files : sequence of path, optional
-        The figures to embed and the files written (default: the folder's).
+        The figures to embed (default: those among ``files``) and the files written (default: the folder's).
     """
     n, share = summary.get("n_runs"), summary.get("converged_share")
     subtitle = f"{n} runs" + (f" · {100 * share:.1f} % converged" if isinstance(share, (int, float)) else "")
@@ -111,7 +136,7 @@ def write_summary_report(
         title=title,
         subtitle=subtitle,
         badges=badges,
-        sections=summary_sections(summary, text=text, provenance=provenance or summary.get("provenance")),
+        sections=summary_sections(summary, text=text, provenance=provenance or summary.get("provenance"), case=case),
         figures=figures,
         files=files,
     )

@@ -214,7 +214,24 @@ def _resolve_path(path) -> Path:
     return path
 
 
+def _not_a_result(path: Path) -> ResultFileError:
+    """The error for a file that is no zip archive (metrics.json, a CSV, a truncated copy): what to give instead."""
+    if path.suffix.lower() == ".npz":
+        what = "is not a zip archive (a result file is one): it is truncated or not a nonholo result"
+    else:
+        what = f"is not a nonholo result file (a {path.suffix or 'suffix-less'} file, not the .npz archive result.save() writes)"
+    folder = path.parent / RESULT_FILE
+    instead = (
+        f"{folder} or the folder {path.parent}"
+        if folder.is_file() and folder != path
+        else f"a {RESULT_FILE} written by result.save() or its output folder"
+    )
+    return ResultFileError(f"{path} {what}; give {instead}")
+
+
 def _read_members(path: Path) -> dict:
+    if not zipfile.is_zipfile(path):  # numpy would try it as .npy, then as a pickle, and advise allow_pickle=True
+        raise _not_a_result(path)
     try:
         with np.load(path, allow_pickle=False) as data:
             return {name: data[name] for name in data.files}

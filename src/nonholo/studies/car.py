@@ -11,7 +11,17 @@ from ..cases.car import car_case
 from ..files import atomic_write_text
 from ..report import write_case_report
 from ..simulation.options import RecordOptions, SolverOptions
-from .paper import CaseReport, case_title, conditions_lines, estimates_text, failure_message, status_text, unit_text, write_case_outputs
+from .paper import (
+    CaseReport,
+    case_title,
+    conditions_lines,
+    estimates_text,
+    failure_message,
+    quantity_text,
+    status_text,
+    unit_text,
+    write_case_outputs,
+)
 
 __all__ = ["CarReport", "run_car", "car_outputs", "car_figures"]
 
@@ -115,7 +125,7 @@ def _summary(m: dict, result) -> str:
             f"  gain K = [{', '.join(f'{k:.4f}' for k in K)}] ({m['gain_source']}), D = {m['D']:g}, T = {m['T']:g}, "
             f"||F(sI-A-BK)^-1 E||_inf = {m['hinf_norm']:.4f}, k1 = {m['k1']:g}",
             f"  final position error {_fmt(m['final_position_error'], '.3e')} m, heading error {_fmt(m['final_heading_error'], '.3e')} rad, "
-            f"||y|| {_fmt(m['final_chained_error'], '.3e')}, settling time (0.02 m) {_fmt(m['settling_time'])} s",
+            f"||y|| {_fmt(m['final_chained_error'], '.3e')}, settling time (0.02 m) {quantity_text(m['settling_time'], 's')}",
             f"  estimates {estimates_text(m)}; peak |input| {_fmt(m['peak_torque'])} {unit_text(m, 'peak_torque')}",
             f"  V: {_fmt(m['V_initial'])} -> {_fmt(m['V_final'])} (largest increase {_fmt(m['V_max_increase'], '.2e')}); "
             f"max |J q'| {_fmt(m['max_constraint_residual'], '.2e')}",

@@ -343,10 +343,11 @@ def _save(path: Path, fig) -> list[Path]:
     return save_figure(fig, path)
 
 
-def _write_record(out: Path, name: str, result: ComparisonResult, robust: list[dict], summary: str, files: list) -> list[Path]:
+def _write_record(out: Path, name: str, result: ComparisonResult, robust: list[dict], summary: str, files: list, case) -> list[Path]:
     """metrics.json (the tables, their units, provenance), result.npz (the paper controller's run) and report.html."""
-    from ..report import Section, Table, format_value, provenance_section, write_report
+    from ..report import Section, Table, case_overview_sections, format_value, provenance_section, write_report
     from ..results import RESULT_FILE
+    from .report_case import run_metrics
 
     main = result.runs.get("paper") or next(iter(result.runs.values()))
     mu = main.metric_units()
@@ -376,6 +377,9 @@ def _write_record(out: Path, name: str, result: ComparisonResult, robust: list[d
     ]
     if robust:
         sections.append(Section("Mismatch study", Table(rows=metrics["robustness"], columns=ROBUST_COLUMNS, units=units)))
+    if "paper" in result.runs:  # the case and its certificate, shown by the paper controller's run
+        note = "the paper controller's run (result.npz); the baselines run on the same plant, reference and initial state"
+        sections += case_overview_sections(run_metrics(case, main), note=note)
     sections += [Section("Summary", summary, preformatted=True, note="summary.txt"), provenance_section(main.provenance)]
     title = f"nonholo compare {name}: the paper's controller against the baselines"
     written.append(write_report(out, title=title, subtitle=f"{len(result.rows)} controllers", sections=sections, files=[*files, *written]))
@@ -432,5 +436,5 @@ def run_compare(scenario, out_dir, *, controllers=None, mismatch: int = 0, seed:
         )
     summary = "\n".join(lines)
     files.append(atomic_write_text(out / "summary.txt", summary + "\n"))
-    files += _write_record(out, scenario.name, result, robust, summary, files)
+    files += _write_record(out, scenario.name, result, robust, summary, files, scenario.case)
     return CompareReport(out_dir=out, files=tuple(files), comparison=result, robustness=tuple(robust), summary=summary)

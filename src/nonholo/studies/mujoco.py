@@ -24,7 +24,7 @@ from ..report import write_case_report
 from ..results import schema_path
 from ..simulation.options import RecordOptions, ZeroOrderHold
 from ..status import RunStatus
-from .paper import FORCE_NOTE, CaseReport, failure_message, status_text, write_case_outputs
+from .paper import FORCE_NOTE, CaseReport, failure_message, quantity_text, status_text, write_case_outputs
 
 __all__ = [
     "run_mujoco_paper",
@@ -221,7 +221,7 @@ def _summary(m: dict) -> str:
         f"  control {mu['control_rate_hz']:g} Hz (zero-order hold) in both runs; MuJoCo step {mu['timestep'] * 1e3:g} ms",
         f"  final position error: MuJoCo {_g(m['final_position_error'], '.3e')} m, ideal {_g(ideal['final_position_error'], '.3e')} m; "
         f"heading {_g(m['final_heading_error'], '.3e')} / {_g(ideal['final_heading_error'], '.3e')} rad; settling time (0.02 m) "
-        f"{_g(m['settling_time'], '.4g')} / {_g(ideal['settling_time'], '.4g')} s",
+        f"{quantity_text(m['settling_time'], 's')} / {quantity_text(ideal['settling_time'], 's')}",
         f"  estimates (m, I0): MuJoCo {', '.join(f'{v:.4f}' for v in m['estimates'])}; ideal {', '.join(f'{v:.4f}' for v in ideal['estimates'])}; "
         f"peak |tau| {_g(m['peak_torque'], '.4g')} / {_g(ideal['peak_torque'], '.4g')} N m",
     ]

@@ -298,6 +298,11 @@ def _fmt(v, spec=".4g"):
     return "n/a" if v is None else format(v, spec)
 
 
+def quantity_text(v, unit: str, spec: str = ".4g") -> str:
+    """``v`` with its unit (``"3.21 s"``), or ``"n/a"`` with no unit when there is no value (a run that never settled)."""
+    return "n/a" if v is None else f"{format(v, spec)} {unit}"
+
+
 def status_text(m: dict) -> str:
     """The status for a summary: ``success``, or ``failed (too_many_steps)`` for a failed run."""
     return m["status"] + (f" ({m['simulation_status']})" if "simulation_status" in m else "")
@@ -373,7 +378,7 @@ def _summary(m: dict, result, sweep=None) -> str:
         f"  paper's K = {m['paper_gain_check']['K']}: admissible = {m['paper_gain_check']['admissible']}, "
         f"for T < {m['paper_gain_check']['max_uncertainty']:.4f}",
         f"  final position error {_fmt(m['final_position_error'], '.3e')} m, heading error {_fmt(m['final_heading_error'], '.3e')} rad, "
-        f"||y|| {_fmt(m['final_chained_error'], '.3e')}, settling time (0.02 m) {_fmt(m['settling_time'])} s",
+        f"||y|| {_fmt(m['final_chained_error'], '.3e')}, settling time (0.02 m) {quantity_text(m['settling_time'], 's')}",
         f"  estimates {estimates_text(m)}{_after_payload(m)}; peak |tau| {_fmt(m['peak_torque'])} {unit_text(m, 'peak_torque')}",
         f"  lambda(t_final) = {_fmt(m['lambda_final'])} N, lambda_d = {_fmt(m['lambda_desired'])} N, force_controllable = {m['force_controllable']}",
     ]

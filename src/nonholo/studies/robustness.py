@@ -292,9 +292,12 @@ def _write_study_files(sc, out: Path, n_runs: int, status: str, stats: dict, tab
     return batch, summary, files
 
 
-def _study_report(out: Path, summary: dict, text: str) -> Path:
-    """report.html of the study (batch_summary.json's tables, every figure of the folder), replacing the sweep's."""
-    return write_summary_report(out, summary, title="nonholo study: robustness of the paper case", text=text)
+def _study_report(out: Path, summary: dict, text: str, sc, files) -> Path:
+    """report.html of the study (batch_summary.json's tables, the nominal run's case, the figures among ``files``), replacing the sweep's."""
+    from .report_case import saved_run_metrics
+
+    title = "nonholo study: robustness of the paper case"
+    return write_summary_report(out, summary, title=title, text=text, case=saved_run_metrics(out, sc.case, files), files=files)
 
 
 def _finished_table(out: Path):
@@ -380,7 +383,7 @@ def robustness_study(
     table = read_runs(out)
     batch, summary, files = _write_study_files(sc, out, sc.sweep.n_runs, "complete", report.summary["stats"], table)
     text = report.text + "\n  rerun one alone in Python (a SimulationResult):\n    " + summary["worst_runs"][0]["rerun"]
-    _study_report(out, summary, text)  # report.html, already among the sweep's files
+    _study_report(out, summary, text, sc, (*report.files, *files))  # report.html, already among the sweep's files
     return RobustnessReport(out_dir=out, summary=summary, files=(*report.files, *files), text=text, batch=batch)
 
 

@@ -42,6 +42,7 @@ from ..scenarios.sweep import SweepSpec, run_document, uniforms
 from ..scenarios.validate import Problem
 from ..version import __version__
 from .cluster import ChildRunner, require, run_chunks_on_dask
+from .report_case import saved_run_metrics
 from .sweep_runs import ChunkRunner, Column, status_names, table_columns, verdict_names
 from .sweep_summary import SweepAccumulator, plot_error_envelopes, plot_success_share, plot_sweep_histograms
 
@@ -503,7 +504,8 @@ def _finalize(run: _Run, stats: dict, figures: bool) -> SweepReport:
     }
     text = _text(summary, out)
     files += [atomic_write_json(out / SUMMARY_JSON, summary), atomic_write_text(out / SUMMARY_TXT, text + "\n")]
-    files.append(write_summary_report(out, summary, title=f"nonholo sweep {sc.name}", text=text, files=files))
+    case = saved_run_metrics(out, sc.case, files)  # the report's case: the nominal run's result.npz, when this sweep wrote it
+    files.append(write_summary_report(out, summary, title=f"nonholo sweep {sc.name}", text=text, case=case, files=files))
     return SweepReport(out_dir=out, summary=summary, text=text, files=tuple(files), scenario=sc)
 
 
