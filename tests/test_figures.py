@@ -184,7 +184,12 @@ def test_the_force_figure_overlays_the_natural_force(paper_run, paper_case):
     assert np.abs(nat[0].get_ydata() - expected).max() <= 1e-6 * max(1.0, np.abs(expected).max())
     _assert_desired_above_and_visible(ax, (res.t, res.lam[:, 0]), (res.t, res.lam_desired[:, 0]))
     assert nat[0].get_zorder() > _line_with_data(ax, res.t, res.lam[:, 0])[1].get_zorder()  # λ_nat over λ it equals
-    assert plot_force(res).axes[0].texts, "without the plant the figure says λ_nat is not drawn"
+    # the run records λ_nat, so the figure draws it without the plant too (a loaded result has no plant)
+    recorded = [line for line in plot_force(res).axes[0].get_lines() if "nat" in line.get_label()]
+    assert len(recorded) == 1
+    assert np.abs(recorded[0].get_ydata() - expected).max() <= 1e-6 * max(1.0, np.abs(expected).max())
+    bare = dataclasses.replace(res, lam_natural=np.zeros((res.t.size, 0)))  # a result without the record
+    assert plot_force(bare).axes[0].texts, "without the record or the plant the figure says λ_nat is not drawn"
 
 
 def test_coinciding_true_values_stay_visible(paper_run):

@@ -119,3 +119,32 @@ def test_sampled_force_loop_with_large_gain_warns():
     case = full_case(force_gain=2.0, t_final=0.1)
     with pytest.warns(nonholo.NonholoWarning, match="spectral radius"):
         nonholo.simulate(case, 0.1, sampling=nonholo.ZeroOrderHold(1000.0))
+
+
+@pytest.mark.parametrize("actuation", ["wheels", "full"])
+def test_recorded_natural_force_is_the_plant_at_zero_input_and_survives_a_reload(actuation, tmp_path):
+    """λ_nat, recorded by the recorder kernel, equals λ of the true plant at the recorded (q, q̇) with τ = 0
+    (the Python plant kernels, an independent path), equals λ itself when the inputs cannot act along Jᵀ and
+    differs from it when the force loop moves λ; a saved and loaded result draws it on the force figure."""
+    from nonholo.plotting.figures import plot_force
+    from nonholo.simulation import constrained_dynamics
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        case = nonholo.paper_case(actuation=actuation)
+    res = nonholo.simulate(case, 5.0, backend="compiled")
+    assert res.lam_natural.shape == res.lam.shape
+    zero = np.zeros(case.plant.n_inputs)
+    for i in (0, len(res.t) // 2, len(res.t) - 1):
+        lam0 = constrained_dynamics(case.plant, res.q[i], res.dq[i], zero, case.plant_stabilization)[1]
+        assert_allclose(res.lam_natural[i], lam0, rtol=1e-9, atol=1e-9)
+    gap = float(np.abs(res.lam_natural[-1] - res.lam[-1]).max())
+    if actuation == "wheels":
+        assert gap < 1e-9  # J D⁻¹ B = 0: the inputs cannot move λ
+    else:
+        assert gap > 1.0  # the force loop drives λ towards λ_d = 10 N, far from λ_nat ≈ −1 N
+    res.save(tmp_path / "r.npz")
+    fig = plot_force(nonholo.load_result(tmp_path / "r.npz"))
+    lines = [ln for ln in fig.axes[0].get_lines() if "nat" in ln.get_label()]
+    assert len(lines) == 1
+    assert_allclose(lines[0].get_ydata(), res.lam_natural[:, 0], rtol=0, atol=0)

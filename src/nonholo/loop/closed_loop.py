@@ -365,6 +365,7 @@ def output_row(k, t, z, cfg, row):
     regressor_row(k, t, q, dq, cfg, cp, tp, rtp, rp, phi)
     for j in range(2 * k.P):
         row[k.W_PHI + j] = phi[j]
+    natural_force(k, t, q, dq, cfg, row)
     if k.EL:
         for j in range(k.R):
             row[k.W_VOLT + j] = aux[k.A_VOLT + j]
@@ -377,6 +378,23 @@ def output_row(k, t, z, cfg, row):
         for j in range(k.N):
             s += J[a, j] * dq[j]
         row[k.W_RES + a] = s
+
+
+def natural_force(k, t, q, dq, cfg, row):
+    """λ_nat into row[W_LNAT:]: the constraint force of the true plant at (q, q̇) with no commanded input.
+
+    What the motion alone imposes (the conditions' friction and disturbance still act); the force loop can
+    only move λ away from it along the directions the inputs reach (−m v ω for the paper's robot, whose
+    inputs cannot act along Jᵀ at all).
+    """
+    zero = stack_empty((k.R,))
+    for j in range(k.R):
+        zero[j] = 0.0
+    ddq = stack_empty((k.N,))
+    lam = stack_empty((k.M,))
+    plant_accel(k, t, q, dq, zero, cfg, ddq, lam)
+    for a in range(k.M):
+        row[k.W_LNAT + a] = lam[a]
 
 
 @entry

@@ -208,7 +208,8 @@ class Layout:
 
     The rows add VOLT (v, V), IREF (i*, A) and VE (V_e) with an electric drive, and the aux
     row VOLT and IREF (all of size 0 without).  Every row ends with PHI, the law's regressor Φ (2 × p,
-    row-major) for the excitation diagnostic.
+    row-major) for the excitation diagnostic, and LNAT, λ_nat: the constraint force the recorded motion
+    imposes with no commanded input (m; −m v ω for the paper's robot).
     """
 
     cfg: dict
@@ -278,6 +279,7 @@ class Layout:
             ("IREF", r if st.electric else 0),
             ("VE", 1 if st.electric else 0),
             ("PHI", 2 * p),
+            ("LNAT", m),
         ]
         aux = [("PEAK", 1), ("PE", 1), ("TT", 1), ("TAU", r), ("LAM", m), ("LAMC", m), ("Y", n), ("XI", 2), ("QD", n), ("XD", n)]
         aux += [("VOLT", r if st.electric else 0), ("IREF", r if st.electric else 0)]

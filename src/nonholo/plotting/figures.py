@@ -296,12 +296,19 @@ def plot_configuration(res, plant=None):
     return fig
 
 
-def natural_force(res, plant) -> np.ndarray:
-    """λ_nat(t), shape (N, m): the constraint force the recorded motion (q, q̇) alone imposes on ``plant`` (τ = 0), N.
+def natural_force(res, plant=None) -> np.ndarray | None:
+    """λ_nat(t), shape (N, m): the constraint force the recorded motion (q, q̇) alone imposes (τ = 0), N.
 
-    For a robot whose inputs cannot act along Jᵀ this is the recorded λ; for the two-wheeled robot with
-    its centre of mass on the axle it is −m v ω.
+    The run's own record (:attr:`~nonholo.results.SimulationResult.lam_natural`, made by the recorder kernel)
+    when it has one, else computed on ``plant``; None when neither is there.  For a robot whose inputs
+    cannot act along Jᵀ this is the recorded λ; for the two-wheeled robot with its centre of mass on the
+    axle it is −m v ω.
     """
+    recorded = getattr(res, "lam_natural", None)
+    if recorded is not None and recorded.shape == res.lam.shape:
+        return recorded
+    if plant is None:
+        return None
     from ..simulation.plant import constrained_dynamics
 
     zero = np.zeros(plant.n_inputs)
@@ -340,12 +347,13 @@ def plot_force(res, plant=None):
     res : SimulationResult
         The run.
     plant : MechanicalModel, optional
-        The true plant: overlays λ_nat, the force the motion alone imposes (:func:`natural_force`; for the
-        paper's robot −m v ω). Without it the figure says that λ_nat is not drawn.
+        The true plant, for a result that does not record λ_nat (the force the motion alone imposes,
+        :func:`natural_force`; −m v ω for the paper's robot); without either the figure says that λ_nat is not
+        drawn.
     """
     m = res.lam.shape[1]
     fig, axes = new_figure(m, 1, figsize=(7.5, 1.6 + 2.4 * m))
-    lam_nat = natural_force(res, plant) if plant is not None and res.t.size else None
+    lam_nat = natural_force(res, plant) if res.t.size else None
     formula = _natural_formula(res, lam_nat) if lam_nat is not None else ""
     unit = ((res.names.get("units") or {}).get("lambda") or ["N"] * m)[0]
     note = None
@@ -363,7 +371,7 @@ def plot_force(res, plant=None):
         _time_axis(a, res)
         a.legend(loc="best", fontsize=8, title=note if j == 0 else None, title_fontsize=8)
     if lam_nat is None:
-        axes[-1, 0].text(0.01, 0.02, "λ_nat not drawn (needs the plant)", transform=axes[-1, 0].transAxes, fontsize=7, color="0.4")
+        axes[-1, 0].text(0.01, 0.02, "λ_nat not recorded: pass plant=", transform=axes[-1, 0].transAxes, fontsize=7, color="0.4")
     axes[-1, 0].set_xlabel("time t [s]")
     set_titles(fig, "Constraint force", res, axes[0, 0])
     return fig

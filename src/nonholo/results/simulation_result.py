@@ -161,6 +161,9 @@ class SimulationResult:
     regressor : ndarray, shape (N, 2 p)
         The law's regressor Φ (2 × p, row-major) at each record, for the excitation diagnostic
         (:mod:`nonholo.results.identification`); (N, 0) when not recorded.
+    lam_natural : ndarray, shape (N, m)
+        λ_nat, the constraint force the recorded motion (q, q̇) imposes on the true plant with no commanded
+        input, N (−m v ω for the paper's robot; the force figure overlays it); (N, 0) when not recorded.
     """
 
     t: np.ndarray
@@ -190,11 +193,12 @@ class SimulationResult:
     electrical_estimates: np.ndarray | None = None
     V_e: np.ndarray | None = None
     regressor: np.ndarray | None = None
+    lam_natural: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         """Electric records default to (N, 0) (torque-driven) and V_e to V."""
         n_t = np.asarray(self.t).shape[0]
-        for name in ("current", "current_filtered", "current_reference", "voltage", "electrical_estimates", "regressor"):
+        for name in ("current", "current_filtered", "current_reference", "voltage", "electrical_estimates", "regressor", "lam_natural"):
             if getattr(self, name) is None:
                 object.__setattr__(self, name, np.zeros((n_t, 0)))
         if self.V_e is None:
@@ -242,8 +246,8 @@ class SimulationResult:
             electric drive "currents", "voltages", "electrical_estimates"
             (:data:`nonholo.plotting.figures.RESULT_FIGURES`).
         plant : MechanicalModel, optional
-            The true plant (``case.plant``): the force figure then overlays λ_nat, the force the motion alone
-            imposes (−m v ω for the paper's robot).
+            The true plant (``case.plant``), needed only for a result that does not record λ_nat
+            (:attr:`lam_natural`; every simulation records it), which the force figure overlays.
 
         Returns
         -------
@@ -419,6 +423,9 @@ class SimulationResult:
             rows.append((f"lambda{sfx}", self.lam[:, j], unit, f"constraint force lambda{sfx}"))
             rows.append((f"lambda{sfx}_desired", self.lam_desired[:, j], unit, f"force reference lambda{sfx}_d"))
             rows.append((f"constraint_residual{sfx}", self.constraint_residual[:, j], _residual_unit(unit), f"row {j + 1} of J(q) dq"))
+            if self.lam_natural.shape[1] == self.lam.shape[1]:
+                what = f"lambda{sfx} the motion alone imposes (no commanded input)"
+                rows.append((f"lambda{sfx}_natural", self.lam_natural[:, j], unit, what))
         rows.append(("V", self.V, "", "Lyapunov function (23) (mixed units: no single unit)"))
         if self.electric:
             for j in range(self.current.shape[1]):

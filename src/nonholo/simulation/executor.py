@@ -37,6 +37,7 @@ RECORD_NAMES = {
     "IREF": "current_reference",
     "VE": "V_e",
     "PHI": "regressor",
+    "LNAT": "lam_natural",
 }
 
 #: Index of each field in the result vector of the integrators and the sampled loop.

@@ -109,6 +109,7 @@ def build_result(
             "constraint_residual": m,
             "q_desired": n,
             "x_desired": n,
+            "lam_natural": m,
             "voltage": r if case.drive is not None else 0,
             "current_reference": r if case.drive is not None else 0,
         }
@@ -159,6 +160,7 @@ def build_result(
         current_reference=out["current_reference"],
         V_e=np.asarray(out["V_e"]).reshape(N),
         regressor=out.get("regressor"),
+        lam_natural=out.get("lam_natural"),
         **electric,
     )
     result.stats["record_time_s"] = time.perf_counter() - started
