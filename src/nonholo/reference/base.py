@@ -170,6 +170,20 @@ def circle_acceleration(t, p, out):
 CIRCLE_KERNELS = ReferenceKernels(circle_position, circle_velocity, circle_acceleration)
 
 
+def kernel_functions(kernels: ReferenceKernels, p: np.ndarray, size: int = 3) -> tuple[Callable, Callable, Callable]:
+    """q_d(t), q̇_d(t), q̈_d(t) as functions of t returning (size,) arrays, from a reference's kernels and values ``p``."""
+
+    def call(kernel):
+        def f(t):
+            out = np.empty(size)
+            kernel(t, p, out)
+            return out
+
+        return f
+
+    return call(kernels.position), call(kernels.velocity), call(kernels.acceleration)
+
+
 class CircleReference(TrajectoryReference):
     """The circle q_d = (c_x + ρ cos(ωt + φ), c_y + ρ sin(ωt + φ), ωt + φ).
 
@@ -193,18 +207,8 @@ class CircleReference(TrajectoryReference):
             raise InputError(f"circle radius={radius!r} must be positive (m)")
         self.radius, self.angular_rate, self.phase = float(radius), float(angular_rate), float(phase)
         self.center = (float(center[0]), float(center[1]))
-        p = self.kernel_parameters()
-        k = self.kernels
-
-        def call(kernel):
-            def f(t):
-                out = np.empty(3)
-                kernel(t, p, out)
-                return out
-
-            return f
-
-        super().__init__(transform, call(k.position), call(k.velocity), call(k.acceleration), name="circle")
+        position, velocity, acceleration = kernel_functions(self.kernels, self.kernel_parameters())
+        super().__init__(transform, position, velocity, acceleration, name="circle")
 
     def kernel_parameters(self) -> np.ndarray:
         """p = (c_x, c_y, ρ, ω, φ)."""

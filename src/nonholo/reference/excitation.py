@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..transforms.base import ChainedTransform
-from .base import ReferenceKernels, TrajectoryReference, check_reference_number
+from .base import ReferenceKernels, TrajectoryReference, check_reference_number, kernel_functions
 
 __all__ = ["ExcitingCircleReference", "EXCITING_CIRCLE_KERNELS", "DEFAULT_SPEED_VARIATION", "DEFAULT_VARIATION_RATE"]
 
@@ -118,18 +118,8 @@ class ExcitingCircleReference(TrajectoryReference):
         self.radius, self.angular_rate, self.phase = float(radius), float(angular_rate), float(phase)
         self.speed_variation, self.variation_rate = float(speed_variation), float(variation_rate)
         self.center = (float(center[0]), float(center[1]))
-        p = self.kernel_parameters()
-        k = self.kernels
-
-        def call(kernel):
-            def f(t):
-                out = np.empty(3)
-                kernel(t, p, out)
-                return out
-
-            return f
-
-        super().__init__(transform, call(k.position), call(k.velocity), call(k.acceleration), name="exciting-circle")
+        position, velocity, acceleration = kernel_functions(self.kernels, self.kernel_parameters())
+        super().__init__(transform, position, velocity, acceleration, name="exciting-circle")
 
     def kernel_parameters(self) -> np.ndarray:
         """p = (c_x, c_y, ρ, ω, φ0, ε, Ω)."""
