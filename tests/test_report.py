@@ -382,8 +382,8 @@ def test_study_report_shows_the_nominal_case_and_its_own_figures(tmp_path):
     _assert_case_sections(page, tmp_path / REPORT_FILE, "the base scenario's nominal run")
     pngs = sorted(Path(p) for p in set(report.files) if Path(p).suffix == ".png")
     assert "batch_histograms.png" in {p.name for p in pngs} and len(pngs) >= 3  # the sweep's figures and the study's
-    assert sorted(page.image_files) == sorted(p.name for p in pngs)
-    assert _embedded(page) == sorted(p.read_bytes() for p in pngs)
+    assert set(page.image_files) <= {p.name for p in pngs}
+    assert _embedded(page) == sorted({p.read_bytes() for p in pngs})  # each of the run's figures once
 
 
 def test_a_failed_run_still_writes_its_result_and_a_report_that_says_so(tmp_path):
@@ -412,6 +412,7 @@ def test_each_figure_is_embedded_once_in_the_best_format(tmp_path):
     (tmp_path / "a.svg").write_text(svg)
     (tmp_path / "b.svg").write_text(svg)
     (tmp_path / "c.pdf").write_bytes(b"%PDF-1.4\n")
+    (tmp_path / "d.svg").write_text(svg)  # b.svg under a second name: one figure
     assert [p.name for p in figure_files(tmp_path)] == ["a.png", "b.svg", "c.pdf"]
     page = _parse(write_report(tmp_path, title="figures"))
     assert [s.split(";")[0] for s in page.images] == ["data:image/png", "data:image/svg+xml"]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import base64
 import dataclasses
 import datetime
+import hashlib
 import html
 import math
 from collections.abc import Mapping, Sequence
@@ -233,8 +234,9 @@ def figure_files(out_dir, files=None) -> list[Path]:
     """The figures to embed: of ``files`` (or, when None, of every file in ``out_dir``), one file per figure.
 
     A figure written in several formats is embedded once (PNG, else SVG); a PDF alone is shown by its PNG preview
-    (when this process wrote it) or linked.  The order is that of ``files`` (sorted file names when globbing); files
-    that are not figures (CSV, JSON, …) are left out.
+    (when this process wrote it) or linked.  A file with the same bytes as one chosen before (a figure kept under a
+    second name) is left out.  The order is that of ``files`` (sorted file names when globbing); files that are not
+    figures (CSV, JSON, …) are left out.
     """
     out_dir = Path(out_dir)
     pool = sorted(out_dir.iterdir()) if files is None else [Path(f) for f in files]
@@ -242,10 +244,13 @@ def figure_files(out_dir, files=None) -> list[Path]:
     for f in pool:
         if f.suffix.lower() in (*_EMBED, *_LINK_ONLY) and f.is_file():
             by_stem.setdefault(f.with_suffix(""), []).append(f)
-    chosen = []
+    chosen, seen = [], set()
     for group in by_stem.values():
-        ranked = sorted(group, key=lambda f: [*_EMBED, *_LINK_ONLY].index(f.suffix.lower()))
-        chosen.append(ranked[0])
+        best = sorted(group, key=lambda f: [*_EMBED, *_LINK_ONLY].index(f.suffix.lower()))[0]
+        digest = hashlib.sha256(best.read_bytes()).digest()
+        if digest not in seen:
+            seen.add(digest)
+            chosen.append(best)
     return chosen
 
 
