@@ -168,6 +168,16 @@ def test_comparison_table_holds_every_controller_and_column_with_matched_energy(
     with open(tmp_path / "comparison_robustness.csv", newline="") as fh:
         assert tuple(next(csv.reader(fh))) == ROBUST_COLUMNS
     assert "Tuning rule" in (tmp_path / "comparison.md").read_text()
+    # one source of units: the paper run's metric_units (no second table that spells (N·m)²·s as N²·m²·s)
+    mu = res.runs["paper"].metric_units()
+    md = (tmp_path / "comparison.md").read_text()
+    assert f"control_energy [{mu['control_energy']}]" in md and f"peak_torque [{mu['peak_torque']}]" in md
+    assert res.units["control_energy"] == mu["control_energy"] and "N²·m²" not in md + res.rule
+    import nonholo.studies.compare as compare
+
+    assert not hasattr(compare, "UNITS")
+    assert {r["_threshold"] for r in rob} == {res.runs["paper"].metrics()["tracking_threshold"]}
+    assert all("m, I0" in r["_mismatch"] for r in rob)  # the paper plant's masses and inertias, read from the plant
     assert all(p.is_file() and p.stat().st_size > 0 for p in files)
 
 

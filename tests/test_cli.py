@@ -146,6 +146,8 @@ def test_study_command_runs_a_batch(study, tmp_path):
     errs = [float(r["final_position_error"]) for r in rows]
     assert len(set(errs)) == 48 and max(errs) < 0.5
     assert (study / "batch_histograms.png").stat().st_size > 10_000
+    # the study's old name of the sweep's one histogram figure (not a second drawing of the same data)
+    assert (study / "batch_histograms.png").read_bytes() == (study / "fig_histograms.png").read_bytes()
     assert main(["study", "--out", str(tmp_path), "--runs", "0"]) == 2
 
 

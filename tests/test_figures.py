@@ -208,22 +208,134 @@ def test_coinciding_true_values_stay_visible(paper_run):
     assert len(offsets) == 2 and offsets[0] != offsets[1]
 
 
-def test_the_histogram_marks_the_batch_threshold():
-    rng = np.random.default_rng(1)
-    errors = 10 ** rng.uniform(-4, -1, 200)
-    batch = SimpleNamespace(
-        success=np.ones(200, bool),
-        metrics={"final_position_error": errors, "settling_time": rng.uniform(1, 10, 200)},
-        tracking_threshold=0.005,
-        n_converged=int((errors <= 0.005).sum()),
-        n_not_converged=int((errors > 0.005).sum()),
+def _batch(threshold=0.005, n=200, seed=1):
+    rng = np.random.default_rng(seed)
+    errors = 10 ** rng.uniform(-4, -1, n)
+    return SimpleNamespace(
+        success=np.ones(n, bool),
+        metrics={
+            "final_position_error": errors,
+            "settling_time": rng.uniform(1, 10, n),
+            "peak_torque": rng.uniform(0.4, 0.6, n),
+            "control_energy": 10 ** rng.uniform(-2, 0, n),
+        },
+        tracking_threshold=threshold,
+        n_converged=int((errors <= threshold).sum()),
+        n_not_converged=int((errors > threshold).sum()),
         n_failed=0,
-        n_runs=200,
+        n_runs=n,
     )
-    ax = plot_batch_histograms(batch).axes[0]
-    lines = [line for line in ax.get_lines() if np.allclose(line.get_xdata(), 0.005)]
-    assert len(lines) == 1 and "0.005" in lines[0].get_label()
-    assert ax.get_xscale() == "log" and ax.get_xlim()[0] < 0.005 < ax.get_xlim()[1]
+
+
+@pytest.mark.parametrize("threshold", [0.005, 0.03])
+def test_the_histogram_marks_the_batch_threshold(threshold):
+    fig = plot_batch_histograms(_batch(threshold))
+    ax = fig.axes[0]
+    lines = [line for line in ax.get_lines() if np.allclose(line.get_xdata(), threshold)]
+    assert len(lines) == 1 and f"{threshold:g}" in lines[0].get_label()  # the data's threshold, not a constant
+    assert ax.get_xscale() == "log" and ax.get_xlim()[0] < threshold < ax.get_xlim()[1]
+    within, above = (sum(p.get_height() for p in c) for c in ax.containers)  # bars split at the threshold
+    assert within == (_batch(threshold).metrics["final_position_error"] <= threshold).sum() and within + above == 200
+
+
+def test_the_histograms_take_the_units_and_subtitle_from_the_model(paper_run, car_run):
+    """The input panels' units are the base case's (N·m for the wheels; N and N·m for the car's force and torque)."""
+    peak = {}
+    for name, res in (("paper", paper_run), ("car", car_run)):
+        fig = plot_batch_histograms(_batch(), result=res)
+        labels = [a.get_xlabel() for a in fig.axes]
+        assert labels[0] == "final position error [m]" and labels[1].startswith("settling time")
+        peak[name] = labels[2]
+        assert "case" not in fig.axes[0].get_title(loc="left") and name in fig.axes[0].get_title(loc="left")  # the case subtitle
+    assert peak["paper"].endswith("[N·m]") and peak["car"].endswith("[N, N·m]")
+    assert plot_batch_histograms(_batch()).axes[2].get_xlabel() == "peak input max |τ_j|"  # no model, no unit claimed
+
+
+def test_the_envelope_figure_draws_the_nominal_run_on_top(paper_run):
+    from nonholo.plotting.sweep import plot_error_envelopes
+
+    t = paper_run.t
+    runs = [{"run": k, "t": t, "error": paper_run.position_error * (1 + 0.1 * k)} for k in (3, 7)]
+    fig = plot_error_envelopes(runs, 0.004, nominal=paper_run)
+    ax = fig.axes[0]
+    nominal = [line for line in ax.get_lines() if line.get_label().startswith("nominal")]
+    assert len(nominal) == 1 and np.allclose(nominal[0].get_ydata(), np.maximum(paper_run.position_error, 1e-16))
+    assert all(nominal[0].get_zorder() > line.get_zorder() for line in ax.get_lines() if line.get_label().startswith("run"))
+    assert [line for line in ax.get_lines() if np.allclose(line.get_ydata(), 0.004)]  # the threshold given
+    assert "paper" in ax.get_title(loc="left") and ax.get_yscale() == "log"
+
+
+def test_the_success_share_labels_each_input_with_its_unit(paper_run):
+    from nonholo.plotting.sweep import plot_success_share
+
+    shares = [
+        {"key": "plant.m", "values": [0.4, 0.5, 0.6], "share": [1.0, 1.0, 0.5]},
+        {"key": "conditions.seed", "values": [0, 1], "share": [1, 0]},
+    ]
+    fig = plot_success_share(shares, 0.02, units={"plant.m": "kg", "conditions.seed": "–"}, result=paper_run)
+    assert [a.get_xlabel() for a in fig.axes[:2]] == ["plant.m [kg]", "conditions.seed"]
+    assert "0.02 m" in fig.get_suptitle() and "paper" in fig.axes[0].get_title(loc="left")
+
+
+def test_coinciding_electrical_estimates_stay_visible_and_the_legend_is_off_the_data(paper_run):
+    """Identical motors: motor 1's and motor 2's ratios coincide; their lines differ in style, the legend sits outside."""
+    from nonholo.plotting.figures import plot_electrical_estimates
+
+    n = paper_run.t.size
+    ratio = 1.0 + 0.2 * np.exp(-paper_run.t)
+    true = np.array([0.01, 2.0, 0.05] * 2)
+    est = np.column_stack([ratio * v for v in true])
+    zeros = np.zeros((n, 2))
+    res = dataclasses.replace(
+        paper_run,
+        current=zeros,
+        current_filtered=zeros,
+        current_reference=zeros,
+        voltage=zeros,
+        electrical_estimates=est,
+        case_summary={**paper_run.case_summary, "true_electrical_parameters": true.tolist()},
+    )
+    fig = plot_electrical_estimates(res)
+    ax = fig.axes[0]
+    by = {line.get_label().split()[0]: line for line in ax.get_lines()}
+    for p in ("L", "R", "k_b"):
+        one, two = by[f"{p}1"], by[f"{p}2"]
+        assert np.allclose(one.get_ydata(), two.get_ydata())  # they coincide ...
+        assert one.get_color() == two.get_color()
+        assert (one.get_linestyle(), one.get_marker(), one.get_linewidth()) != (two.get_linestyle(), two.get_marker(), two.get_linewidth())
+        assert two.get_zorder() > one.get_zorder() and two.get_linestyle() != "-"  # ... the dashed one on top of the wide one
+    fig.canvas.draw()
+    legend, frame = ax.get_legend().get_window_extent(), ax.get_window_extent()
+    assert legend.x0 >= frame.x1  # beside the axis, not on the ratios at 1
+
+
+def test_the_force_law_figure_names_the_case_and_the_force_unit(paper_run):
+    from nonholo.plotting.figures import plot_force_error_law
+
+    sweep = SimpleNamespace(
+        gains=np.array([0.0, 1.0, 10.0]),
+        error_simulated=np.array([0.4, 0.2, 0.04]),
+        lambda_natural=np.array([0.4, 0.4, 0.4]),
+        t_final=3.0,
+        result=paper_run,
+    )
+    fig = plot_force_error_law(sweep)
+    ax = fig.axes[0]
+    assert "paper" in ax.get_title(loc="left") and fig.get_suptitle()
+    assert ax.get_ylabel().endswith(f"[{paper_run.units['lambda'][0]}]")
+
+
+def test_the_robustness_figure_reads_the_threshold_and_the_drawn_parameters(paper_run):
+    from nonholo.plotting.comparison import plot_robustness
+
+    rows = [
+        {"controller": name, "runs": 10, "_errors": np.geomspace(1e-4, 1e-1, 10), "_threshold": 0.01, "_mismatch": "true m_x × U[0.5, 1.5]"}
+        for name in ("a", "b")
+    ]
+    fig = plot_robustness(rows, result=paper_run)
+    ax = fig.axes[0]
+    assert [line for line in ax.get_lines() if np.allclose(line.get_xdata(), 0.01)]
+    assert "m_x" in fig.get_suptitle() and "I0" not in fig.get_suptitle() and "paper" in ax.get_title(loc="left")
 
 
 def test_result_plot_returns_every_figure_and_never_shows(paper_run, monkeypatch):

@@ -367,6 +367,66 @@ def test_failed_runs_are_recorded_and_do_not_stop_the_sweep(tmp_path):
     assert len(report.summary["envelope_runs"]) == 2
 
 
+# ------------------------------------------------------------------ units and figures from the base case
+#: A car sweep (force and steering torque: inputs in N and N·m): the lane change of nonholo car, short.
+CAR = """
+name = "carsweep"
+[model]
+family = "car"
+name = "car"
+[model.parameters]
+m = 1.0
+a = 0.1
+I_c = 0.05
+I_phi = 0.01
+ell = 0.5
+[reference]
+path = "lane-change"
+speed = 1.0
+lane_width = 1.0
+lane_length = 1.5
+lane_position = 8.0
+[initial]
+lateral_offset = 0.3
+[simulation]
+t_final = 2.0
+[sweep]
+samples = 4
+seed = 0
+envelope_runs = 1
+[sweep.vary]
+"plant.m" = { uniform = [0.8, 1.2], relative = true }
+"""
+
+
+def _units(folder: Path) -> tuple[dict, dict]:
+    summary = json.loads((folder / "summary.json").read_text())
+    schema = {c["name"]: c["unit"] for c in json.loads((folder / "runs.schema.json").read_text())["columns"]}
+    return summary["units"], schema
+
+
+def test_a_car_sweep_carries_the_cars_units_and_the_paper_sweep_n_m(small, tmp_path):
+    from nonholo.units import unit_text
+
+    sc = quiet_load(write(tmp_path, text=CAR))
+    report = run_sweep(sc, tmp_path / "car")
+    units, schema = _units(tmp_path / "car")
+    nominal = nonholo.load_result(tmp_path / "car")  # the base case's run: the one source of the units
+    mu = nominal.metric_units()
+    assert nominal.units["tau"] == ["N", "N·m"] and mu["peak_torque"] == ["N", "N·m"]
+    for name in ("peak_torque", "control_energy"):
+        assert units[name] == schema[name] == unit_text(mu[name])
+    assert units["peak_torque"] == "N, N·m" and units["control_energy"] == "(N or N·m)²·s"
+    assert "[N, N·m]" in report.text and "[N·m]" not in report.text  # the printed summary too
+    beta = dict(zip(nominal.names["beta"], mu["estimates"]))
+    assert {b: schema[f"final_estimate.{b}"] for b in beta} == beta  # m kg, m_a kg·m, I_r and I_phi kg·m²
+    assert schema["plant.m"] == "kg"
+    # the paper robot's: both wheel torques in N·m
+    units, schema = _units(small[2] / "out")
+    assert units["peak_torque"] == schema["peak_torque"] == "N·m" and units["control_energy"] == "(N·m)²·s"
+    assert schema["final_estimate.I0"] == "kg·m²"
+
+
 # ------------------------------------------------------------------ the extra, the command line
 def test_a_missing_cluster_extra_is_named(small, tmp_path, monkeypatch, capsys):
     sc, _, tmp = small

@@ -9,7 +9,7 @@ knows them (``coordinate_units``, ``input_units``, ``parameter_units``); a
 
 from __future__ import annotations
 
-__all__ = ["guess_unit", "ANGLE_NAMES", "rate_unit"]
+__all__ = ["guess_unit", "ANGLE_NAMES", "rate_unit", "input_metric_units", "unit_text"]
 
 #: Coordinate names read as angles.
 ANGLE_NAMES = ("theta", "phi", "psi", "alpha", "beta", "gamma", "delta", "yaw", "angle")
@@ -47,3 +47,25 @@ def rate_unit(unit: str) -> str:
     if not unit or unit == "1":
         return "1/s"
     return f"{unit}/s" if "/" not in unit else f"({unit})/s"
+
+
+def input_metric_units(input_units) -> dict:
+    """Units of the metrics of the inputs τ, from the inputs' own units (the one source for results and sweeps).
+
+    ``peak_torque`` (max |τ_j| over the run and the inputs) is the inputs' unit when they share one, else the
+    list of each input's unit (``["N", "N·m"]`` for the car: the peak is in the unit of the input it is
+    reached on); ``control_energy`` (∫ τᵀτ dt) is ``(unit)²·s``, ``(N or N·m)²·s`` for mixed inputs.
+    """
+    units = [str(u) for u in input_units]
+    distinct = sorted(set(units))
+    return {
+        "peak_torque": units[0] if len(distinct) == 1 else units,
+        "control_energy": "(" + " or ".join(distinct) + ")²·s",
+    }
+
+
+def unit_text(unit) -> str:
+    """A unit as one string: a list of per-item units (one per input, say) as its distinct units, ``"N, N·m"``."""
+    if isinstance(unit, (list, tuple)):
+        return ", ".join(dict.fromkeys(str(u) for u in unit))
+    return str(unit)

@@ -4,7 +4,9 @@ The names below are loaded on first use, so that ``nonholo.plotting.output`` (th
 command line reads) can be imported without matplotlib.
 
 * :mod:`~nonholo.plotting.figures`: the figures of one result (:data:`RESULT_FIGURES`, :func:`result_figures`,
-  the same as ``SimulationResult.plot``), of the electric drive, of a force-gain sweep and a batch;
+  the same as ``SimulationResult.plot``), of the electric drive and of a force-gain sweep;
+* :mod:`~nonholo.plotting.sweep`: figures of many runs (a batch's or a sweep's histograms, error envelopes,
+  success share);
 * :mod:`~nonholo.plotting.comparison`: overlays of ``nonholo compare``; :mod:`~nonholo.plotting.mujoco`: the
   MuJoCo run beside the ideal one;
 * :mod:`~nonholo.plotting.style`: styles (desired dashed and on top), labels and units from the result,
@@ -27,7 +29,9 @@ _EXPORTS = {
     "plot_configuration": "figures",
     "plot_estimates": "figures",
     "plot_force": "figures",
-    "plot_batch_histograms": "figures",
+    "plot_batch_histograms": "sweep",
+    "plot_error_envelopes": "sweep",
+    "plot_success_share": "sweep",
     "plot_force_error_law": "figures",
     "plot_lyapunov": "figures",
     "plot_path": "figures",

@@ -12,7 +12,7 @@ matplotlib.use("Agg", force=False)
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .style import DESIRED, label, names_of, pretty, set_titles, units_of
+from .style import DESIRED, grid, label, names_of, new_figure, pretty, set_titles, units_of
 
 __all__ = ["plot_comparison_paths", "plot_comparison_errors", "plot_comparison_torques", "plot_robustness"]
 
@@ -88,22 +88,41 @@ def plot_comparison_torques(runs: dict):
     return fig
 
 
-def plot_robustness(rows: list[dict]):
-    """Empirical distribution of the final position error per controller, with the tracking threshold."""
-    from ..status import TRACKING_THRESHOLD
+def plot_robustness(rows: list[dict], *, result=None):
+    """Empirical distribution of the final position error per controller, with the tracking threshold.
 
-    fig, ax = plt.subplots(figsize=(7.5, 4.5), layout="constrained")
+    Parameters
+    ----------
+    rows : list of dict
+        One per controller (:func:`nonholo.studies.compare.compare_robustness`): ``controller``, ``runs``,
+        ``_errors`` (final position errors, m), ``_threshold`` (the tracking threshold, m) and ``_mismatch``
+        (what was drawn: the parameters' names and spreads).
+    result : SimulationResult, optional
+        The nominal run (the paper controller's), for the case subtitle.
+
+    Returns
+    -------
+    Figure
+    """
+    fig, axes = new_figure(1, 1, figsize=(7.5, 4.8))
+    ax = axes[0, 0]
     for i, row in enumerate(rows):
         e = np.sort(np.asarray(row["_errors"], dtype=float))
         e = e[np.isfinite(e)]
         if e.size:
             ax.step(np.maximum(e, 1e-12), np.arange(1, e.size + 1) / row["runs"], where="post", color=f"C{i}", label=row["controller"])
-    ax.axvline(TRACKING_THRESHOLD, color="k", linestyle="--", label=f"threshold {TRACKING_THRESHOLD:g} m")
+    for thr in sorted({float(row["_threshold"]) for row in rows}):
+        ax.axvline(thr, color="k", linestyle="--", label=f"tracking threshold {thr:g} m")
     ax.set_xscale("log")
     ax.set_xlabel("final position error [m]")
     ax.set_ylabel("share of runs at or below")
     ax.set_ylim(0, 1.02)
-    ax.grid(True, alpha=0.3)
+    grid(ax, log=True)
     ax.legend(fontsize=8)
-    ax.set_title(f"Mismatch in m, I0 (±50 %) and q(0): {rows[0]['runs']} draws")
+    drawn = "; ".join(dict.fromkeys(str(row["_mismatch"]) for row in rows))
+    title = f"Mismatch study: {rows[0]['runs']} draws\n{drawn}" if rows else "Mismatch study"
+    if result is not None:
+        set_titles(fig, title, result, ax)
+    else:
+        fig.suptitle(title, fontsize=11, fontweight="bold")
     return fig

@@ -9,7 +9,6 @@ from __future__ import annotations
 import matplotlib
 
 matplotlib.use("Agg", force=False)
-import matplotlib.pyplot as plt
 import numpy as np
 
 from .style import (
@@ -31,6 +30,7 @@ from .style import (
     set_titles,
     units_of,
 )
+from .sweep import plot_batch_histograms  # noqa: F401  (the histograms of many runs; importable from here as before)
 
 __all__ = [
     "plot_tracking_errors",
@@ -42,7 +42,6 @@ __all__ = [
     "plot_lyapunov",
     "plot_torques",
     "plot_force_error_law",
-    "plot_batch_histograms",
     "plot_currents",
     "plot_voltages",
     "plot_electrical_estimates",
@@ -54,13 +53,6 @@ __all__ = [
     "ELECTRIC_FIGURES",
     "RESULT_FIGURES",
 ]
-
-
-def _axes(ax, nrows=1, figsize=(7, 4)):
-    if ax is not None:
-        return ax.figure, ax
-    fig, ax = plt.subplots(nrows, 1, figsize=figsize, sharex=True, layout="constrained")
-    return fig, ax
 
 
 def _positive(a: np.ndarray) -> np.ndarray:
@@ -467,21 +459,38 @@ def plot_voltages(res, plant=None):
     return fig
 
 
+#: Line style of each motor's electrical estimates: motor 1 wide and solid underneath, the next ones dashed
+#: with markers on top, so that motors whose ratios coincide (identical motors) all stay visible.
+_MOTOR_STYLES = (
+    {"linestyle": "-", "linewidth": 2.6, "alpha": 0.55, "zorder": 2},
+    {"dashes": (5, 3), "linewidth": 1.4, "marker": "o", "markersize": 3.5, "markevery": 0.1, "zorder": 3},
+    {"dashes": (1.5, 2), "linewidth": 1.4, "marker": "s", "markersize": 3.0, "markevery": (0.05, 0.1), "zorder": 3},
+    {"dashes": (6, 2, 1.5, 2), "linewidth": 1.4, "marker": "^", "markersize": 3.5, "markevery": (0.025, 0.1), "zorder": 3},
+)
+
+
 def plot_electrical_estimates(res, plant=None):
-    """β̂_e = (L̂, R̂, k̂_b) per motor relative to the true values (dimensionless; 1 = exact)."""
-    fig, axes = new_figure(1, 1, figsize=(7.5, 4.2))
+    """β̂_e = (L̂, R̂, k̂_b) per motor relative to the true values (dimensionless; 1 = exact).
+
+    One colour per parameter and one line style per motor (motor 1 wide and solid, the others dashed with
+    markers, on top), so that identical motors, whose ratios coincide, stay visible; the legend sits beside
+    the axis, off the data.
+    """
+    fig, axes = new_figure(1, 1, figsize=(8.6, 4.4))
     ax = axes[0, 0]
     true = res.case_summary.get("true_electrical_parameters")
     scale = np.asarray(true, dtype=float) if true is not None else np.ones(res.electrical_estimates.shape[1])
     r = res.current.shape[1]
-    labels = [f"{p}{j + 1}" for j in range(r) for p in ("L", "R", "k_b")]
-    for i, nme in enumerate(labels):
-        ax.plot(res.t, res.electrical_estimates[:, i] / scale[i], lw=1.2, label=f"{nme} estimate / true")
-    ax.axhline(1.0, color="k", ls="--", lw=1.2, zorder=4, label="exact (1)")
+    for j in range(r):
+        style = _MOTOR_STYLES[j % len(_MOTOR_STYLES)]
+        for k, p in enumerate(("L", "R", "k_b")):
+            i = 3 * j + k
+            ax.plot(res.t, res.electrical_estimates[:, i] / scale[i], color=f"C{k}", label=f"{p}{j + 1} estimate / true", **style)
+    ax.axhline(1.0, color="k", ls=":", lw=1.2, zorder=4, label="exact (1)")
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("estimate / true value [-]")
     _time_axis(ax, res)
-    ax.legend(ncol=2, fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     set_titles(fig, "Electrical estimates (L, R, k_b per motor)", res, ax)
     return fig
 
@@ -574,8 +583,22 @@ def result_figures(res, kind: str = "all", *, plant=None):
 
 
 def plot_force_error_law(sweep, ax=None):
-    """|λ(t_f) − λ_d| against K_λ, simulated, beside the (1 + K_λ)⁻¹ λ_nat law."""
-    fig, ax = _axes(ax)
+    """|λ(t_f) − λ_d| against K_λ, simulated, beside the (1 + K_λ)⁻¹ λ_nat law.
+
+    Parameters
+    ----------
+    sweep : ForceGainSweep
+        The gains and the final errors; its ``result`` (one of the runs, when kept) gives the force's unit and
+        the case subtitle.
+    ax : Axes, optional
+    """
+    if ax is not None:
+        fig = ax.figure
+    else:
+        fig, axes = new_figure(1, 1, figsize=(7.0, 4.4))
+        ax = axes[0, 0]
+    res = getattr(sweep, "result", None)
+    unit = res.units["lambda"][0] if res is not None and res.lam.shape[1] else "N"
     k = np.asarray(sweep.gains)
     kk = np.concatenate(([k.min()], np.geomspace(max(k.min(), 1e-2), k.max(), 400)))
     lam_nat = float(np.median(sweep.lambda_natural))
@@ -584,59 +607,12 @@ def plot_force_error_law(sweep, ax=None):
     ax.set_xscale("symlog", linthresh=0.1)
     ax.set_yscale("log")
     ax.set_xlabel(r"force gain $K_\lambda$")
-    ax.set_ylabel(r"final force error $|\lambda - \lambda_d|$ [N]")
-    ax.set_title("Force error against the force gain")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    return fig
-
-
-def plot_batch_histograms(batch, ax=None):
-    """Histograms of the final position error (log axis, the batch's tracking threshold marked) and the settling time.
-
-    Parameters
-    ----------
-    batch : BatchResult
-        The runs; the threshold is ``batch.tracking_threshold`` (m).
-    ax : array of 2 Axes, optional
-        Where to draw (a new figure when None).
-    """
-    from ..results import SETTLING_THRESHOLD
-    from ..status import TRACKING_THRESHOLD
-
-    if ax is not None:
-        fig, axes = np.atleast_1d(ax)[0].figure, np.atleast_1d(ax)
+    ax.set_ylabel(label(r"final force error $|\lambda - \lambda_d|$", unit))
+    grid(ax, log=True)
+    ax.legend(fontsize=8)
+    title = f"Final force error against the force gain K_λ (t_f = {sweep.t_final:g} s)"
+    if res is not None:
+        set_titles(fig, title, res, ax)
     else:
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
-    ok = np.asarray(batch.success)
-    thr = float(getattr(batch, "tracking_threshold", TRACKING_THRESHOLD))
-    pe = np.asarray(batch.metrics["final_position_error"])[ok]
-    pe = pe[np.isfinite(pe) & (pe > 0)]
-    if pe.size:
-        lo, hi = min(pe.min(), thr) / 1.5, max(pe.max(), thr) * 1.5
-        bins = np.geomspace(lo, hi, 41)
-        axes[0].hist(pe[pe <= thr], bins=bins, color="tab:blue", label="within the threshold")
-        if (pe > thr).any():
-            axes[0].hist(pe[pe > thr], bins=bins, color="tab:orange", label="above: not converged")
-        axes[0].set_xlim(lo, hi)
-    axes[0].set_xscale("log")
-    axes[0].axvline(thr, color="C3", linestyle="--", linewidth=1.6, zorder=5, label=f"tracking threshold {thr:g} m")
-    axes[0].legend(loc="upper left", fontsize=8)
-    axes[0].set_xlabel("final position error [m]")
-    axes[0].set_ylabel("runs")
-    grid(axes[0], log=True)
-    n_conv = int(getattr(batch, "n_converged", ok.sum()))
-    n_not = int(getattr(batch, "n_not_converged", 0))
-    axes[0].set_title(f"{n_conv} converged, {n_not} not converged, {batch.n_failed} failed of {batch.n_runs} runs", fontsize=10)
-    if len(axes) > 1:
-        st = np.asarray(batch.metrics["settling_time"])[ok]
-        never = int((~np.isfinite(st)).sum())
-        st = st[np.isfinite(st)]
-        if st.size:
-            axes[1].hist(st, bins=40, color="tab:blue")
-        axes[1].set_xlabel(f"settling time (error last above {SETTLING_THRESHOLD:g} m) [s]")
-        axes[1].set_ylabel("runs")
-        axes[1].set_title(f"{st.size} settled runs" + (f", {never} never settled" if never else ""), fontsize=10)
-        grid(axes[1])
-    fig.suptitle("Robustness study: final position error and settling time", fontsize=11, fontweight="bold")
+        ax.set_title(title)
     return fig

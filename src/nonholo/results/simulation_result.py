@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, tracking_verdict
-from ..units import rate_unit
+from ..units import input_metric_units, rate_unit
 from .context import run_context
 from .identification import identification_metrics
 from .io import atomic_write_json, atomic_write_text
@@ -454,7 +454,6 @@ class SimulationResult:
         """Units of the keys of :meth:`metrics` (a list for a per-parameter or per-row entry; "" for a pure number)."""
         u = self.units
         lam = u["lambda"][0] if len(set(u["lambda"])) == 1 else u["lambda"]
-        tau = u["tau"][0] if len(set(u["tau"])) == 1 else u["tau"]
         out = {
             "tracking_threshold": "m",
             "t_final": "s",
@@ -469,10 +468,9 @@ class SimulationResult:
             "estimates": u["beta"],
             "true_parameters": u["beta"],
             "true_parameters_after_payload": u["beta"],
-            "peak_torque": tau,
             "iae": "m·s",
             "rms_position_error": "m",
-            "control_energy": "(" + " or ".join(sorted(set(u["tau"]))) + ")²·s",
+            **input_metric_units(u["tau"]),
             "lambda_final": lam,
             "lambda_desired": lam,
             "lambda_error_final": lam,

@@ -30,7 +30,7 @@ from ..errors import ForceNotControllableWarning, InputError
 from ..files import atomic_write_json, atomic_write_text
 from ..simulation.kinematic import simulate_kinematic
 from ..status import TRACKING_THRESHOLD
-from ..units import guess_unit
+from ..units import guess_unit, unit_text
 
 __all__ = [
     "CONTROLLERS",
@@ -63,16 +63,6 @@ COLUMNS = (
 #: Columns of comparison_robustness.csv.
 ROBUST_COLUMNS = ("controller", "runs", "converged_share", "median_final_error", "p95_final_error", "failed")
 
-#: Units of the columns (for comparison.md).
-UNITS = {
-    "iae": "m·s",
-    "rms_position_error": "m",
-    "final_position_error": "m",
-    "settling_time": "s",
-    "peak_torque": "N·m",
-    "control_energy": "N²·m²·s",
-}
-
 #: Tolerance of the control-energy match, relative.
 MATCH_TOLERANCE = 0.01
 
@@ -93,13 +83,15 @@ def parse_controllers(text: str | None) -> tuple[str, ...]:
 @dataclass(frozen=True)
 class ComparisonResult:
     """One row per controller (``rows``: dicts with :data:`COLUMNS` plus ``gains`` and ``tuning``), the runs, the rule,
-    the common control-energy target (N²·m²·s) and the tuned KanayamaGains by controller."""
+    the common control-energy target (in ``units["control_energy"]``), the tuned KanayamaGains by controller and
+    ``units``, the columns' units (the paper run's :meth:`~nonholo.results.SimulationResult.metric_units`)."""
 
     rows: tuple
     runs: dict
     rule: str
     target_energy: float
     gains: dict
+    units: dict = dataclasses.field(default_factory=dict)
 
     def table_csv(self) -> str:
         buf = io.StringIO()
@@ -110,7 +102,7 @@ class ComparisonResult:
         return buf.getvalue()
 
     def table_md(self) -> str:
-        head = [f"{c} [{UNITS[c]}]" if c in UNITS else c for c in COLUMNS]
+        head = [f"{c} [{unit_text(self.units[c])}]" if self.units.get(c) else c for c in COLUMNS]
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for r in self.rows:
             lines.append("| " + " | ".join(_cell(r[c], md=True) for c in COLUMNS) + " |")
@@ -142,8 +134,10 @@ def _energy(case, name, gains, backend) -> float:
     return float(r.metrics()["control_energy"]) if r.status.ok else math.inf
 
 
-def tune_to_energy(case, name: str, target: float, *, backend: str = "compiled", base: KanayamaGains | None = None):
+def tune_to_energy(case, name: str, target: float, *, backend: str = "compiled", base: KanayamaGains | None = None, unit: str = ""):
     """(gains, factor, note): the factor s of ``base.scaled(s)`` whose control energy is within 1 % of ``target``.
+
+    ``unit`` is the energy's (for the note; the case's ``metric_units()["control_energy"]``).
 
     The bracket is found by halving or doubling s from 1 (at most 12 times),
     then bisected on log s; a target out of reach is reported, not hidden.
@@ -163,7 +157,7 @@ def tune_to_energy(case, name: str, target: float, *, backend: str = "compiled",
             break
         s0, p0 = s1, p1
     else:
-        return base.scaled(s1), s1, f"target {target:.4g} N²·m²·s out of reach ({p1:.4g} at s = {s1:.3g})"
+        return base.scaled(s1), s1, f"target {target:.4g} {unit} out of reach ({p1:.4g} at s = {s1:.3g})".replace("  ", " ")
     lo, hi = sorted((math.log(s0), math.log(s1)))
     p_lo = measure(math.exp(lo))
     for _ in range(60):
@@ -221,6 +215,8 @@ def compare_controllers(case, names=None, *, backend: str = "compiled", progress
     parse_controllers(",".join(names))
     paper_run = simulate(case, case.t_final, backend=backend)
     target = float(paper_run.metrics()["control_energy"])
+    units = {c: paper_run.metric_units().get(c, "") for c in COLUMNS if c != "controller"}
+    energy = unit_text(units["control_energy"])
     rows, runs, tuned = [], {}, {}
     for i, name in enumerate(names):
         if progress is not None:
@@ -229,7 +225,7 @@ def compare_controllers(case, names=None, *, backend: str = "compiled", progress
         if name in _KANAYAMA or name == "kinematic":
             key = "kanayama-ct" if name == "kinematic" else name
             if key not in tuned:
-                tuned[key] = tune_to_energy(case, key, target, backend=backend)
+                tuned[key] = tune_to_energy(case, key, target, backend=backend, unit=energy)
             kg, _, tuning = tuned[key]
             if name == "kinematic":
                 tuning = "the gains tuned for kanayama-ct (no torque to match)"
@@ -247,11 +243,11 @@ def compare_controllers(case, names=None, *, backend: str = "compiled", progress
         progress(len(names), len(names), "")
     rule = (
         "each controller's gains are scaled by one factor until its control energy ∫τᵀτ dt on the nominal case is within "
-        f"{100 * MATCH_TOLERANCE:g} % of the paper controller's with its Section IV gains ({target:.4g} N²·m²·s); "
+        f"{100 * MATCH_TOLERANCE:g} % of the paper controller's with its Section IV gains ({target:.4g} {energy}); "
         "see docs/baselines.md"
     )
     gains = {name: tuned["kanayama-ct" if name == "kinematic" else name][0] for name in names if name in _KANAYAMA or name == "kinematic"}
-    return ComparisonResult(rows=tuple(rows), runs=runs, rule=rule, target_energy=target, gains=gains)
+    return ComparisonResult(rows=tuple(rows), runs=runs, rule=rule, target_energy=target, gains=gains, units=units)
 
 
 def mismatch_parameters(plant) -> list[str]:
@@ -265,12 +261,26 @@ def mismatch_parameters(plant) -> list[str]:
     return picked
 
 
+#: The mismatch study's draws: each mass and inertia × U[1 − s, 1 + s], q(0) + N(0, σ²) per coordinate.
+MISMATCH_SPREAD = 0.5
+_POSE_STD = (0.3, 0.3, 0.2)
+
+
+def _mismatch_text(case) -> str:
+    """What the mismatch study draws, with the plant's names and units (the robustness figure's title)."""
+    plant = case.plant
+    names = mismatch_parameters(plant)
+    q_units = plant.units["q"]
+    pose = ", ".join(f"{s:g} {u}".strip() for s, u in zip(_POSE_STD, q_units))
+    return f"true {', '.join(names)} × U[{1 - MISMATCH_SPREAD:g}, {1 + MISMATCH_SPREAD:g}] (±{100 * MISMATCH_SPREAD:g} %), q(0) + N(0, σ = ({pose}))"
+
+
 def _draws(case, n: int, seed: int):
-    """(true plant kernel parameters (n, ·), initial poses (n, 3)): each mass and inertia × U[0.5, 1.5]; q(0) + N(0, (0.3 m, 0.3 m, 0.2 rad))."""
+    """(true plant kernel parameters (n, ·), initial poses (n, 3)): each mass and inertia × U[1 − s, 1 + s]; q(0) + N(0, σ²)."""
     rng = np.random.default_rng(seed)
     plant = case.plant
     names = mismatch_parameters(plant)
-    factors = rng.uniform(0.5, 1.5, size=(n, len(names)))
+    factors = rng.uniform(1.0 - MISMATCH_SPREAD, 1.0 + MISMATCH_SPREAD, size=(n, len(names)))
     pp = np.array(
         [
             plant.replace(**{k: getattr(plant.params, k) * f for k, f in zip(names, row, strict=True)}).kernel_parameters()
@@ -278,7 +288,7 @@ def _draws(case, n: int, seed: int):
         ],
         dtype=float,
     )
-    q0 = np.asarray(case.initial.q) + rng.normal(0.0, 1.0, size=(n, 3)) * np.array([0.3, 0.3, 0.2])
+    q0 = np.asarray(case.initial.q) + rng.normal(0.0, 1.0, size=(n, 3)) * np.array(_POSE_STD)
     return pp, q0
 
 
@@ -286,11 +296,14 @@ def compare_robustness(case, names, n: int, *, seed: int = 0, gains: dict | None
     """Share of converged runs and final-error quantiles per controller over n draws of the true masses and inertias (±50 %) and q(0).
 
     The draws are the same for every controller; the kinematic ideal has no
-    parameters to mismatch and is left out.
+    parameters to mismatch and is left out.  Besides :data:`ROBUST_COLUMNS`, each row holds ``_errors`` (the
+    final position errors, m), ``_threshold`` (the batch's tracking threshold, m) and ``_mismatch`` (what was
+    drawn), for :func:`nonholo.plotting.comparison.plot_robustness`.
     """
     from ..compiled.batch import run_batch
 
     pp, q0 = _draws(case, n, seed)
+    what = _mismatch_text(case)
     out = []
     for name in names:
         if name == "kinematic":
@@ -299,7 +312,7 @@ def compare_robustness(case, names, n: int, *, seed: int = 0, gains: dict | None
         b = run_batch(bc, plant_parameters=pp, q0=q0)
         pe = np.asarray(b.metrics["final_position_error"], dtype=float)
         ok = np.isfinite(pe)
-        conv = ok & (pe <= TRACKING_THRESHOLD)
+        conv = ok & (pe <= b.tracking_threshold)
         out.append(
             {
                 "controller": name,
@@ -309,6 +322,8 @@ def compare_robustness(case, names, n: int, *, seed: int = 0, gains: dict | None
                 "p95_final_error": float(np.percentile(pe[ok], 95)) if ok.any() else math.nan,
                 "failed": int((~ok).sum()),
                 "_errors": pe,
+                "_threshold": float(b.tracking_threshold),
+                "_mismatch": what,
             }
         )
     return out
@@ -332,8 +347,14 @@ def write_comparison(out: Path, result: ComparisonResult, robust: list[dict] | N
         for r in robust:
             w.writerow([_cell(r[c]) for c in ROBUST_COLUMNS])
         files.append(atomic_write_text(out / "comparison_robustness.csv", buf.getvalue()))
-        files.extend(_save(out / "comparison_robustness.png", plot_robustness(robust)))
+        files.extend(_save(out / "comparison_robustness.png", plot_robustness(robust, result=_recorded(result.runs))))
     return files
+
+
+def _recorded(runs: dict):
+    """The paper controller's run, else the first that records its case (the kinematic ideal does not): the subtitle's."""
+    recorded = [r for r in runs.values() if getattr(r, "provenance", None)]
+    return runs["paper"] if "paper" in runs else (recorded[0] if recorded else None)
 
 
 def _save(path: Path, fig) -> list[Path]:
@@ -350,9 +371,8 @@ def _write_record(out: Path, name: str, result: ComparisonResult, robust: list[d
     from .report_case import run_metrics
 
     main = result.runs.get("paper") or next(iter(result.runs.values()))
-    mu = main.metric_units()
-    units = {c: mu.get(c, "") for c in COLUMNS if c != "controller"}
-    units.update(target_energy=mu["control_energy"], median_final_error="m", p95_final_error="m", converged_share="", runs="", failed="")
+    units = {**result.units, "target_energy": result.units["control_energy"]}
+    units.update(median_final_error="m", p95_final_error="m", converged_share="", runs="", failed="")
     metrics = {
         "status": "complete",
         "scenario": name,

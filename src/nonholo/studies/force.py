@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import io
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -42,6 +42,8 @@ class ForceGainSweep:
         λ_nat(t_f), N.
     final_position_error : ndarray (k,)
         Motion tracking at t_f for each gain, m (unaffected by the force loop).
+    result : SimulationResult or None
+        The run of the first gain: the case the figure's subtitle names and the force's unit.
     """
 
     gains: np.ndarray
@@ -50,6 +52,7 @@ class ForceGainSweep:
     lambda_natural: np.ndarray
     final_position_error: np.ndarray
     t_final: float
+    result: object = field(default=None, repr=False, compare=False)
 
     @property
     def relative_deviation(self) -> np.ndarray:
@@ -118,12 +121,13 @@ def force_gain_sweep(
     overrides.setdefault("actuation", "full")
     if overrides.get("force_feedforward"):
         raise InputError("force_gain_sweep compares against (I + K_λ)⁻¹ λ_nat, which holds without feed-forward; drop force_feedforward")
-    sim, pred, nat, pos = [], [], [], []
+    sim, pred, nat, pos, first = [], [], [], [], None
     for k in gains:
         with warnings.catch_warnings():
             warnings.simplefilter("error", ForceNotControllableWarning)
             case = paper_case(force_gain=float(k), t_final=t_final, **overrides) if build is None else build(float(k))
         res = simulate(case, t_final, solver=solver, backend=backend)
+        first = res if first is None else first
         lam_nat = natural_force(case, res.q[-1], res.dq[-1])
         sim.append(float(res.lam[-1, 0] - res.lam_desired[-1, 0]))
         pred.append(float(lam_nat[0] / (1.0 + k)))
@@ -136,4 +140,5 @@ def force_gain_sweep(
         lambda_natural=np.array(nat),
         final_position_error=np.array(pos),
         t_final=float(t_final),
+        result=first,
     )

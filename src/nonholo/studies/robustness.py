@@ -4,7 +4,7 @@ The study is defined by the scenario: the paper case over random initial poses a
 ±50 % errors in the initial parameter estimates and ±20 % in the true plant parameters.  It runs on
 :func:`nonholo.studies.sweep.run_sweep` (locally or on a Dask cluster, resumable) and writes the sweep's
 folder, plus the study's own files of before: ``batch_runs.csv`` (one row per run with every effective input
-under its old name: ``m_true``, ``x0``, ``m_hat0``, …), ``batch_summary.json`` and ``batch_histograms.png``.
+under its old name: ``m_true``, ``x0``, ``m_hat0``, …), ``batch_summary.json`` and ``batch_histograms.png`` (the sweep's ``fig_histograms.png`` under its old name).
 The old perturbation options stay as replacements of the scenario's draws: ``q0_std`` (normal offsets of q(0)
 instead of the poses), ``parameter_std`` and ``estimate_std`` (log-normal factors exp(σ ξ) of the true
 parameters and of β̂(0)).
@@ -26,7 +26,7 @@ import numpy as np
 
 from ..compiled.batch import SCALAR_METRICS, BatchResult, verdict_name
 from ..errors import ForceNotControllableWarning, InputError
-from ..files import atomic_write_json, atomic_write_text
+from ..files import atomic_write_bytes, atomic_write_json, atomic_write_text
 from ..report import write_summary_report
 from ..results import run_context
 from ..scenarios import find_scenario, loads_scenario
@@ -274,9 +274,24 @@ def _study_summary(batch: BatchResult, sc, out: Path, status: str, stats: dict) 
     return summary
 
 
-def _write_study_files(sc, out: Path, n_runs: int, status: str, stats: dict, table) -> tuple[BatchResult, dict, list[Path]]:
-    from ..plotting.figures import plot_batch_histograms
+def _histograms_alias(out: Path) -> list[Path]:
+    """``batch_histograms.*``, the study's old name of the sweep's histogram figure: a copy of ``fig_histograms.*``.
 
+    Both names are kept (a contract); the figure is one (:func:`nonholo.plotting.sweep.plot_batch_histograms` of the
+    whole sweep, drawn by :func:`~nonholo.studies.sweep.run_sweep`), in every format the sweep wrote.
+    """
+    from ..plotting.output import current_formats
+    from .sweep import FIGURES
+
+    stem = Path(FIGURES[0]).stem
+    return [
+        atomic_write_bytes(out / f"batch_histograms.{fmt}", (out / f"{stem}.{fmt}").read_bytes())
+        for fmt in current_formats()
+        if (out / f"{stem}.{fmt}").exists()
+    ]
+
+
+def _write_study_files(sc, out: Path, n_runs: int, status: str, stats: dict, table) -> tuple[BatchResult, dict, list[Path]]:
     batch = _batch_of(sc, table, n_runs)
     summary = _study_summary(batch, sc, out, status, stats)
     summary["units"] = summary_units(table_columns(sc.sweep, sc))
@@ -286,9 +301,7 @@ def _write_study_files(sc, out: Path, n_runs: int, status: str, stats: dict, tab
         atomic_write_json(out / "batch_summary.json", summary),
     ]
     if status == "complete":
-        from ..plotting.output import save_figure
-
-        files.extend(save_figure(plot_batch_histograms(batch), out / "batch_histograms"))
+        files.extend(_histograms_alias(out))
     return batch, summary, files
 
 

@@ -10,7 +10,8 @@
 * ``runs.parquet``, ``runs.csv`` — one row per run (the parts in chunk order), ``runs.schema.json`` — each
   column's type, unit and meaning (docs/sweeps.md);
 * ``summary.json``, ``summary.txt`` — counts, percentiles, the worst runs, the success share per input;
-* ``fig_histograms.png``, ``fig_envelopes.png``, ``fig_success_share.png``;
+* ``fig_histograms.png``, ``fig_envelopes.png``, ``fig_success_share.png`` (:mod:`nonholo.plotting.sweep`: the
+  units and the case subtitle from the nominal run);
 * ``result.npz`` — the base scenario's nominal run (with the figures), ``report.html`` — the page of it all;
 * ``reruns/run-NNNNNN.toml`` — the worst runs as scenarios of their own (``nonholo run`` reruns one alone).
 
@@ -44,7 +45,7 @@ from ..version import __version__
 from .cluster import ChildRunner, require, run_chunks_on_dask
 from .report_case import saved_run_metrics
 from .sweep_runs import ChunkRunner, Column, status_names, table_columns, verdict_names
-from .sweep_summary import SweepAccumulator, plot_error_envelopes, plot_success_share, plot_sweep_histograms
+from .sweep_summary import SweepAccumulator
 
 __all__ = [
     "SweepReport",
@@ -483,13 +484,19 @@ def _finalize(run: _Run, stats: dict, figures: bool) -> SweepReport:
     body = acc.to_dict()
     body["worst_runs"] = _write_reruns(run, body["worst_runs"])
     if figures:
-        files.extend(_save_figure(out / FIGURES[0], plot_sweep_histograms(acc)))
+        from ..plotting.sweep import plot_batch_histograms, plot_error_envelopes, plot_success_share
+
+        nominal = _nominal(sc)
+        title = f"Sweep {sc.name} around the nominal case"
+        files.extend(_save_figure(out / FIGURES[0], plot_batch_histograms(acc, result=nominal, title=title)))
         envelopes = _envelopes(sc) if spec.envelope_runs else []
-        files.extend(_save_figure(out / FIGURES[1], plot_error_envelopes(envelopes, acc.threshold)))
+        files.extend(_save_figure(out / FIGURES[1], plot_error_envelopes(envelopes, acc.threshold, nominal=nominal)))
         body["envelope_runs"] = [{"run": e["run"], "status": e["status"], "final_position_error": float(e["error"][-1])} for e in envelopes]
         if acc.shares:
-            files.extend(_save_figure(out / FIGURES[2], plot_success_share(acc)))
-        files.append(_save_nominal(out, sc))
+            units = {c.name: c.unit for c in run.columns}
+            share = plot_success_share(body["success_share"], acc.threshold, units=units, result=nominal)
+            files.extend(_save_figure(out / FIGURES[2], share))
+        files.append(nominal.save(out / RESULT_FILE))
     stats["finalize_wall_time_s"] = time.perf_counter() - t0
     summary = {
         "status": "complete",
@@ -521,12 +528,11 @@ def _now() -> str:
     return datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
 
 
-def _save_nominal(out: Path, scenario: Scenario) -> Path:
-    """The base scenario's run (no draw applied) as the folder's result.npz (what ``nonholo animate`` reads)."""
+def _nominal(scenario: Scenario):
+    """The base scenario's run (no draw applied): the folder's result.npz (what ``nonholo animate`` reads), the figures' units and subtitle."""
     from ..backends import simulate
 
-    result = simulate(scenario.case, solver=scenario.solver, record=scenario.record, backend="compiled")
-    return result.save(out / RESULT_FILE)
+    return simulate(scenario.case, solver=scenario.solver, record=scenario.record, backend="compiled")
 
 
 def _fmt(x, spec: str) -> str:
@@ -534,7 +540,7 @@ def _fmt(x, spec: str) -> str:
 
 
 def _text(summary: dict, out: Path) -> str:
-    sw, st, m = summary["sweep"], summary["stats"], summary["metrics"]
+    sw, st, m, units = summary["sweep"], summary["stats"], summary["metrics"], summary["units"]
     thr, n = summary["tracking_threshold"], max(summary["n_runs"], 1)
     if not st["chunks_computed"]:
         where = "nothing left to compute"
@@ -558,8 +564,9 @@ def _text(summary: dict, out: Path) -> str:
         f"  final position error [m] of the runs that reached t_final: median {_fmt(pe['p50'], '.3e')}, p95 {_fmt(pe['p95'], '.3e')}, "
         f"max {_fmt(pe['max'], '.3e')}",
         f"  settling time ({thr:g} m) [s]: median {_fmt(ts['p50'], '.3g')}, p95 {_fmt(ts['p95'], '.3g')}",
-        f"  peak torque [N·m]: median {_fmt(m['peak_torque']['p50'], '.3g')}, max {_fmt(m['peak_torque']['max'], '.3g')}; "
-        f"control energy [(N·m)²·s]: median {_fmt(m['control_energy']['p50'], '.3g')}",
+        f"  peak input max |τ_j| [{units['peak_torque']}]: median {_fmt(m['peak_torque']['p50'], '.3g')}, "
+        f"max {_fmt(m['peak_torque']['max'], '.3g')}; "
+        f"control energy ∫τᵀτ dt [{units['control_energy']}]: median {_fmt(m['control_energy']['p50'], '.3g')}",
     ]
     worst = summary["worst_runs"]
     if worst:

@@ -20,10 +20,13 @@ from ..scenarios import Scenario
 from ..scenarios.schema import section
 from ..scenarios.sweep import SweepSpec, Variable
 from ..status import RunStatus, TrackingVerdict
+from ..units import guess_unit, input_metric_units, unit_text
 
 __all__ = ["RunMapper", "ChunkRunner", "Column", "table_columns", "OUTCOME_METRICS", "status_names", "verdict_names"]
 
-#: Scalar outcomes of a run, in table order: (name, type, unit, meaning).
+#: Scalar outcomes of a run, in table order: (name, type, unit, meaning); unit None: the base case's input metric
+#: unit (:func:`nonholo.units.input_metric_units` of the plant's input units: N·m for the paper's robot, "N, N·m"
+#: for the car's force and torque).
 OUTCOME_METRICS = (
     ("final_position_error", "float64", "m", "distance to the reference position at t_final (NaN: the run failed)"),
     ("final_heading_error", "float64", "rad", "|wrapped heading error| at t_final (NaN: failed)"),
@@ -34,17 +37,19 @@ OUTCOME_METRICS = (
         "s",
         "first instant after the last one with a position error above 0.02 m (inf: still above at the end; NaN: failed)",
     ),
-    ("peak_torque", "float64", "N·m", "max |τ| over the run and the inputs (N for a force input); up to the failure for a failed run"),
-    ("control_energy", "float64", "(N·m)²·s", "∫ τᵀτ dt over the run (up to the failure for a failed run)"),
+    (
+        "peak_torque",
+        "float64",
+        None,
+        "max |τ_j| over the run and the inputs, in the unit of the input it is reached on; up to the failure for a failed run",
+    ),
+    ("control_energy", "float64", None, "∫ τᵀτ dt over the run (up to the failure for a failed run)"),
     ("iae", "float64", "m·s", "∫ |position error| dt, the integral of the absolute position error (NaN: failed)"),
     ("t_end", "float64", "s", "where the run stopped: t_final, or the time of the failure"),
     ("nfev", "int64", "–", "right-hand-side evaluations (control periods for a digital controller)"),
     ("steps", "int64", "–", "accepted integrator steps"),
     ("rejected", "int64", "–", "rejected integrator steps"),
 )
-
-#: Units of parameters that the schema does not list with a unit.
-_BETA_UNITS = {"m": "kg", "I0": "kg·m²", "m_d": "kg·m", "I_a": "kg·m²", "m_a": "kg·m", "I_r": "kg·m²", "I_phi": "kg·m²"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -61,13 +66,21 @@ class Column:
 
 
 # ------------------------------------------------------------------ units
-def _key_unit(path: str) -> str:
-    """The unit of a scenario key path (``initial.q0[2]`` → rad), from the schema."""
+def _parameter_unit(plant, key: str) -> str:
+    """The unit of a plant parameter: the schema's, else the plant's unit of that β, else the conventional one."""
+    k = section("model.parameters").key(key)
+    if k is not None and k.unit:
+        return k.unit
+    units = dict(zip(plant.parameter_names, plant.units["beta"]))
+    return units.get(key) or guess_unit(key, "beta") or "SI"
+
+
+def _key_unit(path: str, plant) -> str:
+    """The unit of a scenario key path (``initial.q0[2]`` → rad), from the schema (a plant parameter's from the plant)."""
     name, _, index = path.partition("[")
     sec_path, _, key = name.rpartition(".")
     if sec_path == "plant":
-        k = section("model.parameters").key(key)
-        return k.unit if k is not None and k.unit else _BETA_UNITS.get(key, "SI")
+        return _parameter_unit(plant, key)
     if sec_path == "conditions.payload" or name.startswith("conditions.payload.add."):
         return "SI" if "add." in name else "s"
     if sec_path == "sweep.pose":
@@ -90,8 +103,15 @@ def _input_meaning(v: Variable | None, path: str) -> str:
 
 
 def table_columns(spec: SweepSpec, scenario: Scenario) -> tuple[Column, ...]:
-    """The columns of ``runs.parquet`` / ``runs.csv`` in order (``runs.schema.json``)."""
+    """The columns of ``runs.parquet`` / ``runs.csv`` in order (``runs.schema.json``).
+
+    The units come from the base case: the input metrics' from the plant's input units
+    (:func:`nonholo.units.input_metric_units`, the same as ``SimulationResult.metric_units``), the estimates'
+    from the plant's parameter units.
+    """
+    plant = scenario.case.plant
     by_path = {v.path: v for v in spec.variables}
+    inputs = input_metric_units(plant.units["tau"])
     cols = [
         Column("run", "int64", "–", "run id: grid_point × samples + sample (0 … N − 1)"),
         Column("grid_point", "int64", "–", "index of the grid point (the first grid key varies slowest)"),
@@ -100,10 +120,10 @@ def table_columns(spec: SweepSpec, scenario: Scenario) -> tuple[Column, ...]:
     for path in spec.inputs():
         v = by_path.get(path)
         typ = "int64" if (v is not None and v.integer) or path == "conditions.seed" else "float64"
-        cols.append(Column(path, typ, _key_unit(path), _input_meaning(v, path)))
-    cols += [Column(*m) for m in OUTCOME_METRICS]
-    for b in scenario.case.plant.parameter_names:
-        cols.append(Column(f"final_estimate.{b}", "float64", _BETA_UNITS.get(b, "SI"), f"β̂ of {b} at t_final (NaN: failed)"))
+        cols.append(Column(path, typ, _key_unit(path, plant), _input_meaning(v, path)))
+    cols += [Column(name, typ, unit_text(inputs[name]) if unit is None else unit, meaning) for name, typ, unit, meaning in OUTCOME_METRICS]
+    for b, unit in zip(plant.parameter_names, plant.units["beta"]):
+        cols.append(Column(f"final_estimate.{b}", "float64", unit or "SI", f"β̂ of {b} at t_final (NaN: failed)"))
     cols += [
         Column("status", "string", "–", "how the integration ended: a nonholo.RunStatus value (success, diverged, non_finite, …)"),
         Column("verdict", "string", "–", "converged (final position error <= 0.02 m), not_converged, or diverged (any failure)"),

@@ -5,6 +5,8 @@ bins, :data:`BINS_PER_DECADE` per decade, for the positive metrics; :data:`SETTL
 settling time), the exact count, sum, minimum and maximum of each metric, the :data:`WORST_RUNS` worst runs,
 and converged counts per bin of each drawn input (equal-probability bins of its distribution, one per grid
 value).  Percentiles are read from the histograms: within a factor 10^(1/BINS_PER_DECADE) (±2.3 %).
+Its figures are :mod:`nonholo.plotting.sweep`'s (the accumulator has the counts and ``tracking_threshold``
+of a :class:`~nonholo.compiled.BatchResult`, so the one histogram figure draws either).
 """
 
 from __future__ import annotations
@@ -25,9 +27,6 @@ __all__ = [
     "SHARE_BINS",
     "WORST_RUNS",
     "LOG_METRICS",
-    "plot_sweep_histograms",
-    "plot_error_envelopes",
-    "plot_success_share",
 ]
 
 #: Resolution of the log-spaced histograms, and the decades they span (values outside land in the end bins).
@@ -201,15 +200,44 @@ class SweepAccumulator:
         self.worst = sorted(self.worst, key=lambda w: w["_key"])[:WORST_RUNS]
 
     def histograms(self) -> dict:
-        """{metric: (edges, counts)} of the finite values (for the figure)."""
+        """{metric: (edges, counts, runs at inf)} of the runs that reached t_final (for the figure)."""
         return {name: (m.edges, m.counts, m.n_inf) for name, m in self.metrics.items()}
+
+    # the counts under a BatchResult's names (what nonholo.plotting.sweep.plot_batch_histograms reads)
+    @property
+    def tracking_threshold(self) -> float:
+        """The tracking threshold (m) of the verdicts."""
+        return self.threshold
+
+    @property
+    def settling_threshold(self) -> float:
+        """The position error (m) the settling time is measured against (the batch engine's)."""
+        return SETTLING_THRESHOLD
+
+    @property
+    def n_runs(self) -> int:
+        """Runs read."""
+        return self.n
+
+    @property
+    def n_converged(self) -> int:
+        """Runs that reached t_final within the tracking threshold."""
+        return self.verdict.get(_CONVERGED, 0)
+
+    @property
+    def n_not_converged(self) -> int:
+        """Runs that reached t_final above the tracking threshold."""
+        return self.verdict.get(TrackingVerdict.NOT_CONVERGED.value, 0)
+
+    @property
+    def n_failed(self) -> int:
+        """Runs that stopped before t_final."""
+        return self.n - self.status.get(_SUCCESS, 0)
 
     def to_dict(self) -> dict:
         """Counts, shares, metric percentiles, the worst runs and the success share per drawn input."""
         n = max(self.n, 1)
-        conv = self.verdict.get(_CONVERGED, 0)
-        not_conv = self.verdict.get(TrackingVerdict.NOT_CONVERGED.value, 0)
-        failed = self.n - self.status.get(_SUCCESS, 0)
+        conv, not_conv, failed = self.n_converged, self.n_not_converged, self.n_failed
         return {
             "n_runs": self.n,
             "n_converged": conv,
@@ -224,94 +252,3 @@ class SweepAccumulator:
             "worst_runs": [{k: v for k, v in w.items() if k != "_key"} for w in self.worst],
             "success_share": [s.to_dict() for s in self.shares],
         }
-
-
-# ------------------------------------------------------------------ figures
-def _axes(ax, nrows: int, ncols: int, figsize):
-    import matplotlib.pyplot as plt
-
-    if ax is not None:
-        return ax.figure, np.atleast_1d(ax).ravel()
-    fig, axes = plt.subplots(nrows, ncols, figsize=figsize, squeeze=False)
-    return fig, axes.ravel()
-
-
-_LABELS = {
-    "final_position_error": "final position error [m]",
-    "settling_time": f"settling time (error last above {SETTLING_THRESHOLD:g} m) [s]",
-    "peak_torque": "peak input max |τ_j| [N·m]",
-    "control_energy": "control energy ∫τᵀτ dt [(N·m)²·s]",
-}
-
-
-def plot_sweep_histograms(acc: SweepAccumulator, ax=None):
-    """Histograms of the final position error (tracking threshold marked), settling time, peak torque and control energy."""
-    fig, axes = _axes(ax, 2, 2, (10, 7))
-    hist = acc.histograms()
-    for a, name in zip(axes, _LABELS):
-        edges, counts, n_inf = hist[name]
-        log = name != "settling_time"
-        nz = np.nonzero(counts)[0]
-        if nz.size:
-            lo, hi = nz[0], nz[-1] + 1
-            step = max(1, (hi - lo) // 60)  # about 60 bars across the occupied range
-            e = edges[lo : hi + 1 : step] if (hi - lo) % step == 0 else np.append(edges[lo:hi:step], edges[hi])
-            c = np.add.reduceat(counts[lo:hi], np.arange(0, hi - lo, step))
-            a.bar(e[:-1], c, width=np.diff(e), align="edge", color="tab:blue", alpha=0.8)
-        if log:
-            import matplotlib.ticker as mticker
-
-            a.set_xscale("log")
-            a.xaxis.set_minor_formatter(mticker.NullFormatter())  # minor labels of a narrow decade collide
-        if name == "final_position_error":
-            a.axvline(acc.threshold, color="tab:red", ls="--", lw=1.6, zorder=5, label=f"tracking threshold {acc.threshold:g} m")
-            lo, hi = a.get_xlim()
-            a.set_xlim(min(lo, acc.threshold / 2), max(hi, acc.threshold * 2))  # the threshold always in view
-            a.legend(fontsize=8)
-        title = _LABELS[name] + (f"  ({n_inf} never settled)" if name == "settling_time" and n_inf else "")
-        a.set_xlabel(title)
-        a.set_ylabel("runs")
-    fig.suptitle(f"{acc.n:,} runs: runs that reached t_final")
-    fig.tight_layout()
-    return fig
-
-
-def plot_error_envelopes(envelopes: list[dict], threshold: float, ax=None):
-    """Position error against time of the runs simulated alone: each run, and the band between their min and max."""
-    fig, axes = _axes(ax, 1, 1, (8, 4.5))
-    a = axes[0]
-    if envelopes:
-        t = envelopes[0]["t"]
-        same = all(len(e["t"]) == len(t) for e in envelopes)
-        for e in envelopes:
-            a.plot(e["t"], np.maximum(e["error"], 1e-16), lw=0.8, alpha=0.7, label=f"run {e['run']}")
-        if same:
-            stack = np.vstack([np.maximum(e["error"], 1e-16) for e in envelopes])
-            a.fill_between(t, stack.min(axis=0), stack.max(axis=0), color="0.8", alpha=0.5, label="envelope")
-        a.legend(fontsize=7, ncol=2)
-    a.axhline(threshold, color="tab:red", ls="--", lw=1)
-    a.set_yscale("log")
-    a.set_xlabel("t [s]")
-    a.set_ylabel("position error [m]")
-    a.set_title(f"error envelope of {len(envelopes)} runs drawn at random (threshold {threshold:g} m dashed)")
-    fig.tight_layout()
-    return fig
-
-
-def plot_success_share(acc: SweepAccumulator, ax=None):
-    """Share of converged runs against each drawn input (equal-probability bins; one point per grid value)."""
-    shares = [s.to_dict() for s in acc.shares]
-    cols = min(3, max(1, len(shares)))
-    rows = max(1, -(-len(shares) // cols))
-    fig, axes = _axes(ax, rows, cols, (4.2 * cols, 3.2 * rows))
-    for a, s in zip(axes, shares):
-        a.plot(s["values"], s["share"], "o-", ms=3)
-        a.set_ylim(-0.05, 1.05)
-        a.set_xlabel(s["key"])
-        a.set_ylabel("converged share")
-        a.grid(alpha=0.3)
-    for a in axes[len(shares) :]:
-        a.set_visible(False)
-    fig.suptitle("success share against each varied input")
-    fig.tight_layout()
-    return fig
