@@ -70,7 +70,7 @@ __all__ = [
 LOG = logging.getLogger("nonholo.compiled")
 
 #: Range of the cold-compile time of one structure on a 2-core machine, s (benchmarks/bench_simulation.py: cold_compile_s).
-COLD_COMPILE_ESTIMATE_S = (10, 15)
+COLD_COMPILE_ESTIMATE_S = (8, 12)
 
 #: Bump when the generated code changes in a way the source hashes miss.
 GENERATOR_VERSION = 3
