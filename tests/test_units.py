@@ -39,8 +39,45 @@ def test_from_lagrangian_takes_given_units_and_reads_the_others_from_the_names()
     model = nonholo.from_lagrangian(**kw, units={"x": "ft"})
     assert model.units == {"q": ("ft", "m", "rad"), "tau": ("N", "N·m"), "beta": ("kg", "kg·m²")}
     assert model.replace(m=3.0).units == model.units  # variants keep them
-    with pytest.raises(InputError, match="not a coordinate, input or unknown parameter"):
+    with pytest.raises(InputError, match="not a coordinate, input or parameter"):
         nonholo.from_lagrangian(**kw, units={"speed": "m/s"})
+
+
+def test_physical_parameter_units_are_declared_once_and_reach_the_subtitle_and_the_report():
+    """A known parameter's unit given to from_lagrangian (a gear ratio g_r, whose name says nothing) is the
+    model's; the paper robot's dataclass declares its own; both reach the provenance the figures and reports read."""
+    from nonholo.plotting.style import case_subtitle
+
+    x, y, th, dx, dy, dth, m, J, g = sp.symbols("x y theta dx dy dtheta m J g_r")
+    model = nonholo.from_lagrangian(
+        q=[x, y, th],
+        dq=[dx, dy, dth],
+        kinetic_energy=(m * (dx**2 + dy**2) + J * dth**2) / 2,
+        constraints=sp.Matrix([[sp.sin(th), -sp.cos(th), 0]]),
+        input_matrix=g * sp.Matrix([[sp.cos(th), 0], [sp.sin(th), 0], [0, 1]]),
+        parameters={m: 2.0, J: 0.3, g: 4.0},
+        unknown=[m, J],
+        name="gear-test",
+        units={"g_r": "1", "J": "kg·m²"},
+    )
+    assert model.physical_units == {"m": "kg", "J": "kg·m²", "g_r": "1"}
+    assert guess_unit("g_r", "beta") == ""  # so the "1" can only come from the declaration
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        paper = nonholo.paper_case()
+    assert paper.plant.physical_units == {"m": "kg", "I0": "kg·m²", "r": "m", "L": "m"}
+    res = nonholo.simulate(paper, 0.5, backend="compiled")
+    assert res.provenance["plant_parameter_units"] == paper.plant.physical_units
+    # the subtitle and the report take the declared unit (a made-up one shows they do not guess it)
+    import dataclasses
+
+    from nonholo.report.case import case_overview_sections
+
+    declared = {**res.provenance["plant_parameter_units"], "r": "furlong"}
+    odd = dataclasses.replace(res, provenance={**res.provenance, "plant_parameter_units": declared})
+    assert "furlong" in case_subtitle(odd) and "furlong" not in case_subtitle(res)
+    metrics = {**odd.metrics(), "provenance": odd.provenance, "units": odd.metric_units()}
+    assert "furlong" in repr(case_overview_sections(metrics))
 
 
 def test_guess_rules():

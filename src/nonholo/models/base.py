@@ -168,6 +168,17 @@ class MechanicalModel(abc.ABC):
         return out
 
     @property
+    def physical_units(self) -> dict[str, str]:
+        """Units of the physical parameters (the fields of :attr:`params`), by name.
+
+        A field declares its unit in its metadata (``field(metadata={"unit": "kg"})``; ``from_lagrangian``
+        fills it from ``units=``); otherwise an inertial parameter of the same name has β's unit and any
+        other is read from its name (:func:`nonholo.units.guess_unit`).
+        """
+        beta = dict(zip(self.parameter_names, self.units["beta"], strict=True))
+        return {f.name: f.metadata.get("unit") or beta.get(f.name) or guess_unit(f.name, "beta") for f in dataclasses.fields(self.params)}
+
+    @property
     def p(self) -> int:
         """Number of inertial parameters β (the paper's p; see :attr:`n_params`)."""
         return len(self.parameter_names)

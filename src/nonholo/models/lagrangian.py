@@ -576,15 +576,19 @@ def _rebuild(spec: dict, values: dict) -> LagrangianModel:
 _CLASSES: dict = {}
 
 
-def _parameters_class(cname: str, name: str, fields: Sequence[str]) -> type:
-    """The frozen dataclass ``<cname>Parameters`` with one float field per parameter, validated on creation."""
+def _parameters_class(cname: str, name: str, fields: Sequence[str], units: Mapping | None = None) -> type:
+    """The frozen dataclass ``<cname>Parameters`` with one float field per parameter, validated on creation.
+
+    Each field's unit is in its metadata (``"unit"``): the one given in ``units``, else read from the name.
+    """
+    units = dict(units or {})
 
     def __post_init__(self) -> None:
         validate_parameters(self)
 
     Parameters = dataclasses.make_dataclass(
         f"{cname}Parameters",
-        [(f, float) for f in fields],
+        [(f, float, dataclasses.field(metadata={"unit": units.get(f) or guess_unit(f, "beta")})) for f in fields],
         frozen=True,
         namespace={"__post_init__": __post_init__, "__doc__": f"Parameters of the {name} model (SI units): {', '.join(fields)}."},
     )
@@ -600,7 +604,7 @@ def _model_class(key: str, module, meta: dict, name: str, input_names: tuple, de
         return cls
     fields = meta["parameter_fields"]
     cname = _class_name(name)
-    Parameters = _parameters_class(cname, name, fields)
+    Parameters = _parameters_class(cname, name, fields, dict(units))
     kernels = ModelKernels(**{k: getattr(module, k) for k in _KERNEL_NAMES})
     if not meta["known_terms"]:
         kernels = kernels._replace(known_terms=zero_known_terms)  # Y0 ≡ 0: the loop folds the known-term code away
@@ -677,9 +681,10 @@ def from_lagrangian(
     input_names : sequence of str, optional
         Names of τ; default ``tau_1 … tau_r``.
     units : mapping str -> str, optional
-        SI units by coordinate, input or unknown-parameter name (e.g.
-        ``{"phi": "rad", "f_drive": "N"}``); the others are read from the
-        names (:func:`nonholo.units.guess_unit`).
+        SI units by coordinate, input or parameter name, known or unknown (e.g.
+        ``{"phi": "rad", "f_drive": "N", "R": "Ω"}``); the others are read from the
+        names (:func:`nonholo.units.guess_unit`).  Figures, tables and reports show them
+        (:attr:`~nonholo.models.MechanicalModel.physical_units`).
 
     Returns
     -------
@@ -717,20 +722,20 @@ def from_lagrangian(
     _check_free_symbols(qs, dqs, params, unk, T=T, V=V, J=J, B=B, R=R_user)
     _check_finite_at_values(values, T=T, V=V, J=J, B=B, R=R_user)
     input_names = _input_names(input_names, B.shape[1])
-    unit_items = _check_units(units, [str(x) for x in qs], input_names, [str(u) for u in unk])
+    unit_items = _check_units(units, [str(x) for x in qs], input_names, [str(s) for s in params])
     return _make_model(qs, dqs, T, V, J, B, R_user, params, values, unk, name, input_names, unit_items)
 
 
-def _check_units(units, coordinates, inputs, unknown) -> tuple:
-    """``units`` as sorted (name, unit) pairs, every name one of the model's."""
+def _check_units(units, coordinates, inputs, parameters) -> tuple:
+    """``units`` as sorted (name, unit) pairs, every name one of the model's coordinates, inputs or parameters."""
     if units is None:
         return ()
     if not isinstance(units, Mapping):
         raise InputError(f"units must be a dict {{name: unit}}, got {type(units).__name__}")
-    valid = [*coordinates, *inputs, *unknown]
+    valid = [*coordinates, *inputs, *parameters]
     for key, value in units.items():
         if key not in valid:
-            raise InputError(f"units names {key!r}, which is not a coordinate, input or unknown parameter; valid names: {valid}")
+            raise InputError(f"units names {key!r}, which is not a coordinate, input or parameter; valid names: {valid}")
         if not isinstance(value, str):
             raise InputError(f"units[{key!r}] = {value!r} must be a string such as 'm', 'rad' or 'N·m'")
     return tuple(sorted(units.items()))

@@ -17,7 +17,7 @@ p = (m, I0, r, L), written so that numba can compile the very same functions.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -42,10 +42,10 @@ class WheeledRobotParameters:
         Half the axle length, m.
     """
 
-    m: float = 0.5
-    I0: float = 0.5
-    r: float = 0.05
-    L: float = 0.2
+    m: float = field(default=0.5, metadata={"unit": "kg"})
+    I0: float = field(default=0.5, metadata={"unit": "kg·m²"})
+    r: float = field(default=0.05, metadata={"unit": "m"})
+    L: float = field(default=0.2, metadata={"unit": "m"})
 
     def __post_init__(self) -> None:
         validate_parameters(self, positive=("m", "I0", "r", "L"))

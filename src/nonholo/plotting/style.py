@@ -137,7 +137,12 @@ def case_subtitle(res) -> str:
     if model:
         head += f" ({model})"
     params = prov.get("plant_parameters") or {}
-    parts = [", ".join(f"{pretty(k)} = {_fmt(v)}" + (f" {u}" if (u := guess_unit(k, "beta")) else "") for k, v in params.items())]
+    declared = prov.get("plant_parameter_units") or {}  # the model's (older results: read from the names)
+    parts = [
+        ", ".join(
+            f"{pretty(k)} = {_fmt(v)}" + (f" {u}" if (u := declared.get(k, guess_unit(k, "beta"))) else "") for k, v in params.items()
+        )
+    ]
     gains = []
     if cs.get("k1") is not None:
         gains.append(f"k1 = {_fmt(cs['k1'])}")

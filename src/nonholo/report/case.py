@@ -59,10 +59,11 @@ def _short(v) -> str:
 
 
 def _parameters(prov: Mapping, units: Mapping, metrics: Mapping) -> tuple[dict, dict]:
-    """The plant's parameters and their units (β's from the metrics' units, the others read from their names)."""
+    """The plant's parameters and their units (the model's, recorded in the provenance; an older result's β units
+    from the metrics' units and the others read from their names)."""
     names = list(metrics.get("parameter_names") or ())
     beta_units = list(units.get("estimates") or ())
-    known = dict(zip(names, beta_units, strict=False))
+    known = {**dict(zip(names, beta_units, strict=False)), **(prov.get("plant_parameter_units") or {})}
     params = dict(prov.get("plant_parameters") or {})
     return params, {k: known.get(k) or guess_unit(k, "beta") for k in params}
 

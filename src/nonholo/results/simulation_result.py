@@ -39,6 +39,7 @@ def provenance(case, *, t_final, solver, sampling) -> dict:
         "case_info": case.info,
         "plant": type(case.plant).__name__,
         "plant_parameters": dataclasses.asdict(case.plant.params),
+        "plant_parameter_units": dict(case.plant.physical_units),
         "t_final": float(t_final),
         "solver": dataclasses.asdict(solver) if sampling is None else None,
         "sampling": dataclasses.asdict(sampling) if sampling is not None else None,
