@@ -57,10 +57,10 @@ def test_own_robot_walkthrough_runs_as_written_and_matches_the_example(example_o
     assert float(doc_error) < 0.02
 
 
-def test_readme_python_snippet_runs():
+def test_readme_python_snippet_runs(tmp_path):
     blocks = _python_blocks(ROOT / "README.md")
     assert blocks, "README has no python block"
-    out = _run(["-W", "ignore", "-c", "\n".join(blocks)])
+    out = _run(["-W", "ignore", "-c", "\n".join(blocks)], cwd=tmp_path)  # the snippet writes run.npz: not into the checkout
     assert out.returncode == 0, out.stderr[-2000:]
     assert float(out.stdout.strip().splitlines()[0]) < 0.01  # the printed final position error, m
 
