@@ -579,3 +579,17 @@ def test_dask_over_tls_with_a_security_file(small, tmp_path):
             )
     assert rc == 0
     assert read_runs(tmp_path / "tls").equals(read_runs(tmp / "out"))
+
+
+def test_a_process_that_read_other_kernels_of_the_core_runs_its_chunks_in_a_child(tmp_path):
+    """A scipy-backend run reads the core's rhs from the cache; a batch kernel read afterwards calls that copy and
+    its results move by ~1e-15, so the sweep must run its chunks in a clean child process (compiled_here)."""
+    from nonholo.studies.sweep_runs import ChunkRunner
+
+    sc = quiet_load(write(tmp_path, name="other"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        nonholo.simulate(sc.case, 0.2)  # the scipy backend over the compiled rhs
+    used = ChunkRunner(sc)
+    used.warm()
+    assert used.compiled_here

@@ -355,17 +355,20 @@ class RunMapper:
         return kw
 
 
-def _compiled_in_process(cc) -> bool:
-    """Whether this process compiled any kernel of the case's compiled core itself (rather than reading it from the cache).
+def _compiled_in_process(cc, kernel: str | None = None) -> bool:
+    """Whether this process holds machine code of the case's core other than the cached ``kernel`` itself.
 
-    A kernel read from the cache calls the other kernels of the core by name, and finds this process's own
-    compilation of them if there is one, so one compiled kernel is enough to make this process's results differ
-    from a process that read them all (in the last bit).
+    A kernel read from the cache calls the other kernels of the core by name, and finds this process's own copy
+    of them if there is one: one the process compiled, or one it read from the cache for another entry point
+    (measured: a scipy-backend run, which reads ``rhs``, moves a later batch's results by 1e-15).  Either makes
+    this process's results differ from a process that ran only ``kernel`` (in the last bit).
     """
     module = getattr(cc.core, "module", None)
-    for value in vars(module).values() if module is not None else ():
+    for name, value in vars(module).items() if module is not None else ():
         stats = getattr(value, "stats", None)
-        if stats is not None and hasattr(stats, "cache_misses") and sum(stats.cache_misses.values()):
+        if stats is None or not hasattr(stats, "cache_misses"):
+            continue
+        if sum(stats.cache_misses.values()) or (kernel is not None and name != kernel and getattr(value, "signatures", None)):
             return True
     return False
 
@@ -441,7 +444,7 @@ class ChunkRunner:
         if child_first and not in_disk_cache(fn):
             _compile_in_child(self.scenario)
         self.run(self.spec.draws(0, 1))
-        self.compiled_here = _compiled_in_process(self.cc)
+        self.compiled_here = _compiled_in_process(self.cc, name)
 
     def run(self, draws: dict, threads: int | None = None) -> dict:
         """Outcomes of the runs of ``draws``: plain numpy arrays (``status``, ``verdict`` codes, metrics) and ``message``, a list.
