@@ -223,7 +223,8 @@ class CompiledCase:
         process's own compilation); :mod:`nonholo.studies.sweep` therefore runs its chunks from cached code only.
         Returns how many of the calls were not in the disk cache.
         """
-        calls = [call for name in names for call in self._warm_calls(name)]
+        # parts this process already holds need nothing: no look into the cache folder, no warm-up call
+        calls = [call for name in names for call in self._warm_calls(name) if not self.function(call[0]).signatures]
         cold = [call for call in calls if not in_disk_cache(self.function(call[0]))]
         if cold and self.core.persistent:
             child = compile_in_child(self.core, cold[1:]) if parallel and len(cold) > 1 and spare_core() else None
