@@ -10,11 +10,13 @@ from __future__ import annotations
 import base64
 import dataclasses
 import datetime
+import functools
 import hashlib
 import html
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 
 from ..errors import InputError
@@ -72,40 +74,10 @@ class Section:
     css_class: str = ""
 
 
-_CSS = """
-:root { --ink: #1d2430; --muted: #5b6472; --line: #d8dde5; --band: #f4f6f9; --accent: #1f5fa8; --warn: #8a4b00; --warnbg: #fff4e0; }
-* { box-sizing: border-box; }
-body { margin: 0; font: 15px/1.5 -apple-system, "Segoe UI", Roboto, "Helvetica Neue", Arial, sans-serif; color: var(--ink); background: #fff; }
-header { padding: 28px 40px 18px; border-bottom: 3px solid var(--accent); background: var(--band); }
-header h1 { margin: 0 0 4px; font-size: 26px; }
-header p { margin: 2px 0; color: var(--muted); }
-.badge { display: inline-block; padding: 1px 9px; border-radius: 10px; font-size: 13px; font-weight: 600; margin-right: 6px; }
-.badge.ok { background: #e2f3e5; color: #1e6b2e; } .badge.bad { background: #fde4e1; color: #9b1c12; } .badge.mid { background: var(--warnbg); color: var(--warn); }
-nav { padding: 8px 40px; border-bottom: 1px solid var(--line); font-size: 14px; }
-nav a { margin-right: 14px; color: var(--accent); text-decoration: none; }
-main { padding: 10px 40px 40px; max-width: 1280px; }
-section { margin-top: 26px; }
-h2 { font-size: 19px; margin: 0 0 8px; padding-bottom: 4px; border-bottom: 1px solid var(--line); }
-h3 { font-size: 15px; margin: 14px 0 6px; color: var(--muted); }
-table { border-collapse: collapse; margin: 6px 0 12px; font-size: 14px; }
-th, td { border: 1px solid var(--line); padding: 4px 10px; text-align: left; vertical-align: top; }
-th { background: var(--band); font-weight: 600; }
-td.num { font-variant-numeric: tabular-nums; font-family: "SFMono-Regular", Menlo, Consolas, monospace; font-size: 13px; }
-td.wide { min-width: 18em; }
-td.unit { color: var(--muted); white-space: nowrap; }
-tbody tr:nth-child(even) { background: #fafbfc; }
-pre { white-space: pre-wrap; word-break: break-word; background: var(--band); border: 1px solid var(--line); padding: 10px 12px; overflow-x: auto; font-size: 13px; }
-.note { color: var(--muted); font-size: 14px; }
-section.warnings ul { margin: 0; padding: 10px 14px 10px 30px; background: var(--warnbg); border-left: 4px solid var(--warn); color: var(--warn); }
-.figures { display: grid; grid-template-columns: repeat(auto-fill, minmax(560px, 1fr)); gap: 18px; }
-figure { margin: 0; border: 1px solid var(--line); padding: 8px; background: #fff; }
-figure img { width: 100%; height: auto; display: block; }
-figcaption { font-size: 13px; color: var(--muted); margin-top: 4px; }
-.blocks { display: flex; flex-wrap: wrap; gap: 4px 36px; align-items: flex-start; }
-.block { max-width: 100%; }
-.block h3 { margin-top: 6px; }
-footer { padding: 14px 40px; color: var(--muted); font-size: 13px; border-top: 1px solid var(--line); }
-"""
+@functools.cache
+def _stylesheet() -> str:
+    """The report's CSS (``report.css`` beside this module, installed with the package), read once."""
+    return resources.files(__package__).joinpath("report.css").read_text(encoding="utf-8")
 
 
 # ------------------------------------------------------------------ values
@@ -317,7 +289,7 @@ def render_report(
     return (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         '<meta name="viewport" content="width=device-width, initial-scale=1">'
-        f"<title>{_esc(title)}</title><style>{_CSS}</style></head><body>"
+        f"<title>{_esc(title)}</title><style>{_stylesheet()}</style></head><body>"
         f'<header><h1 id="title">{_esc(title)}</h1>'
         + (f"<p>{badge_html}</p>" if badge_html else "")
         + (f"<p>{_esc(subtitle)}</p>" if subtitle else "")
