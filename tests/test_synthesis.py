@@ -36,6 +36,7 @@ from nonholo.synthesis import (
     lmi_problem,
     max_feasible_uncertainty,
     synthesize_gain,
+    uncertainty_supremum,
     verify_gain,
 )
 
@@ -492,11 +493,55 @@ def test_max_feasible_uncertainty_within_tol_of_independent_supremum(n, D, tol):
 
 
 def test_max_feasible_uncertainty_falls_back_to_riccati(monkeypatch):
-    # reject every solver certificate P = X^-1: the Riccati certificate of the same gains decides
+    # with a gain bound the bisection solves (19): reject every solver certificate P = X^-1, and the
+    # Riccati certificate of the same gains decides, to the same T within tol
+    g = 10.0
+    expected = max_feasible_uncertainty(4, 1.0, gain_bound=g)
     monkeypatch.setattr(lmi_problem.SolveSession, "verified", lambda self, cand: False)
-    U = _supremum_bracket(4, 1.0)[1]
-    t = max_feasible_uncertainty(4, 1.0)
-    assert U - 1e-3 <= t <= U
+    t = max_feasible_uncertainty(4, 1.0, gain_bound=g)
+    assert abs(t - expected) <= 1e-3, (t, expected)
+    assert 0.3 < t < 1.0
+
+
+def test_max_feasible_uncertainty_without_gain_bound_needs_no_solver(monkeypatch):
+    # the promise holds whatever solver version is installed: without a gain bound no LMI is solved
+    def no_solver(self, kind):
+        raise AssertionError("the LMI solver was called")
+
+    monkeypatch.setattr(lmi_problem.SolveSession, "solve", no_solver)
+    U = _supremum_bracket(5, 2.0)[1]
+    t = max_feasible_uncertainty(5, 2.0, tol=2e-3)
+    assert U - 2e-3 <= t <= U
+    with pytest.raises(AssertionError, match="solver was called"):  # the gain-bounded path does use it
+        max_feasible_uncertainty(5, 2.0, gain_bound=10.0)
+
+
+@pytest.mark.parametrize("n", [4, 5, 6])
+def test_uncertainty_supremum_bracket_is_certified_and_scales_with_D(n):
+    # the bracket's lower end: verify_gain of its explicit K, and python-control's frequency response
+    # of the same closed loop; its upper end: (19) is infeasible just above it (the solver, independently)
+    b = uncertainty_supremum(n, 1.0)
+    assert b.certificate.admissible and b.certificate.T == b.lower
+    assert 0.0 < b.width <= 3e-4 * b.upper
+    s = chained_error_matrices(n, 1.0, b.lower)
+    assert b.lower * grid_hinf(s.A + s.B @ b.K, s.E, np.eye(n - 1)) < 1.0
+    with pytest.raises(InfeasibleError):
+        synthesize_gain(n, 1.0, b.upper * 1.02, objective="feasibility")  # (nearer, solvers fail)
+    # A = D·N: the similarity diag(1, σ, 1, σ, …) maps D < 0 to |D|, and the time scale s/|D| maps |D| to 1,
+    # with α/|D|: sup T(n, D, α) = |D| sup T(n, 1, α/|D|)
+    for D, alpha in ((2.0, 0.0), (-2.0, 0.0), (-2.0, 0.4)):
+        scaled = uncertainty_supremum(n, D, decay_rate=alpha)
+        unit = uncertainty_supremum(n, 1.0, decay_rate=alpha / abs(D))
+        assert scaled.upper == pytest.approx(abs(D) * unit.upper, rel=1e-9)
+        assert scaled.lower <= scaled.upper and scaled.width <= 3e-4 * scaled.upper
+    # a decay rate costs uncertainty margin
+    assert uncertainty_supremum(n, 1.0, decay_rate=0.3).upper < b.upper
+
+
+def test_max_feasible_uncertainty_warns_when_tol_is_below_the_certified_bracket():
+    with pytest.warns(InaccurateSolveWarning, match="larger tol"):
+        t = max_feasible_uncertainty(4, 1.0, tol=1e-7)
+    assert 1.0 / math.sqrt(2.0) - 1e-3 <= t <= 1.0 / math.sqrt(2.0)
 
 
 def _exactly_negative_definite(M):

@@ -22,6 +22,9 @@ Modules, by role:
     :func:`synthesize_gain` and :class:`SynthesisResult`.
 ``uncertainty``
     :func:`max_feasible_uncertainty`, the largest ``T`` for which (19) is feasible.
+``supremum``
+    :func:`uncertainty_supremum`, that supremum bracketed without an LMI solver
+    (reduced H∞ Riccati test, explicit certified gain).
 ``validation``
     Argument checks shared by the modules.
 ``lmi``
@@ -33,6 +36,7 @@ from .error_system import PAPER_GAIN, ChainedErrorSystem, chained_error_matrices
 from .hinf import hinf_norm, sigma_max_at, spectral_abscissa
 from .objectives import OBJECTIVES
 from .result import SynthesisResult
+from .supremum import UncertaintySupremum, uncertainty_supremum
 from .synthesize import synthesize_gain
 from .uncertainty import max_feasible_uncertainty
 
@@ -42,6 +46,7 @@ __all__ = [
     "ChainedErrorSystem",
     "GainCertificate",
     "SynthesisResult",
+    "UncertaintySupremum",
     "chained_error_matrices",
     "check_gain",
     "hinf_norm",
@@ -51,5 +56,6 @@ __all__ = [
     "sigma_max_at",
     "spectral_abscissa",
     "synthesize_gain",
+    "uncertainty_supremum",
     "verify_gain",
 ]

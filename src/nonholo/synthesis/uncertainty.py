@@ -3,19 +3,29 @@
 Measures the conservativeness of (19) as the chained-form dimension ``n``
 grows: the error dynamics (16)–(17) have ``F = T I``, and (19) (with
 ``‖K‖ <= gain_bound`` if given) is feasible for all ``T`` below a supremum
-that shrinks with ``n``.  Without a gain bound the supremum is approached
-only by gains of growing norm, whose solutions ``X`` of (19) are badly
-conditioned; a trial ``T`` therefore counts as feasible when the solver's
-gain is certified either by the solver's ``P = X^{-1}`` or, failing that,
-by the bounded-real Riccati certificate of the same gain
-(:func:`~nonholo.synthesis.certificate.verify_gain` without ``P``).
+that shrinks with ``n``.
+
+Without a gain bound the supremum is approached only by gains of growing
+norm, near which interior-point solvers fail at a distance that depends on
+their version (Clarabel 0.11 stops 2.5e-3 below it at ``n = 5, D = 2``).  The
+supremum is then bracketed without the solver
+(:func:`~nonholo.synthesis.supremum.uncertainty_supremum`: a Riccati test
+that no gain reaches the upper end, an explicit gain certified at the lower
+end by :func:`~nonholo.synthesis.certificate.verify_gain`), and the LMI
+bisection serves only as a fallback.  With a gain bound the bisection solves
+(19); a trial ``T`` counts as feasible when the solver's gain is certified
+either by the solver's ``P = X^{-1}`` or, failing that, by the bounded-real
+Riccati certificate of the same gain.
 """
 
 from __future__ import annotations
 
-from ..errors import AssumptionError, InputError
+import warnings
+
+from ..errors import AssumptionError, InaccurateSolveWarning, InputError
 from .certificate import GainCertificate, verify_gain
 from .lmi_problem import Candidate, SolveSession, check_solver, lmi19_problems
+from .supremum import uncertainty_supremum
 from .validation import check_decay_rate, check_dimension, check_gain_bound, check_positive, check_real
 
 __all__ = ["max_feasible_uncertainty"]
@@ -39,31 +49,28 @@ def max_feasible_uncertainty(
     solver: str = "CLARABEL",
     solver_options: dict | None = None,
 ) -> float:
-    """Largest ``T ∈ (0, |D|)`` for which LMI (19) is feasible (bisection on ``T``).
+    """Largest ``T ∈ (0, |D|)`` for which LMI (19) is feasible, certified and within ``tol`` of the supremum.
 
-    Feasibility at a trial ``T`` means: the solver returns a solution of
-    (19) (with ``‖K‖ <= gain_bound`` if given) whose gain ``K = W X^{-1}``
+    Without a gain bound, (19) is feasible at ``T`` iff some ``K`` satisfies
+    (18) there (the LMI is exact for state feedback), and the supremum is
+    bracketed without the LMI solver
+    (:func:`~nonholo.synthesis.supremum.uncertainty_supremum`): the upper end
+    is a level that no gain reaches (Hamiltonian test of the reduced H∞
+    problem), the lower end — the value returned — is certified by
+    :func:`verify_gain` of an explicit high-gain ``K``.  The bracket is
+    about ``2e-4`` of the supremum wide (n = 3..12), so the result is within
+    ``tol`` whatever the installed solver.  If that bracket is wider than
+    ``tol`` (a very small ``tol``) the LMI bisection below is tried too, the
+    larger certified value is returned and an :class:`InaccurateSolveWarning`
+    says how far from the supremum it may be.
+
+    With a gain bound, bisection on ``T`` solves (19) with ``‖K‖ <= gain_bound``:
+    feasibility at a trial ``T`` means the solver's gain ``K = W X^{-1}``
     passes :func:`verify_gain` at ``T``, with ``P = X^{-1}`` or, if that
     badly scaled certificate is rejected, with the bounded-real Riccati
-    certificate of ``K`` (:func:`check_gain`).  Without a gain bound, a
-    certified ``K`` also certifies every ``T`` below its own limit
-    ``T_K = 1/‖(sI - A - BK - αI)^{-1} E‖_∞`` ((18) for some ``K`` is then
-    equivalent to (19)), so the lower end of the bisection moves to
-    ``T_K - tol/10`` when ``K`` is certified there.  Feasibility is
-    monotone in ``T`` (``F = T I`` enters (19) only through ``X Fᵀ F X``).
-    The bisection stops at a bracket of width ``tol/2``, leaving room for
-    solves that fail near the supremum.  Measures the conservativeness of
-    (19) as ``n`` grows.
-
-    Without a gain bound the supremum is reached only as ``‖K‖ → ∞``
-    (e.g. ``1/√2`` for ``n = 4``, ``D = 1``), and Clarabel fails (numerical
-    error, iteration limit, or an "infeasible_inaccurate" status) within
-    about ``5e-4·|D|`` to ``1e-3·|D|`` of it.  The result is within ``tol``
-    of the supremum as long as those failures stay within ``tol/2`` of it.
-    Measured against the exact supremum (n = 3..7): at most ``8e-4`` below
-    it for ``|D| <= 1`` with the default ``tol``; the gap grows with ``|D|``,
-    so for ``|D| > 1`` pass ``tol >= 1e-3·|D|`` (gap at most ``0.9·tol``
-    measured at ``|D| = 2, 3``).
+    certificate of ``K``.  Feasibility is monotone in ``T`` (``F = T I``
+    enters (19) only through ``X Fᵀ F X``).  The bisection stops at a bracket
+    of width ``tol/2``.
 
     Parameters
     ----------
@@ -83,8 +90,8 @@ def max_feasible_uncertainty(
     Returns
     -------
     float
-        A verified-feasible ``T`` within ``tol`` of the supremum (0.0 if
-        even ``T = min(tol, |D|/2)`` is infeasible).
+        A verified-feasible ``T`` (0.0 if even ``T = min(tol, |D|/2)`` is
+        infeasible), within ``tol`` of the supremum without a gain bound.
 
     Raises
     ------
@@ -104,9 +111,23 @@ def max_feasible_uncertainty(
         raise InputError(f"tol must be in (0, |D|) = (0, {abs(D)}), got {tol}")
     margin = check_positive("margin", margin)
     solver = check_solver(solver)
+    bracket = None if gain_bound is not None else uncertainty_supremum(n, D, decay_rate=alpha, tol=tol)
+    if bracket is not None and bracket.width <= tol:
+        return float(bracket.lower)
     sess = SolveSession(lmi19_problems(n, D, margin), solver, solver_options)
     probe = _UncertaintyProbe(sess, gain_bound, alpha, tol)
-    return _bisect_uncertainty(probe, abs(D), tol)
+    found = _bisect_uncertainty(probe, abs(D), tol)
+    if bracket is None:
+        return found
+    if bracket.upper - max(found, bracket.lower) > tol:
+        warnings.warn(
+            f"max_feasible_uncertainty(n={n}, D={D}): the certified T may be up to "
+            f"{bracket.upper - max(found, bracket.lower):.3g} below the supremum {bracket.upper:.6g}, more than tol={tol:g}; "
+            "pass a larger tol (the certified bracket is about 2e-4 of the supremum wide)",
+            InaccurateSolveWarning,
+            stacklevel=2,
+        )
+    return float(max(found, bracket.lower))
 
 
 class _UncertaintyProbe:
