@@ -9,7 +9,7 @@ import numpy as np
 from ..errors import InputError, SynthesisError, check_number
 from ..models.base import MechanicalModel
 from ..reference.base import constraint_residual
-from ..synthesis import synthesize_gain, verify_gain
+from ..synthesis import cached_synthesize_gain, verify_gain
 
 __all__ = [
     "BUILTIN_MODELS",
@@ -169,7 +169,7 @@ def resolve_gain(gain, n: int, assumption, objective: str, named: dict | None = 
     named = named or {}
     if isinstance(gain, str):
         if gain == "lmi":
-            return synthesize_gain(n, assumption.D, assumption.T, objective=objective), f"LMI (19), objective {objective}"
+            return cached_synthesize_gain(n, assumption.D, assumption.T, objective=objective), f"LMI (19), objective {objective}"
         if gain not in named:
             raise InputError(
                 f"gain={gain!r}; expected 'lmi', {', '.join(repr(k) for k in named)}{' or ' if named else ''}an array K of shape ({n - 1},)"

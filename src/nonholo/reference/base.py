@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import abc
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -233,6 +234,27 @@ class Assumption1:
         return {"D": self.D, "T": self.T, "u1d_min": self.u1d_min, "u1d_max": self.u1d_max, "horizon": list(self.horizon)}
 
 
+def _first_chained_input(reference: Reference, t_start: float, t_final: float, samples: int) -> np.ndarray:
+    """``u1d`` at ``samples`` equally spaced instants of ``[t_start, t_final]``, shape (samples,), read-only.
+
+    Memoised for hashable (frozen) references: a case checks Assumption 1 when it is built and again
+    when it is run, over the same instants.
+    """
+    try:
+        return _first_chained_input_cached(reference, t_start, t_final, samples)
+    except TypeError:  # an unhashable reference: sample it every time
+        return _sample_first_chained_input(reference, t_start, t_final, samples)
+
+
+def _sample_first_chained_input(reference: Reference, t_start: float, t_final: float, samples: int) -> np.ndarray:
+    d = np.array([reference.chained(t)[1][0] for t in np.linspace(t_start, t_final, samples)])
+    d.setflags(write=False)
+    return d
+
+
+_first_chained_input_cached = functools.lru_cache(maxsize=16)(_sample_first_chained_input)
+
+
 def check_assumption1(
     reference: Reference, t_final: float, *, t_start: float = 0.0, samples: int = 2001, T: float | None = None
 ) -> Assumption1:
@@ -246,8 +268,7 @@ def check_assumption1(
     """
     if not (math.isfinite(t_final) and t_final > t_start):
         raise InputError(f"horizon [{t_start}, {t_final}] is empty or not finite; give t_final > t_start")
-    ts = np.linspace(t_start, t_final, samples)
-    d = np.array([reference.chained(t)[1][0] for t in ts])
+    d = _first_chained_input(reference, float(t_start), float(t_final), int(samples))
     if not np.all(np.isfinite(d)):
         raise InputError("u1d(t) is not finite on the horizon")
     lo, hi = float(d.min()), float(d.max())

@@ -25,12 +25,15 @@ Modules, by role:
 ``supremum``
     :func:`uncertainty_supremum`, that supremum bracketed without an LMI solver
     (reduced H∞ Riccati test, explicit certified gain).
+``cache``
+    :func:`cached_synthesize_gain`: solutions kept on disk, verified again before use.
 ``validation``
     Argument checks shared by the modules.
 ``lmi``
     Compatibility re-export of the names it held before the split.
 """
 
+from .cache import cached_synthesize_gain
 from .certificate import GainCertificate, check_gain, riccati_certificate, verify_gain
 from .error_system import PAPER_GAIN, ChainedErrorSystem, chained_error_matrices, lmi19_matrix
 from .hinf import hinf_norm, sigma_max_at, spectral_abscissa
@@ -47,6 +50,7 @@ __all__ = [
     "GainCertificate",
     "SynthesisResult",
     "UncertaintySupremum",
+    "cached_synthesize_gain",
     "chained_error_matrices",
     "check_gain",
     "hinf_norm",

@@ -52,6 +52,9 @@ class SynthesisResult:
     certificate : GainCertificate
         :func:`~nonholo.synthesis.verify_gain` applied with ``P``.
     message : str
+    cached : bool
+        True when the solution was read from the disk cache
+        (:func:`~nonholo.synthesis.cache.cached_synthesize_gain`) and verified again, not solved.
     """
 
     K: np.ndarray
@@ -73,6 +76,7 @@ class SynthesisResult:
     requested_decay_rate: float = 0.0
     gain_bound: float | None = None
     gain_norm_bound: float = float("nan")
+    cached: bool = False
 
     def to_dict(self) -> dict:
         """JSON-serialisable dictionary (plain lists/floats, non-finite -> None)."""
@@ -97,5 +101,6 @@ class SynthesisResult:
                 "n_solves": self.n_solves,
                 "certificate": self.certificate.to_dict(),
                 "message": self.message,
+                "cached": self.cached,
             }
         )
