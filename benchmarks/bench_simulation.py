@@ -6,10 +6,15 @@ Run from the repository root::
 
 Everything is measured in this one process on this machine:
 
-* BASELINE — what a user writes: ``scipy.integrate.solve_ivp(RK45)`` on a
-  self-contained numpy right-hand side (``np.array`` matrices, the KKT system
-  of (q̈, λ) solved with ``np.linalg.solve``, the same control and adaptive
-  law as ``CascadedAdaptiveController``), output every 0.01 s;
+* the baselines of ``benchmarks/baselines.py``, the same closed loop written by
+  hand (each checked against nonholo's final state by
+  ``tests/test_benchmark_baselines.py``): ``baseline_naive`` (``solve_ivp``
+  RK45 on numpy matrices with ``np.linalg.solve`` and a KKT ``np.block``, output
+  every 0.01 s), ``baseline_careful`` (``solve_ivp`` on Python floats with
+  closed-form 2×2 solves), ``baseline_njit_rhs`` (``solve_ivp`` on the careful
+  right-hand side compiled by numba) and ``handwritten_numba`` (a straight
+  ``@njit`` loop of scipy's RK45 around it, final state only: the practical
+  limit);
 * the package's scipy backend, ``nonholo.simulate`` (full SimulationResult);
 * the compiled backend, ``nonholo.compiled.simulate_compiled`` (warm; full
   SimulationResult with τ, λ, y, ξ, V computed in numba);
@@ -18,7 +23,21 @@ Everything is measured in this one process on this machine:
   masses and initial estimates), over all numba threads (whole ``run_batch``
   call, best of 5 / 3 repetitions, the median is printed too);
 * one real-time ``update`` call from Python (``RealTimeController`` and
-  ``CompiledRealTimeController``).
+  ``CompiledRealTimeController``);
+* start-up in fresh processes with warm caches: ``import_s`` (``import
+  nonholo``), ``paper_case_warm_s`` (``paper_case()`` with the LMI solution on
+  disk), ``first_result_warm_s`` (process start to the first simulated result
+  of the paper case, scipy backend), and ``cold_compile_s`` (the first compiled
+  run with empty caches);
+* ``batch_bytes_per_run``: the peak memory ``run_batch`` allocates (tracemalloc)
+  beyond the arrays it returns, per run, at N = 10 000.
+
+Ratios are time ratios "baseline over nonholo" (> 1: nonholo is faster):
+``scipy_backend_vs_careful``, ``scipy_backend_vs_baseline`` (the naive one),
+``compiled_vs_njit_rhs`` (njit-RHS ``solve_ivp`` over the compiled full
+result), ``compiled_vs_handwritten`` (the straight numba loop over the compiled
+integration alone, both final state only); ``batch_parallel_efficiency`` is the
+runs/s of one ``run_batch`` call on 2 threads over twice its runs/s on 1 thread.
 
 Single runs use the paper case (``nonholo.paper_case()``), t_final = 20 s,
 RK45 with rtol = 1e-6, atol = 1e-9.  The agreement check runs both backends
@@ -37,7 +56,6 @@ import time
 import warnings
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 import nonholo
 from nonholo.compiled import (
@@ -47,90 +65,17 @@ from nonholo.compiled import (
     run_batch,
 )
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import baselines  # benchmarks/baselines.py, beside this file
+
 T_FINAL = 20.0
 RTOL, ATOL = 1e-6, 1e-9
 TIGHT = dict(rtol=1e-10, atol=1e-12)
 
 
-# ------------------------------------------------------------------ baseline
-def baseline_rhs_factory(case):
-    """The closed loop as a user would write it with numpy (paper robot, circle reference)."""
-    prm = case.plant.params
-    m, I0, rw, L = prm.m, prm.I0, prm.r, prm.L
-    ctrl = case.controller
-    g = ctrl.gains
-    k1 = g.k1
-    K = np.array(g.K[0])
-    P = np.array(g.P)
-    Ke = np.array(g.damping)
-    Gamma_inv = np.linalg.inv(g.adaptation)
-    ref = case.reference
-    rho, om, ph = ref.radius, ref.angular_rate, ref.phase
-    cx, cy = ref.center
-
-    def chained(q):
-        s, c = np.sin(q[2]), np.cos(q[2])
-        return np.array([q[2], -q[0] * s + q[1] * c, q[0] * c + q[1] * s])
-
-    def R2_of(q):
-        s, c = np.sin(q[2]), np.cos(q[2])
-        x3 = q[0] * c + q[1] * s
-        return np.array([[-x3 * s, -s], [x3 * c, c], [1.0, 0.0]])
-
-    def dR2_of(q, dq):
-        s, c = np.sin(q[2]), np.cos(q[2])
-        w = dq[2]
-        x3 = q[0] * c + q[1] * s
-        dx3 = dq[0] * c + dq[1] * s + w * (-q[0] * s + q[1] * c)
-        return np.array([[-dx3 * s - x3 * c * w, -c * w], [dx3 * c - x3 * s * w, -s * w], [0.0, 0.0]])
-
-    def rhs(t, z):
-        q, dq, beta = z[:3], z[3:6], z[6:]
-        # reference and its chained image
-        a = om * t + ph
-        qd = np.array([cx + rho * np.cos(a), cy + rho * np.sin(a), a])
-        dqd = np.array([-rho * om * np.sin(a), rho * om * np.cos(a), om])
-        ddqd = np.array([-rho * om**2 * np.cos(a), -rho * om**2 * np.sin(a), 0.0])
-        R2d = R2_of(qd)
-        xd = chained(qd)
-        ud = np.linalg.solve(R2d.T @ R2d, R2d.T @ dqd)
-        dud = np.linalg.solve(R2d.T @ R2d, R2d.T @ (ddqd - dR2_of(qd, dqd) @ ud))
-        # measured chained state and input
-        R2 = R2_of(q)
-        dR2 = dR2_of(q, dq)
-        x = chained(q)
-        u = np.linalg.solve(R2.T @ R2, R2.T @ dq)
-        y = x - xd
-        Y = y[1:]
-        u_star = np.array([ud[0] - k1 * y[0], ud[1] + K @ Y])
-        dY = np.array([u[1] - ud[1], u[0] * x[1] - ud[0] * xd[1]])
-        du_star = np.array([dud[0] - k1 * (u[0] - ud[0]), dud[1] + K @ dY])
-        xi = u - u_star
-        PY = P @ Y
-        Nv = np.array([y[0] + PY[1] * x[1], PY[0]])
-        ddq_ref = R2 @ du_star + dR2 @ u_star
-        Yreg = np.array([[ddq_ref[0], 0.0], [ddq_ref[1], 0.0], [0.0, ddq_ref[2]]])
-        Phi = R2.T @ Yreg
-        Kd = R2.T @ Ke @ R2
-        s, c = np.sin(q[2]), np.cos(q[2])
-        B = np.array([[-s / rw, -s / rw], [c / rw, c / rw], [L / rw, -L / rw]])
-        tau = np.linalg.solve(R2.T @ B, Phi @ beta - Nv - Kd @ xi)
-        # constrained plant: joint solve of (q̈, λ)
-        D = np.diag([m, m, I0])
-        J = np.array([[c, s, 0.0]])
-        kkt = np.block([[D, -J.T], [J, np.zeros((1, 1))]])
-        drift = dq[2] * (-dq[0] * s + dq[1] * c)
-        sol = np.linalg.solve(kkt, np.concatenate([B @ tau, [-drift]]))
-        rate = -Gamma_inv @ (Phi.T @ xi)
-        return np.concatenate([dq, sol[:3], rate])
-
-    return rhs
-
-
 def run_baseline(case, rhs):
-    z0 = np.concatenate([case.initial.q, case.initial.dq, case.controller.initial_estimates])
     grid = np.linspace(0.0, T_FINAL, 2001)
-    return solve_ivp(rhs, (0.0, T_FINAL), z0, method="RK45", rtol=RTOL, atol=ATOL, t_eval=grid)
+    return baselines.solve_with(rhs, baselines.initial_state(case), T_FINAL, RTOL, ATOL, t_eval=grid)
 
 
 # -------------------------------------------------------------------- timing
@@ -142,6 +87,54 @@ def best_of(fn, repeat):
         out = fn()
         best = min(best, time.perf_counter() - t0)
     return best, out
+
+
+def _timed(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+STARTUP_SCRIPT = """
+import time
+t0 = time.perf_counter()
+import warnings
+warnings.simplefilter("ignore")
+import nonholo
+t1 = time.perf_counter()
+case = nonholo.paper_case()
+t2 = time.perf_counter()
+nonholo.simulate(case, 20.0)
+t3 = time.perf_counter()
+print(t1 - t0, t2 - t1, t3 - t0)
+"""
+
+
+def startup_seconds(repeat: int = 3) -> dict:
+    """Fresh processes with this process's (warm) caches: import, paper_case, first result; the best of ``repeat``."""
+    import subprocess
+
+    best = [math.inf] * 3
+    for _ in range(repeat):
+        out = subprocess.run([sys.executable, "-c", STARTUP_SCRIPT], capture_output=True, text=True, check=True)
+        best = [min(b, float(v)) for b, v in zip(best, out.stdout.split(), strict=True)]
+    return {"import_s": best[0], "paper_case_warm_s": best[1], "first_result_warm_s": best[2]}
+
+
+def batch_bytes_per_run(cc, case, solver, n: int) -> float:
+    """Peak bytes ``run_batch`` allocates beyond the results asked for, per run (tracemalloc; 1 s runs, N = ``n``)."""
+    import tracemalloc
+
+    kw = perturb(case, n, seed=11, q0=(0.5, 0.5, 0.3), initial_estimates=0.2)
+    tracemalloc.start()
+    base = tracemalloc.get_traced_memory()[0]
+    res = run_batch(cc, solver=solver, t_final=1.0, **kw)
+    peak = tracemalloc.get_traced_memory()[1] - base
+    tracemalloc.stop()
+    # what the caller asked for: metrics, status, verdicts, final states and messages (not the per-run inputs)
+    kept = sum(np.asarray(v).nbytes for v in res.metrics.values()) + res.status.nbytes + res.final_state.nbytes
+    kept += np.asarray(res.verdict).nbytes + sum(sys.getsizeof(m) for m in res.messages)
+    return (peak - kept) / n
 
 
 def final_state(res):
@@ -187,10 +180,18 @@ def main(argv=None) -> dict:
     t_compile = time.perf_counter() - t0
     from_cache = cc.from_cache
 
-    # BASELINE
-    rhs = baseline_rhs_factory(case)
-    t_base, sol = best_of(lambda: run_baseline(case, rhs), rep)
-    rows.append(("baseline: solve_ivp RK45 + numpy RHS", t_base, f"nfev {sol.nfev}"))
+    # BASELINES (benchmarks/baselines.py)
+    t_base, sol = best_of(lambda: run_baseline(case, baselines.naive_rhs(case)), rep)
+    rows.append(("baseline_naive: solve_ivp + numpy matrices", t_base, f"nfev {sol.nfev}"))
+    t_careful, sol_c = best_of(lambda: run_baseline(case, baselines.careful_rhs(case)), rep)
+    rows.append(("baseline_careful: solve_ivp + float RHS", t_careful, f"nfev {sol_c.nfev}"))
+    njit = baselines.njit_rhs(case)
+    njit(0.0, baselines.initial_state(case))  # compile outside the clock
+    t_njit, sol_n = best_of(lambda: run_baseline(case, njit), rep)
+    rows.append(("baseline_njit_rhs: solve_ivp + numba RHS", t_njit, f"nfev {sol_n.nfev}"))
+    baselines.handwritten_dopri5(case, 1e-3, RTOL, ATOL)  # compile outside the clock
+    t_hand, (z_hand, nfev_hand) = best_of(lambda: baselines.handwritten_dopri5(case, T_FINAL, RTOL, ATOL), 10 if args.quick else 30)
+    rows.append(("handwritten_numba: @njit DOPRI5 loop", t_hand, f"nfev {nfev_hand}, final state only"))
 
     # package scipy backend
     t_ref, ref = best_of(lambda: nonholo.simulate(case, T_FINAL, solver=solver), rep)
@@ -202,8 +203,7 @@ def main(argv=None) -> dict:
     t_int = min(nonholo.simulate(cc, T_FINAL, solver=solver, backend="compiled").stats["wall_time_s"] for _ in range(10))
     rows.append(("compiled simulate_compiled (full result)", t_comp, f"nfev {comp.stats['nfev']}, steps {comp.stats['steps']}"))
     rows.append(("compiled integration only", t_int, f"{t_int / comp.stats['nfev'] * 1e9:.0f} ns per RHS incl. integrator"))
-    z_base = sol.y[:, -1]
-    diff_base = float(np.abs(z_base - final_state(ref)).max())
+    diff_base = max(float(np.abs(z - final_state(ref)).max()) for z in (sol.y[:, -1], sol_c.y[:, -1], sol_n.y[:, -1], z_hand))
 
     # agreement at tight tolerance
     tight = nonholo.SolverOptions(method="RK45", **TIGHT)
@@ -239,6 +239,17 @@ def main(argv=None) -> dict:
             )
         )
 
+    # parallel efficiency: the same call on 1 thread and on all threads
+    kw = perturb(case, 2000, seed=7, q0=(0.5, 0.5, 0.3), dq0=0.1, plant_parameters=(0.2, 0.2, 0.0, 0.0), initial_estimates=0.2)
+    per_thread = {}
+    for threads in (1, batch[1000][1].stats["threads"]):
+        per_thread[threads] = min(
+            _timed(lambda th=threads: run_batch(cc, solver=solver, t_final=T_FINAL, threads=th, **kw)) for _ in range(rep)
+        )
+    n_thr = max(per_thread)
+    efficiency = per_thread[1] / (n_thr * per_thread[n_thr])
+    bytes_per_run = batch_bytes_per_run(cc, case, solver, 10000)
+
     # real-time update
     rt_py = case.controller.real_time()
     rt_c = CompiledRealTimeController(cc)
@@ -263,8 +274,7 @@ def main(argv=None) -> dict:
     rows.append(("nonholo.simulate (scipy, kernels as Python)", t_py, "the same kernels, interpreted"))
     cold = cold_compile_seconds()
     rows.append(("cold compile: first compiled run, empty cache", cold, "fresh subprocess"))
-    threads = batch[10000][1].stats["threads"]
-    efficiency = batch[10000][0] / (threads / t_int)
+    startup = startup_seconds()
     speedup = t_base / t_comp
     print(
         f"nonholo {nonholo.__version__}, numba threads {batch[1000][1].stats['threads']}, python {platform.python_version()}, "
@@ -277,15 +287,32 @@ def main(argv=None) -> dict:
     print(f"{'what':46s} {'time':>12s}  notes")
     for name, t, note in rows:
         print(f"{name:46s} {t * 1e3:10.3f} ms  {note}")
-    print(f"single-run speedup (baseline / compiled full result): {speedup:.0f}x; vs scipy backend: {t_ref / t_comp:.0f}x")
+    print(f"single-run speedup (naive baseline / compiled full result): {speedup:.0f}x; vs scipy backend: {t_ref / t_comp:.0f}x")
     print(
-        f"final state: baseline vs scipy backend (rtol 1e-6): {diff_base:.2e}; compiled vs scipy backend "
+        f"scipy backend vs careful baseline: {t_careful / t_ref:.2f}x; compiled vs njit-RHS solve_ivp: {t_njit / t_comp:.1f}x; "
+        f"compiled integration vs handwritten numba loop: {t_hand / t_int:.2f}x; batch parallel efficiency {efficiency:.2f}; "
+        f"run_batch {bytes_per_run:.0f} B per run beyond its results"
+    )
+    print(
+        f"start-up (fresh processes, warm caches): import {startup['import_s']:.2f} s, paper_case {startup['paper_case_warm_s']:.2f} s, "
+        f"first result {startup['first_result_warm_s']:.2f} s; cold compile {cold:.2f} s"
+    )
+    print(
+        f"final state: baselines vs scipy backend (rtol 1e-6): {diff_base:.2e}; compiled vs scipy backend "
         f"(rtol 1e-10, atol 1e-12): RK45 {max_diff:.2e}, DOP853 {max_diff_853:.2e}"
     )
     out = {
         "single_run_speedup": round(speedup, 1),
         "speedup_vs_scipy_backend": round(t_ref / t_comp, 1),
         "baseline_ms": round(t_base * 1e3, 3),
+        "baseline_naive_ms": round(t_base * 1e3, 3),
+        "baseline_careful_ms": round(t_careful * 1e3, 3),
+        "baseline_njit_rhs_ms": round(t_njit * 1e3, 3),
+        "handwritten_numba_ms": round(t_hand * 1e3, 4),
+        "scipy_backend_vs_careful": round(t_careful / t_ref, 3),
+        "compiled_vs_njit_rhs": round(t_njit / t_comp, 2),
+        "compiled_vs_handwritten": round(t_hand / t_int, 3),
+        "max_baseline_diff": diff_base,
         "scipy_backend_ms": round(t_ref * 1e3, 3),
         "compiled_ms": round(t_comp * 1e3, 4),
         "compiled_integration_ms": round(t_int * 1e3, 4),
@@ -302,6 +329,10 @@ def main(argv=None) -> dict:
         "scipy_python_execution_ms": round(t_py * 1e3, 3),
         "batch_parallel_efficiency": round(efficiency, 3),
         "cold_compile_s": round(cold, 2),
+        "import_s": round(startup["import_s"], 3),
+        "paper_case_warm_s": round(startup["paper_case_warm_s"], 3),
+        "first_result_warm_s": round(startup["first_result_warm_s"], 3),
+        "batch_bytes_per_run": round(bytes_per_run, 1),
     }
     print(json.dumps(out))
     return out
