@@ -30,10 +30,32 @@ import numpy as np
 
 from .errors import InputError, check_number, check_numbers, expand_numbers
 
-__all__ = ["Conditions", "InputDisturbance", "Payload", "DISTURBANCE_KINDS", "DISTURBANCE_COMPONENTS", "disturbance_phases"]
+__all__ = [
+    "Conditions",
+    "CONDITION_NAMES",
+    "ConditionUse",
+    "InputDisturbance",
+    "Payload",
+    "DISTURBANCE_KINDS",
+    "DISTURBANCE_COMPONENTS",
+    "disturbance_phases",
+]
 
 #: Fastest digital controller, Hz: above it a sampled loop is continuous control (use control_rate = None).
 MAX_CONTROL_RATE = 1e7
+
+#: The conditions :meth:`Conditions.active` names (the scenario's keys; ``friction`` is its viscous or Coulomb part).
+CONDITION_NAMES = (
+    "control_rate",
+    "delay",
+    "noise_q_std",
+    "noise_dq_std",
+    "torque_limit",
+    "torque_rate_limit",
+    "friction",
+    "disturbance",
+    "payload",
+)
 
 #: The kinds of :class:`InputDisturbance`.
 DISTURBANCE_KINDS = ("constant", "sinusoid", "noise")
@@ -237,6 +259,21 @@ class Conditions:
         """No condition is on (the paper's loop)."""
         return not (self.sampled or self.plant_side or self.has_noise)
 
+    def active(self) -> tuple[str, ...]:
+        """The names (of :data:`CONDITION_NAMES`) of the conditions that are on, in that order."""
+        on = {
+            "control_rate": self.sampled,
+            "delay": self.delay > 0,
+            "noise_q_std": any(v > 0 for v in self.noise_q_std),
+            "noise_dq_std": any(v > 0 for v in self.noise_dq_std),
+            "torque_limit": any(math.isfinite(v) for v in self.torque_limit),
+            "torque_rate_limit": any(math.isfinite(v) for v in self.torque_rate_limit),
+            "friction": any(v > 0 for v in self.friction_viscous + self.friction_coulomb),
+            "disturbance": self.disturbance is not None,
+            "payload": self.payload is not None,
+        }
+        return tuple(name for name in CONDITION_NAMES if on[name])
+
     def to_dict(self) -> dict:
         """A JSON-friendly description (provenance and the resolved scenario)."""
         from dataclasses import asdict
@@ -295,3 +332,35 @@ class Conditions:
 
 #: The ideal loop.
 IDEAL = Conditions()
+
+
+@dataclass(frozen=True)
+class ConditionUse:
+    """Which of a run's conditions a controller ran under and which could not act on it.
+
+    Attributes
+    ----------
+    applied : tuple of str
+        The conditions it ran under (names of :data:`CONDITION_NAMES`, a partly applied one followed by how, in
+        parentheses).
+    not_applied : tuple of (str, str)
+        (name, why it cannot act on this controller) for every condition of the run it did not run under.
+    """
+
+    applied: tuple = ()
+    not_applied: tuple = ()
+
+    @classmethod
+    def all_of(cls, conditions: Conditions) -> ConditionUse:
+        """Every condition that is on applies (a torque-level controller in the closed loop)."""
+        return cls(applied=conditions.active())
+
+    @property
+    def comparable(self) -> bool:
+        """Whether it ran under every condition of the run (its numbers stand beside the others' like for like)."""
+        return not self.not_applied
+
+    @property
+    def reason(self) -> str:
+        """Why it is not comparable ('' when it is)."""
+        return "; ".join(f"not run under {name}: {why}" for name, why in self.not_applied)

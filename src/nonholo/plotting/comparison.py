@@ -2,6 +2,9 @@
 
 Each takes ``{controller name: result}`` (a SimulationResult, or the
 kinematic ideal's KinematicResult, which has no torque) and returns a figure.
+``apart`` ({name: the conditions it did not run under}) marks the runs that
+are not comparable with the others: drawn grey and dash-dotted, labelled †
+with what they missed, and named in a footnote.
 """
 
 from __future__ import annotations
@@ -18,15 +21,41 @@ __all__ = ["plot_comparison_paths", "plot_comparison_errors", "plot_comparison_t
 
 _STYLE = {"kinematic": dict(linestyle=":", linewidth=1.2)}
 
+#: How a run that did not see every condition is drawn.
+_APART = dict(color="0.45", linestyle="-.", linewidth=1.3)
 
-def plot_comparison_paths(runs: dict):
+
+def _look(i: int, name: str, apart: dict, default: dict) -> tuple[str, dict]:
+    """(legend label, line style) of run ``name``: its colour and style, or grey dash-dot and † when it is apart."""
+    if name in apart:
+        return f"{name} † (not run under {apart[name].replace('; ', ', ')})", dict(_APART)
+    return name, {"color": f"C{i}", **_STYLE.get(name, default)}
+
+
+def _footnote(fig, apart: dict) -> None:
+    """The † note under the axes (the constrained layout leaves it a strip at the bottom)."""
+    if apart:
+        fig.get_layout_engine().set(rect=(0.0, 0.03, 1.0, 0.97))
+        fig.text(
+            0.01,
+            0.005,
+            "† not comparable: did not run under every condition of the scenario (see comparison.md)",
+            fontsize=7.5,
+            color="0.3",
+            va="bottom",
+        )
+
+
+def plot_comparison_paths(runs: dict, *, apart: dict | None = None):
     """x–y paths of every controller, the desired path drawn last (on top), dashed and black."""
+    apart = apart or {}
     fig, ax = plt.subplots(figsize=(6, 6), layout="constrained")
     first = next(iter(runs.values()))
     for i, (name, r) in enumerate(runs.items()):
-        ax.plot(r.q[:, 0], r.q[:, 1], color=f"C{i}", label=name, **_STYLE.get(name, {"linewidth": 1.4}))
+        text, look = _look(i, name, apart, {"linewidth": 1.4})
+        ax.plot(r.q[:, 0], r.q[:, 1], label=text, **look)
         if r.q.shape[0]:
-            ax.plot(r.q[-1, 0], r.q[-1, 1], "s", color=f"C{i}", ms=5, zorder=8)
+            ax.plot(r.q[-1, 0], r.q[-1, 1], "s", color=look["color"], ms=5, zorder=8)
     ax.plot(first.q_desired[:, 0], first.q_desired[:, 1], label="desired", **{**DESIRED, "color": "k", "zorder": 10})
     ax.plot(first.q[0, 0], first.q[0, 1], "ko", label="start", zorder=11)
     ax.plot(first.q_desired[-1, 0], first.q_desired[-1, 1], "kX", ms=8, label="desired end (■: each run's end)", zorder=11)
@@ -36,7 +65,8 @@ def plot_comparison_paths(runs: dict):
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    _titles(fig, "Paths under identical conditions", runs, ax)
+    _titles(fig, "Paths under the scenario's conditions" if apart else "Paths under identical conditions", runs, ax)
+    _footnote(fig, apart)
     return fig
 
 
@@ -49,13 +79,15 @@ def _titles(fig, title: str, runs: dict, ax) -> None:
         fig.suptitle(title, fontsize=11, fontweight="bold")
 
 
-def plot_comparison_errors(runs: dict):
+def plot_comparison_errors(runs: dict, *, apart: dict | None = None):
     """Planar position error of every controller, linear and log scale."""
+    apart = apart or {}
     fig, axes = plt.subplots(2, 1, figsize=(7.5, 6), sharex=True, layout="constrained")
     for i, (name, r) in enumerate(runs.items()):
         e = np.hypot(*(r.q[:, :2] - r.q_desired[:, :2]).T)
+        text, look = _look(i, name, apart, {})
         for ax in axes:
-            ax.plot(r.t, e, color=f"C{i}", label=name, **_STYLE.get(name, {}))
+            ax.plot(r.t, e, label=text, **look)
     axes[1].set_yscale("log")
     axes[0].set_ylabel("position error [m]")
     axes[1].set_ylabel("position error [m] (log)")
@@ -64,11 +96,13 @@ def plot_comparison_errors(runs: dict):
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=8)
     _titles(fig, "Tracking error", runs, axes[0])
+    _footnote(fig, apart)
     return fig
 
 
-def plot_comparison_torques(runs: dict):
+def plot_comparison_torques(runs: dict, *, apart: dict | None = None):
     """Each input on its own axis, every torque-level controller overlaid."""
+    apart = apart or {}
     torque = {k: r for k, r in runs.items() if hasattr(r, "tau")}
     first = next(iter(torque.values()))
     r_inputs = first.tau.shape[1]
@@ -77,18 +111,20 @@ def plot_comparison_torques(runs: dict):
     for i, (name, r) in enumerate(runs.items()):
         if name not in torque:
             continue
+        text, look = _look(i, name, apart, {"linewidth": 1.0})
         for j in range(r_inputs):
-            axes[j, 0].plot(r.t, r.tau[:, j], color=f"C{i}", label=name, linewidth=1.0)
+            axes[j, 0].plot(r.t, r.tau[:, j], label=text, **look)
     for j in range(r_inputs):
         axes[j, 0].set_ylabel(label(pretty(names[j]), units[j]))
         axes[j, 0].grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("time t [s]")
     axes[0, 0].legend(fontsize=8)
     _titles(fig, "Inputs (the kinematic ideal has none)", torque, axes[0, 0])
+    _footnote(fig, {k: v for k, v in apart.items() if k in torque})
     return fig
 
 
-def plot_robustness(rows: list[dict], *, result=None):
+def plot_robustness(rows: list[dict], *, result=None, apart: dict | None = None):
     """Empirical distribution of the final position error per controller, with the tracking threshold.
 
     Parameters
@@ -99,18 +135,22 @@ def plot_robustness(rows: list[dict], *, result=None):
         (what was drawn: the parameters' names and spreads).
     result : SimulationResult, optional
         The nominal run (the paper controller's), for the case subtitle.
+    apart : dict, optional
+        {controller: the conditions it did not run under} of the rows that are not comparable.
 
     Returns
     -------
     Figure
     """
+    apart = apart or {}
     fig, axes = new_figure(1, 1, figsize=(7.5, 4.8))
     ax = axes[0, 0]
     for i, row in enumerate(rows):
         e = np.sort(np.asarray(row["_errors"], dtype=float))
         e = e[np.isfinite(e)]
+        text, look = _look(i, row["controller"], apart, {})
         if e.size:
-            ax.step(np.maximum(e, 1e-12), np.arange(1, e.size + 1) / row["runs"], where="post", color=f"C{i}", label=row["controller"])
+            ax.step(np.maximum(e, 1e-12), np.arange(1, e.size + 1) / row["runs"], where="post", label=text, **look)
     for thr in sorted({float(row["_threshold"]) for row in rows}):
         ax.axvline(thr, color="k", linestyle="--", label=f"tracking threshold {thr:g} m")
     ax.set_xscale("log")
@@ -125,4 +165,5 @@ def plot_robustness(rows: list[dict], *, result=None):
         set_titles(fig, title, result, ax)
     else:
         fig.suptitle(title, fontsize=11, fontweight="bold")
+    _footnote(fig, apart)
     return fig

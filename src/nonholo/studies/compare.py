@@ -25,16 +25,18 @@ from pathlib import Path
 import numpy as np
 
 from ..backends import simulate
+from ..conditions import ConditionUse
 from ..controllers.baselines import BASELINES, KanayamaGains, baseline_case
 from ..errors import ForceNotControllableWarning, InputError
 from ..files import atomic_write_json, atomic_write_text
-from ..simulation.kinematic import simulate_kinematic
+from ..simulation.kinematic import kinematic_condition_use, simulate_kinematic
 from ..status import TRACKING_THRESHOLD
 from ..units import guess_unit, unit_text
 
 __all__ = [
     "CONTROLLERS",
     "COLUMNS",
+    "CONDITION_COLUMNS",
     "ROBUST_COLUMNS",
     "ComparisonResult",
     "compare_controllers",
@@ -43,6 +45,7 @@ __all__ = [
     "parse_controllers",
     "run_compare",
     "CompareReport",
+    "condition_use",
 ]
 
 #: Every controller ``nonholo compare`` knows, in table order.
@@ -60,8 +63,13 @@ COLUMNS = (
     "converged",
 )
 
-#: Columns of comparison_robustness.csv.
-ROBUST_COLUMNS = ("controller", "runs", "converged_share", "median_final_error", "p95_final_error", "failed")
+#: Columns after :data:`COLUMNS` (and ``gains``, ``tuning``) in comparison.csv and the last of :data:`ROBUST_COLUMNS`:
+#: whether the row ran under every condition of the scenario, why not, the conditions it ran under and those that could
+#: not act on it ("; "-separated names of :data:`nonholo.conditions.CONDITION_NAMES`).
+CONDITION_COLUMNS = ("comparable", "comparable_reason", "conditions", "not_applied")
+
+#: Columns of comparison_robustness.csv (the mismatch study's six, then :data:`CONDITION_COLUMNS`).
+ROBUST_COLUMNS = ("controller", "runs", "converged_share", "median_final_error", "p95_final_error", "failed", *CONDITION_COLUMNS)
 
 #: Tolerance of the control-energy match, relative.
 MATCH_TOLERANCE = 0.01
@@ -92,24 +100,90 @@ class ComparisonResult:
     target_energy: float
     gains: dict
     units: dict = dataclasses.field(default_factory=dict)
+    conditions: str = ""
 
     def table_csv(self) -> str:
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
-        w.writerow((*COLUMNS, "gains", "tuning"))
+        w.writerow((*COLUMNS, "gains", "tuning", *CONDITION_COLUMNS))
         for r in self.rows:
-            w.writerow([_cell(r[c]) for c in COLUMNS] + [r["gains"], r["tuning"]])
+            w.writerow([_cell(r[c]) for c in COLUMNS] + [r["gains"], r["tuning"]] + [_cell(r[c]) for c in CONDITION_COLUMNS])
         return buf.getvalue()
 
     def table_md(self) -> str:
-        head = [f"{c} [{unit_text(self.units[c])}]" if self.units.get(c) else c for c in COLUMNS]
+        head = [f"{c} [{unit_text(self.units[c])}]" if self.units.get(c) else c for c in COLUMNS] + ["comparable"]
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for r in self.rows:
-            lines.append("| " + " | ".join(_cell(r[c], md=True) for c in COLUMNS) + " |")
+            cells = [_cell(r[c], md=True) + ("" if c != "converged" or r["comparable"] else " †") for c in COLUMNS]
+            lines.append("| " + " | ".join([*cells, _cell(r["comparable"], md=True)]) + " |")
         gains = [f"- `{r['controller']}`: {r['gains']} ({r['tuning']})" for r in self.rows]
         return "\n".join(
-            ["# Controller comparison", "", "\n".join(lines), "", f"**Tuning rule.** {self.rule}", "", "**Gains.**", *gains, ""]
+            [
+                "# Controller comparison",
+                "",
+                "\n".join(lines),
+                "",
+                conditions_md(self.rows, self.conditions),
+                "",
+                f"**Tuning rule.** {self.rule}",
+                "",
+                "**Gains.**",
+                *gains,
+                "",
+            ]
         )
+
+
+def conditions_md(rows, conditions: str) -> str:
+    """The conditions paragraph of comparison.md: the scenario's, and each row that did not run under all of them (†)."""
+    text = f"**Conditions.** {conditions or 'none (the ideal loop)'}."
+    apart = [r for r in rows if not r["comparable"]]
+    if not apart:
+        return text + " Every row ran under all of them: the rows compare like for like."
+    items = [f"- † `{r['controller']}` ran under {r['conditions'] or 'none of them'}; {r['comparable_reason']}." for r in apart]
+    head = " Every other row ran under all of them. A row marked † did not: its `converged` and numbers are not comparable."
+    return "\n".join([text + head, *items])
+
+
+def conditions_text(conditions) -> str:
+    """The scenario's active conditions with their values and units (comparison.md, the report, the figures' note)."""
+    values = {
+        "control_rate": f"{conditions.control_rate:g} Hz" if conditions.sampled else "",
+        "delay": f"{conditions.delay:g} s",
+        "noise_q_std": f"{_numbers(conditions.noise_q_std)} (q's units)",
+        "noise_dq_std": f"{_numbers(conditions.noise_dq_std)} (q̇'s units)",
+        "torque_limit": f"{_numbers(conditions.torque_limit)} N·m",
+        "torque_rate_limit": f"{_numbers(conditions.torque_rate_limit)} N·m/s",
+        "friction": f"viscous {_numbers(conditions.friction_viscous)} N·m·s/rad, Coulomb {_numbers(conditions.friction_coulomb)} N·m",
+        "disturbance": conditions.disturbance.kind if conditions.disturbance is not None else "",
+        "payload": f"at {conditions.payload.time:g} s" if conditions.payload is not None else "",
+    }
+    return ", ".join(f"{name} {values[name]}" for name in conditions.active())
+
+
+def _numbers(values) -> str:
+    return ", ".join(f"{v:g}" for v in values) if len(values) > 1 else f"{values[0]:g}"
+
+
+def condition_use(name: str, case, run=None) -> ConditionUse:
+    """Which of ``case``'s conditions controller ``name`` runs under.
+
+    Every torque-level controller runs in the one closed loop and sees all of them; the kinematic ideal sees those of
+    :func:`~nonholo.simulation.kinematic.kinematic_condition_use` (its run records them).
+    """
+    if name == "kinematic":
+        return run.conditions if run is not None else kinematic_condition_use(case.conditions, case.plant)
+    return ConditionUse.all_of(case.conditions)
+
+
+def condition_cells(use: ConditionUse) -> dict:
+    """The :data:`CONDITION_COLUMNS` of one row."""
+    return {
+        "comparable": use.comparable,
+        "comparable_reason": use.reason,
+        "conditions": "; ".join(use.applied),
+        "not_applied": "; ".join(name for name, _ in use.not_applied),
+    }
 
 
 def _cell(v, md=False) -> str:
@@ -238,7 +312,7 @@ def compare_controllers(case, names=None, *, backend: str = "compiled", progress
         else:
             run = simulate(_quiet_case(case, name, kg), case.t_final, backend=backend)
         runs[name] = run
-        rows.append(_row(name, run, _gains_text(name, case, kg), tuning))
+        rows.append({**_row(name, run, _gains_text(name, case, kg), tuning), **condition_cells(condition_use(name, case, run))})
     if progress is not None:
         progress(len(names), len(names), "")
     rule = (
@@ -247,7 +321,9 @@ def compare_controllers(case, names=None, *, backend: str = "compiled", progress
         "see docs/baselines.md"
     )
     gains = {name: tuned["kanayama-ct" if name == "kinematic" else name][0] for name in names if name in _KANAYAMA or name == "kinematic"}
-    return ComparisonResult(rows=tuple(rows), runs=runs, rule=rule, target_energy=target, gains=gains, units=units)
+    return ComparisonResult(
+        rows=tuple(rows), runs=runs, rule=rule, target_energy=target, gains=gains, units=units, conditions=conditions_text(case.conditions)
+    )
 
 
 def mismatch_parameters(plant) -> list[str]:
@@ -296,7 +372,8 @@ def compare_robustness(case, names, n: int, *, seed: int = 0, gains: dict | None
     """Share of converged runs and final-error quantiles per controller over n draws of the true masses and inertias (±50 %) and q(0).
 
     The draws are the same for every controller; the kinematic ideal has no
-    parameters to mismatch and is left out.  Besides :data:`ROBUST_COLUMNS`, each row holds ``_errors`` (the
+    parameters to mismatch and is left out.  Every run sees the case's conditions (the batch engine runs them), so
+    each row's :data:`CONDITION_COLUMNS` name them all.  Besides :data:`ROBUST_COLUMNS`, each row holds ``_errors`` (the
     final position errors, m), ``_threshold`` (the batch's tracking threshold, m) and ``_mismatch`` (what was
     drawn), for :func:`nonholo.plotting.comparison.plot_robustness`.
     """
@@ -324,6 +401,7 @@ def compare_robustness(case, names, n: int, *, seed: int = 0, gains: dict | None
                 "_errors": pe,
                 "_threshold": float(b.tracking_threshold),
                 "_mismatch": what,
+                **condition_cells(condition_use(name, case)),
             }
         )
     return out
@@ -334,12 +412,13 @@ def write_comparison(out: Path, result: ComparisonResult, robust: list[dict] | N
     from ..plotting.comparison import plot_comparison_errors, plot_comparison_paths, plot_comparison_torques, plot_robustness
 
     files = [atomic_write_text(out / "comparison.csv", result.table_csv()), atomic_write_text(out / "comparison.md", result.table_md())]
+    apart = not_comparable(result.rows)
     for fname, fn in (
         ("comparison_path.png", plot_comparison_paths),
         ("comparison_errors.png", plot_comparison_errors),
         ("comparison_torques.png", plot_comparison_torques),
     ):
-        files.extend(_save(out / fname, fn(result.runs)))
+        files.extend(_save(out / fname, fn(result.runs, apart=apart)))
     if robust:
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
@@ -347,8 +426,15 @@ def write_comparison(out: Path, result: ComparisonResult, robust: list[dict] | N
         for r in robust:
             w.writerow([_cell(r[c]) for c in ROBUST_COLUMNS])
         files.append(atomic_write_text(out / "comparison_robustness.csv", buf.getvalue()))
-        files.extend(_save(out / "comparison_robustness.png", plot_robustness(robust, result=_recorded(result.runs))))
+        files.extend(
+            _save(out / "comparison_robustness.png", plot_robustness(robust, result=_recorded(result.runs), apart=not_comparable(robust)))
+        )
     return files
+
+
+def not_comparable(rows) -> dict:
+    """{controller: the conditions it did not run under} of the rows that are not comparable (the figures draw them apart)."""
+    return {r["controller"]: r["not_applied"] for r in rows if not r["comparable"]}
 
 
 def _recorded(runs: dict):
@@ -378,7 +464,8 @@ def _write_record(out: Path, name: str, result: ComparisonResult, robust: list[d
         "scenario": name,
         "rule": result.rule,
         "target_energy": result.target_energy,
-        "comparison": [{c: r[c] for c in (*COLUMNS, "gains", "tuning")} for r in result.rows],
+        "conditions": result.conditions,
+        "comparison": [{c: r[c] for c in (*COLUMNS, "gains", "tuning", *CONDITION_COLUMNS)} for r in result.rows],
         "robustness": [{c: r[c] for c in ROBUST_COLUMNS} for r in robust],
         "saved_run": "paper" if "paper" in result.runs else next(iter(result.runs)),
         "units": units,
@@ -390,13 +477,29 @@ def _write_record(out: Path, name: str, result: ComparisonResult, robust: list[d
         for r in result.rows
         if not r["converged"]
     ]
+    lagging += [
+        f"{r['controller']} is not comparable with the others: {r['comparable_reason']}" for r in result.rows if not r["comparable"]
+    ]
     sections = [Section("Warnings", lagging, css_class="warnings")] if lagging else []
     sections += [
-        Section("Comparison", Table(rows=metrics["comparison"], columns=(*COLUMNS, "gains", "tuning"), units=units), note=result.rule),
+        Section(
+            "Comparison",
+            Table(
+                rows=_shown_rows(metrics["comparison"]),
+                columns=(*COLUMNS, "comparable", "conditions", "not_applied", "gains", "tuning"),
+                units=units,
+            ),
+            note=f"{result.rule}. Conditions: {result.conditions or 'none (the ideal loop)'}",
+        ),
         Section("Figures", None),
     ]
     if robust:
-        sections.append(Section("Mismatch study", Table(rows=metrics["robustness"], columns=ROBUST_COLUMNS, units=units)))
+        table = Table(
+            rows=_shown_rows(metrics["robustness"]),
+            columns=(*ROBUST_COLUMNS[: -len(CONDITION_COLUMNS)], "comparable", "conditions"),
+            units=units,
+        )
+        sections.append(Section("Mismatch study", table, note="the kinematic ideal is left out: it has no masses or inertias to draw"))
     if "paper" in result.runs:  # the case and its certificate, shown by the paper controller's run
         note = "the paper controller's run (result.npz); the baselines run on the same plant, reference and initial state"
         sections += case_overview_sections(run_metrics(case, main), note=note)
@@ -404,6 +507,17 @@ def _write_record(out: Path, name: str, result: ComparisonResult, robust: list[d
     title = f"nonholo compare {name}: the paper's controller against the baselines"
     written.append(write_report(out, title=title, subtitle=f"{len(result.rows)} controllers", sections=sections, files=[*files, *written]))
     return written
+
+
+def _shown_rows(rows: list[dict]) -> list[dict]:
+    """The rows as the report shows them: a row that did not run under every condition has its ``converged`` marked."""
+    from ..report import format_value
+
+    shown = []
+    for r in rows:
+        key = "converged" if "converged" in r else "converged_share"
+        shown.append(r if r["comparable"] else {**r, key: f"{format_value(r[key])} (not comparable)"})
+    return shown
 
 
 @dataclass(frozen=True)
