@@ -179,8 +179,9 @@ def test_compare_with_every_condition_on_names_each_rows_conditions_and_marks_on
     assert not kin["comparable"]
     assert _names(kin["conditions"]) == {"control_rate", "delay", "noise_q_std", "noise_dq_std", "torque_limit"}
     assert set(kin["not_applied"].split("; ")) == {"torque_limit", "torque_rate_limit", "friction", "disturbance", "payload"}
+    assert kin["comparable_reason"].startswith("not run under ")
     for name in kin["not_applied"].split("; "):
-        assert f"not run under {name}:" in kin["comparable_reason"]
+        assert f"{name} (" in kin["comparable_reason"]
     # comparison.csv: the contract's columns first, the conditions after
     with open(out / "comparison.csv", newline="") as fh:
         table = list(csv.DictReader(fh))
@@ -190,7 +191,7 @@ def test_compare_with_every_condition_on_names_each_rows_conditions_and_marks_on
     md = (out / "comparison.md").read_text()
     line = next(x for x in md.splitlines() if x.startswith("| kinematic |"))
     assert " †" in line.split("|")[8] and line.rstrip(" |").endswith("no")
-    assert "† `kinematic`" in md and all(f"not run under {n}" in md for n in ("payload", "disturbance", "torque_rate_limit"))
+    assert "† `kinematic`" in md and all(f"{n} (" in md for n in ("payload", "disturbance", "torque_rate_limit"))
     assert next(x for x in md.splitlines() if x.startswith("| paper |")).count("†") == 0
     # the mismatch table names the conditions too, and the report says the kinematic row is not comparable
     with open(out / "comparison_robustness.csv", newline="") as fh:

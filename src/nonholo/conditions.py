@@ -363,4 +363,6 @@ class ConditionUse:
     @property
     def reason(self) -> str:
         """Why it is not comparable ('' when it is)."""
-        return "; ".join(f"not run under {name}: {why}" for name, why in self.not_applied)
+        if not self.not_applied:
+            return ""
+        return "not run under " + "; ".join(f"{name} ({why})" for name, why in self.not_applied)

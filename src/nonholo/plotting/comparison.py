@@ -49,7 +49,7 @@ def _footnote(fig, apart: dict) -> None:
 def plot_comparison_paths(runs: dict, *, apart: dict | None = None):
     """x–y paths of every controller, the desired path drawn last (on top), dashed and black."""
     apart = apart or {}
-    fig, ax = plt.subplots(figsize=(6, 6), layout="constrained")
+    fig, ax = plt.subplots(figsize=(8.6, 6), layout="constrained")
     first = next(iter(runs.values()))
     for i, (name, r) in enumerate(runs.items()):
         text, look = _look(i, name, apart, {"linewidth": 1.4})
@@ -64,7 +64,7 @@ def plot_comparison_paths(runs: dict, *, apart: dict | None = None):
     ax.set_ylabel(label("y", units[1]))
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)  # beside the paths, not over them
     _titles(fig, "Paths under the scenario's conditions" if apart else "Paths under identical conditions", runs, ax)
     _footnote(fig, apart)
     return fig

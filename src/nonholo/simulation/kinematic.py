@@ -50,8 +50,8 @@ KINEMATIC_APPLIES = {
 
 #: Why a condition cannot act on the kinematic model (it has velocities as inputs: no torque, mass or acceleration).
 KINEMATIC_CANNOT = {
-    "torque_limit": "a torque limit bounds the wheels' acceleration, and the kinematic model's velocity follows the command at "
-    "once (bounding it makes the model kanayama-ct with K_4 → ∞, the kanayama-ct row)",
+    "torque_limit": "its bound on the wheels' acceleration: the kinematic model's velocity follows the command at once "
+    "(with the bound it would be a dynamic model, kanayama-ct's in the limit K_4 → ∞)",
     "torque_rate_limit": "it bounds dτ/dt and the kinematic model has no torque",
     "friction": "its drag is a torque, which the perfect velocity tracking of the kinematic model absorbs",
     "disturbance": "an input torque, and the kinematic model has no torque",
@@ -163,6 +163,8 @@ class _Law:
             return w
         A = np.asarray(self.plant.input_matrix(q), dtype=float).T @ self.S(q)  # input speeds per (v, ω)
         speeds = A @ w
+        if np.all(np.abs(speeds) <= self.limit):
+            return w
         saturate(SimpleNamespace(R=speeds.size, O_TL=0), self.limit, speeds)
         return np.linalg.lstsq(A, speeds, rcond=None)[0]
 
@@ -226,12 +228,15 @@ def simulate_kinematic(
 def _segment(law, q, w, length, sub):
     """``sub`` classical Runge–Kutta steps of q̇ = S(q) w over ``length`` s with w held (in place on q)."""
     dt = length / sub
-    for _ in range(sub):
-        k1 = law.S(q) @ w
-        k2 = law.S(q + 0.5 * dt * k1) @ w
-        k3 = law.S(q + 0.5 * dt * k2) @ w
-        k4 = law.S(q + dt * k3) @ w
-        q += dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    v, om, phi0 = float(w[0]), float(w[1]), law.phi0
+    for _ in range(sub):  # S(q) w depends on θ only, and θ moves at the held ω: the stages need only its heading
+        th = q[2] + phi0
+        c1, s1 = math.cos(th), math.sin(th)
+        c2, s2 = math.cos(th + 0.5 * dt * om), math.sin(th + 0.5 * dt * om)
+        c4, s4 = math.cos(th + dt * om), math.sin(th + dt * om)
+        q[0] += dt / 6.0 * v * (c1 + 4.0 * c2 + c4)
+        q[1] += dt / 6.0 * v * (s1 + 4.0 * s2 + s4)
+        q[2] += dt * om
 
 
 def _sampled(law, conditions, use, q0, t_final, interval):

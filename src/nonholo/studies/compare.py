@@ -136,11 +136,16 @@ class ComparisonResult:
 
 def conditions_md(rows, conditions: str) -> str:
     """The conditions paragraph of comparison.md: the scenario's, and each row that did not run under all of them (†)."""
-    text = f"**Conditions.** {conditions or 'none (the ideal loop)'}."
+    if not conditions:
+        return "**Conditions.** None: every row runs the ideal loop (continuous control, no limits, noise or friction)."
+    text = f"**Conditions.** {conditions}."
     apart = [r for r in rows if not r["comparable"]]
     if not apart:
         return text + " Every row ran under all of them: the rows compare like for like."
-    items = [f"- † `{r['controller']}` ran under {r['conditions'] or 'none of them'}; {r['comparable_reason']}." for r in apart]
+    items = [
+        f"- † `{r['controller']}` ran under {r['conditions'].replace('; ', ', ') or 'none of them'}; {r['comparable_reason']}."
+        for r in apart
+    ]
     head = " Every other row ran under all of them. A row marked † did not: its `converged` and numbers are not comparable."
     return "\n".join([text + head, *items])
 
@@ -567,6 +572,7 @@ def run_compare(scenario, out_dir, *, controllers=None, mismatch: int = 0, seed:
             + "; ".join(
                 f"{r['controller']} {100 * r['converged_share']:.0f} % converged, median {r['median_final_error']:.3g} m" for r in robust
             )
+            + ("; kinematic left out (it has no masses or inertias to draw)" if "kinematic" in names else "")
         )
     summary = "\n".join(lines)
     files.append(atomic_write_text(out / "summary.txt", summary + "\n"))
