@@ -31,10 +31,20 @@ from ..files import atomic_write_json, atomic_write_text
 from ..simulation.kinematic import simulate_kinematic
 from ..status import TRACKING_THRESHOLD
 from ..units import guess_unit, unit_text
+from .compare_conditions import (
+    CONDITION_COLUMNS,
+    condition_cells,
+    condition_use,
+    conditions_md,
+    conditions_text,
+    not_comparable,
+    shown_rows,
+)
 
 __all__ = [
     "CONTROLLERS",
     "COLUMNS",
+    "CONDITION_COLUMNS",
     "ROBUST_COLUMNS",
     "ComparisonResult",
     "compare_controllers",
@@ -43,6 +53,7 @@ __all__ = [
     "parse_controllers",
     "run_compare",
     "CompareReport",
+    "condition_use",
 ]
 
 #: Every controller ``nonholo compare`` knows, in table order.
@@ -60,8 +71,8 @@ COLUMNS = (
     "converged",
 )
 
-#: Columns of comparison_robustness.csv.
-ROBUST_COLUMNS = ("controller", "runs", "converged_share", "median_final_error", "p95_final_error", "failed")
+#: Columns of comparison_robustness.csv (the mismatch study's six, then :data:`CONDITION_COLUMNS`).
+ROBUST_COLUMNS = ("controller", "runs", "converged_share", "median_final_error", "p95_final_error", "failed", *CONDITION_COLUMNS)
 
 #: Tolerance of the control-energy match, relative.
 MATCH_TOLERANCE = 0.01
@@ -92,23 +103,37 @@ class ComparisonResult:
     target_energy: float
     gains: dict
     units: dict = dataclasses.field(default_factory=dict)
+    conditions: str = ""
 
     def table_csv(self) -> str:
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
-        w.writerow((*COLUMNS, "gains", "tuning"))
+        w.writerow((*COLUMNS, "gains", "tuning", *CONDITION_COLUMNS))
         for r in self.rows:
-            w.writerow([_cell(r[c]) for c in COLUMNS] + [r["gains"], r["tuning"]])
+            w.writerow([_cell(r[c]) for c in COLUMNS] + [r["gains"], r["tuning"]] + [_cell(r[c]) for c in CONDITION_COLUMNS])
         return buf.getvalue()
 
     def table_md(self) -> str:
-        head = [f"{c} [{unit_text(self.units[c])}]" if self.units.get(c) else c for c in COLUMNS]
+        head = [f"{c} [{unit_text(self.units[c])}]" if self.units.get(c) else c for c in COLUMNS] + ["comparable"]
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for r in self.rows:
-            lines.append("| " + " | ".join(_cell(r[c], md=True) for c in COLUMNS) + " |")
+            cells = [_cell(r[c], md=True) + ("" if c != "converged" or r["comparable"] else " †") for c in COLUMNS]
+            lines.append("| " + " | ".join([*cells, _cell(r["comparable"], md=True)]) + " |")
         gains = [f"- `{r['controller']}`: {r['gains']} ({r['tuning']})" for r in self.rows]
         return "\n".join(
-            ["# Controller comparison", "", "\n".join(lines), "", f"**Tuning rule.** {self.rule}", "", "**Gains.**", *gains, ""]
+            [
+                "# Controller comparison",
+                "",
+                "\n".join(lines),
+                "",
+                conditions_md(self.rows, self.conditions),
+                "",
+                f"**Tuning rule.** {self.rule}",
+                "",
+                "**Gains.**",
+                *gains,
+                "",
+            ]
         )
 
 
@@ -238,7 +263,7 @@ def compare_controllers(case, names=None, *, backend: str = "compiled", progress
         else:
             run = simulate(_quiet_case(case, name, kg), case.t_final, backend=backend)
         runs[name] = run
-        rows.append(_row(name, run, _gains_text(name, case, kg), tuning))
+        rows.append({**_row(name, run, _gains_text(name, case, kg), tuning), **condition_cells(condition_use(name, case, run))})
     if progress is not None:
         progress(len(names), len(names), "")
     rule = (
@@ -247,7 +272,9 @@ def compare_controllers(case, names=None, *, backend: str = "compiled", progress
         "see docs/baselines.md"
     )
     gains = {name: tuned["kanayama-ct" if name == "kinematic" else name][0] for name in names if name in _KANAYAMA or name == "kinematic"}
-    return ComparisonResult(rows=tuple(rows), runs=runs, rule=rule, target_energy=target, gains=gains, units=units)
+    return ComparisonResult(
+        rows=tuple(rows), runs=runs, rule=rule, target_energy=target, gains=gains, units=units, conditions=conditions_text(case.conditions)
+    )
 
 
 def mismatch_parameters(plant) -> list[str]:
@@ -296,7 +323,8 @@ def compare_robustness(case, names, n: int, *, seed: int = 0, gains: dict | None
     """Share of converged runs and final-error quantiles per controller over n draws of the true masses and inertias (±50 %) and q(0).
 
     The draws are the same for every controller; the kinematic ideal has no
-    parameters to mismatch and is left out.  Besides :data:`ROBUST_COLUMNS`, each row holds ``_errors`` (the
+    parameters to mismatch and is left out.  Every run sees the case's conditions (the batch engine runs them), so
+    each row's :data:`CONDITION_COLUMNS` name them all.  Besides :data:`ROBUST_COLUMNS`, each row holds ``_errors`` (the
     final position errors, m), ``_threshold`` (the batch's tracking threshold, m) and ``_mismatch`` (what was
     drawn), for :func:`nonholo.plotting.comparison.plot_robustness`.
     """
@@ -324,6 +352,7 @@ def compare_robustness(case, names, n: int, *, seed: int = 0, gains: dict | None
                 "_errors": pe,
                 "_threshold": float(b.tracking_threshold),
                 "_mismatch": what,
+                **condition_cells(condition_use(name, case)),
             }
         )
     return out
@@ -334,12 +363,13 @@ def write_comparison(out: Path, result: ComparisonResult, robust: list[dict] | N
     from ..plotting.comparison import plot_comparison_errors, plot_comparison_paths, plot_comparison_torques, plot_robustness
 
     files = [atomic_write_text(out / "comparison.csv", result.table_csv()), atomic_write_text(out / "comparison.md", result.table_md())]
+    apart = not_comparable(result.rows)
     for fname, fn in (
         ("comparison_path.png", plot_comparison_paths),
         ("comparison_errors.png", plot_comparison_errors),
         ("comparison_torques.png", plot_comparison_torques),
     ):
-        files.extend(_save(out / fname, fn(result.runs)))
+        files.extend(_save(out / fname, fn(result.runs, apart=apart)))
     if robust:
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
@@ -347,7 +377,9 @@ def write_comparison(out: Path, result: ComparisonResult, robust: list[dict] | N
         for r in robust:
             w.writerow([_cell(r[c]) for c in ROBUST_COLUMNS])
         files.append(atomic_write_text(out / "comparison_robustness.csv", buf.getvalue()))
-        files.extend(_save(out / "comparison_robustness.png", plot_robustness(robust, result=_recorded(result.runs))))
+        files.extend(
+            _save(out / "comparison_robustness.png", plot_robustness(robust, result=_recorded(result.runs), apart=not_comparable(robust)))
+        )
     return files
 
 
@@ -378,7 +410,8 @@ def _write_record(out: Path, name: str, result: ComparisonResult, robust: list[d
         "scenario": name,
         "rule": result.rule,
         "target_energy": result.target_energy,
-        "comparison": [{c: r[c] for c in (*COLUMNS, "gains", "tuning")} for r in result.rows],
+        "conditions": result.conditions,
+        "comparison": [{c: r[c] for c in (*COLUMNS, "gains", "tuning", *CONDITION_COLUMNS)} for r in result.rows],
         "robustness": [{c: r[c] for c in ROBUST_COLUMNS} for r in robust],
         "saved_run": "paper" if "paper" in result.runs else next(iter(result.runs)),
         "units": units,
@@ -390,13 +423,29 @@ def _write_record(out: Path, name: str, result: ComparisonResult, robust: list[d
         for r in result.rows
         if not r["converged"]
     ]
+    lagging += [
+        f"{r['controller']} is not comparable with the others: {r['comparable_reason']}" for r in result.rows if not r["comparable"]
+    ]
     sections = [Section("Warnings", lagging, css_class="warnings")] if lagging else []
     sections += [
-        Section("Comparison", Table(rows=metrics["comparison"], columns=(*COLUMNS, "gains", "tuning"), units=units), note=result.rule),
+        Section(
+            "Comparison",
+            Table(
+                rows=shown_rows(metrics["comparison"]),
+                columns=(*COLUMNS, "comparable", "conditions", "not_applied", "gains", "tuning"),
+                units=units,
+            ),
+            note=f"{result.rule}. Conditions: {result.conditions or 'none (the ideal loop)'}",
+        ),
         Section("Figures", None),
     ]
     if robust:
-        sections.append(Section("Mismatch study", Table(rows=metrics["robustness"], columns=ROBUST_COLUMNS, units=units)))
+        table = Table(
+            rows=shown_rows(metrics["robustness"]),
+            columns=(*ROBUST_COLUMNS[: -len(CONDITION_COLUMNS)], "comparable", "conditions"),
+            units=units,
+        )
+        sections.append(Section("Mismatch study", table, note="the kinematic ideal is left out: it has no masses or inertias to draw"))
     if "paper" in result.runs:  # the case and its certificate, shown by the paper controller's run
         note = "the paper controller's run (result.npz); the baselines run on the same plant, reference and initial state"
         sections += case_overview_sections(run_metrics(case, main), note=note)
@@ -453,6 +502,7 @@ def run_compare(scenario, out_dir, *, controllers=None, mismatch: int = 0, seed:
             + "; ".join(
                 f"{r['controller']} {100 * r['converged_share']:.0f} % converged, median {r['median_final_error']:.3g} m" for r in robust
             )
+            + ("; kinematic left out (it has no masses or inertias to draw)" if "kinematic" in names else "")
         )
     summary = "\n".join(lines)
     files.append(atomic_write_text(out / "summary.txt", summary + "\n"))
