@@ -97,10 +97,12 @@ class KinematicResult:
 def wheel_speed_limit(conditions: Conditions, plant) -> np.ndarray:
     """The input speeds ω = Bᵀ(q) q̇ (rad/s, one per input) the torque limit allows with the conditions' friction.
 
-    At a constant speed on level ground the input torque only balances the
-    wheel friction, so the fastest steady speed solves
-    f_v ω + f_c tanh(ω/ω_s) = τ_max; without friction a torque limit bounds
-    no speed (inf).  Shape (r,).
+    At a constant speed on level ground the input torque of a robot with its
+    centre of mass on the axle (the paper's) only balances the wheel
+    friction, so the fastest steady speed solves
+    f_v ω + f_c tanh(ω/ω_s) = τ_max (docs/baselines.md, (B7)); for a robot
+    that needs torque to hold its path it is an upper bound.  Without
+    friction a torque limit bounds no speed (inf).  Shape (r,).
     """
     r, c = plant.n_inputs, "Conditions"
     tl = expand_numbers(c, "torque_limit", conditions.torque_limit, r, "inputs")
