@@ -164,7 +164,8 @@ def test_study_counts_failed_and_not_converged_apart_and_rows_carry_every_input(
     assert summary["n_converged"] + summary["n_not_converged"] + summary["n_failed"] == 48
     for r in rows:
         pe = float(r["final_position_error"])
-        assert r["verdict"] == tracking_verdict(RunStatus(r["status"]), pe, thr).value
+        settle, t_final = float(r["settling_time"]), summary["perturbation"]["t_final"]
+        assert r["verdict"] == tracking_verdict(RunStatus(r["status"]), pe, thr, settling_time=settle, t_final=t_final).value
         if r["verdict"] != "converged":
             assert "threshold" in r["message"] and r["message"] != RunStatus.SUCCESS.summary
     # the perturbed inputs differ per run (they are the run's, not the nominal case's)
@@ -210,7 +211,8 @@ def test_batch_verdicts_threshold_and_summary_counts(wheels):
     b = run_batch(wheels, t_final=4.0, solver=solver, initial_states=states)
     assert b.tracking_threshold == TRACKING_THRESHOLD and b.verdict.dtype.kind == "i"
     for i in range(b.n_runs):
-        expected = tracking_verdict(RunStatus.from_code(int(b.status[i])), float(b.metrics["final_position_error"][i]))
+        st, pe, settle = RunStatus.from_code(int(b.status[i])), float(b.metrics["final_position_error"][i]), b.metrics["settling_time"][i]
+        expected = tracking_verdict(st, pe, settling_time=float(settle), t_final=4.0)
         assert b.verdict[i] == expected.code and b.verdict_of(i) is expected
     assert b.verdict[4] == TrackingVerdict.DIVERGED.code and b.n_failed == 1
     assert b.n_not_converged > 0  # 4 s is too short for some runs

@@ -264,7 +264,7 @@ def test_metrics_report_estimate_errors_and_the_trust_rule(exciting_runs):
     m = exciting_runs["composite"].metrics()
     assert set(m["estimate_errors"]) == {"m", "I0"}
     assert max(m["estimate_errors"].values()) < TOL["converged"]
-    assert m["estimates_trusted"] and m["estimates_settled"] and m["identification_verdict"].startswith("estimates can be trusted")
+    assert m["estimates_trusted"] and m["estimates_settled"] and m["identification_verdict"].startswith("estimates excited and settled")
     p = exciting_runs["paper"].metrics()
     assert p["estimate_errors"]["I0"] > 0.1 and not p["estimates_trusted"]  # (27) alone: Î0 26 % off at 60 s
     units = exciting_runs["composite"].metric_units()

@@ -8,8 +8,17 @@ batch status arrays), a message and a suggested fix.
 from __future__ import annotations
 
 import enum
+import math
 
-__all__ = ["RunStatus", "TrackingVerdict", "TRACKING_THRESHOLD", "tracking_verdict"]
+__all__ = [
+    "RunStatus",
+    "TrackingVerdict",
+    "TRACKING_THRESHOLD",
+    "CONVERGENCE_WINDOW_FRACTION",
+    "convergence_window",
+    "tracking_verdict",
+    "settling_time_of",
+]
 
 
 class RunStatus(str, enum.Enum):
@@ -90,15 +99,42 @@ class RunStatus(str, enum.Enum):
         return text + (f" ({self.fix})" if self.fix else "")
 
 
-#: Final position error (m) below which a run is judged to track (also the settling-time threshold).
+#: Position error (m) under which a run is judged to track (also the settling-time threshold).
 TRACKING_THRESHOLD = 0.02
+
+#: Share of the horizon, at its end, over which a converged run's position error must stay under the threshold:
+#: the last quarter (5 s of the paper's 20 s). See :func:`convergence_window`.
+CONVERGENCE_WINDOW_FRACTION = 0.25
+
+
+def convergence_window(t_final: float) -> float:
+    """The final window (s) over which a converged run's position error must stay under the threshold.
+
+    A run is *converged* only if its position error was at or under the threshold at every observed
+    instant of ``[t_final − window, t_final]``: the last instant above it (the settling time's last
+    exceedance) lies before ``t_final − window``. A verdict on the last sample alone would call a run
+    converged whose error swings through the threshold and happens to dip at t_final.
+
+    Parameters
+    ----------
+    t_final : float
+        The horizon, s (runs start at t = 0).
+
+    Returns
+    -------
+    float
+        :data:`CONVERGENCE_WINDOW_FRACTION` · t_final, s.
+    """
+    return CONVERGENCE_WINDOW_FRACTION * float(t_final)
 
 
 class TrackingVerdict(str, enum.Enum):
-    """Whether a run tracked: ``converged`` (final position error ≤ threshold), ``not_converged``, ``diverged``.
+    """Whether a run tracked: ``converged``, ``not_converged``, ``diverged``.
 
-    ``diverged`` means the integrator did not reach t_final (any failure
-    status) or the final state is not finite.
+    ``converged`` means the run reached t_final and its position error stayed at or under the threshold
+    over the final window (:func:`convergence_window`): its settling time (the first observed instant
+    after the last one above the threshold) is at most ``t_final − window``. ``diverged`` means the
+    integrator did not reach t_final (any failure status) or the final state is not finite.
     """
 
     CONVERGED = "converged"
@@ -118,10 +154,47 @@ class TrackingVerdict(str, enum.Enum):
         return {0: cls.CONVERGED, 1: cls.NOT_CONVERGED, 2: cls.DIVERGED}[int(code)]
 
 
-def tracking_verdict(status: RunStatus, final_position_error: float, threshold: float = TRACKING_THRESHOLD) -> TrackingVerdict:
-    """The verdict of a run from its integrator status and final position error (m)."""
-    import math
+def tracking_verdict(
+    status: RunStatus,
+    final_position_error: float,
+    threshold: float = TRACKING_THRESHOLD,
+    *,
+    settling_time: float,
+    t_final: float,
+) -> TrackingVerdict:
+    """The verdict of a run from its integrator status, final position error (m) and settling time (s).
 
+    Parameters
+    ----------
+    status : RunStatus
+        How the integration ended.
+    final_position_error : float
+        Position error at t_final, m.
+    threshold : float
+        The tracking threshold, m (the settling time must be measured against it).
+    settling_time : float
+        The first observed instant after the last one with a position error above ``threshold``, s
+        (0 if never above, inf if above at the end).
+    t_final : float
+        The horizon, s: the run converged only if ``settling_time <= t_final − convergence_window(t_final)``.
+    """
     if not RunStatus(status).ok or not math.isfinite(final_position_error):
         return TrackingVerdict.DIVERGED
-    return TrackingVerdict.CONVERGED if final_position_error <= threshold else TrackingVerdict.NOT_CONVERGED
+    settled = settling_time <= float(t_final) - convergence_window(t_final)  # False for NaN / inf
+    return TrackingVerdict.CONVERGED if final_position_error <= threshold and settled else TrackingVerdict.NOT_CONVERGED
+
+
+def settling_time_of(t, error, threshold: float = TRACKING_THRESHOLD) -> float:
+    """The first instant of ``t`` after the last one with ``error`` above ``threshold`` (NaN counts as above), s.
+
+    0 if the error never exceeds the threshold, inf if it does at the last instant.
+    """
+    import numpy as np
+
+    t, e = np.asarray(t, dtype=float), np.asarray(error, dtype=float)
+    above = np.nonzero(~(e <= threshold))[0]
+    if above.size == 0:
+        return 0.0
+    if above[-1] == e.size - 1:
+        return math.inf
+    return float(t[above[-1] + 1])

@@ -3,7 +3,8 @@
 Mistakes in the options are reported before anything runs, as one line on
 stderr with exit code 2 (never a traceback); a run that fails exits 1; Ctrl-C
 stops a command within about a second, keeps what has finished, prints one
-line and exits 130.
+line and exits 130; with ``--require-convergence`` a run that completed but did
+not converge exits 3 (:mod:`nonholo.cli.convergence`).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from pathlib import Path
 from ..cases import BUILTIN_MODELS
 from ..controllers.baselines import BASELINES
 from ..version import __version__
+from . import convergence
 
 #: The controllers of nonholo compare (nonholo.studies.compare.CONTROLLERS).
 _CONTROLLER_NAMES = (*BASELINES, "kinematic")
@@ -327,6 +329,10 @@ def build_parser() -> argparse.ArgumentParser:
     d = _study_defaults()
     for figures in (p, c, k, s, w):
         _format_option(figures)
+    for one in (p, c, s):
+        convergence.add_require_convergence(one)
+    convergence.add_require_convergence(k, "any controller's run (or any mismatch draw)")
+    convergence.add_require_convergence(w, "any run of the sweep")
     b = command("study", "robustness study: the sweep of the shipped scenario 'robustness' (scenarios/robustness.toml, docs/sweeps.md)")
     _format_option(b)
     b.add_argument("--out", required=True, default=argparse.SUPPRESS, help="output folder (created; must not be a file)")
@@ -358,6 +364,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--rtol", type=_tolerance, default=argparse.SUPPRESS, help=f"relative tolerance (default: {d['rtol']})")
     b.add_argument("--atol", type=_tolerance, default=argparse.SUPPRESS, help=f"absolute tolerance (default: {d['atol']})")
     _cluster_options(b)
+    convergence.add_require_convergence(b, "any run of the study")
     b.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     _animate_options(command("animate", "animate a saved result: the robot (body, wheels, heading), its desired point and trail"))
@@ -641,7 +648,7 @@ def _cmd_compare(args) -> int:
     progress.end_line()
     print(report.summary)
     print(f"  wrote {len(report.files)} files to {report.out_dir}")
-    return 0
+    return convergence.require(args, "compare", convergence.compare_not_converged(report.comparison.rows, report.robustness), _say)
 
 
 def _mismatch(text: str) -> int:
@@ -695,7 +702,9 @@ def _run_case_report(command: str, args, out: Path, progress: _Progress, run) ->
             f"nonholo {command}: error: {report.error}; wrote the partial time series and metrics.json (status failed) to {report.out_dir}"
         )
         return EXIT_FAILED
-    return 0 if report.status == "success" else EXIT_FAILED  # RunStatus compares equal to its value
+    if report.status != "success":  # RunStatus compares equal to its value
+        return EXIT_FAILED
+    return convergence.require(args, command, convergence.case_not_converged(report.metrics), _say)
 
 
 def _interrupted_case(command: str, args, out: Path, progress: _Progress, started: float) -> str:
@@ -753,7 +762,7 @@ def _sweep_options(args) -> dict:
     return {"scheduler": scheduler, "security": security, "resume": args.resume}
 
 
-def _run_sweep_command(command: str, progress: _Progress, run, on_interrupt=None) -> int:
+def _run_sweep_command(command: str, progress: _Progress, run, on_interrupt=None, args=None) -> int:
     """Run a sweep: 0 when complete, 2 on bad input (a missing extra too), 1 if the cluster failed, 130 on Ctrl-C."""
     from ..errors import NonholoError
     from ..studies.sweep import SweepInterrupted
@@ -778,7 +787,7 @@ def _run_sweep_command(command: str, progress: _Progress, run, on_interrupt=None
         return EXIT_FAILED
     progress.end_line()
     print(report.text)
-    return 0
+    return convergence.require(args, command, convergence.batch_not_converged(report.summary), _say)
 
 
 def _cmd_sweep(args) -> int:
@@ -809,6 +818,7 @@ def _cmd_sweep(args) -> int:
         lambda: run_sweep(
             scenario, out, threads=getattr(args, "threads", None), progress=progress.runs, figures=not args.no_figures, **options
         ),
+        args=args,
     )
 
 
@@ -839,6 +849,7 @@ def _cmd_study(args) -> int:
             out, n_runs=getattr(args, "runs", None), seed=getattr(args, "seed", None), progress=progress.runs, **legacy, **options
         ),
         on_interrupt=interrupted,
+        args=args,
     )
 
 

@@ -14,11 +14,11 @@ import numpy as np
 from ..conditions import disturbance_phases
 from ..controllers.cascaded import ControllerGains
 from ..errors import InputError, ShapeError
-from ..results.simulation_result import SETTLING_THRESHOLD
+from ..results.identification import impossible_estimates
 from ..simulation.executor import RESULT_INDEX
 from ..simulation.options import RecordOptions, SolverOptions, ZeroOrderHold
 from ..simulation.scipy_backend import check_delay, finite_horizon, sampled_steps
-from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict
+from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, convergence_window
 from .core import CompiledCase, check_method, compile_case
 
 __all__ = ["BatchResult", "BatchInterrupted", "perturb", "run_batch", "batch_verdicts", "NO_VERDICT", "CHUNK_SECONDS"]
@@ -43,14 +43,23 @@ SCALAR_METRICS = (
 NO_VERDICT = -1
 
 
-def batch_verdicts(status: np.ndarray, final_position_error: np.ndarray, threshold: float) -> np.ndarray:
-    """:func:`nonholo.status.tracking_verdict` of every run, as ``TrackingVerdict.code`` (``NO_VERDICT`` if interrupted)."""
+def batch_verdicts(
+    status: np.ndarray, final_position_error: np.ndarray, threshold: float, *, settling_time: np.ndarray, t_final: float
+) -> np.ndarray:
+    """:func:`nonholo.status.tracking_verdict` of every run, as ``TrackingVerdict.code`` (``NO_VERDICT`` if interrupted).
+
+    A run is converged only if it reached t_final, its final position error is at most ``threshold`` and its
+    ``settling_time`` (the first observed instant after the last one above ``threshold``, from the compiled
+    core) is at most ``t_final − convergence_window(t_final)``.
+    """
     status = np.asarray(status)
     pe = np.asarray(final_position_error, dtype=float)
+    settled = np.asarray(settling_time, dtype=float) <= float(t_final) - convergence_window(t_final)  # False for NaN / inf
     out = np.full(status.shape, TrackingVerdict.DIVERGED.code, dtype=np.int64)
     ok = (status == RunStatus.SUCCESS.code) & np.isfinite(pe)
-    out[ok & (pe <= threshold)] = TrackingVerdict.CONVERGED.code
-    out[ok & ~(pe <= threshold)] = TrackingVerdict.NOT_CONVERGED.code
+    conv = ok & (pe <= threshold) & settled
+    out[conv] = TrackingVerdict.CONVERGED.code
+    out[ok & ~conv] = TrackingVerdict.NOT_CONVERGED.code
     out[status == RunStatus.INTERRUPTED.code] = NO_VERDICT
     return out
 
@@ -64,9 +73,9 @@ class BatchResult:
     metrics : dict of ndarray
         ``final_position_error`` (m), ``final_heading_error`` (rad, |wrapped|),
         ``final_chained_error`` (‖y‖), ``peak_torque`` (max |τ|),
-        ``settling_time`` (s, the first sample after the last one with a
-        position error above ``settling_threshold``; inf if still above at the
-        end), ``t_end`` (s), ``nfev``, ``steps``, ``rejected`` — shape (N,) —
+        ``settling_time`` (s, the first observed instant after the last one
+        with a position error above ``settling_threshold``, which is the
+        tracking threshold; inf if still above at the end), ``t_end`` (s), ``nfev``, ``steps``, ``rejected`` — shape (N,) —
         and ``estimates`` (final β̂, shape (N, p)).  The final errors,
         settling time and estimates are NaN for failed and unfinished runs.
     status : ndarray of int, shape (N,)
@@ -90,15 +99,20 @@ class BatchResult:
         Labels of q and β.
     verdict : ndarray of int, shape (N,)
         Whether each run tracked, as ``TrackingVerdict.code``: 0 converged
-        (reached t_final with a final position error ≤ ``tracking_threshold``),
-        1 not converged, 2 diverged (any integrator failure, or a non-finite
-        final error); ``NO_VERDICT`` (−1) for an unfinished run.  Computed
-        from ``status`` and the final position error when not given.
+        (reached t_final and the position error stayed ≤ ``tracking_threshold``
+        over the final :attr:`convergence_window`: the settling time is at most
+        t_final − window), 1 not converged, 2 diverged (any integrator failure,
+        or a non-finite final error); ``NO_VERDICT`` (−1) for an unfinished
+        run.  Computed from ``status``, the final position error and the
+        settling time when not given (then ``t_final`` is needed).
     tracking_threshold : float
-        The final position error (m) below which a run counts as converged.
+        The position error (m) a converged run stayed under over the final
+        window; the settling time is measured against it.
     partial : bool
         True when the batch was interrupted: only the runs with a status other
         than ``INTERRUPTED`` ran.
+    t_final : float, optional
+        The horizon, s (the convergence window is a share of it).
     """
 
     metrics: dict
@@ -112,11 +126,25 @@ class BatchResult:
     verdict: np.ndarray | None = field(default=None, repr=False)
     tracking_threshold: float = TRACKING_THRESHOLD
     partial: bool = False
+    t_final: float | None = None
 
     def __post_init__(self) -> None:
         if self.verdict is None:
-            v = batch_verdicts(self.status, self.metrics["final_position_error"], self.tracking_threshold)
+            if self.t_final is None:
+                raise InputError("a BatchResult without verdicts needs t_final (the convergence window is a share of it)")
+            v = batch_verdicts(
+                self.status,
+                self.metrics["final_position_error"],
+                self.tracking_threshold,
+                settling_time=self.metrics["settling_time"],
+                t_final=self.t_final,
+            )
             object.__setattr__(self, "verdict", v)
+
+    @property
+    def convergence_window(self) -> float:
+        """The final window (s) over which a converged run's position error stayed under the threshold (NaN without t_final)."""
+        return math.nan if self.t_final is None else convergence_window(self.t_final)
 
     @property
     def n_runs(self) -> int:
@@ -145,7 +173,7 @@ class BatchResult:
 
     @property
     def converged(self) -> np.ndarray:
-        """Boolean mask of the runs that reached t_final within the tracking threshold."""
+        """Boolean mask of the runs that reached t_final and stayed within the tracking threshold over the final window."""
         return self.verdict == TrackingVerdict.CONVERGED.code
 
     @property
@@ -155,7 +183,7 @@ class BatchResult:
 
     @property
     def n_not_converged(self) -> int:
-        """Number of runs that reached t_final with a final position error above the tracking threshold."""
+        """Number of runs that reached t_final but did not stay under the tracking threshold over the final window."""
         return int(np.count_nonzero(self.verdict == TrackingVerdict.NOT_CONVERGED.code))
 
     @property
@@ -192,9 +220,9 @@ class BatchResult:
         -------
         dict
             ``{"n_runs", "n_finished", "n_interrupted", "partial", "n_converged", "n_not_converged",
-            "n_failed", "tracking_threshold", "failures": {status: count}, metric: {"p5": …, "mean": …, …}}``;
+            "n_failed", "tracking_threshold", "convergence_window", "failures": {status: count}, metric: {"p5": …, "mean": …, …}}``;
             ``n_failed`` counts integrator failures, ``n_not_converged`` the runs that reached t_final
-            with a final position error above ``tracking_threshold``; ``settling_time`` percentiles count
+            but were above ``tracking_threshold`` at an instant of the final ``convergence_window`` (s); ``settling_time`` percentiles count
             inf (never settled) as inf.
         """
         ok = self.success
@@ -207,6 +235,7 @@ class BatchResult:
             "n_not_converged": self.n_not_converged,
             "n_failed": self.n_failed,
             "tracking_threshold": float(self.tracking_threshold),
+            "convergence_window": None if self.t_final is None else self.convergence_window,
         }
         fails: dict = {}
         for code in np.unique(self.status[self.finished & ~ok]):
@@ -224,9 +253,19 @@ class BatchResult:
         for j, nm in enumerate(self.names.get("beta", [f"beta{j}" for j in range(est.shape[1] if est.ndim == 2 else 0)])):
             v = est[:, j]
             out[f"estimate_{nm}"] = {**{f"p{p:g}": _percentile(v, p) for p in percentiles}, "mean": float(v.mean()) if v.size else math.nan}
+        units = (self.names.get("units") or {}).get("beta")
+        if units and est.ndim == 2:
+            names = self.names.get("beta", ())
+            out["n_impossible_estimates"] = sum(1 for row in est.tolist() if impossible_estimates(names, row, units))
         out["wall_time_s"] = self.stats.get("wall_time_s")
         out["runs_per_s"] = self.stats.get("runs_per_s")
         return out
+
+    def _repr_html_(self) -> str:
+        """The notebook view: counts and verdicts first, the metrics' percentiles with units, the paths or the error histogram."""
+        from .notebook import batch_html
+
+        return batch_html(self)
 
     def to_pandas(self):
         """One row per run: the scalar metrics, the final estimates, status, verdict and message (needs pandas)."""
@@ -444,8 +483,10 @@ def _batch_grids(t_final, record, keep_trajectories, decimate, metrics_on):
     return rec_t, met_t
 
 
-def _run_chunks(cc, method, t_final, Z0, CFG, args, rec_t, met_t, out, n_threads, chunk, progress):
-    """Run the batch chunk by chunk (Ctrl-C is honoured between chunks); returns (wall time, chunks, interrupted)."""
+def _run_chunks(cc, method, t_final, Z0, CFG, args, rec_t, met_t, out, n_threads, chunk, progress, thr):
+    """Run the batch chunk by chunk (Ctrl-C is honoured between chunks); returns (wall time, chunks, interrupted).
+
+    ``thr`` (m) is the tracking threshold the core's settling time is measured against."""
     fn = cc.function(f"batch_{method}")
     N = Z0.shape[0]
     RES, REC, ZF = out["RES"], out["REC"], out["ZF"]
@@ -458,7 +499,7 @@ def _run_chunks(cc, method, t_final, Z0, CFG, args, rec_t, met_t, out, n_threads
         while done < N:
             a, b = done, min(N, done + size)
             tc = time.perf_counter()
-            fn(t_final, Z0[a:b], CFG[a:b], *args, SETTLING_THRESHOLD, rec_t, REC[a:b], met_t, RES[a:b], ZF[a:b])
+            fn(t_final, Z0[a:b], CFG[a:b], *args, thr, rec_t, REC[a:b], met_t, RES[a:b], ZF[a:b])
             elapsed = time.perf_counter() - tc
             done, n_chunks = b, n_chunks + 1
             if chunk is None:
@@ -470,7 +511,7 @@ def _run_chunks(cc, method, t_final, Z0, CFG, args, rec_t, met_t, out, n_threads
     return time.perf_counter() - t0, n_chunks, interrupted
 
 
-def _run_sampled_chunks(cc, sampled, Z0, CFG, out, n_threads, chunk, progress):
+def _run_sampled_chunks(cc, sampled, Z0, CFG, out, n_threads, chunk, progress, thr):
     """:func:`_run_chunks` for the digital controller (zoh_many); ``sampled`` = (n_steps, h, substeps, lag, phase, bound)."""
     n_steps, h, sub, lag, phase, bound = sampled
     fn = cc.function("zoh_many")
@@ -485,7 +526,7 @@ def _run_sampled_chunks(cc, sampled, Z0, CFG, out, n_threads, chunk, progress):
             c = b - a
             tc = time.perf_counter()
             fn(
-                n_steps, h, sub, n_steps + 1, bound, SETTLING_THRESHOLD, lag, phase, Z0[a:b], CFG[a:b],
+                n_steps, h, sub, n_steps + 1, bound, thr, lag, phase, Z0[a:b], CFG[a:b],
                 np.zeros((c, lag + 2, r)), np.zeros((c, 0)), np.zeros((c, 0, nz)), np.zeros((c, 0, r)), np.zeros((c, 0, m)),
                 out["RES"][a:b], out["ZF"][a:b],
             )  # fmt: skip
@@ -559,7 +600,7 @@ def _batch_seeds(cc, CFG, seeds) -> None:
         CFG[:, od : od + size] = np.array([disturbance_phases(int(v), size) for v in s])
 
 
-def _batch_result(cc, Z0, CFG, out, rec_t, tracking_threshold, interrupted) -> BatchResult:
+def _batch_result(cc, Z0, CFG, out, rec_t, tracking_threshold, interrupted, t_final) -> BatchResult:
     """The BatchResult of the filled result rows (metrics NaN where a run failed or did not run)."""
     RES, REC, ZF = out["RES"], out["REC"], out["ZF"]
     n, p = cc.structure.n, cc.structure.p
@@ -584,10 +625,12 @@ def _batch_result(cc, Z0, CFG, out, rec_t, tracking_threshold, interrupted) -> B
         "steps": RES[:, _RES["steps"]].astype(np.int64),
         "rejected": RES[:, _RES["rejected"]].astype(np.int64),
         "estimates": np.where(ok[:, None], ZF[:, 2 * n : 2 * n + p], np.nan),
-        "settling_threshold": SETTLING_THRESHOLD,
+        "settling_threshold": float(tracking_threshold),
     }
-    verdict = batch_verdicts(status, metrics["final_position_error"], tracking_threshold)
-    messages = tuple(_messages(status, t_end, metrics["final_position_error"], verdict, tracking_threshold))
+    verdict = batch_verdicts(
+        status, metrics["final_position_error"], tracking_threshold, settling_time=metrics["settling_time"], t_final=t_final
+    )
+    messages = tuple(_messages(status, t_end, metrics, verdict, tracking_threshold, t_final))
     traj = None
     if rec_t is not None:
         traj = {"t": rec_t, "q": REC[:, :, :n], "dq": REC[:, :, n : 2 * n], "beta_hat": REC[:, :, 2 * n : 2 * n + p]}
@@ -601,10 +644,11 @@ def _batch_result(cc, Z0, CFG, out, rec_t, tracking_threshold, interrupted) -> B
         inputs={"initial_state": Z0, "cfg": CFG},
         trajectories=traj,
         stats=stats,
-        names={"q": plant.coordinate_names, "beta": plant.parameter_names},
+        names={"q": plant.coordinate_names, "beta": plant.parameter_names, "units": {k: list(v) for k, v in plant.units.items()}},
         verdict=verdict,
         tracking_threshold=float(tracking_threshold),
         partial=interrupted,
+        t_final=float(t_final),
     )
 
 
@@ -641,8 +685,10 @@ def run_batch(
     state, divergence bound, too small a step, more than ``max_steps``) is
     reported in ``status`` / ``messages`` and does not affect the others.
     Each run also gets a tracking verdict (``BatchResult.verdict``): a run
-    that reached t_final with a final position error above
-    ``tracking_threshold`` is *not converged*, and its message says so.
+    that reached t_final but whose position error was above
+    ``tracking_threshold`` at an observed instant of the final window
+    (:func:`nonholo.status.convergence_window`) is *not converged*, and its
+    message says so.
 
     The runs go to the compiled core in chunks of about
     :data:`CHUNK_SECONDS` of work each (compiled code cannot be interrupted
@@ -690,7 +736,8 @@ def run_batch(
     max_steps : int, optional
         Step limit per run (default ``solver.max_steps``).
     tracking_threshold : float
-        Final position error (m) at or below which a run counts as converged.
+        Position error (m) a converged run stays at or under over the final window
+        (:func:`nonholo.status.convergence_window`); the settling time is measured against it.
     progress : callable (runs_done, n_runs) -> None, optional
         Called after each chunk.
     chunk : int, optional
@@ -747,11 +794,15 @@ def run_batch(
     sampled = _sampled_arguments(cc, t_final, record, keep_trajectories)
     with _threads(threads) as n_threads:
         if sampled is None:
-            wall, n_chunks, interrupted = _run_chunks(cc, method, t_final, Z0, CFG, args, rec_t, met_t, out, n_threads, chunk, progress)
+            wall, n_chunks, interrupted = _run_chunks(
+                cc, method, t_final, Z0, CFG, args, rec_t, met_t, out, n_threads, chunk, progress, float(tracking_threshold)
+            )
         else:
-            wall, n_chunks, interrupted = _run_sampled_chunks(cc, sampled, Z0, CFG, out, n_threads, chunk, progress)
+            wall, n_chunks, interrupted = _run_sampled_chunks(
+                cc, sampled, Z0, CFG, out, n_threads, chunk, progress, float(tracking_threshold)
+            )
             method = "RK4-ZOH"
-    result = _batch_result(cc, Z0, CFG, out, rec_t if keep_trajectories else None, tracking_threshold, interrupted)
+    result = _batch_result(cc, Z0, CFG, out, rec_t if keep_trajectories else None, tracking_threshold, interrupted, t_final)
     result.stats.update(
         method=method,
         rtol=solver.rtol,
@@ -797,16 +848,23 @@ def _next_chunk(last: int, elapsed: float, n_threads: int) -> int:
     return max(n_threads, min(4 * last, target))
 
 
-def _messages(status, t_end, final_position_error, verdict, threshold):
-    """One message per run: the integrator's outcome, and whether a run that reached t_final tracked."""
+def _messages(status, t_end, metrics, verdict, threshold, t_final):
+    """One message per run: the integrator's outcome, and whether a run that reached t_final stayed tracked."""
     done = RunStatus.SUCCESS.summary
     not_conv = TrackingVerdict.NOT_CONVERGED.code
-    for c, t, pe, v in zip(status.tolist(), t_end.tolist(), final_position_error.tolist(), verdict.tolist(), strict=True):
+    window = convergence_window(t_final)
+    pes, settle = metrics["final_position_error"].tolist(), metrics["settling_time"].tolist()
+    for c, t, pe, ts, v in zip(status.tolist(), t_end.tolist(), pes, settle, verdict.tolist(), strict=True):
         if c == RunStatus.SUCCESS.code:
-            if v == not_conv:
+            if v == not_conv and not pe <= threshold:
                 yield (
                     f"{done}, but the final position error {pe:.3g} m exceeds the tracking threshold {threshold:g} m: "
                     "the run did not track (verdict not_converged)"
+                )
+            elif v == not_conv:
+                yield (
+                    f"{done}, but the position error was above the tracking threshold {threshold:g} m until {ts:.4g} s, inside the "
+                    f"final {window:.4g} s window over which it must stay under it: the run did not stay tracked (verdict not_converged)"
                 )
             elif v == TrackingVerdict.DIVERGED.code:
                 yield f"{done}, but the final position error is not finite (verdict diverged)"

@@ -17,7 +17,17 @@ __all__ = ["write_case_report", "case_sections", "case_overview_sections", "case
 #: metrics.json entries shown in their own sections (not in the metrics table).
 _STRUCTURED = ("synthesis", "provenance", "assumption1", "units", "K", "P", "gain_source", "message", "parameter_names")
 #: Scalar entries of the metrics table that only restate the case (shown under "Case").
-_CASE_KEYS = ("T", "D", "k1", "force_gain", "force_controllable", "true_parameters", "settling_threshold", "tracking_threshold")
+_CASE_KEYS = (
+    "T",
+    "D",
+    "k1",
+    "force_gain",
+    "force_controllable",
+    "true_parameters",
+    "settling_threshold",
+    "tracking_threshold",
+    "convergence_window",
+)
 
 
 def status_badges(metrics: Mapping) -> list[tuple[str, str]]:
@@ -30,6 +40,21 @@ def status_badges(metrics: Mapping) -> list[tuple[str, str]]:
     return out
 
 
+def not_converged_text(metrics: Mapping) -> str:
+    """Why a run that reached t_final is not converged, from its metrics (final error, or settling inside the final window)."""
+    pe, thr, win = metrics.get("final_position_error"), metrics.get("tracking_threshold"), metrics.get("convergence_window")
+    if isinstance(pe, (int, float)) and isinstance(thr, (int, float)) and pe > thr:
+        return (
+            f"Not converged: the final position error {pe:.4g} m exceeds the tracking threshold {thr:g} m "
+            "(a longer horizon or other gains may be needed)."
+        )
+    win_text = f"{win:.4g} s" if isinstance(win, (int, float)) else "window"
+    return (
+        f"Not converged: the position error was above the tracking threshold {thr:g} m until {metrics.get('settling_time')} s, "
+        f"inside the final {win_text} over which a converged run must stay under it (a longer horizon or other gains may be needed)."
+    )
+
+
 def case_warnings(metrics: Mapping, notes: Sequence[str] = ()) -> list[str]:
     """What a reader must not miss: a failed or interrupted run, no convergence, an unassignable λ_d, missing figures."""
     out = []
@@ -37,9 +62,11 @@ def case_warnings(metrics: Mapping, notes: Sequence[str] = ()) -> list[str]:
     if status not in (None, "success", "complete"):
         out.append(f"The run did not complete (status {status}): {metrics.get('message', '')}")
     if metrics.get("tracking_status") == "not_converged":
+        out.append(not_converged_text(metrics))
+    if metrics.get("impossible_estimates"):
         out.append(
-            f"Not converged: the final position error {metrics.get('final_position_error'):.4g} m exceeds the tracking "
-            f"threshold {metrics.get('tracking_threshold'):g} m (a longer horizon or other gains may be needed)."
+            "Physically impossible estimates: " + ", ".join(metrics["impossible_estimates"]) + " (a mass or an inertia below zero: "
+            "the adaptation compensated something else, e.g. a model error, a limit or a disturbance; do not read them as the plant's)."
         )
     lam_d = metrics.get("lambda_desired")
     wants_force = any(abs(v) > 0 for v in (lam_d if isinstance(lam_d, list) else [lam_d]) if isinstance(v, (int, float)))

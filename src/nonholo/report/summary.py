@@ -22,8 +22,10 @@ _COUNTS = (
     ("n_converged", "converged"),
     ("n_not_converged", "not converged"),
     ("n_failed", "failed"),
+    ("n_impossible_estimates", "runs with an impossible estimate"),
     ("converged_share", "converged share"),
     ("tracking_threshold", "tracking threshold"),
+    ("convergence_window", "convergence window"),
     ("t_final", "t_final"),
 )
 
@@ -46,7 +48,17 @@ def _warnings(summary: Mapping) -> list[str]:
         why = ", ".join(f"{k}: {v}" for k, v in (summary.get("failures") or {}).items())
         out.append(f"{failed} of {n} runs failed (the integrator stopped before t_final{': ' + why if why else ''}).")
     if lagging:
-        out.append(f"{lagging} of {n} runs did not converge (final position error above {summary.get('tracking_threshold')} m at t_final).")
+        win = summary.get("convergence_window")
+        over = f" over the final {win:g} s" if isinstance(win, (int, float)) else ""
+        out.append(
+            f"{lagging} of {n} runs did not converge (the position error did not stay under {summary.get('tracking_threshold')} m{over})."
+        )
+    impossible = summary.get("n_impossible_estimates")
+    if impossible:
+        out.append(
+            f"{impossible} of {n} runs ended with a physically impossible estimate (a negative mass or inertia; column "
+            "impossible_estimates of the runs table)."
+        )
     return out
 
 

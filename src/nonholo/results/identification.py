@@ -8,8 +8,15 @@ The regressor Φ (2 × p) of the law is recorded at every sample (the recorder's
   persistently exciting over T when the smallest of these stays away from zero (PE: ∫ Φᵀ Φ ≥ α I over every
   window);
 * the relative estimate errors ``|β̂_j − β_j| / |β_j|`` where the true values are known;
-* whether the estimates can be trusted: excitation above :data:`EXCITATION_THRESHOLD` and the estimates
-  settled (each moved by less than :data:`SETTLED_TOLERANCE` of its final value over the last window).
+* whether the estimates are *excited and settled* (``estimates_excited_and_settled``): excitation above
+  :data:`EXCITATION_THRESHOLD` and each estimate moved by less than :data:`SETTLED_TOLERANCE` of its final value
+  over the last window. This is what the rule checks — that the data could determine β and that the estimates
+  stopped moving — not that they are *true*: with a wrong known parameter (the controller's r and L 5 % off, say)
+  the estimates settle, excited, on wrong values (Î0 10.5 % off). ``estimates_trusted``, the rule's old name, is
+  kept: it is the rule and, besides, false when an estimate is physically impossible or a condition of the run
+  is known to bias the estimates (composite adaptation with an input delay);
+* physically impossible estimates (``impossible_estimates``): a negative mass or inertia (a parameter in kg or
+  kg·m², :data:`NONNEGATIVE_UNITS`).
 
 Units: Φ β is a generalised force of the chained dynamics, so Φᵀ Φ integrates (force / parameter unit)² · s;
 for the paper's robot (β = (m, I0) in kg, kg·m²) λ_min is in (N·m/kg)² s-like mixed units, and the threshold
@@ -26,6 +33,8 @@ __all__ = [
     "EXCITATION_WINDOW",
     "EXCITATION_THRESHOLD",
     "SETTLED_TOLERANCE",
+    "NONNEGATIVE_UNITS",
+    "impossible_estimates",
     "information_matrices",
     "window_excitation",
     "identification_metrics",
@@ -47,9 +56,30 @@ IDENTIFICATION_KEYS = (
     "information_min_eigenvalue",
     "information_condition_number",
     "estimates_settled",
+    "estimates_excited_and_settled",
     "estimates_trusted",
+    "impossible_estimates",
+    "estimates_caveats",
     "identification_verdict",
 )
+
+#: Units of the parameters that cannot be negative: a mass, a moment of inertia.
+NONNEGATIVE_UNITS = ("kg", "kg·m²", "kg m^2", "kg*m^2")
+
+
+def impossible_estimates(names, values, units) -> list[str]:
+    """The estimates that are physically impossible: a mass or an inertia (:data:`NONNEGATIVE_UNITS`) below zero.
+
+    Returns
+    -------
+    list of str
+        One text per impossible estimate, ``"m = -1.79 kg < 0"``; empty when every estimate is possible.
+    """
+    out = []
+    for nm, v, u in zip(names, values, units or ()):
+        if u in NONNEGATIVE_UNITS and v is not None and math.isfinite(v) and v < 0:
+            out.append(f"{nm} = {v:.4g} {u} < 0")
+    return out
 
 
 def _finite(x):
@@ -95,7 +125,9 @@ def window_excitation(t: np.ndarray, info: np.ndarray, window: float) -> tuple[n
     return t[ends], np.linalg.eigvalsh(0.5 * (W + np.swapaxes(W, 1, 2)))[:, 0]
 
 
-def identification_metrics(t, beta_hat, regressor, true_beta, names, *, adapted=None, window: float = EXCITATION_WINDOW) -> dict:
+def identification_metrics(
+    t, beta_hat, regressor, true_beta, names, *, adapted=None, window: float = EXCITATION_WINDOW, units=None, caveats=()
+) -> dict:
     """The identification keys of metrics.json (:data:`IDENTIFICATION_KEYS`).
 
     Parameters
@@ -112,22 +144,31 @@ def identification_metrics(t, beta_hat, regressor, true_beta, names, *, adapted=
         The adapted parameters (the excitation is that of their columns); all by default.
     window : float
         T of the sliding window, s.
+    units : sequence of str, optional
+        β's units: a negative estimate of a mass or an inertia is flagged (``impossible_estimates``).
+    caveats : sequence of str
+        Conditions of the run known to bias the estimates (``estimates_caveats``); any makes ``estimates_trusted`` false.
 
     Returns
     -------
     dict
         ``estimate_errors`` {name: relative error} (None where the true value is 0 or unknown),
         ``excitation_min_eigenvalue`` (the smallest window λ_min over the run), the information matrix's
-        smallest eigenvalue and condition number, ``estimates_settled``, ``estimates_trusted`` and a
-        one-line ``identification_verdict``.
+        smallest eigenvalue and condition number, ``estimates_settled``, ``estimates_excited_and_settled`` (the
+        rule: excitation and settling, not truth), ``estimates_trusted`` (the rule, and no impossible estimate and
+        no caveat), ``impossible_estimates`` (list of str), ``estimates_caveats`` and a one-line
+        ``identification_verdict``.
     """
     t = np.asarray(t, dtype=float)
     beta_hat = np.asarray(beta_hat, dtype=float)
     names = list(names)
     out = dict.fromkeys(IDENTIFICATION_KEYS)
     out["excitation_window"] = float(window)
+    out["impossible_estimates"] = []
+    out["estimates_caveats"] = list(caveats)
     if t.size == 0:
         return out
+    out["impossible_estimates"] = impossible_estimates(names, beta_hat[-1].tolist(), units)
     if true_beta is not None:
         tb = np.asarray(true_beta, dtype=float)
         out["estimate_errors"] = {
@@ -148,25 +189,31 @@ def identification_metrics(t, beta_hat, regressor, true_beta, names, *, adapted=
         scale = np.maximum(np.abs(seg[-1]), 1e-12)
         out["estimates_settled"] = bool(np.all((seg.max(axis=0) - seg.min(axis=0)) / scale <= SETTLED_TOLERANCE))
     exc = out["excitation_min_eigenvalue"]
-    out["estimates_trusted"] = bool(exc is not None and exc >= EXCITATION_THRESHOLD and out["estimates_settled"])
+    out["estimates_excited_and_settled"] = bool(exc is not None and exc >= EXCITATION_THRESHOLD and out["estimates_settled"])
+    out["estimates_trusted"] = bool(out["estimates_excited_and_settled"] and not out["impossible_estimates"] and not caveats)
     out["identification_verdict"] = _verdict(out, window)
     return out
 
 
 def _verdict(m: dict, window: float) -> str:
-    """One sentence for the summary: can the estimates be trusted, and why (not)."""
+    """One sentence for the summary: are the estimates excited and settled, and why (not); what that does not say."""
     exc = m["excitation_min_eigenvalue"]
     rule = (
         f"rule: min over {window:g} s windows of λ_min(∫Φᵀ Φ dt) ≥ {EXCITATION_THRESHOLD:g} and every estimate moved "
-        f"< {100 * SETTLED_TOLERANCE:g} % over the last window"
+        f"< {100 * SETTLED_TOLERANCE:g} % over the last window; it checks excitation and settling, not the true values"
     )
+    flags = ""
+    if m["impossible_estimates"]:
+        flags += f"; PHYSICALLY IMPOSSIBLE: {', '.join(m['impossible_estimates'])}"
+    if m["estimates_caveats"]:
+        flags += f"; not trusted: {'; '.join(m['estimates_caveats'])}"
     if exc is None:
-        return f"estimates not assessed: the run is shorter than one excitation window ({rule})"
-    if m["estimates_trusted"]:
-        return f"estimates can be trusted: excitation {exc:.3g} and settled ({rule})"
+        return f"estimates not assessed: the run is shorter than one excitation window ({rule}){flags}"
+    if m["estimates_excited_and_settled"]:
+        return f"estimates excited and settled: excitation {exc:.3g}, settled ({rule}){flags}"
     why = []
     if exc < EXCITATION_THRESHOLD:
         why.append(f"the reference is not persistently exciting (excitation {exc:.3g})")
     if not m["estimates_settled"]:
         why.append("the estimates are still moving")
-    return f"estimates cannot be trusted: {' and '.join(why)} ({rule})"
+    return f"estimates not identified: {' and '.join(why)} ({rule}){flags}"

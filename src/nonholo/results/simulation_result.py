@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, tracking_verdict
+from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, convergence_window, settling_time_of, tracking_verdict
 from ..units import input_metric_units, rate_unit
 from .context import run_context
 from .identification import identification_metrics
@@ -211,14 +211,35 @@ class SimulationResult:
         return self.current.shape[1] > 0
 
     @property
+    def tracking_threshold(self) -> float:
+        """The position error (m) the verdict and the settling time are measured against."""
+        return float(self.stats.get("tracking_threshold") or TRACKING_THRESHOLD)
+
+    @property
+    def convergence_window(self) -> float:
+        """The final window (s) over which the error must stay under the threshold (:func:`nonholo.status.convergence_window`)."""
+        return convergence_window(self.t[-1]) if self.t.size else math.nan
+
+    @property
+    def settling_time(self) -> float:
+        """The first recorded instant after the last one with a position error above the threshold, s (0 if never above, inf
+        if above at the last record)."""
+        return settling_time_of(self.t, self.position_error, self.tracking_threshold)
+
+    @property
     def verdict(self) -> TrackingVerdict:
-        """Whether the run tracked: converged, not_converged (final position error above :data:`TRACKING_THRESHOLD`) or diverged."""
-        pe = float(self.position_error[-1]) if self.t.size else math.nan
-        return tracking_verdict(RunStatus(self.status), pe, self.stats.get("tracking_threshold") or TRACKING_THRESHOLD)
+        """Whether the run tracked: converged (reached t_final and the position error stayed at or under the threshold over
+        the final :attr:`convergence_window`), not_converged, or diverged."""
+        if not self.t.size:
+            return TrackingVerdict.DIVERGED
+        pe = float(self.position_error[-1])
+        return tracking_verdict(
+            RunStatus(self.status), pe, self.tracking_threshold, settling_time=self.settling_time, t_final=float(self.t[-1])
+        )
 
     @property
     def converged(self) -> bool:
-        """The run reached t_final and ended within the tracking threshold."""
+        """The run reached t_final and its position error stayed within the tracking threshold over the final window."""
         return self.verdict is TrackingVerdict.CONVERGED
 
     @property
@@ -264,6 +285,12 @@ class SimulationResult:
 
         return result_figures(self, kind, plant=plant)
 
+    def _repr_html_(self) -> str:
+        """The notebook view: status and verdicts, key metrics with units, the path (:mod:`nonholo.results.notebook`)."""
+        from .notebook import result_html
+
+        return result_html(self)
+
     def _control_energy(self) -> float:
         """∫τᵀτ dt: trapezoidal for continuous control, exact (left sums of the held τ) for a sampled run."""
         tt = np.sum(self.tau**2, axis=1)
@@ -285,13 +312,7 @@ class SimulationResult:
     def metrics(self) -> dict:
         """Summary figures; the dictionary written to metrics.json."""
         pe = self.position_error
-        above = np.nonzero(pe > SETTLING_THRESHOLD)[0]
-        if above.size == 0:
-            settling = 0.0
-        elif above[-1] == len(pe) - 1:
-            settling = math.inf
-        else:
-            settling = float(self.t[above[-1] + 1])
+        settling = self.settling_time
         dV = np.diff(self.V)
         cs = self.case_summary
         verdict = self.verdict
@@ -300,7 +321,8 @@ class SimulationResult:
             "message": self.message,
             "converged": verdict is TrackingVerdict.CONVERGED,
             "tracking_status": verdict.value,
-            "tracking_threshold": self.stats.get("tracking_threshold") or TRACKING_THRESHOLD,
+            "tracking_threshold": self.tracking_threshold,
+            "convergence_window": _finite(self.convergence_window),
             "t_final": _finite(self.t[-1]) if self.t.size else None,
             "K": cs.get("K"),
             "P": cs.get("P"),
@@ -312,7 +334,7 @@ class SimulationResult:
             "final_heading_error": _finite(abs(self.heading_error[-1])),
             "final_chained_error": _finite(np.linalg.norm(self.y[-1])),
             "settling_time": _finite(settling),
-            "settling_threshold": SETTLING_THRESHOLD,
+            "settling_threshold": self.tracking_threshold,
             "estimates": _finite(self.beta_hat[-1].tolist()),
             "true_parameters": cs.get("true_parameters"),
             "true_parameters_after_payload": (cs.get("payload") or {}).get("true_parameters_after"),
@@ -337,12 +359,28 @@ class SimulationResult:
 
     def identification(self, window: float | None = None) -> dict:
         """The identification keys of :meth:`metrics` (:func:`nonholo.results.identification.identification_metrics`):
-        estimate_errors, excitation_min_eigenvalue, information_condition_number, estimates_trusted, …"""
+        estimate_errors, excitation_min_eigenvalue, information_condition_number, estimates_excited_and_settled,
+        estimates_trusted, impossible_estimates, …"""
         cs = self.case_summary
         true = (cs.get("payload") or {}).get("true_parameters_after") or cs.get("true_parameters")
         kw = {} if window is None else {"window": window}
+        caveats = []
+        if cs.get("composite") and (self.stats.get("delay_s") or 0) > 0:
+            caveats.append(
+                "composite adaptation with an input delay: its filter is fed the undelayed command, so the prediction error "
+                "it adapts on is biased"
+            )
+        units = (self.names.get("units") or {}).get("beta")
         return identification_metrics(
-            self.t, self.beta_hat, self.regressor, true, self.names.get("beta", ()), adapted=cs.get("adapted_parameters"), **kw
+            self.t,
+            self.beta_hat,
+            self.regressor,
+            true,
+            self.names.get("beta", ()),
+            adapted=cs.get("adapted_parameters"),
+            units=units,
+            caveats=caveats,
+            **kw,
         )
 
     def _electric_metrics(self) -> dict:
@@ -457,6 +495,7 @@ class SimulationResult:
         lam = u["lambda"][0] if len(set(u["lambda"])) == 1 else u["lambda"]
         out = {
             "tracking_threshold": "m",
+            "convergence_window": "s",
             "t_final": "s",
             "T": "",
             "D": "",

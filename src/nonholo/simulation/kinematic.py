@@ -19,7 +19,7 @@ from ..controllers.baselines import KanayamaGains, baseline_controller
 from ..errors import InputError
 from ..loop import kanayama
 from ..loop.law import reference_chained
-from ..status import TRACKING_THRESHOLD
+from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, convergence_window, settling_time_of, tracking_verdict
 
 __all__ = ["KinematicResult", "simulate_kinematic"]
 
@@ -48,8 +48,17 @@ class KinematicResult:
             "final_position_error": float(pe[-1]),
             "iae": float(np.trapezoid(pe, self.t)),
             "rms_position_error": float(math.sqrt(np.trapezoid(pe**2, self.t) / span)),
-            "converged": self.status == "success" and float(pe[-1]) <= TRACKING_THRESHOLD,
+            "converged": self.verdict is TrackingVerdict.CONVERGED,
+            "settling_time": settling_time_of(self.t, pe),
+            "convergence_window": convergence_window(self.t[-1]),
         }
+
+    @property
+    def verdict(self) -> TrackingVerdict:
+        """Converged only if the position error stayed under :data:`~nonholo.status.TRACKING_THRESHOLD` over the final window."""
+        pe = self.position_error
+        settling = settling_time_of(self.t, pe)
+        return tracking_verdict(RunStatus(self.status), float(pe[-1]), TRACKING_THRESHOLD, settling_time=settling, t_final=self.t[-1])
 
 
 def simulate_kinematic(

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
 
 from ..results.simulation_result import SimulationResult, provenance
 from ..sensors import ForceSensor
-from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, tracking_verdict
+from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict
 from .case import Case
 
 __all__ = ["build_result", "case_summary", "STAT_KEYS"]
@@ -123,13 +124,6 @@ def build_result(
     full.update(stats)
     full["samples"] = N
     full["tracking_threshold"] = TRACKING_THRESHOLD
-    if status.ok and N:
-        pe = float(np.hypot(*(states[-1, :2] - out["q_desired"][-1, :2])))
-        if tracking_verdict(status, pe) is not TrackingVerdict.CONVERGED:
-            message = (
-                f"{message}, but the final position error {pe:.3g} m exceeds the tracking threshold "
-                f"{TRACKING_THRESHOLD:g} m: the run did not track (tracking_status not_converged)"
-            )
     prov = provenance(case, t_final=t_final, solver=solver, sampling=sampling)
     ideal = force_sensor is None or bool(getattr(force_sensor, "ideal", False))
     prov["force_sensor"] = None if ideal else force_sensor_record(force_sensor)
@@ -163,8 +157,26 @@ def build_result(
         lam_natural=out.get("lam_natural"),
         **electric,
     )
+    if status.ok and N and result.verdict is TrackingVerdict.NOT_CONVERGED:
+        result = dataclasses.replace(result, message=f"{message}, but {not_converged_reason(result)}")
     result.stats["record_time_s"] = time.perf_counter() - started
     return result
+
+
+def not_converged_reason(result: SimulationResult) -> str:
+    """Why a run that reached t_final is not converged: its final error, or when it was last above the threshold."""
+    thr, pe, window = result.tracking_threshold, float(result.position_error[-1]), result.convergence_window
+    if not pe <= thr:
+        return (
+            f"the final position error {pe:.3g} m exceeds the tracking threshold {thr:g} m: the run did not track "
+            "(tracking_status not_converged)"
+        )
+    t_end = float(result.t[-1])
+    return (
+        f"the position error was above the tracking threshold {thr:g} m until {result.settling_time:.4g} s, inside the final "
+        f"{window:.4g} s window [{t_end - window:.4g}, {t_end:.4g}] s over which it must stay under it: the run did not stay "
+        "tracked (tracking_status not_converged)"
+    )
 
 
 def result_names(case: Case) -> dict:

@@ -19,6 +19,7 @@ from .paper import (
     failure_message,
     quantity_text,
     status_text,
+    tracking_text,
     unit_text,
     write_case_outputs,
 )
@@ -121,7 +122,7 @@ def _summary(m: dict, result) -> str:
     return "\n".join(
         [
             f"{title}: car-like robot (n = 4, chained form), {m['path']} path, t_final = {_fmt(m['t_final'])} s — "
-            f"status {status_text(m)}, tracking {m['tracking_status']} (threshold {m['tracking_threshold']:g} m) ({m['message']})",
+            f"status {status_text(m)}, {tracking_text(m)} ({m['message']})",
             f"  gain K = [{', '.join(f'{k:.4f}' for k in K)}] ({m['gain_source']}), D = {m['D']:g}, T = {m['T']:g}, "
             f"||F(sI-A-BK)^-1 E||_inf = {m['hinf_norm']:.4f}, k1 = {m['k1']:g}",
             f"  final position error {_fmt(m['final_position_error'], '.3e')} m, heading error {_fmt(m['final_heading_error'], '.3e')} rad, "

@@ -93,6 +93,12 @@ class ComparisonResult:
     gains: dict
     units: dict = dataclasses.field(default_factory=dict)
 
+    def _repr_html_(self) -> str:
+        """The notebook view: each controller's verdict and key metrics, their paths (:mod:`nonholo.studies.notebook`)."""
+        from .notebook import comparison_html
+
+        return comparison_html(self)
+
     def table_csv(self) -> str:
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
@@ -312,7 +318,7 @@ def compare_robustness(case, names, n: int, *, seed: int = 0, gains: dict | None
         b = run_batch(bc, plant_parameters=pp, q0=q0)
         pe = np.asarray(b.metrics["final_position_error"], dtype=float)
         ok = np.isfinite(pe)
-        conv = ok & (pe <= b.tracking_threshold)
+        conv = b.converged  # stayed under the threshold over the final window (nonholo.status.convergence_window)
         out.append(
             {
                 "controller": name,
@@ -415,6 +421,10 @@ class CompareReport:
     comparison: ComparisonResult
     robustness: tuple
     summary: str
+
+    def _repr_html_(self) -> str:
+        """The notebook view of the comparison (:meth:`ComparisonResult._repr_html_`)."""
+        return self.comparison._repr_html_()
 
 
 def run_compare(scenario, out_dir, *, controllers=None, mismatch: int = 0, seed: int = 0, progress=None) -> CompareReport:

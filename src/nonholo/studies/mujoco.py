@@ -24,7 +24,7 @@ from ..report import write_case_report
 from ..results import schema_path
 from ..simulation.options import RecordOptions, ZeroOrderHold
 from ..status import RunStatus
-from .paper import FORCE_NOTE, CaseReport, failure_message, quantity_text, status_text, write_case_outputs
+from .paper import FORCE_NOTE, CaseReport, failure_message, quantity_text, status_text, tracking_text, write_case_outputs
 
 __all__ = [
     "run_mujoco_paper",
@@ -214,7 +214,7 @@ def _summary(m: dict) -> str:
     mu, eff, ideal = m["mujoco"], m["mujoco"]["effective_parameters"], m["ideal"]
     lines = [
         f"nonholo paper --plant mujoco: Section IV on a MuJoCo robot (mujoco {mu['mujoco_version']}), t_final = {_g(m['t_final'], 'g')} s "
-        f"— status {status_text(m)}, tracking {m['tracking_status']} (threshold {m['tracking_threshold']:g} m) ({m['message']})",
+        f"— status {status_text(m)}, {tracking_text(m)} ({m['message']})",
         f"  robot: {mu['mjcf']}; effective parameters from MuJoCo's mass matrix m = {eff['m']:.4f} kg (its bodies weigh "
         f"{eff['total_mass']:.4f} kg), I0 = {eff['I0']:.4f} kg m^2, r = {eff['r']:.5f} m, L = {eff['L']:.4f} m; wheel friction "
         f"{', '.join(f'{x:g}' for x in mu['wheel_friction'])}",

@@ -308,6 +308,13 @@ def status_text(m: dict) -> str:
     return m["status"] + (f" ({m['simulation_status']})" if "simulation_status" in m else "")
 
 
+def tracking_text(m: dict) -> str:
+    """The verdict for a summary: ``tracking converged (threshold 0.02 m over the final 5 s)``."""
+    win = m.get("convergence_window")
+    over = f" over the final {win:.4g} s" if isinstance(win, (int, float)) else ""
+    return f"tracking {m['tracking_status']} (threshold {m['tracking_threshold']:g} m{over})"
+
+
 def _after_payload(m: dict) -> str:
     after = m.get("true_parameters_after_payload")
     return "" if not after else f"; {', '.join(f'{v:g}' for v in after)} after the payload"
@@ -358,7 +365,8 @@ def estimates_text(m: dict) -> str:
     """``m=0.4998 kg, I0=0.5003 kg·m² (true 0.5, 0.5)``: the final estimates with their units."""
     units = (m.get("units") or {}).get("estimates") or [""] * len(m["parameter_names"])
     est = ", ".join(f"{n}={v:.4f}{' ' + u if u else ''}" for n, v, u in zip(m["parameter_names"], m["estimates"], units))
-    return f"{est} (true {', '.join(f'{v:g}' for v in m['true_parameters'])})"
+    flag = f" — PHYSICALLY IMPOSSIBLE: {', '.join(m['impossible_estimates'])}" if m.get("impossible_estimates") else ""
+    return f"{est} (true {', '.join(f'{v:g}' for v in m['true_parameters'])}){flag}"
 
 
 def case_title(m: dict, command: str) -> str:
@@ -372,7 +380,7 @@ def _summary(m: dict, result, sweep=None) -> str:
     title = case_title(m, "nonholo paper: Section IV")
     lines = [
         f"{title}, {'two-wheel robot' if not m['force_controllable'] else 'fully actuated variant (input along J^T)'}"
-        f"{' driven by DC motors (Section V)' if m.get('peak_voltage') is not None else ''}, t_final = {_fmt(m['t_final'])} s — status {status_text(m)}, tracking {m['tracking_status']} (threshold {m['tracking_threshold']:g} m) ({m['message']})",
+        f"{' driven by DC motors (Section V)' if m.get('peak_voltage') is not None else ''}, t_final = {_fmt(m['t_final'])} s — status {status_text(m)}, {tracking_text(m)} ({m['message']})",
         f"  gain K = [{', '.join(f'{k:.4f}' for k in K)}] ({m['gain_source']}), D = {m['D']:g}, T = {m['T']:g}, "
         f"||F(sI-A-BK)^-1 E||_inf = {m['hinf_norm']:.4f}",
         f"  paper's K = {m['paper_gain_check']['K']}: admissible = {m['paper_gain_check']['admissible']}, "

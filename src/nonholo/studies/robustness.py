@@ -71,6 +71,12 @@ class RobustnessReport:
     status: str = "complete"
     batch: object = field(default=None, repr=False)
 
+    def _repr_html_(self) -> str:
+        """The notebook view: counts and verdicts first, the metrics with units, the histogram figure."""
+        from .notebook import sweep_html
+
+        return sweep_html(self, "nonholo study (robustness)")
+
 
 class StudyInterrupted(SweepInterrupted):
     """:func:`robustness_study` was interrupted: ``report`` says what was kept."""
@@ -212,9 +218,14 @@ def _batch_of(sc, table, n_runs: int) -> BatchResult:
         messages=tuple(messages),
         final_state=np.full((n_runs, 2 * n + p), np.nan),
         inputs={},
-        names={"q": sc.case.plant.coordinate_names, "beta": sc.case.plant.parameter_names},
+        names={
+            "q": sc.case.plant.coordinate_names,
+            "beta": sc.case.plant.parameter_names,
+            "units": {k: list(v) for k, v in sc.case.plant.units.items()},
+        },
         verdict=verdict,
         partial=bool(np.any(status == RunStatus.INTERRUPTED.code)),
+        t_final=float(sc.t_final),
     )
 
 

@@ -41,10 +41,12 @@ from ..scenarios import Scenario, ScenarioError, find_scenario, load_scenario, l
 from ..scenarios.loader import dumps_toml
 from ..scenarios.sweep import SweepSpec, run_document, uniforms
 from ..scenarios.validate import Problem
+from ..status import convergence_window
 from ..version import __version__
 from .cluster import ChildRunner, require, run_chunks_on_dask
 from .report_case import saved_run_metrics
 from .sweep_runs import ChunkRunner, Column, status_names, table_columns, verdict_names
+from .sweep_size import check_not_other_folder, check_output_size
 from .sweep_summary import SweepAccumulator
 
 __all__ = [
@@ -77,6 +79,12 @@ class SweepReport:
     files: tuple[Path, ...] = ()
     status: str = "complete"
     scenario: Scenario | None = field(default=None, repr=False)
+
+    def _repr_html_(self) -> str:
+        """The notebook view: counts and verdicts first, the metrics with units, the histogram figure."""
+        from .notebook import sweep_html
+
+        return sweep_html(self, f"nonholo sweep {self.summary.get('scenario', '')}")
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -197,8 +205,8 @@ def _chunk_table(pa, schema, columns, draws: dict, outcome: dict):
             values = status_names(outcome["status"])
         elif c.name == "verdict":
             values = verdict_names(outcome["verdict"])
-        elif c.name == "message":
-            values = [str(m) for m in outcome["message"]]
+        elif c.name in ("message", "impossible_estimates"):
+            values = [str(m) for m in outcome[c.name]]
         else:
             values = np.asarray(draws[c.name] if c.name in draws else outcome[c.name])
         arrays.append(pa.array(values, type=f.type))
@@ -320,7 +328,9 @@ def run_sweep(
     out = Path(out_dir)
     run = _Run(scenario, out, progress)
     manifest = _manifest(scenario, run.columns)
+    check_not_other_folder(out, MANIFEST, resume)
     _check_folder(out, manifest, resume)
+    check_output_size(out, scenario.sweep.n_runs, run.columns)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / RESOLVED, scenario.to_toml())
     atomic_write_json(out / MANIFEST, {**manifest, "status": "running"})
@@ -521,7 +531,7 @@ def summary_units(columns) -> dict:
     units = {c.name: c.unit for c in columns if c.unit and c.unit != "–"}
     estimates = [c.name for c in columns if c.name.startswith("final_estimate.") and c.name in units]
     units.update({"estimate_" + name.split(".", 1)[1]: units[name] for name in estimates})  # batch_summary.json's keys
-    return {**units, "t_final": "s", "tracking_threshold": "m"}
+    return {**units, "t_final": "s", "tracking_threshold": "m", "convergence_window": "s"}
 
 
 def _now() -> str:
@@ -542,6 +552,7 @@ def _fmt(x, spec: str) -> str:
 def _text(summary: dict, out: Path) -> str:
     sw, st, m, units = summary["sweep"], summary["stats"], summary["metrics"], summary["units"]
     thr, n = summary["tracking_threshold"], max(summary["n_runs"], 1)
+    win = summary.get("convergence_window") or convergence_window(summary["t_final"])
     if not st["chunks_computed"]:
         where = "nothing left to compute"
     elif st["where"] == "dask":
@@ -557,10 +568,19 @@ def _text(summary: dict, out: Path) -> str:
         + (f", {st['chunks_resumed']} resumed" if st["chunks_resumed"] else "")
         + f" ({where}{rate})",
         *(f"  varied: {k} = {v}" for k, v in sw["variables"].items()),
-        f"  converged (final position error <= {thr:g} m): {summary['n_converged']:,} ({100 * summary['n_converged'] / n:.1f} %)",
-        f"  not converged (reached t_final, final position error > {thr:g} m): {summary['n_not_converged']:,}",
+        f"  converged (position error <= {thr:g} m over the final {win:g} s): {summary['n_converged']:,} "
+        f"({100 * summary['n_converged'] / n:.1f} %)",
+        f"  not converged (reached t_final, but above {thr:g} m within the final {win:g} s): {summary['n_not_converged']:,}",
         f"  failed (the integrator stopped before t_final): {summary['n_failed']:,}"
         + (" (" + ", ".join(f"{k}: {v}" for k, v in fails.items()) + ")" if fails else ""),
+        *(
+            [
+                f"  PHYSICALLY IMPOSSIBLE estimates (negative mass or inertia) at t_final: {summary['n_impossible_estimates']:,} runs "
+                "(column impossible_estimates)"
+            ]
+            if summary.get("n_impossible_estimates")
+            else []
+        ),
         f"  final position error [m] of the runs that reached t_final: median {_fmt(pe['p50'], '.3e')}, p95 {_fmt(pe['p95'], '.3e')}, "
         f"max {_fmt(pe['max'], '.3e')}",
         f"  settling time ({thr:g} m) [s]: median {_fmt(ts['p50'], '.3g')}, p95 {_fmt(ts['p95'], '.3g')}",

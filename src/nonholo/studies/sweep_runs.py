@@ -16,10 +16,11 @@ import math
 import numpy as np
 
 from ..compiled import compile_case, in_disk_cache, run_batch
+from ..results.identification import impossible_estimates
 from ..scenarios import Scenario
 from ..scenarios.schema import section
 from ..scenarios.sweep import SweepSpec, Variable
-from ..status import RunStatus, TrackingVerdict
+from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, convergence_window
 from ..units import guess_unit, input_metric_units, unit_text
 
 __all__ = ["RunMapper", "ChunkRunner", "Column", "table_columns", "OUTCOME_METRICS", "status_names", "verdict_names"]
@@ -124,9 +125,23 @@ def table_columns(spec: SweepSpec, scenario: Scenario) -> tuple[Column, ...]:
     cols += [Column(name, typ, unit_text(inputs[name]) if unit is None else unit, meaning) for name, typ, unit, meaning in OUTCOME_METRICS]
     for b, unit in zip(plant.parameter_names, plant.units["beta"]):
         cols.append(Column(f"final_estimate.{b}", "float64", unit or "SI", f"β̂ of {b} at t_final (NaN: failed)"))
+    cols.append(
+        Column(
+            "impossible_estimates",
+            "string",
+            "–",
+            "the final estimates that are physically impossible (a negative mass or inertia), e.g. 'm = -1.79 kg < 0'; empty if none",
+        )
+    )
     cols += [
         Column("status", "string", "–", "how the integration ended: a nonholo.RunStatus value (success, diverged, non_finite, …)"),
-        Column("verdict", "string", "–", "converged (final position error <= 0.02 m), not_converged, or diverged (any failure)"),
+        Column(
+            "verdict",
+            "string",
+            "–",
+            f"converged (position error <= {TRACKING_THRESHOLD:g} m at every observed instant of the final {convergence_window(scenario.t_final):g} s), "
+            "not_converged, or diverged (any failure)",
+        ),
         Column("message", "string", "–", "what happened in the run, with the time and the cause of a failure"),
     ]
     return tuple(cols)
@@ -462,8 +477,12 @@ class ChunkRunner:
         self.last_threads = res.stats.get("threads")
         out = {name: np.asarray(res.metrics[name]) for name, *_ in OUTCOME_METRICS}
         est = np.asarray(res.metrics["estimates"], dtype=float)
-        for j, b in enumerate(s.case.plant.parameter_names):
+        plant = s.case.plant
+        for j, b in enumerate(plant.parameter_names):
             out[f"final_estimate.{b}"] = est[:, j]
+        out["impossible_estimates"] = [
+            "; ".join(impossible_estimates(plant.parameter_names, row.tolist(), plant.units["beta"])) for row in est
+        ]
         out["status"] = np.asarray(res.status, dtype=np.int64)
         out["verdict"] = np.asarray(res.verdict, dtype=np.int64)
         out["message"] = list(res.messages)  # a list: numpy's fixed-width strings would cost 4 bytes × the longest message per run

@@ -15,9 +15,8 @@ import math
 
 import numpy as np
 
-from ..results import SETTLING_THRESHOLD
 from ..scenarios.sweep import SweepSpec, Variable
-from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict
+from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, convergence_window
 
 __all__ = [
     "SweepAccumulator",
@@ -160,6 +159,7 @@ class SweepAccumulator:
         self.status: dict[str, int] = {}
         self.verdict: dict[str, int] = {}
         self.worst: list[dict] = []
+        self.n_impossible = 0
 
     def add(self, cols: dict) -> None:
         """Add the runs of one part (``cols``: column name → numpy array or list of str)."""
@@ -177,6 +177,8 @@ class SweepAccumulator:
         for s in self.shares:
             s.add(np.asarray(cols[s.v.path], dtype=float), conv)
         self._add_worst(cols, ok)
+        if "impossible_estimates" in cols:
+            self.n_impossible += sum(1 for x in cols["impossible_estimates"] if x)
 
     def _add_worst(self, cols: dict, ok: np.ndarray) -> None:
         """Failed runs first (earliest stop first), then the largest final position errors."""
@@ -211,8 +213,13 @@ class SweepAccumulator:
 
     @property
     def settling_threshold(self) -> float:
-        """The position error (m) the settling time is measured against (the batch engine's)."""
-        return SETTLING_THRESHOLD
+        """The position error (m) the settling time is measured against: the tracking threshold (the batch engine's)."""
+        return self.threshold
+
+    @property
+    def convergence_window(self) -> float:
+        """The final window (s) over which a converged run stayed under the threshold."""
+        return convergence_window(self.t_final)
 
     @property
     def n_runs(self) -> int:
@@ -221,12 +228,12 @@ class SweepAccumulator:
 
     @property
     def n_converged(self) -> int:
-        """Runs that reached t_final within the tracking threshold."""
+        """Runs that reached t_final and stayed within the tracking threshold over the final window."""
         return self.verdict.get(_CONVERGED, 0)
 
     @property
     def n_not_converged(self) -> int:
-        """Runs that reached t_final above the tracking threshold."""
+        """Runs that reached t_final but were above the tracking threshold at an instant of the final window."""
         return self.verdict.get(TrackingVerdict.NOT_CONVERGED.value, 0)
 
     @property
@@ -243,8 +250,10 @@ class SweepAccumulator:
             "n_converged": conv,
             "n_not_converged": not_conv,
             "n_failed": failed,
+            "n_impossible_estimates": self.n_impossible,
             "converged_share": conv / n,
             "tracking_threshold": self.threshold,
+            "convergence_window": self.convergence_window,
             "failures": {k: v for k, v in sorted(self.status.items()) if k != _SUCCESS},
             "metrics": {name: m.to_dict() for name, m in self.metrics.items()},
             "percentiles_note": f"from histograms with {BINS_PER_DECADE} log bins per decade (settling time: {SETTLING_BINS} bins "
