@@ -101,3 +101,29 @@ def test_ctrl_c_stops_a_paper_run_and_records_it(env, tmp_path):
     assert "Traceback" not in err, err
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["status"] == "interrupted" and 0 < metrics["t_reached"] < 5000
+    # issue 25, item 5: the partial run is kept like a failed run's, marked interrupted
+    import csv
+
+    from nonholo.results import load_result
+
+    assert metrics["tracking_status"] == "interrupted" and metrics["converged"] is False and metrics["partial"] is True
+    rows = list(csv.DictReader((out / "timeseries.csv").open()))
+    assert len(rows) > 1 and float(rows[-1]["t"]) == pytest.approx(metrics["t_reached"], abs=1e-9)
+    saved = load_result(out)
+    assert saved.status == "interrupted" and saved.t.size == len(rows) and saved.t[-1] == pytest.approx(metrics["t_reached"])
+    report = (out / "report.html").read_text(encoding="utf-8")
+    assert "status interrupted" in report and "INTERRUPTED" in (out / "summary.txt").read_text()
+    assert "INTERRUPTED at t =" in err.strip().splitlines()[-1]
+
+
+def test_ctrl_c_stops_a_comparison_and_keeps_the_finished_controllers(env, tmp_path):
+    out = tmp_path / "compare"
+    argv = ["compare", "paper", "--out", str(out), "--controllers", "paper,fukao,kanayama-ct", "--t-final", "200"]
+    rc, stopped, err = _interrupt_when(argv, env, "comparing: 1 / 3")
+    assert rc == 130, err
+    assert stopped < STOP_WITHIN, stopped
+    assert "Traceback" not in err, err
+    assert "INTERRUPTED after 1 of 3 controllers (paper)" in err.strip().splitlines()[-1]
+    rows = (out / "comparison.csv").read_text().splitlines()
+    assert len(rows) == 2 and rows[1].startswith("paper,")
+    assert "INTERRUPTED" in (out / "summary.txt").read_text()

@@ -18,6 +18,7 @@ __all__ = [
     "SynthesisError",
     "InfeasibleError",
     "SimulationError",
+    "SimulationInterrupted",
     "ResultFileError",
     "MissingExtraError",
     "NonholoWarning",
@@ -59,6 +60,19 @@ class SimulationError(NonholoError, RuntimeError):
 
     def __init__(self, message: str, result=None):
         super().__init__(message)
+        self.result = result
+
+
+class SimulationInterrupted(KeyboardInterrupt):
+    """A simulation was interrupted (Ctrl-C): ``result`` holds the partial run (status ``interrupted``).
+
+    A subclass of ``KeyboardInterrupt`` (not of :class:`NonholoError`: it is the user's stop, not an error), so an
+    interrupt still stops the caller unless it asks for the partial result.
+    """
+
+    def __init__(self, result):
+        t = float(result.t[-1]) if getattr(result, "t", None) is not None and result.t.size else 0.0
+        super().__init__(f"simulation interrupted at t = {t:.6g} s")
         self.result = result
 
 

@@ -645,6 +645,11 @@ def _cmd_compare(args) -> int:
     except NonholoError as exc:
         progress.end_line()
         raise _UsageError(str(exc)) from None
+    except KeyboardInterrupt as exc:
+        progress.end_line()
+        kept = getattr(exc, "report", None)  # studies.compare.ComparisonInterrupted: the finished rows were written
+        _say(kept.summary if kept is not None else "nonholo compare: interrupted")
+        return EXIT_INTERRUPTED
     progress.end_line()
     print(report.summary)
     print(f"  wrote {len(report.files)} files to {report.out_dir}")
@@ -682,9 +687,10 @@ def _run_case_report(command: str, args, out: Path, progress: _Progress, run) ->
     started = time.time()
     try:
         report = run()
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         progress.end_line()
-        _say(_interrupted_case(command, args, out, progress, started))
+        kept = getattr(exc, "report", None)  # studies.paper.CaseInterrupted: the partial run was written
+        _say(f"nonholo {command}: {kept.summary}" if kept is not None else _interrupted_case(command, args, out, progress, started))
         return EXIT_INTERRUPTED
     except SimulationError as exc:
         progress.end_line()

@@ -15,7 +15,7 @@ import time
 import numpy as np
 import scipy.integrate
 
-from ..errors import InputError
+from ..errors import InputError, SimulationInterrupted
 from ..loop.realtime import RT_MESSAGES
 from ..status import TRACKING_THRESHOLD as SETTLING_THRESHOLD
 from ..status import RunStatus
@@ -92,7 +92,6 @@ def _integrate(executor, z0, t_final, solver: SolverOptions, record: RecordOptio
 
     grid = record_grid(t_final, record)
     ts, states = [0.0], [np.asarray(z0, dtype=float).copy()]
-    ir = 1
     try:  # the solver evaluates the right-hand side to choose its first step
         ode = _SOLVERS[solver.method](
             fun, 0.0, np.asarray(z0, dtype=float), t_final, rtol=solver.rtol, atol=solver.atol, max_step=solver.max_step
@@ -106,7 +105,23 @@ def _integrate(executor, z0, t_final, solver: SolverOptions, record: RecordOptio
             status.describe(float(exc.args[0])),
             {"nfev": 1, "steps": 0, "method": solver.method, "rtol": solver.rtol, "atol": solver.atol},
         )
+    steps = [0]
+    try:
+        status, message = _steps(ode, grid, ts, states, solver, record, progress, t_final, steps)
+    except KeyboardInterrupt:  # Ctrl-C: keep the samples recorded so far (simulate_scipy raises SimulationInterrupted)
+        n = min(len(ts), len(states))
+        del ts[n:], states[n:]
+        status = RunStatus.INTERRUPTED
+        message = status.describe(ts[-1], "Ctrl-C (SIGINT); the samples up to then are kept")
+    stats = {"nfev": int(ode.nfev), "steps": steps[0], "method": solver.method, "rtol": solver.rtol, "atol": solver.atol}
+    return np.array(ts), np.array(states), status, message, stats
+
+
+def _steps(ode, grid, ts, states, solver, record, progress, t_final, counter):
+    """The step loop of :func:`_integrate`: appends the recorded samples to ts, states, counts the steps in
+    ``counter[0]``; returns (status, message)."""
     status, message, steps = RunStatus.SUCCESS, RunStatus.SUCCESS.summary, 0
+    ir = len(ts)
     next_report = progress.every
     while ode.status == "running":
         if steps >= solver.max_steps:
@@ -123,6 +138,7 @@ def _integrate(executor, z0, t_final, solver: SolverOptions, record: RecordOptio
             status, message = RunStatus.SINGULAR, RunStatus.SINGULAR.describe(t_before, str(exc))
             break
         steps += 1
+        counter[0] = steps
         if ode.status == "failed":
             status, message = RunStatus.SOLVER_FAILED, RunStatus.SOLVER_FAILED.describe(ode.t, str(msg))
             break
@@ -139,8 +155,7 @@ def _integrate(executor, z0, t_final, solver: SolverOptions, record: RecordOptio
         if progress.callback is not None and ode.t >= next_report:
             progress.callback(ode.t, t_final)
             next_report = ode.t + progress.every
-    stats = {"nfev": int(ode.nfev), "steps": steps, "method": solver.method, "rtol": solver.rtol, "atol": solver.atol}
-    return np.array(ts), np.array(states), status, message, stats
+    return status, message
 
 
 def check_delay(lag: int, phase: float, h: float, n_steps: int) -> None:
@@ -232,6 +247,8 @@ def simulate_scipy(
         sampling=sampling,
         force_sensor=force_sensor,
     )
+    if status is RunStatus.INTERRUPTED:
+        raise SimulationInterrupted(result)
     if progress.callback is not None:
         progress.callback(float(ts[-1]) if len(ts) else 0.0, t_final)
     return result

@@ -8,15 +8,18 @@ import numpy as np
 
 from ..backends import simulate
 from ..cases.car import car_case
+from ..errors import SimulationInterrupted
 from ..files import atomic_write_text
 from ..report import write_case_report
 from ..simulation.options import RecordOptions, SolverOptions
 from .paper import (
+    CaseInterrupted,
     CaseReport,
     case_title,
     conditions_lines,
     estimates_text,
     failure_message,
+    interrupted_outputs,
     quantity_text,
     status_text,
     tracking_text,
@@ -95,7 +98,10 @@ def car_outputs(
     extra : dict, optional
         Entries added to metrics.json.
     """
-    result = simulate(case, case.t_final, solver=solver, record=record, progress=progress, backend=backend)
+    try:
+        result = simulate(case, case.t_final, solver=solver, record=record, progress=progress, backend=backend)
+    except SimulationInterrupted as exc:
+        raise CaseInterrupted(interrupted_outputs(out, case, exc.result, case_title(extra or {}, "nonholo car"), extra)) from None
     metrics = result.metrics()
     metrics["synthesis"] = case.synthesis.to_dict()
     metrics["gain_source"] = case.info["gain_source"]

@@ -118,6 +118,15 @@ class ComparisonResult:
         )
 
 
+class ComparisonInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`compare_controllers`: ``result`` holds the rows of the controllers that finished;
+    :func:`run_compare` writes them and raises it again with ``report`` (its summary says what was kept)."""
+
+    def __init__(self, result, report=None):
+        super().__init__(f"comparison interrupted after {len(result.rows)} controller(s)")
+        self.result, self.report = result, report
+
+
 def _cell(v, md=False) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "n/a" if md else ""
@@ -224,27 +233,31 @@ def compare_controllers(case, names=None, *, backend: str = "compiled", progress
     units = {c: paper_run.metric_units().get(c, "") for c in COLUMNS if c != "controller"}
     energy = unit_text(units["control_energy"])
     rows, runs, tuned = [], {}, {}
-    for i, name in enumerate(names):
-        if progress is not None:
-            progress(i, len(names), name)
-        kg, tuning = None, "the paper's Section IV gains (they set the target)"
-        if name in _KANAYAMA or name == "kinematic":
-            key = "kanayama-ct" if name == "kinematic" else name
-            if key not in tuned:
-                tuned[key] = tune_to_energy(case, key, target, backend=backend, unit=energy)
-            kg, _, tuning = tuned[key]
-            if name == "kinematic":
-                tuning = "the gains tuned for kanayama-ct (no torque to match)"
-        if name == "paper-nonadaptive":
-            tuning = "the paper's gains, Γ⁻¹ = 0"
-        if name == "paper":
-            run = paper_run
-        elif name == "kinematic":
-            run = simulate_kinematic(case, case.t_final, gains=kg)
-        else:
-            run = simulate(_quiet_case(case, name, kg), case.t_final, backend=backend)
-        runs[name] = run
-        rows.append(_row(name, run, _gains_text(name, case, kg), tuning))
+    try:
+        for i, name in enumerate(names):
+            if progress is not None:
+                progress(i, len(names), name)
+            kg, tuning = None, "the paper's Section IV gains (they set the target)"
+            if name in _KANAYAMA or name == "kinematic":
+                key = "kanayama-ct" if name == "kinematic" else name
+                if key not in tuned:
+                    tuned[key] = tune_to_energy(case, key, target, backend=backend, unit=energy)
+                kg, _, tuning = tuned[key]
+                if name == "kinematic":
+                    tuning = "the gains tuned for kanayama-ct (no torque to match)"
+            if name == "paper-nonadaptive":
+                tuning = "the paper's gains, Γ⁻¹ = 0"
+            if name == "paper":
+                run = paper_run
+            elif name == "kinematic":
+                run = simulate_kinematic(case, case.t_final, gains=kg)
+            else:
+                run = simulate(_quiet_case(case, name, kg), case.t_final, backend=backend)
+            runs[name] = run
+            rows.append(_row(name, run, _gains_text(name, case, kg), tuning))
+    except KeyboardInterrupt:  # keep the controllers that finished (ComparisonInterrupted.result)
+        partial = ComparisonResult(rows=tuple(rows), runs=runs, rule="interrupted", target_energy=target, gains={}, units=units)
+        raise ComparisonInterrupted(partial) from None
     if progress is not None:
         progress(len(names), len(names), "")
     rule = (
@@ -453,7 +466,10 @@ def run_compare(scenario, out_dir, *, controllers=None, mismatch: int = 0, seed:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     backend = "compiled"
-    result = compare_controllers(scenario.case, names, backend=backend, progress=progress)
+    try:
+        result = compare_controllers(scenario.case, names, backend=backend, progress=progress)
+    except ComparisonInterrupted as exc:
+        raise ComparisonInterrupted(exc.result, _interrupted_report(out, scenario.name, names, exc.result)) from None
     robust = compare_robustness(scenario.case, names, int(mismatch), seed=seed, gains=result.gains) if mismatch else []
     files = write_comparison(out, result, robust)
     lines = [f"nonholo compare {scenario.name}: {len(names)} controllers, {result.rule}", result.table_md().split("\n\n")[1]]
@@ -468,3 +484,18 @@ def run_compare(scenario, out_dir, *, controllers=None, mismatch: int = 0, seed:
     files.append(atomic_write_text(out / "summary.txt", summary + "\n"))
     files += _write_record(out, scenario.name, result, robust, summary, files, scenario.case)
     return CompareReport(out_dir=out, files=tuple(files), comparison=result, robustness=tuple(robust), summary=summary)
+
+
+def _interrupted_report(out: Path, name: str, names, partial: ComparisonResult) -> CompareReport:
+    """Write the finished controllers' rows (comparison.csv, comparison.md, summary.txt), marked interrupted."""
+    done = [r["controller"] for r in partial.rows]
+    files = [
+        atomic_write_text(out / "comparison.csv", partial.table_csv()),
+        atomic_write_text(out / "comparison.md", partial.table_md()),
+    ]
+    summary = (
+        f"nonholo compare {name}: INTERRUPTED after {len(done)} of {len(names)} controllers "
+        f"({', '.join(done) or 'none finished'}); their rows are in {out / 'comparison.csv'}"
+    )
+    files.append(atomic_write_text(out / "summary.txt", summary + "\n"))
+    return CompareReport(out_dir=out, files=tuple(files), comparison=partial, robustness=(), summary=summary)

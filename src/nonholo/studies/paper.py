@@ -12,7 +12,7 @@ from ..backends import simulate
 from ..cases import PAPER_GAIN, paper_case
 from ..cases.paper import ELECTRIC_OPTIONS
 from ..conditions import Conditions
-from ..errors import ForceNotControllableWarning, SimulationError
+from ..errors import ForceNotControllableWarning, SimulationError, SimulationInterrupted
 from ..files import atomic_write_json, atomic_write_text, to_jsonable
 from ..report import write_case_report
 from ..results import RESULT_FILE, schema_path
@@ -146,7 +146,11 @@ def paper_outputs(
         For an electric case: the torque-driven run of the same case; adds ``drive_comparison`` to
         metrics.json and ``drive_comparison.png`` (skipped when None or when the run failed).
     """
-    result = simulate(case, case.t_final, solver=solver, record=record, progress=progress, backend=backend)
+    try:
+        result = simulate(case, case.t_final, solver=solver, record=record, progress=progress, backend=backend)
+    except SimulationInterrupted as exc:
+        title = case_title(extra or {}, "nonholo paper: Section IV")
+        raise CaseInterrupted(interrupted_outputs(out, case, exc.result, title, extra)) from None
     metrics = result.metrics()
     paper_gain = verify_gain(PAPER_GAIN, 3, case.assumption.D, case.assumption.T)
     metrics["synthesis"] = case.synthesis.to_dict()
@@ -223,6 +227,39 @@ def _identification_figure(out: Path, result, files: list) -> None:
     files.extend(save_figure(plot_identification(result), out / "identification"))
 
 
+class CaseInterrupted(KeyboardInterrupt):
+    """A case command was interrupted (Ctrl-C) during its simulation; ``report`` (a :class:`CaseReport`, status
+    "interrupted") names what was kept: the partial timeseries.csv, result.npz, metrics.json and report.html."""
+
+    def __init__(self, report: CaseReport):
+        super().__init__(f"interrupted at t = {report.metrics.get('t_reached', 0.0):.6g} s")
+        self.report = report
+
+
+def interrupted_outputs(out: Path, case, result, title: str, extra: dict | None = None) -> CaseReport:
+    """Write what an interrupted run reached, marked interrupted: metrics.json, timeseries.csv, result.npz, summary.txt and
+    report.html (no figures: Ctrl-C must stop within a second)."""
+    metrics = {**result.metrics(), **(extra or {})}
+    t = float(result.t[-1]) if result.t.size else 0.0
+    metrics.update(
+        status="interrupted",
+        simulation_status=str(result.status),
+        message=f"interrupted by the user (SIGINT) at t = {t:.6g} s of {case.t_final:g} s; the outputs hold the run up to then",
+        partial=True,
+        t_reached=t,
+        converged=False,
+        tracking_status="interrupted",
+    )
+    files = write_case_outputs(out, case, result, metrics, figures=())
+    summary = (
+        f"{title}: INTERRUPTED at t = {t:.6g} s of {case.t_final:g} s; partial timeseries.csv and result.npz "
+        f"({result.t.size} samples), metrics.json and report.html marked interrupted in {out}"
+    )
+    files.append(atomic_write_text(out / "summary.txt", summary + "\n"))
+    files.append(write_case_report(out, metrics, title=title, summary=summary, files=files))
+    return CaseReport(out_dir=out, metrics=metrics, files=tuple(files), summary=summary, status="interrupted")
+
+
 def failure_message(case, result) -> str | None:
     """The message of a failed run (as :class:`~nonholo.SimulationError` words it: the time and the cause), else None."""
     if RunStatus(result.status).ok:
@@ -244,7 +281,7 @@ def write_case_outputs(out: Path, case, result, metrics: dict, figures=None) -> 
 
     Parameters
     ----------
-    out : Path
+    out : Path or str
         Existing output folder.
     case : Case
         The simulated case.
@@ -268,10 +305,11 @@ def write_case_outputs(out: Path, case, result, metrics: dict, figures=None) -> 
     from ..plotting.figures import ELECTRIC_FIGURES, PAPER_FIGURES
     from ..plotting.output import save_figure
 
+    out = Path(out)  # a str path too
     failed = not RunStatus(result.status).ok
     if figures is None:
         figures = PAPER_FIGURES + (ELECTRIC_FIGURES if result.electric else ())
-    if failed:
+    if failed and RunStatus(result.status) is not RunStatus.INTERRUPTED:
         mark_failed(metrics, case, result)
     metrics["assumption1"] = case.assumption.to_dict()
     metrics["units"] = result.metric_units()
