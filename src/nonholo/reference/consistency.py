@@ -53,8 +53,11 @@ def check_reference(model, transform, reference, t_final: float, samples: int = 
         cscale,
         "reference satisfies the constraint J(q_d) q̇_d = 0",
         "m/s",
-        "the reference moves in a direction the robot cannot (another heading convention or another "
-        "constraint?); build it with this robot's chained transform, e.g. CircleReference(transform)",
+        "the reference moves in a direction the robot cannot (another heading convention or another constraint?). "
+        "CircleReference and ExcitingCircleReference follow the paper's convention (the robot moves along (−sin θ, cos θ): "
+        "ẋ cos θ + ẏ sin θ = 0) and cannot fit a robot with another one; build a TrajectoryReference(transform, position, "
+        "velocity, acceleration) whose heading θ_d(t) is the one this robot's constraint gives for the desired (ẋ_d, ẏ_d) "
+        "(for a robot that drives along its x axis, θ_d = atan2(ẏ_d, ẋ_d))",
     )
     _first_violation(
         ts,

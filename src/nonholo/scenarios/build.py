@@ -13,7 +13,7 @@ from pathlib import Path
 from ..cases import car_case, paper_case
 from ..conditions import Conditions, InputDisturbance, Payload
 from ..controllers import AdaptationSafeguards
-from ..errors import NonholoError
+from ..errors import InputError, NonholoError
 from ..models.base import MechanicalModel
 from ..simulation.case import Case
 from ..simulation.options import RecordOptions, SolverOptions
@@ -198,14 +198,29 @@ def with_true_plant(case: Case, true: dict) -> Case:
     return dataclasses.replace(case, plant=plant, info=info)
 
 
+class TruePlantError(InputError):
+    """``[plant]`` gave a value the model refuses; ``key`` is its path (``plant.m``)."""
+
+    def __init__(self, message: str, key: str):
+        super().__init__(message)
+        self.key = key
+
+
 def build_case(builder: Callable[..., Case], options: dict, true: dict) -> Case:
-    """The case from its builder options, with the true plant parameters applied."""
-    return with_true_plant(builder(**options), true)
+    """The case from its builder options, with the true plant parameters applied (a refused one: :class:`TruePlantError`)."""
+    case = builder(**options)
+    try:
+        return with_true_plant(case, true)
+    except InputError as exc:
+        named = re.match(r"parameter (\w+)=", str(exc))
+        raise TruePlantError(str(exc), f"plant.{named.group(1)}" if named and named.group(1) in true else "plant") from None
 
 
 def problem_of(exc: NonholoError, file: str, family: str) -> Problem:
     """An error of a builder or an object's own check, as a Problem pointing at the likeliest key."""
     text = str(exc)
+    if isinstance(exc, TruePlantError):
+        return Problem(file, exc.key, None, text)
     for prefix, path in _PREFIXES:
         if text.startswith(prefix):
             return Problem(file, path, None, text)

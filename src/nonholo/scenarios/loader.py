@@ -284,7 +284,21 @@ def load_scenario(path, *, allow_code: bool = False, overrides: dict | None = No
     """
     file = Path(path)
     label = str(path)
-    return _load(_read(file, label), file.read_bytes(), file, label, allow_code, overrides)
+    raw = _read(file, label)
+    if not raw:  # an empty file would silently run the paper case with every default
+        raise ScenarioError(
+            label,
+            [
+                Problem(
+                    label,
+                    "",
+                    None,
+                    "the file is empty (no key, no table): it does not say what to run; write at least name = \"...\" and the "
+                    "tables you change (docs/scenarios.md), or run the shipped paper case by name: nonholo run paper",
+                )
+            ],
+        )
+    return _load(raw, file.read_bytes(), file, label, allow_code, overrides)
 
 
 def loads_scenario(text: str, *, name: str = "scenario", folder=".", allow_code: bool = False, overrides: dict | None = None) -> Scenario:

@@ -187,6 +187,8 @@ class ModelFacts:
     inputs: int
     unknowns: tuple[str, ...]
     parameters: tuple[str, ...]
+    #: The parameters that must be positive (masses, inertias, lengths; a first moment m·d may have either sign).
+    positive: tuple[str, ...] = ()
 
     def size(self, length: str) -> int:
         return {"n": self.n, "n-1": self.n - 1, "p": len(self.unknowns), "r": self.inputs, "m": self.constraints}[length]
@@ -196,11 +198,11 @@ _WHEELED = ("m", "I0", "r", "L")
 
 #: The built-in models a scenario can name, with their sizes and the parameter names ``[plant]`` takes.
 MODEL_FACTS = {
-    "wheeled": ModelFacts("paper", 3, 1, 2, ("m", "I0"), _WHEELED),
-    "wheeled-full": ModelFacts("paper", 3, 1, 3, ("m", "I0"), _WHEELED),
-    "wheeled-lagrangian": ModelFacts("paper", 3, 1, 2, ("m", "I0"), _WHEELED),
-    "wheeled-offset": ModelFacts("paper", 3, 1, 2, ("m", "m_d", "I_a"), ("m", "m_d", "I_a", "r", "L")),
-    "car": ModelFacts("car", 4, 2, 2, ("m", "m_a", "I_r", "I_phi"), ("m", "m_a", "I_r", "I_phi", "ell")),
+    "wheeled": ModelFacts("paper", 3, 1, 2, ("m", "I0"), _WHEELED, _WHEELED),
+    "wheeled-full": ModelFacts("paper", 3, 1, 3, ("m", "I0"), _WHEELED, _WHEELED),
+    "wheeled-lagrangian": ModelFacts("paper", 3, 1, 2, ("m", "I0"), _WHEELED, _WHEELED),
+    "wheeled-offset": ModelFacts("paper", 3, 1, 2, ("m", "m_d", "I_a"), ("m", "m_d", "I_a", "r", "L"), ("m", "I_a", "r", "L")),
+    "car": ModelFacts("car", 4, 2, 2, ("m", "m_a", "I_r", "I_phi"), ("m", "m_a", "I_r", "I_phi", "ell"), ("m", "m_a", "I_r", "I_phi", "ell")),
 }
 
 #: The built-in model names of each family, and the default.

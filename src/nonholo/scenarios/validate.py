@@ -491,10 +491,22 @@ def check_sizes(doc: dict, family: str, facts: ModelFacts, model_name: str, file
                 out += [p] if p else []
     what = f"the model {model_name!r}"
     out += _check_names(doc.get("plant"), "plant", file, facts.parameters, what)
+    out += _check_positive(doc.get("plant"), "plant", file, facts.positive, what)
     payload = _table_at(doc, "conditions.payload")
     if isinstance(payload, dict):
         out += _check_names(payload.get("add"), "conditions.payload.add", file, facts.parameters, what)
     return out
+
+
+def _check_positive(table, path: str, file: str, positive: tuple[str, ...], what: str) -> list[Problem]:
+    """The true parameters that must be positive (a mass, an inertia, a length) and are not."""
+    if not isinstance(table, dict):
+        return []
+    return [
+        Problem(file, _join(path, name), toml_value(v), f"must be positive for {what} (a mass, an inertia or a length, SI units)")
+        for name, v in table.items()
+        if name in positive and _is_number(v) and math.isfinite(float(v)) and not float(v) > 0
+    ]
 
 
 def check_builder_names(doc: dict, valid: tuple[str, ...], has_kwargs: bool, entry: str, file: str) -> list[Problem]:

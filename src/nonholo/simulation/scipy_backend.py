@@ -74,8 +74,10 @@ def sampled_steps(t_final: float, sampling: ZeroOrderHold, record: RecordOptions
     h = 1.0 / sampling.rate
     n_steps = int(round(t_final / h))
     if abs(n_steps * h - t_final) > 1e-9 * max(1.0, t_final):
+        lower, upper = math.floor(t_final / h) * h, math.ceil(t_final / h) * h
+        use = f"t_final = {lower:g} or {upper:g}" if lower > 0 else f"t_final = {upper:g} (one period)"
         raise InputError(
-            f"t_final={t_final} is not a whole number of control periods 1/{sampling.rate} s; use t_final = {n_steps * h:g} or another rate"
+            f"t_final={t_final} is not a whole number of control periods 1/{sampling.rate} s; use {use}, or another rate"
         )
     return n_steps, h, max(1, int(round(record.interval / h)))
 
