@@ -8,17 +8,21 @@ import numpy as np
 
 from ..backends import simulate
 from ..cases.car import car_case
+from ..errors import SimulationInterrupted
 from ..files import atomic_write_text
 from ..report import write_case_report
 from ..simulation.options import RecordOptions, SolverOptions
 from .paper import (
+    CaseInterrupted,
     CaseReport,
     case_title,
     conditions_lines,
     estimates_text,
     failure_message,
+    interrupted_outputs,
     quantity_text,
     status_text,
+    tracking_text,
     unit_text,
     write_case_outputs,
 )
@@ -94,7 +98,10 @@ def car_outputs(
     extra : dict, optional
         Entries added to metrics.json.
     """
-    result = simulate(case, case.t_final, solver=solver, record=record, progress=progress, backend=backend)
+    try:
+        result = simulate(case, case.t_final, solver=solver, record=record, progress=progress, backend=backend)
+    except SimulationInterrupted as exc:
+        raise CaseInterrupted(interrupted_outputs(out, case, exc.result, case_title(extra or {}, "nonholo car"), extra)) from None
     metrics = result.metrics()
     metrics["synthesis"] = case.synthesis.to_dict()
     metrics["gain_source"] = case.info["gain_source"]
@@ -121,7 +128,7 @@ def _summary(m: dict, result) -> str:
     return "\n".join(
         [
             f"{title}: car-like robot (n = 4, chained form), {m['path']} path, t_final = {_fmt(m['t_final'])} s — "
-            f"status {status_text(m)}, tracking {m['tracking_status']} (threshold {m['tracking_threshold']:g} m) ({m['message']})",
+            f"status {status_text(m)}, {tracking_text(m)} ({m['message']})",
             f"  gain K = [{', '.join(f'{k:.4f}' for k in K)}] ({m['gain_source']}), D = {m['D']:g}, T = {m['T']:g}, "
             f"||F(sI-A-BK)^-1 E||_inf = {m['hinf_norm']:.4f}, k1 = {m['k1']:g}",
             f"  final position error {_fmt(m['final_position_error'], '.3e')} m, heading error {_fmt(m['final_heading_error'], '.3e')} rad, "
