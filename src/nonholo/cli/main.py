@@ -19,6 +19,7 @@ from pathlib import Path
 from ..cases import BUILTIN_MODELS
 from ..controllers.baselines import BASELINES
 from ..version import __version__
+from .tune import add_tune_parser, cmd_tune
 
 #: The controllers of nonholo compare (nonholo.studies.compare.CONTROLLERS).
 _CONTROLLER_NAMES = (*BASELINES, "kinematic")
@@ -217,7 +218,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="nonholo", description="Motion/force tracking control of nonholonomic mechanical systems.", formatter_class=_Formatter
     )
     parser.add_argument("--version", action="version", version=f"nonholo {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="{paper,car,run,compare,scenarios,sweep,study,animate,models}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{paper,car,run,compare,scenarios,sweep,study,animate,models,tune}")
 
     def command(name: str, help: str) -> argparse.ArgumentParser:
         return sub.add_parser(name, help=help, description=help, formatter_class=_Formatter)
@@ -272,6 +273,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--t-final", type=_horizon, default=20.0, help="horizon in s")
     c.add_argument("--path", default="sine", choices=["sine", "lane-change"], help="reference path y = f(x)")
     c.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+    add_tune_parser(command)  # nonholo tune: cli/tune.py
 
     k = command("compare", "the paper's controller against the baselines under a scenario's conditions (docs/baselines.md)")
     k.add_argument("scenario", metavar="SCENARIO", help="a paper-family scenario file, or the name of a shipped one")
@@ -919,6 +922,7 @@ def main(argv: list[str] | None = None) -> int:
             "study": _cmd_study,
             "models": _cmd_models,
             "animate": _cmd_animate,
+            "tune": cmd_tune,
         }
         from ..plotting.output import figure_formats
 

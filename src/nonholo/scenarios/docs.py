@@ -87,6 +87,8 @@ def _section(sec: Section) -> list[str]:
         return lines + ["Keys: the parameter names of the model (see [Built-in models](#built-in-models)); values: finite numbers.", ""]
     if sec.free == "sweep":
         return lines + _vary()
+    if sec.free == "tune":
+        return lines
     if sec.free == "builder":
         lines += ["With an entry point: its keyword arguments (numbers). With a built-in model:", ""]
     lines += ["| key | accepts | unit | default | meaning |", "|---|---|---|---|---|"]

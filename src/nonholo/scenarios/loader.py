@@ -178,6 +178,8 @@ def _resolve_table(sec: Section, given: dict, family: str, entry: EntryPointMode
         return {k: float(v) for k, v in given.items()}
     if sec.free == "sweep":
         return {path: _normal_draw(v) for path, v in flatten_vary(given)}
+    if sec.free == "tune":
+        return copy.deepcopy(given)
     if sec.free == "builder" and entry is not None:
         return {**entry.defaults, **{k: float(v) for k, v in given.items()}}
     out = {}

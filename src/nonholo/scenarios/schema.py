@@ -151,7 +151,7 @@ class Section:
     free : str
         "" for a table of fixed keys; "plant" for the true plant parameters (the model's parameter names),
         "builder" for the model builder's parameters (fixed keys for a built-in model, the entry point's
-        keyword arguments otherwise).
+        keyword arguments otherwise), "tune" for ``[tune]`` (checked by ``nonholo tune`` against the controller's space).
     optional : bool
         A sub-table that is off when absent (the disturbance, the payload).
     """
@@ -569,6 +569,14 @@ SECTIONS: tuple[Section, ...] = (
             Key("heading", "draw", "heading offset from the reference heading at that angle", "rad", default=None, absent="0.0"),
         ),
         families=_PAPER,
+        optional=True,
+    ),
+    Section(
+        "tune",
+        "What `nonholo tune` searches (docs/tuning.md); `nonholo run` ignores it. `parameters`: the names searched (default: "
+        "every parameter of the controller's space); `[tune.bounds]`: `name = [low, high]`; `[tune.log]`: `name = true/false`; "
+        "`[tune.fixed]`: `name = value` (not searched). Names and ranges are checked by `nonholo tune` against the controller's space.",
+        free="tune",
         optional=True,
     ),
 )

@@ -368,9 +368,26 @@ def _check_free(sec: Section, table: dict, file: str) -> list[Problem]:
     return out
 
 
+def _check_tune(table: dict, file: str) -> list[Problem]:
+    """``[tune]``: its four keys and their types (the names are the controller's: ``nonholo tune`` checks them)."""
+    out = []
+    for name, v in table.items():
+        if name == "parameters":
+            if not (isinstance(v, list) and all(isinstance(x, str) for x in v)):
+                out.append(Problem(file, "tune.parameters", toml_value(v), 'expected a list of parameter names, e.g. ["k1", "T"]'))
+        elif name in ("bounds", "log", "fixed"):
+            if not isinstance(v, dict):
+                out.append(Problem(file, f"tune.{name}", toml_value(v), f"expected a table [tune.{name}]"))
+        else:
+            out.append(Problem(file, f"tune.{name}", toml_value(v), "unknown key; valid keys of [tune]: parameters, bounds, log, fixed"))
+    return out
+
+
 def _check_section(sec: Section, table: dict, family: str | None, file: str, entry_point: bool) -> list[Problem]:
     if sec.free == "sweep":
         return _check_vary(table, file)
+    if sec.free == "tune":
+        return _check_tune(table, file)
     if sec.free == "plant" or (sec.free == "builder" and entry_point):
         return _check_free(sec, table, file)
     subs = _subsections(sec.path)

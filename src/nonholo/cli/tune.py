@@ -1,0 +1,162 @@
+"""``nonholo tune SCENARIO --out DIR …``: certified gains tuned on Optuna (docs/tuning.md).
+
+Exit codes: 0 done, 1 when no trial met the constraints (the closest trial is named), 2 bad input (one line),
+130 on Ctrl-C (the study is kept: continue it with ``--resume``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+
+__all__ = ["add_tune_parser", "cmd_tune"]
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{v}: give 1 or more")
+    return v
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number (>= 0)") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{v}: the seed must be >= 0")
+    return v
+
+
+def _fraction(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number in [0, 1]") from None
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"{v:g} is not in [0, 1] (0.5: the median over the draws)")
+    return v
+
+
+def _seconds(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"{text}: give a positive number of seconds")
+    return v
+
+
+def add_tune_parser(command) -> argparse.ArgumentParser:
+    """Declare ``nonholo tune`` with ``command(name, help)`` (main's sub-command factory)."""
+    from ..studies.tune import SAMPLERS
+
+    t = command("tune", "tune a controller's certified gains for an objective and constraints on Optuna (docs/tuning.md)")
+    t.add_argument("scenario", metavar="SCENARIO", help="a paper-family scenario file, or the name of a shipped one")
+    t.add_argument("--out", required=True, default=argparse.SUPPRESS, help="output folder (created; holds study.db)")
+    t.add_argument("--controller", default="paper", help="the controller to tune (a nonholo compare name; default paper)")
+    t.add_argument("--trials", type=_positive_int, default=100, help="trials to evaluate (a resumed study runs until it has them)")
+    t.add_argument("--objective", default="iae", help="run metric to minimise: its mean over the draws (default iae)")
+    t.add_argument("--quantile", type=_fraction, default=None, help="minimise this quantile over the draws instead of the mean")
+    t.add_argument(
+        "--constraint", action="append", default=[], metavar="EXPR", help="METRIC<=VALUE or METRIC>=VALUE, met by every draw (repeatable)"
+    )
+    t.add_argument("--draws", type=_positive_int, default=64, help="draws per trial (masses and inertias ±50 %%, q(0) perturbed)")
+    t.add_argument("--sampler", choices=SAMPLERS, default="tpe", help="Optuna sampler")
+    t.add_argument("--seed", type=_seed, default=0, help="seed of the draws and the sampler")
+    t.add_argument("--storage", default=None, help="RDB URL (sqlite:///…, postgresql://…) or journal:PATH (default DIR/study.db)")
+    t.add_argument("--workers", type=_positive_int, default=1, help="processes working on the study")
+    t.add_argument("--resume", action="store_true", help="continue the study in the storage")
+    t.add_argument("--timeout", type=_seconds, default=None, help="stop starting trials after this many seconds")
+    t.add_argument("--allow-code", action="store_true", help="allow a scenario whose model is a Python entry point")
+    t.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    return t
+
+
+class _Bar:
+    """A progress line on stderr: trials done, rate, time left."""
+
+    def __init__(self, quiet: bool):
+        self.quiet, self.t0, self.tty = quiet, time.perf_counter(), sys.stderr.isatty()
+        self.first = None
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.quiet:
+            return
+        now = time.perf_counter()
+        self.first = self.first or (now, done)
+        rate = (done - self.first[1]) / (now - self.first[0]) if now > self.first[0] and done > self.first[1] else 0.0
+        width = 30
+        bar = "#" * int(width * done / total) + "-" * (width - int(width * done / total))
+        text = f"tuning [{bar}] {done}/{total} trials" + (f", {rate:.2f}/s, about {(total - done) / rate:.0f} s left" if rate else "")
+        sys.stderr.write(("\r  " + text + "\x1b[K") if self.tty else ("  " + text + "\n"))
+        if self.tty and done >= total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _say(text: str) -> None:
+    sys.stderr.write(text + "\n")
+    sys.stderr.flush()
+
+
+def _summary(r) -> str:
+    b, d = r.best, r.default
+    lines = [f"nonholo tune: {r.controller}, {r.counts['trials']} trials ({r.counts}), study {r.study_name} in {r.storage}"]
+    if b is not None:
+        imp = b.get("improvement")
+        lines.append(
+            f"  best {r.objective} {b['value']:.6g} (trial {b['number']}) against {d['value']:.6g} with the scenario's gains"
+            + (f" ({100 * imp:.1f} % lower)" if imp is not None else "")
+        )
+        lines.append(f"  parameters: {b['params']}")
+    lines.append(
+        f"  {r.stats['tune_trials_per_s']:.3g} trials/s, {100 * r.stats['outside_engine_fraction']:.0f} % of the time outside the batch engine"
+    )
+    return "\n".join(lines)
+
+
+def cmd_tune(args) -> int:
+    """Run ``nonholo tune``; returns the exit code."""
+    import warnings
+
+    from ..errors import ForceNotControllableWarning, NonholoError
+    from ..scenarios import ScenarioError, find_scenario, load_scenario
+    from ..studies.tune import TuneInterrupted, tune
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ForceNotControllableWarning)
+            scenario = load_scenario(find_scenario(args.scenario), allow_code=args.allow_code)
+    except (ScenarioError, NonholoError) as exc:
+        _say(f"nonholo tune: error: {exc}".replace("\n", "; "))
+        return 2
+    options = {k: getattr(args, k) for k in ("controller", "trials", "objective", "quantile", "draws", "sampler", "seed", "storage")}
+    options.update(workers=args.workers, resume=args.resume, timeout=args.timeout, constraints=tuple(args.constraint))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ForceNotControllableWarning)
+            r = tune(scenario, args.out, progress=_Bar(args.quiet), **options)
+    except NonholoError as exc:
+        _say(f"nonholo tune: error: {exc}".replace("\n", "; "))
+        return 2
+    except TuneInterrupted as exc:
+        _say(f"\nnonholo tune: interrupted after {exc.result.counts['trials']} trials; the study is kept: add --resume to continue it")
+        return 130
+    print(_summary(r))
+    print(f"  wrote {len(r.files)} files to {args.out}")
+    if r.best is None and r.closest is not None:
+        c = r.closest
+        _say(f"nonholo tune: no trial met the constraints; closest trial {c['number']} ({c['params']}) missed: {c['reason']}")
+        return 1
+    if r.best is None:
+        _say("nonholo tune: no trial completed (every trial failed; see the reasons in trials.csv)")
+        return 1
+    return 0

@@ -1,0 +1,431 @@
+"""``nonholo tune``: certified gains tuned for the user's objective and constraints, on Optuna (docs/tuning.md).
+
+A study is an Optuna study in ``DIR/study.db`` (SQLite) or ``--storage URL``
+(an RDB URL, or ``journal:PATH`` for Optuna's journal file).  Each trial
+samples the controller's space (:func:`nonholo.controllers.tuning.tuning_space`
+narrowed by the scenario's ``[tune]`` table), gets its K and P from the LMI
+(19) at its T and objective (solved once per value and study), and runs the
+nominal case and M draws as one batch (:func:`nonholo.studies.tune_eval.evaluate`).
+``trials`` counts the trials evaluated (complete, infeasible or failed with a
+reason); an interrupted or killed trial is recorded as such, not counted, and
+a resumed study runs until ``trials`` are counted.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+import socket
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import InputError, NonholoError
+from .tune_eval import LmiCache, TrialContext, check_metric, controller_of, evaluate, make_draws, parse_constraint, resolve_space
+
+__all__ = ["tune", "TuningResult", "TuneInterrupted", "SAMPLERS", "STUDY_FILE", "open_storage", "counted_trials"]
+
+#: The samplers of ``--sampler`` (Optuna's).
+SAMPLERS = ("tpe", "cmaes", "random")
+
+#: The study's SQLite file in the output folder.
+STUDY_FILE = "study.db"
+
+
+class TrialFailed(NonholoError, RuntimeError):
+    """A trial whose LMI is infeasible or whose runs failed (recorded with the reason, counted)."""
+
+
+class TuneInterrupted(KeyboardInterrupt):
+    """Ctrl-C: ``result`` holds what the study had (it is kept and resumable with ``--resume``)."""
+
+    def __init__(self, result):
+        super().__init__("tuning interrupted")
+        self.result = result
+
+
+@dataclass(frozen=True)
+class TuningResult:
+    """What :func:`tune` found: the study, the best trial (None if no trial met the constraints), the default gains'
+    evaluation on the same draws, the counts and speeds, the trial rows and the files written."""
+
+    status: str
+    study_name: str
+    storage: str
+    controller: str
+    objective: str
+    best: dict | None
+    closest: dict | None
+    default: dict
+    counts: dict
+    stats: dict
+    trials: tuple = field(repr=False)
+    files: tuple = ()
+    metrics: dict = field(default_factory=dict, repr=False)
+
+
+def _optuna():
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return optuna
+
+
+def open_storage(url: str):
+    """An Optuna storage: ``journal:PATH`` is a journal file, anything else an RDB URL (sqlite:///…, postgresql://…)."""
+    optuna = _optuna()
+    if url.startswith("journal:"):
+        from optuna.storages.journal import JournalFileBackend
+
+        path = url[len("journal:") :]
+        if not path:
+            raise InputError("--storage journal: needs a file, e.g. --storage journal:/shared/tune.log")
+        return optuna.storages.JournalStorage(JournalFileBackend(path))
+    kwargs = {"connect_args": {"timeout": 120}} if url.startswith("sqlite") else {}
+    try:
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # the heartbeat (stale trials of a dead worker)
+        return optuna.storages.RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=10, grace_period=60)
+    except Exception as exc:  # sqlalchemy's many errors: a bad URL or an unreachable server
+        raise InputError(
+            f"--storage {url!r}: cannot open it ({type(exc).__name__}: {exc}); give sqlite:///PATH, an RDB URL or journal:PATH"
+        ) from None
+
+
+def counted_trials(study) -> list:
+    """The trials a study has evaluated (complete, pruned, or failed with a reason), in trial order."""
+    optuna = _optuna()
+    S = optuna.trial.TrialState
+    return [
+        t
+        for t in study.get_trials(deepcopy=False)
+        if t.state in (S.COMPLETE, S.PRUNED) or (t.state == S.FAIL and t.user_attrs.get("counted"))
+    ]
+
+
+def _alive(worker: str) -> bool:
+    host, _, pid = (worker or "").rpartition(":")
+    if host != socket.gethostname() or not pid.isdigit():
+        return True  # another machine's: its heartbeat (RDB storages) decides
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _fail_stale(study) -> int:
+    """Mark RUNNING trials of dead processes on this machine as interrupted (not counted); their number."""
+    optuna = _optuna()
+    S = optuna.trial.TrialState
+    n = 0
+    for t in study.get_trials(deepcopy=False, states=(S.RUNNING,)):  # Optuna has no public face for another trial's state
+        if not _alive(t.user_attrs.get("worker", "")):
+            study._storage.set_trial_user_attr(t._trial_id, "state", "interrupted")
+            study._storage.set_trial_state_values(t._trial_id, S.FAIL)
+            n += 1
+    return n
+
+
+def _suggest(trial, p):
+    """The trial's value of parameter ``p`` (a float on its bounds, log scale or grid; or a category)."""
+    if p.categorical:
+        return trial.suggest_categorical(p.name, list(p.choices))
+    return trial.suggest_float(p.name, p.low, p.high, log=p.log and p.step is None, step=p.step)
+
+
+def _sampler(name: str, seed: int):
+    optuna = _optuna()
+    if name == "tpe":
+        return optuna.samplers.TPESampler(seed=seed)  # constraints: Trial.set_constraint in the objective
+    if name == "cmaes":
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
+    return optuna.samplers.RandomSampler(seed=seed)
+
+
+def _objective_fn(study, ctx, space, n_trials: int):
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    optuna = _optuna()
+    S = optuna.trial.TrialState
+
+    flags = {"surplus": False}
+
+    def objective(trial):
+        trial.set_user_attr("worker", worker)
+        ahead = [t for t in study.get_trials(deepcopy=False) if t.number < trial.number]
+        busy = sum(1 for t in ahead if t.state == S.RUNNING and _alive(t.user_attrs.get("worker", "")))
+        if len([t for t in counted_trials(study) if t.number < trial.number]) + busy >= n_trials:
+            trial.set_user_attr("state", "surplus")  # another worker took the last trial: not evaluated, not counted
+            flags["surplus"] = True
+            raise TrialFailed("surplus trial (the study had its trials)")
+        values = {p.name: _suggest(trial, p) for p in space}
+        try:
+            out = evaluate(ctx, values)
+        except KeyboardInterrupt:
+            trial.set_user_attr("state", "interrupted")
+            raise
+        violations = [c.violation(out.constraints[c.text]) if c.text in out.constraints else 1.0 for c in ctx.constraints]
+        attrs = {
+            "state": out.state,
+            "reason": out.reason,
+            "constraints": out.constraints,
+            "constraint_values": [*violations, 0.0 if out.state != "infeasible" or out.violation == 0 else out.violation],
+            "nominal": out.nominal,
+            "gains": out.gains,
+            "engine_s": out.engine_s,
+            "duration_s": out.total_s,
+            "counted": True,
+        }
+        for k, v in attrs.items():
+            trial.set_user_attr(k, v)
+        trial.set_constraint(attrs["constraint_values"])  # <= 0: met (TPE samples around the feasible trials)
+        if out.state == "failed":
+            raise TrialFailed(out.reason)
+        return out.value
+
+    return objective, flags
+
+
+def _fingerprint(scenario, controller, objective, quantile, constraints, draws, seed, space, fixed) -> dict:
+    return {
+        "scenario": scenario.name,
+        "sha256": scenario.provenance.get("sha256"),
+        "controller": controller,
+        "objective": objective,
+        "quantile": quantile,
+        "constraints": [c.text for c in constraints],
+        "draws": int(draws),
+        "seed": int(seed),
+        "space": {p.name: [nan_to_none(p.low), nan_to_none(p.high), p.log, p.step, list(p.choices)] for p in space},
+        "fixed": fixed,
+    }
+
+
+def _check_resume(study, fp: dict, resume: bool, where: str) -> None:
+    have = study.user_attrs.get("nonholo")
+    if have is None:
+        if study.get_trials(deepcopy=False):
+            raise InputError(f"{where} holds an Optuna study that nonholo tune did not make; use another --out or --storage")
+        study.set_user_attr("nonholo", fp)
+        return
+    if not resume:
+        raise InputError(f"{where} already holds a study of {have['scenario']!r}; add --resume to continue it, or use another --out")
+    diff = [k for k in fp if k != "sha256" and have.get(k) != fp[k]]
+    if diff:
+        k = diff[0]
+        raise InputError(
+            f"--resume: {where} holds a study with {k} = {have.get(k)!r}, not {fp[k]!r} (another scenario or settings); "
+            "resume it with its own settings or use another --out"
+        )
+
+
+def _lmi_cache(study) -> LmiCache:
+    def load(k):
+        return study.user_attrs.get(k)
+
+    return LmiCache(load=load, save=lambda k, v: study.set_user_attr(k, v))
+
+
+def _setup(scenario, controller, objective, quantile, constraints, draws, seed, table):
+    """(context without the LMI store, space, fixed, constraints): every input checked before any run."""
+    check_metric(objective, "objective")
+    if quantile is not None and not (0.0 <= float(quantile) <= 1.0):
+        raise InputError(f"--quantile {quantile!r}: give a number in [0, 1] (0.5: the median over the draws)")
+    cons = tuple(c if not isinstance(c, str) else parse_constraint(c) for c in constraints)
+    case = scenario.case
+    space, fixed = resolve_space(controller_of(case, controller), case.assumption, table)
+    if not space:
+        raise InputError("nothing to tune: every parameter is fixed in [tune]; free one in [tune] parameters")
+    d = make_draws(case, draws, seed)
+    lmi_objective = scenario.resolved.get("synthesis", {}).get("objective", "min_gain")
+    ctx = TrialContext(case, controller, fixed, lmi_objective, LmiCache(), d, objective, quantile, cons, scenario.solver)
+    return ctx, space, fixed, cons
+
+
+def _work(study, ctx, space, n_trials, deadline, progress) -> None:
+    """Run trials in this process until the study has ``n_trials`` counted (or the deadline passes)."""
+    objective, flags = _objective_fn(study, ctx, space, n_trials)
+    while True:
+        done = len(counted_trials(study))
+        if progress is not None:
+            progress(done, n_trials)
+        if done >= n_trials or (deadline is not None and time.time() >= deadline):
+            return
+        study.optimize(objective, n_trials=1, catch=(TrialFailed,), gc_after_trial=False)
+        if flags["surplus"]:
+            return
+
+
+def _worker(spec: dict) -> None:
+    """A ``--workers`` process: load the scenario and work on the shared study."""
+    from ..scenarios import loads_scenario
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        scenario = loads_scenario(spec["text"], name=spec["name"], allow_code=spec["allow_code"])
+    ctx, space, *_ = _setup(scenario, *spec["setup"])
+    ctx = _with(ctx, spec["threads"])
+    optuna = _optuna()
+    storage = open_storage(spec["storage"])
+    study = optuna.load_study(study_name=spec["study_name"], storage=storage, sampler=_sampler(spec["sampler"], spec["seed"]))
+    ctx = _with(ctx, spec["threads"], _lmi_cache(study))
+    try:
+        _work(study, ctx, space, spec["trials"], spec["deadline"], None)
+    except KeyboardInterrupt:
+        pass
+
+
+def _with(ctx, threads, lmi=None):
+    import dataclasses
+
+    return dataclasses.replace(ctx, threads=threads, lmi=lmi if lmi is not None else ctx.lmi)
+
+
+def _spawn(n: int, spec: dict) -> list:
+    mp = multiprocessing.get_context("spawn")
+    procs = [mp.Process(target=_worker, args=({**spec, "seed": spec["seed"] + 1 + i},), daemon=False) for i in range(n)]
+    for p in procs:
+        p.start()
+    return procs
+
+
+def tune(
+    scenario,
+    out_dir,
+    *,
+    controller: str = "paper",
+    trials: int = 100,
+    objective: str = "iae",
+    quantile: float | None = None,
+    constraints=(),
+    draws: int = 64,
+    sampler: str = "tpe",
+    seed: int = 0,
+    storage: str | None = None,
+    workers: int = 1,
+    resume: bool = False,
+    timeout: float | None = None,
+    progress=None,
+    write: bool = True,
+) -> TuningResult:
+    """Tune ``controller``'s gains on a loaded scenario; write the outputs into ``out_dir`` (see docs/tuning.md).
+
+    Parameters
+    ----------
+    scenario : nonholo.scenarios.Scenario
+        A paper-family scenario (its ``[tune]`` table narrows the space).
+    out_dir : path
+        Output folder: study.db (unless ``storage``), tuned.toml, trials.csv/.parquet, tuning.png, importance.png,
+        metrics.json, report.html.
+    controller : str
+        One of ``nonholo compare``'s controllers but the kinematic ideal.
+    trials : int
+        Trials to evaluate (a resumed study runs until it has them).
+    objective : str
+        A metric of :data:`nonholo.studies.tune_eval.METRICS`, minimised: its mean over the draws (or ``quantile``).
+    constraints : sequence of str or Constraint
+        ``METRIC<=VALUE`` / ``METRIC>=VALUE``, met when every draw meets it and every draw converged.
+    draws : int
+        M draws per trial (masses and inertias ±50 %, q(0) perturbed), besides the nominal run.
+    sampler : {"tpe", "cmaes", "random"}
+    seed : int
+        Seed of the draws and the sampler.
+    storage : str, optional
+        RDB URL or ``journal:PATH`` (default ``sqlite:///DIR/study.db``).
+    workers : int
+        Processes working on the study (this one and ``workers − 1`` more).
+    resume : bool
+        Continue the study in the storage (refused if it is another scenario's or has other settings).
+    timeout : float, optional
+        Stop starting trials after this many seconds (the study is kept).
+    progress : callable (done, total), optional
+    write : bool
+        Write the output files (``nonholo compare --tune`` keeps only the result).
+
+    Returns
+    -------
+    TuningResult
+
+    Raises
+    ------
+    InputError
+        A bad controller, metric, constraint, bound, storage or a resume of another study (before any run).
+    TuneInterrupted
+        On Ctrl-C, with the result so far (outputs written).
+    """
+    if sampler not in SAMPLERS:
+        raise InputError(f"--sampler {sampler!r}; valid: {', '.join(SAMPLERS)}")
+    if int(trials) != trials or trials < 1:
+        raise InputError(f"--trials {trials!r}: give a positive whole number")
+    if int(workers) != workers or workers < 1:
+        raise InputError(f"--workers {workers!r}: give a positive whole number of processes")
+    if timeout is not None and not (timeout > 0):
+        raise InputError(f"--timeout {timeout!r}: give a positive number of seconds")
+    if scenario.family != "paper":
+        raise InputError(
+            f"nonholo tune needs a paper-family scenario (unicycle kinematics); {scenario.name!r} is of the {scenario.family!r} family"
+        )
+    table = scenario.resolved.get("tune")
+    ctx, space, fixed, cons = _setup(scenario, controller, objective, quantile, constraints, draws, seed, table)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    url = storage or f"sqlite:///{(out / STUDY_FILE).resolve()}"
+    optuna = _optuna()
+    st = open_storage(url)
+    name = f"nonholo-tune:{scenario.name}:{controller}"
+    fp = _fingerprint(scenario, controller, objective, quantile, cons, draws, seed, space, fixed)
+    exists = name in [s.study_name for s in optuna.get_all_study_summaries(st)]
+    if exists and not resume:
+        raise InputError(f"{url} already holds the study {name!r}; add --resume to continue it, or use another --out")
+    study = optuna.create_study(study_name=name, storage=st, direction="minimize", sampler=_sampler(sampler, seed), load_if_exists=True)
+    _check_resume(study, fp, resume, url)
+    _fail_stale(study)
+    threads = None if workers == 1 else max(1, _cores() // workers)
+    ctx = _with(ctx, threads, _lmi_cache(study))
+    deadline = None if timeout is None else time.time() + float(timeout)
+    t0 = time.perf_counter()
+    procs = []
+    from .tune_outputs import finish
+
+    try:
+        if workers > 1:
+            spec = {
+                "text": scenario.to_toml(),
+                "name": scenario.name,
+                "allow_code": bool(scenario.provenance.get("allow_code")),
+                "setup": (controller, objective, quantile, [c.text for c in cons], draws, seed, table),
+                "threads": threads,
+                "storage": url,
+                "study_name": name,
+                "sampler": sampler,
+                "seed": seed,
+                "trials": trials,
+                "deadline": deadline,
+            }
+            procs = _spawn(workers - 1, spec)
+        _work(study, ctx, space, trials, deadline, progress)
+        for p in procs:
+            p.join()
+    except KeyboardInterrupt:
+        for p in procs:
+            p.join(timeout=30)
+        result = finish(scenario, study, url, ctx, fixed, out, time.perf_counter() - t0, "interrupted", write)
+        raise TuneInterrupted(result) from None
+    status = "complete" if len(counted_trials(study)) >= trials else "timeout"
+    return finish(scenario, study, url, ctx, fixed, out, time.perf_counter() - t0, status, write)
+
+
+def _cores() -> int:
+    import numba
+
+    return int(numba.config.NUMBA_NUM_THREADS)
+
+
+def nan_to_none(v):
+    """JSON-friendly: NaN and ±inf as None."""
+    return None if isinstance(v, float) and not math.isfinite(v) else v

@@ -1,0 +1,299 @@
+"""The output folder of ``nonholo tune``: tuned.toml, trials.csv/.parquet, tuning.png, importance.png, metrics.json, report.html."""
+
+from __future__ import annotations
+
+import copy
+import csv
+import dataclasses
+import io
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ..backends import simulate
+from ..files import atomic_write, atomic_write_json, atomic_write_text
+from .tune_eval import METRICS, evaluate
+
+__all__ = ["finish", "tuned_document", "TUNED_FILE", "TRIAL_COLUMNS"]
+
+#: The scenario with the best gains.
+TUNED_FILE = "tuned.toml"
+
+#: The first columns of trials.csv (the parameters, each constraint's worst draw follow).
+TRIAL_COLUMNS = ("number", "state", "value", "reason", "duration_s", "engine_s", "T", "objective_lmi", "hinf_norm", "certified", "K")
+
+#: Trial parameter → scenario key (the paper law's; the baselines have no scenario keys).
+_KEYS = {"k1": ("gains", "k1"), "T": ("synthesis", "T"), "objective": ("synthesis", "objective")}
+
+
+def _state(t) -> str:
+    s = t.user_attrs.get("state")
+    return s if s else t.state.name.lower()
+
+
+def trial_rows(study, params: list[str], constraints) -> list[dict]:
+    """One row per trial of the study: parameters, objective, each constraint's worst draw, state, reason, duration."""
+    rows = []
+    for t in study.get_trials(deepcopy=False):
+        g = t.user_attrs.get("gains") or {}
+        row = {
+            "number": t.number,
+            "state": _state(t),
+            "value": t.value if t.values else None,
+            "reason": t.user_attrs.get("reason", ""),
+            "duration_s": t.user_attrs.get("duration_s", t.duration.total_seconds() if t.duration else None),
+            "engine_s": t.user_attrs.get("engine_s"),
+            "T": g.get("T"),
+            "objective_lmi": g.get("objective"),
+            "hinf_norm": g.get("hinf_norm"),
+            "certified": g.get("certified"),
+            "K": " ".join(f"{k:.6g}" for k in g["K"]) if g.get("K") else "",
+        }
+        row.update({p: t.params.get(p) for p in params})
+        row.update({c.text: (t.user_attrs.get("constraints") or {}).get(c.text) for c in constraints})
+        rows.append(row)
+    return rows
+
+
+def tuned_document(scenario, values: dict) -> dict:
+    """The resolved scenario with the paper law's tuned values (K from the LMI at the tuned T and objective)."""
+    doc = copy.deepcopy(scenario.resolved)
+    for name, v in values.items():
+        if name in _KEYS:
+            table, key = _KEYS[name]
+            doc[table][key] = v
+        elif name.startswith(("damping_", "adaptation_")):
+            base, _, i = name.rpartition("_")
+            doc["gains"][base] = [
+                float(x) for x in np.broadcast_to(doc["gains"][base], (max(int(i), len(np.atleast_1d(doc["gains"][base]))),))
+            ]
+            doc["gains"][base][int(i) - 1] = float(v)
+    if "T" in values or "objective" in values:
+        doc["gains"]["K"] = "lmi"
+    doc.pop("tune", None)
+    return doc
+
+
+def _write_tuned(scenario, values: dict, out: Path):
+    """tuned.toml and the nominal run of it (what ``nonholo run tuned.toml`` computes): (path, metrics)."""
+    from ..scenarios import loads_scenario
+    from ..scenarios.loader import dumps_toml
+
+    head = f"# nonholo tune: {scenario.name} with the best trial's gains; run it with: nonholo run {TUNED_FILE} --out DIR\n\n"
+    text = head + dumps_toml(tuned_document(scenario, values))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        tuned = loads_scenario(text, name="tuned", folder=out)
+        m = simulate(tuned.case, tuned.t_final, **tuned.simulate_options).metrics()
+    return atomic_write_text(out / TUNED_FILE, text), {k: m.get(k) for k in (*METRICS, "rms_position_error", "converged")}
+
+
+def _csv(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    cols = list(rows[0]) if rows else list(TRIAL_COLUMNS)
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for r in rows:
+        w.writerow(["" if r.get(c) is None else (repr(r[c]) if isinstance(r[c], float) else r[c]) for c in cols])
+    return buf.getvalue()
+
+
+def _parquet(path: Path, rows: list[dict]) -> Path:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    cols = list(rows[0]) if rows else list(TRIAL_COLUMNS)
+    table = pa.table({c: [r.get(c) for r in rows] for c in cols}) if rows else pa.table({c: [] for c in cols})
+    return atomic_write(path, lambda tmp: pq.write_table(table, tmp))
+
+
+def _figures(study, out: Path) -> list[Path]:
+    """tuning.png (Optuna's optimisation history) and importance.png (Optuna's PED-ANOVA importances)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    import optuna
+    from optuna.visualization import matplotlib as ovm
+
+    from ..plotting.output import save_figure
+
+    files = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ax = ovm.plot_optimization_history(study)
+        ax.set_ylabel("objective (mean over the draws)")
+        files += save_figure(ax.figure, out / "tuning.png", "png")
+        try:
+            ev = optuna.importance.PedAnovaImportanceEvaluator()  # fANOVA needs scikit-learn
+            ax = ovm.plot_param_importances(study, evaluator=ev)
+            fig = ax.figure
+        except (ValueError, RuntimeError) as exc:  # fewer than two complete trials
+            fig, ax = plt.subplots(figsize=(6, 3))
+            ax.text(0.5, 0.5, f"no importances: {exc}", ha="center", va="center", wrap=True)
+            ax.set_axis_off()
+        files += save_figure(fig, out / "importance.png", "png")
+    plt.close("all")
+    return files
+
+
+def _counts(study) -> dict:
+    from .tune import counted_trials
+
+    rows = [t.user_attrs.get("state") or t.state.name.lower() for t in study.get_trials(deepcopy=False)]
+    counted = counted_trials(study)
+    return {
+        "trials": len(counted),
+        "complete": rows.count("complete"),
+        "infeasible": rows.count("infeasible"),
+        "failed": rows.count("failed"),
+        "pruned": rows.count("pruned"),
+        "interrupted": rows.count("interrupted") + rows.count("fail"),
+        "surplus": rows.count("surplus"),
+    }
+
+
+def _best(study):
+    """(best trial, closest trial): the lowest objective among the trials meeting every constraint, else the
+    infeasible trial that misses them by the least."""
+    done = [t for t in study.get_trials(deepcopy=False) if t.user_attrs.get("counted") and t.values]
+    ok = [t for t in done if t.user_attrs.get("state") == "complete"]
+    if ok:
+        return min(ok, key=lambda t: t.value), None
+    bad = [t for t in done if t.user_attrs.get("state") == "infeasible"]
+    return None, (min(bad, key=lambda t: max(t.user_attrs.get("constraint_values") or [math.inf])) if bad else None)
+
+
+def _trial_dict(t) -> dict | None:
+    if t is None:
+        return None
+    a = t.user_attrs
+    return {
+        "number": t.number,
+        "value": t.value,
+        "params": dict(t.params),
+        "constraints": a.get("constraints"),
+        "reason": a.get("reason"),
+        "nominal": a.get("nominal"),
+        "gains": a.get("gains"),
+    }
+
+
+def finish(scenario, study, url, ctx, fixed, out: Path, wall: float, status: str, write: bool):
+    """The TuningResult of a study, and its files (``write``)."""
+    from .tune import TuningResult
+
+    best_t, closest_t = _best(study)
+    default = evaluate(dataclasses.replace(ctx, fixed={}), {})
+    counts = _counts(study)
+    mine = [t for t in study.get_trials(deepcopy=False) if t.user_attrs.get("counted") and t.datetime_start and t.duration]
+    engine = sum(t.user_attrs.get("engine_s") or 0.0 for t in mine if t.datetime_complete and _in_session(t, wall))
+    session = sum(1 for t in mine if _in_session(t, wall))
+    stats = {
+        "wall_time_s": wall,
+        "trials_this_run": session,
+        "tune_trials_per_s": session / wall if wall > 0 else math.nan,
+        "engine_time_s": engine,
+        "outside_engine_fraction": max(0.0, 1.0 - engine / wall) if wall > 0 and session else math.nan,
+    }
+    best, closest = _trial_dict(best_t), _trial_dict(closest_t)
+    dflt = {
+        "value": default.value,
+        "state": default.state,
+        "reason": default.reason,
+        "constraints": default.constraints,
+        "nominal": default.nominal,
+    }
+    if best is not None and math.isfinite(default.value) and default.value:
+        best["improvement"] = 1.0 - best["value"] / default.value
+    files: list[Path] = []
+    if best is not None and ctx.controller == "paper" and write:
+        path, nominal_run = _write_tuned(scenario, {**fixed, **best["params"]}, out)
+        best["nominal_run"] = nominal_run
+        files.append(path)
+    metrics = {
+        "status": status if best is not None or status != "complete" else "no_feasible_trial",
+        "scenario": scenario.name,
+        "controller": ctx.controller,
+        "storage": url,
+        "study_name": study.study_name,
+        "objective": ctx.objective,
+        "quantile": ctx.quantile,
+        "constraints": [c.text for c in ctx.constraints],
+        "draws": {"count": ctx.draws.n_draws, "seed": ctx.draws.seed, "what": ctx.draws.description, "nominal_first": True},
+        "fixed": fixed,
+        "best_value": None if best is None else best["value"],
+        "best_params": None if best is None else best["params"],
+        "best": best,
+        "closest": closest,
+        "default": dflt,
+        "counts": counts,
+        **stats,
+    }
+    params = [p for p in _param_names(study)]
+    rows = trial_rows(study, params, ctx.constraints)
+    if write:
+        files.append(atomic_write_text(out / "trials.csv", _csv(rows)))
+        files.append(_parquet(out / "trials.parquet", rows))
+        files += _figures(study, out)
+        files.append(atomic_write_json(out / "metrics.json", metrics))
+        files.append(_report(out, metrics, rows, files))
+    return TuningResult(
+        status=metrics["status"],
+        study_name=study.study_name,
+        storage=url,
+        controller=ctx.controller,
+        objective=ctx.objective,
+        best=best,
+        closest=closest,
+        default=dflt,
+        counts=counts,
+        stats=stats,
+        trials=tuple(rows),
+        files=tuple(files),
+        metrics=metrics,
+    )
+
+
+def _in_session(t, wall: float) -> bool:
+    import datetime
+
+    return t.datetime_start >= datetime.datetime.now() - datetime.timedelta(seconds=wall + 1.0)
+
+
+def _param_names(study) -> list[str]:
+    seen: dict = {}
+    for t in study.get_trials(deepcopy=False):
+        seen.update(dict.fromkeys(t.params))
+    return list(seen)
+
+
+def _report(out: Path, metrics: dict, rows: list[dict], files: list) -> Path:
+    from ..report import Section, Table, write_report
+
+    best = metrics["best"]
+    summary = {
+        "status": metrics["status"],
+        "objective": f"{metrics['objective']} (mean over {metrics['draws']['count']} draws)",
+        "constraints": ", ".join(metrics["constraints"]) or "none",
+        "best value": metrics["best_value"],
+        "default gains' value": metrics["default"]["value"],
+        "improvement": None if not best else best.get("improvement"),
+        "trials": metrics["counts"]["trials"],
+        "trials per second (this run)": metrics["tune_trials_per_s"],
+    }
+    sections = [Section("Summary", summary)]
+    if best:
+        sections.append(
+            Section("Best parameters", best["params"], note=f"trial {best['number']}; K certified: {best['gains'] or 'the scenario K'}")
+        )
+    elif metrics["closest"]:
+        c = metrics["closest"]
+        sections.append(
+            Section("Warnings", [f"no trial met the constraints; closest trial {c['number']}: {c['reason']}"], css_class="warnings")
+        )
+    sections += [Section("Figures", None), Section("Trials", Table(rows=rows[-50:]), note="the last 50 trials; all in trials.csv")]
+    title = f"nonholo tune {metrics['scenario']}: {metrics['controller']}"
+    return write_report(out, title=title, subtitle=metrics["study_name"], sections=sections, files=files)
