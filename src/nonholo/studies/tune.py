@@ -69,7 +69,7 @@ class TuningResult:
 def _optuna():
     import optuna
 
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    optuna.logging.set_verbosity(optuna.logging.ERROR)  # a failed trial's reason is in its row, not a log line
     return optuna
 
 
@@ -85,8 +85,9 @@ def open_storage(url: str):
         return optuna.storages.JournalStorage(JournalFileBackend(path))
     kwargs = {"connect_args": {"timeout": 120}} if url.startswith("sqlite") else {}
     try:
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # the heartbeat (stale trials of a dead worker)
-        return optuna.storages.RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=10, grace_period=60)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # the heartbeat (stale trials of a dead worker)
+            return optuna.storages.RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=10, grace_period=60)
     except Exception as exc:  # sqlalchemy's many errors: a bad URL or an unreachable server
         raise InputError(
             f"--storage {url!r}: cannot open it ({type(exc).__name__}: {exc}); give sqlite:///PATH, an RDB URL or journal:PATH"
@@ -183,7 +184,9 @@ def _objective_fn(study, ctx, space, n_trials: int):
         }
         for k, v in attrs.items():
             trial.set_user_attr(k, v)
-        trial.set_constraint(attrs["constraint_values"])  # <= 0: met (TPE samples around the feasible trials)
+        names = [c.text for c in ctx.constraints] + ["converged"]
+        for key, v in zip(names, attrs["constraint_values"], strict=True):
+            trial.set_constraint(key, v if math.isfinite(v) else 1e300)  # <= 0: met (TPE samples around the feasible trials)
         if out.state == "failed":
             raise TrialFailed(out.reason)
         return out.value
@@ -250,12 +253,17 @@ def _setup(scenario, controller, objective, quantile, constraints, draws, seed, 
 def _work(study, ctx, space, n_trials, deadline, progress) -> None:
     """Run trials in this process until the study has ``n_trials`` counted (or the deadline passes)."""
     objective, flags = _objective_fn(study, ctx, space, n_trials)
+    S = _optuna().trial.TrialState
     while True:
         done = len(counted_trials(study))
         if progress is not None:
             progress(done, n_trials)
         if done >= n_trials or (deadline is not None and time.time() >= deadline):
             return
+        busy = [t for t in study.get_trials(deepcopy=False, states=(S.RUNNING,)) if _alive(t.user_attrs.get("worker", ""))]
+        if done + len(busy) >= n_trials:  # the other workers hold the last trials: wait for them (a new one would be surplus)
+            time.sleep(0.2)
+            continue
         study.optimize(objective, n_trials=1, catch=(TrialFailed,), gc_after_trial=False)
         if flags["surplus"]:
             return
@@ -379,9 +387,14 @@ def tune(
     st = open_storage(url)
     name = f"nonholo-tune:{scenario.name}:{controller}"
     fp = _fingerprint(scenario, controller, objective, quantile, cons, draws, seed, space, fixed)
-    exists = name in [s.study_name for s in optuna.get_all_study_summaries(st)]
-    if exists and not resume:
+    names = [s.study_name for s in optuna.get_all_study_summaries(st)]
+    if name in names and not resume:
         raise InputError(f"{url} already holds the study {name!r}; add --resume to continue it, or use another --out")
+    others = [n for n in names if n != name and n.startswith("nonholo-tune:")]
+    if name not in names and others and storage is None:
+        raise InputError(
+            f"{out} holds the study {others[0]!r} (another scenario or controller), not {name!r}; tune {scenario.name!r} into another --out"
+        )
     study = optuna.create_study(study_name=name, storage=st, direction="minimize", sampler=_sampler(sampler, seed), load_if_exists=True)
     _check_resume(study, fp, resume, url)
     _fail_stale(study)

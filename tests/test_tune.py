@@ -1,0 +1,211 @@
+"""nonholo tune (issue 22): certified gains, the objective over batch draws, resume, workers, outputs, bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import optuna
+import pytest
+
+from nonholo.cli.main import main
+from nonholo.scenarios import find_scenario, load_scenario
+from nonholo.studies.tune import counted_trials, open_storage, tune
+from nonholo.studies.tune_eval import LmiCache, TrialContext, evaluate, make_draws, parse_constraint
+from nonholo.synthesis import verify_gain
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+
+def _scenario_file(tmp_path: Path, t_final: float = 5.0, tune_table: str = "", name: str = "paper") -> Path:
+    text = find_scenario("paper").read_text()
+    text = text.replace("t_final = 20.0", f"t_final = {t_final}").replace('name = "paper"', f'name = "{name}"', 1)
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text + ("\n" + tune_table if tune_table else ""))
+    return path
+
+
+def _load(path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return load_scenario(path)
+
+
+def _study(out: Path, scenario="paper", controller="paper"):
+    return optuna.load_study(study_name=f"nonholo-tune:{scenario}:{controller}", storage=f"sqlite:///{out / 'study.db'}")
+
+
+def test_every_trial_gain_is_certified_and_draws_share_the_nominal_run(tmp_path):
+    sc = _load(_scenario_file(tmp_path))
+    r = tune(sc, tmp_path / "out", trials=6, draws=4, seed=3)
+    assert r.counts["trials"] == 6
+    a = sc.case.assumption
+    checked = 0
+    for t in _study(tmp_path / "out").get_trials():
+        g = t.user_attrs.get("gains")
+        if not g:
+            assert t.user_attrs["state"] == "failed" and "LMI" in t.user_attrs["reason"]  # infeasible LMI: the reason kept
+            continue
+        K, P = np.array(g["K"]), np.array(g["P"])
+        assert g["T"] == pytest.approx(t.params["T"], abs=0) and g["objective"] == t.params["objective"]
+        cert = verify_gain(K, 3, a.D, g["T"], P)  # independent of the tuner's own check
+        assert cert.admissible, cert.message
+        assert not verify_gain(-K, 3, a.D, g["T"]).admissible  # the check fails on a wrong (sign-flipped) gain
+        checked += 1
+    assert checked >= 3
+
+
+def test_objective_is_the_mean_over_the_draws_and_constraints_see_every_draw(tmp_path):
+    sc = _load(_scenario_file(tmp_path))
+    draws = make_draws(sc.case, 5, seed=1)
+    assert draws.q0.shape == (6, 3)
+    np.testing.assert_allclose(draws.q0[0], sc.case.initial.q, rtol=0, atol=0)
+    cons = (parse_constraint("peak_torque<=0.7"), parse_constraint("final_position_error>=0"))
+    ctx = TrialContext(sc.case, "paper", {}, "min_gain", LmiCache(), draws, "iae", None, cons, sc.solver)
+    out = evaluate(ctx, {"k1": 0.4})
+    from nonholo.compiled import run_batch
+
+    ref = run_batch(
+        sc.case, plant_parameters=draws.plant_parameters, q0=draws.q0, solver=sc.solver, metrics_on="grid", gains={"k1": np.full(6, 0.4)}
+    )
+    np.testing.assert_allclose(out.value, np.mean(ref.metrics["iae"][1:]), rtol=1e-12)
+    np.testing.assert_allclose(out.constraints["peak_torque<=0.7"], np.max(ref.metrics["peak_torque"][1:]), rtol=1e-12)
+    np.testing.assert_allclose(out.nominal["iae"], ref.metrics["iae"][0], rtol=1e-12)
+    assert out.state == ("complete" if np.max(ref.metrics["peak_torque"][1:]) <= 0.7 else "infeasible")
+    q = TrialContext(sc.case, "paper", {}, "min_gain", LmiCache(), draws, "iae", 0.5, (), sc.solver)
+    np.testing.assert_allclose(evaluate(q, {"k1": 0.4}).value, np.median(ref.metrics["iae"][1:]), rtol=1e-12)
+
+
+def test_tuning_beats_the_default_gains_by_20_percent(tmp_path):
+    """Must show (shortened for CI: 30 trials, 8 draws; the 200-trial, 64-draw study is benchmarks/bench_tune.py)."""
+    sc = _load(find_scenario("paper"))
+    r = tune(sc, tmp_path / "out", trials=30, draws=8, seed=0, constraints=("peak_torque<=1.5",))
+    assert r.best is not None
+    assert r.best["value"] <= 0.8 * r.default["value"], (r.best["value"], r.default["value"])
+    assert r.best["constraints"]["peak_torque<=1.5"] <= 1.5
+
+
+def test_tuned_toml_reruns_to_the_reported_numbers(tmp_path):
+    path = _scenario_file(tmp_path)
+    out = tmp_path / "out"
+    assert main(["tune", str(path), "--out", str(out), "--trials", "4", "--draws", "3", "--quiet"]) == 0
+    for f in ("tuned.toml", "trials.csv", "trials.parquet", "tuning.png", "importance.png", "metrics.json", "report.html", "study.db"):
+        assert (out / f).is_file(), f
+    m = json.loads((out / "metrics.json").read_text())
+    assert main(["run", str(out / "tuned.toml"), "--out", str(tmp_path / "rerun"), "--quiet"]) == 0
+    run = json.loads((tmp_path / "rerun" / "metrics.json").read_text())
+    for key in ("iae", "peak_torque", "control_energy", "final_position_error"):
+        np.testing.assert_allclose(run[key], m["best"]["nominal_run"][key], rtol=1e-9, atol=0)
+        np.testing.assert_allclose(run[key], m["best"]["nominal"][key], rtol=1e-6)  # the batch's nominal draw, same run
+    assert run["k1"] == pytest.approx(m["best_params"]["k1"], rel=1e-15)
+    import pyarrow.parquet as pq
+
+    assert pq.read_table(out / "trials.parquet").num_rows == 4
+    assert m["counts"]["trials"] == 4 and m["tune_trials_per_s"] > 0
+
+
+def _run_cli(args, **kw):
+    env = {**os.environ, "PYTHONPATH": f"{SRC}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    return subprocess.Popen([sys.executable, "-m", "nonholo.cli.main", "tune", *args], env=env, **kw)
+
+
+def _start_until(args, trials_done: int):
+    """Start ``nonholo tune`` in a child process and return it once its progress line says ``trials_done`` trials."""
+    p = _run_cli(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    for line in p.stderr:  # "tuning [###---] 3/40 trials, ..." (one line per trial when stderr is not a terminal)
+        if f" {trials_done}/" in line:
+            return p
+    p.wait()
+    raise AssertionError(f"nonholo tune ended (exit {p.returncode}) before {trials_done} trials")
+
+
+def test_killed_study_resumes_to_exactly_n_trials(tmp_path):
+    path, out = _scenario_file(tmp_path), tmp_path / "out"
+    p = _start_until([str(path), "--out", str(out), "--trials", "40", "--draws", "3"], 3)
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    p.stderr.close()
+    before = {t.number: t.params for t in counted_trials(_study(out))}
+    assert 3 <= len(before) < 40
+    sc = _load(path)
+    r = tune(sc, out, trials=len(before) + 2, draws=3, resume=True)
+    after = counted_trials(_study(out))
+    assert len(after) == len(before) + 2 == r.counts["trials"]
+    assert {t.number: t.params for t in after if t.number in before} == before  # nothing lost
+    assert all(t.state != optuna.trial.TrialState.RUNNING for t in _study(out).get_trials())
+
+
+def test_two_workers_share_one_journal_storage(tmp_path):
+    path = _scenario_file(tmp_path)
+    url = f"journal:{tmp_path / 'tune.log'}"
+    r = tune(_load(path), tmp_path / "out", trials=16, draws=3, workers=2, storage=url)
+    study = optuna.load_study(study_name="nonholo-tune:paper:paper", storage=open_storage(url))
+    counted = counted_trials(study)
+    assert len(counted) == 16 == r.counts["trials"]
+    workers = {t.user_attrs["worker"] for t in counted}
+    assert len(workers) == 2  # both processes evaluated trials
+    numbers = [t.number for t in counted]
+    assert len(set(numbers)) == len(numbers)
+    assert len({json.dumps(t.params, sort_keys=True) for t in counted}) == len(counted)  # no trial evaluated twice
+
+
+@pytest.mark.parametrize(
+    ("args", "table", "needle"),
+    [
+        (["--controller", "nope"], "", "unknown controller 'nope'"),
+        (["--objective", "nope"], "", "unknown objective 'nope'"),
+        (["--constraint", "peak_torque<0.7"], "", "malformed"),
+        (["--constraint", "peak_torque<=abc"], "", "not a number"),
+        ([], '[tune]\nparameters = ["k1", "kappa"]\n', "unknown tuning parameter(s) ['kappa']"),
+        ([], "[tune.bounds]\nk1 = [2.0, 1.0]\n", "is empty"),
+        ([], "[tune.bounds]\nT = [0.5, 1.5]\n", "valid range"),
+        ([], "[tune.bounds]\nk1 = [-1.0, 1.0]\n", "valid range"),
+        ([], "[tune]\nwhat = 1\n", "unknown key"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, table, needle):
+    path = _scenario_file(tmp_path, tune_table=table)
+    assert main(["tune", str(path), "--out", str(tmp_path / "o"), "--trials", "2", "--draws", "2", "--quiet", *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and len(err.splitlines()) == 1, err
+    assert not (tmp_path / "o" / "study.db").exists()  # refused before any trial
+
+
+def test_resume_of_another_scenario_and_unmeetable_constraint(tmp_path, capsys):
+    out = tmp_path / "o"
+    path = _scenario_file(tmp_path)
+    assert (
+        main(["tune", str(path), "--out", str(out), "--trials", "2", "--draws", "2", "--quiet", "--constraint", "peak_torque<=0.001"]) == 1
+    )
+    err = capsys.readouterr().err
+    assert "no trial met the constraints; closest trial" in err and "peak_torque<=0.001" in err
+    other = _scenario_file(tmp_path, name="other")
+    for args, needle in (
+        ([str(other), "--resume"], "another scenario"),
+        ([str(path), "--resume", "--draws", "3", "--constraint", "peak_torque<=0.001"], "draws"),
+        ([str(path)], "--resume"),
+    ):
+        argv = ["tune", *args, "--out", str(out), "--trials", "3", "--quiet"]
+        assert main(argv if "--draws" in args else [*argv, "--draws", "2"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert needle in err and len(err.splitlines()) == 1, err
+    assert len(counted_trials(_study(out))) == 2  # the refused commands ran nothing
+
+
+def test_ctrl_c_exits_130_and_keeps_the_study(tmp_path):
+    path, out = _scenario_file(tmp_path), tmp_path / "out"
+    p = _start_until([str(path), "--out", str(out), "--trials", "40", "--draws", "3"], 2)
+    p.send_signal(signal.SIGINT)
+    err = p.stderr.read()
+    p.wait(timeout=120)
+    p.stderr.close()
+    assert p.returncode == 130, err
+    assert "--resume" in err and "Traceback" not in err
+    n = len(counted_trials(_study(out)))
+    assert 2 <= n < 40 and (out / "metrics.json").is_file()
