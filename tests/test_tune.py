@@ -16,7 +16,7 @@ import pytest
 
 from nonholo.cli.main import main
 from nonholo.scenarios import find_scenario, load_scenario
-from nonholo.studies.tune import counted_trials, open_storage, tune
+from nonholo.studies.tune import counted_trials, open_storage, trial_attrs, tune
 from nonholo.studies.tune_eval import LmiCache, TrialContext, evaluate, make_draws, parse_constraint
 from nonholo.synthesis import verify_gain
 
@@ -48,9 +48,9 @@ def test_every_trial_gain_is_certified_and_draws_share_the_nominal_run(tmp_path)
     a = sc.case.assumption
     checked = 0
     for t in _study(tmp_path / "out").get_trials():
-        g = t.user_attrs.get("gains")
+        g = trial_attrs(t).get("gains")
         if not g:
-            assert t.user_attrs["state"] == "failed" and "LMI" in t.user_attrs["reason"]  # infeasible LMI: the reason kept
+            assert trial_attrs(t)["state"] == "failed" and "LMI" in trial_attrs(t)["reason"]  # infeasible LMI: the reason kept
             continue
         K, P = np.array(g["K"]), np.array(g["P"])
         assert g["T"] == pytest.approx(t.params["T"], abs=0) and g["objective"] == t.params["objective"]
@@ -148,7 +148,7 @@ def test_two_workers_share_one_journal_storage(tmp_path):
     study = optuna.load_study(study_name="nonholo-tune:paper:paper", storage=open_storage(url))
     counted = counted_trials(study)
     assert len(counted) == 16 == r.counts["trials"]
-    workers = {t.user_attrs["worker"] for t in counted}
+    workers = {trial_attrs(t)["worker"] for t in counted}
     assert len(workers) == 2  # both processes evaluated trials
     numbers = [t.number for t in counted]
     assert len(set(numbers)) == len(numbers)

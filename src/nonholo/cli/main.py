@@ -19,7 +19,7 @@ from pathlib import Path
 from ..cases import BUILTIN_MODELS
 from ..controllers.baselines import BASELINES
 from ..version import __version__
-from .tune import add_tune_parser, cmd_tune
+from .tune import add_compare_tune_options, add_tune_parser, cmd_compare_tuned, cmd_tune
 
 #: The controllers of nonholo compare (nonholo.studies.compare.CONTROLLERS).
 _CONTROLLER_NAMES = (*BASELINES, "kinematic")
@@ -287,6 +287,7 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--t-final", type=_horizon, default=argparse.SUPPRESS, help="horizon in s (default: the scenario's)")
     k.add_argument("--allow-code", action="store_true", help="allow a scenario whose model is a Python entry point")
     k.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_compare_tune_options(k)  # compare --tune N: cli/tune.py
 
     s = command("run", "run a scenario file (TOML, see docs/scenarios.md) into an output folder")
     s.add_argument("scenario", metavar="SCENARIO", help="a scenario file, or the name of a shipped scenario (nonholo scenarios)")
@@ -633,6 +634,8 @@ def _cmd_compare(args) -> int:
     except (ScenarioError, NonholoError) as exc:
         raise _UsageError(str(exc)) from None
     out = _check_out(args.out)
+    if args.tune:
+        return cmd_compare_tuned(args, scenario, names, out)
     progress = _Progress("comparing", quiet=args.quiet)
     try:
         report = run_compare(

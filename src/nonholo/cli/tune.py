@@ -11,7 +11,7 @@ import math
 import sys
 import time
 
-__all__ = ["add_tune_parser", "cmd_tune"]
+__all__ = ["add_tune_parser", "cmd_tune", "add_compare_tune_options", "cmd_compare_tuned"]
 
 
 def _positive_int(text: str) -> int:
@@ -159,4 +159,45 @@ def cmd_tune(args) -> int:
     if r.best is None:
         _say("nonholo tune: no trial completed (every trial failed; see the reasons in trials.csv)")
         return 1
+    return 0
+
+
+def add_compare_tune_options(k: argparse.ArgumentParser) -> None:
+    """``nonholo compare --tune N`` and the tuning options every controller shares."""
+    k.add_argument("--tune", type=_positive_int, default=0, metavar="N", help="tune every controller with N trials first (docs/tuning.md)")
+    k.add_argument("--objective", default="iae", help="with --tune: the run metric minimised (mean over the draws)")
+    k.add_argument("--constraint", action="append", default=[], metavar="EXPR", help="with --tune: METRIC<=VALUE or METRIC>=VALUE")
+    k.add_argument("--draws", type=_positive_int, default=64, help="with --tune: draws per trial")
+
+
+def cmd_compare_tuned(args, scenario, names, out) -> int:
+    """``nonholo compare SCENARIO --tune N``: the studies, then the comparison of the tuned controllers."""
+    from ..errors import NonholoError
+    from ..studies.compare_tune import run_compare_tuned
+    from ..studies.tune import TuneInterrupted
+
+    if args.mismatch:
+        _say("nonholo compare: error: --tune and --mismatch together are not supported yet; run them separately")
+        return 2
+    bar = _Bar(args.quiet)
+    try:
+        report = run_compare_tuned(
+            scenario,
+            out,
+            trials=args.tune,
+            controllers=names,
+            objective=args.objective,
+            constraints=tuple(args.constraint),
+            draws=args.draws,
+            seed=args.seed,
+            progress=lambda i, n, name: bar(i, n),
+        )
+    except NonholoError as exc:
+        _say(f"nonholo compare: error: {exc}".replace("\n", "; "))
+        return 2
+    except TuneInterrupted:
+        _say("\nnonholo compare: interrupted; the studies are kept in DIR/tune/<controller>/ (nonholo tune --resume continues one)")
+        return 130
+    print(report.summary)
+    print(f"  wrote {len(report.files)} files to {report.out_dir}")
     return 0

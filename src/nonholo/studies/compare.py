@@ -96,9 +96,9 @@ class ComparisonResult:
     def table_csv(self) -> str:
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
-        w.writerow((*COLUMNS, "gains", "tuning"))
-        for r in self.rows:
-            w.writerow([_cell(r[c]) for c in COLUMNS] + [r["gains"], r["tuning"]])
+        w.writerow((*COLUMNS, "tuned", "gains", "tuning"))
+        for r in self.rows:  # tuned: the gains come from a nonholo tune study (compare --tune N)
+            w.writerow([_cell(r[c]) for c in COLUMNS] + [_cell(bool(r.get("tuned", False))), r["gains"], r["tuning"]])
         return buf.getvalue()
 
     def table_md(self) -> str:

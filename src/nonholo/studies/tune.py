@@ -23,9 +23,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import InputError, NonholoError
-from .tune_eval import LmiCache, TrialContext, check_metric, controller_of, evaluate, make_draws, parse_constraint, resolve_space
+from .tune_eval import LmiCache, TrialContext, _base, check_metric, controller_of, evaluate, make_draws, parse_constraint, resolve_space
 
-__all__ = ["tune", "TuningResult", "TuneInterrupted", "SAMPLERS", "STUDY_FILE", "open_storage", "counted_trials"]
+__all__ = ["tune", "TuningResult", "TuneInterrupted", "SAMPLERS", "STUDY_FILE", "open_storage", "counted_trials", "trial_attrs"]
 
 #: The samplers of ``--sampler`` (Optuna's).
 SAMPLERS = ("tpe", "cmaes", "random")
@@ -87,22 +87,44 @@ def open_storage(url: str):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # the heartbeat (stale trials of a dead worker)
-            return optuna.storages.RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=10, grace_period=60)
+            st = optuna.storages.RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=10, grace_period=60)
     except Exception as exc:  # sqlalchemy's many errors: a bad URL or an unreachable server
         raise InputError(
             f"--storage {url!r}: cannot open it ({type(exc).__name__}: {exc}); give sqlite:///PATH, an RDB URL or journal:PATH"
         ) from None
+    if url.startswith("sqlite"):
+        _sqlite_wal(st.engine)
+    return st
+
+
+def _sqlite_wal(engine) -> None:
+    """SQLite in WAL mode with synchronous=NORMAL: a commit no longer waits for the disk (a trial makes ~20), and a
+    killed process still loses nothing committed (only a crash of the machine could lose the last commits)."""
+    from sqlalchemy import event
+
+    def pragmas(conn, _record):
+        cur = conn.cursor()
+        cur.execute("PRAGMA journal_mode=WAL")
+        cur.execute("PRAGMA synchronous=NORMAL")
+        cur.close()
+
+    event.listen(engine, "connect", pragmas)
+    engine.dispose()  # the connections made so far reconnect with the pragmas
+
+
+def trial_attrs(t) -> dict:
+    """What nonholo recorded of a trial: its ``worker`` and the one ``nonholo`` attribute (one storage write per trial)."""
+    return {**t.user_attrs, **(t.user_attrs.get("nonholo") or {})}
 
 
 def counted_trials(study) -> list:
     """The trials a study has evaluated (complete, pruned, or failed with a reason), in trial order."""
-    optuna = _optuna()
-    S = optuna.trial.TrialState
-    return [
-        t
-        for t in study.get_trials(deepcopy=False)
-        if t.state in (S.COMPLETE, S.PRUNED) or (t.state == S.FAIL and t.user_attrs.get("counted"))
-    ]
+    return _counted(study.get_trials(deepcopy=False))
+
+
+def _counted(trials) -> list:
+    S = _optuna().trial.TrialState
+    return [t for t in trials if t.state in (S.COMPLETE, S.PRUNED) or (t.state == S.FAIL and trial_attrs(t).get("counted"))]
 
 
 def _alive(worker: str) -> bool:
@@ -124,8 +146,8 @@ def _fail_stale(study) -> int:
     S = optuna.trial.TrialState
     n = 0
     for t in study.get_trials(deepcopy=False, states=(S.RUNNING,)):  # Optuna has no public face for another trial's state
-        if not _alive(t.user_attrs.get("worker", "")):
-            study._storage.set_trial_user_attr(t._trial_id, "state", "interrupted")
+        if not _alive(trial_attrs(t).get("worker", "")):
+            study._storage.set_trial_user_attr(t._trial_id, "nonholo", {"state": "interrupted"})
             study._storage.set_trial_state_values(t._trial_id, S.FAIL)
             n += 1
     return n
@@ -159,16 +181,16 @@ def _objective_fn(study, ctx, space, n_trials: int):
     def objective(trial):
         trial.set_user_attr("worker", worker)
         ahead = [t for t in study.get_trials(deepcopy=False) if t.number < trial.number]
-        busy = sum(1 for t in ahead if t.state == S.RUNNING and _alive(t.user_attrs.get("worker", "")))
-        if len([t for t in counted_trials(study) if t.number < trial.number]) + busy >= n_trials:
-            trial.set_user_attr("state", "surplus")  # another worker took the last trial: not evaluated, not counted
+        busy = sum(1 for t in ahead if t.state == S.RUNNING and _alive(trial_attrs(t).get("worker", "")))
+        if len(_counted(ahead)) + busy >= n_trials:
+            trial.set_user_attr("nonholo", {"state": "surplus"})  # another worker took the last trial: not evaluated, not counted
             flags["surplus"] = True
             raise TrialFailed("surplus trial (the study had its trials)")
         values = {p.name: _suggest(trial, p) for p in space}
         try:
             out = evaluate(ctx, values)
         except KeyboardInterrupt:
-            trial.set_user_attr("state", "interrupted")
+            trial.set_user_attr("nonholo", {"state": "interrupted"})
             raise
         violations = [c.violation(out.constraints[c.text]) if c.text in out.constraints else 1.0 for c in ctx.constraints]
         attrs = {
@@ -182,8 +204,7 @@ def _objective_fn(study, ctx, space, n_trials: int):
             "duration_s": out.total_s,
             "counted": True,
         }
-        for k, v in attrs.items():
-            trial.set_user_attr(k, v)
+        trial.set_user_attr("nonholo", attrs)
         names = [c.text for c in ctx.constraints] + ["converged"]
         for key, v in zip(names, attrs["constraint_values"], strict=True):
             trial.set_constraint(key, v if math.isfinite(v) else 1e300)  # <= 0: met (TPE samples around the feasible trials)
@@ -255,12 +276,13 @@ def _work(study, ctx, space, n_trials, deadline, progress) -> None:
     objective, flags = _objective_fn(study, ctx, space, n_trials)
     S = _optuna().trial.TrialState
     while True:
-        done = len(counted_trials(study))
+        trials = study.get_trials(deepcopy=False)
+        done = len(_counted(trials))
         if progress is not None:
             progress(done, n_trials)
         if done >= n_trials or (deadline is not None and time.time() >= deadline):
             return
-        busy = [t for t in study.get_trials(deepcopy=False, states=(S.RUNNING,)) if _alive(t.user_attrs.get("worker", ""))]
+        busy = [t for t in trials if t.state == S.RUNNING and _alive(trial_attrs(t).get("worker", ""))]
         if done + len(busy) >= n_trials:  # the other workers hold the last trials: wait for them (a new one would be surplus)
             time.sleep(0.2)
             continue
@@ -269,8 +291,8 @@ def _work(study, ctx, space, n_trials, deadline, progress) -> None:
             return
 
 
-def _worker(spec: dict) -> None:
-    """A ``--workers`` process: load the scenario and work on the shared study."""
+def _worker(spec: dict, ready) -> None:
+    """A ``--workers`` process: load the scenario, say it is ready, and work on the shared study."""
     from ..scenarios import loads_scenario
 
     with warnings.catch_warnings():
@@ -282,6 +304,8 @@ def _worker(spec: dict) -> None:
     storage = open_storage(spec["storage"])
     study = optuna.load_study(study_name=spec["study_name"], storage=storage, sampler=_sampler(spec["sampler"], spec["seed"]))
     ctx = _with(ctx, spec["threads"], _lmi_cache(study))
+    _base(ctx)  # the compiled core loaded before the trials start
+    ready.release()
     try:
         _work(study, ctx, space, spec["trials"], spec["deadline"], None)
     except KeyboardInterrupt:
@@ -294,11 +318,21 @@ def _with(ctx, threads, lmi=None):
     return dataclasses.replace(ctx, threads=threads, lmi=lmi if lmi is not None else ctx.lmi)
 
 
+#: Seconds to wait for the ``--workers`` processes to load the scenario and the compiled core before the trials start.
+WORKER_START_TIMEOUT = 120.0
+
+
 def _spawn(n: int, spec: dict) -> list:
+    """Start ``n`` worker processes and wait until each is ready (or has died), so that all of them share the trials."""
     mp = multiprocessing.get_context("spawn")
-    procs = [mp.Process(target=_worker, args=({**spec, "seed": spec["seed"] + 1 + i},), daemon=False) for i in range(n)]
+    ready = mp.Semaphore(0)
+    procs = [mp.Process(target=_worker, args=({**spec, "seed": spec["seed"] + 1 + i}, ready), daemon=False) for i in range(n)]
     for p in procs:
         p.start()
+    end = time.time() + WORKER_START_TIMEOUT
+    started = 0
+    while started < n and time.time() < end and any(p.is_alive() for p in procs):
+        started += bool(ready.acquire(timeout=0.5))
     return procs
 
 

@@ -191,7 +191,15 @@ class LmiCache:
 
     def __init__(self, load=None, save=None):
         self._mem: dict = {}
+        self._certs: dict = {}
         self._load, self._save = load, save
+
+    def certify(self, K, P, n: int, D: float, T: float):
+        """:func:`~nonholo.synthesis.verify_gain` of (K, P), once per solution (the H∞ norm costs ~0.1 s)."""
+        k = (n, D, T, K.tobytes(), P.tobytes())
+        if k not in self._certs:
+            self._certs[k] = verify_gain(K, n, D, T, P)
+        return self._certs[k]
 
     @staticmethod
     def key(n: int, D: float, T: float, objective: str) -> str:
@@ -263,7 +271,7 @@ def _synthesis(ctx: TrialContext, values: dict):
     objective = str(values.get("objective", ctx.lmi_objective))
     n = ctx.case.controller.model.n_coords
     K, P = ctx.lmi.solve(n, a.D, T, objective)
-    cert = verify_gain(K, n, a.D, T, P)
+    cert = ctx.lmi.certify(K, P, n, a.D, T)
     if not cert.admissible:
         raise SynthesisError(f"K = {K.tolist()} from the LMI at T = {T:g} is not certified: {cert.message}")
     return _Synth(K, P), {"K": K.tolist(), "P": P.tolist(), "T": T, "objective": objective, "hinf_norm": cert.hinf_norm, "certified": True}
@@ -323,7 +331,14 @@ def evaluate(ctx: TrialContext, values: dict) -> TrialOutcome:
         cc, blocks = dataclasses.replace(ctx.case, controller=ctrl), None
     te = time.perf_counter()
     b = run_batch(
-        cc, plant_parameters=d.plant_parameters, q0=d.q0, solver=ctx.solver, metrics_on="grid", threads=ctx.threads, blocks=blocks
+        cc,
+        plant_parameters=d.plant_parameters,
+        q0=d.q0,
+        solver=ctx.solver,
+        metrics_on="grid",
+        threads=ctx.threads,
+        blocks=blocks,
+        chunk=d.q0.shape[0],  # one chunk: a trial is short, and Ctrl-C is honoured between trials
     )
     engine = time.perf_counter() - te
     return _outcome(ctx, b, cert, engine, t0)

@@ -16,6 +16,13 @@ from ..backends import simulate
 from ..files import atomic_write, atomic_write_json, atomic_write_text
 from .tune_eval import METRICS, evaluate
 
+
+def trial_attrs(t) -> dict:
+    from .tune import trial_attrs as attrs
+
+    return attrs(t)
+
+
 __all__ = ["finish", "tuned_document", "TUNED_FILE", "TRIAL_COLUMNS"]
 
 #: The scenario with the best gains.
@@ -29,7 +36,7 @@ _KEYS = {"k1": ("gains", "k1"), "T": ("synthesis", "T"), "objective": ("synthesi
 
 
 def _state(t) -> str:
-    s = t.user_attrs.get("state")
+    s = trial_attrs(t).get("state")
     return s if s else t.state.name.lower()
 
 
@@ -37,14 +44,14 @@ def trial_rows(study, params: list[str], constraints) -> list[dict]:
     """One row per trial of the study: parameters, objective, each constraint's worst draw, state, reason, duration."""
     rows = []
     for t in study.get_trials(deepcopy=False):
-        g = t.user_attrs.get("gains") or {}
+        g = trial_attrs(t).get("gains") or {}
         row = {
             "number": t.number,
             "state": _state(t),
             "value": t.value if t.values else None,
-            "reason": t.user_attrs.get("reason", ""),
-            "duration_s": t.user_attrs.get("duration_s", t.duration.total_seconds() if t.duration else None),
-            "engine_s": t.user_attrs.get("engine_s"),
+            "reason": trial_attrs(t).get("reason", ""),
+            "duration_s": trial_attrs(t).get("duration_s", t.duration.total_seconds() if t.duration else None),
+            "engine_s": trial_attrs(t).get("engine_s"),
             "T": g.get("T"),
             "objective_lmi": g.get("objective"),
             "hinf_norm": g.get("hinf_norm"),
@@ -52,7 +59,7 @@ def trial_rows(study, params: list[str], constraints) -> list[dict]:
             "K": " ".join(f"{k:.6g}" for k in g["K"]) if g.get("K") else "",
         }
         row.update({p: t.params.get(p) for p in params})
-        row.update({c.text: (t.user_attrs.get("constraints") or {}).get(c.text) for c in constraints})
+        row.update({c.text: (trial_attrs(t).get("constraints") or {}).get(c.text) for c in constraints})
         rows.append(row)
     return rows
 
@@ -142,7 +149,7 @@ def _figures(study, out: Path) -> list[Path]:
 def _counts(study) -> dict:
     from .tune import counted_trials
 
-    rows = [t.user_attrs.get("state") or t.state.name.lower() for t in study.get_trials(deepcopy=False)]
+    rows = [trial_attrs(t).get("state") or t.state.name.lower() for t in study.get_trials(deepcopy=False)]
     counted = counted_trials(study)
     return {
         "trials": len(counted),
@@ -158,18 +165,18 @@ def _counts(study) -> dict:
 def _best(study):
     """(best trial, closest trial): the lowest objective among the trials meeting every constraint, else the
     infeasible trial that misses them by the least."""
-    done = [t for t in study.get_trials(deepcopy=False) if t.user_attrs.get("counted") and t.values]
-    ok = [t for t in done if t.user_attrs.get("state") == "complete"]
+    done = [t for t in study.get_trials(deepcopy=False) if trial_attrs(t).get("counted") and t.values]
+    ok = [t for t in done if trial_attrs(t).get("state") == "complete"]
     if ok:
         return min(ok, key=lambda t: t.value), None
-    bad = [t for t in done if t.user_attrs.get("state") == "infeasible"]
-    return None, (min(bad, key=lambda t: max(t.user_attrs.get("constraint_values") or [math.inf])) if bad else None)
+    bad = [t for t in done if trial_attrs(t).get("state") == "infeasible"]
+    return None, (min(bad, key=lambda t: max(trial_attrs(t).get("constraint_values") or [math.inf])) if bad else None)
 
 
 def _trial_dict(t) -> dict | None:
     if t is None:
         return None
-    a = t.user_attrs
+    a = trial_attrs(t)
     return {
         "number": t.number,
         "value": t.value,
@@ -188,8 +195,8 @@ def finish(scenario, study, url, ctx, fixed, out: Path, wall: float, status: str
     best_t, closest_t = _best(study)
     default = evaluate(dataclasses.replace(ctx, fixed={}), {})
     counts = _counts(study)
-    mine = [t for t in study.get_trials(deepcopy=False) if t.user_attrs.get("counted") and t.datetime_start and t.duration]
-    engine = sum(t.user_attrs.get("engine_s") or 0.0 for t in mine if t.datetime_complete and _in_session(t, wall))
+    mine = [t for t in study.get_trials(deepcopy=False) if trial_attrs(t).get("counted") and t.datetime_start and t.duration]
+    engine = sum(trial_attrs(t).get("engine_s") or 0.0 for t in mine if t.datetime_complete and _in_session(t, wall))
     session = sum(1 for t in mine if _in_session(t, wall))
     stats = {
         "wall_time_s": wall,
