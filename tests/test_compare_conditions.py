@@ -185,7 +185,7 @@ def test_compare_with_every_condition_on_names_each_rows_conditions_and_marks_on
     # comparison.csv: the contract's columns first, the conditions after
     with open(out / "comparison.csv", newline="") as fh:
         table = list(csv.DictReader(fh))
-    assert tuple(table[0])[: len(COLUMNS) + 2] == (*COLUMNS, "gains", "tuning") and tuple(table[0])[-4:] == CONDITION_COLUMNS
+    assert tuple(table[0])[: len(COLUMNS) + 3] == (*COLUMNS, "tuned", "gains", "tuning") and tuple(table[0])[-4:] == CONDITION_COLUMNS
     assert {r["controller"]: r["comparable"] for r in table} == {"paper": "true", "fukao": "true", "kinematic": "false"}
     # comparison.md names the row and what it did not run under; its converged is marked †
     md = (out / "comparison.md").read_text()

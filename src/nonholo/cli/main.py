@@ -21,6 +21,7 @@ from ..cases import BUILTIN_MODELS
 from ..controllers.baselines import BASELINES
 from ..version import __version__
 from . import convergence
+from .tune import add_compare_tune_options, add_tune_parser, cmd_compare_tuned, cmd_tune
 
 #: The controllers of nonholo compare (nonholo.studies.compare.CONTROLLERS).
 _CONTROLLER_NAMES = (*BASELINES, "kinematic")
@@ -219,7 +220,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="nonholo", description="Motion/force tracking control of nonholonomic mechanical systems.", formatter_class=_Formatter
     )
     parser.add_argument("--version", action="version", version=f"nonholo {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="{paper,car,run,compare,scenarios,sweep,study,animate,models}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{paper,car,run,compare,scenarios,sweep,study,animate,models,tune}")
 
     def command(name: str, help: str) -> argparse.ArgumentParser:
         return sub.add_parser(name, help=help, description=help, formatter_class=_Formatter)
@@ -275,6 +276,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--path", default="sine", choices=["sine", "lane-change"], help="reference path y = f(x)")
     c.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
+    add_tune_parser(command)  # nonholo tune: cli/tune.py
+
     k = command("compare", "the paper's controller against the baselines under a scenario's conditions (docs/baselines.md)")
     k.add_argument("scenario", metavar="SCENARIO", help="a paper-family scenario file, or the name of a shipped one")
     k.add_argument("--out", required=True, default=argparse.SUPPRESS, help="output folder (created; must not be a file)")
@@ -286,6 +289,7 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--t-final", type=_horizon, default=argparse.SUPPRESS, help="horizon in s (default: the scenario's)")
     k.add_argument("--allow-code", action="store_true", help="allow a scenario whose model is a Python entry point")
     k.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_compare_tune_options(k)  # compare --tune N: cli/tune.py
 
     s = command("run", "run a scenario file (TOML, see docs/scenarios.md) into an output folder")
     s.add_argument("scenario", metavar="SCENARIO", help="a scenario file, or the name of a shipped scenario (nonholo scenarios)")
@@ -637,6 +641,8 @@ def _cmd_compare(args) -> int:
     except (ScenarioError, NonholoError) as exc:
         raise _UsageError(str(exc)) from None
     out = _check_out(args.out)
+    if args.tune:
+        return cmd_compare_tuned(args, scenario, names, out)
     progress = _Progress("comparing", quiet=args.quiet)
     try:
         report = run_compare(
@@ -936,6 +942,7 @@ def main(argv: list[str] | None = None) -> int:
             "study": _cmd_study,
             "models": _cmd_models,
             "animate": _cmd_animate,
+            "tune": cmd_tune,
         }
         from ..plotting.output import figure_formats
 

@@ -151,7 +151,7 @@ class Section:
     free : str
         "" for a table of fixed keys; "plant" for the true plant parameters (the model's parameter names),
         "builder" for the model builder's parameters (fixed keys for a built-in model, the entry point's
-        keyword arguments otherwise).
+        keyword arguments otherwise), "tune" for ``[tune]`` (checked by ``nonholo tune`` against the controller's space).
     optional : bool
         A sub-table that is off when absent (the disturbance, the payload).
     """
@@ -202,7 +202,9 @@ MODEL_FACTS = {
     "wheeled-full": ModelFacts("paper", 3, 1, 3, ("m", "I0"), _WHEELED, _WHEELED),
     "wheeled-lagrangian": ModelFacts("paper", 3, 1, 2, ("m", "I0"), _WHEELED, _WHEELED),
     "wheeled-offset": ModelFacts("paper", 3, 1, 2, ("m", "m_d", "I_a"), ("m", "m_d", "I_a", "r", "L"), ("m", "I_a", "r", "L")),
-    "car": ModelFacts("car", 4, 2, 2, ("m", "m_a", "I_r", "I_phi"), ("m", "m_a", "I_r", "I_phi", "ell"), ("m", "m_a", "I_r", "I_phi", "ell")),
+    "car": ModelFacts(
+        "car", 4, 2, 2, ("m", "m_a", "I_r", "I_phi"), ("m", "m_a", "I_r", "I_phi", "ell"), ("m", "m_a", "I_r", "I_phi", "ell")
+    ),
 }
 
 #: The built-in model names of each family, and the default.
@@ -571,6 +573,14 @@ SECTIONS: tuple[Section, ...] = (
             Key("heading", "draw", "heading offset from the reference heading at that angle", "rad", default=None, absent="0.0"),
         ),
         families=_PAPER,
+        optional=True,
+    ),
+    Section(
+        "tune",
+        "What `nonholo tune` searches (docs/tuning.md); `nonholo run` ignores it. `parameters`: the names searched (default: "
+        "every parameter of the controller's space); `[tune.bounds]`: `name = [low, high]`; `[tune.log]`: `name = true/false`; "
+        "`[tune.fixed]`: `name = value` (not searched). Names and ranges are checked by `nonholo tune` against the controller's space.",
+        free="tune",
         optional=True,
     ),
 )

@@ -76,9 +76,7 @@ def sampled_steps(t_final: float, sampling: ZeroOrderHold, record: RecordOptions
     if abs(n_steps * h - t_final) > 1e-9 * max(1.0, t_final):
         lower, upper = math.floor(t_final / h) * h, math.ceil(t_final / h) * h
         use = f"t_final = {lower:g} or {upper:g}" if lower > 0 else f"t_final = {upper:g} (one period)"
-        raise InputError(
-            f"t_final={t_final} is not a whole number of control periods 1/{sampling.rate} s; use {use}, or another rate"
-        )
+        raise InputError(f"t_final={t_final} is not a whole number of control periods 1/{sampling.rate} s; use {use}, or another rate")
     return n_steps, h, max(1, int(round(record.interval / h)))
 
 
