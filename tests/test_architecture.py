@@ -18,6 +18,10 @@ Rules (one test each):
     a submodule; ``from .. import codegen`` is fine, it names the module ``nonholo.codegen``), and
     no module imports the ``__init__`` of a package it is inside of when that ``__init__``
     imports the module back (directly or transitively);
+(d) an explicit layer order (:data:`LAYERS`): a node imports only nodes of lower layers, and every node
+    has a layer (a new subpackage or top-level module is placed in it by hand, on purpose);
+(e) no import cycle between the modules *inside* one node either (except the lazy ones of
+    :data:`ALLOWED_MODULE_CYCLES`, each with its reason);
 (c) no reading of another package's internals: no private name (``_x``, not dunder) or private
     module imported from a different node; no ``mod._x`` on a module bound by an import, when
     that module belongs to a different node; no ``getattr(obj, "_x"[, default])`` or
@@ -269,6 +273,72 @@ def check_cycles(idx: PackageIndex, allowed=None) -> list[Offence]:
     return offences
 
 
+#: The layers of the package, lowest first: a node may import only nodes of lower layers (nodes of one layer are
+#: independent of one another).  The root facade ``nonholo`` (which imports everything) is outside the order.
+LAYERS = (
+    ("nonholo.errors", "nonholo.status", "nonholo.units", "nonholo.version"),  # the vocabulary
+    ("nonholo.files", "nonholo.conditions", "nonholo.motors", "nonholo.sensors"),  # files; option objects of the loop
+    ("nonholo.codegen", "nonholo.loop", "nonholo.synthesis"),  # sympy → code; the loop's kernels; the LMI
+    ("nonholo.models", "nonholo.transforms", "nonholo.blocks"),  # blocks: the public face of the loop's block protocol
+    ("nonholo.reference",),
+    ("nonholo.controllers",),
+    ("nonholo.results",),
+    ("nonholo.simulation",),
+    ("nonholo.cases", "nonholo.compiled", "nonholo.plotting"),
+    ("nonholo.backends", "nonholo.scenarios", "nonholo.plants", "nonholo.report"),
+    ("nonholo.studies",),
+    ("nonholo.cli",),
+    ("nonholo.__main__",),
+)
+
+#: Cycles between modules of one node left out of rule (e): (module, module) → reason; each edge of the cycle
+#: in one direction at least must be an import inside a function (``test_allowed_module_cycles_are_lazy``).
+ALLOWED_MODULE_CYCLES = {
+    ("nonholo.results.simulation_result", "nonholo.results.store"): (
+        "SimulationResult.save() calls the store, and the store builds a SimulationResult when it loads one; "
+        "both imports sit inside the functions that need them"
+    ),
+}
+
+
+def check_layers(idx: PackageIndex, layers=None, allowed=None) -> list[Offence]:
+    """(d) Every node in a layer; every import between nodes goes to a lower layer (``allowed`` imports left out)."""
+    layers = LAYERS if layers is None else layers
+    allowed = ALLOWED_IMPORTS if allowed is None else allowed
+    level = {node: i for i, names in enumerate(layers) for node in names}
+    offences = []
+    nodes = sorted({idx.node(m) for m in idx.modules} - {idx.package})
+    for node in nodes:
+        if node not in level:
+            offences.append(Offence(None, None, f"{node} has no layer: add it to LAYERS in tests/test_architecture.py"))
+    for site in idx.sites:
+        a, b = idx.node(site.importer), idx.node(site.target)
+        if a == b or idx.package in (a, b) or (site.importer, site.target) in allowed or a not in level or b not in level:
+            continue
+        if level[b] >= level[a]:
+            where = "the same layer as" if level[b] == level[a] else "a higher layer than"
+            offences.append(Offence(site.path, site.line, f"{site.importer} imports {site.target}, of {where} {a}: `{site.statement}`"))
+    return offences
+
+
+def check_module_cycles(idx: PackageIndex, allowed=None) -> list[Offence]:
+    """(e) Cycles between the modules of one node (a package's ``__init__`` re-exporting its modules is no cycle)."""
+    allowed = ALLOWED_MODULE_CYCLES if allowed is None else allowed
+    graph: dict[str, set[str]] = defaultdict(set)
+    for site in idx.sites:
+        a, b = site.importer, site.target
+        if a != b and idx.node(a) == idx.node(b) and a not in idx.packages and b not in idx.packages:
+            graph[a].add(b)
+    offences = []
+    for comp in strongly_connected(graph):
+        if len(comp) < 2 or (len(comp) == 2 and tuple(sorted(comp)) in allowed):
+            continue
+        start = min(comp)
+        cycle = shortest_path(graph, start, start, within=comp)
+        offences.append(Offence(None, None, f"import cycle inside {idx.node(start)}: {' → '.join(cycle or [start])}"))
+    return offences
+
+
 def check_upward(idx: PackageIndex) -> list[Offence]:
     """(b) Imports of the root package, and of an enclosing package's ``__init__`` that imports back."""
     offences = []
@@ -385,6 +455,8 @@ def check_private_getattr(idx: PackageIndex) -> list[Offence]:
 
 CHECKS = {
     "cycles": check_cycles,
+    "layers": check_layers,
+    "module_cycles": check_module_cycles,
     "upward": check_upward,
     "private_imports": check_private_imports,
     "private_module_attributes": check_private_module_attributes,
@@ -427,6 +499,30 @@ def test_allowed_imports_are_lazy(index):
         tree = ast.parse(path.read_text(encoding="utf-8"))
         top_level = {n.lineno for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom))}
         assert not top_level & {s.line for s in sites}, f"{importer} imports {target} at module level; import it inside the method"
+
+
+def test_layer_order(index):
+    offences = check_layers(index)
+    if offences:
+        pytest.fail(report("import(s) against the layer order", offences), pytrace=False)
+
+
+def test_no_import_cycles_inside_packages(index):
+    offences = check_module_cycles(index)
+    if offences:
+        pytest.fail(report("import cycle(s) inside a package", offences), pytrace=False)
+
+
+def test_allowed_module_cycles_are_lazy(index):
+    for (a, b), reason in ALLOWED_MODULE_CYCLES.items():
+        assert reason and a in index.modules and b in index.modules, (a, b)
+        lazy = []
+        for importer, target in ((a, b), (b, a)):
+            sites = [s for s in index.sites if (s.importer, s.target) == (importer, target)]
+            assert sites, f"{importer} no longer imports {target}: remove the allowance"
+            top = {n.lineno for n in index.trees[importer].body if isinstance(n, (ast.Import, ast.ImportFrom))}
+            lazy.append(not top & {s.line for s in sites})
+        assert any(lazy), f"{a} and {b} import each other at module level"
 
 
 def test_no_upward_imports(index):
@@ -551,6 +647,21 @@ SYNTHETIC = {
         def h():
             import fakepkg.e
     """,
+    "g/__init__.py": """
+        from .one import x
+    """,
+    "g/one.py": """
+        from .two import y
+        x = 1
+    """,
+    "g/two.py": """
+        y = 2
+
+
+        def later():
+            from .one import x
+            return x
+    """,
 }
 
 
@@ -584,6 +695,17 @@ def test_checker_detects_every_offence(tmp_path):
     for name in ("upward", "private_imports", "private_module_attributes", "private_getattr"):
         found = {(o.path, o.line) for o in CHECKS[name](idx)}
         assert found == expected[name], f"{name}: found {sorted(found)}, expected {sorted(expected[name])}"
+
+    layers = (("fakepkg.errors", "fakepkg.util"), ("fakepkg.b",), ("fakepkg.a",), ("fakepkg.c", "fakepkg.d"), ("fakepkg.e",))
+    found = [str(o) for o in check_layers(idx, layers=layers, allowed={})]
+    assert any("fakepkg.f has no layer" in o for o in found)
+    assert any("fakepkg.b.impl imports fakepkg.a.mod, of a higher layer than fakepkg.b" in o for o in found)
+    assert any("fakepkg.d.x imports fakepkg.c.leaf, of the same layer as fakepkg.d" in o for o in found)
+    assert not any("fakepkg.a.mod imports fakepkg.b" in o or "fakepkg.c.core" in o for o in found)  # downward: fine
+    assert len(found) == 5, found  # __main__, f and g without a layer, b → a, d → c
+    inner = [str(o) for o in check_module_cycles(idx, allowed={})]
+    assert inner == ["import cycle inside fakepkg.g: fakepkg.g.one → fakepkg.g.two → fakepkg.g.one"], inner
+    assert check_module_cycles(idx, allowed={("fakepkg.g.one", "fakepkg.g.two"): "lazy"}) == []
 
     cycles = [str(o) for o in check_cycles(idx)]
     assert len(cycles) == 2, cycles

@@ -96,7 +96,7 @@ def executor_for(case: Case, force_sensor: ForceSensor | None = None, execution:
     sensor = ForceSensor() if force_sensor is None else force_sensor
     if execution == "python":
         return PythonExecutor(case, sensor)
-    if execution == "auto" and python_only_reasons(loop_structure(case.plant, case.controller, sensor, case.conditions)):
+    if execution == "auto" and python_only_reasons(loop_structure(case.plant, case.controller, sensor, case.conditions, case.blocks)):
         return PythonExecutor(case, sensor)
     return compile_case(case, force_sensor=sensor, warm=())
 

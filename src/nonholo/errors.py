@@ -20,6 +20,7 @@ __all__ = [
     "SimulationError",
     "ResultFileError",
     "MissingExtraError",
+    "BlockError",
     "NonholoWarning",
     "InaccurateSolveWarning",
     "ForceNotControllableWarning",
@@ -64,6 +65,10 @@ class SimulationError(NonholoError, RuntimeError):
 
 class ResultFileError(InputError):
     """A saved result (``result.npz``) is missing, damaged, altered or not a nonholo result file."""
+
+
+class BlockError(InputError):
+    """A block (:mod:`nonholo.blocks`) breaks the protocol: the message names the block, what is wrong and the fix."""
 
 
 class MissingExtraError(InputError, ImportError):

@@ -138,11 +138,14 @@ def _describe(value):
     return repr(value)
 
 
-def paper_case(**overrides) -> Case:
+def paper_case(*, blocks=(), **overrides) -> Case:
     """The Section IV case: model, reference, certified gains, controller, initial state.
 
     Parameters
     ----------
+    blocks : sequence of nonholo.blocks.Block
+        Blocks of the loop (docs/blocks.md): the package's or your own, e.g. a torque at the actuator hook or
+        a controller block in place of the paper's law.
     **overrides
         Any key of :data:`PAPER_DEFAULTS`.  The true plant parameters are
         ``m`` (kg), ``I0`` (kg·m²), ``r`` (m), ``L`` (m); ``model`` replaces the
@@ -276,6 +279,7 @@ def paper_case(**overrides) -> Case:
         conditions=Conditions() if o["conditions"] is None else o["conditions"],
         info=info,
         drive=drive,
+        blocks=blocks,
     )
 
 

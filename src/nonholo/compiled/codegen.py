@@ -32,12 +32,14 @@ from __future__ import annotations
 
 import ast
 import builtins
+import dataclasses
 import hashlib
 import importlib
 import json
 import logging
 import marshal
 import os
+import re
 import sys
 import threading
 import types
@@ -47,11 +49,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, NonholoWarning
+from ..errors import BlockError, InputError, NonholoWarning
 from ..files import UnsafeFileError, import_generated, write_once
 from ..files import cache_dir as package_cache_dir
 from ..loop import closed_loop, integrate, plant, realtime, stack
 from ..loop.assemble import python_only_reasons
+from ..loop.hooks import HOOKS, hook_arguments, hook_function
 from ..loop.markers import PARALLEL, emit_kind
 from ..loop.structure import LoopStructure, erk_constants, loop_constants, python_kernel
 from . import inline, intrinsics
@@ -62,8 +65,12 @@ __all__ = [
     "CompilationCacheWarning",
     "LoadedCore",
     "cache_dir",
+    "check_block_kernels",
     "generate_source",
     "load_core",
+    "module_digest",
+    "module_source",
+    "loop_modules",
     "structure_key",
 ]
 
@@ -100,24 +107,6 @@ ENTRIES = {
 
 #: Entry points made once per integration method (``integrate_RK45``, ``batch_RK45``, …).
 METHOD_ENTRIES = {"integrate": integrate.integrate, "batch": integrate.integrate_many}
-
-_LOOP_MODULES = (
-    "nonholo.loop.linalg",
-    "nonholo.loop.law",
-    "nonholo.loop.laws",
-    "nonholo.loop.kanayama",
-    "nonholo.loop.conditions",
-    "nonholo.loop.electric",
-    "nonholo.loop.identification",
-    "nonholo.loop.plant",
-    "nonholo.loop.closed_loop",
-    "nonholo.loop.realtime",
-    "nonholo.loop.integrate",
-    "nonholo.loop.metrics",
-    "nonholo.loop.stack",
-    "nonholo.loop.structure",
-    "nonholo.loop.markers",
-)
 
 
 class CompilationCacheWarning(NonholoWarning):
@@ -160,8 +149,12 @@ def _decorator(fn, node, method) -> str | None:
     return "@macro"
 
 
-def _resolve_global(fn, name: str, method, out: _Emit) -> str | None:
-    """The generated name a global of a loop kernel maps to (None: keep the name)."""
+def _resolve_global(fn, name: str, method, out: _Emit, ns=None) -> str | None:
+    """The generated name a global of a loop kernel maps to (None: keep the name).
+
+    ``ns`` is the block (:class:`~nonholo.loop.structure.BlockSpec`) whose kernel this is: its own loop kernels
+    and plain helper functions are generated under its namespace (``<block>__<name>``), so two blocks never clash.
+    """
     obj = fn.__globals__.get(name, getattr(builtins, name, None))
     if obj is None:
         raise InputError(f"loop kernel {fn.__qualname__} uses {name!r}, which is not defined in {fn.__module__}")
@@ -172,36 +165,63 @@ def _resolve_global(fn, name: str, method, out: _Emit) -> str | None:
         if prev != obj:
             raise InputError(f"two loop constants are named {name!r} with different values ({prev!r}, {obj!r})")
         return None
-    if inline.is_loop_kernel(obj):
-        return _collect(obj, method if _method_dependent(obj) else None, out)
-    if callable(obj) and getattr(obj, "__module__", "").startswith("nonholo.loop"):
+    in_loop = getattr(python_kernel(obj), "__module__", "").startswith("nonholo.loop")
+    if inline.is_loop_kernel(python_kernel(obj)):
+        return _collect(python_kernel(obj), method if _method_dependent(obj) else None, out, ns=None if in_loop else ns)
+    if callable(obj) and in_loop:
         prev = out.helpers.setdefault(name, obj)
         if prev is not obj:
             raise InputError(f"two loop helpers are named {name!r}: {prev.__module__} and {obj.__module__}")
         return None
+    if ns is not None and isinstance(python_kernel(obj), types.FunctionType):
+        out.helpers[f"{ns.name}__{name}"] = python_kernel(obj)
+        return f"{ns.name}__{name}"
     raise InputError(
         f"loop kernel {fn.__qualname__} uses {name!r} ({type(obj).__name__}); loop kernels may use math, "
         "np, stack_empty, loop helpers and other loop kernels only"
     )
 
 
-def _collect(fn, method: str | None, out: _Emit, alias: str | None = None) -> str:
-    """Add the bound definition of loop kernel ``fn`` (and of what it calls) to ``out``; returns its name."""
-    key = (id(fn), method)  # an entry collected under its alias keeps that one name
+def _collect(fn, method: str | None, out: _Emit, alias: str | None = None, ns=None) -> str:
+    """Add the bound definition of loop kernel ``fn`` (and of what it calls) to ``out``; returns its name.
+
+    ``ns``: the block whose kernel ``fn`` is; its local binding names (``k.O_bias``) become the namespaced
+    ones (``torque_bias__O_bias``) and the definition is named ``<block>__<function>``.
+    """
+    key = (id(fn), method, None if ns is None else ns.name)  # an entry collected under its alias keeps that one name
     if key in out.seen:
         return out.seen[key]
-    name = _generated_name(fn, method, alias)
+    name = _generated_name(fn, method, alias) if ns is None else f"{ns.name}__{fn.__name__}"
     out.seen[key] = name
     node = inline.kernel_tree(fn)
     calls = {}
     for g in sorted(inline.global_names(node)):
-        target = _resolve_global(fn, g, method, out)
+        target = _resolve_global(fn, g, method, out, ns)
         if target is not None:
             calls[g] = target
-    attrs = {a: (f"{a}__{method}" if method and a.startswith("ERK_") else a) for a in inline.binding_attributes(node)}
+    local = {} if ns is None else ns.local_names()
+    attrs = {a: (f"{a}__{method}" if method and a.startswith("ERK_") else local.get(a, a)) for a in inline.binding_attributes(node)}
     out.attrs.update(attrs.values())
     out.defs.append((name, inline.bind_source(node, name, attrs, calls), _decorator(fn, node, method)))
     return name
+
+
+def _hook_definitions(blocks, out: _Emit) -> tuple[list, list[str]]:
+    """The generated dispatcher of every hook a block uses (its only text: the calls of the blocks' kernels, in order),
+    and ``hk_<hook> = _absent`` lines for the others (never called: the loop tests ``H_<HOOK>`` first)."""
+    calls: dict = {}
+    for spec in blocks:
+        for hook, fn in spec.kernels:
+            calls.setdefault(hook, []).append(_collect(python_kernel(fn), None, out, ns=spec))
+    defs, lines = [], []
+    for hook in HOOKS:
+        args, name = hook_arguments(hook), hook_function(hook)
+        if hook not in calls:
+            lines.append(f"{name} = _absent")
+            continue
+        text = f"@macro\ndef {name}({', '.join(args)}):\n" + "".join(f"    {g}({', '.join(args)})\n" for g in calls[hook])
+        defs.append(ast.parse(text).body[0])
+    return defs, lines
 
 
 # ------------------------------------------------------------ generation
@@ -215,11 +235,11 @@ def _literal(v) -> str:
     return repr(float(v))
 
 
-def _header(st: LoopStructure, key: str, persistent: bool) -> list[str]:
+def _header(label: str, key: str, persistent: bool) -> list[str]:
     return [
         '"""nonholo compiled simulation core — generated by nonholo.compiled.codegen, do not edit.',
         "",
-        f"Structure: {st.label}",
+        f"Structure: {label}",
         f"Key: {key}",
         '"""',
         "import math",
@@ -228,7 +248,7 @@ def _header(st: LoopStructure, key: str, persistent: bool) -> list[str]:
         "import numpy as np",
         "from numba import njit, prange",
         "",
-        "from nonholo.compiled.intrinsics import stack_empty",
+        f"from {intrinsics.__name__} import stack_empty",
         "",
         f"CACHE = {bool(persistent)}",
         "FASTMATH = {" + ", ".join(repr(x) for x in sorted(FASTMATH)) + "}",
@@ -249,9 +269,9 @@ def _header(st: LoopStructure, key: str, persistent: bool) -> list[str]:
     ]
 
 
-def _kernel_lines(st: LoopStructure, persistent: bool) -> list[str]:
+def _kernel_lines(kernels, persistent: bool) -> list[str]:
     lines, unique = ["# stage kernels, imported by module and name"], {}
-    for role, fn in st.kernels:
+    for role, fn in kernels:
         if fn is None:
             lines.append(f"{role} = _absent")
             continue
@@ -266,20 +286,66 @@ def _kernel_lines(st: LoopStructure, persistent: bool) -> list[str]:
 
 def generate_source(st: LoopStructure, key: str, persistent: bool) -> str:
     """The text of the generated module for ``st``."""
-    out = _Emit()
-    for name, fn in ENTRIES.items():
-        _collect(fn, None, out, alias=None if name == fn.__name__ else name)
-    for method in METHODS:
-        for alias, fn in METHOD_ENTRIES.items():
-            _collect(fn, method, out, alias=alias)
     constants = loop_constants(st)
     for method in METHODS:
         constants.update({f"{n}__{method}": v for n, v in erk_constants(method).items()})
-    kernel_names = {role for role, _ in st.kernels}
+    return module_source(
+        ENTRIES,
+        constants,
+        st.kernels,
+        label=st.label,
+        key=key,
+        persistent=persistent,
+        method_entries=METHOD_ENTRIES,
+        methods=METHODS,
+        blocks=st.blocks,
+    )
+
+
+def module_source(
+    entries: dict,
+    constants: dict,
+    kernels,
+    *,
+    label: str,
+    key: str,
+    persistent: bool,
+    method_entries=None,
+    methods=(),
+    blocks=(),
+    probes: bool = False,
+) -> str:
+    """The text of a generated module: the loop kernels reached from ``entries`` with their binding removed.
+
+    Parameters
+    ----------
+    entries : dict
+        Generated name → loop kernel (a function whose first parameter is the binding ``k``).
+    constants : dict
+        The binding's sizes, flags and offsets (``k.NAME`` → ``NAME``); the tests that only read them are folded.
+    kernels : iterable of (str, callable or None)
+        The stage kernels by bound name (``k.pl_mass_matrix`` …), imported by module and name when
+        ``persistent``, else read from the module's ``_KERNELS`` dictionary.
+    method_entries, methods
+        Entry points made once per integration method (their ``ERK_*`` names bound to ``NAME__method``).
+    blocks : tuple of BlockSpec
+        The active blocks: their kernels, bound in their namespaces, and a dispatcher per hook (``hk_<hook>``).
+    probes : bool
+        Add an entry ``probe__<hook>`` that calls each dispatcher (:func:`check_block_kernels` compiles them).
+    """
+    out = _Emit()
+    for name, fn in entries.items():
+        _collect(fn, None, out, alias=None if name == fn.__name__ else name)
+    for method in methods:
+        for alias, fn in (method_entries or {}).items():
+            _collect(fn, method, out, alias=alias)
+    hook_defs, hook_lines = _hook_definitions(blocks, out)
+    kernels = tuple(kernels)
+    kernel_names = {role for role, _ in kernels} | {hook_function(h) for h in HOOKS}
     missing = sorted(a for a in out.attrs if a not in constants and a not in kernel_names)
     if missing:
         raise InputError(f"the loop kernels read binding names that no structure defines: {missing}")
-    lines = _header(st, key, persistent) + _kernel_lines(st, persistent)
+    lines = _header(label, key, persistent) + _kernel_lines(kernels, persistent) + ["# hooks without a block"] + hook_lines
     lines.append("# loop helpers, imported by module and name")
     for name, fn in sorted(out.helpers.items()):
         lines.append(f"{name} = njit(**_KJIT)(_resolve({fn.__module__!r}, {fn.__qualname__!r}))")
@@ -291,8 +357,57 @@ def generate_source(st: LoopStructure, key: str, persistent: bool) -> str:
     for _name, node, deco in out.defs:  # prune each definition first: less to inline
         node.decorator_list = [ast.parse(deco[1:], mode="eval").body]
         tree.body.append(inline.fold_constants(node, constants))
+    tree.body.extend(hook_defs)
+    if probes:
+        for hook in {h for b in blocks for h, _ in b.kernels}:
+            args = ", ".join(hook_arguments(hook))
+            text = f"@njit(error_model='numpy', cache=False)\ndef probe__{hook}({args}):\n    {hook_function(hook)}({args})\n"
+            tree.body.append(ast.parse(text).body[0])
     tree = inline.fold_constants(inline.expand_macros(tree), constants)
     return ast.unparse(ast.fix_missing_locations(tree)) + "\n"
+
+
+def _hook_signature(hook: str) -> tuple:
+    from numba.core import types as nt
+
+    kinds = {0: nt.float64, 1: nt.float64[::1], 2: nt.float64[:, ::1]}
+    return tuple(kinds[ndim] for _, ndim in HOOKS[hook])
+
+
+def check_block_kernels(st: LoopStructure) -> None:
+    """Compile each kernel of a block from outside the package alone, so that one numba cannot compile is named.
+
+    Raises
+    ------
+    BlockError
+        Naming the block, the kernel and its hook, with the first lines of numba's message and the fix.
+    """
+    from numba.core.errors import NumbaError
+
+    constants = loop_constants(st)
+    for spec in st.blocks:
+        for hook, fn in spec.kernels:
+            fn = python_kernel(fn)
+            if fn.__module__.startswith("nonholo."):
+                continue
+            what = f"block {spec.name!r}: kernel {fn.__qualname__} at hook {hook!r}"
+            one = dataclasses.replace(spec, kernels=((hook, fn),))
+            try:
+                src = module_source({}, constants, st.kernels, label=what, key="probe", persistent=False, blocks=(one,), probes=True)
+                module = types.ModuleType(f"nonholo_probe_{spec.name}")
+                module.__dict__["_KERNELS"] = {role: python_kernel(f) for role, f in st.kernels if f is not None}
+                exec(compile(src, f"<nonholo-probe-{spec.name}>", "exec"), module.__dict__)
+                module.__dict__[f"probe__{hook}"].compile(_hook_signature(hook))
+            except (InputError, SyntaxError) as exc:
+                raise BlockError(f"{what} cannot be compiled: {exc}") from None
+            except NumbaError as exc:
+                text = re.sub(r"\x1b\[[0-9;]*m", "", str(exc))  # numba colours its messages for terminals
+                lines = [ln.strip() for ln in text.splitlines() if ln.strip()][:3]
+                raise BlockError(
+                    f"{what} cannot be compiled by numba: {' / '.join(lines)}; write it in the subset numba compiles "
+                    "(math, numpy arrays and loops, stack_empty for scratch; no Python objects), or run it with "
+                    "backend='scipy', execution='python'"
+                ) from None
 
 
 # ------------------------------------------------------------ hashing
@@ -310,7 +425,7 @@ def _file_digest(path: str) -> str:
     return d
 
 
-def _module_digest(modname: str) -> str | None:
+def module_digest(modname: str) -> str | None:
     mod = sys.modules.get(modname)
     if mod is None:
         try:
@@ -337,7 +452,7 @@ def import_path(func) -> tuple[str, str] | None:
         return None
     if getattr(obj, "py_func", obj) is not func:
         return None
-    if _module_digest(mod) is None:
+    if module_digest(mod) is None:
         return None
     return mod, qn
 
@@ -351,7 +466,7 @@ def _function_fingerprint(func, seen: set, depth: int = 0) -> list:
     path = import_path(func)
     out: list = []
     if path is not None:
-        out.append(["module", path[0], path[1], _module_digest(path[0])])
+        out.append(["module", path[0], path[1], module_digest(path[0])])
     else:
         code = getattr(func, "__code__", None)
         try:
@@ -367,15 +482,72 @@ def _function_fingerprint(func, seen: set, depth: int = 0) -> list:
         if isinstance(target, types.FunctionType):
             out.extend(_function_fingerprint(target, seen, depth + 1))
         elif isinstance(obj, types.ModuleType) and not obj.__name__.startswith(("math", "numpy", "numba", "cmath")):
-            d = _module_digest(obj.__name__)
+            d = module_digest(obj.__name__)
             out.append(["dep-module", obj.__name__, d])
     return out
 
 
+def _code_names(code) -> set[str]:
+    """Global names a code object and the code objects nested in it (comprehensions) read."""
+    names = set(code.co_names)
+    for const in code.co_consts:
+        if isinstance(const, types.CodeType):
+            names |= _code_names(const)
+    return names
+
+
+def _reached() -> tuple[tuple[str, ...], tuple]:
+    """(modules, numeric constants) the generated module is made of: see :func:`loop_modules`."""
+    mods, consts = {__name__}, {}
+    for value in list(globals().values()):
+        mod = value.__name__ if isinstance(value, types.ModuleType) else getattr(value, "__module__", None)
+        if isinstance(mod, str) and mod.startswith("nonholo.") and not isinstance(value, (bool, int, float, str)):
+            mods.add(mod)
+    seen: set = set()
+    todo = [python_kernel(f) for f in (*ENTRIES.values(), *METHOD_ENTRIES.values())]
+    while todo:
+        fn = todo.pop()
+        if id(fn) in seen:
+            continue
+        seen.add(id(fn))
+        mods.add(fn.__module__)
+        g = fn.__globals__
+        for name in _code_names(fn.__code__):
+            obj = g.get(name)
+            target = python_kernel(obj) if callable(obj) else None
+            if isinstance(target, types.FunctionType) and target.__module__.startswith("nonholo."):
+                todo.append(target)
+            elif isinstance(obj, (bool, int, float)):
+                consts[f"{fn.__module__}.{name}"] = repr(obj)  # an imported constant's value, wherever it is defined
+    return tuple(sorted(mods)), tuple(sorted(consts.items()))
+
+
+def loop_modules() -> tuple[str, ...]:
+    """The modules whose source the generated module is made of, found by walking the entry points' calls.
+
+    From every entry point (:data:`ENTRIES`, :data:`METHOD_ENTRIES`) the globals each loop kernel reads are
+    followed as the generator follows them (loop kernels and loop helpers); the result is the set of their
+    modules, plus the generator's own modules (this one and the ``nonholo`` modules it reads).  No list is
+    kept by hand: a new loop module is in the key as soon as a loop kernel calls into it.
+    """
+    return _reached()[0]
+
+
+_REACHED: list = []
+
+
 def _loop_digest() -> str:
-    h = hashlib.sha256()
-    for modname in (*_LOOP_MODULES, inline.__name__, __name__, intrinsics.__name__):
-        h.update((_module_digest(modname) or modname).encode())
+    """SHA-256 over the sources of :func:`loop_modules` and the constants the kernels read.
+
+    The walk is done once per process; the file digests follow edits (they are keyed by mtime and size).
+    """
+    if not _REACHED:
+        _REACHED.append(_reached())
+    mods, consts = _REACHED[0]
+    h = hashlib.sha256(repr(consts).encode())
+    for modname in mods:
+        h.update(modname.encode())
+        h.update((module_digest(modname) or "?").encode())
     return h.hexdigest()
 
 
@@ -384,25 +556,26 @@ def structure_key(st: LoopStructure) -> tuple[str, bool]:
     import numba
 
     real = [(role, python_kernel(f)) for role, f in st.kernels if f is not None]
-    persistent = all(import_path(f) is not None for _, f in real)
+    block_kernels = [python_kernel(f) for b in st.blocks for _, f in b.kernels]
+    persistent = all(import_path(f) is not None for f in [f for _, f in real] + block_kernels)
     payload = {
         "generator": GENERATOR_VERSION,
         "loop": _loop_digest(),
         "numba": numba.__version__,
         "numpy": np.__version__,
         "python": list(sys.version_info[:2]),
-        "sizes": [st.n, st.m, st.r, st.p],
-        "force_loop": st.force_loop,
-        "ref_chained": st.ref_chained,
-        "conditions": st.conditions,
-        "safeguards": st.safeguards,
-        "law": st.law,
-        "electric": st.electric,
-        "known_terms": st.known_terms,
-        "composite": st.composite,
-        "lengths": [list(x) for x in st.lengths],
+        # every size, flag and offset the generated module holds: derived from the structure, no list of flags
+        "binding": sorted(loop_constants(st).items()),
+        "tableaux": {m: {n: np.asarray(v).tolist() for n, v in erk_constants(m).items()} for m in METHODS},
         "kernels": [[role, _function_fingerprint(f, set())] for role, f in real],
+        # each block's declaration (its class's module source) and its kernels (their sources and what they call)
+        "blocks": [
+            [b.name, list(b.source), module_digest(b.source[0]), [list(x) for x in b.parameters]]
+            + [[h, _function_fingerprint(f, set())] for h, f in b.kernels]
+            for b in st.blocks
+        ],
         "fastmath": list(FASTMATH),
+        "hooks": {h: list(hook_arguments(h)) for h in HOOKS},
     }
     key = hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:32]
     return key, persistent
@@ -518,6 +691,7 @@ def load_core(st: LoopStructure) -> LoadedCore:
             return hit
         modname = f"nonholo_core_{key}"
         if not (persistent and any((cache_dir() / "__pycache__").glob(f"{modname}*.nbi"))):
+            check_block_kernels(st)  # a user's kernel numba cannot compile is named before the long compile
             LOG.warning(
                 "compiling the closed loop of %s: first use of this model structure, about %d–%d s on 2 cores (cached in %s afterwards)",
                 st.label,

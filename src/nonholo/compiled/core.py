@@ -293,9 +293,9 @@ def compile_case(case: Case, *, force_sensor: ForceSensor | None = None, warm=("
     if cc is None:
         t0 = time.perf_counter()
         ctrl = case.controller
-        st = loop_structure(case.plant, ctrl, sensor, case.conditions)
+        st = loop_structure(case.plant, ctrl, sensor, case.conditions, case.blocks)
         core = load_core(st)
-        cfg = pack_parameters(st, case.plant, ctrl, sensor, case.plant_stabilization, case.conditions, case.drive)
+        cfg = pack_parameters(st, case.plant, ctrl, sensor, case.plant_stabilization, case.conditions, case.drive, case.blocks)
         cfg.setflags(write=False)
         z0 = initial_vector(case)
         z0.setflags(write=False)

@@ -13,9 +13,10 @@ import numpy as np
 from ..conditions import IDEAL, Conditions
 from ..errors import InputError, ShapeError
 from ..motors import ElectricDrive
-from .structure import ROLES, Layout, LoopStructure, check_sizes
+from .blocks import Sizes, declare_blocks
+from .structure import ROLES, BlockSpec, Layout, LoopStructure, check_sizes
 
-__all__ = ["loop_structure", "pack_parameters", "python_only_reasons", "electric_blocks"]
+__all__ = ["loop_structure", "pack_parameters", "python_only_reasons", "electric_blocks", "block_specs"]
 
 #: The method of a stage object each kernel adapts, with its argument count before ``p``.
 _ADAPTED = {
@@ -147,8 +148,18 @@ def _is_chained(reference) -> bool:
     return bundle is not None and all(hasattr(bundle, f) for f in ROLES["rc"]) and not hasattr(bundle, "position")
 
 
-def loop_structure(plant, controller, force_sensor, conditions: Conditions | None = None) -> LoopStructure:
-    """The :class:`LoopStructure` of a plant, a controller (model, transform, reference, λ_d), a force sensor and conditions."""
+def block_specs(blocks, sizes) -> tuple:
+    """The :class:`BlockSpec` of every active block (validated by :func:`nonholo.blocks.declare_blocks`)."""
+    return tuple(
+        BlockSpec(d.name, d.source, tuple((name, v.size) for name, v in d.values.items()), d.kernels)
+        for d in declare_blocks(list(blocks), sizes)
+        if d.active
+    )
+
+
+def loop_structure(plant, controller, force_sensor, conditions: Conditions | None = None, blocks=()) -> LoopStructure:
+    """The :class:`LoopStructure` of a plant, a controller (model, transform, reference, λ_d), a force sensor, conditions
+    and blocks (:mod:`nonholo.blocks`; only the active ones are part of the structure)."""
     conditions = IDEAL if conditions is None else conditions
     n, m, r, p = int(plant.n_coords), int(plant.n_constraints), int(plant.n_inputs), int(plant.n_params)
     check_sizes(n, m, r, p)
@@ -167,6 +178,7 @@ def loop_structure(plant, controller, force_sensor, conditions: Conditions | Non
             fn = found[role][name] if role in found else None
             kernels.append((f"{role}_{name}", fn))
     lengths = tuple((block, _length(obj, what)) for block, (_, obj, what) in stages.items())
+    specs = block_specs(blocks, Sizes(n, m, r, p))
     label = (
         f"{getattr(plant, 'name', type(plant).__name__)} n={n} m={m} r={r} p={p} "
         f"force_loop={bool(controller.force_controllable)} reference={'chained' if chained else 'trajectory'}"
@@ -186,13 +198,15 @@ def loop_structure(plant, controller, force_sensor, conditions: Conditions | Non
         + (f" law={controller.kind}" if getattr(controller, "law_code", 0) else "")
         + (" electric" if _current_loop(controller) is not None else "")
         + (" known-terms" if _has_known_terms(model) else "")
-        + (" composite" if _composite(controller) is not None else ""),
+        + (" composite" if _composite(controller) is not None else "")
+        + (f" blocks={','.join(b.name for b in specs)}" if specs else ""),
         conditions=not conditions.ideal,
         safeguards=controller.safeguards.active,
         law=int(getattr(controller, "law_code", 0)),
         electric=_current_loop(controller) is not None,
         known_terms=_has_known_terms(model),
         composite=_composite(controller) is not None,
+        blocks=specs,
     )
 
 
@@ -225,7 +239,14 @@ def electric_blocks(st: LoopStructure, controller, drive) -> dict:
 
 
 def pack_parameters(
-    st: LoopStructure, plant, controller, force_sensor, stabilization: float, conditions: Conditions | None = None, drive=None
+    st: LoopStructure,
+    plant,
+    controller,
+    force_sensor,
+    stabilization: float,
+    conditions: Conditions | None = None,
+    drive=None,
+    blocks=(),
 ) -> np.ndarray:
     """The run-time vector ``cfg`` (layout :class:`Layout`): every object packs its own values.
 
@@ -234,27 +255,30 @@ def pack_parameters(
     conditions from ``conditions.packed(plant)``, the safeguards from
     ``controller.safeguards.packed(β̂(0))`` and, for an electric structure,
     the true motors from ``drive.packed(r)`` (:class:`~nonholo.motors.ElectricDrive`)
-    and the current loop's values from ``controller.current_loop.packed(r)``.
+    and the current loop's values from ``controller.current_loop.packed(r)``; each active block's values
+    (``blocks``, :meth:`nonholo.blocks.Block.parameters`) under ``<name>.<parameter>``.
     """
     conditions = IDEAL if conditions is None else conditions
     lay: Layout = st.layout
     cfg = np.zeros(lay.ncfg)
-    blocks = {name: _params(obj) for name, (_, obj, _) in _stages(plant, controller, force_sensor).items()}
-    blocks.update(controller.gains.packed())
-    blocks["FF"] = 1.0 if controller.force_feedforward else 0.0
-    blocks["BT"] = plant.parameter_vector()
-    blocks["STAB"] = float(stabilization)
-    blocks.update(conditions.packed(plant))
-    blocks.update(controller.safeguards.packed(controller.initial_estimates))
-    blocks["BG"] = controller.baseline_gains_packed() if hasattr(controller, "baseline_gains_packed") else np.zeros(9)
+    packed = {name: _params(obj) for name, (_, obj, _) in _stages(plant, controller, force_sensor).items()}
+    packed.update(controller.gains.packed())
+    packed["FF"] = 1.0 if controller.force_feedforward else 0.0
+    packed["BT"] = plant.parameter_vector()
+    packed["STAB"] = float(stabilization)
+    packed.update(conditions.packed(plant))
+    packed.update(controller.safeguards.packed(controller.initial_estimates))
+    packed["BG"] = controller.baseline_gains_packed() if hasattr(controller, "baseline_gains_packed") else np.zeros(9)
     if callable(getattr(controller, "adaptation_packed", None)):
-        blocks.update(controller.adaptation_packed())  # Γ⁻¹ on the adapted parameters only (adapt=)
+        packed.update(controller.adaptation_packed())  # Γ⁻¹ on the adapted parameters only (adapt=)
     elif not getattr(controller, "adapt", True):
-        blocks["GI"] = np.zeros_like(np.asarray(blocks["GI"]))  # Γ⁻¹ = 0: the estimates stay at β̂(0)
-    blocks.update(electric_blocks(st, controller, drive))
+        packed["GI"] = np.zeros_like(np.asarray(packed["GI"]))  # Γ⁻¹ = 0: the estimates stay at β̂(0)
+    packed.update(electric_blocks(st, controller, drive))
     if st.composite:
-        blocks.update(controller.composite.packed())
-    for name, value in blocks.items():
+        packed.update(controller.composite.packed())
+    for d in declare_blocks(list(blocks), Sizes(st.n, st.m, st.r, st.p)):
+        packed.update({f"{d.name}.{name}": v for name, v in d.values.items()})
+    for name, value in packed.items():
         o, size = lay.cfg[name]
         v = np.asarray(value, dtype=float).ravel()
         if v.size != size:

@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import math
 
-from .conditions import input_offset, saturate, true_beta_offset, true_parameters
+from .conditions import saturate, true_beta_offset, true_parameters
 from .electric import electric_energy, electric_loop
+from .hooks import plant_input_offset
 from .identification import composite_filter_rate, filtered_dynamics_terms, prediction_term, reduced_input, regressor_row
 from .law import (
     force_command_offset,
@@ -102,10 +103,7 @@ def closed_loop(k, t, q, dq, beta, pred, cfg, pp, cp, tp, rtp, rp, tau, ddq, lam
     plant_prepare(k, q, dq, pp, cfg[k.O_STAB], Dl, Di, J, DiJt, Sl, Si, hv, rb, Bp)
     extra = stack_empty((k.R,))  # input disturbance minus friction: the plant sees τ + extra
     tau_me = stack_empty((k.R,))
-    for j in range(k.R):
-        extra[j] = 0.0
-    if k.CD:
-        input_offset(k, t, dq, Bp, cfg, extra)
+    plant_input_offset(k, t, q, dq, Bp, cfg, extra)
     for j in range(k.R):
         tau_me[j] = tau_m[j] + extra[j]
     if not k.FC:
@@ -296,8 +294,8 @@ def lyapunov(k, t, cfg, q, pp, tp, y, xi, beta):
                     s2 += D[i, j] * R2[j, b]
                 s += R2[i, a] * s2
             V += 0.5 * xi[a] * s * xi[b]
-    if k.CTRL != 0:
-        return math.nan  # (23) is the paper's Lyapunov function; a baseline's differs
+    if k.CTRL != 0 or k.H_CONTROL:
+        return math.nan  # (23) is the paper's Lyapunov function; a baseline's or a controller block's differs
     ob = true_beta_offset(k, t, cfg)
     for a in range(k.P):
         s = 0.0

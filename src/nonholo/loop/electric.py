@@ -19,7 +19,8 @@ from __future__ import annotations
 
 import math
 
-from .conditions import input_offset, true_parameters
+from .conditions import true_parameters
+from .hooks import plant_input_offset
 from .law import force_input, force_sensor_offset
 from .laws import law_at_estimates
 from .markers import entry
@@ -172,9 +173,9 @@ def electric_loop(
     tau_p = stack_empty((k.R,))
     for j in range(k.R):
         tau_p[j] = tau[j]
-    if k.CD:
+    if k.CD or k.H_ACTUATE:
         extra = stack_empty((k.R,))
-        input_offset(k, t, dq, Bp, cfg, extra)
+        plant_input_offset(k, t, q, dq, Bp, cfg, extra)
         for j in range(k.R):
             tau_p[j] += extra[j]
     plant_solve(k, tau_p, Dl, Di, J, DiJt, Sl, Si, hv, rb, Bp, ddq, lam)

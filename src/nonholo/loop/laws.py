@@ -1,4 +1,4 @@
-"""Which law the loop runs: the paper's (``k.CTRL == 0``) or a baseline's kinematic part (:mod:`.kanayama`).
+"""Which law the loop runs: a controller block's (``k.H_CONTROL``), the paper's (``k.CTRL == 0``) or a baseline's kinematic part (:mod:`.kanayama`).
 
 Both fill the same terms (velocity, virtual control and its rate, the error
 ξ, the coupling N, the velocity matrix, Φ and the damping), so the paper's
@@ -26,7 +26,9 @@ def law_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus,
     and w − w_c, R2 is S(q); y is still the chained error x − x_d (recorded
     for comparison).
     """
-    if k.CTRL == 0:
+    if k.H_CONTROL:  # a controller block's law (nonholo.blocks)
+        k.hk_control(t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Phi0, Kd)
+    elif k.CTRL == 0:
         control_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Phi0, Kd)
     else:
         dud = stack_empty((2,))

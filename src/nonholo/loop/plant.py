@@ -12,7 +12,8 @@ plant's Baumgarte gain (0: the exact index-1 model).
 
 from __future__ import annotations
 
-from .conditions import input_offset, true_parameters
+from .conditions import true_parameters
+from .hooks import plant_input_offset
 from .linalg import ldl_factor, ldl_solve, ldl_solve_vec
 from .markers import entry
 from .stack import stack_empty
@@ -120,9 +121,9 @@ def plant_accel(k, t, q, dq, tau, cfg, ddq, lam):
     tau_p = stack_empty((k.R,))
     for j in range(k.R):
         tau_p[j] = tau[j]
-    if k.CD:
+    if k.CD or k.H_ACTUATE:
         extra = stack_empty((k.R,))
-        input_offset(k, t, dq, Bp, cfg, extra)
+        plant_input_offset(k, t, q, dq, Bp, cfg, extra)
         for j in range(k.R):
             tau_p[j] += extra[j]
     plant_solve(k, tau_p, Dl, Di, J, DiJt, Sl, Si, hv, rb, Bp, ddq, lam)

@@ -29,9 +29,11 @@ from ..conditions import DISTURBANCE_COMPONENTS
 from ..errors import InputError
 from ..motors import ELECTRICAL_PARAMETERS
 from ..status import RunStatus
+from .hooks import HOOKS, hook_flag, hook_function
 
 __all__ = [
     "ROLES",
+    "BlockSpec",
     "RESULT_FIELDS",
     "ELECTRIC_PER_MOTOR",
     "LoopStructure",
@@ -87,6 +89,36 @@ def python_kernel(fn):
 
 
 @dataclass(frozen=True)
+class BlockSpec:
+    """What the loop's structure holds of one active block (made by :meth:`nonholo.blocks.Block.declare`).
+
+    Attributes
+    ----------
+    name : str
+        The block's namespace (an identifier; its names in the binding are ``<name>__<local>``).
+    source : tuple of (str, str)
+        Module and qualified name of the block's class (its declaration is part of the cache key).
+    parameters : tuple of (str, int)
+        Its parameter blocks in ``cfg`` by local name, with their lengths.
+    kernels : tuple of (str, callable)
+        Its kernels by hook (:data:`nonholo.loop.hooks.HOOKS`), in the order they run.
+    """
+
+    name: str
+    source: tuple
+    parameters: tuple = ()
+    kernels: tuple = ()
+
+    def local_names(self) -> dict:
+        """Local binding names (``O_bias``, ``L_bias``) → the namespaced names of the binding."""
+        out = {}
+        for pname, _ in self.parameters:
+            out[f"O_{pname}"] = f"{self.name}__O_{pname}"
+            out[f"L_{pname}"] = f"{self.name}__L_{pname}"
+        return out
+
+
+@dataclass(frozen=True)
 class LoopStructure:
     """The structure of a closed loop, which fixes one compiled module.
 
@@ -122,6 +154,9 @@ class LoopStructure:
     composite : bool
         Whether the adaptation is composite (``k.CA``; :mod:`nonholo.loop.identification`): z gains the filter
         states z_W (2p) and z_τ (2), and the real-time state the same states and their held rates.
+    blocks : tuple of BlockSpec
+        The case's active blocks (:mod:`nonholo.blocks`): their parameters follow the other blocks of ``cfg``, their
+        kernels run at the loop's hooks (``k.H_<HOOK>``).
     """
 
     n: int
@@ -139,6 +174,7 @@ class LoopStructure:
     electric: bool = False
     known_terms: bool = False
     composite: bool = False
+    blocks: tuple = ()
 
     @functools.cached_property
     def layout(self) -> Layout:
@@ -262,6 +298,7 @@ class Layout:
         ]
         blocks += _electric_blocks(st)
         blocks += [("CAF", 1 if st.composite else 0), ("CAR", 4 if st.composite else 0)]
+        blocks += [(f"{b.name}.{pname}", size) for b in st.blocks for pname, size in b.parameters]
         rows = [
             ("TAU", r),
             ("LAM", m),
@@ -382,6 +419,12 @@ def loop_constants(st: LoopStructure) -> dict:
     for status in RunStatus:
         c["S_" + status.name] = status.code
     c["S_CONTROLLER"] = RunStatus.CONTROLLER_FAILED.code
+    for hook in HOOKS:
+        c[hook_flag(hook)] = any(h == hook for b in st.blocks for h, _ in b.kernels)
+    for b in st.blocks:
+        for pname, size in b.parameters:
+            c[f"{b.name}__O_{pname}"] = lay.cfg[f"{b.name}.{pname}"][0]
+            c[f"{b.name}__L_{pname}"] = int(size)
     return c
 
 
@@ -447,7 +490,28 @@ class PythonBinding(types.SimpleNamespace):
             values[name] = python_kernel(fn) if fn is not None else _absent
         if method is not None:
             values.update(erk_constants(method))
-        return cls(**values)
+        k = cls(**values)
+        for hook in HOOKS:
+            setattr(k, hook_function(hook), _hook_dispatcher(k, st.blocks, hook))
+        return k
+
+
+def _hook_dispatcher(k, blocks, hook: str):
+    """The Python path's ``k.hk_<hook>``: every block's kernel at ``hook`` with the block's own binding, in order."""
+    calls = []
+    for b in blocks:
+        local = {name: getattr(k, full) for name, full in b.local_names().items()}
+        for h, fn in b.kernels:
+            if h == hook:
+                calls.append((python_kernel(fn), types.SimpleNamespace(**{**vars(k), **local})))
+    if not calls:
+        return _absent
+
+    def dispatch(*args):
+        for fn, kb in calls:
+            fn(kb, *args)
+
+    return dispatch
 
 
 def _absent(*args):  # a role this structure does not use

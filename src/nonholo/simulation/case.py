@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from ..blocks import Sizes, declare_blocks
 from ..conditions import Conditions
 from ..controllers.cascaded import CascadedAdaptiveController
 from ..errors import InputError, ShapeError, check_finite, check_shape
@@ -70,6 +71,9 @@ class Case:
     drive : ElectricDrive or None
         The true motors of an electrically driven plant (:class:`nonholo.motors.ElectricDrive`); needed exactly
         when the controller has a current loop (``controller.current_loop``).  None: torque-driven.
+    blocks : tuple of Block
+        Blocks of the loop (:mod:`nonholo.blocks`, docs/blocks.md): features written with the block protocol, the
+        package's or a user's; validated against the plant's sizes when the case is built.
     memo : dict
         Objects derived from the case and cached with it (executors, compiled bindings), keyed by what
         else they depend on; they live as long as the case.
@@ -86,6 +90,7 @@ class Case:
     conditions: Conditions = field(default_factory=Conditions)
     info: dict = field(default_factory=dict)
     drive: ElectricDrive | None = None
+    blocks: tuple = ()
     memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -108,6 +113,10 @@ class Case:
         if not isinstance(self.conditions, Conditions):
             raise InputError(f"Case.conditions must be a nonholo Conditions, got {type(self.conditions).__name__}")
         self.conditions.packed(self.plant)  # sizes and payload names against the plant, now rather than at the first run
+        if isinstance(self.blocks, list):
+            object.__setattr__(self, "blocks", tuple(self.blocks))
+        p = self.plant
+        declare_blocks(self.blocks, Sizes(p.n_coords, p.n_constraints, p.n_inputs, p.n_params))  # BlockError before any run
         _check_drive(self)
         check_case(self)
 

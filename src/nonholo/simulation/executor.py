@@ -74,8 +74,10 @@ class PythonExecutor:
     def __init__(self, case: Case, force_sensor) -> None:
         self.case = case
         ctrl = case.controller
-        self.structure = loop_structure(case.plant, ctrl, force_sensor, case.conditions)
-        self.cfg = pack_parameters(self.structure, case.plant, ctrl, force_sensor, case.plant_stabilization, case.conditions, case.drive)
+        self.structure = loop_structure(case.plant, ctrl, force_sensor, case.conditions, case.blocks)
+        self.cfg = pack_parameters(
+            self.structure, case.plant, ctrl, force_sensor, case.plant_stabilization, case.conditions, case.drive, case.blocks
+        )
         self.k = PythonBinding.of(self.structure)
         self.nz = self.k.NZ
         self.execution = "python"

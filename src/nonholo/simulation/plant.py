@@ -19,6 +19,7 @@ import numpy as np
 from ..errors import InputError, check_shape
 from ..loop import plant as loop_plant
 from ..loop.assemble import stage_kernels
+from ..loop.hooks import HOOKS, hook_flag
 from ..loop.structure import ROLES, python_kernel
 from ..sensors import ForceSensor
 from .case import Case
@@ -39,6 +40,7 @@ def _plant_binding(model, stabilization: float):
         O_PP=0,
         O_STAB=pp.size,
         CD=False,
+        **{hook_flag(hook): False for hook in HOOKS},  # the plant alone: no block acts
         **{f"pl_{name}": python_kernel(kernels[name]) for name in ROLES["pl"]},
     )
     return k, np.concatenate((pp, [float(stabilization)]))

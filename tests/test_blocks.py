@@ -1,0 +1,246 @@
+"""The block protocol (nonholo.blocks) and the blocks of examples/custom_block.py (issue 21, items 1, 3, 4 and 7).
+
+``bias_case(0.05)`` (a user's TorqueBias at the actuator hook) must give the run of the built-in constant input
+disturbance of 0.05 N·m, and ``my_kanayama_case()`` (a user's controller block) the run of the built-in
+``kanayama-ct`` baseline, in both backends and in the batch engine; each is also checked to differ from the
+undisturbed paper case, so the comparison cannot pass with the blocks ignored.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import sys
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+import nonholo
+from nonholo.blocks import Block, Sizes, declare_blocks
+from nonholo.compiled import codegen, run_batch
+from nonholo.conditions import Conditions, InputDisturbance
+from nonholo.controllers.baselines import baseline_case
+from nonholo.errors import BlockError
+from nonholo.loop.assemble import loop_structure
+from nonholo.sensors import ForceSensor
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "custom_block.py"
+T_FINAL = 4.0
+TOL = 1e-9  # issue 21 item 4: the same run, to 1e-9
+SIZES = Sizes(3, 1, 2, 2)
+
+
+@pytest.fixture(scope="module")
+def example():
+    spec = importlib.util.spec_from_file_location("custom_block", EXAMPLE)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["custom_block"] = module  # importable by name: its kernels are cached on disk like the package's
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def cases(example, paper):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        disturbed = dataclasses.replace(paper, conditions=Conditions(disturbance=InputDisturbance(kind="constant", amplitude=0.05)))
+        return {
+            "bias": example.bias_case(0.05),
+            "disturbed": disturbed,
+            "mine": example.my_kanayama_case(),
+            "kanayama": baseline_case(paper, "kanayama-ct"),
+            "paper": paper,
+        }
+
+
+def _run(case, backend, execution="auto"):
+    return nonholo.simulate(case, backend=backend, execution=execution, t_final=T_FINAL)
+
+
+def _same_run(a, b):
+    for field in ("q", "dq", "beta_hat", "tau", "lam"):
+        assert_allclose(getattr(a, field), getattr(b, field), rtol=0, atol=TOL, err_msg=field)
+    assert a.status == b.status == nonholo.RunStatus.SUCCESS
+
+
+@pytest.mark.parametrize(("mine", "builtin"), [("bias", "disturbed"), ("mine", "kanayama")])
+@pytest.mark.parametrize(("backend", "execution"), [("scipy", "python"), ("scipy", "compiled"), ("compiled", "auto")])
+def test_user_blocks_give_the_builtin_runs(cases, mine, builtin, backend, execution):
+    a = _run(cases[mine], backend, execution)
+    b = _run(cases[builtin], backend, execution)
+    assert len(a.t) == len(b.t) and len(a.t) > 10
+    _same_run(a, b)
+    # and the feature acts: the undisturbed paper case is another run
+    c = _run(cases["paper"], backend, execution)
+    assert np.abs(a.q[-1] - c.q[-1]).max() > 1e-4
+
+
+@pytest.mark.parametrize(("mine", "builtin"), [("bias", "disturbed"), ("mine", "kanayama")])
+def test_user_blocks_in_the_batch_engine(cases, mine, builtin):
+    kw = dict(n_runs=3, t_final=T_FINAL, q0=np.array([[3.0, 0.0, 0.5], [3.1, -0.1, 0.4], [2.9, 0.2, 0.6]]))
+    a, b = run_batch(cases[mine], **kw), run_batch(cases[builtin], **kw)
+    assert (a.status == 0).all() and (b.status == 0).all()
+    assert_allclose(a.final_state, b.final_state, rtol=0, atol=TOL)
+    c = run_batch(cases["paper"], **kw)
+    assert np.abs(a.final_state[:, :3] - c.final_state[:, :3]).max() > 1e-4
+
+
+def test_a_blocks_values_by_name_per_run(cases):
+    """``run_batch(blocks={"torque_bias.bias": ...})``: the block's namespaced values per run, without recompiling."""
+    kw = dict(n_runs=2, t_final=T_FINAL)
+    a = run_batch(cases["bias"], blocks={"torque_bias.bias": [[0.05, 0.05], [0.0, 0.0]]}, **kw)
+    assert_allclose(a.final_state[0], run_batch(cases["disturbed"], **kw).final_state[0], rtol=0, atol=TOL)
+    assert_allclose(a.final_state[1], run_batch(cases["paper"], **kw).final_state[0], rtol=0, atol=TOL)
+
+
+def test_an_inactive_block_is_left_out_of_the_structure(example, paper):
+    plain = loop_structure(paper.plant, paper.controller, ForceSensor(), paper.conditions)
+    off = loop_structure(paper.plant, paper.controller, ForceSensor(), paper.conditions, [example.TorqueBias(0.0)])
+    on = loop_structure(paper.plant, paper.controller, ForceSensor(), paper.conditions, [example.TorqueBias(0.05)])
+    assert off.blocks == () and codegen.structure_key(off) == codegen.structure_key(plain)
+    assert [b.name for b in on.blocks] == ["torque_bias"] and on.layout.cfg["torque_bias.bias"][1] == 2
+    # other values of an active block do not recompile; another size of its parameters does
+    again = loop_structure(paper.plant, paper.controller, ForceSensor(), paper.conditions, [example.TorqueBias((0.1, -0.2))])
+    assert codegen.structure_key(again) == codegen.structure_key(on) != codegen.structure_key(plain)
+
+
+def test_the_block_declaration_is_in_the_cache_key(example, paper, monkeypatch):
+    on = loop_structure(paper.plant, paper.controller, ForceSensor(), paper.conditions, [example.TorqueBias(0.05)])
+    key = codegen.structure_key(on)[0]
+    real = codegen.module_digest
+    monkeypatch.setattr(codegen, "module_digest", lambda m: "edited" if m == "custom_block" else real(m))
+    assert codegen.structure_key(on)[0] != key  # an edit of the block's module (its class or its kernels)
+    monkeypatch.setattr(codegen, "module_digest", real)
+
+    @dataclass(frozen=True)
+    class Renamed(example.TorqueBias):
+        name: ClassVar[str] = "other_bias"
+
+    other = loop_structure(paper.plant, paper.controller, ForceSensor(), paper.conditions, [Renamed(0.05)])
+    assert codegen.structure_key(other)[0] != key
+
+
+def test_blocks_reach_the_generated_module(example, paper):
+    st = loop_structure(paper.plant, paper.controller, ForceSensor(), paper.conditions, [example.TorqueBias(0.05)])
+    src = codegen.generate_source(st, "test", True)
+    assert "torque_bias__O_bias" in src and "H_ACTUATE = True" in src and "H_CONTROL = False" in src
+    assert "def hk_actuate" not in src  # the dispatcher is inlined where the loop calls it
+
+
+# ---------------------------------------------------------------- bad blocks
+def _kernel(k, t, q, dq, Bp, cfg, extra):
+    for j in range(k.R):
+        extra[j] += cfg[k.O_bias + j]
+
+
+def _short_kernel(k, t, q, extra):
+    pass
+
+
+def _uncompilable(k, t, q, dq, Bp, cfg, extra):
+    extra[0] += cfg.tolist()[0]  # a Python list: numba refuses
+
+
+@dataclass(frozen=True)
+class Good(Block):
+    name: ClassVar[str] = "good"
+    kernels: ClassVar[dict] = {"actuate": _kernel}
+
+    def parameters(self, sizes):
+        return {"bias": np.zeros(sizes.r)}
+
+
+@dataclass
+class Mutable(Block):
+    name: ClassVar[str] = "mutable"
+
+
+@dataclass(frozen=True)
+class BadName(Block):
+    name: ClassVar[str] = "Bad-Name"
+
+
+@dataclass(frozen=True)
+class Reserved(Block):
+    name: ClassVar[str] = "conditions"
+
+
+@dataclass(frozen=True)
+class UnknownHook(Block):
+    name: ClassVar[str] = "unknown_hook"
+    kernels: ClassVar[dict] = {"steer": _kernel}
+
+
+@dataclass(frozen=True)
+class WrongSignature(Block):
+    name: ClassVar[str] = "wrong_signature"
+    kernels: ClassVar[dict] = {"actuate": _short_kernel}
+
+
+@dataclass(frozen=True)
+class BadParameter(Block):
+    name: ClassVar[str] = "bad_parameter"
+
+    def parameters(self, sizes):
+        return {"gain": np.full((2, 2), np.nan)}
+
+
+@dataclass(frozen=True)
+class BadUnits(Block):
+    name: ClassVar[str] = "bad_units"
+    units: ClassVar[dict] = {"missing": "m"}
+
+
+@dataclass(frozen=True)
+class Uncompilable(Good):
+    name: ClassVar[str] = "uncompilable"
+    kernels: ClassVar[dict] = {"actuate": _uncompilable}
+
+
+@pytest.mark.parametrize(
+    ("block", "message"),
+    [
+        (Mutable(), r"block Mutable: a block must be a @dataclass\(frozen=True\)"),
+        (BadName(), r"name='Bad-Name' must be a lowercase identifier"),
+        (Reserved(), r"not one of .*conditions"),
+        (UnknownHook(), r"block 'unknown_hook' \(UnknownHook\): kernel at hook 'steer': no such hook; the hooks are actuate, control"),
+        (WrongSignature(), r"_short_kernel\('k', 't', 'q', 'extra'\) does not have the hook's signature; expected \(k, t, q, dq, Bp, cfg, extra\)"),
+        (BadParameter(), r"block 'bad_parameter': parameter 'gain' must be a non-empty 1-D vector of finite numbers"),
+        (BadUnits(), r"block 'bad_units': units names 'missing', which is not an option field"),
+        ("not a block", r"blocks must be a list or tuple"),
+    ],
+)
+def test_a_block_that_breaks_the_protocol_is_named(block, message):
+    with pytest.raises(BlockError, match=message):
+        declare_blocks([block] if block != "not a block" else block, SIZES)
+
+
+def test_clashing_blocks_are_refused(example):
+    with pytest.raises(BlockError, match="two blocks are named 'good'"):
+        declare_blocks([Good(), Good()], SIZES)
+    with pytest.raises(BlockError, match=r"blocks \['my_kanayama', 'second'\] all have a kernel at hook 'control'"):
+
+        @dataclass(frozen=True)
+        class Second(example.MyKanayama):
+            name: ClassVar[str] = "second"
+
+        declare_blocks([example.MyKanayama(), Second()], SIZES)
+
+
+def test_a_case_refuses_a_bad_block_when_it_is_built(paper):
+    with pytest.raises(BlockError, match="wrong_signature"):
+        dataclasses.replace(paper, blocks=(WrongSignature(),))
+
+
+def test_a_kernel_numba_cannot_compile_is_named(paper):
+    st = loop_structure(paper.plant, paper.controller, ForceSensor(), paper.conditions, [Uncompilable()])
+    with pytest.raises(BlockError, match=r"block 'uncompilable': kernel _uncompilable at hook 'actuate' cannot be compiled by numba") as err:
+        codegen.check_block_kernels(st)
+    assert "tolist" in str(err.value) and "\x1b" not in str(err.value)  # numba's reason, without terminal colours
+    # a good kernel passes the same check, and the Python path runs the bad one (it is valid Python)
+    codegen.check_block_kernels(loop_structure(paper.plant, paper.controller, ForceSensor(), paper.conditions, [Good()]))
