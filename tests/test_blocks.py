@@ -209,7 +209,10 @@ class Uncompilable(Good):
         (BadName(), r"name='Bad-Name' must be a lowercase identifier"),
         (Reserved(), r"not one of .*conditions"),
         (UnknownHook(), r"block 'unknown_hook' \(UnknownHook\): kernel at hook 'steer': no such hook; the hooks are actuate, control"),
-        (WrongSignature(), r"_short_kernel\('k', 't', 'q', 'extra'\) does not have the hook's signature; expected \(k, t, q, dq, Bp, cfg, extra\)"),
+        (
+            WrongSignature(),
+            r"_short_kernel\('k', 't', 'q', 'extra'\) does not have the hook's signature; expected \(k, t, q, dq, Bp, cfg, extra\)",
+        ),
         (BadParameter(), r"block 'bad_parameter': parameter 'gain' must be a non-empty 1-D vector of finite numbers"),
         (BadUnits(), r"block 'bad_units': units names 'missing', which is not an option field"),
         ("not a block", r"blocks must be a list or tuple"),
@@ -239,7 +242,9 @@ def test_a_case_refuses_a_bad_block_when_it_is_built(paper):
 
 def test_a_kernel_numba_cannot_compile_is_named(paper):
     st = loop_structure(paper.plant, paper.controller, ForceSensor(), paper.conditions, [Uncompilable()])
-    with pytest.raises(BlockError, match=r"block 'uncompilable': kernel _uncompilable at hook 'actuate' cannot be compiled by numba") as err:
+    with pytest.raises(
+        BlockError, match=r"block 'uncompilable': kernel _uncompilable at hook 'actuate' cannot be compiled by numba"
+    ) as err:
         codegen.check_block_kernels(st)
     assert "tolist" in str(err.value) and "\x1b" not in str(err.value)  # numba's reason, without terminal colours
     # a good kernel passes the same check, and the Python path runs the bad one (it is valid Python)
