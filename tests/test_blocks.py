@@ -22,7 +22,7 @@ from numpy.testing import assert_allclose
 
 import nonholo
 from nonholo.blocks import Block, Sizes, declare_blocks
-from nonholo.compiled import codegen, run_batch
+from nonholo.compiled import cachekey, codegen, run_batch
 from nonholo.conditions import Conditions, InputDisturbance
 from nonholo.controllers.baselines import baseline_case
 from nonholo.errors import BlockError
@@ -112,10 +112,10 @@ def test_an_inactive_block_is_left_out_of_the_structure(example, paper):
 def test_the_block_declaration_is_in_the_cache_key(example, paper, monkeypatch):
     on = loop_structure(paper.plant, paper.controller, ForceSensor(), paper.conditions, [example.TorqueBias(0.05)])
     key = codegen.structure_key(on)[0]
-    real = codegen.module_digest
-    monkeypatch.setattr(codegen, "module_digest", lambda m: "edited" if m == "custom_block" else real(m))
+    real = cachekey.module_digest
+    monkeypatch.setattr(cachekey, "module_digest", lambda m: "edited" if m == "custom_block" else real(m))
     assert codegen.structure_key(on)[0] != key  # an edit of the block's module (its class or its kernels)
-    monkeypatch.setattr(codegen, "module_digest", real)
+    monkeypatch.setattr(cachekey, "module_digest", real)
 
     @dataclass(frozen=True)
     class Renamed(example.TorqueBias):

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from nonholo.compiled import codegen, inline
+from nonholo.compiled import cachekey, codegen, inline
 from nonholo.errors import InputError
 from nonholo.loop.markers import entry
 from nonholo.loop.stack import stack_empty
@@ -198,17 +198,17 @@ def test_every_loop_module_is_in_the_key():
     assert len(_loop_kernel_modules()) >= 10  # the file scan finds the loop (law, plant, closed_loop, …)
     missing = _loop_kernel_modules() - modules
     assert not missing, f"loop modules with kernels that the cache key does not hash: {sorted(missing)}"
-    assert {"nonholo.compiled.codegen", "nonholo.compiled.inline", "nonholo.compiled.intrinsics"} <= modules
+    assert {"nonholo.compiled.emit", "nonholo.compiled.cachekey", "nonholo.compiled.inline", "nonholo.compiled.intrinsics"} <= modules
 
 
 def test_editing_any_loop_module_changes_the_key(structure, monkeypatch):
     """An edit of any module the generated code is made of (seen as a new file digest) gives a new key."""
     base, _ = codegen.structure_key(structure)
-    real = codegen.module_digest
+    real = cachekey.module_digest
     for modname in codegen.loop_modules():
-        monkeypatch.setattr(codegen, "module_digest", lambda m, edited=modname: "edited" if m == edited else real(m))
+        monkeypatch.setattr(cachekey, "module_digest", lambda m, edited=modname: "edited" if m == edited else real(m))
         assert codegen.structure_key(structure)[0] != base, f"editing {modname} does not change the cache key"
-    monkeypatch.setattr(codegen, "module_digest", real)
+    monkeypatch.setattr(cachekey, "module_digest", real)
     assert codegen.structure_key(structure)[0] == base
 
 
@@ -217,10 +217,10 @@ def test_editing_a_stage_kernel_or_the_binding_changes_the_key(structure, monkey
 
     base, _ = codegen.structure_key(structure)
     mass_module = dict(structure.kernels)["pl_mass_matrix"].__module__
-    real = codegen.module_digest
-    monkeypatch.setattr(codegen, "module_digest", lambda m: "edited" if m == mass_module else real(m))
+    real = cachekey.module_digest
+    monkeypatch.setattr(cachekey, "module_digest", lambda m: "edited" if m == mass_module else real(m))
     assert codegen.structure_key(structure)[0] != base
-    monkeypatch.setattr(codegen, "module_digest", real)
+    monkeypatch.setattr(cachekey, "module_digest", real)
     # any flag or size of the structure is part of the key (derived from the binding, no list of flags)
     for change in ({"conditions": True}, {"safeguards": True}, {"force_loop": True}, {"law": 1}, {"known_terms": True}):
         assert codegen.structure_key(dataclasses.replace(structure, **change))[0] != base, change
