@@ -21,6 +21,7 @@ __all__ = [
     "SimulationInterrupted",
     "ResultFileError",
     "MissingExtraError",
+    "BlockError",
     "NonholoWarning",
     "InaccurateSolveWarning",
     "ForceNotControllableWarning",
@@ -78,6 +79,10 @@ class SimulationInterrupted(KeyboardInterrupt):
 
 class ResultFileError(InputError):
     """A saved result (``result.npz``) is missing, damaged, altered or not a nonholo result file."""
+
+
+class BlockError(InputError):
+    """A block (:mod:`nonholo.blocks`) breaks the protocol: the message names the block, what is wrong and the fix."""
 
 
 class MissingExtraError(InputError, ImportError):
