@@ -208,7 +208,14 @@ class TruePlantError(InputError):
 
 def build_case(builder: Callable[..., Case], options: dict, true: dict) -> Case:
     """The case from its builder options, with the true plant parameters applied (a refused one: :class:`TruePlantError`)."""
-    case = builder(**options)
+    try:
+        case = builder(**options)
+    except InputError as exc:
+        named = re.match(r"parameter (\w+)=", str(exc))
+        payload = getattr(options.get("conditions"), "payload", None)
+        if named and payload is not None and named.group(1) in (payload.add or {}):  # the payload made it impossible
+            raise TruePlantError(str(exc), f"conditions.payload.add.{named.group(1)}") from None
+        raise
     try:
         return with_true_plant(case, true)
     except InputError as exc:

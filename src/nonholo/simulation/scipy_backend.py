@@ -74,8 +74,8 @@ def sampled_steps(t_final: float, sampling: ZeroOrderHold, record: RecordOptions
     h = 1.0 / sampling.rate
     n_steps = int(round(t_final / h))
     if abs(n_steps * h - t_final) > 1e-9 * max(1.0, t_final):
-        lower, upper = math.floor(t_final / h) * h, math.ceil(t_final / h) * h
-        use = f"t_final = {lower:g} or {upper:g}" if lower > 0 else f"t_final = {upper:g} (one period)"
+        below, above = math.floor(t_final / h), math.ceil(t_final / h)  # whole periods; never 0 (a horizon must be > 0)
+        use = f"t_final = {below * h!r} ({below} periods) or {above * h!r}" if below > 0 else f"t_final = {h!r} (one period)"
         raise InputError(f"t_final={t_final} is not a whole number of control periods 1/{sampling.rate} s; use {use}, or another rate")
     return n_steps, h, max(1, int(round(record.interval / h)))
 
