@@ -119,3 +119,72 @@ def test_the_suggested_horizons_are_positive_whole_periods_the_loop_accepts(t_fi
         assert abs(v - t_final) < 1.0 / rate  # the nearest ones
     if t_final < 1.0 / rate:
         assert values == [1.0 / rate]
+
+
+# ------------------------------------------------------------------ nonholo animate
+@pytest.fixture(scope="module")
+def saved_run(tmp_path_factory, paper_result):
+    folder = tmp_path_factory.mktemp("run")
+    paper_result.save(folder)
+    return folder
+
+
+def one_line_error(capsys, command: str) -> str:
+    err = capsys.readouterr().err
+    assert err.startswith(f"nonholo {command}: error: ") and err.count("\n") == 1, err
+    assert "Traceback" not in err and "[Errno" not in err
+    return err
+
+
+@pytest.mark.parametrize(("option", "value", "shown"), [("--dpi", "100000", "dpi 100000"), ("--size", "10000", "size 10000 in")])
+def test_animate_refuses_a_picture_over_the_pixel_budget_before_drawing(saved_run, tmp_path, capsys, option, value, shown):
+    out = tmp_path / "a.gif"
+    assert main(["animate", str(saved_run), "--out", str(out), option, value]) == 2
+    err = one_line_error(capsys, "animate")
+    assert shown in err and "pixels, more than the 3.32e+07 allowed (7680 × 4320, 8K)" in err
+    assert "lower size or dpi so that size × dpi <= " in err
+    assert not out.exists()
+
+
+def test_the_pixel_budget_is_exactly_8k():
+    from nonholo.plotting.animation import MAX_PICTURE_PIXELS, picture_pixels
+
+    assert picture_pixels(5.0, 100, 1.0) == (496, 496)
+    assert picture_pixels(57.6, 100, 1.0) == (5760, 5760)  # 5760² = 7680 · 4320: just within
+    with pytest.raises(InputError, match=r"size × dpi <= 5760 px"):
+        picture_pixels(57.76, 100, 1.0)
+    assert MAX_PICTURE_PIXELS == 7680 * 4320
+
+
+def test_animate_refuses_a_file_under_a_file_in_one_line(saved_run, tmp_path, capsys):
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("x", encoding="utf-8")
+    assert main(["animate", str(saved_run), "--out", str(blocker / "a.gif")]) == 2
+    err = one_line_error(capsys, "animate")
+    assert f"lies under the file {str(blocker)!r}" in err
+
+
+def test_animate_reports_a_failed_write_without_a_bare_errno(saved_run, tmp_path, capsys, monkeypatch):
+    import nonholo.plotting.animation as animation
+
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(animation, "animate_result", full_disk)
+    out = tmp_path / "a.gif"
+    assert main(["animate", str(saved_run), "--out", str(out)]) == 1
+    err = one_line_error(capsys, "animate")
+    assert f"cannot write the animation {str(out)!r} (No space left on device); nothing was written" in err
+
+
+# ------------------------------------------------------------------ a scenario file's values are named as its keys
+def test_a_scenario_horizon_too_long_is_reported_as_the_scenario_key(tmp_path, capsys):
+    path = tmp_path / "long.toml"
+    path.write_text("[simulation]\nt_final = 1e9\n", encoding="utf-8")
+    assert main(["run", str(path), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = one_line_error(capsys, "run")
+    assert err.startswith(f"nonholo run: error: {path}: simulation.t_final: 1e+09 s is too long")
+    assert "argument --t-final" not in err and "use t_final <= " in err
+    assert main(["run", str(path), "--out", str(tmp_path / "o"), "--t-final", "1e9", "--quiet"]) == 2
+    err = one_line_error(capsys, "run")
+    assert err.startswith("nonholo run: error: argument --t-final: 1e+09 s is too long") and "use --t-final <= " in err

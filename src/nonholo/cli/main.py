@@ -425,8 +425,8 @@ def _gb(n: float) -> str:
     return f"{n / 1e9:.3g} GB"
 
 
-def _check_record_memory(command: str, t_final: float) -> None:
-    """Refuse a horizon whose recorded time series would not fit in memory."""
+def _check_record_memory(command: str, t_final: float, source: str = "argument --t-final") -> None:
+    """Refuse a horizon whose recorded time series would not fit in memory; ``source`` names where t_final was given."""
     avail = available_memory()
     if avail is None:
         return
@@ -436,9 +436,9 @@ def _check_record_memory(command: str, t_final: float) -> None:
     if need * RECORD_COPIES > avail:
         t_max = (avail / (RECORD_COPIES * cols * 8) - 1) * RECORD_INTERVAL
         raise _UsageError(
-            f"argument --t-final: {t_final:g} s is too long: recording {samples:.3g} samples (one every {RECORD_INTERVAL:g} s) "
+            f"{source}: {t_final:g} s is too long: recording {samples:.3g} samples (one every {RECORD_INTERVAL:g} s) "
             f"x {cols} columns x 8 bytes = {_gb(need)}, about {_gb(need * RECORD_COPIES)} while the outputs are written, "
-            f"more than the {_gb(avail)} of memory available; use --t-final <= {t_max:.3g}, or simulate in Python with "
+            f"more than the {_gb(avail)} of memory available; use {'--t-final' if source.startswith('argument') else 't_final'} <= {t_max:.3g}, or simulate in Python with "
             "nonholo.simulate(..., record=nonholo.RecordOptions(interval=...)) to record less often"
         )
 
@@ -616,8 +616,9 @@ def _cmd_run(args) -> int:
             scenario = load_scenario(path, allow_code=args.allow_code, overrides=overrides)
     except ScenarioError as exc:
         raise _UsageError(str(exc)) from None
+    given = "argument --t-final" if "simulation.t_final" in overrides else f"{args.scenario}: simulation.t_final"
     args.t_final = scenario.t_final
-    _check_record_memory(scenario.family, scenario.t_final)
+    _check_record_memory(scenario.family, scenario.t_final, given)
     out = _check_out(args.out)
     progress = _Progress("simulating", quiet=args.quiet)
     return _run_case_report(
@@ -899,6 +900,28 @@ def _animate_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dpi", type=lambda s: _integer(s, 10, "--dpi must be an integer >= 10"), default=100, help="pixels per inch")
 
 
+def _check_out_file(text: str, out: Path) -> None:
+    """The animation's file: refuse, before any work, a place under a file or a folder that cannot be written."""
+    folder = out.parent
+    for parent in (folder, *folder.parents):
+        if parent.exists():
+            if not parent.is_dir():
+                raise _UsageError(f"argument --out: {text!r} lies under the file {str(parent)!r}; give a file in a folder")
+            break
+    try:
+        import tempfile
+
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".nonholo-write-test-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        raise _UsageError(
+            f"argument --out: cannot write into the folder {str(folder)!r} of {text!r} ({reason}); give a file in a folder you can write to"
+        ) from None
+
+
 def _cmd_animate(args) -> int:
     from ..errors import InputError, NonholoError
     from ..plotting.animation import animate_result, frame_count
@@ -907,6 +930,7 @@ def _cmd_animate(args) -> int:
     out = Path(args.out).expanduser()
     if out.is_dir():
         raise _UsageError(f"argument --out: {args.out!r} is a folder; give the file to write, e.g. {str(out / 'animation.gif')!r}")
+    _check_out_file(args.out, out)
     try:
         result = load_result(Path(args.dir).expanduser())
         options = {k: getattr(args, k) for k in ("fps", "speed", "size", "dpi", "scale", "trail", "window")}
@@ -915,6 +939,9 @@ def _cmd_animate(args) -> int:
         raise _UsageError(str(exc)) from None
     except NonholoError as exc:
         _say(f"nonholo animate: error: {exc}")
+        return EXIT_FAILED
+    except OSError as exc:  # e.g. the disk filled while writing: say what could not be written, not a bare errno
+        _say(f"nonholo animate: error: cannot write the animation {args.out!r} ({exc.strerror or exc}); nothing was written")
         return EXIT_FAILED
     duration = float(result.t[-1] - result.t[0])
     frames = frame_count(duration, args.fps, args.speed)

@@ -39,6 +39,7 @@ __all__ = [
     "ANIMATION_FORMATS",
     "VIDEO_EXTRA",
     "MAX_FRAMES",
+    "MAX_PICTURE_PIXELS",
     "GIF_MAX_BYTES",
     "GIF_FPS",
     "FOLLOW_BELOW",
@@ -48,6 +49,7 @@ __all__ = [
     "robot_geometry",
     "robot_outline",
     "frame_count",
+    "picture_pixels",
     "check_gif_fps",
     "RobotAnimation",
     "animate_result",
@@ -62,6 +64,9 @@ MAX_FRAMES = 3000
 #: The most memory a GIF's frames may take (bytes; one byte a pixel, the GIF is built in memory): 400 frames of
 #: the default 496 × 496 px take 0.1 GB.
 GIF_MAX_BYTES = 1_000_000_000
+#: The largest picture a frame may be (pixels, width × height): 8K UHD, 7680 × 4320.  Checked before any drawing
+#: (a larger canvas fails deep inside matplotlib's renderer with a MemoryError).
+MAX_PICTURE_PIXELS = 7680 * 4320
 #: The frame rates a GIF plays exactly: its frame delays are whole hundredths of a second, at least 2 (browsers
 #: show shorter delays as 1/10 s), so 100/fps must be a whole number ≥ 2.
 GIF_FPS = tuple(fps for fps in range(1, 51) if 100 % fps == 0)
@@ -210,6 +215,23 @@ def robot_outline(geometry: RobotGeometry, x: float, y: float, theta: float, phi
         "wheels": [_place(wheel, x, y, facing) for wheel in wheels],
         "heading": _place([(0.0, 0.0), (tip, 0.0)], x, y, facing),
     }
+
+
+def picture_pixels(size: float, dpi: int, aspect: float) -> tuple[int, int]:
+    """(width, height) in pixels of a frame ``size`` inches wide at ``dpi``, for a view of ``aspect`` = height/width.
+
+    Multiples of 16 px (what video codecs want), at least 160 px, the height between 0.5 and 1.5 times the width;
+    :class:`InputError` if more than :data:`MAX_PICTURE_PIXELS` (checked before anything is drawn).
+    """
+    width = 16 * max(10, round(size * dpi / 16))
+    height = 16 * max(10, round(width * min(max(aspect, 0.5), 1.5) / 16))
+    if width * height > MAX_PICTURE_PIXELS:
+        most = math.sqrt(MAX_PICTURE_PIXELS / (height / width))  # the widest picture of this shape within the budget
+        raise InputError(
+            f"a picture of {width} × {height} px (size {size:g} in × dpi {dpi}) has {width * height:.3g} pixels, more than "
+            f"the {MAX_PICTURE_PIXELS:.3g} allowed (7680 × 4320, 8K); lower size or dpi so that size × dpi <= {most:.0f} px"
+        )
+    return width, height
 
 
 def frame_count(duration: float, fps: int, speed: float) -> int:
@@ -429,9 +451,7 @@ class RobotAnimation:
 
     def _figure(self, result, size: float) -> Figure:
         x0, x1, y0, y1 = self._whole if self.window is None else (-self.window / 2, self.window / 2, -self.window / 2, self.window / 2)
-        aspect = (y1 - y0) / (x1 - x0)
-        width_px = 16 * max(10, round(size * self.dpi / 16))  # multiples of 16 px: what video codecs want
-        height_px = 16 * max(10, round(width_px * min(max(aspect, 0.5), 1.5) / 16))
+        width_px, height_px = picture_pixels(size, self.dpi, (y1 - y0) / (x1 - x0))
         fig = Figure(figsize=(width_px / self.dpi, height_px / self.dpi), dpi=self.dpi, layout="constrained")
         FigureCanvasAgg(fig)
         ax = fig.add_subplot()
