@@ -45,9 +45,13 @@ def test_a_negative_mass_or_inertia_is_flagged_and_never_trusted():
     assert impossible_estimates(("m", "md"), (0.5, -0.3), ("kg", "kg·m")) == []
     assert impossible_estimates(("a",), (-1.0,), ("",)) == []
     assert impossible_estimates(("m",), (-1.0,), None) == []
-    # a caveat of the run (composite adaptation with a delay) withholds the old "trusted" key
+    # a caveat of the run (composite adaptation with a delay): excited and settled would not mean identified
     c = _metrics((0.5, 0.5), caveats=("composite adaptation with an input delay",))
-    assert c["estimates_excited_and_settled"] and not c["estimates_trusted"] and "not trusted" in c["identification_verdict"]
+    assert c["estimates_settled"] and c["excitation_min_eigenvalue"] >= EXCITATION_THRESHOLD  # the rule alone would pass
+    assert not c["estimates_excited_and_settled"] and not c["estimates_trusted"]
+    assert c["identification_verdict"].startswith("estimates not assessed: composite adaptation with an input delay; ")
+    assert "may settle, excited, on biased values" in c["identification_verdict"]
+    assert "estimates excited and settled" not in c["identification_verdict"]
 
 
 def test_summaries_and_the_report_flag_an_impossible_estimate():

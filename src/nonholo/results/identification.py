@@ -13,8 +13,10 @@ The regressor Φ (2 × p) of the law is recorded at every sample (the recorder's
   over the last window. This is what the rule checks — that the data could determine β and that the estimates
   stopped moving — not that they are *true*: with a wrong known parameter (the controller's r and L 5 % off, say)
   the estimates settle, excited, on wrong values (Î0 10.5 % off). ``estimates_trusted``, the rule's old name, is
-  kept: it is the rule and, besides, false when an estimate is physically impossible or a condition of the run
-  is known to bias the estimates (composite adaptation with an input delay);
+  kept: it is the rule and, besides, false when an estimate is physically impossible. A condition of the run
+  known to bias the estimates (a *caveat*: composite adaptation with an input delay, whose filter is fed the
+  undelayed command) makes both false and the verdict says why instead: excited and settled would then not mean
+  identified;
 * physically impossible estimates (``impossible_estimates``): a negative mass or inertia (a parameter in kg or
   kg·m², :data:`NONNEGATIVE_UNITS`).
 
@@ -147,7 +149,8 @@ def identification_metrics(
     units : sequence of str, optional
         β's units: a negative estimate of a mass or an inertia is flagged (``impossible_estimates``).
     caveats : sequence of str
-        Conditions of the run known to bias the estimates (``estimates_caveats``); any makes ``estimates_trusted`` false.
+        Conditions of the run known to bias the estimates (``estimates_caveats``); any makes
+        ``estimates_excited_and_settled`` and ``estimates_trusted`` false, and the verdict names it.
 
     Returns
     -------
@@ -189,8 +192,9 @@ def identification_metrics(
         scale = np.maximum(np.abs(seg[-1]), 1e-12)
         out["estimates_settled"] = bool(np.all((seg.max(axis=0) - seg.min(axis=0)) / scale <= SETTLED_TOLERANCE))
     exc = out["excitation_min_eigenvalue"]
-    out["estimates_excited_and_settled"] = bool(exc is not None and exc >= EXCITATION_THRESHOLD and out["estimates_settled"])
-    out["estimates_trusted"] = bool(out["estimates_excited_and_settled"] and not out["impossible_estimates"] and not caveats)
+    rule = bool(exc is not None and exc >= EXCITATION_THRESHOLD and out["estimates_settled"])
+    out["estimates_excited_and_settled"] = rule and not caveats  # a known bias: settling would not mean identified
+    out["estimates_trusted"] = bool(out["estimates_excited_and_settled"] and not out["impossible_estimates"])
     out["identification_verdict"] = _verdict(out, window)
     return out
 
@@ -206,7 +210,13 @@ def _verdict(m: dict, window: float) -> str:
     if m["impossible_estimates"]:
         flags += f"; PHYSICALLY IMPOSSIBLE: {', '.join(m['impossible_estimates'])}"
     if m["estimates_caveats"]:
-        flags += f"; not trusted: {'; '.join(m['estimates_caveats'])}"
+        measured = (
+            "no excitation measured" if exc is None else f"excitation {exc:.3g}, settled: {'yes' if m['estimates_settled'] else 'no'}"
+        )
+        return (
+            f"estimates not assessed: {'; '.join(m['estimates_caveats'])}; they may settle, excited, on biased values, so the "
+            f"rule cannot vouch for them ({measured}; {rule}){flags}"
+        )
     if exc is None:
         return f"estimates not assessed: the run is shorter than one excitation window ({rule}){flags}"
     if m["estimates_excited_and_settled"]:
