@@ -186,6 +186,7 @@ def test_whole_loop_tracks_the_circle_and_the_current_error_converges(run):
     late = np.abs(run.current - run.current_filtered)[run.t >= 10.0]
     assert late.max() < 1e-6
     assert 9.0 < m["peak_voltage"] < 16.0 and 1.0 < m["peak_current"] < 3.0  # V, A (measured 14.2 V, 1.87 A)
+    assert run.beta_hat[:, 0].min() > 0.05 and m["impossible_estimates"] == []  # without a limit m̂ stays positive (0.069 kg)
     assert len(m["electrical_estimates"]) == 6 and m["electrical_estimates"][2] == pytest.approx(0.011, rel=1e-3)  # k̂_b → k_b
 
 
@@ -252,6 +253,11 @@ def test_voltage_limit_is_respected_and_where_tracking_is_lost():
     assert np.abs(ok.voltage).max() <= 12.0 + 1e-12
     assert ok.metrics()["peak_voltage"] == pytest.approx(12.0, abs=1e-12)
     assert ok.metrics()["final_position_error"] < 0.01
+    # the mass estimate goes negative under the limit (docs/electric.md §8.1: −0.30 kg at 0.6 s, −0.037 kg at 20 s)
+    m_hat = ok.beta_hat[:, 0]
+    assert m_hat.min() == pytest.approx(-0.297, abs=0.01) and ok.t[m_hat.argmin()] == pytest.approx(0.6, abs=0.05)
+    assert m_hat[-1] == pytest.approx(-0.037, abs=0.005)
+    assert ok.metrics()["impossible_estimates"] == [f"m = {m_hat[-1]:.4g} kg < 0"]
     lost = nonholo.simulate(case(drive="electric", voltage_limit=9.0), 20.0, backend="compiled")
     assert lost.status.ok and lost.metrics()["tracking_status"] == "not_converged"
 

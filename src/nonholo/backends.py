@@ -15,6 +15,7 @@ import warnings
 from .compiled.core import CompiledCase, compile_case, simulate_compiled
 from .errors import InputError, NonholoWarning, SimulationError
 from .loop.assemble import loop_structure, python_only_reasons
+from .motors import check_substep
 from .results.simulation_result import SimulationResult
 from .sensors import ForceSensor
 from .simulation.case import Case
@@ -172,6 +173,8 @@ def simulate(
             )
     if sampling is not None:
         _warn_sampled_force_loop(base)
+        if base.drive is not None:
+            check_substep(base.drive, base.plant.n_inputs, sampling.rate, sampling.substeps)
     if backend == "compiled" and execution == "python":
         raise InputError(
             "execution='python' runs the kernels as Python under scipy's integrators; use "

@@ -274,6 +274,22 @@ class Conditions:
         }
         return tuple(name for name in CONDITION_NAMES if on[name])
 
+    def check_real_time(self, where: str) -> None:
+        """Refuse the conditions a real-time face would not apply: the delay and the sensor noise.
+
+        ``update()`` returns its inputs at once and works on the state it is given, so a delay or noise there
+        would be ignored silently; the torque and rate limits (the output stage) are applied.
+        """
+        given = [f"delay = {self.delay:g} s"] if self.delay > 0 else []
+        given += [f"{n} = {getattr(self, n)}" for n in ("noise_q_std", "noise_dq_std") if any(v > 0 for v in getattr(self, n))]
+        if given:
+            raise InputError(
+                f"{where} applies only the torque_limit and torque_rate_limit of its conditions; {', '.join(given)} would be "
+                "ignored (update() returns the inputs at once and uses the state it is given: on a real robot the delay and "
+                "the noise are the robot's own). To simulate them, give these Conditions to the case (nonholo.simulate applies "
+                "the delay line and the measurement noise); here pass Conditions(torque_limit=..., torque_rate_limit=...)"
+            )
+
     def to_dict(self) -> dict:
         """A JSON-friendly description (provenance and the resolved scenario)."""
         from dataclasses import asdict

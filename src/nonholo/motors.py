@@ -36,7 +36,13 @@ __all__ = [
     "FILTER_PER_ELECTRICAL_TIME",
     "FILTER_TIME_MAX",
     "nominal_motor",
+    "RK4_STABILITY_LIMIT",
+    "check_substep",
 ]
+
+#: The classical Runge–Kutta method is stable on a decaying mode e^{−t/τ} for steps h ≤ 2.785 τ (the real-axis end of
+#: its stability region): the sampled loop's substeps must keep h_sub ≤ this many L/R of the fastest motor.
+RK4_STABILITY_LIMIT = 2.785
 
 #: The electrical parameters the current loop adapts, per motor, in the order of the estimates β̂_e.
 ELECTRICAL_PARAMETERS = ("inductance", "resistance", "back_emf_constant")
@@ -296,3 +302,30 @@ class CurrentLoop:
             "voltage_limit": [None if math.isinf(v) else v for v in self.voltage_limit],
             "adapt": bool(self.adapt),
         }
+
+
+def check_substep(drive: ElectricDrive, r: int, rate: float, substeps: int) -> None:
+    """Refuse a sampled loop whose RK4 substep is unstable on a motor's electrical pole −R/L (before running).
+
+    The substep h = 1/(rate · substeps) integrates L di/dt = v − R i − k_b N ω; beyond
+    :data:`RK4_STABILITY_LIMIT` · L/R the current grows each substep whatever the gains (it reached 1.2e9 A at the
+    first sample at 200 Hz with 2 substeps on the default motor, L/R = 0.455 ms).
+
+    Raises
+    ------
+    InputError
+        With the substep, the smallest L/R (and which motor), and the fewest substeps that are stable at ``rate``.
+    """
+    taus = [m.electrical_time_constant for m in drive.motors_for(r)]
+    j = int(np.argmin(taus))
+    tau, h = taus[j], 1.0 / (rate * substeps)
+    if h <= RK4_STABILITY_LIMIT * tau:
+        return
+    need = math.ceil(1.0 / (rate * RK4_STABILITY_LIMIT * tau) * (1 + 1e-12))
+    raise InputError(
+        f"the sampled loop at {rate:g} Hz with {substeps} substep{'s' if substeps != 1 else ''} integrates the motor "
+        f"currents in steps of {1e3 * h:.3g} ms = {h / tau:.3g} L/R (L/R = {1e3 * tau:.3g} ms, motor {j + 1}): the "
+        f"Runge–Kutta substeps are unstable beyond {RK4_STABILITY_LIMIT} L/R and the current would diverge whatever the "
+        f"gains; use at least {need} substeps at {rate:g} Hz (ZeroOrderHold(rate={rate:g}, substeps={need}) or "
+        f"conditions.control_substeps = {need}), or a rate of at least {math.ceil(1.0 / (substeps * RK4_STABILITY_LIMIT * tau)):d} Hz"
+    )

@@ -47,6 +47,7 @@ class CompiledRealTimeController:
     def __init__(self, case_or_controller) -> None:
         obj = case_or_controller
         if isinstance(obj, (Case, CompiledCase)):
+            (obj.case if isinstance(obj, CompiledCase) else obj).conditions.check_real_time("CompiledRealTimeController(case)")
             cc = compile_case(obj, warm=())
             self.controller = cc.case.controller
             self._conditions = cc.case.conditions

@@ -481,6 +481,8 @@ class RealTimeController:
     def __post_init__(self) -> None:
         if self.conditions is not None and not isinstance(self.conditions, Conditions):
             raise InputError(f"conditions must be a nonholo Conditions or None, got {type(self.conditions).__name__}")
+        if self.conditions is not None:
+            self.conditions.check_real_time("real_time(conditions=...)")
         self._binding = self.controller.law_binding() if self.conditions is None else self.controller.loop(conditions=self.conditions)
         self.reset()
 

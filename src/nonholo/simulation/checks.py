@@ -66,3 +66,8 @@ def check_case(case, t_final: float | None = None) -> None:
     except AssumptionError as exc:
         raise AssumptionError(f"case check 'Assumption 1 on [0, {horizon:g}] s': {exc}") from None
     check_force_controllability(case.plant, case.controller, horizon)
+    cond = case.conditions
+    if getattr(case, "drive", None) is not None and cond.sampled:  # the RK4 substeps against the motors' L/R
+        from ..motors import check_substep
+
+        check_substep(case.drive, case.plant.n_inputs, cond.control_rate, cond.control_substeps)

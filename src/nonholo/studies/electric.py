@@ -54,7 +54,15 @@ def _row(result, limit=None) -> dict:
         "final_current_error": m["final_current_error"],
         "V_e_max_increase": m["V_e_max_increase"],
         "saturated_share": sat,
+        "final_estimates": [float(v) for v in result.beta_hat[-1]],
+        "impossible_estimates": m["impossible_estimates"],
     }
+
+
+def _estimates(r) -> str:
+    """β̂ at the end (m̂, Î0), marked when physically impossible (a negative mass or inertia)."""
+    text = ", ".join(f"{v:.3g}" for v in r["final_estimates"])
+    return f"{text} (**impossible**: {'; '.join(r['impossible_estimates'])})" if r["impossible_estimates"] else text
 
 
 def back_emf_need(case) -> float:
@@ -109,12 +117,15 @@ def _fmt(v, spec=".3g") -> str:
 
 def main() -> None:
     """Print the three tables (markdown)."""
-    print("| V_lim [V] | tracking | error at 20 s [m] | settling [s] | saturated share | peak current [A] | max V_e increase |")
-    print("|---|---|---|---|---|---|---|")
+    print(
+        "| V_lim [V] | tracking | error at 20 s [m] | settling [s] | saturated share | peak current [A] | max V_e increase "
+        "| m̂ [kg], Î0 [kg·m²] at 20 s |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     for r in voltage_limit_study():
         print(
             f"| {_fmt(r['voltage_limit'], 'g')} | {r['tracking']} | {_fmt(r['final_position_error'])} | {_fmt(r['settling_time'])} | "
-            f"{r['saturated_share']:.2f} | {_fmt(r['peak_current'])} | {_fmt(r['V_e_max_increase'])} |"
+            f"{r['saturated_share']:.2f} | {_fmt(r['peak_current'])} | {_fmt(r['V_e_max_increase'])} | {_estimates(r)} |"
         )
     for limit in (None, 12.0):
         print(
