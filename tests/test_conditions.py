@@ -11,12 +11,13 @@ import dataclasses
 import math
 import warnings
 
+import independent_plant as independent
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
 import nonholo
-from nonholo import AdaptationSafeguards, Conditions, InputDisturbance, Payload
+from nonholo import AdaptationSafeguards, Conditions, InputDisturbance, Payload, RecordOptions
 from nonholo.errors import InputError, ShapeError
 from nonholo.loop import conditions as loop_conditions
 from nonholo.loop import plant as loop_plant
@@ -44,23 +45,47 @@ def ideal():
     return nonholo.simulate(case(), 20.0, backend="compiled")
 
 
+def _on_samples(rate: float, t_final: float, substeps: int = 1, **conditions):
+    """nonholo's sampled run recorded at the samples, and the same loop on the plant written in the test."""
+    c = case(control_rate=rate, control_substeps=substeps, **conditions)
+    r = nonholo.simulate(c, t_final, backend="compiled", record=RecordOptions(interval=1.0 / rate))
+    return c, r
+
+
 def test_coarse_hold_and_delay_degrade_tracking_but_keep_it(ideal):
+    """10 Hz, and 100 Hz with a 55 ms delay: the runs are the loop on the independent plant, and cost what was measured
+    (mean error over 10–20 s 5.57 mm and 9.05 mm against 3.96 mm continuous), still converged."""
     base = late_error(ideal)
-    coarse = nonholo.simulate(case(control_rate=10.0), 20.0, backend="compiled")
-    delayed = nonholo.simulate(case(control_rate=100.0, delay=0.055), 20.0, backend="compiled")
-    for r in (coarse, delayed):
-        assert r.status.ok
-        assert late_error(r) > 1.2 * base  # worse than the continuous loop …
+    assert base == pytest.approx(3.956e-3, rel=0.01)
+    for rate, delay, measured in ((10.0, 0.0, 5.573e-3), (100.0, 0.055, 9.048e-3)):
+        fine, on_samples = _on_samples(rate, 20.0, substeps=10, delay=delay)  # RK4 in other coordinates: resolve it
+        _, q, _, _ = independent.sampled_loop(fine, 20.0, rate, delay=delay, substeps=10)
+        assert_allclose(on_samples.q, q, rtol=0, atol=1e-8)  # the same loop
+        r = nonholo.simulate(case(control_rate=rate, delay=delay), 20.0, backend="compiled")
+        assert r.status.ok and r.metrics()["converged"]
+        assert late_error(r) == pytest.approx(measured, rel=0.01)
+        assert late_error(r) > 1.3 * base  # worse than the continuous loop (×1.41, ×2.29) …
         assert r.metrics()["final_position_error"] < THRESHOLD  # … but still tracking
-    assert delayed.stats["delay_s"] == pytest.approx(0.055, abs=1e-12)
+    assert r.stats["delay_s"] == pytest.approx(0.055, abs=1e-12)
 
 
-def test_delay_shifts_the_applied_input_by_exactly_the_delay():
-    """With a delay of two periods the applied τ is the undelayed run's τ two samples later (before it diverges)."""
-    plain = nonholo.simulate(case(control_rate=100.0), 0.2, backend="compiled")
-    late = nonholo.simulate(case(control_rate=100.0, delay=0.02), 0.2, backend="compiled")
-    assert_allclose(late.tau[:2], 0.0, atol=0)  # nothing applied before the first command arrives
-    assert_allclose(late.tau[2], plain.tau[0], rtol=1e-12)  # the first command, computed from the same initial state
+@pytest.mark.parametrize("delay", [0.0, 0.02, 0.013, 0.005])
+def test_delay_shifts_the_applied_input_by_exactly_the_delay(delay):
+    """Whole (2 periods), fractional (1.3) and sub-period (0.5) delays at 100 Hz: the run is the loop on the plant
+    written in the test, whose command of sample k reaches the plant at t_k + delay; one period more or less is far."""
+    c, r = _on_samples(100.0, 1.0, substeps=10, delay=delay)
+    t, q, dq, applied = independent.sampled_loop(c, 1.0, 100.0, delay=delay, substeps=10)
+    assert_allclose(r.t, t, rtol=0, atol=1e-12)
+    assert_allclose(r.q, q, rtol=0, atol=1e-11)  # measured 2.5e-14
+    assert_allclose(r.dq, dq, rtol=0, atol=1e-11)
+    assert_allclose(r.tau[:-1], applied[:-1], rtol=0, atol=1e-12)  # τ recorded at t_k: the input held from t_k
+    for wrong in (delay + 0.01, max(delay - 0.01, 0.0) if delay >= 0.01 else delay + 0.005):
+        _, q_wrong, *_ = independent.sampled_loop(c, 1.0, 100.0, delay=wrong, substeps=10)
+        assert np.abs(r.q - q_wrong).max() > 1e-3  # measured 0.012–0.017 m for one period more
+    if delay == 0.02:
+        plain = nonholo.simulate(case(control_rate=100.0), 0.2, backend="compiled")
+        assert_allclose(r.tau[:2], 0.0, atol=0)  # nothing applied before the first command arrives
+        assert_allclose(r.tau[2], plain.tau[0], rtol=1e-12)  # the first command, computed from the same initial state
 
 
 @pytest.mark.parametrize("sampled", [False, True])
@@ -82,26 +107,47 @@ def test_torque_rate_limit_bounds_each_sample_step():
 
 
 def test_friction_dissipates_exactly_its_power():
-    """q̇ᵀ D (q̈_f − q̈_0) = −Σ ω (f_v ω + f_c tanh(ω/ω_s)), ω = Bᵀ q̇: friction removes power, never adds it."""
-    c = case(friction_viscous=(0.01, 0.02), friction_coulomb=0.03, friction_velocity=0.5)
+    """At admissible velocities (J q̇ = 0, forward speed and turn both nonzero): the friction's change of q̈ is the one
+    of the plant written in the test (wheel speeds (v ± L ω)/r), and q̇ᵀ D (q̈_f − q̈_0) = −Σ ω_j f_j(ω_j) < 0."""
+    fv, fc, ws = (0.01, 0.02), 0.03, 0.5
+    c = case(friction_viscous=fv, friction_coulomb=fc, friction_velocity=ws)
     plant, ctrl = c.plant, c.controller
     st = loop_structure(plant, ctrl, ForceSensor(), c.conditions)
     k, cfg = PythonBinding.of(st), pack_parameters(st, plant, ctrl, ForceSensor(), 0.0, c.conditions)
     st0 = loop_structure(plant, ctrl, ForceSensor())
     k0, cfg0 = PythonBinding.of(st0), pack_parameters(st0, plant, ctrl, ForceSensor(), 0.0)
+    friction = {"viscous": fv, "coulomb": (fc, fc), "velocity": ws}
     rng = np.random.default_rng(1)
-    for _ in range(5):
-        q = rng.normal(size=3)
-        v, w = rng.normal(), rng.normal()
-        dq = np.array([v * math.cos(q[2]), v * math.sin(q[2]), w])  # J q̇ = 0
+    for _ in range(8):
+        s = np.concatenate([rng.normal(size=3), rng.uniform(0.2, 2.0, 1) * rng.choice([-1, 1]), rng.normal(size=1)])
+        q, dq = independent.generalised(s)
+        assert abs(plant.constraint_matrix(q) @ dq).max() < 1e-15  # admissible
+        v, w = s[3], s[4]
+        omega = independent.wheel_speeds(plant.params, v, w)
+        assert_allclose(plant.input_matrix(q).T @ dq, omega, rtol=1e-14)  # the model's ω = Bᵀ q̇ is the wheels' speed
         tau = rng.normal(size=2)
         a_f, a_0, lam = np.empty(3), np.empty(3), np.empty(1)
         loop_plant.plant_accel(k, 0.0, q, dq, tau, cfg, a_f, lam)
         loop_plant.plant_accel(k0, 0.0, q, dq, tau, cfg0, a_0, lam)
-        omega = plant.input_matrix(q).T @ dq
-        power = -np.sum(omega * (np.array([0.01, 0.02]) * omega + 0.03 * np.tanh(omega / 0.5)))
+        d_f = independent.reduced_rate(plant.params, s, tau, friction) - independent.reduced_rate(plant.params, s, tau)
+        th = q[2]
+        expected = np.array([-d_f[3] * math.sin(th), d_f[3] * math.cos(th), d_f[4]])  # the centripetal terms cancel
+        assert_allclose(a_f - a_0, expected, rtol=1e-12, atol=1e-14)
+        power = -np.sum(omega * independent.friction_torques(omega, **friction))
         assert power < 0
         assert dq @ plant.mass_matrix(q) @ (a_f - a_0) == pytest.approx(power, rel=1e-10, abs=1e-14)
+
+
+def test_a_run_with_friction_is_the_loop_on_the_independent_plant():
+    """Friction in the closed loop (100 Hz, 4 substeps, 2 s) against the plant written in the test; without it, far."""
+    fv, fc, ws = (2e-3, 4e-3), 0.01, 0.5
+    c, r = _on_samples(100.0, 2.0, substeps=4, friction_viscous=fv, friction_coulomb=fc, friction_velocity=ws)
+    friction = {"viscous": fv, "coulomb": (fc, fc), "velocity": ws}
+    _, q, dq, _ = independent.sampled_loop(c, 2.0, 100.0, friction=friction, substeps=4)
+    assert_allclose(r.q, q, rtol=0, atol=1e-9)  # measured 6.5e-11 (RK4 in other coordinates: 1.7e-8 with 1 substep)
+    assert_allclose(r.dq, dq, rtol=0, atol=1e-9)
+    _, q_free, *_ = independent.sampled_loop(c, 2.0, 100.0, substeps=4)
+    assert np.abs(r.q - q_free).max() > 0.1  # the friction matters here (measured 0.87 m)
 
 
 def test_friction_without_compensation_leaves_a_larger_error(ideal):
@@ -148,19 +194,57 @@ def test_same_seed_reproduces_bit_for_bit_and_another_seed_differs():
     assert np.array_equal(p1.q, p2.q)
 
 
+def _noise_generator(seed: int, n: int = 3):
+    """g(sample) → (g_q, g_dq), shape (n,) each: the loop's generator with unit standard deviations."""
+    k = type("K", (), {"N": n, "O_SEED": 0, "O_NQS": 1, "O_NDS": 1 + n})()
+    cfg = np.concatenate([[float(seed)], np.ones(2 * n)])
+
+    def g(sample: int):
+        qm, dqm = np.empty(n), np.empty(n)
+        loop_conditions.measurement_noise(k, cfg, sample, np.zeros(n), np.zeros(n), qm, dqm)
+        return qm, dqm
+
+    return g
+
+
 def test_measurement_noise_is_standard_gaussian():
-    """The counter-based generator: mean 0, std 1, uncorrelated channels (10⁴ samples, 5-sigma bounds)."""
-    k = type("K", (), {"N": 1, "O_SEED": 0, "O_NQS": 1, "O_NDS": 2})()
-    cfg = np.array([3.0, 1.0, 1.0])
-    g = np.empty((10_000, 2))
-    qm, dqm = np.empty(1), np.empty(1)
-    for s in range(len(g)):
-        loop_conditions.measurement_noise(k, cfg, s, np.zeros(1), np.zeros(1), qm, dqm)
-        g[s] = qm[0], dqm[0]
-    n = len(g)
-    assert abs(g.mean(axis=0)).max() < 5 / math.sqrt(n)
-    assert abs(g.std(axis=0) - 1).max() < 5 / math.sqrt(2 * n)
-    assert abs(np.corrcoef(g.T)[0, 1]) < 5 / math.sqrt(n)
+    """Every channel of q and q̇ (6 for n = 3), 2·10⁴ samples: mean 0, std 1, the Gaussian's mass within 1σ and beyond
+    3σ, no correlation between channels, between consecutive samples, or with another seed's stream (5-sigma bounds)."""
+    n_samples = 20_000
+    g, other = _noise_generator(3), _noise_generator(4)
+    a = np.array([np.concatenate(g(s)) for s in range(n_samples)])  # (samples, 6)
+    b = np.array([np.concatenate(other(s)) for s in range(n_samples)])
+    bound = 5 / math.sqrt(n_samples)
+    assert abs(a.mean(axis=0)).max() < bound
+    assert abs(a.std(axis=0) - 1).max() < 5 / math.sqrt(2 * n_samples)
+    for p, inside in ((math.erf(1 / math.sqrt(2)), np.abs(a) < 1), (math.erfc(3 / math.sqrt(2)), np.abs(a) > 3)):
+        assert abs(inside.mean(axis=0) - p).max() < 5 * math.sqrt(p * (1 - p) / n_samples)
+    corr = np.corrcoef(a.T)
+    assert abs(corr - np.eye(6)).max() < bound  # the channels are independent
+    for c in range(6):
+        assert abs(np.corrcoef(a[:-1, c], a[1:, c])[0, 1]) < bound  # sample k + 1 is not sample k's
+        assert abs(np.corrcoef(a[:, c], b[:, c])[0, 1]) < bound  # another seed, another stream
+    assert not np.array_equal(a[:, 0], a[:, 1])
+
+
+def test_sample_ks_noise_enters_the_loop_at_sample_k():
+    """A noisy run (100 Hz, 2 s) is the loop on the plant written in the test fed the generator's sample-k noise at
+    sample k, per coordinate with its own std; the noise of sample k + 1 instead gives another run."""
+    q_std, dq_std = np.array([1e-3, 2e-3, 5e-4]), np.array([0.01, 0.01, 0.01])
+    c, r = _on_samples(100.0, 2.0, substeps=4, noise_q_std=tuple(q_std), noise_dq_std=0.01, seed=3)
+    g = _noise_generator(3)
+
+    def noise(k):
+        gq, gdq = g(k)
+        return q_std * gq, dq_std * gdq
+
+    _, q, _, applied = independent.sampled_loop(c, 2.0, 100.0, noise=noise, substeps=4)
+    assert_allclose(r.q, q, rtol=0, atol=1e-9)
+    assert_allclose(r.tau[:-1], applied[:-1], rtol=0, atol=1e-9)
+    *_, applied_next = independent.sampled_loop(c, 2.0, 100.0, noise=lambda k: noise(k + 1), substeps=4)
+    assert np.abs(r.tau[:-1] - applied_next[:-1]).max() > 1e-3  # measured 0.03 N·m
+    _, q_clean, *_ = independent.sampled_loop(c, 2.0, 100.0, substeps=4)
+    assert np.abs(r.q - q_clean).max() > 1e-5  # the noise is felt
 
 
 ALL_ON = dict(
