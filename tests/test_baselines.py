@@ -147,16 +147,34 @@ def test_unknown_controller_and_wrong_kinematics_are_refused():
 
 
 def test_comparison_table_holds_every_controller_and_column_with_matched_energy(tmp_path):
-    from nonholo.studies.compare import COLUMNS, CONTROLLERS, ROBUST_COLUMNS, compare_controllers, compare_robustness, write_comparison
+    from nonholo.studies.compare import (
+        COLUMNS,
+        CONTROLLERS,
+        MATCH_TOLERANCE,
+        ROBUST_COLUMNS,
+        compare_controllers,
+        compare_robustness,
+        write_comparison,
+    )
 
     c = paper(t_final=8.0)
     res = compare_controllers(c)
     assert [r["controller"] for r in res.rows] == list(CONTROLLERS)
+    # the target is the paper controller's energy with its Section IV gains: ∫τᵀτ dt of a run of its own (the scipy
+    # backend here, not the row's run), by the trapezoidal rule on its records
+    own = nonholo.simulate(c, 8.0, solver=nonholo.SolverOptions(rtol=1e-10, atol=1e-12))
+    assert res.target_energy == pytest.approx(np.trapezoid(np.sum(own.tau**2, axis=1), own.t), rel=1e-4)
+    paper_row = next(r for r in res.rows if r["controller"] == "paper")
+    assert paper_row["control_energy"] == res.target_energy and paper_row["tuning"].startswith("the paper's Section IV")
+    assert MATCH_TOLERANCE == 0.01  # the rule the docs state (1 %)
     for r in res.rows:
         assert set(COLUMNS) <= set(r)
-        if r["controller"] in ("paper", "kanayama-ct", "fierro-lewis", "fukao"):  # tuned (the paper sets the target)
-            assert r["control_energy"] == pytest.approx(res.target_energy, rel=0.011)  # the one tuning rule
-            assert r["tuning"].startswith(("energy matched", "the paper's Section IV"))
+        if r["controller"] in ("kanayama-ct", "fierro-lewis", "fukao"):  # tuned to the paper's energy
+            assert abs(r["control_energy"] / res.target_energy - 1) <= MATCH_TOLERANCE  # the rule, no slack (measured ≤ 0.72 %)
+            factor = float(r["tuning"].removeprefix("energy matched: s = "))
+            assert abs(factor - 1) > 0.1  # the tuning acted (s = 0.68, 0.81, 0.79)
+            run = res.runs[r["controller"]]
+            assert r["control_energy"] == pytest.approx(np.trapezoid(np.sum(run.tau**2, axis=1), run.t), rel=1e-6)
     rob = compare_robustness(c, [r["controller"] for r in res.rows], 8, seed=1, gains=res.gains)
     assert [r["controller"] for r in rob] == [n for n in CONTROLLERS if n != "kinematic"]
     files = write_comparison(tmp_path, res, rob)

@@ -12,6 +12,7 @@ import json
 import math
 import warnings
 
+import independent_plant as independent
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -177,15 +178,17 @@ def test_torque_error_enters_the_mechanical_derivative_as_xi_R2T_B_delta_tau(ele
 
 # ------------------------------------------------------------------ the closed loop
 def test_whole_loop_tracks_the_circle_and_the_current_error_converges(run):
+    """The documented figures (docs/electric.md §8.1, first row): 1.03 mm at 20 s, settled at 7.1 s, 14.2 V, 1.87 A."""
     m = run.metrics()
     assert run.status.ok and m["tracking_status"] == "converged"
-    assert m["final_position_error"] < 0.01  # m at 20 s, default motors (measured 1.03e-3)
+    assert m["final_position_error"] == pytest.approx(1.03e-3, rel=0.02)  # m at 20 s, default motors (1.0335e-3)
+    assert m["settling_time"] == pytest.approx(7.1, abs=0.05)
+    assert m["peak_voltage"] == pytest.approx(14.2, rel=0.005) and m["peak_current"] == pytest.approx(1.87, rel=0.005)
     e = np.abs(run.current - run.current_reference)  # i − i* (includes the command filter's lag)
     assert e[0].max() > 1.0  # i(0) = 0 while i*(0) ≈ 2.2 A
     assert e[run.t >= 5.0].max() < 1e-4 and m["final_current_error"] < 1e-6  # A
     late = np.abs(run.current - run.current_filtered)[run.t >= 10.0]
     assert late.max() < 1e-6
-    assert 9.0 < m["peak_voltage"] < 16.0 and 1.0 < m["peak_current"] < 3.0  # V, A (measured 14.2 V, 1.87 A)
     assert run.beta_hat[:, 0].min() > 0.05 and m["impossible_estimates"] == []  # without a limit m̂ stays positive (0.069 kg)
     assert len(m["electrical_estimates"]) == 6 and m["electrical_estimates"][2] == pytest.approx(0.011, rel=1e-3)  # k̂_b → k_b
 
@@ -284,3 +287,57 @@ def test_paper_command_with_an_electric_drive(tmp_path):
     header = (tmp_path / "timeseries.csv").read_text().splitlines()[0].split(",")
     assert {"current1", "voltage1", "current1_reference", "kb1_hat", "V_e"} <= set(header)
     assert main(["paper", "--voltage-limit", "12", "--out", str(tmp_path / "x"), "--quiet"]) == 2  # needs --drive electric
+
+
+# ------------------------------------------------------------------ the motor model against one written in the test
+def test_the_motor_and_robot_rates_are_those_of_the_model_written_in_the_test(electric, rng):
+    """At random admissible states: di/dt = (v − R i − k_b N ω)/L and the robot driven by τ = N k_t i (Newton in the
+    forward speed and the turn rate, tests/independent_plant.py), with v the loop's own voltage."""
+    ex = PythonExecutor(electric, ForceSensor())
+    k, motor, params = ex.k, electric.drive.motors_for(2)[0], electric.plant.params
+    for _ in range(6):
+        z = _random_state(ex, initial_vector(electric), rng)
+        dz = _rates(ex, 0.7, z)
+        volts = ex.outputs(np.array([0.7]), z.reshape(1, -1))["voltage"][0]
+        s = independent.reduced(z[:3], z[3:6])
+        omega = independent.wheel_speeds(params, s[3], s[4])
+        i = z[k.Z_I : k.Z_I + 2]
+        assert_allclose(dz[k.Z_I : k.Z_I + 2], independent.motor_current_rate(motor, volts, i, omega), rtol=1e-12, atol=1e-9)
+        ds = independent.reduced_rate(params, s, independent.motor_torque(motor, i))
+        th, v, w = s[2], s[3], s[4]
+        ddq = [-ds[3] * math.sin(th) - v * w * math.cos(th), ds[3] * math.cos(th) - v * w * math.sin(th), ds[4]]
+        assert_allclose(dz[3:6], ddq, rtol=1e-12, atol=1e-12)
+
+
+def _electric_loop(case, t_final: float, rate: float, substeps: int):
+    """The sampled electric loop on the plant written in the test: v from the real-time face, (x, y, θ, v, ω, i) by RK4."""
+    motor, params = case.drive.motors_for(2)[0], case.plant.params
+    h, n = 1.0 / rate, int(round(t_final * rate))
+
+    def f(state, volts):
+        s, i = state[:5], state[5:]
+        ds = independent.reduced_rate(params, s, independent.motor_torque(motor, i))
+        return np.concatenate([ds, independent.motor_current_rate(motor, volts, i, independent.wheel_speeds(params, s[3], s[4]))])
+
+    rt = case.controller.real_time()
+    state = np.concatenate([independent.reduced(case.initial.q, case.initial.dq), case.drive.initial_currents(2)])
+    qs, currents = [], []
+    for step in range(n + 1):
+        q, dq = independent.generalised(state[:5])
+        qs.append(q)
+        currents.append(state[5:].copy())
+        if step < n:
+            state = independent.rk4(f, state, np.asarray(rt.update(step * h, q, dq, current=state[5:]), float), h, substeps)
+    return np.array(qs), np.array(currents)
+
+
+def test_the_sampled_electric_loop_is_the_one_on_the_plant_written_in_the_test(electric):
+    """1 kHz, 10 substeps, 0.3 s (the current's transient from i(0) = 0 included): states and currents agree."""
+    run = nonholo.simulate(electric, 0.3, sampling=ZeroOrderHold(rate=1000.0, substeps=10), record=RecordOptions(interval=1e-3))
+    q, current = _electric_loop(electric, 0.3, 1000.0, 10)
+    assert np.abs(current).max() > 1.0  # the currents move (A)
+    assert_allclose(run.q, q, rtol=0, atol=1e-10)  # measured 1.6e-13 m
+    assert_allclose(run.current, current, rtol=0, atol=1e-9)  # measured 2.7e-12 A
+    wrong = dataclasses.replace(electric, drive=ElectricDrive(dataclasses.replace(DEFAULT_MOTOR, back_emf_constant=0.0121)))
+    q_wrong, _ = _electric_loop(wrong, 0.3, 1000.0, 10)
+    assert np.abs(run.q - q_wrong).max() > 1e-3  # a 10 % error in k_b would be seen (measured 7.2 mm)

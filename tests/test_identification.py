@@ -6,6 +6,7 @@ docs/derivation.md §11–12 and docs/identification.md.  The 20 s and 60 s runs
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -273,19 +274,27 @@ def test_metrics_report_estimate_errors_and_the_trust_rule(exciting_runs):
 
 # ============================================================ composite adaptation
 def _time_within(res, tol):
-    """The first time from which every relative estimate error stays below tol."""
+    """The first time from which every relative estimate error stays below tol (inf: not at the end)."""
     true = np.asarray(res.case_summary["true_parameters"])
     bad = np.nonzero(np.any(np.abs(res.beta_hat - true) / np.abs(true) >= tol, axis=1))[0]
+    if bad.size and bad[-1] == res.t.size - 1:
+        return math.inf
     return res.t[bad[-1] + 1] if bad.size else res.t[0]
 
 
 def test_composite_adaptation_converges_on_the_exciting_reference(exciting_runs):
-    """Within 2 % of the true values within 60 s, tracking no worse than (27), V non-increasing."""
+    """Within 2 % of the true values from 2.3 s on (docs/identification.md), 0.1 % from 12.7 s, 5e-8 at 60 s, where
+    (27) alone never gets within 2 % (Î0 26 % off at 60 s); rms error after 20 s 51× lower than (27); V non-increasing."""
     comp, paper = exciting_runs["composite"], exciting_runs["paper"]
-    assert _time_within(comp, TOL["converged"]) < 60.0
-    assert _time_within(comp, TOL["converged"]) < 5.0  # measured 2.3 s
-    assert comp.metrics()["final_position_error"] <= paper.metrics()["final_position_error"]
-    assert np.sqrt(np.mean(comp.position_error[comp.t > 20] ** 2)) <= np.sqrt(np.mean(paper.position_error[paper.t > 20] ** 2))
+    assert _time_within(comp, TOL["converged"]) == pytest.approx(2.29, abs=0.05)  # the documented 2.3 s
+    assert _time_within(comp, 1e-3) == pytest.approx(12.7, abs=0.2)
+    assert _time_within(paper, TOL["converged"]) == math.inf  # the composite term's doing, not the reference's
+    true = np.asarray(comp.case_summary["true_parameters"])
+    assert np.abs(comp.beta_hat[-1] - true).max() / true.min() < 1e-6  # measured 5.0e-8
+    assert np.abs(paper.beta_hat[-1] - true)[1] / true[1] == pytest.approx(0.26, abs=0.01)
+    assert comp.metrics()["final_position_error"] < 1e-6 < 0.01 < paper.metrics()["final_position_error"]  # 4.7e-8, 0.0176 m
+    rms = [np.sqrt(np.mean(r.position_error[r.t > 20] ** 2)) for r in (comp, paper)]
+    assert rms[0] < rms[1] / 20  # measured 3.4e-4 against 1.77e-2 m
     # V of (23) does not increase (rtol 1e-8 of the solver: a tolerance of 1e-9 V(0) on each record step)
     assert np.diff(comp.V).max() <= 1e-9 * comp.V[0]
 
