@@ -8,12 +8,13 @@ threshold) is at most ``t_final − convergence_window(t_final)``, the window be
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import nonholo
@@ -137,30 +138,55 @@ def test_the_undisturbed_paper_run_still_converges():
 
 
 # --------------------------------------------------------------- property on simulated runs
+#: Outcomes seen by the property below (converged, last sample under the threshold): the examples must cover both
+#: verdicts and the trap of a run whose last sample is under the threshold but which is not converged.
+_SEEN: set = set()
+
+
 @settings(
-    max_examples=10,
+    max_examples=14,
     derandomize=True,
     database=None,
     deadline=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
 @given(
+    kind=st.sampled_from(["sinusoid", "noise", "constant"]),
     amplitude=st.floats(0.0, 0.02),
     frequency=st.floats(0.05, 1.0),
     phase=st.floats(-math.pi, math.pi),
-    t_final=st.floats(9.0, 14.0),
+    seed=st.integers(0, 2**20),
+    t_final=st.floats(12.0, 22.0),
 )
-def test_converged_implies_the_error_stayed_under_the_threshold_over_the_window(amplitude, frequency, phase, t_final):
-    """Across random sinusoidal input disturbances: a converged run's error never exceeded the threshold in the window,
-    and the batch engine (grid metrics) gives the same verdict."""
-    case = _disturbed(nonholo.InputDisturbance(kind="sinusoid", amplitude=amplitude, frequency=frequency, phase=phase))
+@example(kind="sinusoid", amplitude=0.005, frequency=0.3, phase=0.0, seed=0, t_final=20.0)  # converged, disturbed
+@example(kind="sinusoid", amplitude=0.015, frequency=0.1, phase=0.0, seed=0, t_final=DIP_T_FINAL)  # ends in a dip
+@example(kind="noise", amplitude=0.01, frequency=1.0, phase=0.0, seed=3, t_final=16.0)  # converged under noise
+def test_converged_implies_the_error_stayed_under_the_threshold_over_the_window(kind, amplitude, frequency, phase, seed, t_final):
+    """Across random input disturbances (sinusoids, seeded band-limited noise, constants): a converged run's error never
+    exceeded the threshold at any recorded instant of the stated window [t_final − convergence_window, t_final]; a run
+    is converged exactly when it reached t_final and stayed so; the batch engine (grid metrics) gives the same verdict."""
+    disturbance = nonholo.InputDisturbance(kind=kind, amplitude=amplitude, frequency=frequency, phase=phase)
+    case = _disturbed(disturbance)
+    case = dataclasses.replace(case, conditions=dataclasses.replace(case.conditions, seed=seed))
     res = nonholo.simulate(case, t_final, backend="compiled")
     m = res.metrics()
     window = m["convergence_window"]
     assert window == pytest.approx(0.25 * t_final, rel=0, abs=1e-12)
+    inside = res.t >= t_final - window
+    assert res.t[inside][0] - (t_final - window) < 0.011 and res.t[-1] == pytest.approx(t_final, abs=1e-12)  # it is observed
     if m["converged"]:
-        assert _window_max(res.t, res.position_error, t_final) <= THR
+        assert float(res.position_error[inside].max()) <= THR
+    else:
+        assert res.status != "success" or float(res.position_error[inside].max()) > THR  # and only then is it not
     settled = m["settling_time"] is not None and m["settling_time"] <= t_final - window
     assert m["converged"] == (res.status == "success" and settled)
+    _SEEN.add((bool(m["converged"]), bool(res.position_error[-1] <= THR)))
     b = run_batch(case, n_runs=1, t_final=t_final, metrics_on="grid")
     assert b.verdict_of(0) is res.verdict
+
+
+def test_the_property_saw_both_verdicts_and_the_dip():
+    """The examples above are not vacuous: some runs converged, and some ended under the threshold without converging."""
+    if not _SEEN:  # run alone (or on another worker): draw the examples here
+        test_converged_implies_the_error_stayed_under_the_threshold_over_the_window()
+    assert (True, True) in _SEEN and (False, True) in _SEEN and (False, False) in _SEEN, _SEEN
