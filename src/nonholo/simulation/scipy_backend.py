@@ -143,11 +143,7 @@ def _steps(ode, grid, ts, states, solver, record, progress, t_final, counter):
             status, message = RunStatus.SOLVER_FAILED, RunStatus.SOLVER_FAILED.describe(ode.t, str(msg))
             break
         if ir < len(grid) and grid[ir] <= ode.t:
-            dense = ode.dense_output()
-            while ir < len(grid) and grid[ir] <= ode.t:
-                ts.append(float(grid[ir]))
-                states.append(ode.y.copy() if grid[ir] == ode.t else dense(grid[ir]))
-                ir += 1
+            ir = _record_step(ode, grid, ir, ts, states)
         if not np.abs(ode.y).max() <= record.divergence_bound:
             status = RunStatus.DIVERGED
             message = status.describe(ode.t, f"|z| > {record.divergence_bound:g}")
@@ -156,6 +152,37 @@ def _steps(ode, grid, ts, states, solver, record, progress, t_final, counter):
             progress.callback(ode.t, t_final)
             next_report = ode.t + progress.every
     return status, message
+
+
+def _record_step(ode, grid, ir: int, ts: list, states: list) -> int:
+    """Append the record instants ``grid[ir:]`` the last step passed, all from one call of its dense output
+    (a polynomial in the step, evaluated at every instant at once as ``solve_ivp``'s ``t_eval`` does); returns the next ``ir``."""
+    end = int(np.searchsorted(grid, ode.t, side="right"))
+    at = grid[ir:end]
+    if at[-1] == ode.t:  # the step's own end: the solver's state, not the interpolant's
+        states.extend(interpolate_step(ode.dense_output(), at[:-1]).T if len(at) > 1 else ())
+        states.append(ode.y.copy())
+    else:
+        states.extend(interpolate_step(ode.dense_output(), at).T)
+    ts.extend(at.tolist())
+    return end
+
+
+def interpolate_step(dense, at: np.ndarray) -> np.ndarray:
+    """The dense output of one step at the instants ``at``, shape (nz, len(at)).
+
+    For the explicit Runge–Kutta pairs RK45 and RK23 the interpolant is
+    y(t) = y_old + h Σ_j Q[:, j] x^(j+1), x = (t − t_old)/h (scipy's
+    ``RkDenseOutput``); it is evaluated here as one matrix product, without the
+    per-call tiling of scipy's generic evaluation, which took most of the time of a
+    run recorded densely.  Any other interpolant is called as scipy defines it.
+    """
+    Q = getattr(dense, "Q", None)
+    if type(dense).__name__ != "RkDenseOutput" or Q is None or getattr(dense, "h", 0.0) == 0.0:
+        return dense(at)
+    x = (at - dense.t_old) / dense.h
+    powers = x[None, :] ** np.arange(1, Q.shape[1] + 1)[:, None]
+    return dense.y_old[:, None] + dense.h * (Q @ powers)
 
 
 def check_delay(lag: int, phase: float, h: float, n_steps: int) -> None:
