@@ -114,13 +114,19 @@ def _cmd_compare(args) -> int:
     from ..errors import ForceNotControllableWarning, NonholoError
     from ..scenarios import ScenarioError, find_scenario, load_scenario
     from ..studies.compare import parse_controllers, run_compare
+    from ..studies.compare_blocks import user_controller_blocks
 
     try:
-        names = parse_controllers(args.controllers)
+        names = parse_controllers(args.controllers, allow_code=args.allow_code)
+        if args.tune and any(":" in n for n in names):
+            raise NonholoError("--tune tunes the built-in controllers; compare a user controller block (module:Class) without --tune")
         overrides = {"simulation.t_final": args.t_final} if hasattr(args, "t_final") else None
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ForceNotControllableWarning)
             scenario = load_scenario(find_scenario(args.scenario), allow_code=args.allow_code, overrides=overrides)
+        user_controller_blocks(
+            names, [Path.cwd(), *([Path(scenario.file).parent] if scenario.file else [])]
+        )  # a bad module:Class refused before any run
     except (ScenarioError, NonholoError) as exc:
         raise _UsageError(str(exc)) from None
     out = _check_out(args.out)
@@ -129,7 +135,13 @@ def _cmd_compare(args) -> int:
     progress = _Progress("comparing", quiet=args.quiet)
     try:
         report = run_compare(
-            scenario, out, controllers=names, mismatch=args.mismatch, seed=args.seed, progress=lambda i, n, name: progress.runs(i, n)
+            scenario,
+            out,
+            controllers=names,
+            mismatch=args.mismatch,
+            seed=args.seed,
+            progress=lambda i, n, name: progress.runs(i, n),
+            allow_code=args.allow_code,
         )
     except NonholoError as exc:
         progress.end_line()

@@ -99,13 +99,21 @@ def build_parser() -> argparse.ArgumentParser:
     k = command("compare", "the paper's controller against the baselines under a scenario's conditions (docs/baselines.md)")
     k.add_argument("scenario", metavar="SCENARIO", help="a paper-family scenario file, or the name of a shipped one")
     k.add_argument("--out", required=True, default=argparse.SUPPRESS, help="output folder (created; must not be a file)")
-    k.add_argument("--controllers", default=None, help="comma-separated names (default: all): " + ", ".join(_CONTROLLER_NAMES))
+    k.add_argument(
+        "--controllers",
+        default=None,
+        help="comma-separated names (default: all): "
+        + ", ".join(_CONTROLLER_NAMES)
+        + ", or module:Class, a controller block of yours (docs/blocks.md; needs --allow-code)",
+    )
     k.add_argument(
         "--mismatch", type=_mismatch, default=0, help="draws of the mismatch study (±50 %% in m and I0, perturbed q(0)); 0: none"
     )
     k.add_argument("--seed", type=_seed, default=0, help="seed of the mismatch draws (>= 0)")
     k.add_argument("--t-final", type=_horizon, default=argparse.SUPPRESS, help="horizon in s (default: the scenario's)")
-    k.add_argument("--allow-code", action="store_true", help="allow a scenario whose model is a Python entry point")
+    k.add_argument(
+        "--allow-code", action="store_true", help="allow Python entry points: a scenario's model or blocks, a controller module:Class"
+    )
     k.add_argument("--quiet", action="store_true", help="no progress on stderr")
     add_compare_tune_options(k)  # compare --tune N: cli/tune.py
 
@@ -115,7 +123,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--allow-code",
         action="store_true",
-        help="allow a scenario whose model is a Python entry point 'module:function' (imports and runs that code; default: refused)",
+        help="allow a scenario whose model is a Python entry point 'module:function', or whose [[blocks]] name 'module:Class' "
+        "(imports and runs that code; default: refused)",
     )
     s.add_argument(
         "--backend",
@@ -143,7 +152,8 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument(
         "--allow-code",
         action="store_true",
-        help="allow a scenario whose model is a Python entry point 'module:function' (imports and runs that code)",
+        help="allow a scenario whose model is a Python entry point 'module:function', or whose [[blocks]] name 'module:Class' "
+        "(imports and runs that code)",
     )
     w.add_argument("--no-figures", action="store_true", help="skip the figures and the envelope runs")
     w.add_argument("--quiet", action="store_true", help="no progress on stderr")

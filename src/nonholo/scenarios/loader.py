@@ -16,6 +16,7 @@ from ..errors import NonholoError
 from ..simulation.case import Case
 from ..simulation.options import RecordOptions, SolverOptions
 from ..version import __version__
+from .blocks import BLOCKS_KEY, resolved_blocks, scenario_blocks
 from .build import BUILDERS, EntryPointModel, build_case, case_options, entry_point_model, problem_of, raise_problems, run_options
 from .schema import MODEL_FACTS, SECTIONS, Key, ModelFacts, Section, default_model, default_of
 from .sweep import SweepSpec, sweep_spec
@@ -82,11 +83,11 @@ class Scenario:
 
     def rebuild(self, **options) -> Case:
         """The case again with some builder options changed (e.g. ``force_gain=1.0``), true plant kept."""
-        return build_case(BUILDERS[self.family], {**self.options, **options}, self.resolved.get("plant", {}))
+        return with_blocks(build_case(BUILDERS[self.family], {**self.options, **options}, self.resolved.get("plant", {})), self.case.blocks)
 
     def to_toml(self) -> str:
         """The resolved scenario as TOML text (loads back to the same case)."""
-        code = " --allow-code" if self.provenance.get("entry_point") else ""
+        code = " --allow-code" if self.provenance.get("entry_point") or self.provenance.get("blocks") else ""
         source = self.provenance.get("file") or "Python"
         changed = self.provenance.get("overrides") or {}
         if changed:
@@ -252,13 +253,23 @@ def _model_stage(doc: dict, family: str | None, label: str, folder: Path, allow_
     return name, entry, problems
 
 
-def _build(resolved: dict, family: str, entry, label: str):
+def with_blocks(case: Case, blocks: tuple) -> Case:
+    """``case`` with ``blocks`` added after its own (validated at once: a BlockError names each)."""
+    extra = tuple(b for b in blocks if b not in case.blocks)
+    return dataclasses.replace(case, blocks=(*case.blocks, *extra)) if extra else case
+
+
+def _build(resolved: dict, family: str, entry, label: str, blocks: tuple = ()):
     try:
         options = case_options(resolved, family, entry)
         solver, record, backend = run_options(resolved, family)
         case = build_case(BUILDERS[family], options, resolved.get("plant", {}))
     except NonholoError as exc:
         raise ScenarioError(label, [problem_of(exc, label, family)]) from None
+    try:
+        case = with_blocks(case, blocks)
+    except NonholoError as exc:
+        raise ScenarioError(label, [Problem(label, BLOCKS_KEY, None, str(exc))]) from None
     return options, solver, record, backend, case
 
 
@@ -319,15 +330,20 @@ def loads_scenario(text: str, *, name: str = "scenario", folder=".", allow_code:
 
 def _load(raw: dict, data: bytes, file: Path, label: str, allow_code: bool, overrides: dict | None) -> Scenario:
     doc = _apply_overrides(raw, overrides, label)
+    given_blocks = doc.pop(BLOCKS_KEY, None)  # not a section of the schema: checked, imported and built by .blocks
     family, problems = check_document(doc, label)
     name, entry, more = _model_stage(doc, family, label, file.parent, allow_code, problems)
+    blocks, block_problems = scenario_blocks(given_blocks, file.parent, label, allow_code, run=not (problems or more))
+    more = more + block_problems
     # a [sweep] table's problems wait for the case, so that its other problems are reported with them
     in_sweep = [p for p in problems if p.path == "sweep" or p.path.startswith("sweep.")]
     tables = ("sweep", "sweep.vary", "sweep.pose")  # not a table: nothing to check further
     if [p for p in problems if p not in in_sweep or p.path in tables] + more:
         raise_problems(label, problems + more)  # the sweep's too: every problem at once
     resolved = resolve_document(doc, family, name, entry, file.stem)
-    options, solver, record, backend, case = _build(resolved, family, entry, label)
+    if given_blocks is not None:
+        resolved[BLOCKS_KEY] = resolved_blocks(given_blocks)
+    options, solver, record, backend, case = _build(resolved, family, entry, label, blocks)
     resolved = _fill_derived(resolved, case)
     facts = entry.facts if entry is not None else MODEL_FACTS[name]
     sweep = sweep_spec(resolved, family, facts, case, label, in_sweep) if "sweep" in resolved else None
@@ -337,6 +353,7 @@ def _load(raw: dict, data: bytes, file: Path, label: str, allow_code: bool, over
         "overrides": dict(overrides or {}),
         "allow_code": bool(allow_code),
         "entry_point": name if entry is not None else None,
+        "blocks": [b["entry_point"] for b in resolved.get(BLOCKS_KEY, ())],
         "nonholo": __version__,
     }
     return Scenario(

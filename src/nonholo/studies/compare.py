@@ -31,6 +31,7 @@ from ..files import atomic_write_json, atomic_write_text
 from ..simulation.kinematic import simulate_kinematic
 from ..status import TRACKING_THRESHOLD
 from ..units import guess_unit, unit_text
+from .compare_blocks import USER_TUNING, check_user_controllers, is_user_controller, user_case, user_controller_blocks
 from .compare_conditions import (
     CONDITION_COLUMNS,
     condition_cells,
@@ -80,14 +81,21 @@ MATCH_TOLERANCE = 0.01
 _KANAYAMA = ("kanayama-ct", "fierro-lewis", "fukao")
 
 
-def parse_controllers(text: str | None) -> tuple[str, ...]:
-    """``a,b,...`` as controller names (all when None); an unknown name is refused with the valid ones."""
+def parse_controllers(text: str | None, *, allow_code: bool = False) -> tuple[str, ...]:
+    """``a,b,...`` as controller names (all when None); an unknown name is refused with the valid ones.
+
+    A name ``module:Class`` is a user controller block (:mod:`nonholo.studies.compare_blocks`), refused unless
+    ``allow_code``.
+    """
     if text is None:
         return tuple(CONTROLLERS)
     names = tuple(n.strip() for n in text.split(",") if n.strip())
-    unknown = [n for n in names if n not in CONTROLLERS]
+    unknown = [n for n in names if n not in CONTROLLERS and not is_user_controller(n)]
     if unknown or not names:
-        raise InputError(f"unknown controller(s) {unknown or [text]}; valid names: {', '.join(CONTROLLERS)}")
+        raise InputError(
+            f"unknown controller(s) {unknown or [text]}; valid names: {', '.join(CONTROLLERS)}, or module:Class (a controller block, with --allow-code)"
+        )
+    check_user_controllers([n for n in names if is_user_controller(n)], allow_code)
     return names
 
 
@@ -166,7 +174,9 @@ def _cell(v, md=False) -> str:
     return str(v)
 
 
-def _quiet_case(case, name, gains=None):
+def _quiet_case(case, name, gains=None, user=None):
+    if user and name in user:
+        return user_case(case, user[name])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ForceNotControllableWarning)
         return baseline_case(case, name, gains=gains)
@@ -243,7 +253,7 @@ def _gains_text(name, case, kg: KanayamaGains | None) -> str:
     return text + (f", Γ = diag{np.diag(case.controller.gains.adaptation).tolist()}" if name == "fukao" else "")
 
 
-def compare_controllers(case, names=None, *, backend: str = "compiled", progress=None) -> ComparisonResult:
+def compare_controllers(case, names=None, *, backend: str = "compiled", progress=None, user=None) -> ComparisonResult:
     """Run every controller of ``names`` on ``case`` (its plant, reference, initial state and conditions).
 
     Parameters
@@ -254,9 +264,16 @@ def compare_controllers(case, names=None, *, backend: str = "compiled", progress
         Controllers (default :data:`CONTROLLERS`).
     backend : {"compiled", "scipy"}
     progress : callable (done, total, name), optional
+    user : mapping of str to Block, optional
+        User controller blocks by row name (any name); a ``module:Class`` among ``names`` and not in it is imported
+        and built with its default options (the caller's own code).
     """
     names = tuple(CONTROLLERS) if names is None else tuple(names)
-    parse_controllers(",".join(names))
+    user = dict(user or {})
+    others = [n for n in names if n not in user]
+    if others or not names:
+        parse_controllers(",".join(others), allow_code=True)
+    user.update(user_controller_blocks(others))
     paper_run = simulate(case, case.t_final, backend=backend)
     target = float(paper_run.metrics()["control_energy"])
     units = {c: paper_run.metric_units().get(c, "") for c in COLUMNS if c != "controller"}
@@ -276,14 +293,17 @@ def compare_controllers(case, names=None, *, backend: str = "compiled", progress
                     tuning = "the gains tuned for kanayama-ct (no torque to match)"
             if name == "paper-nonadaptive":
                 tuning = "the paper's gains, Γ⁻¹ = 0"
+            if name in user:
+                tuning = USER_TUNING
             if name == "paper":
                 run = paper_run
             elif name == "kinematic":
                 run = simulate_kinematic(case, case.t_final, gains=kg)
             else:
-                run = simulate(_quiet_case(case, name, kg), case.t_final, backend=backend)
+                run = simulate(_quiet_case(case, name, kg, user), case.t_final, backend=backend)
             runs[name] = run
-            rows.append({**_row(name, run, _gains_text(name, case, kg), tuning), **condition_cells(condition_use(name, case, run))})
+            gains_text = repr(user[name]) if name in user else _gains_text(name, case, kg)
+            rows.append({**_row(name, run, gains_text, tuning), **condition_cells(condition_use(name, case, run))})
     except KeyboardInterrupt:  # keep the controllers that finished (ComparisonInterrupted.result)
         partial = ComparisonResult(
             rows=tuple(rows),
@@ -350,7 +370,7 @@ def _draws(case, n: int, seed: int):
     return pp, q0
 
 
-def compare_robustness(case, names, n: int, *, seed: int = 0, gains: dict | None = None) -> list[dict]:
+def compare_robustness(case, names, n: int, *, seed: int = 0, gains: dict | None = None, user=None) -> list[dict]:
     """Share of converged runs and final-error quantiles per controller over n draws of the true masses and inertias (±50 %) and q(0).
 
     The draws are the same for every controller; the kinematic ideal has no
@@ -367,7 +387,7 @@ def compare_robustness(case, names, n: int, *, seed: int = 0, gains: dict | None
     for name in names:
         if name == "kinematic":
             continue
-        bc = _quiet_case(case, name, (gains or {}).get(name))
+        bc = _quiet_case(case, name, (gains or {}).get(name), user)
         b = run_batch(bc, plant_parameters=pp, q0=q0)
         pe = np.asarray(b.metrics["final_position_error"], dtype=float)
         ok = np.isfinite(pe)
@@ -501,7 +521,9 @@ class CompareReport:
         return self.comparison._repr_html_()
 
 
-def run_compare(scenario, out_dir, *, controllers=None, mismatch: int = 0, seed: int = 0, progress=None) -> CompareReport:
+def run_compare(
+    scenario, out_dir, *, controllers=None, mismatch: int = 0, seed: int = 0, progress=None, allow_code: bool = False
+) -> CompareReport:
     """``nonholo compare``: the comparison of a loaded scenario (and, with ``mismatch`` > 0, the mismatch study).
 
     Parameters
@@ -516,22 +538,27 @@ def run_compare(scenario, out_dir, *, controllers=None, mismatch: int = 0, seed:
         Draws of the mismatch study (0: none).
     seed : int
         Seed of the draws.
+    allow_code : bool
+        Allow user controller blocks ``module:Class`` among ``controllers`` (imported from the current folder, then
+        the scenario's, then sys.path).
     """
     if scenario.family != "paper":
         raise InputError(
             f"nonholo compare needs a paper-family scenario (unicycle kinematics); {scenario.name!r} is of the {scenario.family!r} family"
         )
-    names = parse_controllers(None if controllers is None else ",".join(controllers))
+    names = parse_controllers(None if controllers is None else ",".join(controllers), allow_code=allow_code)
+    folders = [Path.cwd()] + ([Path(scenario.file).parent] if scenario.file is not None else [])
+    user = user_controller_blocks(names, folders)
     if mismatch:
         mismatch_parameters(scenario.case.plant)  # refuse before any run
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     backend = "compiled"
     try:
-        result = compare_controllers(scenario.case, names, backend=backend, progress=progress)
+        result = compare_controllers(scenario.case, names, backend=backend, progress=progress, user=user)
     except ComparisonInterrupted as exc:
         raise ComparisonInterrupted(exc.result, _interrupted_report(out, scenario.name, names, exc.result)) from None
-    robust = compare_robustness(scenario.case, names, int(mismatch), seed=seed, gains=result.gains) if mismatch else []
+    robust = compare_robustness(scenario.case, names, int(mismatch), seed=seed, gains=result.gains, user=user) if mismatch else []
     files = write_comparison(out, result, robust)
     lines = [f"nonholo compare {scenario.name}: {len(names)} controllers, {result.rule}", result.table_md().split("\n\n")[1]]
     if robust:
