@@ -126,11 +126,14 @@ def _sampled_arguments(cc, t_final, record, keep_trajectories):
 
 #: Wall time (s) of work handed to the compiled core at a time: Ctrl-C is honoured between chunks.
 CHUNK_SECONDS = 0.2
+#: At most this many runs a chunk: a chunk's full parameter rows are materialised (8·len(cfg) bytes a run), and
+#: a few hundred runs already keep every thread busy for far longer than the call costs.
+MAX_CHUNK_RUNS = 1024
 
 
 def _next_chunk(last: int, elapsed: float, n_threads: int) -> int:
     """Runs in the next chunk: about CHUNK_SECONDS of work at the last chunk's speed, growing at most 4× at a time."""
     if elapsed <= 0:
-        return 4 * last
+        return min(4 * last, MAX_CHUNK_RUNS)
     target = int(last * CHUNK_SECONDS / elapsed)
-    return max(n_threads, min(4 * last, target))
+    return max(n_threads, min(4 * last, target, MAX_CHUNK_RUNS))

@@ -8,6 +8,7 @@ from ..conditions import disturbance_phases
 from ..controllers.cascaded import ControllerGains
 from ..errors import InputError, ShapeError
 from .core import CompiledCase, compile_case
+from .packed_rows import PackedRows
 
 
 def _rows(name: str, value, n_runs: int | None, width: int | None, allow_scalar: bool = False) -> np.ndarray:
@@ -97,7 +98,7 @@ def _batch_inputs(cc, n_runs, initial_states, q0, dq0, plant_parameters, initial
         Z0[:, :n] = _rows("q0", q0, N, n)
     if dq0 is not None:
         Z0[:, n : 2 * n] = _rows("dq0", dq0, N, n)
-    CFG = np.tile(cc.cfg, (N, 1))
+    CFG = PackedRows(cc.cfg, N)  # the shared row once, the varied columns per run
     if initial_estimates is not None:
         Z0[:, 2 * n : 2 * n + p] = _rows("initial_estimates", initial_estimates, N, p)
         _per_run_estimates(cc, CFG, Z0[:, 2 * n : 2 * n + p])

@@ -73,9 +73,12 @@ class BatchResult:
         track says so (its final position error against the threshold).
     final_state : ndarray, shape (N, 2n + p)
         z = (q, q̇, β̂) where each run stopped (NaN for unfinished runs).
-    inputs : dict of ndarray
-        The varied inputs: ``initial_state`` (N, 2n + p) and the packed
-        per-run parameter matrix ``cfg`` (N, ·).
+    inputs : dict
+        The varied inputs: ``initial_state`` (ndarray, N × (2n + p)) and the
+        packed per-run parameter rows ``cfg`` (N, ·), a
+        :class:`~nonholo.compiled.packed_rows.PackedRows` that holds the shared
+        row once and only the columns some run changes (``cfg[i]`` is run i's
+        row, ``np.asarray(cfg)`` all of them).
     trajectories : dict or None
         With ``keep_trajectories``: ``t`` (K,), ``q``, ``dq`` (N, K, n),
         ``beta_hat`` (N, K, p), NaN after a run stopped.
