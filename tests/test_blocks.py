@@ -91,9 +91,9 @@ def test_user_blocks_in_the_batch_engine(cases, mine, builtin):
 
 
 def test_a_blocks_values_by_name_per_run(cases):
-    """``run_batch(blocks={"torque_bias.bias": ...})``: the block's namespaced values per run, without recompiling."""
+    """``run_batch(values={"torque_bias.bias": ...})``: the block's namespaced values per run, without recompiling."""
     kw = dict(n_runs=2, t_final=T_FINAL)
-    a = run_batch(cases["bias"], blocks={"torque_bias.bias": [[0.05, 0.05], [0.0, 0.0]]}, **kw)
+    a = run_batch(cases["bias"], values={"torque_bias.bias": [[0.05, 0.05], [0.0, 0.0]]}, **kw)
     assert_allclose(a.final_state[0], run_batch(cases["disturbed"], **kw).final_state[0], rtol=0, atol=TOL)
     assert_allclose(a.final_state[1], run_batch(cases["paper"], **kw).final_state[0], rtol=0, atol=TOL)
 

@@ -48,6 +48,7 @@ from nonholo.compiled import (
     run_batch,
     simulate_compiled,
 )
+from nonholo.compiled.values import CODE_NAMES
 from nonholo.controllers import CascadedAdaptiveController
 from nonholo.models import wheeled as W
 from nonholo.models.base import KernelModel, MechanicalModel, ModelKernels
@@ -339,8 +340,11 @@ def test_generated_module_imports_the_kernels_instead_of_copying_them(wheels):
             changed[name] = other.cfg[o : o + size]
     assert {"PP", "K1"} <= set(changed)
     before = cc.cfg.copy()
-    cfg = cc.with_values(**changed)
+    with pytest.warns(DeprecationWarning, match="deprecated"):  # the old codes as keywords: one more release
+        old = cc.with_values(**changed)
+    cfg = cc.with_values({CODE_NAMES[code]: v for code, v in changed.items()})  # by option name (issue 21 item 5)
     assert_allclose(cfg, other.cfg, rtol=0, atol=0)
+    assert_allclose(old, cfg, rtol=0, atol=0)
     assert_allclose(cc.cfg, before, rtol=0, atol=0)
     ts, Z = random_states(wheels, np.random.default_rng(1), 5)
     got, want = cc.outputs(ts, Z, cfg=cfg), other.evaluate(ts, Z)
@@ -350,8 +354,12 @@ def test_generated_module_imports_the_kernels_instead_of_copying_them(wheels):
     assert_allclose(cc.rhs(ts[0], Z[0], cfg=cfg), other.rhs(ts[0], Z[0]), rtol=0, atol=0)
     with pytest.raises(InputError, match="unknown packed block"):
         cc.with_values(NOPE=1.0)
+    with pytest.raises(InputError, match="unknown packed block"):
+        cc.with_values({"gains.k2": 1.0})
     with pytest.raises(InputError, match="needs"):
-        cc.with_values(K1=[1.0, 2.0])
+        cc.with_values({"gains.k1": [1.0, 2.0]})
+    with pytest.raises(InputError, match="same value"), pytest.warns(DeprecationWarning):
+        cc.with_values({"gains.k1": 1.0, "K1": 2.0})
     # the state vector z = (q, q̇, β̂)
     z = cc.state(q=[1.0, 2.0, 3.0], beta_hat=[0.1, 0.2])
     assert_allclose(z, [1.0, 2.0, 3.0, *wheels.initial.dq, 0.1, 0.2], rtol=0, atol=0)

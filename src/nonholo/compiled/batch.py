@@ -12,7 +12,7 @@ from ..simulation.options import RecordOptions, SolverOptions
 from ..simulation.scipy_backend import finite_horizon
 from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, convergence_window
 from .batch_chunks import CHUNK_SECONDS, CHUNKSIZE, _batch_grids, _run_chunks, _run_sampled_chunks, _sampled_arguments, _threads  # noqa: F401
-from .batch_inputs import _apply_blocks, _batch_inputs, _batch_seeds, apply_gains, perturb, run_seed  # noqa: F401
+from .batch_inputs import _apply_blocks, _batch_inputs, _batch_seeds, apply_gains, batch_values, perturb, run_seed  # noqa: F401
 from .batch_result import NO_VERDICT, SCALAR_METRICS, BatchInterrupted, BatchResult, batch_verdicts, verdict_name  # noqa: F401
 from .core import check_method, compile_case
 
@@ -113,6 +113,7 @@ def run_batch(
     progress=None,
     chunk: int | None = None,
     seeds=None,
+    values: dict | None = None,
     blocks: dict | None = None,
 ) -> BatchResult:
     """Run many compiled simulations of one case with different inputs, in parallel.
@@ -185,17 +186,20 @@ def run_batch(
     seeds : array_like of int (N,), optional
         Noise seed of each run (sensor noise, noise disturbance); default
         ``case.conditions.seed + i`` for run i.
+    values : dict of str to array_like, optional
+        Per-run packed values by option name (:data:`nonholo.compiled.values.VALUE_NAMES`:
+        ``conditions.torque_limit``, ``conditions.friction_viscous``, ``conditions.noise_q_std``,
+        ``plant.beta``, ``conditions.payload.plant_parameters``, ``safeguards.leakage_centre``, …) or a
+        block's ``<block>.<parameter>``, each of shape (N, size), or (N,): one number per run, the same in
+        every slot of the block. They are written after ``plant_parameters`` and ``gains``;
+        ``conditions.seed`` is set by ``seeds``. Values are in the packed form the loop reads (the units of
+        :class:`~nonholo.loop.structure.Layout`) and are not checked beyond their shape and not being NaN
+        (±inf is allowed: ``conditions.torque_limit``, ``conditions.payload.time``): the caller packs them as
+        the objects do (``Conditions.packed``). A value whose code the case's structure compiled out (the
+        conditions' when ``case.conditions`` is ideal, the safeguards' without safeguards) has no effect.
+        The old two-letter codes (``TL``, ``FV``, …) are accepted for one release, with a DeprecationWarning.
     blocks : dict of str to array_like, optional
-        Per-run values of packed ``cfg`` blocks by name (``cc.layout.cfg``:
-        ``TL`` torque limits, ``FV`` viscous friction, ``NQS`` noise, ``BT``
-        the true β, ``PP2`` the plant after a payload, ``SGB``, …), each of
-        shape (N, size) or (N,) for a block of size 1, written after
-        ``plant_parameters`` and ``gains``; ``SEED`` is set by ``seeds``.
-        Values are not checked beyond their shape and not being NaN (±inf is
-        allowed: ``TL``, ``TPAY``): the caller packs them as the objects do
-        (``Conditions.packed``).  A block whose code the case's structure
-        compiled out (the conditions' blocks when ``case.conditions`` is
-        ideal, the safeguards' without safeguards) has no effect.
+        Deprecated (one release, DeprecationWarning): ``values`` under its old name, keyed by the old codes.
 
     Returns
     -------
@@ -218,8 +222,11 @@ def run_batch(
     method = check_method(solver)
     max_steps = solver.max_steps if max_steps is None else max_steps
     _check_batch_options(metrics_on, decimate, max_steps, tracking_threshold, progress, chunk)
+    named = batch_values(cc, values, blocks)
+    sizes = {int(np.shape(v)[0]) for v in named.values() if np.ndim(v) >= 1}
+    n_runs = sizes.pop() if n_runs is None and len(sizes) == 1 else n_runs  # the number of runs from the values too
     Z0, CFG = _batch_inputs(cc, n_runs, initial_states, q0, dq0, plant_parameters, initial_estimates, gains)
-    _apply_blocks(cc, CFG, blocks)
+    _apply_blocks(cc, CFG, named)
     rec_t, met_t = _batch_grids(t_final, record, keep_trajectories, decimate, metrics_on)
     N, nz = Z0.shape
     out = {

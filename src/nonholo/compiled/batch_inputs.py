@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from ..conditions import disturbance_phases
 from ..controllers.cascaded import ControllerGains
 from ..errors import InputError, ShapeError
 from .core import CompiledCase, compile_case
+from .values import CODE_NAMES, resolve_values, value_code
 
 
 def _rows(name: str, value, n_runs: int | None, width: int | None, allow_scalar: bool = False) -> np.ndarray:
@@ -126,29 +129,47 @@ def _per_run_estimates(cc, CFG, B0) -> None:
         )
 
 
-def _apply_blocks(cc, CFG: np.ndarray, blocks: dict | None) -> None:
-    """Per-run values of named cfg blocks into the packed rows (see ``run_batch(blocks=)``)."""
-    if not blocks:
-        return
+def batch_values(cc, values, blocks) -> dict:
+    """``run_batch``'s ``values`` (option names) and deprecated ``blocks`` (codes), keyed by ``Layout.cfg`` key."""
+    layout = cc.layout.cfg
+    out = resolve_values(values, layout, "run_batch(values=)", stacklevel=5)
+    if blocks is None:
+        return out
+    warnings.warn(
+        "run_batch(blocks=) is deprecated and will be removed in the next release; use values= with option names "
+        "(nonholo.compiled.values.VALUE_NAMES, e.g. values={'conditions.torque_limit': ...})",
+        DeprecationWarning,
+        stacklevel=3,
+    )
     if not isinstance(blocks, dict):
         raise InputError(f"blocks must be a dict of block name to per-run values, got {type(blocks).__name__}")
+    for name, v in blocks.items():
+        code = name if name in layout else value_code(name, layout, "run_batch(blocks=)")
+        if code in out:
+            raise InputError(f"run_batch: {name!r} in blocks= names a value values= already gives; give it once")
+        out[code] = v
+    return out
+
+
+def _apply_blocks(cc, CFG: np.ndarray, blocks: dict) -> None:
+    """Per-run packed values (keyed by ``Layout.cfg`` key, from :func:`batch_values`) into the packed rows."""
+    if not blocks:
+        return
     layout = cc.layout.cfg
-    unknown = sorted(set(blocks) - set(layout))
-    if unknown:
-        raise InputError(f"unknown cfg block(s) {unknown}; valid names are {list(layout)}")
     if "SEED" in blocks:
-        raise InputError("the SEED block is set by seeds=, not blocks=")
+        raise InputError("conditions.seed (SEED) is set by seeds=, not values=")
     N = CFG.shape[0]
     for name, value in blocks.items():
         o, size = layout[name]
         a = np.asarray(value, dtype=float)
-        if a.ndim == 1 and size == 1:
-            a = a[:, None]
+        label = CODE_NAMES.get(name, name)
+        if a.ndim == 1 and a.shape[0] == N:
+            a = np.repeat(a[:, None], size, axis=1)  # one number per run, the same in every slot
         if a.shape != (N, size):
-            raise ShapeError(f"blocks[{name!r}] must have shape ({N}, {size}){' or (N,)' if size == 1 else ''}, got {np.shape(value)}")
+            raise ShapeError(f"values[{label!r}] must have shape ({N}, {size}) or ({N},), got {np.shape(value)}")
         if np.isnan(a).any():
             bad = np.unique(np.argwhere(np.isnan(a))[:, 0]).tolist()
-            raise InputError(f"blocks[{name!r}] has NaN entries in run(s) {bad[:10]}")
+            raise InputError(f"values[{label!r}] has NaN entries in run(s) {bad[:10]}")
         CFG[:, o : o + size] = a
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,6 +31,7 @@ from ..simulation.scipy_backend import finite_horizon, record_grid, run_sampled
 from ..status import RunStatus
 from .child import compile_in_child, in_disk_cache, spare_core
 from .codegen import METHODS, LoadedCore, load_core
+from .values import CODE_NAMES, resolve_values, value_code
 
 __all__ = ["CompiledCase", "compile_case", "simulate_compiled", "arg", "check_method"]
 
@@ -123,25 +125,33 @@ class CompiledCase:
         rep = self.cache_report()
         return bool(rep) and all(v == "disk" for v in rep.values())
 
-    def with_values(self, **blocks) -> np.ndarray:
-        """A copy of :attr:`cfg` with some packed blocks replaced (``PP=…, K1=…``, see Layout).
+    def with_values(self, values: Mapping | None = None, /, **blocks) -> np.ndarray:
+        """A copy of :attr:`cfg` with some packed values replaced, by option name.
 
-        The plant's kernel parameters (``PP``) and its β (``BT``, used by V) describe one plant: give
-        both (``plant.kernel_parameters()``, ``plant.parameter_vector()``) or neither.
+        ``values`` maps option names (:data:`nonholo.compiled.values.VALUE_NAMES`: ``{"gains.k1": 0.3,
+        "conditions.torque_limit": [0.2, 0.2]}``) or a block's ``<block>.<parameter>`` to their packed values.
+        The old codes as keywords (``K1=…, PP=…``) still work, with a DeprecationWarning.
+
+        The plant's kernel parameters (``plant.kernel_parameters``) and its β (``plant.beta``, used by V)
+        describe one plant: give both (``plant.kernel_parameters()``, ``plant.parameter_vector()``) or neither.
         """
-        if ("PP" in blocks) != ("BT" in blocks):
+        given = resolve_values(values, self.layout.cfg, "with_values", stacklevel=4)
+        for name, v in blocks.items():
+            code = value_code(name, self.layout.cfg, "with_values", stacklevel=3)
+            if code in given:
+                raise InputError(f"with_values: {name!r} names a value already given; give it once")
+            given[code] = v
+        if ("PP" in given) != ("BT" in given):
             raise InputError(
-                "with_values: PP (the plant's kernel parameters) and BT (its β, for V) describe one plant; "
+                "with_values: plant.kernel_parameters (PP) and plant.beta (BT, its β for V) describe one plant; "
                 "give both, from plant.kernel_parameters() and plant.parameter_vector()"
             )
         cfg = self.cfg.copy()
-        for name, v in blocks.items():
-            if name not in self.layout.cfg:
-                raise InputError(f"unknown packed block {name!r}; valid blocks are {sorted(self.layout.cfg)}")
+        for name, v in given.items():
             o, size = self.layout.cfg[name]
             v = np.asarray(v, dtype=float).ravel()
             if v.size != size:
-                raise InputError(f"packed block {name} needs {size} numbers, got {v.size}")
+                raise InputError(f"packed block {CODE_NAMES.get(name, name)} ({name}) needs {size} numbers, got {v.size}")
             cfg[o : o + size] = v
         return cfg
 

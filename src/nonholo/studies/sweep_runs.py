@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from ..compiled import compile_case, in_disk_cache, run_batch
+from ..compiled.values import named_values
 from ..results.identification import impossible_estimates
 from ..scenarios import Scenario
 from ..scenarios.schema import section
@@ -366,7 +367,7 @@ class RunMapper:
             base = np.tile(np.asarray(case.controller.initial_estimates, dtype=float), (N, 1)) if est is None else est
             blocks.update(self._safeguard_blocks(d, base, N))
         if blocks:
-            kw["blocks"] = blocks
+            kw["values"] = named_values(blocks)  # the packed codes of Conditions.packed and the safeguards, by option name
         return kw
 
 

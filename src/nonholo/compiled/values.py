@@ -1,0 +1,126 @@
+"""The packed values of a compiled case addressed by option names (issue 21, item 5).
+
+``run_batch(values={"conditions.torque_limit": ...})`` and ``CompiledCase.with_values({...})`` name each
+block of ``cfg`` by the option it holds (:data:`VALUE_NAMES`), and a user block's parameters by their
+namespace ``<block>.<parameter>`` (docs/blocks.md).  Every value is in the packed form the loop reads: the
+units and shapes of :class:`~nonholo.loop.structure.Layout` (e.g. ``conditions.disturbance.sine_omega`` is
+ω in rad/s, ``gains.adaptation_inverse`` is Γ⁻¹).  The old two-letter codes (``TL``, ``FV``, …) are still
+accepted for one release, with a :class:`DeprecationWarning` naming the option name to use.
+
+Every prefix is one of :data:`nonholo.blocks.RESERVED_NAMES`, so no block's namespace can clash with them.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping
+
+from ..errors import InputError
+
+__all__ = ["VALUE_NAMES", "CODE_NAMES", "value_code", "named_values", "resolve_values"]
+
+#: Option name → the code of its block in ``Layout.cfg`` (what the kernels read).
+VALUE_NAMES = {
+    "plant.kernel_parameters": "PP",
+    "plant.beta": "BT",
+    "plant.stabilization": "STAB",
+    "plant.force_sensor": "FS",
+    "controller.model_parameters": "CP",
+    "controller.transform_parameters": "TP",
+    "controller.force_feedforward": "FF",
+    "controller.baseline_gains": "BG",
+    "controller.composite_bandwidth": "CAF",
+    "controller.composite_weight": "CAR",
+    "controller.current_nominal": "EN",
+    "controller.current_gain": "EK",
+    "controller.current_adaptation_inverse": "EGI",
+    "controller.current_adaptation": "EG",
+    "controller.current_filter_time_constant": "ETF",
+    "controller.voltage_limit": "EVL",
+    "reference.parameters": "RP",
+    "reference.transform_parameters": "RTP",
+    "reference.force": "FR",
+    "gains.k1": "K1",
+    "gains.K": "K",
+    "gains.P": "P",
+    "gains.damping": "KE",
+    "gains.adaptation_inverse": "GI",
+    "gains.adaptation": "G",
+    "gains.force_gain": "KL",
+    "gains.interconnection": "IC",
+    "conditions.torque_limit": "TL",
+    "conditions.torque_rate_limit": "RL",
+    "conditions.friction_viscous": "FV",
+    "conditions.friction_coulomb": "FCU",
+    "conditions.friction_velocity": "FW",
+    "conditions.disturbance.constant": "DC",
+    "conditions.disturbance.sine_amplitude": "DA",
+    "conditions.disturbance.sine_omega": "DW",
+    "conditions.disturbance.sine_phase": "DPH",
+    "conditions.disturbance.noise_amplitude": "DNA",
+    "conditions.disturbance.noise_omega": "DNW",
+    "conditions.disturbance.noise_phases": "DNP",
+    "conditions.payload.time": "TPAY",
+    "conditions.payload.plant_parameters": "PP2",
+    "conditions.payload.beta": "BT2",
+    "conditions.noise_q_std": "NQS",
+    "conditions.noise_dq_std": "NDS",
+    "conditions.seed": "SEED",
+    "conditions.control_period": "DT0",
+    "safeguards.projection_lower": "SGL",
+    "safeguards.projection_upper": "SGU",
+    "safeguards.leakage": "SGS",
+    "safeguards.leakage_centre": "SGB",
+    "drive.motors": "EM",
+}
+
+#: Code → option name (the inverse of :data:`VALUE_NAMES`).
+CODE_NAMES = {code: name for name, code in VALUE_NAMES.items()}
+
+
+def value_code(name: str, layout: Mapping, where: str = "values", stacklevel: int = 3) -> str:
+    """The ``Layout.cfg`` key of ``name``: an option name, a block's ``<block>.<parameter>``, or (deprecated) a code.
+
+    Raises
+    ------
+    InputError
+        A name that is none of them (with the valid option names).
+    """
+    if name in VALUE_NAMES:
+        return VALUE_NAMES[name]
+    if name in layout and "." in name:
+        return name
+    if name in CODE_NAMES and name in layout:
+        warnings.warn(
+            f"{where}: the packed code {name!r} is deprecated and will be removed in the next release; name it "
+            f"{CODE_NAMES[name]!r} instead",
+            DeprecationWarning,
+            stacklevel=stacklevel,
+        )
+        return name
+    blocks = sorted(k for k in layout if "." in k)
+    extra = f"; the case's blocks: {', '.join(blocks)}" if blocks else ""
+    raise InputError(
+        f"{where}: {name!r} is an unknown packed block (not an option name); valid option names: {', '.join(VALUE_NAMES)}{extra}"
+    )
+
+
+def resolve_values(values: Mapping | None, layout: Mapping, where: str = "values", stacklevel: int = 4) -> dict:
+    """``values`` keyed by ``Layout.cfg`` keys (each name resolved by :func:`value_code`; two names of one block refused)."""
+    if values is None:
+        return {}
+    if not isinstance(values, Mapping):
+        raise InputError(f"{where} must be a dict of option name to value, got {type(values).__name__}")
+    out: dict = {}
+    given: dict = {}
+    for name, v in values.items():
+        code = value_code(name, layout, where, stacklevel)
+        if code in out:
+            raise InputError(f"{where}: {given[code]!r} and {name!r} name the same value; give it once")
+        out[code], given[code] = v, name
+    return out
+
+
+def named_values(blocks: Mapping) -> dict:
+    """Packed blocks keyed by code (as ``Conditions.packed`` gives them) keyed by option name instead."""
+    return {CODE_NAMES.get(code, code): v for code, v in blocks.items()}
