@@ -114,11 +114,17 @@ def _summary(r) -> str:
     lines = [f"nonholo tune: {r.controller}, {r.counts['trials']} trials ({r.counts}), study {r.study_name} in {r.storage}"]
     if b is not None:
         imp = b.get("improvement")
-        lines.append(
-            f"  best {r.objective} {b['value']:.6g} (trial {b['number']}) against {d['value']:.6g} with the scenario's gains"
-            + (f" ({100 * imp:.1f} % lower)" if imp is not None else "")
-        )
+        if d["state"] != "complete":  # the scenario's gains miss the constraints: no like-for-like improvement
+            how = f", which miss the constraints ({d['reason']})"
+        else:
+            how = "" if imp is None else f" ({100 * abs(imp):.1f} % {'lower' if imp >= 0 else 'higher'})"
+        lines.append(f"  best {r.objective} {b['value']:.6g} (trial {b['number']}) against {d['value']:.6g} with the scenario's gains{how}")
         lines.append(f"  parameters: {b['params']}")
+    elif r.closest is not None:
+        c = r.closest
+        lines.append(
+            f"  no trial met the constraints: closest trial {c['number']} has {r.objective} {c['value']:.6g}; the scenario's gains {d['value']:.6g}"
+        )
     lines.append(
         f"  {r.stats['tune_trials_per_s']:.3g} trials/s, {100 * r.stats['outside_engine_fraction']:.0f} % of the time outside the batch engine"
     )

@@ -24,6 +24,7 @@ from pathlib import Path
 
 from ..errors import InputError, NonholoError
 from .tune_eval import LmiCache, TrialContext, _base, check_metric, controller_of, evaluate, make_draws, parse_constraint, resolve_space
+from .tune_storage import _optuna, alive, counted, counted_trials, fail_stale, open_storage, taken, trial_attrs
 
 __all__ = ["tune", "TuningResult", "TuneInterrupted", "SAMPLERS", "STUDY_FILE", "open_storage", "counted_trials", "trial_attrs"]
 
@@ -66,93 +67,6 @@ class TuningResult:
     metrics: dict = field(default_factory=dict, repr=False)
 
 
-def _optuna():
-    import optuna
-
-    optuna.logging.set_verbosity(optuna.logging.ERROR)  # a failed trial's reason is in its row, not a log line
-    return optuna
-
-
-def open_storage(url: str):
-    """An Optuna storage: ``journal:PATH`` is a journal file, anything else an RDB URL (sqlite:///…, postgresql://…)."""
-    optuna = _optuna()
-    if url.startswith("journal:"):
-        from optuna.storages.journal import JournalFileBackend
-
-        path = url[len("journal:") :]
-        if not path:
-            raise InputError("--storage journal: needs a file, e.g. --storage journal:/shared/tune.log")
-        return optuna.storages.JournalStorage(JournalFileBackend(path))
-    kwargs = {"connect_args": {"timeout": 120}} if url.startswith("sqlite") else {}
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # the heartbeat (stale trials of a dead worker)
-            st = optuna.storages.RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=10, grace_period=60)
-    except Exception as exc:  # sqlalchemy's many errors: a bad URL or an unreachable server
-        raise InputError(
-            f"--storage {url!r}: cannot open it ({type(exc).__name__}: {exc}); give sqlite:///PATH, an RDB URL or journal:PATH"
-        ) from None
-    if url.startswith("sqlite"):
-        _sqlite_wal(st.engine)
-    return st
-
-
-def _sqlite_wal(engine) -> None:
-    """SQLite in WAL mode with synchronous=NORMAL: a commit no longer waits for the disk (a trial makes ~20), and a
-    killed process still loses nothing committed (only a crash of the machine could lose the last commits)."""
-    from sqlalchemy import event
-
-    def pragmas(conn, _record):
-        cur = conn.cursor()
-        cur.execute("PRAGMA journal_mode=WAL")
-        cur.execute("PRAGMA synchronous=NORMAL")
-        cur.close()
-
-    event.listen(engine, "connect", pragmas)
-    engine.dispose()  # the connections made so far reconnect with the pragmas
-
-
-def trial_attrs(t) -> dict:
-    """What nonholo recorded of a trial: its ``worker`` and the one ``nonholo`` attribute (one storage write per trial)."""
-    return {**t.user_attrs, **(t.user_attrs.get("nonholo") or {})}
-
-
-def counted_trials(study) -> list:
-    """The trials a study has evaluated (complete, pruned, or failed with a reason), in trial order."""
-    return _counted(study.get_trials(deepcopy=False))
-
-
-def _counted(trials) -> list:
-    S = _optuna().trial.TrialState
-    return [t for t in trials if t.state in (S.COMPLETE, S.PRUNED) or (t.state == S.FAIL and trial_attrs(t).get("counted"))]
-
-
-def _alive(worker: str) -> bool:
-    host, _, pid = (worker or "").rpartition(":")
-    if host != socket.gethostname() or not pid.isdigit():
-        return True  # another machine's: its heartbeat (RDB storages) decides
-    try:
-        os.kill(int(pid), 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def _fail_stale(study) -> int:
-    """Mark RUNNING trials of dead processes on this machine as interrupted (not counted); their number."""
-    optuna = _optuna()
-    S = optuna.trial.TrialState
-    n = 0
-    for t in study.get_trials(deepcopy=False, states=(S.RUNNING,)):  # Optuna has no public face for another trial's state
-        if not _alive(trial_attrs(t).get("worker", "")):
-            study._storage.set_trial_user_attr(t._trial_id, "nonholo", {"state": "interrupted"})
-            study._storage.set_trial_state_values(t._trial_id, S.FAIL)
-            n += 1
-    return n
-
-
 def _suggest(trial, p):
     """The trial's value of parameter ``p`` (a float on its bounds, log scale or grid; or a category)."""
     if p.categorical:
@@ -173,16 +87,11 @@ def _sampler(name: str, seed: int):
 
 def _objective_fn(study, ctx, space, n_trials: int):
     worker = f"{socket.gethostname()}:{os.getpid()}"
-    optuna = _optuna()
-    S = optuna.trial.TrialState
-
     flags = {"surplus": False}
 
     def objective(trial):
         trial.set_user_attr("worker", worker)
-        ahead = [t for t in study.get_trials(deepcopy=False) if t.number < trial.number]
-        busy = sum(1 for t in ahead if t.state == S.RUNNING and _alive(trial_attrs(t).get("worker", "")))
-        if len(_counted(ahead)) + busy >= n_trials:
+        if trial.number >= n_trials and taken(study, trial.number, n_trials):
             trial.set_user_attr("nonholo", {"state": "surplus"})  # another worker took the last trial: not evaluated, not counted
             flags["surplus"] = True
             raise TrialFailed("surplus trial (the study had its trials)")
@@ -205,9 +114,10 @@ def _objective_fn(study, ctx, space, n_trials: int):
             "counted": True,
         }
         trial.set_user_attr("nonholo", attrs)
-        names = [c.text for c in ctx.constraints] + ["converged"]
-        for key, v in zip(names, attrs["constraint_values"], strict=True):
-            trial.set_constraint(key, v if math.isfinite(v) else 1e300)  # <= 0: met (TPE samples around the feasible trials)
+        # One Optuna constraint, the sum of the misses (each constraint's and the non-converged share; <= 0: met): TPE
+        # ranks infeasible trials by that sum and samples around the feasible ones; one storage write, not one per constraint.
+        miss = sum(max(0.0, v) if math.isfinite(v) else 1e300 for v in attrs["constraint_values"])
+        trial.set_constraint("nonholo", min(miss, 1e300))
         if out.state == "failed":
             raise TrialFailed(out.reason)
         return out.value
@@ -277,12 +187,12 @@ def _work(study, ctx, space, n_trials, deadline, progress) -> None:
     S = _optuna().trial.TrialState
     while True:
         trials = study.get_trials(deepcopy=False)
-        done = len(_counted(trials))
+        done = len(counted(trials))
         if progress is not None:
             progress(done, n_trials)
         if done >= n_trials or (deadline is not None and time.time() >= deadline):
             return
-        busy = [t for t in trials if t.state == S.RUNNING and _alive(trial_attrs(t).get("worker", ""))]
+        busy = [t for t in trials if t.state == S.RUNNING and alive(trial_attrs(t).get("worker", ""))]
         if done + len(busy) >= n_trials:  # the other workers hold the last trials: wait for them (a new one would be surplus)
             time.sleep(0.2)
             continue
@@ -301,7 +211,7 @@ def _worker(spec: dict, ready) -> None:
     ctx, space, *_ = _setup(scenario, *spec["setup"])
     ctx = _with(ctx, spec["threads"])
     optuna = _optuna()
-    storage = open_storage(spec["storage"])
+    storage = open_storage(spec["storage"], heartbeat=spec["heartbeat"])
     study = optuna.load_study(study_name=spec["study_name"], storage=storage, sampler=_sampler(spec["sampler"], spec["seed"]))
     ctx = _with(ctx, spec["threads"], _lmi_cache(study))
     _base(ctx)  # the compiled core loaded before the trials start
@@ -418,7 +328,7 @@ def tune(
     out.mkdir(parents=True, exist_ok=True)
     url = storage or f"sqlite:///{(out / STUDY_FILE).resolve()}"
     optuna = _optuna()
-    st = open_storage(url)
+    st = open_storage(url, heartbeat=storage is not None)
     name = f"nonholo-tune:{scenario.name}:{controller}"
     fp = _fingerprint(scenario, controller, objective, quantile, cons, draws, seed, space, fixed)
     names = [s.study_name for s in optuna.get_all_study_summaries(st)]
@@ -431,7 +341,7 @@ def tune(
         )
     study = optuna.create_study(study_name=name, storage=st, direction="minimize", sampler=_sampler(sampler, seed), load_if_exists=True)
     _check_resume(study, fp, resume, url)
-    _fail_stale(study)
+    fail_stale(study)
     threads = None if workers == 1 else max(1, _cores() // workers)
     ctx = _with(ctx, threads, _lmi_cache(study))
     deadline = None if timeout is None else time.time() + float(timeout)
@@ -448,6 +358,7 @@ def tune(
                 "setup": (controller, objective, quantile, [c.text for c in cons], draws, seed, table),
                 "threads": threads,
                 "storage": url,
+                "heartbeat": storage is not None,
                 "study_name": name,
                 "sampler": sampler,
                 "seed": seed,

@@ -15,13 +15,7 @@ import numpy as np
 from ..backends import simulate
 from ..files import atomic_write, atomic_write_json, atomic_write_text
 from .tune_eval import METRICS, evaluate
-
-
-def trial_attrs(t) -> dict:
-    from .tune import trial_attrs as attrs
-
-    return attrs(t)
-
+from .tune_storage import counted_trials, trial_attrs
 
 __all__ = ["finish", "tuned_document", "TUNED_FILE", "TRIAL_COLUMNS"]
 
@@ -116,39 +110,95 @@ def _parquet(path: Path, rows: list[dict]) -> Path:
     return atomic_write(path, lambda tmp: pq.write_table(table, tmp))
 
 
-def _figures(study, out: Path) -> list[Path]:
-    """tuning.png (Optuna's optimisation history) and importance.png (Optuna's PED-ANOVA importances)."""
-    import matplotlib
+def _labels(ctx) -> tuple[str, str]:
+    """(the objective's axis label, the figures' subtitle: controller, draws, constraints)."""
+    how = "mean" if ctx.quantile is None else f"{ctx.quantile:g}-quantile"
+    target = f"{how} {ctx.objective} over {ctx.draws.n_draws} draws"
+    cons = ", ".join(c.text for c in ctx.constraints)
+    return target, f"{ctx.controller}; every draw must converge" + (f" and meet {cons}" if cons else "")
 
-    matplotlib.use("Agg", force=False)
+
+def _history(study, ctx, default, title: str):
+    """Optuna's optimisation history, labelled: the objective, the infeasible trials (grey), the scenario's gains."""
+    import matplotlib.lines as mlines
+    from optuna.visualization import matplotlib as ovm
+
+    target, sub = _labels(ctx)
+    ax = ovm.plot_optimization_history(study, target_name=target)
+    fig = ax.figure
+    fig.set_size_inches(8.0, 4.8)
+    ax.set_title(f"{title}\n{sub}", fontsize=10)
+    ax.set_ylabel(target)
+    states = [trial_attrs(t).get("state") for t in study.get_trials(deepcopy=False)]
+    handles = []
+    if "complete" in states:
+        handles.append(mlines.Line2D([], [], ls="", marker="o", color="tab:blue", label="trial meeting the constraints"))
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            if lab == "Best Value":
+                h.set_label("best so far (meeting the constraints)")
+                handles.append(h)
+    else:
+        ax.text(
+            0.02, 0.97, "no trial met the constraints", transform=ax.transAxes, va="top", color="tab:red", bbox={"fc": "w", "ec": "none"}
+        )
+    if "infeasible" in states:
+        handles.append(mlines.Line2D([], [], ls="", marker="o", color="#cccccc", label="trial missing them (infeasible)"))
+    if math.isfinite(default.value):
+        meets = "" if default.state == "complete" else ", missing the constraints"
+        handles.append(ax.axhline(default.value, color="k", ls="--", lw=1.0, label=f"the scenario's gains ({default.value:.3g}{meets})"))
+    ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.9)
+    fig.tight_layout()
+    return fig
+
+
+def _importance(study, ctx, title: str):
+    """Optuna's PED-ANOVA importances, labelled (the LMI objective named as such), or a note when there are none."""
     import matplotlib.pyplot as plt
     import optuna
     from optuna.visualization import matplotlib as ovm
 
+    target, _ = _labels(ctx)
+    try:
+        ev = optuna.importance.PedAnovaImportanceEvaluator()  # fANOVA needs scikit-learn
+        ax = ovm.plot_param_importances(study, evaluator=ev, target_name=target)
+    except (ValueError, RuntimeError) as exc:  # fewer than two complete trials
+        fig, ax = plt.subplots(figsize=(6, 3))
+        ax.text(0.5, 0.5, f"no importances: {exc}", ha="center", va="center", wrap=True)
+        ax.set_axis_off()
+        return fig
+    fig = ax.figure
+    fig.set_size_inches(8.0, 4.8)
+    ticks = [t.get_text() for t in ax.get_yticklabels()]
+    ax.set_yticks(ax.get_yticks(), ["LMI objective" if t == "objective" else t for t in ticks])
+    ax.set_title(f"{title}\nPED-ANOVA importance for the {target}", fontsize=10, loc="left")
+    ax.set_xlabel("importance (they sum to 1; feasible and infeasible trials)")
+    ax.set_ylabel("parameter")
+    if ax.get_legend() is not None:
+        ax.get_legend().remove()
+    fig.tight_layout()
+    return fig
+
+
+def _figures(study, ctx, default, scenario_name: str, out: Path) -> list[Path]:
+    """tuning.png (Optuna's optimisation history) and importance.png (Optuna's PED-ANOVA importances), labelled."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
     from ..plotting.output import save_figure
 
+    title = f"nonholo tune {scenario_name}: {len(study.trials)} trials"
     files = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        ax = ovm.plot_optimization_history(study)
-        ax.set_ylabel("objective (mean over the draws)")
-        files += save_figure(ax.figure, out / "tuning.png", "png")
-        try:
-            ev = optuna.importance.PedAnovaImportanceEvaluator()  # fANOVA needs scikit-learn
-            ax = ovm.plot_param_importances(study, evaluator=ev)
-            fig = ax.figure
-        except (ValueError, RuntimeError) as exc:  # fewer than two complete trials
-            fig, ax = plt.subplots(figsize=(6, 3))
-            ax.text(0.5, 0.5, f"no importances: {exc}", ha="center", va="center", wrap=True)
-            ax.set_axis_off()
-        files += save_figure(fig, out / "importance.png", "png")
+        files += save_figure(_history(study, ctx, default, title), out / "tuning.png", "png")
+        files += save_figure(_importance(study, ctx, title), out / "importance.png", "png")
     plt.close("all")
     return files
 
 
 def _counts(study) -> dict:
-    from .tune import counted_trials
-
     rows = [trial_attrs(t).get("state") or t.state.name.lower() for t in study.get_trials(deepcopy=False)]
     counted = counted_trials(study)
     return {
@@ -244,7 +294,7 @@ def finish(scenario, study, url, ctx, fixed, out: Path, wall: float, status: str
     if write:
         files.append(atomic_write_text(out / "trials.csv", _csv(rows)))
         files.append(_parquet(out / "trials.parquet", rows))
-        files += _figures(study, out)
+        files += _figures(study, ctx, default, scenario.name, out)
         files.append(atomic_write_json(out / "metrics.json", metrics))
         files.append(_report(out, metrics, rows, files))
     return TuningResult(
