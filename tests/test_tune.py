@@ -167,6 +167,17 @@ def test_two_workers_share_one_journal_storage(tmp_path):
         ([], "[tune.bounds]\nT = [0.5, 1.5]\n", "valid range"),
         ([], "[tune.bounds]\nk1 = [-1.0, 1.0]\n", "valid range"),
         ([], "[tune]\nwhat = 1\n", "unknown key"),
+        ([], '[tune.bounds]\nk1 = ["a", "b"]\n', "give two numbers [low, high]"),
+        ([], "[tune.bounds]\nobjective = [0, 1]\n", "categorical"),
+        ([], "[tune.log]\nT = true\n", "grid of 9 values"),
+        ([], '[tune.fixed]\nobjective = "fastest"\n', "valid: min_gain, max_decay"),
+        ([], "[tune.fixed]\nT = 2.0\n", "outside its valid range (0, 1)"),
+        ([], '[tune]\nparameters = ["k1"]\n[tune.fixed]\nk1 = 0.2\n', "nothing to tune"),
+        (["--controller", "kinematic"], "", "unknown controller 'kinematic'"),
+        (["--objective", "rms_position_error"], "", "not available for tuning"),
+        (["--constraint", "peak_torque<=inf"], "", "finite number"),
+        (["--storage", "journal:"], "", "needs a file"),
+        (["--storage", "nosuch://x"], "", "cannot open it"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, table, needle):
@@ -196,6 +207,23 @@ def test_resume_of_another_scenario_and_unmeetable_constraint(tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert needle in err and len(err.splitlines()) == 1, err
     assert len(counted_trials(_study(out))) == 2  # the refused commands ran nothing
+
+
+def test_resume_refuses_an_edited_scenario_and_a_car_scenario(tmp_path, capsys):
+    path, out = _scenario_file(tmp_path), tmp_path / "o"
+    assert main(["tune", str(path), "--out", str(out), "--trials", "2", "--draws", "2", "--quiet"]) in (0, 1)  # 1: none converged in 5 s
+    capsys.readouterr()
+    path.write_text(path.read_text().replace("k1 = 0.1 ", "k1 = 0.2 "))  # same name, other gains
+    assert main(["tune", str(path), "--out", str(out), "--trials", "3", "--draws", "2", "--quiet", "--resume"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "the file now runs something else" in err and len(err.splitlines()) == 1, err
+    path.write_text(path.read_text().replace("k1 = 0.2 ", "k1 = 0.1 ") + "\n# a comment\n")  # the edit undone: resumes
+    assert main(["tune", str(path), "--out", str(out), "--trials", "3", "--draws", "2", "--quiet", "--resume"]) in (0, 1)
+    assert len(counted_trials(_study(out))) == 3
+    capsys.readouterr()
+    assert main(["tune", "car-lane-change", "--out", str(tmp_path / "car"), "--trials", "2", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "paper-family scenario" in err and len(err.splitlines()) == 1, err
 
 
 def test_ctrl_c_exits_130_and_keeps_the_study(tmp_path):

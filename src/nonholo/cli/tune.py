@@ -109,6 +109,11 @@ def _say(text: str) -> None:
     sys.stderr.flush()
 
 
+def _one_line(exc) -> str:
+    """An error's text on one line (a scenario's list of problems joined)."""
+    return " ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+
+
 def _summary(r) -> str:
     b, d = r.best, r.default
     lines = [f"nonholo tune: {r.controller}, {r.counts['trials']} trials ({r.counts}), study {r.study_name} in {r.storage}"]
@@ -144,7 +149,7 @@ def cmd_tune(args) -> int:
             warnings.simplefilter("ignore", ForceNotControllableWarning)
             scenario = load_scenario(find_scenario(args.scenario), allow_code=args.allow_code)
     except (ScenarioError, NonholoError) as exc:
-        _say(f"nonholo tune: error: {exc}".replace("\n", "; "))
+        _say(f"nonholo tune: error: {_one_line(exc)}")
         return 2
     options = {k: getattr(args, k) for k in ("controller", "trials", "objective", "quantile", "draws", "sampler", "seed", "storage")}
     options.update(workers=args.workers, resume=args.resume, timeout=args.timeout, constraints=tuple(args.constraint))
@@ -153,7 +158,7 @@ def cmd_tune(args) -> int:
             warnings.simplefilter("ignore", ForceNotControllableWarning)
             r = tune(scenario, args.out, progress=_Bar(args.quiet), **options)
     except NonholoError as exc:
-        _say(f"nonholo tune: error: {exc}".replace("\n", "; "))
+        _say(f"nonholo tune: error: {_one_line(exc)}")
         return 2
     except TuneInterrupted as exc:
         _say(f"\nnonholo tune: interrupted after {exc.result.counts['trials']} trials; the study is kept: add --resume to continue it")
@@ -201,7 +206,7 @@ def cmd_compare_tuned(args, scenario, names, out) -> int:
             progress=lambda i, n, name: bar(i, n),
         )
     except NonholoError as exc:
-        _say(f"nonholo compare: error: {exc}".replace("\n", "; "))
+        _say(f"nonholo compare: error: {_one_line(exc)}")
         return 2
     except TuneInterrupted:
         _say("\nnonholo compare: interrupted; the studies are kept in DIR/tune/<controller>/ (nonholo tune --resume continues one)")

@@ -129,6 +129,7 @@ def _fingerprint(scenario, controller, objective, quantile, constraints, draws, 
     return {
         "scenario": scenario.name,
         "sha256": scenario.provenance.get("sha256"),
+        "contents": _contents(scenario),
         "controller": controller,
         "objective": objective,
         "quantile": quantile,
@@ -138,6 +139,16 @@ def _fingerprint(scenario, controller, objective, quantile, constraints, draws, 
         "space": {p.name: [nan_to_none(p.low), nan_to_none(p.high), p.log, p.step, list(p.choices)] for p in space},
         "fixed": fixed,
     }
+
+
+def _contents(scenario) -> str:
+    """A digest of what the scenario runs (its resolved tables but ``[tune]``): an edit of comments or of ``[tune]``
+    keeps it; an edit of the gains, plant, reference, … does not."""
+    import hashlib
+    import json
+
+    doc = {k: v for k, v in scenario.resolved.items() if k != "tune"}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
 def _check_resume(study, fp: dict, resume: bool, where: str) -> None:
@@ -150,6 +161,11 @@ def _check_resume(study, fp: dict, resume: bool, where: str) -> None:
     if not resume:
         raise InputError(f"{where} already holds a study of {have['scenario']!r}; add --resume to continue it, or use another --out")
     diff = [k for k in fp if k != "sha256" and have.get(k) != fp[k]]
+    if "contents" in diff and "scenario" not in diff:
+        raise InputError(
+            f"--resume: {where} holds a study of {have['scenario']!r} as it was when the study began; the file now runs "
+            "something else (its gains, plant, reference or simulation changed): undo the edit, or tune it into another --out"
+        )
     if diff:
         k = diff[0]
         raise InputError(

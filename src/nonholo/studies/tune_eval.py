@@ -21,8 +21,8 @@ import numpy as np
 from ..compiled.batch import run_batch
 from ..compiled.core import compile_case
 from ..controllers.baselines import baseline_controller
-from ..controllers.tuning import tuned_controller, tuning_space
-from ..errors import ForceNotControllableWarning, InputError, SynthesisError
+from ..controllers.tuning import T_GRID_POINTS, tuned_controller, tuning_space
+from ..errors import ForceNotControllableWarning, InaccurateSolveWarning, InputError, SynthesisError
 from ..loop.assemble import loop_structure, pack_parameters
 from ..synthesis import synthesize_gain, verify_gain
 from .compare import CONTROLLERS, _draws, mismatch_parameters
@@ -163,12 +163,19 @@ def resolve_space(controller, assumption, table: dict | None):
             b = table["bounds"][name]
             if p.categorical:
                 raise InputError(f"[tune] bounds of {name}: it is categorical ({', '.join(p.choices)}); fix it in [tune.fixed] instead")
-            if not (isinstance(b, (list, tuple)) and len(b) == 2):
-                raise InputError(f"[tune] bounds of {name}: {b!r}; give [low, high]")
+            if not (
+                isinstance(b, (list, tuple)) and len(b) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in b)
+            ):
+                raise InputError(f"[tune] bounds of {name}: {b!r}; give two numbers [low, high]")
             p.check_bounds(float(b[0]), float(b[1]))
-            step = None if p.step is None else (float(b[1]) - float(b[0])) / 8 if b[1] > b[0] else None
+            step = None if p.step is None else (float(b[1]) - float(b[0])) / (T_GRID_POINTS - 1) if b[1] > b[0] else None
             p = dataclasses.replace(p, low=float(b[0]), high=float(b[1]), step=step)
         if name in table.get("log", {}):
+            if p.step is not None and table["log"][name]:
+                raise InputError(
+                    f"[tune.log] {name} = true: {name} is searched on a grid of {T_GRID_POINTS} values (one LMI solve each); "
+                    f"narrow its [tune.bounds] instead"
+                )
             p = dataclasses.replace(p, log=bool(table["log"][name]), step=None if table["log"][name] else p.step)
         if p.log and p.step is None and not p.categorical and p.low <= 0:
             raise InputError(f"[tune] {name}: log scale needs a positive low bound, got {p.low:g}")
@@ -211,7 +218,9 @@ class LmiCache:
         hit = self._mem.get(k) or (self._load(k) if self._load else None)
         if hit is None:
             try:
-                r = synthesize_gain(n, D, T, objective=objective)
+                with warnings.catch_warnings():  # an inaccurate solve that passed verification: certified below all the same
+                    warnings.simplefilter("ignore", InaccurateSolveWarning)
+                    r = synthesize_gain(n, D, T, objective=objective)
                 hit = {"K": np.asarray(r.K, dtype=float).ravel().tolist(), "P": np.asarray(r.P, dtype=float).tolist()}
             except (SynthesisError, InputError) as exc:
                 hit = {"error": f"LMI (19) at T = {T:g}, objective {objective}: {exc}"}
