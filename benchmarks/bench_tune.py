@@ -13,7 +13,7 @@ What is measured, on this machine (2 cores, shared: ``load_average`` is reported
 * every trial's K re-verified by :func:`nonholo.verify_gain` with its P (``all_certified``);
 * ``tune_trials_per_s`` — trials evaluated per second of the whole ``tune`` call (sampling, storage in SQLite, the
   LMI solves, the batches, without the output files), and ``tune_outside_engine_fraction`` — the share of that time
-  not spent inside :func:`nonholo.compiled.run_batch`.
+  not spent inside :func:`nonholo.compiled.run_batch` (with ``--workers N``, the share of the N processes' combined time).
 
 The compiled core is built before anything is timed.  The last line printed is one JSON object.
 """
@@ -29,10 +29,10 @@ import warnings
 from pathlib import Path
 
 
-def _study(scenario, out: Path, trials: int, draws: int, constraint: str):
+def _study(scenario, out: Path, trials: int, draws: int, constraint: str, workers: int = 1):
     from nonholo.studies.tune import tune
 
-    r = tune(scenario, out, trials=trials, draws=draws, seed=0, objective="iae", constraints=(constraint,), write=False)
+    r = tune(scenario, out, trials=trials, draws=draws, seed=0, objective="iae", constraints=(constraint,), write=False, workers=workers)
     return r
 
 
@@ -60,6 +60,7 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=200)
     ap.add_argument("--draws", type=int, default=64)
     ap.add_argument("--quick", action="store_true", help="20 trials, 16 draws (a smoke run)")
+    ap.add_argument("--workers", type=int, default=1, help="processes on each study (the engine's threads are split between them)")
     args = ap.parse_args()
     trials, draws = (20, 16) if args.quick else (args.trials, args.draws)
     warnings.simplefilter("ignore")
@@ -69,10 +70,10 @@ def main() -> None:
     scenario = load_scenario(find_scenario("paper"))
     run_batch(scenario.case, n_runs=2)  # the compiled core loaded (or built) before timing
     tmp = Path(tempfile.mkdtemp(prefix="bench-tune-"))
-    out: dict = {"trials": trials, "draws": draws, "cpu_count": os.cpu_count()}
+    out: dict = {"trials": trials, "draws": draws, "workers": args.workers, "cpu_count": os.cpu_count()}
     try:
         for label, constraint in (("issue", "peak_torque<=0.7"), ("admissible", "peak_torque<=1.5")):
-            r = _study(scenario, tmp / label, trials, draws, constraint)
+            r = _study(scenario, tmp / label, trials, draws, constraint, args.workers)
             n, ok = _certified(tmp / label, scenario)
             best = r.best or {}
             out[label] = {

@@ -115,7 +115,7 @@ def _labels(ctx) -> tuple[str, str]:
     how = "mean" if ctx.quantile is None else f"{ctx.quantile:g}-quantile"
     target = f"{how} {ctx.objective} over {ctx.draws.n_draws} draws"
     cons = ", ".join(c.text for c in ctx.constraints)
-    return target, f"{ctx.controller}; every draw must converge" + (f" and meet {cons}" if cons else "")
+    return target, "every draw must converge" + (f" and meet {cons}" if cons else "")
 
 
 def _history(study, ctx, default, title: str):
@@ -188,7 +188,7 @@ def _figures(study, ctx, default, scenario_name: str, out: Path) -> list[Path]:
 
     from ..plotting.output import save_figure
 
-    title = f"nonholo tune {scenario_name}: {len(study.trials)} trials"
+    title = f"nonholo tune {scenario_name} --controller {ctx.controller}: {len(study.trials)} trials"
     files = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -248,12 +248,15 @@ def finish(scenario, study, url, ctx, fixed, out: Path, wall: float, status: str
     mine = [t for t in study.get_trials(deepcopy=False) if trial_attrs(t).get("counted") and t.datetime_start and t.duration]
     engine = sum(trial_attrs(t).get("engine_s") or 0.0 for t in mine if t.datetime_complete and _in_session(t, wall))
     session = sum(1 for t in mine if _in_session(t, wall))
+    # the processes that worked in this session: the engine's share is of their combined time (wall × workers)
+    procs = max(1, len({trial_attrs(t).get("worker") for t in mine if _in_session(t, wall)}))
     stats = {
         "wall_time_s": wall,
         "trials_this_run": session,
         "tune_trials_per_s": session / wall if wall > 0 else math.nan,
         "engine_time_s": engine,
-        "outside_engine_fraction": max(0.0, 1.0 - engine / wall) if wall > 0 and session else math.nan,
+        "outside_engine_fraction": max(0.0, 1.0 - engine / (wall * procs)) if wall > 0 and session else math.nan,
+        "workers": procs,
     }
     best, closest = _trial_dict(best_t), _trial_dict(closest_t)
     dflt = {
