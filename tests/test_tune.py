@@ -237,3 +237,29 @@ def test_ctrl_c_exits_130_and_keeps_the_study(tmp_path):
     assert "--resume" in err and "Traceback" not in err
     n = len(counted_trials(_study(out)))
     assert 2 <= n < 40 and (out / "metrics.json").is_file()
+
+
+def test_compare_tune_runs_each_controller_with_its_studys_best_gains(tmp_path):
+    """``nonholo compare --tune N``: one nonholo tune folder per controller in DIR/tune/<controller>/, then the
+    comparison runs each study's best gains (the kinematic ideal kanayama-ct's), with the columns tuned and gains."""
+    import csv
+
+    from nonholo.studies.compare_tune import run_compare_tuned
+
+    sc = _load(_scenario_file(tmp_path, t_final=20.0))
+    out = tmp_path / "cmp"
+    report = run_compare_tuned(sc, out, trials=4, controllers=["fierro-lewis", "kinematic"], constraints=("peak_torque<=5",), draws=3)
+    rows = {r["controller"]: r for r in csv.DictReader((out / "comparison.csv").open())}
+    assert set(rows) == {r["controller"] for r in report.comparison.rows} == {"fierro-lewis", "kinematic"}
+    for name, study in (("fierro-lewis", "fierro-lewis"), ("kinematic", "kanayama-ct")):
+        assert len(counted_trials(_study(out / "tune" / study, controller=study))) == 4
+        m = json.loads((out / "tune" / study / "metrics.json").read_text())
+        assert m["constraints"] == ["peak_torque<=5"] and m["draws"]["count"] == 3
+        row = rows[name]
+        if m["best"] is None:
+            assert row["tuned"].lower() == "false" and "not tuned" in row["tuning"]
+        else:
+            assert row["tuned"].lower() == "true"
+            assert f"K_x = {m['best_params']['kx']:.4g}" in row["gains"]  # the gains run are the study's best
+            assert f"K_y = {m['best_params']['ky']:.4g}" in row["gains"]
+    assert rows["fierro-lewis"]["gains"] != "" and "kanayama-ct" in rows["kinematic"]["tuning"]
