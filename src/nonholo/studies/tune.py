@@ -24,7 +24,7 @@ from pathlib import Path
 
 from ..errors import InputError, NonholoError
 from .tune_eval import LmiCache, TrialContext, _base, check_metric, controller_of, evaluate, make_draws, parse_constraint, resolve_space
-from .tune_storage import _optuna, alive, counted, counted_trials, fail_stale, open_storage, taken, trial_attrs
+from .tune_storage import _optuna, alive, check_resume, counted, counted_trials, fail_stale, fingerprint, open_storage, taken, trial_attrs
 
 __all__ = ["tune", "TuningResult", "TuneInterrupted", "SAMPLERS", "STUDY_FILE", "open_storage", "counted_trials", "trial_attrs"]
 
@@ -123,55 +123,6 @@ def _objective_fn(study, ctx, space, n_trials: int):
         return out.value
 
     return objective, flags
-
-
-def _fingerprint(scenario, controller, objective, quantile, constraints, draws, seed, space, fixed) -> dict:
-    return {
-        "scenario": scenario.name,
-        "sha256": scenario.provenance.get("sha256"),
-        "contents": _contents(scenario),
-        "controller": controller,
-        "objective": objective,
-        "quantile": quantile,
-        "constraints": [c.text for c in constraints],
-        "draws": int(draws),
-        "seed": int(seed),
-        "space": {p.name: [nan_to_none(p.low), nan_to_none(p.high), p.log, p.step, list(p.choices)] for p in space},
-        "fixed": fixed,
-    }
-
-
-def _contents(scenario) -> str:
-    """A digest of what the scenario runs (its resolved tables but ``[tune]``): an edit of comments or of ``[tune]``
-    keeps it; an edit of the gains, plant, reference, … does not."""
-    import hashlib
-    import json
-
-    doc = {k: v for k, v in scenario.resolved.items() if k != "tune"}
-    return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:16]
-
-
-def _check_resume(study, fp: dict, resume: bool, where: str) -> None:
-    have = study.user_attrs.get("nonholo")
-    if have is None:
-        if study.get_trials(deepcopy=False):
-            raise InputError(f"{where} holds an Optuna study that nonholo tune did not make; use another --out or --storage")
-        study.set_user_attr("nonholo", fp)
-        return
-    if not resume:
-        raise InputError(f"{where} already holds a study of {have['scenario']!r}; add --resume to continue it, or use another --out")
-    diff = [k for k in fp if k != "sha256" and have.get(k) != fp[k]]
-    if "contents" in diff and "scenario" not in diff:
-        raise InputError(
-            f"--resume: {where} holds a study of {have['scenario']!r} as it was when the study began; the file now runs "
-            "something else (its gains, plant, reference or simulation changed): undo the edit, or tune it into another --out"
-        )
-    if diff:
-        k = diff[0]
-        raise InputError(
-            f"--resume: {where} holds a study with {k} = {have.get(k)!r}, not {fp[k]!r} (another scenario or settings); "
-            "resume it with its own settings or use another --out"
-        )
 
 
 def _lmi_cache(study) -> LmiCache:
@@ -346,7 +297,7 @@ def tune(
     optuna = _optuna()
     st = open_storage(url, heartbeat=storage is not None)
     name = f"nonholo-tune:{scenario.name}:{controller}"
-    fp = _fingerprint(scenario, controller, objective, quantile, cons, draws, seed, space, fixed)
+    fp = fingerprint(scenario, controller, objective, quantile, cons, draws, seed, space, fixed)
     names = [s.study_name for s in optuna.get_all_study_summaries(st)]
     if name in names and not resume:
         raise InputError(f"{url} already holds the study {name!r}; add --resume to continue it, or use another --out")
@@ -356,7 +307,7 @@ def tune(
             f"{out} holds the study {others[0]!r} (another scenario or controller), not {name!r}; tune {scenario.name!r} into another --out"
         )
     study = optuna.create_study(study_name=name, storage=st, direction="minimize", sampler=_sampler(sampler, seed), load_if_exists=True)
-    _check_resume(study, fp, resume, url)
+    check_resume(study, fp, resume, url)
     fail_stale(study)
     threads = None if workers == 1 else max(1, _cores() // workers)
     ctx = _with(ctx, threads, _lmi_cache(study))
@@ -398,8 +349,3 @@ def _cores() -> int:
     import numba
 
     return int(numba.config.NUMBA_NUM_THREADS)
-
-
-def nan_to_none(v):
-    """JSON-friendly: NaN and ±inf as None."""
-    return None if isinstance(v, float) and not math.isfinite(v) else v

@@ -3,13 +3,14 @@ and the running trials of dead processes (docs/tuning.md, "Storage")."""
 
 from __future__ import annotations
 
+import math
 import os
 import socket
 import warnings
 
 from ..errors import InputError
 
-__all__ = ["open_storage", "trial_attrs", "counted_trials", "counted", "alive", "fail_stale", "taken"]
+__all__ = ["open_storage", "trial_attrs", "counted_trials", "counted", "alive", "fail_stale", "taken", "fingerprint", "check_resume"]
 
 
 def _optuna():
@@ -116,3 +117,62 @@ def taken(study, number: int, n_trials: int) -> bool:
     ahead = [t for t in study.get_trials(deepcopy=False) if t.number < number]
     busy = sum(1 for t in ahead if t.state == S.RUNNING and alive(trial_attrs(t).get("worker", "")))
     return len(counted(ahead)) + busy >= n_trials
+
+
+def fingerprint(scenario, controller, objective, quantile, constraints, draws, seed, space, fixed) -> dict:
+    """What a study was made with (stored in the study; ``--resume`` compares it)."""
+    return {
+        "scenario": scenario.name,
+        "sha256": scenario.provenance.get("sha256"),
+        "contents": _contents(scenario),
+        "controller": controller,
+        "objective": objective,
+        "quantile": quantile,
+        "constraints": [c.text for c in constraints],
+        "draws": int(draws),
+        "seed": int(seed),
+        "space": {p.name: [nan_to_none(p.low), nan_to_none(p.high), p.log, p.step, list(p.choices)] for p in space},
+        "fixed": fixed,
+    }
+
+
+def _contents(scenario) -> str:
+    """A digest of what the scenario runs (its resolved tables but ``[tune]``): an edit of comments or of ``[tune]``
+    keeps it; an edit of the gains, plant, reference, … does not."""
+    import hashlib
+    import json
+
+    doc = {k: v for k, v in scenario.resolved.items() if k != "tune"}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def check_resume(study, fp: dict, resume: bool, where: str) -> None:
+    """Record ``fp`` in a new study; refuse a study nonholo did not make, an existing one without ``resume``, or one made
+    with another scenario, contents or settings."""
+    have = study.user_attrs.get("nonholo")
+    if have is None:
+        if study.get_trials(deepcopy=False):
+            raise InputError(f"{where} holds an Optuna study that nonholo tune did not make; use another --out or --storage")
+        study.set_user_attr("nonholo", fp)
+        return
+    if not resume:
+        raise InputError(f"{where} already holds a study of {have['scenario']!r}; add --resume to continue it, or use another --out")
+    diff = [k for k in fp if k != "sha256" and have.get(k) != fp[k]]
+    if "contents" not in have:  # a study begun before the digest was recorded: its contents cannot be compared
+        diff = [k for k in diff if k != "contents"]
+    if "contents" in diff and "scenario" not in diff:
+        raise InputError(
+            f"--resume: {where} holds a study of {have['scenario']!r} as it was when the study began; the file now runs "
+            "something else (its gains, plant, reference or simulation changed): undo the edit, or tune it into another --out"
+        )
+    if diff:
+        k = diff[0]
+        raise InputError(
+            f"--resume: {where} holds a study with {k} = {have.get(k)!r}, not {fp[k]!r} (another scenario or settings); "
+            "resume it with its own settings or use another --out"
+        )
+
+
+def nan_to_none(v):
+    """JSON-friendly: NaN and ±inf as None."""
+    return None if isinstance(v, float) and not math.isfinite(v) else v
