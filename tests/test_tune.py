@@ -167,6 +167,17 @@ def test_two_workers_share_one_journal_storage(tmp_path):
         ([], "[tune.bounds]\nT = [0.5, 1.5]\n", "valid range"),
         ([], "[tune.bounds]\nk1 = [-1.0, 1.0]\n", "valid range"),
         ([], "[tune]\nwhat = 1\n", "unknown key"),
+        ([], '[tune.bounds]\nk1 = ["a", "b"]\n', "give two numbers [low, high]"),
+        ([], "[tune.bounds]\nobjective = [0, 1]\n", "categorical"),
+        ([], "[tune.log]\nT = true\n", "grid of 9 values"),
+        ([], '[tune.fixed]\nobjective = "fastest"\n', "valid: min_gain, max_decay"),
+        ([], "[tune.fixed]\nT = 2.0\n", "outside its valid range (0, 1)"),
+        ([], '[tune]\nparameters = ["k1"]\n[tune.fixed]\nk1 = 0.2\n', "nothing to tune"),
+        (["--controller", "kinematic"], "", "unknown controller 'kinematic'"),
+        (["--objective", "rms_position_error"], "", "not available for tuning"),
+        (["--constraint", "peak_torque<=inf"], "", "finite number"),
+        (["--storage", "journal:"], "", "needs a file"),
+        (["--storage", "nosuch://x"], "", "cannot open it"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, table, needle):
@@ -198,6 +209,23 @@ def test_resume_of_another_scenario_and_unmeetable_constraint(tmp_path, capsys):
     assert len(counted_trials(_study(out))) == 2  # the refused commands ran nothing
 
 
+def test_resume_refuses_an_edited_scenario_and_a_car_scenario(tmp_path, capsys):
+    path, out = _scenario_file(tmp_path), tmp_path / "o"
+    assert main(["tune", str(path), "--out", str(out), "--trials", "2", "--draws", "2", "--quiet"]) in (0, 1)  # 1: none converged in 5 s
+    capsys.readouterr()
+    path.write_text(path.read_text().replace("k1 = 0.1 ", "k1 = 0.2 "))  # same name, other gains
+    assert main(["tune", str(path), "--out", str(out), "--trials", "3", "--draws", "2", "--quiet", "--resume"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "the file now runs something else" in err and len(err.splitlines()) == 1, err
+    path.write_text(path.read_text().replace("k1 = 0.2 ", "k1 = 0.1 ") + "\n# a comment\n")  # the edit undone: resumes
+    assert main(["tune", str(path), "--out", str(out), "--trials", "3", "--draws", "2", "--quiet", "--resume"]) in (0, 1)
+    assert len(counted_trials(_study(out))) == 3
+    capsys.readouterr()
+    assert main(["tune", "car-lane-change", "--out", str(tmp_path / "car"), "--trials", "2", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "paper-family scenario" in err and len(err.splitlines()) == 1, err
+
+
 def test_ctrl_c_exits_130_and_keeps_the_study(tmp_path):
     path, out = _scenario_file(tmp_path), tmp_path / "out"
     p = _start_until([str(path), "--out", str(out), "--trials", "40", "--draws", "3"], 2)
@@ -209,3 +237,29 @@ def test_ctrl_c_exits_130_and_keeps_the_study(tmp_path):
     assert "--resume" in err and "Traceback" not in err
     n = len(counted_trials(_study(out)))
     assert 2 <= n < 40 and (out / "metrics.json").is_file()
+
+
+def test_compare_tune_runs_each_controller_with_its_studys_best_gains(tmp_path):
+    """``nonholo compare --tune N``: one nonholo tune folder per controller in DIR/tune/<controller>/, then the
+    comparison runs each study's best gains (the kinematic ideal kanayama-ct's), with the columns tuned and gains."""
+    import csv
+
+    from nonholo.studies.compare_tune import run_compare_tuned
+
+    sc = _load(_scenario_file(tmp_path, t_final=20.0))
+    out = tmp_path / "cmp"
+    report = run_compare_tuned(sc, out, trials=4, controllers=["fierro-lewis", "kinematic"], constraints=("peak_torque<=5",), draws=3)
+    rows = {r["controller"]: r for r in csv.DictReader((out / "comparison.csv").open())}
+    assert set(rows) == {r["controller"] for r in report.comparison.rows} == {"fierro-lewis", "kinematic"}
+    for name, study in (("fierro-lewis", "fierro-lewis"), ("kinematic", "kanayama-ct")):
+        assert len(counted_trials(_study(out / "tune" / study, controller=study))) == 4
+        m = json.loads((out / "tune" / study / "metrics.json").read_text())
+        assert m["constraints"] == ["peak_torque<=5"] and m["draws"]["count"] == 3
+        row = rows[name]
+        if m["best"] is None:
+            assert row["tuned"].lower() == "false" and "not tuned" in row["tuning"]
+        else:
+            assert row["tuned"].lower() == "true"
+            assert f"K_x = {m['best_params']['kx']:.4g}" in row["gains"]  # the gains run are the study's best
+            assert f"K_y = {m['best_params']['ky']:.4g}" in row["gains"]
+    assert rows["fierro-lewis"]["gains"] != "" and "kanayama-ct" in rows["kinematic"]["tuning"]
