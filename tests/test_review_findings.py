@@ -31,7 +31,7 @@ def quiet(**kw):
 
 
 def test_run_seed_is_the_documented_splitmix64_hash_not_seed_plus_i():
-    from nonholo.compiled.batch import run_seed
+    from nonholo.compiled.batch_inputs import run_seed
 
     for seed in (0, 1, 5, 2**40 + 3):
         expected = [documented_run_seed(seed, i) for i in range(50)]

@@ -109,16 +109,27 @@ def _say(text: str) -> None:
     sys.stderr.flush()
 
 
+def _one_line(exc) -> str:
+    """An error's text on one line (a scenario's list of problems joined)."""
+    return " ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+
+
 def _summary(r) -> str:
     b, d = r.best, r.default
     lines = [f"nonholo tune: {r.controller}, {r.counts['trials']} trials ({r.counts}), study {r.study_name} in {r.storage}"]
     if b is not None:
         imp = b.get("improvement")
-        lines.append(
-            f"  best {r.objective} {b['value']:.6g} (trial {b['number']}) against {d['value']:.6g} with the scenario's gains"
-            + (f" ({100 * imp:.1f} % lower)" if imp is not None else "")
-        )
+        if d["state"] != "complete":  # the scenario's gains miss the constraints: no like-for-like improvement
+            how = f", which miss the constraints ({d['reason']})"
+        else:
+            how = "" if imp is None else f" ({100 * abs(imp):.1f} % {'lower' if imp >= 0 else 'higher'})"
+        lines.append(f"  best {r.objective} {b['value']:.6g} (trial {b['number']}) against {d['value']:.6g} with the scenario's gains{how}")
         lines.append(f"  parameters: {b['params']}")
+    elif r.closest is not None:
+        c = r.closest
+        lines.append(
+            f"  no trial met the constraints: closest trial {c['number']} has {r.objective} {c['value']:.6g}; the scenario's gains {d['value']:.6g}"
+        )
     lines.append(
         f"  {r.stats['tune_trials_per_s']:.3g} trials/s, {100 * r.stats['outside_engine_fraction']:.0f} % of the time outside the batch engine"
     )
@@ -138,7 +149,7 @@ def cmd_tune(args) -> int:
             warnings.simplefilter("ignore", ForceNotControllableWarning)
             scenario = load_scenario(find_scenario(args.scenario), allow_code=args.allow_code)
     except (ScenarioError, NonholoError) as exc:
-        _say(f"nonholo tune: error: {exc}".replace("\n", "; "))
+        _say(f"nonholo tune: error: {_one_line(exc)}")
         return 2
     options = {k: getattr(args, k) for k in ("controller", "trials", "objective", "quantile", "draws", "sampler", "seed", "storage")}
     options.update(workers=args.workers, resume=args.resume, timeout=args.timeout, constraints=tuple(args.constraint))
@@ -147,7 +158,7 @@ def cmd_tune(args) -> int:
             warnings.simplefilter("ignore", ForceNotControllableWarning)
             r = tune(scenario, args.out, progress=_Bar(args.quiet), **options)
     except NonholoError as exc:
-        _say(f"nonholo tune: error: {exc}".replace("\n", "; "))
+        _say(f"nonholo tune: error: {_one_line(exc)}")
         return 2
     except TuneInterrupted as exc:
         _say(f"\nnonholo tune: interrupted after {exc.result.counts['trials']} trials; the study is kept: add --resume to continue it")
@@ -195,7 +206,7 @@ def cmd_compare_tuned(args, scenario, names, out) -> int:
             progress=lambda i, n, name: bar(i, n),
         )
     except NonholoError as exc:
-        _say(f"nonholo compare: error: {exc}".replace("\n", "; "))
+        _say(f"nonholo compare: error: {_one_line(exc)}")
         return 2
     except TuneInterrupted:
         _say("\nnonholo compare: interrupted; the studies are kept in DIR/tune/<controller>/ (nonholo tune --resume continues one)")
