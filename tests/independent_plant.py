@@ -16,6 +16,7 @@ the first command).  Each segment is integrated by ``substeps`` classical Runge�
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -58,25 +59,48 @@ def reduced(q, dq) -> np.ndarray:
     return np.array([q[0], q[1], th, -dq[0] * math.sin(th) + dq[1] * math.cos(th), dq[2]])
 
 
-def rk4(f, s, u, dt: float, n: int) -> np.ndarray:
+def rk4(f, s, u, dt: float, n: int, t0: float = 0.0) -> np.ndarray:
+    """``n`` classical Runge–Kutta steps of ds/dt = f(t, s, u) over [t0, t0 + dt], u held."""
     h = dt / n
-    for _ in range(n):
-        k1 = f(s, u)
-        k2 = f(s + 0.5 * h * k1, u)
-        k3 = f(s + 0.5 * h * k2, u)
-        k4 = f(s + h * k3, u)
+    for i in range(n):
+        t = t0 + i * h
+        k1 = f(t, s, u)
+        k2 = f(t + 0.5 * h, s + 0.5 * h * k1, u)
+        k3 = f(t + 0.5 * h, s + 0.5 * h * k2, u)
+        k4 = f(t + h, s + h * k3, u)
         s = s + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
     return s
 
 
-def sampled_loop(case, t_final: float, rate: float, *, delay: float = 0.0, friction=None, noise=None, substeps: int = 10):
+def output_stage(raw, prev, torque_limit: float, rate_step: float) -> np.ndarray:
+    """The actuator's limits on a command: its change from ``prev`` clipped to ±rate_step, then the value to ±torque_limit."""
+    return np.clip(prev + np.clip(raw - prev, -rate_step, rate_step), -torque_limit, torque_limit)
+
+
+def sampled_loop(
+    case,
+    t_final: float,
+    rate: float,
+    *,
+    delay: float = 0.0,
+    friction=None,
+    noise=None,
+    substeps: int = 10,
+    torque_limit: float = math.inf,
+    torque_rate_limit: float = math.inf,
+    disturbance=None,
+    payload=None,
+):
     """The digital loop of ``case`` (its controller's real-time face, the plant above) over [0, t_final].
 
-    ``noise(k) -> (n_q, n_dq)`` is added to the measurement of sample k.  Returns (t, q, dq, applied) at the samples,
-    ``applied[k]`` the input the plant gets at t_k: the command of sample k − ℓ − 1 if φ > 0, of k − ℓ if φ = 0
-    (NaN at t_final, where no command is computed).
+    ``noise(k) -> (n_q, n_dq)`` is added to the measurement of sample k; each command goes through
+    :func:`output_stage` (``torque_rate_limit`` in N·m/s, from rest); ``disturbance(t) -> (2,)`` is added to the
+    wheel torques; ``payload = (time, {"m": Δm, "I0": ΔI0})`` steps the true parameters from that time on.  Returns
+    (t, q, dq, applied) at the samples, ``applied[k]`` the input the plant gets at t_k: the command of sample k − ℓ − 1
+    if φ > 0, of k − ℓ if φ = 0 (NaN at t_final, where no command is computed).
     """
-    p = case.plant.params
+    before = case.plant.params
+    after = before if payload is None else dataclasses.replace(before, **{n: getattr(before, n) + v for n, v in payload[1].items()})
     h = 1.0 / rate
     n_steps = int(round(t_final * rate))
     lag = math.floor(delay / h + 1e-9)
@@ -91,9 +115,11 @@ def sampled_loop(case, t_final: float, rate: float, *, delay: float = 0.0, frict
     def command(j: int) -> np.ndarray:
         return commands[j] if j >= 0 else np.zeros(2)
 
-    def f(state, u):
-        return reduced_rate(p, state, u, friction)
+    def f(t, state, u):
+        p = after if payload is not None and t >= payload[0] else before
+        return reduced_rate(p, state, u if disturbance is None else u + disturbance(t), friction)
 
+    prev = np.zeros(2)
     for k in range(n_steps + 1):
         q, dq = generalised(s)
         ts.append(k * h)
@@ -103,13 +129,14 @@ def sampled_loop(case, t_final: float, rate: float, *, delay: float = 0.0, frict
             applied.append(np.full(2, np.nan))
             break
         nq, ndq = noise(k) if noise is not None else (0.0, 0.0)
-        commands.append(np.asarray(rt.update(k * h, q + nq, dq + ndq), dtype=float))
+        prev = output_stage(np.asarray(rt.update(k * h, q + nq, dq + ndq), dtype=float), prev, torque_limit, torque_rate_limit * h)
+        commands.append(prev)
         applied.append(command(k - lag - 1) if phase > 0 else command(k - lag))
         if phase > 0:
-            s = rk4(f, s, command(k - lag - 1), phase, substeps)
-            s = rk4(f, s, command(k - lag), h - phase, substeps)
+            s = rk4(f, s, command(k - lag - 1), phase, substeps, k * h)
+            s = rk4(f, s, command(k - lag), h - phase, substeps, k * h + phase)
         else:
-            s = rk4(f, s, command(k - lag), h, substeps)
+            s = rk4(f, s, command(k - lag), h, substeps, k * h)
     return np.array(ts), np.array(qs), np.array(dqs), np.array(applied)
 
 

@@ -150,6 +150,36 @@ def test_a_run_with_friction_is_the_loop_on_the_independent_plant():
     assert np.abs(r.q - q_free).max() > 0.1  # the friction matters here (measured 0.87 m)
 
 
+_SINE = {"amplitude": 0.02, "frequency": 0.7, "phase": 0.3}
+
+
+@pytest.mark.parametrize(
+    ("conditions", "loop"),
+    [
+        ({"torque_limit": 0.2}, {"torque_limit": 0.2}),
+        ({"torque_rate_limit": 2.0}, {"torque_rate_limit": 2.0}),
+        ({"torque_limit": 0.2, "torque_rate_limit": 2.0, "delay": 0.013}, {"torque_limit": 0.2, "torque_rate_limit": 2.0, "delay": 0.013}),
+        (
+            {"disturbance": InputDisturbance("sinusoid", **_SINE)},
+            {"disturbance": lambda t: np.full(2, _SINE["amplitude"] * math.sin(2 * math.pi * _SINE["frequency"] * t + _SINE["phase"]))},
+        ),
+        ({"payload": Payload(time=0.5025, add={"m": 0.3, "I0": 0.1})}, {"payload": (0.5025, {"m": 0.3, "I0": 0.1})}),
+    ],
+    ids=["torque_limit", "torque_rate_limit", "limits_and_delay", "disturbance", "payload"],
+)
+def test_each_condition_is_the_loop_on_the_independent_plant(conditions, loop):
+    """The actuator limits (the output stage: slew from rest, then clip), a sinusoidal input disturbance and a payload
+    (the true m, I0 step at its time, between two Runge–Kutta stages) at 100 Hz over 2 s, against the loop written in
+    the test; each condition changes the run by more than a millimetre."""
+    c, r = _on_samples(100.0, 2.0, substeps=4, **conditions)
+    _, q, dq, applied = independent.sampled_loop(c, 2.0, 100.0, substeps=4, **loop)
+    assert_allclose(r.q, q, rtol=0, atol=1e-10)  # measured ≤ 1.3e-12
+    assert_allclose(r.dq, dq, rtol=0, atol=1e-10)
+    assert_allclose(r.tau[:-1], applied[:-1], rtol=0, atol=1e-11)
+    _, q_ideal, *_ = independent.sampled_loop(c, 2.0, 100.0, substeps=4)
+    assert np.abs(q - q_ideal).max() > 1e-3  # measured 0.014 (payload) to 0.23 m
+
+
 def test_friction_without_compensation_leaves_a_larger_error(ideal):
     r = nonholo.simulate(case(friction_viscous=5e-4, friction_coulomb=0.005), 20.0, backend="compiled")
     assert late_error(r) > 10 * late_error(ideal)

@@ -314,7 +314,7 @@ def _electric_loop(case, t_final: float, rate: float, substeps: int):
     motor, params = case.drive.motors_for(2)[0], case.plant.params
     h, n = 1.0 / rate, int(round(t_final * rate))
 
-    def f(state, volts):
+    def f(t, state, volts):
         s, i = state[:5], state[5:]
         ds = independent.reduced_rate(params, s, independent.motor_torque(motor, i))
         return np.concatenate([ds, independent.motor_current_rate(motor, volts, i, independent.wheel_speeds(params, s[3], s[4]))])
@@ -327,7 +327,7 @@ def _electric_loop(case, t_final: float, rate: float, substeps: int):
         qs.append(q)
         currents.append(state[5:].copy())
         if step < n:
-            state = independent.rk4(f, state, np.asarray(rt.update(step * h, q, dq, current=state[5:]), float), h, substeps)
+            state = independent.rk4(f, state, np.asarray(rt.update(step * h, q, dq, current=state[5:]), float), h, substeps, step * h)
     return np.array(qs), np.array(currents)
 
 
