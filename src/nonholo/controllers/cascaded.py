@@ -441,7 +441,8 @@ class CascadedAdaptiveController:
         return out
 
     def real_time(self, conditions=None) -> RealTimeController:
-        """A :class:`RealTimeController` face of this controller (with the torque and rate limits of ``conditions``)."""
+        """A :class:`RealTimeController` face of this controller (with the torque and rate limits of ``conditions``;
+        a delay or sensor noise there is refused: the face would not apply them)."""
         return RealTimeController(self, conditions=conditions)
 
 
@@ -455,8 +456,11 @@ class RealTimeController:
     stays explicit; with leakage it is evaluated at the previous β̂, and a
     projection clips the updated β̂ into its box) and returns τ to hold until
     the next call, rate-limited and saturated by the torque limits of
-    ``conditions`` (the controller-side conditions; the others act on the
-    plant or the sensors).  The law is
+    ``conditions`` (the controller-side conditions; the plant-side ones act on the
+    plant and are not read here).  A ``delay`` or sensor noise in ``conditions`` is
+    refused (:class:`~nonholo.InputError`): :meth:`update` returns at once and uses
+    the state it is given, so it would ignore them; simulate them by giving the
+    Conditions to the case.  The law is
     the kernel :func:`nonholo.loop.realtime.realtime_update`, run as Python
     (:class:`nonholo.compiled.CompiledRealTimeController` runs it compiled).
 
