@@ -185,7 +185,8 @@ def run_batch(
         :data:`CHUNK_SECONDS` of work, at least one run per thread).
     seeds : array_like of int (N,), optional
         Noise seed of each run (sensor noise, noise disturbance); default
-        ``case.conditions.seed + i`` for run i.
+        :func:`~nonholo.compiled.batch_inputs.run_seed` ``(case.conditions.seed, i)``
+        for run i, a SplitMix64 hash of both (not ``seed + i``).
     values : dict of str to array_like, optional
         Per-run packed values by option name (:data:`nonholo.compiled.values.VALUE_NAMES`:
         ``conditions.torque_limit``, ``conditions.friction_viscous``, ``conditions.noise_q_std``,
