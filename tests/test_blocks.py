@@ -249,3 +249,67 @@ def test_a_kernel_numba_cannot_compile_is_named(paper):
     assert "tolist" in str(err.value) and "\x1b" not in str(err.value)  # numba's reason, without terminal colours
     # a good kernel passes the same check, and the Python path runs the bad one (it is valid Python)
     codegen.check_block_kernels(loop_structure(paper.plant, paper.controller, ForceSensor(), paper.conditions, [Good()]))
+
+
+# ------------------------------------------------------------------ the input disturbance, a built-in block (item 2)
+def _old_input_offset(cond, r, t, Bp, dq):
+    """The loop's d(t) − τ_f(ω) as it was written before the disturbance became a block (the reference, in floats)."""
+    import math
+
+    from nonholo.conditions import DISTURBANCE_COMPONENTS as K
+    from nonholo.conditions import disturbance_phases
+
+    d_ = cond.disturbance
+    amp = np.broadcast_to(np.asarray(d_.amplitude, dtype=float), (r,))
+    dc, da, dna = (amp if d_.kind == kind else np.zeros(r) for kind in ("constant", "sinusoid", "noise"))
+    dw, dph = (2 * math.pi * d_.frequency, d_.phase) if d_.kind == "sinusoid" else (0.0, 0.0)
+    dna = dna * math.sqrt(2.0 / K)
+    dnw = 2 * math.pi * d_.bandwidth / K if d_.kind == "noise" else 0.0
+    dnp = disturbance_phases(cond.seed, r * K) if d_.kind == "noise" else np.zeros(r * K)
+    fv = np.broadcast_to(np.asarray(cond.friction_viscous, dtype=float), (r,))
+    fc = np.broadcast_to(np.asarray(cond.friction_coulomb, dtype=float), (r,))
+    out = np.zeros(r)
+    for j in range(r):
+        w = 0.0
+        for i in range(len(dq)):
+            w += Bp[i, j] * dq[i]
+        f = fv[j] * w + fc[j] * math.tanh(w / cond.friction_velocity)
+        d = dc[j]
+        if da[j] != 0.0:
+            d += da[j] * math.sin(dw * t + dph)
+        if dna[j] != 0.0:
+            s = 0.0
+            for i in range(K):
+                s += math.sin((i + 1) * dnw * t + dnp[j * K + i])
+            d += dna[j] * s
+        out[j] = d - f
+    return out
+
+
+@pytest.mark.parametrize(
+    "disturbance",
+    [
+        InputDisturbance(kind="constant", amplitude=(0.05, -0.02)),
+        InputDisturbance(kind="sinusoid", amplitude=0.05, frequency=0.7, phase=0.3),
+        InputDisturbance(kind="noise", amplitude=0.01, bandwidth=2.0),
+    ],
+)
+def test_the_disturbance_block_is_the_old_loop_bit_for_bit(paper, disturbance):
+    """What the plant receives on top of τ, through the block at the actuate hook, is the old ``d − τ_f`` exactly."""
+    from nonholo.loop.hooks import plant_input_offset
+    from nonholo.simulation.executor import PythonExecutor
+
+    cond = Conditions(disturbance=disturbance, friction_viscous=1e-3, friction_coulomb=(0.002, 0.004), seed=7)
+    case = dataclasses.replace(paper, conditions=cond)
+    ex = PythonExecutor(case, ForceSensor())
+    assert [b.name for b in ex.structure.blocks] == ["input_disturbance"] and not any("DC" == k for k in ex.structure.layout.cfg)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        t, q, dq, Bp = rng.uniform(0, 20), rng.standard_normal(3), rng.standard_normal(3), rng.standard_normal((3, 2))
+        extra = np.full(2, np.nan)
+        plant_input_offset(ex.k, t, q, dq, Bp, ex.cfg, extra)
+        np.testing.assert_array_equal(extra, _old_input_offset(cond, 2, t, Bp, dq))
+    plain = PythonExecutor(dataclasses.replace(paper, conditions=Conditions(friction_viscous=1e-3)), ForceSensor())
+    extra = np.zeros(2)
+    plant_input_offset(plain.k, 1.0, q, dq, Bp, plain.cfg, extra)
+    assert not plain.structure.blocks and np.max(np.abs(extra - _old_input_offset(cond, 2, 1.0, Bp, dq))) > 1e-4

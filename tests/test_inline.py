@@ -181,15 +181,18 @@ def structure(paper):
     return loop_structure(paper.plant, paper.controller, ForceSensor(), paper.conditions)
 
 
-def _loop_kernel_modules() -> set[str]:
-    """Every module of nonholo.loop that defines a loop kernel (read from the files, not from the generator)."""
+def _loop_kernel_modules(blocks: bool = False) -> set[str]:
+    """Every module of nonholo.loop that defines a loop kernel (read from the files, not from the generator); with
+    ``blocks``, those of them that define a block class (their kernels are reached through the case's blocks)."""
     from pathlib import Path
 
     found = set()
     for path in (Path(codegen.__file__).parents[1] / "loop").glob("*.py"):
         tree = ast.parse(path.read_text(encoding="utf-8"))
         if any(isinstance(n, ast.FunctionDef) and n.args.args and n.args.args[0].arg == "k" for n in tree.body):
-            found.add(f"nonholo.loop.{path.stem}")
+            is_block = any(isinstance(n, ast.ClassDef) and any(getattr(b, "id", None) == "Block" for b in n.bases) for n in tree.body)
+            if is_block == blocks:
+                found.add(f"nonholo.loop.{path.stem}")
     return found
 
 
@@ -210,6 +213,25 @@ def test_editing_any_loop_module_changes_the_key(structure, monkeypatch):
         assert codegen.structure_key(structure)[0] != base, f"editing {modname} does not change the cache key"
     monkeypatch.setattr(cachekey, "module_digest", real)
     assert codegen.structure_key(structure)[0] == base
+
+
+def test_editing_a_built_in_block_module_changes_the_key_of_the_cases_that_use_it(paper, monkeypatch):
+    """The built-in blocks' modules (the input disturbance's) are hashed through the block's declaration."""
+    import dataclasses
+
+    from nonholo.conditions import Conditions, InputDisturbance
+    from nonholo.loop.assemble import loop_structure
+    from nonholo.sensors import ForceSensor
+
+    mods = _loop_kernel_modules(blocks=True)
+    assert "nonholo.loop.disturbance" in mods
+    case = dataclasses.replace(paper, conditions=Conditions(disturbance=InputDisturbance(amplitude=0.05)))
+    st = loop_structure(case.plant, case.controller, ForceSensor(), case.conditions)
+    base, _ = codegen.structure_key(st)
+    real = cachekey.module_digest
+    for modname in mods:
+        monkeypatch.setattr(cachekey, "module_digest", lambda m, edited=modname: "edited" if m == edited else real(m))
+        assert codegen.structure_key(st)[0] != base, f"editing {modname} does not change the cache key"
 
 
 def test_editing_a_stage_kernel_or_the_binding_changes_the_key(structure, monkeypatch):

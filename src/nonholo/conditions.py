@@ -246,18 +246,23 @@ class Conditions:
 
     @property
     def plant_side(self) -> bool:
-        """Whether any actuator or plant condition is on (the loop's ``CD`` structure flag)."""
+        """Whether any actuator or plant condition the loop's own code handles is on (limits, friction, payload)."""
         return (
             any(math.isfinite(v) for v in self.torque_limit + self.torque_rate_limit)
             or any(v > 0 for v in self.friction_viscous + self.friction_coulomb)
-            or self.disturbance is not None
             or self.payload is not None
         )
 
     @property
+    def in_loop(self) -> bool:
+        """Whether the loop's own condition code runs (its ``CD`` structure flag): every condition but the input
+        disturbance, which is a block (:mod:`nonholo.loop.disturbance`)."""
+        return self.sampled or self.plant_side or self.has_noise
+
+    @property
     def ideal(self) -> bool:
         """No condition is on (the paper's loop)."""
-        return not (self.sampled or self.plant_side or self.has_noise)
+        return not (self.in_loop or self.disturbance is not None)
 
     def active(self) -> tuple[str, ...]:
         """The names (of :data:`CONDITION_NAMES`) of the conditions that are on, in that order."""
@@ -282,32 +287,16 @@ class Conditions:
 
     # ------------------------------------------------------------ packing
     def packed(self, plant) -> dict:
-        """The ``cfg`` blocks of :mod:`nonholo.loop.conditions` for ``plant`` (sizes checked)."""
+        """The ``cfg`` blocks of :mod:`nonholo.loop.conditions` for ``plant`` (sizes checked); the input disturbance's
+        values are its block's (:func:`nonholo.loop.disturbance.condition_values` gives both)."""
         r, c = plant.n_inputs, "Conditions"
-        d = self.disturbance
-        K = DISTURBANCE_COMPONENTS
         blocks = {
             "TL": expand_numbers(c, "torque_limit", self.torque_limit, r, "inputs"),
             "RL": expand_numbers(c, "torque_rate_limit", self.torque_rate_limit, r, "inputs"),
             "FV": expand_numbers(c, "friction_viscous", self.friction_viscous, r, "inputs"),
             "FCU": expand_numbers(c, "friction_coulomb", self.friction_coulomb, r, "inputs"),
             "FW": self.friction_velocity,
-            "DC": np.zeros(r),
-            "DA": np.zeros(r),
-            "DW": 0.0,
-            "DPH": 0.0,
-            "DNA": np.zeros(r),
-            "DNW": 0.0,
-            "DNP": np.zeros(r * K),
         }
-        if d is not None:
-            amp = expand_numbers("InputDisturbance", "amplitude", d.amplitude, r, "inputs")
-            if d.kind == "constant":
-                blocks["DC"] = amp
-            elif d.kind == "sinusoid":
-                blocks.update(DA=amp, DW=2 * math.pi * d.frequency, DPH=d.phase)
-            else:  # K sinusoids of amplitude a: variance K a²/2 = std²
-                blocks.update(DNA=amp * math.sqrt(2.0 / K), DNW=2 * math.pi * d.bandwidth / K, DNP=disturbance_phases(self.seed, r * K))
         after = plant if self.payload is None else self.payload.plant_after(plant)
         blocks["TPAY"] = math.inf if self.payload is None else float(self.payload.time)
         blocks["PP2"] = _kernel_parameters(after)

@@ -10,7 +10,7 @@ from ..conditions import disturbance_phases
 from ..controllers.cascaded import ControllerGains
 from ..errors import InputError, ShapeError
 from .core import CompiledCase, compile_case
-from .values import CODE_NAMES, resolve_values, value_code
+from .values import CODE_NAMES, VALUE_NAMES, resolve_values, value_code
 
 
 def _rows(name: str, value, n_runs: int | None, width: int | None, allow_scalar: bool = False) -> np.ndarray:
@@ -202,7 +202,7 @@ def _batch_seeds(cc, CFG, seeds) -> None:
     CFG[:, o] = s.astype(float)
     d = cc.case.conditions.disturbance
     if d is not None and d.kind == "noise":
-        od, size = cc.layout.cfg["DNP"]
+        od, size = cc.layout.cfg[VALUE_NAMES["conditions.disturbance.noise_phases"]]
         CFG[:, od : od + size] = np.array([disturbance_phases(int(v), size) for v in s])
 
 

@@ -17,7 +17,7 @@ from collections.abc import Mapping
 
 from ..errors import InputError
 
-__all__ = ["VALUE_NAMES", "CODE_NAMES", "value_code", "named_values", "resolve_values"]
+__all__ = ["VALUE_NAMES", "CODE_NAMES", "MOVED_CODES", "value_code", "named_values", "resolve_values"]
 
 #: Option name → the code of its block in ``Layout.cfg`` (what the kernels read).
 VALUE_NAMES = {
@@ -53,13 +53,13 @@ VALUE_NAMES = {
     "conditions.friction_viscous": "FV",
     "conditions.friction_coulomb": "FCU",
     "conditions.friction_velocity": "FW",
-    "conditions.disturbance.constant": "DC",
-    "conditions.disturbance.sine_amplitude": "DA",
-    "conditions.disturbance.sine_omega": "DW",
-    "conditions.disturbance.sine_phase": "DPH",
-    "conditions.disturbance.noise_amplitude": "DNA",
-    "conditions.disturbance.noise_omega": "DNW",
-    "conditions.disturbance.noise_phases": "DNP",
+    "conditions.disturbance.constant": "input_disturbance.constant",  # the disturbance is a block (loop/disturbance.py)
+    "conditions.disturbance.sine_amplitude": "input_disturbance.sine_amplitude",
+    "conditions.disturbance.sine_omega": "input_disturbance.sine_omega",
+    "conditions.disturbance.sine_phase": "input_disturbance.sine_phase",
+    "conditions.disturbance.noise_amplitude": "input_disturbance.noise_amplitude",
+    "conditions.disturbance.noise_omega": "input_disturbance.noise_omega",
+    "conditions.disturbance.noise_phases": "input_disturbance.noise_phases",
     "conditions.payload.time": "TPAY",
     "conditions.payload.plant_parameters": "PP2",
     "conditions.payload.beta": "BT2",
@@ -74,8 +74,19 @@ VALUE_NAMES = {
     "drive.motors": "EM",
 }
 
-#: Code → option name (the inverse of :data:`VALUE_NAMES`).
-CODE_NAMES = {code: name for name, code in VALUE_NAMES.items()}
+#: The old codes of values that moved into a block: code → option name.
+MOVED_CODES = {
+    "DC": "conditions.disturbance.constant",
+    "DA": "conditions.disturbance.sine_amplitude",
+    "DW": "conditions.disturbance.sine_omega",
+    "DPH": "conditions.disturbance.sine_phase",
+    "DNA": "conditions.disturbance.noise_amplitude",
+    "DNW": "conditions.disturbance.noise_omega",
+    "DNP": "conditions.disturbance.noise_phases",
+}
+
+#: Code (old or current) → option name (the inverse of :data:`VALUE_NAMES`, and :data:`MOVED_CODES`).
+CODE_NAMES = {**{key: name for name, key in VALUE_NAMES.items() if "." not in key}, **MOVED_CODES}
 
 
 def value_code(name: str, layout: Mapping, where: str = "values", stacklevel: int = 3) -> str:
@@ -86,18 +97,19 @@ def value_code(name: str, layout: Mapping, where: str = "values", stacklevel: in
     InputError
         A name that is none of them (with the valid option names).
     """
-    if name in VALUE_NAMES:
-        return VALUE_NAMES[name]
-    if name in layout and "." in name:
-        return name
-    if name in CODE_NAMES and name in layout:
+    key = VALUE_NAMES.get(name, name if "." in name else None)
+    if key is None and name in CODE_NAMES:
+        key = VALUE_NAMES[CODE_NAMES[name]]
         warnings.warn(
             f"{where}: the packed code {name!r} is deprecated and will be removed in the next release; name it "
             f"{CODE_NAMES[name]!r} instead",
             DeprecationWarning,
             stacklevel=stacklevel,
         )
-        return name
+    if key is not None and key in layout:
+        return key
+    if (key is not None and name in VALUE_NAMES) or name in CODE_NAMES:
+        raise InputError(f"{where}: {name!r} is not a value of this case: its loop has no {key} (e.g. no input disturbance)")
     blocks = sorted(k for k in layout if "." in k)
     extra = f"; the case's blocks: {', '.join(blocks)}" if blocks else ""
     raise InputError(

@@ -14,6 +14,7 @@ from ..conditions import IDEAL, Conditions
 from ..errors import InputError, ShapeError
 from ..motors import ElectricDrive
 from .blocks import Sizes, declare_blocks
+from .disturbance import condition_blocks, condition_values
 from .structure import ROLES, BlockSpec, Layout, LoopStructure, check_sizes
 
 __all__ = ["loop_structure", "pack_parameters", "python_only_reasons", "electric_blocks", "block_specs"]
@@ -178,7 +179,7 @@ def loop_structure(plant, controller, force_sensor, conditions: Conditions | Non
             fn = found[role][name] if role in found else None
             kernels.append((f"{role}_{name}", fn))
     lengths = tuple((block, _length(obj, what)) for block, (_, obj, what) in stages.items())
-    specs = block_specs(blocks, Sizes(n, m, r, p))
+    specs = block_specs((*condition_blocks(conditions), *blocks), Sizes(n, m, r, p))
     label = (
         f"{getattr(plant, 'name', type(plant).__name__)} n={n} m={m} r={r} p={p} "
         f"force_loop={bool(controller.force_controllable)} reference={'chained' if chained else 'trajectory'}"
@@ -193,14 +194,14 @@ def loop_structure(plant, controller, force_sensor, conditions: Conditions | Non
         lengths=lengths,
         kernels=tuple(kernels),
         label=label
-        + (" conditions" if not conditions.ideal else "")
+        + (" conditions" if conditions.in_loop else "")
         + (" safeguards" if controller.safeguards.active else "")
         + (f" law={controller.kind}" if getattr(controller, "law_code", 0) else "")
         + (" electric" if _current_loop(controller) is not None else "")
         + (" known-terms" if _has_known_terms(model) else "")
         + (" composite" if _composite(controller) is not None else "")
         + (f" blocks={','.join(b.name for b in specs)}" if specs else ""),
-        conditions=not conditions.ideal,
+        conditions=conditions.in_loop,
         safeguards=controller.safeguards.active,
         law=int(getattr(controller, "law_code", 0)),
         electric=_current_loop(controller) is not None,
@@ -266,7 +267,7 @@ def pack_parameters(
     packed["FF"] = 1.0 if controller.force_feedforward else 0.0
     packed["BT"] = plant.parameter_vector()
     packed["STAB"] = float(stabilization)
-    packed.update(conditions.packed(plant))
+    packed.update(condition_values(conditions, plant))  # the built-in condition blocks' values too
     packed.update(controller.safeguards.packed(controller.initial_estimates))
     packed["BG"] = controller.baseline_gains_packed() if hasattr(controller, "baseline_gains_packed") else np.zeros(9)
     if callable(getattr(controller, "adaptation_packed", None)):
@@ -276,7 +277,7 @@ def pack_parameters(
     packed.update(electric_blocks(st, controller, drive))
     if st.composite:
         packed.update(controller.composite.packed())
-    for d in declare_blocks(list(blocks), Sizes(st.n, st.m, st.r, st.p)):
+    for d in declare_blocks(list(blocks), Sizes(st.n, st.m, st.r, st.p)):  # the case's own blocks
         packed.update({f"{d.name}.{name}": v for name, v in d.values.items()})
     for name, value in packed.items():
         o, size = lay.cfg[name]

@@ -1,4 +1,5 @@
-"""Realistic conditions as loop kernels: actuator limits, friction, input disturbance, payload, sensor noise, safeguards.
+"""Realistic conditions as loop kernels: actuator limits, friction, payload, sensor noise, safeguards (the input
+disturbance is a block: :mod:`nonholo.loop.disturbance`).
 
 They read the blocks :meth:`nonholo.Conditions.packed` and
 :meth:`nonholo.AdaptationSafeguards.packed` write into ``cfg``, and run only
@@ -65,26 +66,17 @@ def slew(k, cfg, dt, prev, tau):
 
 
 def input_offset(k, t, dq, Bp, cfg, extra):
-    """extra = d(t) − τ_f(ω): input disturbance minus friction at the input speeds ω = Bᵀ(q) q̇.
+    """extra = 0 − τ_f(ω): minus the friction at the input speeds ω = Bᵀ(q) q̇.
 
-    τ_f = f_v ω + f_c tanh(ω/ω_s) per input (smooth Coulomb); d(t) is the
-    constant, sinusoidal and band-limited parts of the disturbance.
+    τ_f = f_v ω + f_c tanh(ω/ω_s) per input (smooth Coulomb).  The input disturbance d(t) is a block at the
+    actuate hook (:mod:`nonholo.loop.disturbance`), which adds itself after this.
     """
     for j in range(k.R):
         w = 0.0
         for i in range(k.N):
             w += Bp[i, j] * dq[i]
         f = cfg[k.O_FV + j] * w + cfg[k.O_FCU + j] * math.tanh(w / cfg[k.O_FW])
-        d = cfg[k.O_DC + j]
-        if cfg[k.O_DA + j] != 0.0:
-            d += cfg[k.O_DA + j] * math.sin(cfg[k.O_DW] * t + cfg[k.O_DPH])
-        a = cfg[k.O_DNA + j]
-        if a != 0.0:
-            s = 0.0
-            for i in range(k.NDIST):
-                s += math.sin((i + 1) * cfg[k.O_DNW] * t + cfg[k.O_DNP + j * k.NDIST + i])
-            d += a * s
-        extra[j] = d - f
+        extra[j] = 0.0 - f
 
 
 def mix32(k, x):

@@ -28,7 +28,8 @@ def hook_function(hook: str) -> str:
 
 
 def plant_input_offset(k, t, q, dq, Bp, cfg, extra):
-    """extra (R,): what the plant receives on top of the applied input: d(t) − τ_f(ω) of the conditions, then the blocks'."""
+    """extra (R,): what the plant receives on top of the applied input: −τ_f(ω) of the conditions, then the blocks'
+    (the built-in input disturbance d(t) first, then the case's)."""
     for j in range(k.R):
         extra[j] = 0.0
     if k.CD:

@@ -25,7 +25,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..conditions import DISTURBANCE_COMPONENTS
 from ..errors import InputError
 from ..motors import ELECTRICAL_PARAMETERS
 from ..status import RunStatus
@@ -213,12 +212,6 @@ class Layout:
     TL, RL  torque limit (N·m) and rate limit (N·m/s) per input
     FV, FCU viscous (N·m·s/rad) and Coulomb (N·m) friction per input
     FW      ω_s of the smooth Coulomb model, rad/s
-    DC      constant input disturbance per input, N·m
-    DA, DW  sinusoidal disturbance: amplitude per input, ω (rad/s)
-    DPH     its phase, rad
-    DNA     band-limited disturbance: amplitude per component per input
-    DNW     its base angular frequency (component i at i·DNW), rad/s
-    DNP     its phases, NDIST per input
     TPAY    payload time (inf: none), s
     PP2     the true plant's kernel parameters after the payload
     BT2     the true β after the payload
@@ -241,6 +234,9 @@ class Layout:
     ETF     the command filter's time constant T_f, s
     EVL     the voltage limit per input, V (inf: none)
     ======  ==============================================================
+
+    The blocks' parameters follow, under ``<block>.<parameter>``: the built-in input disturbance's
+    (``input_disturbance.constant``, …, :mod:`nonholo.loop.disturbance`) first, then the case's blocks'.
 
     The rows add VOLT (v, V), IREF (i*, A) and VE (V_e) with an electric drive, and the aux
     row VOLT and IREF (all of size 0 without).  Every row ends with PHI, the law's regressor Φ (2 × p,
@@ -276,13 +272,6 @@ class Layout:
             ("FV", r),
             ("FCU", r),
             ("FW", 1),
-            ("DC", r),
-            ("DA", r),
-            ("DW", 1),
-            ("DPH", 1),
-            ("DNA", r),
-            ("DNW", 1),
-            ("DNP", r * DISTURBANCE_COMPONENTS),
             ("TPAY", 1),
             ("PP2", dict(st.lengths)["PP"]),
             ("BT2", p),
@@ -402,7 +391,6 @@ def loop_constants(st: LoopStructure) -> dict:
         "KT": bool(st.known_terms),
         "CA": bool(st.composite),
         "CTRL": int(st.law),
-        "NDIST": DISTURBANCE_COMPONENTS,
         "REF_CHAINED": bool(st.ref_chained),
         "NCFG": lay.ncfg,
         "NOUT": lay.nout,
