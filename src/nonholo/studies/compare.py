@@ -14,12 +14,9 @@ makes any gain match it.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
 import math
 import warnings
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +24,7 @@ import numpy as np
 from ..backends import simulate
 from ..controllers.baselines import BASELINES, KanayamaGains, baseline_case
 from ..errors import ForceNotControllableWarning, InputError
-from ..files import atomic_write_json, atomic_write_text
+from ..files import atomic_write_text
 from ..simulation.kinematic import simulate_kinematic
 from ..status import TRACKING_THRESHOLD
 from ..units import guess_unit, unit_text
@@ -36,11 +33,10 @@ from .compare_conditions import (
     CONDITION_COLUMNS,
     condition_cells,
     condition_use,
-    conditions_md,
     conditions_text,
-    not_comparable,
-    shown_rows,
 )
+from .compare_outputs import CompareReport, _interrupted_report, _recorded, _save, _write_record, write_comparison  # noqa: F401
+from .compare_result import COLUMNS, ROBUST_COLUMNS, ComparisonInterrupted, ComparisonResult, _cell  # noqa: F401
 
 __all__ = [
     "CONTROLLERS",
@@ -59,21 +55,6 @@ __all__ = [
 
 #: Every controller ``nonholo compare`` knows, in table order.
 CONTROLLERS = {**BASELINES, "kinematic": "Kanayama et al. (1990) on the kinematic model (perfect velocity tracking)"}
-
-#: Columns of comparison.csv (a contract).
-COLUMNS = (
-    "controller",
-    "iae",
-    "rms_position_error",
-    "final_position_error",
-    "settling_time",
-    "peak_torque",
-    "control_energy",
-    "converged",
-)
-
-#: Columns of comparison_robustness.csv (the mismatch study's six, then :data:`CONDITION_COLUMNS`).
-ROBUST_COLUMNS = ("controller", "runs", "converged_share", "median_final_error", "p95_final_error", "failed", *CONDITION_COLUMNS)
 
 #: Tolerance of the control-energy match, relative.
 MATCH_TOLERANCE = 0.01
@@ -97,81 +78,6 @@ def parse_controllers(text: str | None, *, allow_code: bool = False) -> tuple[st
         )
     check_user_controllers([n for n in names if is_user_controller(n)], allow_code)
     return names
-
-
-@dataclass(frozen=True)
-class ComparisonResult:
-    """One row per controller (``rows``: dicts with :data:`COLUMNS` plus ``gains`` and ``tuning``), the runs, the rule,
-    the common control-energy target (in ``units["control_energy"]``), the tuned KanayamaGains by controller and
-    ``units``, the columns' units (the paper run's :meth:`~nonholo.results.SimulationResult.metric_units`)."""
-
-    rows: tuple
-    runs: dict
-    rule: str
-    target_energy: float
-    gains: dict
-    units: dict = dataclasses.field(default_factory=dict)
-    conditions: str = ""
-
-    def _repr_html_(self) -> str:
-        """The notebook view: each controller's verdict and key metrics, their paths (:mod:`nonholo.studies.notebook`)."""
-        from .notebook import comparison_html
-
-        return comparison_html(self)
-
-    def table_csv(self) -> str:
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow((*COLUMNS, "tuned", "gains", "tuning", *CONDITION_COLUMNS))
-        for r in self.rows:  # tuned: the gains come from a nonholo tune study (compare --tune N)
-            w.writerow(
-                [_cell(r[c]) for c in COLUMNS]
-                + [_cell(bool(r.get("tuned", False))), r["gains"], r["tuning"]]
-                + [_cell(r[c]) for c in CONDITION_COLUMNS]
-            )
-        return buf.getvalue()
-
-    def table_md(self) -> str:
-        head = [f"{c} [{unit_text(self.units[c])}]" if self.units.get(c) else c for c in COLUMNS] + ["comparable"]
-        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        for r in self.rows:
-            cells = [_cell(r[c], md=True) + ("" if c != "converged" or r["comparable"] else " †") for c in COLUMNS]
-            lines.append("| " + " | ".join([*cells, _cell(r["comparable"], md=True)]) + " |")
-        gains = [f"- `{r['controller']}`: {r['gains']} ({r['tuning']})" for r in self.rows]
-        return "\n".join(
-            [
-                "# Controller comparison",
-                "",
-                "\n".join(lines),
-                "",
-                conditions_md(self.rows, self.conditions),
-                "",
-                f"**Tuning rule.** {self.rule}",
-                "",
-                "**Gains.**",
-                *gains,
-                "",
-            ]
-        )
-
-
-class ComparisonInterrupted(KeyboardInterrupt):
-    """Ctrl-C during :func:`compare_controllers`: ``result`` holds the rows of the controllers that finished;
-    :func:`run_compare` writes them and raises it again with ``report`` (its summary says what was kept)."""
-
-    def __init__(self, result, report=None):
-        super().__init__(f"comparison interrupted after {len(result.rows)} controller(s)")
-        self.result, self.report = result, report
-
-
-def _cell(v, md=False) -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "n/a" if md else ""
-    if isinstance(v, bool):
-        return "yes" if (v and md) else ("no" if md else str(v).lower())
-    if isinstance(v, float):
-        return f"{v:.4g}" if md else repr(v)
-    return str(v)
 
 
 def _quiet_case(case, name, gains=None, user=None):
@@ -409,118 +315,6 @@ def compare_robustness(case, names, n: int, *, seed: int = 0, gains: dict | None
     return out
 
 
-def write_comparison(out: Path, result: ComparisonResult, robust: list[dict] | None = None) -> list[Path]:
-    """comparison.csv, comparison.md and the overlay figures (and the robustness table and figure) into ``out``."""
-    from ..plotting.comparison import plot_comparison_errors, plot_comparison_paths, plot_comparison_torques, plot_robustness
-
-    files = [atomic_write_text(out / "comparison.csv", result.table_csv()), atomic_write_text(out / "comparison.md", result.table_md())]
-    apart = not_comparable(result.rows)
-    for fname, fn in (
-        ("comparison_path.png", plot_comparison_paths),
-        ("comparison_errors.png", plot_comparison_errors),
-        ("comparison_torques.png", plot_comparison_torques),
-    ):
-        files.extend(_save(out / fname, fn(result.runs, apart=apart)))
-    if robust:
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(ROBUST_COLUMNS)
-        for r in robust:
-            w.writerow([_cell(r[c]) for c in ROBUST_COLUMNS])
-        files.append(atomic_write_text(out / "comparison_robustness.csv", buf.getvalue()))
-        files.extend(
-            _save(out / "comparison_robustness.png", plot_robustness(robust, result=_recorded(result.runs), apart=not_comparable(robust)))
-        )
-    return files
-
-
-def _recorded(runs: dict):
-    """The paper controller's run, else the first that records its case (the kinematic ideal does not): the subtitle's."""
-    recorded = [r for r in runs.values() if getattr(r, "provenance", None)]
-    return runs["paper"] if "paper" in runs else (recorded[0] if recorded else None)
-
-
-def _save(path: Path, fig) -> list[Path]:
-    """The figure in every format of :func:`nonholo.plotting.output.figure_formats` (png by default)."""
-    from ..plotting.output import save_figure
-
-    return save_figure(fig, path)
-
-
-def _write_record(out: Path, name: str, result: ComparisonResult, robust: list[dict], summary: str, files: list, case) -> list[Path]:
-    """metrics.json (the tables, their units, provenance), result.npz (the paper controller's run) and report.html."""
-    from ..report import Section, Table, case_overview_sections, format_value, provenance_section, write_report
-    from ..results import RESULT_FILE
-    from .report_case import run_metrics
-
-    main = result.runs.get("paper") or next(iter(result.runs.values()))
-    units = {**result.units, "target_energy": result.units["control_energy"]}
-    units.update(median_final_error="m", p95_final_error="m", converged_share="", runs="", failed="")
-    metrics = {
-        "status": "complete",
-        "scenario": name,
-        "rule": result.rule,
-        "target_energy": result.target_energy,
-        "conditions": result.conditions,
-        "comparison": [{c: r[c] for c in (*COLUMNS, "gains", "tuning", *CONDITION_COLUMNS)} for r in result.rows],
-        "robustness": [{c: r[c] for c in ROBUST_COLUMNS} for r in robust],
-        "saved_run": "paper" if "paper" in result.runs else next(iter(result.runs)),
-        "units": units,
-        "provenance": main.provenance,
-    }
-    written = [atomic_write_json(out / "metrics.json", metrics), main.save(out / RESULT_FILE)]
-    lagging = [
-        f"{r['controller']} did not converge (final position error {format_value(r['final_position_error'])} m)"
-        for r in result.rows
-        if not r["converged"]
-    ]
-    lagging += [
-        f"{r['controller']} is not comparable with the others: {r['comparable_reason']}" for r in result.rows if not r["comparable"]
-    ]
-    sections = [Section("Warnings", lagging, css_class="warnings")] if lagging else []
-    sections += [
-        Section(
-            "Comparison",
-            Table(
-                rows=shown_rows(metrics["comparison"]),
-                columns=(*COLUMNS, "comparable", "conditions", "not_applied", "gains", "tuning"),
-                units=units,
-            ),
-            note=f"{result.rule}. Conditions: {result.conditions or 'none (the ideal loop)'}",
-        ),
-        Section("Figures", None),
-    ]
-    if robust:
-        table = Table(
-            rows=shown_rows(metrics["robustness"]),
-            columns=(*ROBUST_COLUMNS[: -len(CONDITION_COLUMNS)], "comparable", "conditions"),
-            units=units,
-        )
-        sections.append(Section("Mismatch study", table, note="the kinematic ideal is left out: it has no masses or inertias to draw"))
-    if "paper" in result.runs:  # the case and its certificate, shown by the paper controller's run
-        note = "the paper controller's run (result.npz); the baselines run on the same plant, reference and initial state"
-        sections += case_overview_sections(run_metrics(case, main), note=note)
-    sections += [Section("Summary", summary, preformatted=True, note="summary.txt"), provenance_section(main.provenance)]
-    title = f"nonholo compare {name}: the paper's controller against the baselines"
-    written.append(write_report(out, title=title, subtitle=f"{len(result.rows)} controllers", sections=sections, files=[*files, *written]))
-    return written
-
-
-@dataclass(frozen=True)
-class CompareReport:
-    """What ``nonholo compare`` wrote: the folder, the files, the comparison, the robustness rows, a summary."""
-
-    out_dir: Path
-    files: tuple
-    comparison: ComparisonResult
-    robustness: tuple
-    summary: str
-
-    def _repr_html_(self) -> str:
-        """The notebook view of the comparison (:meth:`ComparisonResult._repr_html_`)."""
-        return self.comparison._repr_html_()
-
-
 def run_compare(
     scenario, out_dir, *, controllers=None, mismatch: int = 0, seed: int = 0, progress=None, allow_code: bool = False
 ) -> CompareReport:
@@ -573,18 +367,3 @@ def run_compare(
     files.append(atomic_write_text(out / "summary.txt", summary + "\n"))
     files += _write_record(out, scenario.name, result, robust, summary, files, scenario.case)
     return CompareReport(out_dir=out, files=tuple(files), comparison=result, robustness=tuple(robust), summary=summary)
-
-
-def _interrupted_report(out: Path, name: str, names, partial: ComparisonResult) -> CompareReport:
-    """Write the finished controllers' rows (comparison.csv, comparison.md, summary.txt), marked interrupted."""
-    done = [r["controller"] for r in partial.rows]
-    files = [
-        atomic_write_text(out / "comparison.csv", partial.table_csv()),
-        atomic_write_text(out / "comparison.md", partial.table_md()),
-    ]
-    summary = (
-        f"nonholo compare {name}: INTERRUPTED after {len(done)} of {len(names)} controllers "
-        f"({', '.join(done) or 'none finished'}); their rows are in {out / 'comparison.csv'}"
-    )
-    files.append(atomic_write_text(out / "summary.txt", summary + "\n"))
-    return CompareReport(out_dir=out, files=tuple(files), comparison=partial, robustness=(), summary=summary)
