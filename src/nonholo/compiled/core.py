@@ -31,7 +31,7 @@ from ..simulation.scipy_backend import finite_horizon, record_grid, run_sampled
 from ..status import RunStatus
 from .child import compile_in_child, in_disk_cache, spare_core
 from .codegen import METHODS, LoadedCore, load_core
-from .values import CODE_NAMES, resolve_values, value_code
+from .values import with_values
 
 __all__ = ["CompiledCase", "compile_case", "simulate_compiled", "arg", "check_method"]
 
@@ -135,25 +135,7 @@ class CompiledCase:
         The plant's kernel parameters (``plant.kernel_parameters``) and its β (``plant.beta``, used by V)
         describe one plant: give both (``plant.kernel_parameters()``, ``plant.parameter_vector()``) or neither.
         """
-        given = resolve_values(values, self.layout.cfg, "with_values", stacklevel=4)
-        for name, v in blocks.items():
-            code = value_code(name, self.layout.cfg, "with_values", stacklevel=3)
-            if code in given:
-                raise InputError(f"with_values: {name!r} names a value already given; give it once")
-            given[code] = v
-        if ("PP" in given) != ("BT" in given):
-            raise InputError(
-                "with_values: plant.kernel_parameters (PP) and plant.beta (BT, its β for V) describe one plant; "
-                "give both, from plant.kernel_parameters() and plant.parameter_vector()"
-            )
-        cfg = self.cfg.copy()
-        for name, v in given.items():
-            o, size = self.layout.cfg[name]
-            v = np.asarray(v, dtype=float).ravel()
-            if v.size != size:
-                raise InputError(f"packed block {CODE_NAMES.get(name, name)} ({name}) needs {size} numbers, got {v.size}")
-            cfg[o : o + size] = v
-        return cfg
+        return with_values(self.cfg, self.layout.cfg, values, blocks)
 
     def state(self, q=None, dq=None, beta_hat=None) -> np.ndarray:
         """z with the given q, q̇, β̂ (the rest, and the electric states, from the case's z0)."""

@@ -15,9 +15,11 @@ from __future__ import annotations
 import warnings
 from collections.abc import Mapping
 
+import numpy as np
+
 from ..errors import InputError
 
-__all__ = ["VALUE_NAMES", "CODE_NAMES", "MOVED_CODES", "value_code", "named_values", "resolve_values"]
+__all__ = ["VALUE_NAMES", "CODE_NAMES", "MOVED_CODES", "value_code", "named_values", "resolve_values", "with_values"]
 
 #: Option name → the code of its block in ``Layout.cfg`` (what the kernels read).
 VALUE_NAMES = {
@@ -136,3 +138,27 @@ def resolve_values(values: Mapping | None, layout: Mapping, where: str = "values
 def named_values(blocks: Mapping) -> dict:
     """Packed blocks keyed by code (as ``Conditions.packed`` gives them) keyed by option name instead."""
     return {CODE_NAMES.get(code, code): v for code, v in blocks.items()}
+
+
+def with_values(cfg: np.ndarray, layout: Mapping, values: Mapping | None, codes: Mapping) -> np.ndarray:
+    """A copy of ``cfg`` with ``values`` (option names) and ``codes`` (old codes, deprecated) replaced
+    (:meth:`nonholo.compiled.CompiledCase.with_values`)."""
+    given = resolve_values(values, layout, "with_values", stacklevel=5)
+    for name, v in codes.items():
+        code = value_code(name, layout, "with_values", stacklevel=4)
+        if code in given:
+            raise InputError(f"with_values: {name!r} names a value already given; give it once")
+        given[code] = v
+    if ("PP" in given) != ("BT" in given):
+        raise InputError(
+            "with_values: plant.kernel_parameters (PP) and plant.beta (BT, its β for V) describe one plant; "
+            "give both, from plant.kernel_parameters() and plant.parameter_vector()"
+        )
+    out = np.array(cfg, dtype=float, copy=True)
+    for name, v in given.items():
+        o, size = layout[name]
+        v = np.asarray(v, dtype=float).ravel()
+        if v.size != size:
+            raise InputError(f"packed block {CODE_NAMES.get(name, name)} ({name}) needs {size} numbers, got {v.size}")
+        out[o : o + size] = v
+    return out
