@@ -43,6 +43,27 @@ def build_parser() -> argparse.ArgumentParser:
     def command(name: str, help: str) -> argparse.ArgumentParser:
         return sub.add_parser(name, help=help, description=help, formatter_class=_Formatter)
 
+    p = _paper_command(command)
+    c = _car_command(command)
+    add_tune_parser(command)  # nonholo tune: cli/tune.py
+    k = _compare_command(command)
+    s = _run_command(command)
+    command("scenarios", "list the shipped scenarios (the names nonholo run accepts)")
+    w = _sweep_command(command)
+    for figures in (p, c, k, s, w):
+        _format_option(figures)
+    for one in (p, c, s):
+        convergence.add_require_convergence(one)
+    convergence.add_require_convergence(k, "any controller's run (or any mismatch draw)")
+    convergence.add_require_convergence(w, "any run of the sweep")
+    _study_command(command)
+    _animate_options(command("animate", "animate a saved result: the robot (body, wheels, heading), its desired point and trail"))
+    command("models", "list the built-in models (the names --model and model= accept)")
+    return parser
+
+
+def _paper_command(command) -> argparse.ArgumentParser:
+    """``nonholo paper``."""
     p = command("paper", "reproduce Section IV of the paper into an output folder")
     p.add_argument("--out", required=True, default=argparse.SUPPRESS, help="output folder (created; must not be a file)")
     p.add_argument("--t-final", type=_horizon, default=20.0, help="horizon in s")
@@ -87,15 +108,21 @@ def build_parser() -> argparse.ArgumentParser:
         default="ideal",
         help="the ideal-constraint simulation, or a MuJoCo robot beside it (needs nonholo[mujoco]; docs/mujoco.md)",
     )
+    return p
 
+
+def _car_command(command) -> argparse.ArgumentParser:
+    """``nonholo car``."""
     c = command("car", "simulate the car-like robot (4-D chained form) into an output folder")
     c.add_argument("--out", required=True, default=argparse.SUPPRESS, help="output folder (created; must not be a file)")
     c.add_argument("--t-final", type=_horizon, default=20.0, help="horizon in s")
     c.add_argument("--path", default="sine", choices=["sine", "lane-change"], help="reference path y = f(x)")
     c.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    return c
 
-    add_tune_parser(command)  # nonholo tune: cli/tune.py
 
+def _compare_command(command) -> argparse.ArgumentParser:
+    """``nonholo compare``."""
     k = command("compare", "the paper's controller against the baselines under a scenario's conditions (docs/baselines.md)")
     k.add_argument("scenario", metavar="SCENARIO", help="a paper-family scenario file, or the name of a shipped one")
     k.add_argument("--out", required=True, default=argparse.SUPPRESS, help="output folder (created; must not be a file)")
@@ -116,7 +143,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     k.add_argument("--quiet", action="store_true", help="no progress on stderr")
     add_compare_tune_options(k)  # compare --tune N: cli/tune.py
+    return k
 
+
+def _run_command(command) -> argparse.ArgumentParser:
+    """``nonholo run``."""
     s = command("run", "run a scenario file (TOML, see docs/scenarios.md) into an output folder")
     s.add_argument("scenario", metavar="SCENARIO", help="a scenario file, or the name of a shipped scenario (nonholo scenarios)")
     s.add_argument("--out", required=True, default=argparse.SUPPRESS, help="output folder (created; must not be a file)")
@@ -134,9 +165,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--t-final", type=_horizon, default=argparse.SUPPRESS, help="horizon in s (default: the scenario's simulation.t_final)")
     s.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    return s
 
-    command("scenarios", "list the shipped scenarios (the names nonholo run accepts)")
 
+def _sweep_command(command) -> argparse.ArgumentParser:
+    """``nonholo sweep``."""
     w = command("sweep", "run the [sweep] of a scenario (docs/sweeps.md): many runs on the batch engine, locally or on Dask, resumable")
     w.add_argument("scenario", metavar="SCENARIO", help="a scenario file with a [sweep] table, or a shipped name (e.g. robustness)")
     w.add_argument("--out", required=True, default=argparse.SUPPRESS, help="output folder (created; must not be a file)")
@@ -157,14 +190,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     w.add_argument("--no-figures", action="store_true", help="skip the figures and the envelope runs")
     w.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    return w
 
+
+def _study_command(command) -> argparse.ArgumentParser:
+    """``nonholo study`` (its defaults read from the shipped robustness scenario)."""
     d = _study_defaults()
-    for figures in (p, c, k, s, w):
-        _format_option(figures)
-    for one in (p, c, s):
-        convergence.add_require_convergence(one)
-    convergence.add_require_convergence(k, "any controller's run (or any mismatch draw)")
-    convergence.add_require_convergence(w, "any run of the sweep")
     b = command("study", "robustness study: the sweep of the shipped scenario 'robustness' (scenarios/robustness.toml, docs/sweeps.md)")
     _format_option(b)
     b.add_argument("--out", required=True, default=argparse.SUPPRESS, help="output folder (created; must not be a file)")
@@ -198,7 +229,4 @@ def build_parser() -> argparse.ArgumentParser:
     _cluster_options(b)
     convergence.add_require_convergence(b, "any run of the study")
     b.add_argument("--quiet", action="store_true", help="no progress on stderr")
-
-    _animate_options(command("animate", "animate a saved result: the robot (body, wheels, heading), its desired point and trail"))
-    command("models", "list the built-in models (the names --model and model= accept)")
-    return parser
+    return b
