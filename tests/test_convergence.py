@@ -161,6 +161,7 @@ _SEEN: set = set()
 @example(kind="sinusoid", amplitude=0.005, frequency=0.3, phase=0.0, seed=0, t_final=20.0)  # converged, disturbed
 @example(kind="sinusoid", amplitude=0.015, frequency=0.1, phase=0.0, seed=0, t_final=DIP_T_FINAL)  # ends in a dip
 @example(kind="noise", amplitude=0.01, frequency=1.0, phase=0.0, seed=3, t_final=16.0)  # converged under noise
+@example(kind="noise", amplitude=0.015625, frequency=1.0, phase=0.0, seed=1, t_final=14.0)  # the batch must use the same noise seed
 def test_converged_implies_the_error_stayed_under_the_threshold_over_the_window(kind, amplitude, frequency, phase, seed, t_final):
     """Across random input disturbances (sinusoids, seeded band-limited noise, constants): a converged run's error never
     exceeded the threshold at any recorded instant of the stated window [t_final − convergence_window, t_final]; a run
@@ -181,7 +182,7 @@ def test_converged_implies_the_error_stayed_under_the_threshold_over_the_window(
     settled = m["settling_time"] is not None and m["settling_time"] <= t_final - window
     assert m["converged"] == (res.status == "success" and settled)
     _SEEN.add((bool(m["converged"]), bool(res.position_error[-1] <= THR)))
-    b = run_batch(case, n_runs=1, t_final=t_final, metrics_on="grid")
+    b = run_batch(case, n_runs=1, t_final=t_final, metrics_on="grid", seeds=[seed])  # the same noise as the single run
     assert b.verdict_of(0) is res.verdict
 
 

@@ -36,7 +36,6 @@ import logging
 import math
 import signal
 import warnings
-from datetime import timedelta
 
 import numpy as np
 import pytest
@@ -66,17 +65,19 @@ from nonholo.cli.main import main as cli_main
 
 # --------------------------------------------------------------------------- settings
 #: Cheap properties (validation only, a verify_gain call, a refused CLI line).
+#: No deadlines: an example's wall time says nothing about correctness, and on a loaded 2-core CI machine a first
+#: example that loads compiled code from the disk cache took 13.6 s (a flaky DeadlineExceeded, never a defect).
 QUICK = settings(
     max_examples=40,
-    deadline=timedelta(seconds=3),
+    deadline=None,
     derandomize=True,
     database=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture, HealthCheck.filter_too_much],
 )
 #: Properties that may build a case, solve SDPs or simulate (an example takes up to ~0.3 s).
-COSTLY = settings(QUICK, max_examples=25, deadline=timedelta(seconds=8))
+COSTLY = settings(QUICK, max_examples=25)
 #: The few properties that build a case *and* simulate it.
-HEAVY = settings(QUICK, max_examples=12, deadline=timedelta(seconds=10))
+HEAVY = settings(QUICK, max_examples=12)
 
 #: Seconds after which a single call counts as a hang.
 HANG_LIMIT = 60.0

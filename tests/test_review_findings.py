@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import itertools
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -38,9 +39,7 @@ def test_run_seed_is_the_documented_splitmix64_hash_not_seed_plus_i():
         assert run_seed(seed, np.arange(50)).tolist() == expected
         assert all(0 <= s < 2**53 for s in expected)
     assert documented_run_seed(0, 1) != documented_run_seed(1, 0)  # batches with different seeds stay apart
-    text = (nonholo.__file__.rsplit("src", 1)[0] + "docs/conditions.md").replace("\\", "/")
-    with open(text, encoding="utf-8") as fh:
-        doc = fh.read()
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "conditions.md").read_text(encoding="utf-8")  # the checkout's docs
     assert "`seed + i` unless" not in doc and "run_seed(seed, i)" in doc and "0x9E3779B97F4A7C15" in doc
 
 
