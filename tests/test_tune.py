@@ -82,13 +82,39 @@ def test_objective_is_the_mean_over_the_draws_and_constraints_see_every_draw(tmp
     np.testing.assert_allclose(evaluate(q, {"k1": 0.4}).value, np.median(ref.metrics["iae"][1:]), rtol=1e-12)
 
 
-def test_tuning_beats_the_default_gains_by_20_percent(tmp_path):
-    """Must show (shortened for CI: 30 trials, 8 draws; the 200-trial, 64-draw study is benchmarks/bench_tune.py)."""
+def test_tuning_beats_the_default_gains_by_20_percent_under_peak_torque_0_7(tmp_path):
+    """Must show, shortened for CI to 100 trials of 32 draws (the 200-trial, 64-draw study is benchmarks/bench_tune.py):
+    the default space reaches peak_torque<=0.7 on every draw, and the tuned mean IAE is >= 20 % below the default
+    gains' on the same draws (the default gains themselves miss the constraint on their worst draws)."""
     sc = _load(find_scenario("paper"))
-    r = tune(sc, tmp_path / "out", trials=30, draws=8, seed=0, constraints=("peak_torque<=1.5",))
-    assert r.best is not None
+    r = tune(sc, tmp_path / "out", trials=100, draws=32, seed=0, constraints=("peak_torque<=0.7",), write=False)
+    assert r.best is not None, r.closest
     assert r.best["value"] <= 0.8 * r.default["value"], (r.best["value"], r.default["value"])
-    assert r.best["constraints"]["peak_torque<=1.5"] <= 1.5
+    assert r.best["constraints"]["peak_torque<=0.7"] <= 0.7
+    assert r.default["constraints"]["peak_torque<=0.7"] > 0.7  # compared on the same draws although it misses the budget
+    assert r.best["params"]["adaptation_1"] > 10.8 or r.best["params"]["adaptation_2"] > 10.8  # beyond the old 30 x 0.36
+    a = sc.case.assumption
+    for t in _study(tmp_path / "out").get_trials():
+        g = trial_attrs(t).get("gains")
+        if g:
+            assert verify_gain(np.array(g["K"]), 3, a.D, g["T"], np.array(g["P"])).admissible
+
+
+def test_the_lmi_objective_is_held_at_max_decay_unless_tune_names_it(tmp_path):
+    from nonholo.studies.tune_eval import controller_of, resolve_space
+
+    case = _load(find_scenario("paper")).case
+    ctrl = controller_of(case, "paper")
+    space, fixed = resolve_space(ctrl, case.assumption, None)
+    names = [p.name for p in space]
+    assert "objective" not in names and fixed == {"objective": "max_decay"}
+    assert {"k1", "T", "adaptation_1", "adaptation_2"} <= set(names)
+    gamma = {p.name: p for p in space}["adaptation_1"]
+    assert gamma.low == pytest.approx(0.03 * 0.36, rel=1e-12) and gamma.high == pytest.approx(3000 * 0.36, rel=1e-12)
+    space, fixed = resolve_space(ctrl, case.assumption, {"parameters": ["k1", "objective"]})
+    assert [p.name for p in space] == ["k1", "objective"] and fixed == {}
+    _, fixed = resolve_space(ctrl, case.assumption, {"fixed": {"objective": "min_gain"}})
+    assert fixed == {"objective": "min_gain"}
 
 
 def test_tuned_toml_reruns_to_the_reported_numbers(tmp_path):

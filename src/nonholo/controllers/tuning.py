@@ -28,6 +28,11 @@ __all__ = ["TunableParameter", "tuning_space", "tuned_controller", "LMI_OBJECTIV
 #: The LMI objectives a trial may choose ("feasibility" gives solver-dependent gains: left out).
 LMI_OBJECTIVES = tuple(o for o in OBJECTIVES if o != "feasibility")
 
+#: The paper law's Γ searched up to this factor × the scenario's (0.36 → 1080): a rate Γ⁻¹ ≈ 1e-3 leaves β̂ nearly at
+#: β̂(0) over the run, so the space reaches the non-adaptive limit, which meets torque budgets the adaptation
+#: transient breaks (docs/tuning.md, "Search spaces").
+PAPER_ADAPTATION_HIGH = 3000.0
+
 #: Values of T on its grid: each distinct T is one LMI solve (1–3 s), cached within a study.
 T_GRID_POINTS = 9
 
@@ -51,6 +56,9 @@ class TunableParameter:
     valid : (float, float)
         The open interval of valid values (bounds the user narrows to must lie in it).
     unit, doc : str
+    unsearched : object, optional
+        The value used when the parameter is not searched: set, it is searched only when ``[tune] parameters``
+        names it (the paper law's LMI objective: ``max_decay``).
     """
 
     name: str
@@ -62,6 +70,12 @@ class TunableParameter:
     valid: tuple = (0.0, math.inf)
     unit: str = ""
     doc: str = ""
+    unsearched: object = None
+
+    @property
+    def searched_by_default(self) -> bool:
+        """False for a parameter held at :attr:`unsearched` unless a ``[tune]`` table lists it in ``parameters``."""
+        return self.unsearched is None
 
     @property
     def categorical(self) -> bool:
@@ -91,7 +105,9 @@ def paper_space(controller, assumption) -> tuple[TunableParameter, ...]:
         out.append(_positive(f"damping_{i}", float(d), "", f"K_e[{i},{i}], ξ damping"))
     if controller.adaptation_mask.any():
         for i, a in enumerate(np.diag(g.adaptation), start=1):
-            out.append(_positive(f"adaptation_{i}", float(a), "", f"Γ[{i},{i}] (the rate is Γ⁻¹)", lo_f=0.03, hi_f=30.0))
+            out.append(
+                _positive(f"adaptation_{i}", float(a), "", f"Γ[{i},{i}] (the rate is Γ⁻¹)", lo_f=0.03, hi_f=PAPER_ADAPTATION_HIGH)
+            )
     half = 0.5 * (assumption.u1d_max - assumption.u1d_min)
     top = abs(assumption.D)
     span = top - half
@@ -101,7 +117,9 @@ def paper_space(controller, assumption) -> tuple[TunableParameter, ...]:
             "T", low=lo, high=hi, step=(hi - lo) / (T_GRID_POINTS - 1), valid=(half, top), doc="uncertainty bound T of the LMI (19)"
         )
     )
-    out.append(TunableParameter("objective", choices=LMI_OBJECTIVES, doc="LMI objective of (19)"))
+    # Held at max_decay unless [tune] names it: min_gain's K keeps a worst-draw peak torque near 1.19 N·m on the paper
+    # case whatever Γ and K_e are, and TPE, ranking infeasible trials by their miss, settles there (docs/tuning.md).
+    out.append(TunableParameter("objective", choices=LMI_OBJECTIVES, doc="LMI objective of (19)", unsearched="max_decay"))
     return tuple(out)
 
 

@@ -140,7 +140,7 @@ def controller_of(case, name: str):
 def resolve_space(controller, assumption, table: dict | None):
     """The controller's space narrowed by a ``[tune]`` table: (searched parameters, fixed values).
 
-    ``table`` keys: ``parameters`` (names to search; default all), ``bounds`` ({name: [low, high]}),
+    ``table`` keys: ``parameters`` (names to search; default all but those held at their ``unsearched`` value), ``bounds`` ({name: [low, high]}),
     ``log`` ({name: bool}), ``fixed`` ({name: value}).
     """
     space = {p.name: p for p in tuning_space(controller, assumption)}
@@ -148,12 +148,13 @@ def resolve_space(controller, assumption, table: dict | None):
     unknown_keys = sorted(set(table) - {"parameters", "bounds", "log", "fixed"})
     if unknown_keys:
         raise InputError(f"[tune] has unknown key(s) {unknown_keys}; valid keys: parameters, bounds, log, fixed")
-    names = list(table.get("parameters") or space)
+    names = list(table.get("parameters") or [n for n, p in space.items() if p.searched_by_default])
     named = [*names, *table.get("bounds", {}), *table.get("log", {}), *table.get("fixed", {})]
     bad = sorted({n for n in named if n not in space})
     if bad:
         raise InputError(f"unknown tuning parameter(s) {bad} for this controller; valid: {', '.join(space)}")
-    fixed = {k: v for k, v in table.get("fixed", {}).items()}
+    held = {n: p.unsearched for n, p in space.items() if not p.searched_by_default and n not in names}
+    fixed = {**held, **table.get("fixed", {})}
     out = []
     for name in names:
         if name in fixed:
