@@ -289,3 +289,51 @@ def test_compare_tune_runs_each_controller_with_its_studys_best_gains(tmp_path):
             assert f"K_x = {m['best_params']['kx']:.4g}" in row["gains"]  # the gains run are the study's best
             assert f"K_y = {m['best_params']['ky']:.4g}" in row["gains"]
     assert rows["fierro-lewis"]["gains"] != "" and "kanayama-ct" in rows["kinematic"]["tuning"]
+
+
+def test_a_scenario_with_a_sweep_is_tuned_on_its_sweep_draws(tmp_path):
+    """[sweep] draws: the sweep's runs (its mapping onto run_batch), the nominal run first; a trial's objective is the
+    mean over the same runs `nonholo sweep` runs."""
+    from nonholo.studies.sweep_runs import ChunkRunner
+
+    sc = _load(find_scenario("robustness"))
+    draws = make_draws(sc.case, 4, 0, sc)
+    assert draws.source == "sweep" and draws.n_draws == 4
+    rows = sc.sweep.draws(0, 4)
+    np.testing.assert_allclose(draws.q0[0], sc.case.initial.q, rtol=0, atol=0)
+    np.testing.assert_allclose(draws.q0[1:], np.column_stack([rows[f"initial.q0[{i}]"] for i in range(3)]), rtol=0, atol=0)
+    np.testing.assert_allclose(draws.inputs["initial_estimates"][1:, 0], rows["controller.initial_estimates[0]"], rtol=0, atol=0)
+    np.testing.assert_allclose(draws.plant_parameters[1:, 0], rows["plant.m"], rtol=0, atol=0)
+    ctx = TrialContext(sc.case, "paper", {}, "min_gain", LmiCache(), draws, "iae", None, (), sc.solver)
+    out = evaluate(ctx, {})
+    from nonholo.compiled import run_batch
+
+    pp = np.column_stack([rows[k] for k in ("plant.m", "plant.I0", "plant.r", "plant.L")])  # built here, not by the mapper
+    est = np.column_stack([rows[f"controller.initial_estimates[{i}]"] for i in range(2)])
+    q0 = np.column_stack([rows[f"initial.q0[{i}]"] for i in range(3)])
+    ref = run_batch(
+        sc.case, plant_parameters=pp, q0=q0, initial_estimates=est, values={"plant.beta": pp[:, :2]}, metrics_on="grid", solver=sc.solver
+    )
+    np.testing.assert_allclose(out.value, np.mean(ref.metrics["iae"]), rtol=1e-12)
+    swept = ChunkRunner(sc).run(rows)["iae"]  # nonholo sweep's runs: iae on the integrator's steps, not the grid
+    np.testing.assert_allclose(out.value, np.mean(swept), rtol=1e-4)
+    mismatch = make_draws(sc.case, 4, 0)
+    assert mismatch.source == "mismatch" and not np.allclose(mismatch.q0[1:], draws.q0[1:])
+    r = tune(sc, tmp_path / "out", trials=2, draws=3, seed=0)
+    m = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert m["draws"]["source"] == "sweep" and m["draws"]["count"] == 3 and r.counts["trials"] == 2
+
+
+@pytest.mark.parametrize(
+    ("vary", "draws", "needle"),
+    [
+        ('"gains.k1" = { uniform = [0.05, 0.2] }', 2, "which each tuning trial sets"),
+        ('"plant.m" = { uniform = [0.4, 0.6] }', 5, "--draws 3 or fewer"),
+    ],
+)
+def test_sweep_draws_bad_input(tmp_path, capsys, vary, draws, needle):
+    table = f"[sweep]\nsamples = 3\nseed = 0\n\n[sweep.vary]\n{vary}\n"
+    path = _scenario_file(tmp_path, tune_table=table)
+    assert main(["tune", str(path), "--out", str(tmp_path / "o"), "--trials", "2", "--draws", str(draws), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and len(err.splitlines()) == 1, err

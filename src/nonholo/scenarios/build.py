@@ -7,13 +7,14 @@ import importlib
 import inspect
 import re
 import sys
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
 from ..cases import car_case, paper_case
 from ..conditions import Conditions, InputDisturbance, Payload
 from ..controllers import AdaptationSafeguards
-from ..errors import InputError, NonholoError
+from ..errors import ForceNotControllableWarning, InputError, NonholoError
 from ..models.base import MechanicalModel
 from ..simulation.case import Case
 from ..simulation.options import RecordOptions, SolverOptions
@@ -28,6 +29,8 @@ BUILDERS: dict[str, Callable[..., Case]] = {"paper": paper_case, "car": car_case
 #: Where an error of an object's own checks points in the scenario (by the prefix of its message).
 _PREFIXES = (
     ("AdaptationSafeguards", "adaptation"),
+    ("KanayamaGains", "baseline"),
+    ("paper-nonadaptive takes", "baseline"),
     ("InputDisturbance", "conditions.disturbance"),
     ("Payload", "conditions.payload"),
     ("Conditions", "conditions"),
@@ -196,6 +199,32 @@ def with_true_plant(case: Case, true: dict) -> Case:
     plant = case.plant.replace(**changes)
     info = {**case.info, "nominal_parameters": case.info.get("plant_parameters"), "plant_parameters": dataclasses.asdict(plant.params)}
     return dataclasses.replace(case, plant=plant, info=info)
+
+
+#: The ``[baseline]`` keys of the Kanayama laws (``paper-nonadaptive`` takes none).
+KANAYAMA_KEYS = ("kx", "ky", "ktheta", "velocity")
+
+
+def with_baseline(case: Case, table: dict | None, given: dict | None = None) -> Case:
+    """``case`` running the ``[baseline]`` law (``nonholo compare``'s, :func:`~nonholo.controllers.baseline_case`), if any.
+
+    ``given`` is the table as written: a Kanayama gain given to ``paper-nonadaptive`` is refused.
+    """
+    if not table:
+        return case
+    from ..controllers.baselines import KanayamaGains, baseline_case
+
+    name = table["controller"]
+    if name == "paper-nonadaptive":
+        extra = [k for k in KANAYAMA_KEYS if k in (given or {})]
+        if extra:
+            raise InputError(f"paper-nonadaptive takes no Kanayama gain, but {', '.join(extra)} is given; remove it or pick a Kanayama law")
+        gains = None
+    else:
+        gains = KanayamaGains(**{k: _tuple(table[k]) for k in KANAYAMA_KEYS})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ForceNotControllableWarning)  # the paper controller it is built from already warned
+        return baseline_case(case, name, gains=gains)
 
 
 class TruePlantError(InputError):

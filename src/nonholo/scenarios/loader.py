@@ -17,7 +17,17 @@ from ..simulation.case import Case
 from ..simulation.options import RecordOptions, SolverOptions
 from ..version import __version__
 from .blocks import BLOCKS_KEY, resolved_blocks, scenario_blocks
-from .build import BUILDERS, EntryPointModel, build_case, case_options, entry_point_model, problem_of, raise_problems, run_options
+from .build import (
+    BUILDERS,
+    EntryPointModel,
+    build_case,
+    case_options,
+    entry_point_model,
+    problem_of,
+    raise_problems,
+    run_options,
+    with_baseline,
+)
 from .schema import MODEL_FACTS, SECTIONS, Key, ModelFacts, Section, default_model, default_of
 from .sweep import SweepSpec, sweep_spec
 from .validate import Problem, ScenarioError, check_document, check_sizes, flatten_vary, is_entry_point, toml_value
@@ -259,11 +269,12 @@ def with_blocks(case: Case, blocks: tuple) -> Case:
     return dataclasses.replace(case, blocks=(*case.blocks, *extra)) if extra else case
 
 
-def _build(resolved: dict, family: str, entry, label: str, blocks: tuple = ()):
+def _build(resolved: dict, family: str, entry, label: str, blocks: tuple = (), given_baseline: dict | None = None):
     try:
         options = case_options(resolved, family, entry)
         solver, record, backend = run_options(resolved, family)
         case = build_case(BUILDERS[family], options, resolved.get("plant", {}))
+        case = with_baseline(case, resolved.get("baseline"), given_baseline)
     except NonholoError as exc:
         raise ScenarioError(label, [problem_of(exc, label, family)]) from None
     try:
@@ -343,7 +354,7 @@ def _load(raw: dict, data: bytes, file: Path, label: str, allow_code: bool, over
     resolved = resolve_document(doc, family, name, entry, file.stem)
     if given_blocks is not None:
         resolved[BLOCKS_KEY] = resolved_blocks(given_blocks)
-    options, solver, record, backend, case = _build(resolved, family, entry, label, blocks)
+    options, solver, record, backend, case = _build(resolved, family, entry, label, blocks, doc.get("baseline"))
     resolved = _fill_derived(resolved, case)
     facts = entry.facts if entry is not None else MODEL_FACTS[name]
     sweep = sweep_spec(resolved, family, facts, case, label, in_sweep) if "sweep" in resolved else None

@@ -22,6 +22,7 @@ from typing import Any
 from ..cases import CAR_DEFAULTS, PAPER_DEFAULTS, PAPER_MODELS
 from ..conditions import DISTURBANCE_KINDS, Conditions, InputDisturbance, Payload
 from ..controllers import AdaptationSafeguards
+from ..controllers.baselines import BASELINES, KanayamaGains
 from ..simulation.options import MAX_CONTROL_RATE, SOLVER_METHODS, RecordOptions, SolverOptions
 from ..synthesis import OBJECTIVES
 
@@ -222,6 +223,9 @@ def _cond(name, kind, doc, unit="", **kw) -> Key:
 
 
 _PAPER, _CAR = ("paper",), ("car",)
+
+#: The laws ``[baseline] controller`` names (``nonholo compare``'s but the paper's own and the kinematic ideal).
+BASELINE_LAWS = tuple(n for n in BASELINES if n not in ("paper", "kinematic"))
 _POSITIVE = {"low": 0.0, "low_open": True}
 _NONNEG = {"low": 0.0}
 
@@ -367,6 +371,28 @@ SECTIONS: tuple[Section, ...] = (
                 default=False,
             ),
         ),
+    ),
+    Section(
+        "baseline",
+        "Run a baseline law of `nonholo compare` (docs/baselines.md) instead of the paper's, built from this case as "
+        "`nonholo compare` builds it: `[gains]` adaptation is Γ of `fukao`, and `paper-nonadaptive` is the paper's law with `[gains]` and no adaptation (it takes no Kanayama "
+        "gain). `nonholo tune --controller NAME` writes this table into tuned.toml. Absent: the paper's law.",
+        (
+            Key("controller", "string", "the law", default=REQUIRED, choices=BASELINE_LAWS),
+            Key("kx", "number", "K_x, along-track gain of the Kanayama laws", "1/s", default=KanayamaGains.kx, **_POSITIVE),
+            Key("ky", "number", "K_y, cross-track gain of the Kanayama laws", "1/m²", default=KanayamaGains.ky, **_POSITIVE),
+            Key("ktheta", "number", "K_θ, heading gain of the Kanayama laws", "1/m", default=KanayamaGains.ktheta, **_POSITIVE),
+            Key(
+                "velocity",
+                "numbers",
+                "K_4: velocity-loop damping of the Kanayama laws on ξ = w − w_c, one per input",
+                default=KanayamaGains.velocity,
+                length="r",
+                **_POSITIVE,
+            ),
+        ),
+        families=_PAPER,
+        optional=True,
     ),
     Section(
         "initial",
@@ -578,7 +604,7 @@ SECTIONS: tuple[Section, ...] = (
     Section(
         "tune",
         "What `nonholo tune` searches (docs/tuning.md); `nonholo run` ignores it. `parameters`: the names searched (default: "
-        "every parameter of the controller's space); `[tune.bounds]`: `name = [low, high]`; `[tune.log]`: `name = true/false`; "
+        "every parameter of the controller's space but the paper law's LMI `objective`, held at `max_decay` unless listed); `[tune.bounds]`: `name = [low, high]`; `[tune.log]`: `name = true/false`; "
         "`[tune.fixed]`: `name = value` (not searched). Names and ranges are checked by `nonholo tune` against the controller's space.",
         free="tune",
         optional=True,

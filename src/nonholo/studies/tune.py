@@ -142,7 +142,7 @@ def _setup(scenario, controller, objective, quantile, constraints, draws, seed, 
     space, fixed = resolve_space(controller_of(case, controller), case.assumption, table)
     if not space:
         raise InputError("nothing to tune: every parameter is fixed in [tune]; free one in [tune] parameters")
-    d = make_draws(case, draws, seed)
+    d = make_draws(case, draws, seed, scenario)
     lmi_objective = scenario.resolved.get("synthesis", {}).get("objective", "min_gain")
     ctx = TrialContext(case, controller, fixed, lmi_objective, LmiCache(), d, objective, quantile, cons, scenario.solver)
     return ctx, space, fixed, cons

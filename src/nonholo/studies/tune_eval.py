@@ -20,12 +20,14 @@ import numpy as np
 
 from ..compiled.batch import run_batch
 from ..compiled.core import compile_case
+from ..compiled.values import named_values
 from ..controllers.baselines import baseline_controller
 from ..controllers.tuning import T_GRID_POINTS, tuned_controller, tuning_space
 from ..errors import ForceNotControllableWarning, InaccurateSolveWarning, InputError, SynthesisError
 from ..loop.assemble import loop_structure, pack_parameters
 from ..synthesis import synthesize_gain, verify_gain
-from .compare import CONTROLLERS, _draws, mismatch_parameters
+from .compare import CONTROLLERS
+from .tune_draws import Draws, make_draws
 
 __all__ = [
     "METRICS",
@@ -94,33 +96,6 @@ def parse_constraint(text: str) -> Constraint:
     if not math.isfinite(value):
         raise InputError(f"constraint {text!r}: the bound must be a finite number")
     return Constraint(check_metric(m.group(1), "constraint metric"), m.group(2), value)
-
-
-@dataclass(frozen=True)
-class Draws:
-    """The runs of every trial: row 0 the nominal case, rows 1..M the draws (true plant parameters and q(0))."""
-
-    plant_parameters: np.ndarray
-    q0: np.ndarray
-    seed: int
-    description: str
-
-    @property
-    def n_draws(self) -> int:
-        return self.q0.shape[0] - 1
-
-
-def make_draws(case, n: int, seed: int) -> Draws:
-    """The nominal run and ``n`` draws of ``nonholo compare --mismatch``: masses and inertias × U[0.5, 1.5], q(0) + N(0, σ²)."""
-    if int(n) != n or n < 1:
-        raise InputError(f"--draws {n!r}: give a positive whole number of draws per trial")
-    mismatch_parameters(case.plant)
-    pp, q0 = _draws(case, int(n), int(seed))
-    pp = np.vstack([case.plant.kernel_parameters()[None, :], pp])
-    q0 = np.vstack([np.asarray(case.initial.q, dtype=float)[None, :], q0])
-    from .compare import _mismatch_text
-
-    return Draws(plant_parameters=pp, q0=q0, seed=int(seed), description=_mismatch_text(case))
 
 
 def controller_of(case, name: str):
@@ -336,19 +311,20 @@ def evaluate(ctx: TrialContext, values: dict) -> TrialOutcome:
         return TrialOutcome("failed", math.nan, {}, math.inf, {}, {}, str(exc), 0.0, time.perf_counter() - t0)
     d = ctx.draws
     cc = _base(ctx)
-    blocks = _trial_blocks(cc, ctrl, d.q0.shape[0])
+    blocks = _trial_blocks(cc, ctrl, d.n_runs)
     if blocks is None:  # a parameter that changes the loop's structure: its own compiled case
         cc, blocks = dataclasses.replace(ctx.case, controller=ctrl), None
+    inputs = dict(d.inputs)
+    if blocks:  # the trial's values over the draws' (a [sweep] may set conditions or safeguards per run)
+        inputs["values"] = {**inputs.get("values", {}), **named_values(blocks)}
     te = time.perf_counter()
     b = run_batch(
         cc,
-        plant_parameters=d.plant_parameters,
-        q0=d.q0,
         solver=ctx.solver,
         metrics_on="grid",
         threads=ctx.threads,
-        blocks=blocks,
-        chunk=d.q0.shape[0],  # one chunk: a trial is short, and Ctrl-C is honoured between trials
+        chunk=d.n_runs,  # one chunk: a trial is short, and Ctrl-C is honoured between trials
+        **inputs,
     )
     engine = time.perf_counter() - te
     return _outcome(ctx, b, cert, engine, t0)
