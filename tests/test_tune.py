@@ -117,6 +117,36 @@ def test_the_lmi_objective_is_held_at_max_decay_unless_tune_names_it(tmp_path):
     assert fixed == {"objective": "min_gain"}
 
 
+@pytest.mark.parametrize("controller", ["paper", "paper-nonadaptive", "kanayama-ct", "fierro-lewis", "fukao"])
+def test_tuned_toml_of_every_controller_reruns_to_the_reported_numbers(tmp_path, controller):
+    import tomllib
+
+    path = _scenario_file(tmp_path, t_final=10.0)
+    out = tmp_path / "out"
+    argv = ["tune", str(path), "--out", str(out), "--trials", "4", "--draws", "3", "--quiet", "--controller", controller]
+    assert main(argv) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    doc = tomllib.loads((out / "tuned.toml").read_text())
+    assert main(["run", str(out / "tuned.toml"), "--out", str(tmp_path / "rerun"), "--quiet"]) == 0
+    run = json.loads((tmp_path / "rerun" / "metrics.json").read_text())
+    for key in ("iae", "peak_torque", "control_energy", "final_position_error"):
+        np.testing.assert_allclose(run[key], m["best"]["nominal_run"][key], rtol=1e-9, atol=0)
+        np.testing.assert_allclose(run[key], m["best"]["nominal"][key], rtol=1e-6)  # the batch's nominal draw, same run
+    best = m["best_params"]
+    if controller == "paper":
+        assert "baseline" not in doc
+    else:
+        assert doc["baseline"]["controller"] == controller
+    if controller in ("kanayama-ct", "fierro-lewis", "fukao"):
+        assert doc["baseline"]["kx"] == best["kx"] and doc["baseline"]["ktheta"] == best["ktheta"]
+        assert doc["baseline"]["velocity"] == [best["velocity_1"], best["velocity_2"]]
+    else:
+        assert doc["gains"]["k1"] == best["k1"] and doc["synthesis"]["T"] == best["T"]
+        assert doc["synthesis"]["objective"] == "max_decay"  # held, and written
+    if controller in ("paper", "fukao"):
+        assert doc["gains"]["adaptation"] == [best["adaptation_1"], best["adaptation_2"]]
+
+
 def test_tuned_toml_reruns_to_the_reported_numbers(tmp_path):
     path = _scenario_file(tmp_path)
     out = tmp_path / "out"
@@ -337,3 +367,37 @@ def test_sweep_draws_bad_input(tmp_path, capsys, vary, draws, needle):
     assert main(["tune", str(path), "--out", str(tmp_path / "o"), "--trials", "2", "--draws", str(draws), "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert needle in err and len(err.splitlines()) == 1, err
+
+
+def test_a_baseline_table_runs_the_law_compare_runs(tmp_path, capsys):
+    """[baseline]: the law of nonholo compare with the gains given (checked keys, one-line refusals)."""
+    from nonholo.controllers.baselines import KanayamaGains, baseline_controller
+    from nonholo import simulate
+
+    table = '[baseline]\ncontroller = "fierro-lewis"\nkx = 2.0\nvelocity = [4.0, 6.0]\n'
+    sc = _load(_scenario_file(tmp_path, tune_table=table))
+    c = sc.case.controller
+    assert c.kind == "fierro-lewis" and c.kanayama == KanayamaGains(kx=2.0, velocity=(4.0, 6.0))
+    plain = _load(_scenario_file(tmp_path, name="plain"))
+    ref = baseline_controller(plain.case, "fierro-lewis", gains=KanayamaGains(kx=2.0, velocity=(4.0, 6.0)))
+    import dataclasses
+
+    a = simulate(sc.case, 2.0, backend="compiled").metrics()
+    b = simulate(dataclasses.replace(plain.case, controller=ref), 2.0, backend="compiled").metrics()
+    assert a["iae"] == pytest.approx(b["iae"], rel=1e-12)
+    default = simulate(plain.case, 2.0, backend="compiled").metrics()
+    assert abs(a["iae"] - default["iae"]) > 1e-3  # not the paper's law
+    for bad, needle in (
+        ('[baseline]\ncontroller = "paper-nonadaptive"\nky = 2.0\n', "takes no Kanayama gain"),
+        ("[baseline]\nkx = 2.0\n", "baseline.controller: missing"),
+        ('[baseline]\ncontroller = "fukao"\nvelocity = [1.0, 2.0, 3.0]\n', "baseline.velocity"),
+        ('[baseline]\ncontroller = "nope"\n', "baseline.controller"),
+    ):
+        path = _scenario_file(tmp_path, tune_table=bad, name="bad")
+        assert main(["run", str(path), "--out", str(tmp_path / "r"), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and "Traceback" not in err, err
+    path = _scenario_file(tmp_path, tune_table=table, name="fl")
+    assert main(["tune", str(path), "--out", str(tmp_path / "t"), "--trials", "2", "--draws", "2", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "runs fierro-lewis (its [baseline] table); tune it with --controller fierro-lewis" in err and len(err.splitlines()) == 1

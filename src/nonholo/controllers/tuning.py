@@ -105,9 +105,7 @@ def paper_space(controller, assumption) -> tuple[TunableParameter, ...]:
         out.append(_positive(f"damping_{i}", float(d), "", f"K_e[{i},{i}], ξ damping"))
     if controller.adaptation_mask.any():
         for i, a in enumerate(np.diag(g.adaptation), start=1):
-            out.append(
-                _positive(f"adaptation_{i}", float(a), "", f"Γ[{i},{i}] (the rate is Γ⁻¹)", lo_f=0.03, hi_f=PAPER_ADAPTATION_HIGH)
-            )
+            out.append(_positive(f"adaptation_{i}", float(a), "", f"Γ[{i},{i}] (the rate is Γ⁻¹)", lo_f=0.03, hi_f=PAPER_ADAPTATION_HIGH))
     half = 0.5 * (assumption.u1d_max - assumption.u1d_min)
     top = abs(assumption.D)
     span = top - half

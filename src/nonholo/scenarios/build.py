@@ -224,7 +224,8 @@ def with_baseline(case: Case, table: dict | None, given: dict | None = None) -> 
         gains = KanayamaGains(**{k: _tuple(table[k]) for k in KANAYAMA_KEYS})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ForceNotControllableWarning)  # the paper controller it is built from already warned
-        return baseline_case(case, name, gains=gains)
+        out = baseline_case(case, name, gains=gains)
+    return dataclasses.replace(out, info={**out.info, "baseline": name})
 
 
 class TruePlantError(InputError):

@@ -103,6 +103,13 @@ def controller_of(case, name: str):
     if name not in CONTROLLERS or name == "kinematic":
         valid = [c for c in CONTROLLERS if c != "kinematic"]
         raise InputError(f"unknown controller {name!r} for tuning; valid names: {', '.join(valid)}")
+    runs = case.info.get("baseline")
+    if runs is not None and name != runs:
+        raise InputError(
+            f"the scenario runs {runs} (its [baseline] table); tune it with --controller {runs}, or remove [baseline] to tune {name}"
+        )
+    if runs is not None:
+        return case.controller
     ctrl = case.memo.get(("tune-controller", name))
     if ctrl is None:
         with warnings.catch_warnings():

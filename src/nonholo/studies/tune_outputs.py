@@ -25,8 +25,18 @@ TUNED_FILE = "tuned.toml"
 #: The first columns of trials.csv (the parameters, each constraint's worst draw follow).
 TRIAL_COLUMNS = ("number", "state", "value", "reason", "duration_s", "engine_s", "T", "objective_lmi", "hinf_norm", "certified", "K")
 
-#: Trial parameter → scenario key (the paper law's; the baselines have no scenario keys).
-_KEYS = {"k1": ("gains", "k1"), "T": ("synthesis", "T"), "objective": ("synthesis", "objective")}
+#: Trial parameter → scenario key (``[gains]``, ``[synthesis]``, and the Kanayama laws' ``[baseline]``).
+_KEYS = {
+    "k1": ("gains", "k1"),
+    "T": ("synthesis", "T"),
+    "objective": ("synthesis", "objective"),
+    "kx": ("baseline", "kx"),
+    "ky": ("baseline", "ky"),
+    "ktheta": ("baseline", "ktheta"),
+}
+
+#: Trial parameter prefix → (table, key) of a diagonal given as a list (``damping_2`` is ``[gains] damping[1]``).
+_DIAGONALS = {"damping": ("gains", "damping"), "adaptation": ("gains", "adaptation"), "velocity": ("baseline", "velocity")}
 
 
 def _state(t) -> str:
@@ -58,32 +68,46 @@ def trial_rows(study, params: list[str], constraints) -> list[dict]:
     return rows
 
 
-def tuned_document(scenario, values: dict) -> dict:
-    """The resolved scenario with the paper law's tuned values (K from the LMI at the tuned T and objective)."""
+def _set_entry(table: dict, key: str, index: int, value: float) -> None:
+    """``table[key][index] = value``, a one-number key first spread to a list long enough."""
+    current = np.atleast_1d(table[key])
+    items = [float(x) for x in np.broadcast_to(current, (max(index + 1, current.size),))]
+    items[index] = float(value)
+    table[key] = items
+
+
+def tuned_document(scenario, values: dict, controller: str = "paper") -> dict:
+    """The resolved scenario with a trial's values: the paper law's ``[gains]``/``[synthesis]`` (K from the LMI at the
+    tuned T and objective), and for another controller a ``[baseline]`` table naming it (with its Kanayama gains)."""
     doc = copy.deepcopy(scenario.resolved)
+    if controller != "paper":
+        from ..scenarios.build import KANAYAMA_KEYS
+        from ..scenarios.schema import section
+
+        keys = KANAYAMA_KEYS if controller != "paper-nonadaptive" else ()
+        defaults = {k.name: k.default for k in section("baseline").keys if k.name in keys}
+        doc["baseline"] = {"controller": controller, **defaults, **{k: v for k, v in doc.get("baseline", {}).items() if k in keys}}
     for name, v in values.items():
+        prefix, _, i = name.rpartition("_")
         if name in _KEYS:
             table, key = _KEYS[name]
             doc[table][key] = v
-        elif name.startswith(("damping_", "adaptation_")):
-            base, _, i = name.rpartition("_")
-            doc["gains"][base] = [
-                float(x) for x in np.broadcast_to(doc["gains"][base], (max(int(i), len(np.atleast_1d(doc["gains"][base]))),))
-            ]
-            doc["gains"][base][int(i) - 1] = float(v)
+        elif prefix in _DIAGONALS and i.isdigit():
+            table, key = _DIAGONALS[prefix]
+            _set_entry(doc[table], key, int(i) - 1, v)
     if "T" in values or "objective" in values:
         doc["gains"]["K"] = "lmi"
     doc.pop("tune", None)
     return doc
 
 
-def _write_tuned(scenario, values: dict, out: Path):
+def _write_tuned(scenario, values: dict, out: Path, controller: str = "paper"):
     """tuned.toml and the nominal run of it (what ``nonholo run tuned.toml`` computes): (path, metrics)."""
     from ..scenarios import loads_scenario
     from ..scenarios.loader import dumps_toml
 
     head = f"# nonholo tune: {scenario.name} with the best trial's gains; run it with: nonholo run {TUNED_FILE} --out DIR\n\n"
-    text = head + dumps_toml(tuned_document(scenario, values))
+    text = head + dumps_toml(tuned_document(scenario, values, controller))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         tuned = loads_scenario(text, name="tuned", folder=out)
@@ -269,8 +293,8 @@ def finish(scenario, study, url, ctx, fixed, out: Path, wall: float, status: str
     if best is not None and math.isfinite(default.value) and default.value:
         best["improvement"] = 1.0 - best["value"] / default.value
     files: list[Path] = []
-    if best is not None and ctx.controller == "paper" and write:
-        path, nominal_run = _write_tuned(scenario, {**fixed, **best["params"]}, out)
+    if best is not None and write:
+        path, nominal_run = _write_tuned(scenario, {**fixed, **best["params"]}, out, ctx.controller)
         best["nominal_run"] = nominal_run
         files.append(path)
     metrics = {
