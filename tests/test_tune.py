@@ -230,7 +230,6 @@ def test_two_workers_share_one_journal_storage(tmp_path):
         ([], "[tune.fixed]\nT = 2.0\n", "outside its valid range (0, 1)"),
         ([], '[tune]\nparameters = ["k1"]\n[tune.fixed]\nk1 = 0.2\n', "nothing to tune"),
         (["--controller", "kinematic"], "", "unknown controller 'kinematic'"),
-        (["--objective", "rms_position_error"], "", "not available for tuning"),
         (["--constraint", "peak_torque<=inf"], "", "finite number"),
         (["--storage", "journal:"], "", "needs a file"),
         (["--storage", "nosuch://x"], "", "cannot open it"),
@@ -401,3 +400,28 @@ def test_a_baseline_table_runs_the_law_compare_runs(tmp_path, capsys):
     assert main(["tune", str(path), "--out", str(tmp_path / "t"), "--trials", "2", "--draws", "2", "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert "runs fierro-lewis (its [baseline] table); tune it with --controller fierro-lewis" in err and len(err.splitlines()) == 1
+
+
+def test_batch_rms_position_error_is_the_single_runs_and_a_tuning_objective(tmp_path):
+    """rms_position_error = √(∫‖e_p‖² dt / t_final), accumulated by the batch engine like iae: equal to
+    SimulationResult.metrics()'s (trapezoidal on the records) to 1e-9, and tunable."""
+    import dataclasses
+
+    from nonholo import simulate
+    from nonholo.compiled import run_batch
+    from nonholo.simulation.case import InitialState
+
+    sc = _load(_scenario_file(tmp_path))
+    q0 = np.array([[3.0, 0.0, 0.5], [2.6, 0.4, 0.1], [3.3, -0.2, 0.9]])
+    b = run_batch(sc.case, q0=q0, solver=sc.solver, record=sc.record, metrics_on="grid")
+    for i, q in enumerate(q0):
+        case = dataclasses.replace(sc.case, initial=InitialState(q=q, dq=sc.case.initial.dq))
+        m = simulate(case, sc.t_final, backend="compiled", solver=sc.solver, record=sc.record).metrics()
+        np.testing.assert_allclose(b.metrics["rms_position_error"][i], m["rms_position_error"], rtol=1e-9, atol=0)
+        np.testing.assert_allclose(b.metrics["iae"][i], m["iae"], rtol=1e-9, atol=0)
+    assert not np.allclose(b.metrics["rms_position_error"], b.metrics["iae"] / sc.t_final, rtol=1e-3)  # not the mean error
+    draws = make_draws(sc.case, 3, seed=2)
+    ctx = TrialContext(sc.case, "paper", {}, "min_gain", LmiCache(), draws, "rms_position_error", None, (), sc.solver)
+    ref = run_batch(sc.case, plant_parameters=draws.plant_parameters, q0=draws.q0, solver=sc.solver, metrics_on="grid")
+    np.testing.assert_allclose(evaluate(ctx, {}).value, np.mean(ref.metrics["rms_position_error"][1:]), rtol=1e-12)
+    assert parse_constraint("rms_position_error<=0.2").metric == "rms_position_error"

@@ -58,6 +58,7 @@ def _batch_result(cc, Z0, CFG, out, rec_t, tracking_threshold, interrupted, t_fi
         "peak_torque": np.where(ran, RES[:, _RES["peak"]], np.nan),
         "settling_time": nanif(RES[:, _RES["settling"]]),
         "iae": nanif(RES[:, _RES["iae"]]),
+        "rms_position_error": nanif(np.sqrt(RES[:, _RES["ise"]] / np.where(t_end > 0, t_end, np.nan))),  # √(∫pe² dt / t_end), m
         "control_energy": np.where(ran, RES[:, _RES["energy"]], np.nan),
         "t_end": t_end,
         "nfev": RES[:, _RES["nfev"]].astype(np.int64),

@@ -193,7 +193,7 @@ def integrate(k, t_final, z0, cfg_row, rtol, atol, max_step, first_step, max_ste
     nstep = 0
     nrej = 0
     status = k.S_SUCCESS
-    acc = stack_empty((9,))
+    acc = stack_empty((10,))  # metrics.NACC
     start_metrics(k, acc)
     h_prev = 0.0
     t_old = 0.0

@@ -10,13 +10,13 @@ from .stack import stack_empty
 __all__ = ["NACC", "observe", "start_metrics", "write_metrics", "final_errors", "position_error"]
 
 
-#: Length of the running-metrics vector ``acc``: (peak, above, settle, t_prev, e_prev, tt_prev, iae, energy, started).
-NACC = 9
+#: Length of the running-metrics vector ``acc``: (peak, above, settle, t_prev, e_prev, tt_prev, iae, energy, started, ise).
+NACC = 10
 
 
 def start_metrics(k, acc):
     """Reset the running metrics ``acc`` (length NACC)."""
-    for i in range(9):
+    for i in range(10):
         acc[i] = 0.0
 
 
@@ -24,12 +24,14 @@ def observe(k, acc, tm, peak_now, pe, tt, thr):
     """Add the instant tm (peak |τ|, position error pe in m, τᵀτ) to the running metrics.
 
     The peak is the largest |τ| seen; the settling time the last instant the
-    error came back below ``thr``; the IAE ∫ pe dt (m·s) and the control
-    energy ∫ τᵀτ dt (N²·m²·s) are trapezoidal sums over the observed instants.
+    error came back below ``thr``; the IAE ∫ pe dt (m·s), the ISE ∫ pe² dt
+    (m²·s) and the control energy ∫ τᵀτ dt (N²·m²·s) are trapezoidal sums over
+    the observed instants.
     """
     if acc[8] != 0.0:
         dt = tm - acc[3]
         acc[6] += 0.5 * dt * (acc[4] + pe)
+        acc[9] += 0.5 * dt * (acc[4] * acc[4] + pe * pe)
         acc[7] += 0.5 * dt * (acc[5] + tt)
     acc[8] = 1.0
     acc[3] = tm
@@ -45,11 +47,12 @@ def observe(k, acc, tm, peak_now, pe, tt, thr):
 
 
 def write_metrics(k, acc, res):
-    """The running metrics into res: peak, settling time (inf while still above the threshold), IAE, energy."""
+    """The running metrics into res: peak, settling time (inf while still above the threshold), IAE, energy, ISE."""
     res[k.RES_PEAK] = acc[0]
     res[k.RES_SETTLING] = math.inf if acc[1] != 0.0 else acc[2]
     res[k.RES_IAE] = acc[6]
     res[k.RES_ENERGY] = acc[7]
+    res[k.RES_ISE] = acc[9]
 
 
 def final_errors(k, t, z, cfg, res):

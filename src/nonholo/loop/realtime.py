@@ -314,7 +314,7 @@ def zoh(k, n_steps, hc, sub, rec_every, bound, thr, lag, phase, z0, cfg, buf, re
     ir = 0
     steps = 0
     t_end = 0.0
-    acc = stack_empty((9,))
+    acc = stack_empty((10,))  # metrics.NACC
     start_metrics(k, acc)
     energy = 0.0
     for step in range(n_steps + 1):

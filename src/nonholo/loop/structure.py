@@ -80,6 +80,7 @@ RESULT_FIELDS = (
     "detail",
     "iae",
     "energy",
+    "ise",
 )
 
 

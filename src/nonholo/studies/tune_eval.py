@@ -44,15 +44,20 @@ __all__ = [
 ]
 
 #: The run metrics a trial is judged by (the batch engine's per-run metrics, evaluated on the record grid as a run's).
-METRICS = ("iae", "control_energy", "peak_torque", "settling_time", "final_position_error", "final_heading_error", "final_chained_error")
-
-_NOT_IN_BATCH = {"rms_position_error": "the batch engine does not accumulate ∫‖e‖² dt yet; tune on iae (∫‖e‖ dt) instead"}
+METRICS = (
+    "iae",
+    "rms_position_error",
+    "control_energy",
+    "peak_torque",
+    "settling_time",
+    "final_position_error",
+    "final_heading_error",
+    "final_chained_error",
+)
 
 
 def check_metric(name: str, what: str = "metric") -> str:
     """``name`` if it is one of :data:`METRICS`, else an InputError listing them."""
-    if name in _NOT_IN_BATCH:
-        raise InputError(f"{what} {name!r} is not available for tuning: {_NOT_IN_BATCH[name]}")
     if name not in METRICS:
         raise InputError(f"unknown {what} {name!r}; valid metrics: {', '.join(METRICS)}")
     return name
