@@ -6,10 +6,11 @@ Run from the repository root::
 
 What is measured, on this machine (2 cores, shared: ``load_average`` is reported with the rates):
 
-* the study ``nonholo tune paper --trials 200 --objective iae --constraint peak_torque<=0.7`` (64 draws, seed 0,
-  TPE): whether any trial meets the constraint on every draw, the closest trial otherwise;
-* the same study with the constraint at the default gains' own worst draw (``peak_torque<=1.5``), so that the
-  default gains are admissible: the tuned mean IAE against the default gains' on the same draws (``improvement``);
+* the study of issue 22's Must-show, ``nonholo tune paper --trials 200 --objective iae --constraint peak_torque<=0.7``
+  (64 draws, seed 0, TPE, the default search space): the tuned mean IAE against the default gains' on the same
+  draws (``improvement``, ≥ 0.2 is the goal; the default gains miss the constraint on their worst draws and are
+  compared all the same), or the closest trial when none meets the constraint;
+* the same study with the constraint at the default gains' own worst draw (``peak_torque<=1.5``);
 * every trial's K re-verified by :func:`nonholo.verify_gain` with its P (``all_certified``);
 * ``tune_trials_per_s`` — trials evaluated per second of the whole ``tune`` call (sampling, storage in SQLite, the
   LMI solves, the batches, without the output files), and ``tune_outside_engine_fraction`` — the share of that time
