@@ -370,8 +370,8 @@ def test_sweep_draws_bad_input(tmp_path, capsys, vary, draws, needle):
 
 def test_a_baseline_table_runs_the_law_compare_runs(tmp_path, capsys):
     """[baseline]: the law of nonholo compare with the gains given (checked keys, one-line refusals)."""
-    from nonholo.controllers.baselines import KanayamaGains, baseline_controller
     from nonholo import simulate
+    from nonholo.controllers.baselines import KanayamaGains, baseline_controller
 
     table = '[baseline]\ncontroller = "fierro-lewis"\nkx = 2.0\nvelocity = [4.0, 6.0]\n'
     sc = _load(_scenario_file(tmp_path, tune_table=table))
