@@ -23,6 +23,7 @@ import nonholo
 from nonholo.blocks import Block, reference_accelerations, reference_chained, regressor_product, stack_empty
 from nonholo.cases import PAPER_DEFAULTS
 from nonholo.controllers.baselines import KanayamaGains, check_unicycle
+from nonholo.controllers.tuning import TunableParameter
 
 
 # ----------------------------------------------------------------------------- a torque bias
@@ -125,9 +126,29 @@ class MyKanayama(Block):
     kernels: ClassVar[dict] = {"control": my_kanayama_control}
     units: ClassVar[dict] = {"heading_offset": "rad"}
 
+    def __post_init__(self):
+        if isinstance(self.gains, dict):  # a scenario's [[blocks]] table: gains = { kx = 1.0, ky = 1.0, ... }
+            object.__setattr__(self, "gains", KanayamaGains(**self.gains))
+
     def parameters(self, sizes):
         g = self.gains
         return {"gains": np.array([g.kx, g.ky, g.ktheta, *np.asarray(g.velocity).ravel(), self.heading_offset])}
+
+    def tuning_space(self):
+        """What ``nonholo tune`` searches (docs/tuning.md): K_x, K_y, K_θ and K_4's diagonal, 0.1–10 × this block's."""
+        g = self.gains
+        values = {"kx": g.kx, "ky": g.ky, "ktheta": g.ktheta}
+        values.update({f"velocity_{i}": float(v) for i, v in enumerate(np.diag(np.asarray(g.velocity)), start=1)})
+        return [TunableParameter(name, low=0.1 * v, high=10.0 * v, log=True, doc=f"MyKanayama's {name}") for name, v in values.items()]
+
+    def tuned(self, values):
+        """This block with a trial's values of :meth:`tuning_space` (the others kept)."""
+        g = self.gains
+        velocity = np.diag(np.asarray(g.velocity)).copy()
+        for i in range(velocity.size):
+            velocity[i] = values.get(f"velocity_{i + 1}", velocity[i])
+        keep = {name: values.get(name, getattr(g, name)) for name in ("kx", "ky", "ktheta")}
+        return dataclasses.replace(self, gains=KanayamaGains(**keep, velocity=tuple(float(v) for v in velocity)))
 
 
 def my_kanayama_case() -> nonholo.Case:

@@ -425,3 +425,48 @@ def test_batch_rms_position_error_is_the_single_runs_and_a_tuning_objective(tmp_
     ref = run_batch(sc.case, plant_parameters=draws.plant_parameters, q0=draws.q0, solver=sc.solver, metrics_on="grid")
     np.testing.assert_allclose(evaluate(ctx, {}).value, np.mean(ref.metrics["rms_position_error"][1:]), rtol=1e-12)
     assert parse_constraint("rms_position_error<=0.2").metric == "rms_position_error"
+
+
+def test_a_user_block_declares_its_own_search_space(tmp_path):
+    """examples/custom_block.py's MyKanayama declares K_x, K_y, K_θ, K_4 (tuning_space, tuned): a scenario naming it
+    in [[blocks]] is tuned on them (the block's packed gains per trial, through the batch engine), and tuned.toml
+    gives the block the best trial's gains and reruns to the reported numbers to 1e-9."""
+    import dataclasses
+    import shutil
+    import tomllib
+
+    from nonholo.compiled import run_batch
+    from nonholo.scenarios import loads_scenario
+    from nonholo.studies.tune_eval import controller_of, resolve_space
+
+    out = tmp_path / "out"
+    out.mkdir()
+    for folder in (tmp_path, out):  # the module next to the scenario and next to tuned.toml
+        shutil.copy(Path(__file__).resolve().parents[1] / "examples" / "custom_block.py", folder)
+    table = '[[blocks]]\nentry_point = "custom_block:MyKanayama"\n'
+    path = _scenario_file(tmp_path, t_final=10.0, tune_table=table)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sc = loads_scenario(path.read_text(), name="paper", folder=tmp_path, allow_code=True)
+    block = sc.case.blocks[0]
+    space, fixed = resolve_space(controller_of(sc.case, "paper"), sc.case.assumption, None, sc.case.blocks)
+    assert [p.name for p in space] == ["kx", "ky", "ktheta", "velocity_1", "velocity_2"] and fixed == {}
+    draws = make_draws(sc.case, 3, seed=1)
+    ctx = TrialContext(sc.case, "paper", fixed, "min_gain", LmiCache(), draws, "iae", None, (), sc.solver)
+    mine = dataclasses.replace(sc.case, blocks=(block.tuned({"kx": 2.5, "velocity_2": 8.0}),))
+    assert mine.blocks[0].gains.kx == 2.5 and np.diag(np.asarray(mine.blocks[0].gains.velocity)).tolist() == [5.0, 8.0]
+    ref = run_batch(mine, plant_parameters=draws.plant_parameters, q0=draws.q0, solver=sc.solver, metrics_on="grid")
+    got = evaluate(ctx, {"kx": 2.5, "velocity_2": 8.0})
+    np.testing.assert_allclose(got.value, np.mean(ref.metrics["iae"][1:]), rtol=1e-12)
+    assert abs(got.value - evaluate(ctx, {}).value) > 1e-6  # the block's gains reached the batch
+    argv = ["tune", str(path), "--out", str(out), "--trials", "4", "--draws", "2", "--quiet", "--allow-code"]
+    assert main(argv) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    doc = tomllib.loads((out / "tuned.toml").read_text())
+    gains = doc["blocks"][0]["gains"]
+    assert gains["kx"] == m["best_params"]["kx"] and gains["velocity"][1][1] == m["best_params"]["velocity_2"]
+    assert main(["run", str(out / "tuned.toml"), "--out", str(tmp_path / "rerun"), "--quiet", "--allow-code"]) == 0
+    run = json.loads((tmp_path / "rerun" / "metrics.json").read_text())
+    for key in ("iae", "peak_torque", "control_energy", "final_position_error"):
+        np.testing.assert_allclose(run[key], m["best"]["nominal_run"][key], rtol=1e-9, atol=0)
+        np.testing.assert_allclose(run[key], m["best"]["nominal"][key], rtol=1e-6)

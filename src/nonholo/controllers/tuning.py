@@ -8,7 +8,10 @@ the diagonal of K_4 (and Γ for ``fukao``); an electric drive's current loop
 its current gain K_i and command-filter time constant T_f.  A user's
 controller declares its own by a method ``tuning_space(assumption)``
 returning :class:`TunableParameter` objects and ``tuned(values, synthesis)``
-returning the controller with them.
+returning the controller with them.  A block (:mod:`nonholo.blocks`) declares
+its own by a method ``tuning_space()`` returning TunableParameter objects,
+and optionally ``tuned(values)`` returning the block with them (default:
+``dataclasses.replace(block, **values)``): :func:`block_space`, :func:`tuned_blocks`.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ import numpy as np
 from ..errors import ForceNotControllableWarning, InputError
 from ..synthesis.objectives import OBJECTIVES
 
-__all__ = ["TunableParameter", "tuning_space", "tuned_controller", "LMI_OBJECTIVES", "T_GRID_POINTS"]
+__all__ = ["TunableParameter", "tuning_space", "tuned_controller", "block_space", "tuned_blocks", "LMI_OBJECTIVES", "T_GRID_POINTS"]
 
 #: The LMI objectives a trial may choose ("feasibility" gives solver-dependent gains: left out).
 LMI_OBJECTIVES = tuple(o for o in OBJECTIVES if o != "feasibility")
@@ -226,3 +229,36 @@ def tuned_controller(controller, values: dict, synthesis=None):
     )
     beta0 = controller.initial_estimates
     return BaselineController(base, controller.kind, kg, beta0, adapt=controller.adapt)
+
+
+def block_space(blocks) -> tuple[TunableParameter, ...]:
+    """The parameters the blocks declare (a ``tuning_space()`` method), in order; a name two blocks declare is refused."""
+    out: list[TunableParameter] = []
+    for b in blocks:
+        own = getattr(b, "tuning_space", None)
+        if not callable(own):
+            continue
+        for p in own():
+            if not isinstance(p, TunableParameter):
+                raise InputError(
+                    f"block {type(b).__name__}.tuning_space() gave {p!r}; return nonholo.controllers.tuning.TunableParameter objects"
+                )
+            if any(q.name == p.name for q in out):
+                raise InputError(f"tuning parameter {p.name!r} is declared by two blocks; give them different names")
+            out.append(p)
+    return tuple(out)
+
+
+def tuned_blocks(blocks, values: dict) -> tuple:
+    """The blocks with the values of their declared parameters (``block.tuned(values)`` or ``dataclasses.replace``)."""
+    out = []
+    for b in blocks:
+        own = getattr(b, "tuning_space", None)
+        names = {p.name for p in own()} if callable(own) else set()
+        mine = {k: v for k, v in values.items() if k in names}
+        if not mine:
+            out.append(b)
+            continue
+        tuned = getattr(b, "tuned", None)
+        out.append(tuned(mine) if callable(tuned) else dataclasses.replace(b, **mine))
+    return tuple(out)

@@ -23,7 +23,16 @@ from ..blocks import Block
 from ..errors import InputError
 from .validate import ENTRY_POINT, Problem, toml_value
 
-__all__ = ["BLOCKS_KEY", "BlockEntryError", "import_block", "make_block", "check_blocks", "scenario_blocks", "resolved_blocks"]
+__all__ = [
+    "BLOCKS_KEY",
+    "BlockEntryError",
+    "import_block",
+    "make_block",
+    "check_blocks",
+    "scenario_blocks",
+    "resolved_blocks",
+    "changed_options",
+]
 
 #: The top-level key of a scenario's blocks (an array of tables).
 BLOCKS_KEY = "blocks"
@@ -148,3 +157,25 @@ def scenario_blocks(value, folder: Path, file: str, allow_code: bool, run: bool 
 def resolved_blocks(value) -> list[dict]:
     """The ``blocks`` array as the resolved scenario holds it (a copy, entry point first)."""
     return [{"entry_point": b["entry_point"], **{k: v for k, v in b.items() if k != "entry_point"}} for b in value or ()]
+
+
+def _toml_option(v):
+    """A block option as TOML holds it: a dataclass as a table, a tuple or array as a list, numpy scalars as numbers."""
+    if dataclasses.is_dataclass(v) and not isinstance(v, type):
+        return {f.name: _toml_option(getattr(v, f.name)) for f in dataclasses.fields(v)}
+    if isinstance(v, (tuple, list)) or (hasattr(v, "tolist") and getattr(v, "ndim", 0) > 0):
+        return [_toml_option(x) for x in list(v)]
+    return v.item() if hasattr(v, "item") else v
+
+
+def changed_options(before: Block, after: Block) -> dict:
+    """The options of ``after`` that differ from ``before``'s, as a ``[[blocks]]`` table gives them (``nonholo tune``'s
+    tuned.toml); a block that takes a dataclass option from TOML must accept it as a table (a dict)."""
+    out = {}
+    for f in dataclasses.fields(after):
+        if f.name in (getattr(after, "kernels", {}) or {}) or not f.init:
+            continue
+        a = getattr(after, f.name)
+        if _toml_option(a) != _toml_option(getattr(before, f.name)):
+            out[f.name] = _toml_option(a)
+    return out

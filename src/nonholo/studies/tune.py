@@ -139,7 +139,7 @@ def _setup(scenario, controller, objective, quantile, constraints, draws, seed, 
         raise InputError(f"--quantile {quantile!r}: give a number in [0, 1] (0.5: the median over the draws)")
     cons = tuple(c if not isinstance(c, str) else parse_constraint(c) for c in constraints)
     case = scenario.case
-    space, fixed = resolve_space(controller_of(case, controller), case.assumption, table)
+    space, fixed = resolve_space(controller_of(case, controller), case.assumption, table, case.blocks)
     if not space:
         raise InputError("nothing to tune: every parameter is fixed in [tune]; free one in [tune] parameters")
     d = make_draws(case, draws, seed, scenario)

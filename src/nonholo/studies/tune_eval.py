@@ -22,7 +22,7 @@ from ..compiled.batch import run_batch
 from ..compiled.core import compile_case
 from ..compiled.values import named_values
 from ..controllers.baselines import baseline_controller
-from ..controllers.tuning import T_GRID_POINTS, tuned_controller, tuning_space
+from ..controllers.tuning import T_GRID_POINTS, block_space, tuned_blocks, tuned_controller, tuning_space
 from ..errors import ForceNotControllableWarning, InaccurateSolveWarning, InputError, SynthesisError
 from ..loop.assemble import loop_structure, pack_parameters
 from ..synthesis import synthesize_gain, verify_gain
@@ -124,23 +124,36 @@ def controller_of(case, name: str):
     return ctrl
 
 
-def resolve_space(controller, assumption, table: dict | None):
-    """The controller's space narrowed by a ``[tune]`` table: (searched parameters, fixed values).
+def resolve_space(controller, assumption, table: dict | None, blocks=()):
+    """The controller's and the blocks' space narrowed by a ``[tune]`` table: (searched parameters, fixed values).
+
+    When a block declares parameters (:func:`~nonholo.controllers.tuning.block_space`), the default is to search
+    the blocks' alone (the controller keeps its gains); ``[tune] parameters`` may add the controller's.
 
     ``table`` keys: ``parameters`` (names to search; default all but those held at their ``unsearched`` value), ``bounds`` ({name: [low, high]}),
     ``log`` ({name: bool}), ``fixed`` ({name: value}).
     """
     space = {p.name: p for p in tuning_space(controller, assumption)}
+    own = block_space(blocks)
+    clash = sorted(p.name for p in own if p.name in space)
+    if clash:
+        raise InputError(f"block tuning parameter(s) {clash} have the names of the controller's; rename them in the block's tuning_space()")
+    space.update({p.name: p for p in own})
     table = dict(table or {})
     unknown_keys = sorted(set(table) - {"parameters", "bounds", "log", "fixed"})
     if unknown_keys:
         raise InputError(f"[tune] has unknown key(s) {unknown_keys}; valid keys: parameters, bounds, log, fixed")
-    names = list(table.get("parameters") or [n for n, p in space.items() if p.searched_by_default])
+    default = [p.name for p in own] if own else [n for n, p in space.items() if p.searched_by_default]
+    names = list(table.get("parameters") or default)
     named = [*names, *table.get("bounds", {}), *table.get("log", {}), *table.get("fixed", {})]
     bad = sorted({n for n in named if n not in space})
     if bad:
         raise InputError(f"unknown tuning parameter(s) {bad} for this controller; valid: {', '.join(space)}")
-    held = {n: p.unsearched for n, p in space.items() if not p.searched_by_default and n not in names}
+    held = (
+        {}
+        if own and not table.get("parameters")
+        else {n: p.unsearched for n, p in space.items() if not p.searched_by_default and n not in names}
+    )
     fixed = {**held, **table.get("fixed", {})}
     out = []
     for name in names:
@@ -275,16 +288,16 @@ def _synthesis(ctx: TrialContext, values: dict):
 
 
 def trial_controller(ctx: TrialContext, values: dict):
-    """(the trial's controller, certificate info)."""
+    """(the trial's controller, its blocks, certificate info)."""
     merged = {**ctx.fixed, **values}
     synth, cert = _synthesis(ctx, merged)
-    return tuned_controller(controller_of(ctx.case, ctx.controller), merged, synth), cert
+    return tuned_controller(controller_of(ctx.case, ctx.controller), merged, synth), tuned_blocks(ctx.case.blocks, merged), cert
 
 
 def trial_case(ctx: TrialContext, values: dict):
-    """(the case with the trial's controller, certificate info): what the trial runs, as a Case."""
-    ctrl, cert = trial_controller(ctx, values)
-    return dataclasses.replace(ctx.case, controller=ctrl), cert
+    """(the case with the trial's controller and blocks, certificate info): what the trial runs, as a Case."""
+    ctrl, blocks, cert = trial_controller(ctx, values)
+    return dataclasses.replace(ctx.case, controller=ctrl, blocks=blocks), cert
 
 
 #: Blocks the draws set per run (run_batch's plant_parameters and seeds), never copied from a trial's packing.
@@ -300,13 +313,14 @@ def _base(ctx: TrialContext):
     return base
 
 
-def _trial_blocks(cc, ctrl, n_runs: int) -> dict | None:
-    """The trial's packed blocks that differ from the base case's, per run (None: another loop structure)."""
+def _trial_blocks(cc, ctrl, blocks, n_runs: int) -> dict | None:
+    """The trial's packed values (its controller's, its blocks' ``<block>.<parameter>``) that differ from the base
+    case's, per run (None: another loop structure)."""
     case = cc.case
-    st = loop_structure(case.plant, ctrl, cc.force_sensor, case.conditions)
+    st = loop_structure(case.plant, ctrl, cc.force_sensor, case.conditions, blocks)
     if st != cc.structure:
         return None
-    cfg = pack_parameters(st, case.plant, ctrl, cc.force_sensor, case.plant_stabilization, case.conditions, case.drive)
+    cfg = pack_parameters(st, case.plant, ctrl, cc.force_sensor, case.plant_stabilization, case.conditions, case.drive, blocks)
     out = {}
     for name, (o, size) in cc.layout.cfg.items():
         if name not in _DRAWN_BLOCKS and size and not np.array_equal(cfg[o : o + size], cc.cfg[o : o + size]):
@@ -318,14 +332,14 @@ def evaluate(ctx: TrialContext, values: dict) -> TrialOutcome:
     """Run one trial: its certified gains on the nominal run and the M draws (one batch); see :class:`TrialOutcome`."""
     t0 = time.perf_counter()
     try:
-        ctrl, cert = trial_controller(ctx, values)
+        ctrl, tblocks, cert = trial_controller(ctx, values)
     except (SynthesisError, InputError) as exc:
         return TrialOutcome("failed", math.nan, {}, math.inf, {}, {}, str(exc), 0.0, time.perf_counter() - t0)
     d = ctx.draws
     cc = _base(ctx)
-    blocks = _trial_blocks(cc, ctrl, d.n_runs)
+    blocks = _trial_blocks(cc, ctrl, tblocks, d.n_runs)
     if blocks is None:  # a parameter that changes the loop's structure: its own compiled case
-        cc, blocks = dataclasses.replace(ctx.case, controller=ctrl), None
+        cc, blocks = dataclasses.replace(ctx.case, controller=ctrl, blocks=tblocks), None
     inputs = dict(d.inputs)
     if blocks:  # the trial's values over the draws' (a [sweep] may set conditions or safeguards per run)
         inputs["values"] = {**inputs.get("values", {}), **named_values(blocks)}

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import csv
 import dataclasses
 import io
@@ -10,10 +9,9 @@ import math
 import warnings
 from pathlib import Path
 
-import numpy as np
-
 from ..backends import simulate
 from ..files import atomic_write, atomic_write_json, atomic_write_text
+from .tune_document import tuned_document
 from .tune_eval import METRICS, evaluate
 from .tune_storage import counted_trials, trial_attrs
 
@@ -24,19 +22,6 @@ TUNED_FILE = "tuned.toml"
 
 #: The first columns of trials.csv (the parameters, each constraint's worst draw follow).
 TRIAL_COLUMNS = ("number", "state", "value", "reason", "duration_s", "engine_s", "T", "objective_lmi", "hinf_norm", "certified", "K")
-
-#: Trial parameter → scenario key (``[gains]``, ``[synthesis]``, and the Kanayama laws' ``[baseline]``).
-_KEYS = {
-    "k1": ("gains", "k1"),
-    "T": ("synthesis", "T"),
-    "objective": ("synthesis", "objective"),
-    "kx": ("baseline", "kx"),
-    "ky": ("baseline", "ky"),
-    "ktheta": ("baseline", "ktheta"),
-}
-
-#: Trial parameter prefix → (table, key) of a diagonal given as a list (``damping_2`` is ``[gains] damping[1]``).
-_DIAGONALS = {"damping": ("gains", "damping"), "adaptation": ("gains", "adaptation"), "velocity": ("baseline", "velocity")}
 
 
 def _state(t) -> str:
@@ -68,37 +53,8 @@ def trial_rows(study, params: list[str], constraints) -> list[dict]:
     return rows
 
 
-def _set_entry(table: dict, key: str, index: int, value: float) -> None:
-    """``table[key][index] = value``, a one-number key first spread to a list long enough."""
-    current = np.atleast_1d(table[key])
-    items = [float(x) for x in np.broadcast_to(current, (max(index + 1, current.size),))]
-    items[index] = float(value)
-    table[key] = items
-
-
-def tuned_document(scenario, values: dict, controller: str = "paper") -> dict:
-    """The resolved scenario with a trial's values: the paper law's ``[gains]``/``[synthesis]`` (K from the LMI at the
-    tuned T and objective), and for another controller a ``[baseline]`` table naming it (with its Kanayama gains)."""
-    doc = copy.deepcopy(scenario.resolved)
-    if controller != "paper":
-        from ..scenarios.build import KANAYAMA_KEYS
-        from ..scenarios.schema import section
-
-        keys = KANAYAMA_KEYS if controller != "paper-nonadaptive" else ()
-        defaults = {k.name: k.default for k in section("baseline").keys if k.name in keys}
-        doc["baseline"] = {"controller": controller, **defaults, **{k: v for k, v in doc.get("baseline", {}).items() if k in keys}}
-    for name, v in values.items():
-        prefix, _, i = name.rpartition("_")
-        if name in _KEYS:
-            table, key = _KEYS[name]
-            doc[table][key] = v
-        elif prefix in _DIAGONALS and i.isdigit():
-            table, key = _DIAGONALS[prefix]
-            _set_entry(doc[table], key, int(i) - 1, v)
-    if "T" in values or "objective" in values:
-        doc["gains"]["K"] = "lmi"
-    doc.pop("tune", None)
-    return doc
+def _allow(scenario) -> bool:
+    return bool(scenario.provenance.get("allow_code"))
 
 
 def _write_tuned(scenario, values: dict, out: Path, controller: str = "paper"):
@@ -110,7 +66,7 @@ def _write_tuned(scenario, values: dict, out: Path, controller: str = "paper"):
     text = head + dumps_toml(tuned_document(scenario, values, controller))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        tuned = loads_scenario(text, name="tuned", folder=out)
+        tuned = loads_scenario(text, name="tuned", folder=scenario.file.parent if scenario.file else out, allow_code=_allow(scenario))
         m = simulate(tuned.case, tuned.t_final, **tuned.simulate_options).metrics()
     return atomic_write_text(out / TUNED_FILE, text), {k: m.get(k) for k in (*METRICS, "rms_position_error", "converged")}
 
