@@ -53,7 +53,7 @@ def test_every_trial_gain_is_certified_and_draws_share_the_nominal_run(tmp_path)
             assert trial_attrs(t)["state"] == "failed" and "LMI" in trial_attrs(t)["reason"]  # infeasible LMI: the reason kept
             continue
         K, P = np.array(g["K"]), np.array(g["P"])
-        assert g["T"] == pytest.approx(t.params["T"], abs=0) and g["objective"] == t.params["objective"]
+        assert g["T"] == pytest.approx(t.params["T"], abs=0) and g["objective"] == t.params.get("objective", "max_decay")
         cert = verify_gain(K, 3, a.D, g["T"], P)  # independent of the tuner's own check
         assert cert.admissible, cert.message
         assert not verify_gain(-K, 3, a.D, g["T"]).admissible  # the check fails on a wrong (sign-flipped) gain
@@ -148,7 +148,7 @@ def test_tuned_toml_of_every_controller_reruns_to_the_reported_numbers(tmp_path,
 
 
 def test_tuned_toml_reruns_to_the_reported_numbers(tmp_path):
-    path = _scenario_file(tmp_path)
+    path = _scenario_file(tmp_path, t_final=10.0)
     out = tmp_path / "out"
     assert main(["tune", str(path), "--out", str(out), "--trials", "4", "--draws", "3", "--quiet"]) == 0
     for f in ("tuned.toml", "trials.csv", "trials.parquet", "tuning.png", "importance.png", "metrics.json", "report.html", "study.db"):

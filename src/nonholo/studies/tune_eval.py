@@ -149,6 +149,11 @@ def resolve_space(controller, assumption, table: dict | None, blocks=()):
     bad = sorted({n for n in named if n not in space})
     if bad:
         raise InputError(f"unknown tuning parameter(s) {bad} for this controller; valid: {', '.join(space)}")
+    for name in table.get("bounds", {}):
+        if space[name].categorical:
+            raise InputError(
+                f"[tune] bounds of {name}: it is categorical ({', '.join(space[name].choices)}); fix it in [tune.fixed] instead"
+            )
     held = (
         {}
         if own and not table.get("parameters")
