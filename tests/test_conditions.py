@@ -310,6 +310,7 @@ def test_batch_iae_and_control_energy_match_the_single_run_integrals(sampled):
     assert m["iae"] > 0.5 and m["control_energy"] > 1e-3
     # the same instants (the 0.01 s grid): equal up to the integrator; held inputs are integrated exactly (ZOH)
     assert b.metrics["iae"][0] == pytest.approx(m["iae"], rel=1e-6)
+    assert b.metrics["rms_position_error"][0] == pytest.approx(m["rms_position_error"], rel=1e-6)  # √(∫pe² dt / T) the same way
     assert b.metrics["control_energy"][0] == pytest.approx(m["control_energy"], rel=1e-9 if sampled else 1e-6)
     assert m["rms_position_error"] == pytest.approx(math.sqrt(np.trapezoid(single.position_error**2, single.t) / 10.0), rel=1e-12)
 

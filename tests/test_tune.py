@@ -470,3 +470,17 @@ def test_a_user_block_declares_its_own_search_space(tmp_path):
     for key in ("iae", "peak_torque", "control_energy", "final_position_error"):
         np.testing.assert_allclose(run[key], m["best"]["nominal_run"][key], rtol=1e-9, atol=0)
         np.testing.assert_allclose(run[key], m["best"]["nominal"][key], rtol=1e-6)
+
+
+def test_the_nominal_draw_is_the_single_run_also_with_noise_and_a_digital_controller():
+    """realistic.toml (100 Hz, delay, noise, limits, friction): row 0 of the draws runs with the scenario's noise seed,
+    so its iae and rms_position_error are `nonholo run`'s to 1e-9."""
+    from nonholo import simulate
+
+    sc = _load(find_scenario("realistic"))
+    draws = make_draws(sc.case, 2, seed=0)
+    ctx = TrialContext(sc.case, "paper", {}, "min_gain", LmiCache(), draws, "iae", None, (), sc.solver)
+    out = evaluate(ctx, {})
+    m = simulate(sc.case, sc.t_final, **{**sc.simulate_options, "backend": "compiled"}).metrics()
+    for key in ("iae", "rms_position_error"):  # control_energy: 1.4e-5 apart here (the held torque's sum, not the integrals)
+        np.testing.assert_allclose(out.nominal[key], m[key], rtol=1e-9, atol=0)

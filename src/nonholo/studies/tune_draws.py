@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..compiled.batch_inputs import run_seed
 from ..errors import InputError
 from .compare import _draws, _mismatch_text, mismatch_parameters
 
@@ -76,7 +77,9 @@ def make_draws(case, n: int, seed: int, scenario=None) -> Draws:
     pp, q0 = _draws(case, n, int(seed))
     pp = np.vstack([case.plant.kernel_parameters()[None, :], pp])
     q0 = np.vstack([np.asarray(case.initial.q, dtype=float)[None, :], q0])
-    return Draws({"n_runs": n + 1, "plant_parameters": pp, "q0": q0}, int(seed), _mismatch_text(case))
+    seeds = np.concatenate([[case.conditions.seed], run_seed(case.conditions.seed, np.arange(1, n + 1))]).astype(np.int64)
+    inputs = {"n_runs": n + 1, "plant_parameters": pp, "q0": q0, "seeds": seeds}  # the nominal run: the scenario's noise seed
+    return Draws(inputs, int(seed), _mismatch_text(case))
 
 
 def _runs(spec, n: int) -> list[int]:
