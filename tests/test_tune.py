@@ -482,5 +482,5 @@ def test_the_nominal_draw_is_the_single_run_also_with_noise_and_a_digital_contro
     ctx = TrialContext(sc.case, "paper", {}, "min_gain", LmiCache(), draws, "iae", None, (), sc.solver)
     out = evaluate(ctx, {})
     m = simulate(sc.case, sc.t_final, **{**sc.simulate_options, "backend": "compiled"}).metrics()
-    for key in ("iae", "rms_position_error"):  # control_energy: 1.4e-5 apart here (the held torque's sum, not the integrals)
+    for key in ("iae", "rms_position_error"):  # control_energy differs by 1.4e-5 relative here (not investigated)
         np.testing.assert_allclose(out.nominal[key], m[key], rtol=1e-9, atol=0)

@@ -250,7 +250,8 @@ def tune(
     constraints : sequence of str or Constraint
         ``METRIC<=VALUE`` / ``METRIC>=VALUE``, met when every draw meets it and every draw converged.
     draws : int
-        M draws per trial (masses and inertias ±50 %, q(0) perturbed), besides the nominal run.
+        M draws per trial besides the nominal run: the scenario's ``[sweep]`` runs when it has one, else masses and
+        inertias ±50 % and q(0) perturbed (:func:`nonholo.studies.tune_draws.make_draws`).
     sampler : {"tpe", "cmaes", "random"}
     seed : int
         Seed of the draws and the sampler.

@@ -2,9 +2,9 @@
 
 The pieces of :func:`nonholo.studies.tune.tune` that know nothing of Optuna:
 the metrics a trial can be judged by, the constraints ``METRIC<=VALUE``, the
-draws (the nominal run first, then M ``--mismatch``-style draws), the search
-space narrowed by a scenario's ``[tune]`` table, the LMI solutions cached by
-(n, D, T, objective), and :func:`evaluate`.
+search space (the controller's and its blocks') narrowed by a scenario's
+``[tune]`` table, the LMI solutions cached by (n, D, T, objective), and
+:func:`evaluate`.  The draws are :mod:`nonholo.studies.tune_draws`'.
 """
 
 from __future__ import annotations
