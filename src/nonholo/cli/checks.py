@@ -66,8 +66,8 @@ def _gb(n: float) -> str:
     return f"{n / 1e9:.3g} GB"
 
 
-def _check_record_memory(command: str, t_final: float) -> None:
-    """Refuse a horizon whose recorded time series would not fit in memory."""
+def _check_record_memory(command: str, t_final: float, source: str = "argument --t-final") -> None:
+    """Refuse a horizon whose recorded time series would not fit in memory; ``source`` names where t_final was given."""
     avail = available_memory()
     if avail is None:
         return
@@ -77,9 +77,9 @@ def _check_record_memory(command: str, t_final: float) -> None:
     if need * RECORD_COPIES > avail:
         t_max = (avail / (RECORD_COPIES * cols * 8) - 1) * RECORD_INTERVAL
         raise _UsageError(
-            f"argument --t-final: {t_final:g} s is too long: recording {samples:.3g} samples (one every {RECORD_INTERVAL:g} s) "
+            f"{source}: {t_final:g} s is too long: recording {samples:.3g} samples (one every {RECORD_INTERVAL:g} s) "
             f"x {cols} columns x 8 bytes = {_gb(need)}, about {_gb(need * RECORD_COPIES)} while the outputs are written, "
-            f"more than the {_gb(avail)} of memory available; use --t-final <= {t_max:.3g}, or simulate in Python with "
+            f"more than the {_gb(avail)} of memory available; use {'--t-final' if source.startswith('argument') else 't_final'} <= {t_max:.3g}, or simulate in Python with "
             "nonholo.simulate(..., record=nonholo.RecordOptions(interval=...)) to record less often"
         )
 
@@ -92,3 +92,26 @@ def _check_study_memory(runs: int) -> None:
             f"and CSV rows, more than the {_gb(avail)} available; use --runs <= {avail // STUDY_BYTES_PER_RUN}, or several "
             "studies with different --seed"
         )
+
+
+def _check_out_file(text: str, out: Path) -> None:
+    """A file to write (``nonholo animate --out``): refuse, before any work, a place under a file or a folder that
+    cannot be written."""
+    folder = out.parent
+    for parent in (folder, *folder.parents):
+        if parent.exists():
+            if not parent.is_dir():
+                raise _UsageError(f"argument --out: {text!r} lies under the file {str(parent)!r}; give a file in a folder")
+            break
+    try:
+        import tempfile
+
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".nonholo-write-test-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        raise _UsageError(
+            f"argument --out: cannot write into the folder {str(folder)!r} of {text!r} ({reason}); give a file in a folder you can write to"
+        ) from None

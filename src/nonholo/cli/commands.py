@@ -11,7 +11,7 @@ from pathlib import Path
 
 from ..cases import BUILTIN_MODELS
 from . import convergence
-from .checks import _check_out, _check_record_memory, _UsageError
+from .checks import _check_out, _check_out_file, _check_record_memory, _UsageError
 from .options import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE
 from .progress import _Progress, _say
 from .tune import cmd_compare_tuned
@@ -99,8 +99,9 @@ def _cmd_run(args) -> int:
             scenario = load_scenario(path, allow_code=args.allow_code, overrides=overrides)
     except ScenarioError as exc:
         raise _UsageError(str(exc)) from None
+    given = "argument --t-final" if "simulation.t_final" in overrides else f"{args.scenario}: simulation.t_final"
     args.t_final = scenario.t_final
-    _check_record_memory(scenario.family, scenario.t_final)
+    _check_record_memory(scenario.family, scenario.t_final, given)
     out = _check_out(args.out)
     progress = _Progress("simulating", quiet=args.quiet)
     return _run_case_report(
@@ -257,6 +258,7 @@ def _cmd_animate(args) -> int:
     out = Path(args.out).expanduser()
     if out.is_dir():
         raise _UsageError(f"argument --out: {args.out!r} is a folder; give the file to write, e.g. {str(out / 'animation.gif')!r}")
+    _check_out_file(args.out, out)
     try:
         result = load_result(Path(args.dir).expanduser())
         options = {k: getattr(args, k) for k in ("fps", "speed", "size", "dpi", "scale", "trail", "window")}
@@ -265,6 +267,9 @@ def _cmd_animate(args) -> int:
         raise _UsageError(str(exc)) from None
     except NonholoError as exc:
         _say(f"nonholo animate: error: {exc}")
+        return EXIT_FAILED
+    except OSError as exc:  # e.g. the disk filled while writing: say what could not be written, not a bare errno
+        _say(f"nonholo animate: error: cannot write the animation {args.out!r} ({exc.strerror or exc}); nothing was written")
         return EXIT_FAILED
     duration = float(result.t[-1] - result.t[0])
     frames = frame_count(duration, args.fps, args.speed)
