@@ -400,6 +400,9 @@ def test_a_baseline_table_runs_the_law_compare_runs(tmp_path, capsys):
     assert main(["tune", str(path), "--out", str(tmp_path / "t"), "--trials", "2", "--draws", "2", "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert "runs fierro-lewis (its [baseline] table); tune it with --controller fierro-lewis" in err and len(err.splitlines()) == 1
+    assert main(["compare", str(path), "--out", str(tmp_path / "c"), "--quiet"]) == 2  # "paper" would be the baseline: refused
+    err = capsys.readouterr().err.strip()
+    assert "the scenario runs fierro-lewis (its [baseline] table)" in err and len(err.splitlines()) == 1, err
 
 
 def test_batch_rms_position_error_is_the_single_runs_and_a_tuning_objective(tmp_path):

@@ -158,6 +158,14 @@ def baseline_controller(case, name: str, *, gains: KanayamaGains | None = None) 
     base = case.controller
     if name not in BASELINES:
         raise InputError(f"unknown controller {name!r}; valid names: {', '.join(BASELINES)}")
+    runs = case.info.get("baseline")  # a scenario's [baseline] table: the case already runs that law
+    if runs is not None:
+        if name != runs:
+            raise InputError(
+                f"the scenario runs {runs} (its [baseline] table), not the paper's law that {name} is built from; "
+                f"remove [baseline] to compare or tune {name}"
+            )
+        return base
     if name == "paper":
         return base
     if name == "paper-nonadaptive":

@@ -113,8 +113,6 @@ def controller_of(case, name: str):
         raise InputError(
             f"the scenario runs {runs} (its [baseline] table); tune it with --controller {runs}, or remove [baseline] to tune {name}"
         )
-    if runs is not None:
-        return case.controller
     ctrl = case.memo.get(("tune-controller", name))
     if ctrl is None:
         with warnings.catch_warnings():
