@@ -376,7 +376,8 @@ SECTIONS: tuple[Section, ...] = (
         "baseline",
         "Run a baseline law of `nonholo compare` (docs/baselines.md) instead of the paper's, built from this case as "
         "`nonholo compare` builds it: `[gains]` adaptation is Γ of `fukao`, and `paper-nonadaptive` is the paper's law with `[gains]` and no adaptation (it takes no Kanayama "
-        "gain). `nonholo tune --controller NAME` writes this table into tuned.toml. Absent: the paper's law.",
+        "gain). `nonholo tune --controller NAME` writes this table into tuned.toml; `nonholo compare` and `nonholo tune` on such a file "
+        "take only this law (`--controllers NAME`, `--controller NAME`). Absent: the paper's law.",
         (
             Key("controller", "string", "the law", default=REQUIRED, choices=BASELINE_LAWS),
             Key("kx", "number", "K_x, along-track gain of the Kanayama laws", "1/s", default=KanayamaGains.kx, **_POSITIVE),
