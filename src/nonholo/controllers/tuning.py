@@ -8,7 +8,10 @@ the diagonal of K_4 (and Γ for ``fukao``); an electric drive's current loop
 its current gain K_i and command-filter time constant T_f.  A user's
 controller declares its own by a method ``tuning_space(assumption)``
 returning :class:`TunableParameter` objects and ``tuned(values, synthesis)``
-returning the controller with them.
+returning the controller with them.  A block (:mod:`nonholo.blocks`) declares
+its own by a method ``tuning_space()`` returning TunableParameter objects,
+and optionally ``tuned(values)`` returning the block with them (default:
+``dataclasses.replace(block, **values)``): :func:`block_space`, :func:`tuned_blocks`.
 """
 
 from __future__ import annotations
@@ -23,10 +26,15 @@ import numpy as np
 from ..errors import ForceNotControllableWarning, InputError
 from ..synthesis.objectives import OBJECTIVES
 
-__all__ = ["TunableParameter", "tuning_space", "tuned_controller", "LMI_OBJECTIVES", "T_GRID_POINTS"]
+__all__ = ["TunableParameter", "tuning_space", "tuned_controller", "block_space", "tuned_blocks", "LMI_OBJECTIVES", "T_GRID_POINTS"]
 
 #: The LMI objectives a trial may choose ("feasibility" gives solver-dependent gains: left out).
 LMI_OBJECTIVES = tuple(o for o in OBJECTIVES if o != "feasibility")
+
+#: The paper law's Γ searched up to this factor × the scenario's (0.36 → 1080): a rate Γ⁻¹ ≈ 1e-3 leaves β̂ nearly at
+#: β̂(0) over the run, so the space reaches the non-adaptive limit, which meets torque budgets the adaptation
+#: transient breaks (docs/tuning.md, "Search spaces").
+PAPER_ADAPTATION_HIGH = 3000.0
 
 #: Values of T on its grid: each distinct T is one LMI solve (1–3 s), cached within a study.
 T_GRID_POINTS = 9
@@ -51,6 +59,9 @@ class TunableParameter:
     valid : (float, float)
         The open interval of valid values (bounds the user narrows to must lie in it).
     unit, doc : str
+    unsearched : object, optional
+        The value used when the parameter is not searched: set, it is searched only when ``[tune] parameters``
+        names it (the paper law's LMI objective: ``max_decay``).
     """
 
     name: str
@@ -62,6 +73,12 @@ class TunableParameter:
     valid: tuple = (0.0, math.inf)
     unit: str = ""
     doc: str = ""
+    unsearched: object = None
+
+    @property
+    def searched_by_default(self) -> bool:
+        """False for a parameter held at :attr:`unsearched` unless a ``[tune]`` table lists it in ``parameters``."""
+        return self.unsearched is None
 
     @property
     def categorical(self) -> bool:
@@ -91,7 +108,7 @@ def paper_space(controller, assumption) -> tuple[TunableParameter, ...]:
         out.append(_positive(f"damping_{i}", float(d), "", f"K_e[{i},{i}], ξ damping"))
     if controller.adaptation_mask.any():
         for i, a in enumerate(np.diag(g.adaptation), start=1):
-            out.append(_positive(f"adaptation_{i}", float(a), "", f"Γ[{i},{i}] (the rate is Γ⁻¹)", lo_f=0.03, hi_f=30.0))
+            out.append(_positive(f"adaptation_{i}", float(a), "", f"Γ[{i},{i}] (the rate is Γ⁻¹)", lo_f=0.03, hi_f=PAPER_ADAPTATION_HIGH))
     half = 0.5 * (assumption.u1d_max - assumption.u1d_min)
     top = abs(assumption.D)
     span = top - half
@@ -101,7 +118,9 @@ def paper_space(controller, assumption) -> tuple[TunableParameter, ...]:
             "T", low=lo, high=hi, step=(hi - lo) / (T_GRID_POINTS - 1), valid=(half, top), doc="uncertainty bound T of the LMI (19)"
         )
     )
-    out.append(TunableParameter("objective", choices=LMI_OBJECTIVES, doc="LMI objective of (19)"))
+    # Held at max_decay unless [tune] names it: min_gain's K keeps a worst-draw peak torque near 1.19 N·m on the paper
+    # case whatever Γ and K_e are, and TPE, ranking infeasible trials by their miss, settles there (docs/tuning.md).
+    out.append(TunableParameter("objective", choices=LMI_OBJECTIVES, doc="LMI objective of (19)", unsearched="max_decay"))
     return tuple(out)
 
 
@@ -210,3 +229,36 @@ def tuned_controller(controller, values: dict, synthesis=None):
     )
     beta0 = controller.initial_estimates
     return BaselineController(base, controller.kind, kg, beta0, adapt=controller.adapt)
+
+
+def block_space(blocks) -> tuple[TunableParameter, ...]:
+    """The parameters the blocks declare (a ``tuning_space()`` method), in order; a name two blocks declare is refused."""
+    out: list[TunableParameter] = []
+    for b in blocks:
+        own = getattr(b, "tuning_space", None)
+        if not callable(own):
+            continue
+        for p in own():
+            if not isinstance(p, TunableParameter):
+                raise InputError(
+                    f"block {type(b).__name__}.tuning_space() gave {p!r}; return nonholo.controllers.tuning.TunableParameter objects"
+                )
+            if any(q.name == p.name for q in out):
+                raise InputError(f"tuning parameter {p.name!r} is declared by two blocks; give them different names")
+            out.append(p)
+    return tuple(out)
+
+
+def tuned_blocks(blocks, values: dict) -> tuple:
+    """The blocks with the values of their declared parameters (``block.tuned(values)`` or ``dataclasses.replace``)."""
+    out = []
+    for b in blocks:
+        own = getattr(b, "tuning_space", None)
+        names = {p.name for p in own()} if callable(own) else set()
+        mine = {k: v for k, v in values.items() if k in names}
+        if not mine:
+            out.append(b)
+            continue
+        tuned = getattr(b, "tuned", None)
+        out.append(tuned(mine) if callable(tuned) else dataclasses.replace(b, **mine))
+    return tuple(out)

@@ -79,6 +79,7 @@ RESULT_FIELDS = (
     "detail",
     "iae",
     "energy",
+    "ise",
 )
 
 

@@ -139,10 +139,10 @@ def _setup(scenario, controller, objective, quantile, constraints, draws, seed, 
         raise InputError(f"--quantile {quantile!r}: give a number in [0, 1] (0.5: the median over the draws)")
     cons = tuple(c if not isinstance(c, str) else parse_constraint(c) for c in constraints)
     case = scenario.case
-    space, fixed = resolve_space(controller_of(case, controller), case.assumption, table)
+    space, fixed = resolve_space(controller_of(case, controller), case.assumption, table, case.blocks)
     if not space:
         raise InputError("nothing to tune: every parameter is fixed in [tune]; free one in [tune] parameters")
-    d = make_draws(case, draws, seed)
+    d = make_draws(case, draws, seed, scenario)
     lmi_objective = scenario.resolved.get("synthesis", {}).get("objective", "min_gain")
     ctx = TrialContext(case, controller, fixed, lmi_objective, LmiCache(), d, objective, quantile, cons, scenario.solver)
     return ctx, space, fixed, cons
@@ -250,7 +250,8 @@ def tune(
     constraints : sequence of str or Constraint
         ``METRIC<=VALUE`` / ``METRIC>=VALUE``, met when every draw meets it and every draw converged.
     draws : int
-        M draws per trial (masses and inertias ±50 %, q(0) perturbed), besides the nominal run.
+        M draws per trial besides the nominal run: the scenario's ``[sweep]`` runs when it has one, else masses and
+        inertias ±50 % and q(0) perturbed (:func:`nonholo.studies.tune_draws.make_draws`).
     sampler : {"tpe", "cmaes", "random"}
     seed : int
         Seed of the draws and the sampler.

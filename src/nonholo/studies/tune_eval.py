@@ -2,9 +2,9 @@
 
 The pieces of :func:`nonholo.studies.tune.tune` that know nothing of Optuna:
 the metrics a trial can be judged by, the constraints ``METRIC<=VALUE``, the
-draws (the nominal run first, then M ``--mismatch``-style draws), the search
-space narrowed by a scenario's ``[tune]`` table, the LMI solutions cached by
-(n, D, T, objective), and :func:`evaluate`.
+search space (the controller's and its blocks') narrowed by a scenario's
+``[tune]`` table, the LMI solutions cached by (n, D, T, objective), and
+:func:`evaluate`.  The draws are :mod:`nonholo.studies.tune_draws`'.
 """
 
 from __future__ import annotations
@@ -20,12 +20,14 @@ import numpy as np
 
 from ..compiled.batch import run_batch
 from ..compiled.core import compile_case
+from ..compiled.values import named_values
 from ..controllers.baselines import baseline_controller
-from ..controllers.tuning import T_GRID_POINTS, tuned_controller, tuning_space
+from ..controllers.tuning import T_GRID_POINTS, block_space, tuned_blocks, tuned_controller, tuning_space
 from ..errors import ForceNotControllableWarning, InaccurateSolveWarning, InputError, SynthesisError
 from ..loop.assemble import loop_structure, pack_parameters
 from ..synthesis import synthesize_gain, verify_gain
-from .compare import CONTROLLERS, _draws, mismatch_parameters
+from .compare import CONTROLLERS
+from .tune_draws import Draws, make_draws
 
 __all__ = [
     "METRICS",
@@ -42,15 +44,20 @@ __all__ = [
 ]
 
 #: The run metrics a trial is judged by (the batch engine's per-run metrics, evaluated on the record grid as a run's).
-METRICS = ("iae", "control_energy", "peak_torque", "settling_time", "final_position_error", "final_heading_error", "final_chained_error")
-
-_NOT_IN_BATCH = {"rms_position_error": "the batch engine does not accumulate ∫‖e‖² dt yet; tune on iae (∫‖e‖ dt) instead"}
+METRICS = (
+    "iae",
+    "rms_position_error",
+    "control_energy",
+    "peak_torque",
+    "settling_time",
+    "final_position_error",
+    "final_heading_error",
+    "final_chained_error",
+)
 
 
 def check_metric(name: str, what: str = "metric") -> str:
     """``name`` if it is one of :data:`METRICS`, else an InputError listing them."""
-    if name in _NOT_IN_BATCH:
-        raise InputError(f"{what} {name!r} is not available for tuning: {_NOT_IN_BATCH[name]}")
     if name not in METRICS:
         raise InputError(f"unknown {what} {name!r}; valid metrics: {', '.join(METRICS)}")
     return name
@@ -96,38 +103,16 @@ def parse_constraint(text: str) -> Constraint:
     return Constraint(check_metric(m.group(1), "constraint metric"), m.group(2), value)
 
 
-@dataclass(frozen=True)
-class Draws:
-    """The runs of every trial: row 0 the nominal case, rows 1..M the draws (true plant parameters and q(0))."""
-
-    plant_parameters: np.ndarray
-    q0: np.ndarray
-    seed: int
-    description: str
-
-    @property
-    def n_draws(self) -> int:
-        return self.q0.shape[0] - 1
-
-
-def make_draws(case, n: int, seed: int) -> Draws:
-    """The nominal run and ``n`` draws of ``nonholo compare --mismatch``: masses and inertias × U[0.5, 1.5], q(0) + N(0, σ²)."""
-    if int(n) != n or n < 1:
-        raise InputError(f"--draws {n!r}: give a positive whole number of draws per trial")
-    mismatch_parameters(case.plant)
-    pp, q0 = _draws(case, int(n), int(seed))
-    pp = np.vstack([case.plant.kernel_parameters()[None, :], pp])
-    q0 = np.vstack([np.asarray(case.initial.q, dtype=float)[None, :], q0])
-    from .compare import _mismatch_text
-
-    return Draws(plant_parameters=pp, q0=q0, seed=int(seed), description=_mismatch_text(case))
-
-
 def controller_of(case, name: str):
     """The controller ``name`` of ``nonholo compare`` on ``case`` (the paper's is the case's own)."""
     if name not in CONTROLLERS or name == "kinematic":
         valid = [c for c in CONTROLLERS if c != "kinematic"]
         raise InputError(f"unknown controller {name!r} for tuning; valid names: {', '.join(valid)}")
+    runs = case.info.get("baseline")
+    if runs is not None and name != runs:
+        raise InputError(
+            f"the scenario runs {runs} (its [baseline] table); tune it with --controller {runs}, or remove [baseline] to tune {name}"
+        )
     ctrl = case.memo.get(("tune-controller", name))
     if ctrl is None:
         with warnings.catch_warnings():
@@ -137,23 +122,42 @@ def controller_of(case, name: str):
     return ctrl
 
 
-def resolve_space(controller, assumption, table: dict | None):
-    """The controller's space narrowed by a ``[tune]`` table: (searched parameters, fixed values).
+def resolve_space(controller, assumption, table: dict | None, blocks=()):
+    """The controller's and the blocks' space narrowed by a ``[tune]`` table: (searched parameters, fixed values).
 
-    ``table`` keys: ``parameters`` (names to search; default all), ``bounds`` ({name: [low, high]}),
+    When a block declares parameters (:func:`~nonholo.controllers.tuning.block_space`), the default is to search
+    the blocks' alone (the controller keeps its gains); ``[tune] parameters`` may add the controller's.
+
+    ``table`` keys: ``parameters`` (names to search; default all but those held at their ``unsearched`` value), ``bounds`` ({name: [low, high]}),
     ``log`` ({name: bool}), ``fixed`` ({name: value}).
     """
     space = {p.name: p for p in tuning_space(controller, assumption)}
+    own = block_space(blocks)
+    clash = sorted(p.name for p in own if p.name in space)
+    if clash:
+        raise InputError(f"block tuning parameter(s) {clash} have the names of the controller's; rename them in the block's tuning_space()")
+    space.update({p.name: p for p in own})
     table = dict(table or {})
     unknown_keys = sorted(set(table) - {"parameters", "bounds", "log", "fixed"})
     if unknown_keys:
         raise InputError(f"[tune] has unknown key(s) {unknown_keys}; valid keys: parameters, bounds, log, fixed")
-    names = list(table.get("parameters") or space)
+    default = [p.name for p in own] if own else [n for n, p in space.items() if p.searched_by_default]
+    names = list(table.get("parameters") or default)
     named = [*names, *table.get("bounds", {}), *table.get("log", {}), *table.get("fixed", {})]
     bad = sorted({n for n in named if n not in space})
     if bad:
         raise InputError(f"unknown tuning parameter(s) {bad} for this controller; valid: {', '.join(space)}")
-    fixed = {k: v for k, v in table.get("fixed", {}).items()}
+    for name in table.get("bounds", {}):
+        if space[name].categorical:
+            raise InputError(
+                f"[tune] bounds of {name}: it is categorical ({', '.join(space[name].choices)}); fix it in [tune.fixed] instead"
+            )
+    held = (
+        {}
+        if own and not table.get("parameters")
+        else {n: p.unsearched for n, p in space.items() if not p.searched_by_default and n not in names}
+    )
+    fixed = {**held, **table.get("fixed", {})}
     out = []
     for name in names:
         if name in fixed:
@@ -287,16 +291,16 @@ def _synthesis(ctx: TrialContext, values: dict):
 
 
 def trial_controller(ctx: TrialContext, values: dict):
-    """(the trial's controller, certificate info)."""
+    """(the trial's controller, its blocks, certificate info)."""
     merged = {**ctx.fixed, **values}
     synth, cert = _synthesis(ctx, merged)
-    return tuned_controller(controller_of(ctx.case, ctx.controller), merged, synth), cert
+    return tuned_controller(controller_of(ctx.case, ctx.controller), merged, synth), tuned_blocks(ctx.case.blocks, merged), cert
 
 
 def trial_case(ctx: TrialContext, values: dict):
-    """(the case with the trial's controller, certificate info): what the trial runs, as a Case."""
-    ctrl, cert = trial_controller(ctx, values)
-    return dataclasses.replace(ctx.case, controller=ctrl), cert
+    """(the case with the trial's controller and blocks, certificate info): what the trial runs, as a Case."""
+    ctrl, blocks, cert = trial_controller(ctx, values)
+    return dataclasses.replace(ctx.case, controller=ctrl, blocks=blocks), cert
 
 
 #: Blocks the draws set per run (run_batch's plant_parameters and seeds), never copied from a trial's packing.
@@ -312,13 +316,14 @@ def _base(ctx: TrialContext):
     return base
 
 
-def _trial_blocks(cc, ctrl, n_runs: int) -> dict | None:
-    """The trial's packed blocks that differ from the base case's, per run (None: another loop structure)."""
+def _trial_blocks(cc, ctrl, blocks, n_runs: int) -> dict | None:
+    """The trial's packed values (its controller's, its blocks' ``<block>.<parameter>``) that differ from the base
+    case's, per run (None: another loop structure)."""
     case = cc.case
-    st = loop_structure(case.plant, ctrl, cc.force_sensor, case.conditions)
+    st = loop_structure(case.plant, ctrl, cc.force_sensor, case.conditions, blocks)
     if st != cc.structure:
         return None
-    cfg = pack_parameters(st, case.plant, ctrl, cc.force_sensor, case.plant_stabilization, case.conditions, case.drive)
+    cfg = pack_parameters(st, case.plant, ctrl, cc.force_sensor, case.plant_stabilization, case.conditions, case.drive, blocks)
     out = {}
     for name, (o, size) in cc.layout.cfg.items():
         if name not in _DRAWN_BLOCKS and size and not np.array_equal(cfg[o : o + size], cc.cfg[o : o + size]):
@@ -330,24 +335,25 @@ def evaluate(ctx: TrialContext, values: dict) -> TrialOutcome:
     """Run one trial: its certified gains on the nominal run and the M draws (one batch); see :class:`TrialOutcome`."""
     t0 = time.perf_counter()
     try:
-        ctrl, cert = trial_controller(ctx, values)
+        ctrl, tblocks, cert = trial_controller(ctx, values)
     except (SynthesisError, InputError) as exc:
         return TrialOutcome("failed", math.nan, {}, math.inf, {}, {}, str(exc), 0.0, time.perf_counter() - t0)
     d = ctx.draws
     cc = _base(ctx)
-    blocks = _trial_blocks(cc, ctrl, d.q0.shape[0])
+    blocks = _trial_blocks(cc, ctrl, tblocks, d.n_runs)
     if blocks is None:  # a parameter that changes the loop's structure: its own compiled case
-        cc, blocks = dataclasses.replace(ctx.case, controller=ctrl), None
+        cc, blocks = dataclasses.replace(ctx.case, controller=ctrl, blocks=tblocks), None
+    inputs = dict(d.inputs)
+    if blocks:  # the trial's values over the draws' (a [sweep] may set conditions or safeguards per run)
+        inputs["values"] = {**inputs.get("values", {}), **named_values(blocks)}
     te = time.perf_counter()
     b = run_batch(
         cc,
-        plant_parameters=d.plant_parameters,
-        q0=d.q0,
         solver=ctx.solver,
         metrics_on="grid",
         threads=ctx.threads,
-        blocks=blocks,
-        chunk=d.q0.shape[0],  # one chunk: a trial is short, and Ctrl-C is honoured between trials
+        chunk=d.n_runs,  # one chunk: a trial is short, and Ctrl-C is honoured between trials
+        **inputs,
     )
     engine = time.perf_counter() - te
     return _outcome(ctx, b, cert, engine, t0)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import csv
 import dataclasses
 import io
@@ -10,10 +9,9 @@ import math
 import warnings
 from pathlib import Path
 
-import numpy as np
-
 from ..backends import simulate
 from ..files import atomic_write, atomic_write_json, atomic_write_text
+from .tune_document import tuned_document
 from .tune_eval import METRICS, evaluate
 from .tune_storage import counted_trials, trial_attrs
 
@@ -24,9 +22,6 @@ TUNED_FILE = "tuned.toml"
 
 #: The first columns of trials.csv (the parameters, each constraint's worst draw follow).
 TRIAL_COLUMNS = ("number", "state", "value", "reason", "duration_s", "engine_s", "T", "objective_lmi", "hinf_norm", "certified", "K")
-
-#: Trial parameter → scenario key (the paper law's; the baselines have no scenario keys).
-_KEYS = {"k1": ("gains", "k1"), "T": ("synthesis", "T"), "objective": ("synthesis", "objective")}
 
 
 def _state(t) -> str:
@@ -58,35 +53,20 @@ def trial_rows(study, params: list[str], constraints) -> list[dict]:
     return rows
 
 
-def tuned_document(scenario, values: dict) -> dict:
-    """The resolved scenario with the paper law's tuned values (K from the LMI at the tuned T and objective)."""
-    doc = copy.deepcopy(scenario.resolved)
-    for name, v in values.items():
-        if name in _KEYS:
-            table, key = _KEYS[name]
-            doc[table][key] = v
-        elif name.startswith(("damping_", "adaptation_")):
-            base, _, i = name.rpartition("_")
-            doc["gains"][base] = [
-                float(x) for x in np.broadcast_to(doc["gains"][base], (max(int(i), len(np.atleast_1d(doc["gains"][base]))),))
-            ]
-            doc["gains"][base][int(i) - 1] = float(v)
-    if "T" in values or "objective" in values:
-        doc["gains"]["K"] = "lmi"
-    doc.pop("tune", None)
-    return doc
+def _allow(scenario) -> bool:
+    return bool(scenario.provenance.get("allow_code"))
 
 
-def _write_tuned(scenario, values: dict, out: Path):
+def _write_tuned(scenario, values: dict, out: Path, controller: str = "paper"):
     """tuned.toml and the nominal run of it (what ``nonholo run tuned.toml`` computes): (path, metrics)."""
     from ..scenarios import loads_scenario
     from ..scenarios.loader import dumps_toml
 
     head = f"# nonholo tune: {scenario.name} with the best trial's gains; run it with: nonholo run {TUNED_FILE} --out DIR\n\n"
-    text = head + dumps_toml(tuned_document(scenario, values))
+    text = head + dumps_toml(tuned_document(scenario, values, controller))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        tuned = loads_scenario(text, name="tuned", folder=out)
+        tuned = loads_scenario(text, name="tuned", folder=scenario.file.parent if scenario.file else out, allow_code=_allow(scenario))
         m = simulate(tuned.case, tuned.t_final, **tuned.simulate_options).metrics()
     return atomic_write_text(out / TUNED_FILE, text), {k: m.get(k) for k in (*METRICS, "rms_position_error", "converged")}
 
@@ -269,8 +249,8 @@ def finish(scenario, study, url, ctx, fixed, out: Path, wall: float, status: str
     if best is not None and math.isfinite(default.value) and default.value:
         best["improvement"] = 1.0 - best["value"] / default.value
     files: list[Path] = []
-    if best is not None and ctx.controller == "paper" and write:
-        path, nominal_run = _write_tuned(scenario, {**fixed, **best["params"]}, out)
+    if best is not None and write:
+        path, nominal_run = _write_tuned(scenario, {**fixed, **best["params"]}, out, ctx.controller)
         best["nominal_run"] = nominal_run
         files.append(path)
     metrics = {
@@ -282,7 +262,13 @@ def finish(scenario, study, url, ctx, fixed, out: Path, wall: float, status: str
         "objective": ctx.objective,
         "quantile": ctx.quantile,
         "constraints": [c.text for c in ctx.constraints],
-        "draws": {"count": ctx.draws.n_draws, "seed": ctx.draws.seed, "what": ctx.draws.description, "nominal_first": True},
+        "draws": {
+            "count": ctx.draws.n_draws,
+            "seed": ctx.draws.seed,
+            "source": ctx.draws.source,
+            "what": ctx.draws.description,
+            "nominal_first": True,
+        },
         "fixed": fixed,
         "best_value": None if best is None else best["value"],
         "best_params": None if best is None else best["params"],
