@@ -59,6 +59,10 @@ def test_every_trial_gain_is_certified_and_draws_share_the_nominal_run(tmp_path)
         assert not verify_gain(-K, 3, a.D, g["T"]).admissible  # the check fails on a wrong (sign-flipped) gain
         checked += 1
     assert checked >= 3
+    view = r._repr_html_()  # the notebook view: status and best against the default first, the history figure
+    first = "best" if r.best is not None else "no trial met the constraints"
+    assert view.startswith("<div") and view.index("status") < view.index(first) < view.index("default gains")
+    assert f"{r.counts['complete']} of 6 trials met the constraints" in view and 'alt="tuning.png"' in view
 
 
 def test_objective_is_the_mean_over_the_draws_and_constraints_see_every_draw(tmp_path):

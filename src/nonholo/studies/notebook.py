@@ -9,7 +9,7 @@ from pathlib import Path
 from ..compiled.notebook import batch_rows
 from ..results.notebook import badge_kind, card, path_svg, quantity
 
-__all__ = ["sweep_html", "comparison_html"]
+__all__ = ["sweep_html", "comparison_html", "tuning_html"]
 
 #: Colours of the controllers' paths, in order.
 _COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2")
@@ -68,3 +68,35 @@ def comparison_html(comparison) -> str:
     rows.append(("tuning rule", comparison.rule))
     fig = path_svg(lines, title="paths [m]; desired dashed") if lines else ""
     return card("Controller comparison", badges, rows, fig, [f"colours: {legend}"] if lines else [])
+
+
+def tuning_html(result) -> str:
+    """A tuning study's status, the best trial against the default gains on the same draws, the counts, its history figure."""
+    best, default, counts = result.best, result.default, result.counts
+    n, feasible = counts.get("trials", 0), counts.get("complete", 0)
+    badges = [
+        (f"status {result.status}", badge_kind("converged" if best is not None else "not_converged")),
+        (f"{feasible} of {n} trials met the constraints", "ok" if feasible else "bad"),
+    ]
+    rows = [("controller", result.controller), ("objective", result.objective)]
+    if best is not None:
+        gain = best.get("improvement")
+        rows.append(
+            (
+                "best",
+                f"{best['value']:.4g} (trial {best['number']})" + (f", {100 * gain:.1f} % below the default" if gain is not None else ""),
+            )
+        )
+        rows.append(
+            ("best gains", ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}" for k, v in best["params"].items()))
+        )
+    rows.append(("default gains", f"{default['value']:.4g} ({default['state']})"))
+    rows += [
+        ("trials failed / infeasible", f"{counts.get('failed', 0)} / {counts.get('infeasible', 0)}"),
+        ("study", f"{result.study_name} in {result.storage}"),
+    ]
+    notes = (
+        [] if best is not None else ["no trial met the constraints" + (f"; closest: {result.closest['reason']}" if result.closest else "")]
+    )
+    fig = next((_png(Path(f)) for f in result.files if Path(f).name == "tuning.png"), "")
+    return card(f"nonholo tune: {result.controller}", badges, rows, fig, notes)

@@ -19,11 +19,11 @@ import os
 import socket
 import time
 import warnings
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import InputError, NonholoError
 from .tune_eval import LmiCache, TrialContext, _base, check_metric, controller_of, evaluate, make_draws, parse_constraint, resolve_space
+from .tune_outputs import TuningResult
 from .tune_storage import _optuna, alive, check_resume, counted, counted_trials, fail_stale, fingerprint, open_storage, taken, trial_attrs
 
 __all__ = ["tune", "TuningResult", "TuneInterrupted", "SAMPLERS", "STUDY_FILE", "open_storage", "counted_trials", "trial_attrs"]
@@ -45,26 +45,6 @@ class TuneInterrupted(KeyboardInterrupt):
     def __init__(self, result):
         super().__init__("tuning interrupted")
         self.result = result
-
-
-@dataclass(frozen=True)
-class TuningResult:
-    """What :func:`tune` found: the study, the best trial (None if no trial met the constraints), the default gains'
-    evaluation on the same draws, the counts and speeds, the trial rows and the files written."""
-
-    status: str
-    study_name: str
-    storage: str
-    controller: str
-    objective: str
-    best: dict | None
-    closest: dict | None
-    default: dict
-    counts: dict
-    stats: dict
-    trials: tuple = field(repr=False)
-    files: tuple = ()
-    metrics: dict = field(default_factory=dict, repr=False)
 
 
 def _suggest(trial, p):

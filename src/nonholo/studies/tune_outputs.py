@@ -7,6 +7,7 @@ import dataclasses
 import io
 import math
 import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..backends import simulate
@@ -15,7 +16,34 @@ from .tune_document import tuned_document
 from .tune_eval import METRICS, evaluate
 from .tune_storage import counted_trials, trial_attrs
 
-__all__ = ["finish", "tuned_document", "TUNED_FILE", "TRIAL_COLUMNS"]
+__all__ = ["finish", "tuned_document", "TuningResult", "TUNED_FILE", "TRIAL_COLUMNS"]
+
+
+@dataclass(frozen=True)
+class TuningResult:
+    """What :func:`~nonholo.studies.tune.tune` found: the study, the best trial (None if no trial met the constraints), the default gains'
+    evaluation on the same draws, the counts and speeds, the trial rows and the files written."""
+
+    status: str
+    study_name: str
+    storage: str
+    controller: str
+    objective: str
+    best: dict | None
+    closest: dict | None
+    default: dict
+    counts: dict
+    stats: dict
+    trials: tuple = field(repr=False)
+    files: tuple = ()
+    metrics: dict = field(default_factory=dict, repr=False)
+
+    def _repr_html_(self) -> str:
+        """The notebook view: status and the best trial against the default gains first, the counts, the history figure."""
+        from .notebook import tuning_html
+
+        return tuning_html(self)
+
 
 #: The scenario with the best gains.
 TUNED_FILE = "tuned.toml"
@@ -220,7 +248,6 @@ def _trial_dict(t) -> dict | None:
 
 def finish(scenario, study, url, ctx, fixed, out: Path, wall: float, status: str, write: bool):
     """The TuningResult of a study, and its files (``write``)."""
-    from .tune import TuningResult
 
     best_t, closest_t = _best(study)
     default = evaluate(dataclasses.replace(ctx, fixed={}), {})
