@@ -188,13 +188,7 @@ def _cluster_options(p: argparse.ArgumentParser) -> None:
 
 
 def _mismatch(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of draws (>= 0)") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"{v} draws: give 0 (no mismatch study) or more")
-    return v
+    return _integer(text, 0, "the number of mismatch draws must be an integer >= 0 (0: no mismatch study)")
 
 
 # ---------------------------------------------------------------- nonholo animate

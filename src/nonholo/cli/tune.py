@@ -12,35 +12,17 @@ import sys
 import time
 
 from . import convergence
+from .options import _integer, _number, _seed
 
 __all__ = ["add_tune_parser", "cmd_tune", "add_compare_tune_options", "cmd_compare_tuned"]
 
 
 def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"{v}: give 1 or more")
-    return v
-
-
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number (>= 0)") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"{v}: the seed must be >= 0")
-    return v
+    return _integer(text, 1, "give a whole number >= 1")
 
 
 def _fraction(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number in [0, 1]") from None
+    v = _number(text)
     if not 0.0 <= v <= 1.0:
         raise argparse.ArgumentTypeError(f"{v:g} is not in [0, 1] (0.5: the median over the draws)")
     return v
