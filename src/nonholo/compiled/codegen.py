@@ -74,8 +74,9 @@ __all__ = [
 
 LOG = logging.getLogger("nonholo.compiled")
 
-#: Range of the cold-compile time of one structure on a 2-core machine, s (benchmarks/bench_simulation.py: cold_compile_s).
-COLD_COMPILE_ESTIMATE_S = (8, 12)
+#: Range of the cold-compile time of one structure on a 2-core machine, s (benchmarks/bench_simulation.py: cold_compile_s;
+#: 12.1–16.6 s measured on a quiet 2-core EPYC VM, 2026-12-24, where an earlier tree took 12.1–13.0 s).
+COLD_COMPILE_ESTIMATE_S = (10, 16)
 
 
 class CompilationCacheWarning(NonholoWarning):
