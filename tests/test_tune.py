@@ -233,6 +233,8 @@ def test_two_workers_share_one_journal_storage(tmp_path):
         ([], '[tune.fixed]\nobjective = "fastest"\n', "valid: min_gain, max_decay"),
         ([], "[tune.fixed]\nT = 2.0\n", "outside its valid range (0, 1)"),
         ([], '[tune]\nparameters = ["k1"]\n[tune.fixed]\nk1 = 0.2\n', "nothing to tune"),
+        ([], '[tune]\nparameters = ["k1"]\n[tune.bounds]\ndamping_1 = [0.5, 2.0]\n', "damping_1 (not searched): it would have no effect"),
+        ([], "[tune.fixed]\nk1 = 0.2\n[tune.log]\nk1 = false\n", "k1 (fixed): it would have no effect"),
         (["--controller", "kinematic"], "", "unknown controller 'kinematic'"),
         (["--constraint", "peak_torque<=inf"], "", "finite number"),
         (["--storage", "journal:"], "", "needs a file"),

@@ -158,6 +158,7 @@ def resolve_space(controller, assumption, table: dict | None, blocks=()):
         else {n: p.unsearched for n, p in space.items() if not p.searched_by_default and n not in names}
     )
     fixed = {**held, **table.get("fixed", {})}
+    _refuse_unsearched(table, names, fixed)
     out = []
     for name in names:
         if name in fixed:
@@ -191,6 +192,18 @@ def resolve_space(controller, assumption, table: dict | None, blocks=()):
         if not p.categorical and not (p.valid[0] < float(v) < p.valid[1]):
             raise InputError(f"[tune.fixed] {name} = {v!r} is outside its valid range ({p.valid[0]:g}, {p.valid[1]:g})")
     return tuple(out), fixed
+
+
+def _refuse_unsearched(table: dict, names: list, fixed: dict) -> None:
+    """[tune.bounds] or [tune.log] of a parameter this study does not search would be ignored: say so instead."""
+    for key in ("bounds", "log"):
+        idle = sorted(n for n in table.get(key, {}) if n not in names or n in fixed)
+        if idle:
+            why = ", ".join(f"{n} ({'fixed' if n in fixed else 'not searched'})" for n in idle)
+            raise InputError(
+                f"[tune.{key}] names {why}: it would have no effect; add the parameter to [tune] parameters "
+                f"(and out of [tune.fixed]), or remove it from [tune.{key}]"
+            )
 
 
 class LmiCache:
