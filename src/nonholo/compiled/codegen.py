@@ -3,22 +3,8 @@
 The generated text is :mod:`nonholo.compiled.emit`'s and the key :mod:`nonholo.compiled.cachekey`'s; this
 module writes, checks and imports the files, and names a block's kernel numba cannot compile.
 
-For one :class:`~nonholo.loop.structure.LoopStructure` the generator writes a
-small module that
-
-* imports the stages' kernels (model, transforms, reference, λ_d, force
-  sensor) and the loop's helper functions by module and name and wraps them
-  with ``numba.njit`` (LLVM inlines them into their callers; inlining them in
-  numba's IR instead doubles the compile time and is not faster);
-* fixes the sizes, the packed-parameter offsets and the integrators'
-  tableaux (taken from scipy) as module constants — the binding ``k`` of the
-  Python path, made of globals;
-* contains the loop kernels of :mod:`nonholo.loop` with the binding removed
-  (:mod:`nonholo.compiled.inline`): entry points become
-  ``@njit(cache=True)`` functions, kernels that return a value become
-  functions, the others are inlined at their call sites; branches the
-  structure never takes (``if FC:``, ``if R == 2:``) are removed.
-
+What the generated module contains (the stages' kernels wrapped with ``numba.njit``, the binding's
+constants, the loop kernels with the binding removed) is described in :mod:`nonholo.compiled.emit`.
 That glue is the only generated text; every line of control, plant,
 sampled-loop, recorder and integrator code is the one the Python path runs.
 
