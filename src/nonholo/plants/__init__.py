@@ -8,7 +8,7 @@ plant does, and raises :class:`MissingMujocoError` (an ImportError) naming the e
 See docs/mujoco.md.
 """
 
-from .mujoco_model import EffectiveParameters
+from .mujoco_parameters import EffectiveParameters
 from .mujoco_plant import DEFAULT_MODEL, EXTRA, MissingMujocoError, MujocoMapping, MujocoPlant, import_mujoco
 from .mujoco_result import SLIP_THRESHOLD, MujocoResult
 

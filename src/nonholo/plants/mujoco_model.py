@@ -20,7 +20,7 @@ Conventions (docs/mujoco.md):
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -28,14 +28,11 @@ from ..errors import InputError
 
 __all__ = [
     "RobotIndex",
-    "EffectiveParameters",
     "robot_index",
     "mass_matrix",
     "chassis_pose",
     "planar_velocity_map",
-    "effective_parameters",
-    "contact_forces",
-    "wheel_slip",
+    "robot_contacts",
 ]
 
 #: Singular values of the contact Jacobian below this fraction of the largest are treated as zero.
@@ -225,7 +222,7 @@ def _cross(u, w) -> np.ndarray:
     return np.array([u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]])
 
 
-def _robot_contacts(mj, model, data, idx: RobotIndex):
+def robot_contacts(mj, model, data, idx: RobotIndex):
     """(contact index, robot body, sign): contacts between the robot and anything else; sign +1 if the robot is geom2."""
     out = []
     for i in range(data.ncon):
@@ -245,7 +242,7 @@ def _contact_jacobian(mj, model, data, idx: RobotIndex) -> np.ndarray:
     """
     rows = []
     jacp = np.zeros((3, model.nv))
-    for i, body, _ in _robot_contacts(mj, model, data, idx):
+    for i, body, _ in robot_contacts(mj, model, data, idx):
         mj.mj_jac(model, data, jacp, None, data.contact.pos[i], body)
         sliding = int(data.contact.dim[i]) > 1 and float(data.contact.friction[i][0]) > FRICTIONLESS
         rows.append(jacp.copy() if sliding else data.contact.frame[i][:3] @ jacp)
@@ -302,154 +299,3 @@ def planar_velocity_map(mj, model, data, idx: RobotIndex, heading_offset: float,
             S[other, k] = _least_energy(Jc[:, other], -Jc[:, free] @ s_free, M[np.ix_(other, other)], M[np.ix_(other, free)], s_free)
         residual[k] = float(np.linalg.norm(Jc @ S[:, k]))
     return S, residual
-
-
-@dataclass(frozen=True)
-class EffectiveParameters:
-    """The nonholo parameters of a MuJoCo robot, from MuJoCo's mass matrix along the rolling motions.
-
-    With S = [s_v, s_ω] the planar velocity map (:func:`planar_velocity_map`) and M MuJoCo's joint-space
-    inertia, the kinetic energy of a rolling motion is ½ (v, ω) Sᵀ M S (v, ω)ᵀ, so
-
-        m = s_vᵀ M s_v,     I0 = s_ωᵀ M s_ω,     cross = s_vᵀ M s_ω  (0 when the centre of mass is on the
-                                                                       line through the axle centre along f);
-
-    every body enters: the wheels' spin adds (spin inertia) / r² to m and (spin inertia) (L / r)² to I0,
-    a rolling ball caster its rolling inertia, each body its mass at its distance from the axle centre.
-    The wheel radii and half-axles are read from the same map: φ̇ = ±v / r ± L ω / r.
-
-    Attributes
-    ----------
-    m, I0 : float
-        Effective mass (kg) and inertia about the vertical through the axle centre (kg·m²).
-    r, L : float
-        Mean rolling radius of the wheels and mean half-axle (m).
-    cross : float
-        s_vᵀ M s_ω, kg·m.
-    total_mass : float
-        Sum of the robot's body masses, kg.
-    wheel_radii, half_axles : tuple of float
-        (right, left), m.
-    wheel_signs : tuple of float
-        ±1: the sign of the hinge rate that rolls each wheel forward.
-    rolling_residual, turning_residual : float
-        Contact-point speed the map leaves for v = 1 m/s and for ω = 1 rad/s (m/s): 0 when the wheels can
-        roll without scrubbing.
-    """
-
-    m: float
-    I0: float
-    r: float
-    L: float
-    cross: float
-    total_mass: float
-    wheel_radii: tuple[float, float]
-    half_axles: tuple[float, float]
-    wheel_signs: tuple[float, float]
-    rolling_residual: float
-    turning_residual: float
-
-    def case_overrides(self) -> dict:
-        """``{"m", "I0", "r", "L"}`` for :func:`nonholo.paper_case` (the true-parameter bookkeeping of a case)."""
-        return {"m": self.m, "I0": self.I0, "r": self.r, "L": self.L}
-
-    def to_dict(self) -> dict:
-        """JSON-serialisable fields."""
-        return {k: (list(v) if isinstance(v, tuple) else float(v)) for k, v in asdict(self).items()}
-
-
-def _wheel_geometry(S, idx: RobotIndex, mapping):
-    """Signs, radii and half-axles of the wheels from the wheel columns of S; InputError if they do not fit."""
-    kv = np.array([S[d, 0] for d in idx.wheel_dofs])
-    kw = np.array([S[d, 1] for d in idx.wheel_dofs])
-    if np.any(np.abs(kv) < 1e-9):
-        raise InputError(
-            "a wheel does not turn when the robot rolls forward: the chassis cannot roll along the heading that "
-            f"MujocoMapping.heading_offset={mapping.heading_offset!r} gives (−π/2 if the MJCF's forward axis is +x, 0 if it is +y)"
-        )
-    signs = np.sign(kv)
-    radii = 1.0 / np.abs(kv)
-    half = np.array([1.0, -1.0]) * kw * signs * radii  # right: φ̇ = (v + L ω) / r, left: (v − L ω) / r
-    if np.any(half <= 0):
-        raise InputError(
-            f"MujocoMapping: the joint {mapping.right_wheel!r} given as right_wheel turns slower than "
-            f"{mapping.left_wheel!r} when the robot turns left: the wheels look swapped (the right wheel is on the "
-            "side (cos θ, sin θ), to the right of the heading)"
-        )
-    return signs, radii, half
-
-
-def effective_parameters(mj, model, data, idx: RobotIndex, mapping) -> tuple[EffectiveParameters, np.ndarray]:
-    """(EffectiveParameters, S) at the current state (after ``mj_forward``)."""
-    M = mass_matrix(mj, model, data)
-    S, residual = planar_velocity_map(mj, model, data, idx, mapping.heading_offset, M)
-    if residual[0] > 1e-3:
-        raise InputError(
-            f"the robot cannot roll along its heading without its contacts slipping ({residual[0]:.3g} m/s per m/s): "
-            f"MujocoMapping.heading_offset={mapping.heading_offset!r} is probably wrong (−π/2 if the MJCF's forward "
-            "axis is +x, 0 if it is +y), or a geom other than the wheels drags on the floor"
-        )
-    signs, radii, half = _wheel_geometry(S, idx, mapping)
-    sv, sw = S[:, 0], S[:, 1]
-    params = EffectiveParameters(
-        m=float(sv @ M @ sv),
-        I0=float(sw @ M @ sw),
-        r=float(np.mean(radii)),
-        L=float(np.mean(half)),
-        cross=float(sv @ M @ sw),
-        total_mass=float(np.sum(model.body_mass[idx.robot_body])),
-        wheel_radii=tuple(float(x) for x in radii),
-        half_axles=tuple(float(x) for x in half),
-        wheel_signs=tuple(float(x) for x in signs),
-        rolling_residual=float(residual[0]),
-        turning_residual=float(residual[1]),
-    )
-    return params, S
-
-
-def contact_forces(mj, model, data, idx: RobotIndex, theta: float):
-    """Forces of the floor on the robot at the current state (after ``mj_forward``).
-
-    Returns
-    -------
-    lateral : float
-        Sum of every contact force along a = (cos θ, sin θ, 0), N: nonholo's λ (the constraint force along
-        Jᵀ, positive towards the robot's right).
-    normal, traction : ndarray, shape (2,)
-        Per wheel (right, left): the vertical force and the magnitude of the horizontal force, N.
-    """
-    a = np.array([math.cos(theta), math.sin(theta), 0.0])
-    lateral = 0.0
-    wheel = np.zeros((2, 3))
-    f6 = np.zeros(6)
-    for i, body, sign in _robot_contacts(mj, model, data, idx):
-        mj.mj_contactForce(model, data, i, f6)
-        force = sign * (data.contact.frame[i].reshape(3, 3).T @ f6[:3])
-        lateral += float(force @ a)
-        for k, wb in enumerate(idx.wheel_bodies):
-            if _is_descendant(model, body, wb):
-                wheel[k] += force
-    return lateral, wheel[:, 2].copy(), np.hypot(wheel[:, 0], wheel[:, 1])
-
-
-def _is_descendant(model, body: int, ancestor: int) -> bool:
-    while body > ancestor:
-        body = int(model.body_parentid[body])
-    return body == ancestor
-
-
-def wheel_slip(mj, model, data, idx: RobotIndex, params: EffectiveParameters, theta: float) -> np.ndarray:
-    """Longitudinal slip of each wheel (right, left), m/s: its rim speed minus the ground speed of its centre along f.
-
-    The rim speed is r ω · (ẑ × f), ω the wheel's angular velocity in the world frame (its hinge rate plus the
-    chassis' pitching), r its rolling radius: the speed of the contact point backwards relative to the floor.
-    Positive: the wheel spins faster than it travels (traction slip); negative: it skids.
-    """
-    f = np.array([-math.sin(theta), math.cos(theta), 0.0])
-    axis = np.array([-f[1], f[0], 0.0])  # ẑ × f: the spin axis that rolls a wheel forward
-    jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
-    out = np.empty(2)
-    for k in range(2):
-        mj.mj_jac(model, data, jacp, jacr, data.xanchor[idx.wheel_joints[k]], idx.wheel_bodies[k])
-        out[k] = params.wheel_radii[k] * float(axis @ (jacr @ data.qvel)) - float(f @ (jacp @ data.qvel))
-    return out

@@ -11,133 +11,36 @@ the extra.  Conventions and the physics: docs/mujoco.md.
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import math
 import time
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, MissingExtraError, NonholoError, check_number
-from ..results.simulation_result import SimulationResult
-from ..sensors import ForceSensor
+from ..errors import InputError, NonholoError, check_number
 from ..simulation.case import Case
-from ..simulation.executor import PythonExecutor
-from ..simulation.options import ProgressOptions, SolverOptions, ZeroOrderHold
-from ..simulation.records import build_result
 from ..status import RunStatus
+from .mujoco_contacts import contact_forces, wheel_slip
+from .mujoco_load import (
+    DEFAULT_MODEL,
+    EXTRA,
+    MissingMujocoError,
+    MujocoMapping,
+    bad_qacc_count,
+    import_mujoco,
+    load_model,
+    set_wheel_friction,
+)
 from .mujoco_model import (
     chassis_pose,
-    contact_forces,
-    effective_parameters,
     planar_velocity_map,
     robot_index,
-    wheel_slip,
 )
+from .mujoco_parameters import effective_parameters
+from .mujoco_records import RunRecords, mujoco_result, progress_callback
 from .mujoco_result import MujocoResult
 
 __all__ = ["MujocoPlant", "MujocoMapping", "MissingMujocoError", "import_mujoco", "EXTRA", "DEFAULT_MODEL"]
-
-#: The optional extra that installs MuJoCo.
-EXTRA = "nonholo[mujoco]"
-#: The shipped MJCF: the paper's robot (m = I0 = 0.5 effective, r = 0.05 m, L = 0.2 m).
-DEFAULT_MODEL = Path(__file__).resolve().parent / "assets" / "diffdrive.xml"
-
-
-class MissingMujocoError(MissingExtraError):
-    """mujoco is not installed: ``pip install "nonholo[mujoco]"``."""
-
-
-def import_mujoco():
-    """The ``mujoco`` module, or :class:`MissingMujocoError` naming the extra."""
-    try:
-        import mujoco
-    except ImportError as exc:
-        raise MissingMujocoError(
-            f"nonholo.plants.MujocoPlant needs MuJoCo, the optional extra {EXTRA}: install it with "
-            f'pip install "{EXTRA}" (import mujoco failed: {exc})'
-        ) from None
-    return mujoco
-
-
-@dataclass(frozen=True)
-class MujocoMapping:
-    """Which parts of an MJCF are the robot nonholo controls (the defaults name those of the shipped model).
-
-    Attributes
-    ----------
-    chassis_joint : str
-        The chassis' free joint.
-    right_wheel, left_wheel : str
-        The wheels' hinge joints.  The right wheel is on the side a = (cos θ, sin θ) of the heading: the one
-        nonholo's first input ``tau_right`` drives, which turns the robot to the left (θ̇ > 0).
-    right_actuator, left_actuator : str
-        Torque motors (``<motor>``) on those joints.  Their signs need no care: the adapter finds the hinge
-        rate that rolls each wheel forward and scales ctrl by the actuator's gear.
-    heading_offset : float
-        θ = yaw + heading_offset, rad, yaw being the angle of the chassis body's x axis: nonholo's robot
-        travels along (−sin θ, cos θ), so −π/2 when the MJCF's forward axis is +x (the shipped model), 0 when
-        it is +y.
-    axle_site : str or None
-        A site on the chassis at the axle centre (the point nonholo's q describes); None: the chassis body's
-        origin is the axle centre.
-    """
-
-    chassis_joint: str = "chassis"
-    right_wheel: str = "right_wheel"
-    left_wheel: str = "left_wheel"
-    right_actuator: str = "right_motor"
-    left_actuator: str = "left_motor"
-    heading_offset: float = -math.pi / 2
-    axle_site: str | None = "axle"
-
-    def __post_init__(self) -> None:
-        for name in ("chassis_joint", "right_wheel", "left_wheel", "right_actuator", "left_actuator"):
-            value = getattr(self, name)
-            if not isinstance(value, str) or not value:
-                raise InputError(f"MujocoMapping.{name}={value!r} must be the non-empty name of an MJCF element")
-        if self.axle_site is not None and (not isinstance(self.axle_site, str) or not self.axle_site):
-            raise InputError(f"MujocoMapping.axle_site={self.axle_site!r} must be a site name or None")
-        object.__setattr__(self, "heading_offset", check_number("MujocoMapping.heading_offset", self.heading_offset))
-
-
-# ------------------------------------------------------------------ loading and editing the model
-def _load(mj, model):
-    """An MjModel (a copy, so edits stay local) from a path, an MJCF string or an MjModel."""
-    if isinstance(model, mj.MjModel):
-        return copy.deepcopy(model)
-    if isinstance(model, str) and model.lstrip().startswith("<"):
-        loader, source = mj.MjModel.from_xml_string, model
-    else:
-        path = Path(model).expanduser()
-        if not path.is_file():
-            raise InputError(f"MujocoPlant: the MJCF {str(model)!r} is not a file; give a path, an MJCF string or an mujoco.MjModel")
-        loader, source = mj.MjModel.from_xml_path, str(path)
-    try:
-        return loader(source)
-    except ValueError as exc:
-        raise InputError(f"MujocoPlant: MuJoCo could not load the MJCF: {exc}") from None
-
-
-def _set_wheel_friction(model, idx, mu: float) -> None:
-    """Sliding friction μ on every colliding geom of the wheels (MuJoCo uses the larger of a pair's coefficients)."""
-    for g in range(model.ngeom):
-        body = int(model.geom_bodyid[g])
-        on_wheel = any(body == wb or _descends(model, body, wb) for wb in idx.wheel_bodies)
-        if on_wheel and (model.geom_contype[g] or model.geom_conaffinity[g]):
-            model.geom_friction[g, 0] = mu
-
-
-def _descends(model, body: int, ancestor: int) -> bool:
-    while body > ancestor:
-        body = int(model.body_parentid[body])
-    return body == ancestor
-
-
-def _bad_qacc(mj, data) -> int:
-    return int(data.warning[mj.mjtWarning.mjWARN_BADQACC].number)
 
 
 class MujocoPlant:
@@ -196,7 +99,7 @@ class MujocoPlant:
         if not isinstance(self.mapping, MujocoMapping):
             raise InputError(f"mapping must be a MujocoMapping, got {type(self.mapping).__name__}")
         self.source = str(DEFAULT_MODEL if model is None else ("<MjModel>" if isinstance(model, mj.MjModel) else model))
-        self.model = _load(mj, DEFAULT_MODEL if model is None else model)
+        self.model = load_model(mj, DEFAULT_MODEL if model is None else model)
         self.index = robot_index(mj, self.model, self.mapping)
         self._edit(timestep, wheel_friction, chassis_mass)
         self.settle_time = check_number("settle_time", settle_time, nonnegative=True)
@@ -213,7 +116,7 @@ class MujocoPlant:
         if timestep is not None:
             m.opt.timestep = check_number("timestep", timestep, positive=True)
         if wheel_friction is not None:
-            _set_wheel_friction(m, self.index, check_number("wheel_friction", wheel_friction, positive=True))
+            set_wheel_friction(m, self.index, check_number("wheel_friction", wheel_friction, positive=True))
         if chassis_mass is not None:
             m.body_mass[self.index.chassis_body] = check_number("chassis_mass", chassis_mass, positive=True)
             self._mj.mj_setConst(m, self._mj.MjData(m))
@@ -224,7 +127,7 @@ class MujocoPlant:
         d = mj.MjData(m)
         for _ in range(int(round(self.settle_time / m.opt.timestep))):
             mj.mj_step(m, d)
-        if _bad_qacc(mj, d) or not np.all(np.isfinite(d.qpos)):
+        if bad_qacc_count(mj, d) or not np.all(np.isfinite(d.qpos)):
             raise InputError("MujocoPlant: the robot is not stable at rest (MuJoCo reported an unstable simulation while it settled)")
         return d.qpos.copy()
 
@@ -350,7 +253,7 @@ class MujocoPlant:
         substeps, rec_every, n_steps = self._schedule(control_rate, record_interval, t_final)
         rt = case.controller.real_time() if controller is None else controller
         self._check(case, rt)
-        report, every = _progress(progress, t_final)
+        report, every = progress_callback(progress, t_final)
         started = time.perf_counter()
         rec, status, message = self._loop(case, rt, n_steps, substeps, rec_every, report, every, t_final)
         stats = {
@@ -396,8 +299,8 @@ class MujocoPlant:
     def _loop(self, case, rt, n_steps, substeps, rec_every, report, every, t_final):
         mj, m = self._mj, self.model
         data = self.place(case.initial.q, case.initial.dq)
-        rec = _Records(n_steps // rec_every + 2, case.plant.n_params)
-        theta, h, warned = float(case.initial.q[2]), substeps * m.opt.timestep, _bad_qacc(mj, data)
+        rec = RunRecords(n_steps // rec_every + 2, case.plant.n_params)
+        theta, h, warned = float(case.initial.q[2]), substeps * m.opt.timestep, bad_qacc_count(mj, data)
         next_report = 0.0
         for k in range(n_steps + 1):
             t = k * h
@@ -436,7 +339,7 @@ class MujocoPlant:
         return None, None, tau
 
     def _health(self, data, warned: int, t: float):
-        if _bad_qacc(self._mj, data) > warned:
+        if bad_qacc_count(self._mj, data) > warned:
             return RunStatus.NONFINITE, RunStatus.NONFINITE.describe(
                 t, "MuJoCo reported an unstable step (mjWARN_BADQACC) and reset its state"
             )
@@ -458,38 +361,7 @@ class MujocoPlant:
         rec.add(t, q, dq, rt.estimates, tau, lateral, slip, normal, traction, lift)
 
     def _result(self, case, rec, status, message, stats, t_final, control_rate) -> MujocoResult:
-        arr = rec.arrays()
-        N = arr["t"].size
-        executor = PythonExecutor(case, ForceSensor())
-        Z = np.hstack([arr["q"], arr["dq"], arr["beta"]])
-        if Z.shape[1] != executor.nz:
-            raise InputError(f"MujocoPlant drives torque inputs; the case's loop has {executor.nz} states, not (q, q̇, β̂)")
-        applied = {"tau": arr["tau"], "lam_command": np.zeros((N, case.plant.n_constraints))}
-        sampling = ZeroOrderHold(rate=float(control_rate))
-        base = build_result(
-            case,
-            executor,
-            arr["t"],
-            Z,
-            applied,
-            status,
-            message,
-            stats,
-            t_final=t_final,
-            solver=SolverOptions(),
-            sampling=sampling,
-            force_sensor=None,
-        )
-        fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(SimulationResult) if f.init}
-        fields["lam"] = arr["lam"].reshape(N, 1)
-        result = MujocoResult(
-            **fields,
-            lam_model=base.lam,
-            wheel_slip=arr["slip"],
-            wheel_normal=arr["normal"],
-            wheel_traction=arr["traction"],
-            lift=arr["lift"],
-        )
+        result = mujoco_result(case, rec, status, message, stats, t_final, control_rate)
         self._provenance(result.provenance, case)
         return result
 
@@ -510,40 +382,3 @@ class MujocoPlant:
             "effective_parameters": self.effective.to_dict(),
             "ctrl_limited": [bool(m.actuator_ctrllimited[a]) for a in self.index.actuators],
         }
-
-
-def _progress(progress, t_final: float):
-    """(callback or None, reporting interval in s)."""
-    if progress is None:
-        return None, t_final
-    if isinstance(progress, ProgressOptions):
-        return progress.callback, progress.every
-    if not callable(progress):
-        raise InputError(f"progress must be a callable (t, t_final) or a ProgressOptions, got {type(progress).__name__}")
-    return progress, t_final / 100
-
-
-class _Records:
-    """Preallocated rows of a run (one per record instant)."""
-
-    def __init__(self, capacity: int, p: int) -> None:
-        self.n, self.steps = 0, 0
-        self.t = np.empty(capacity)
-        self.q, self.dq, self.beta, self.tau = (
-            np.empty((capacity, 3)),
-            np.empty((capacity, 3)),
-            np.empty((capacity, p)),
-            np.empty((capacity, 2)),
-        )
-        self.lam, self.lift = np.empty(capacity), np.empty(capacity)
-        self.slip, self.normal, self.traction = np.empty((capacity, 2)), np.empty((capacity, 2)), np.empty((capacity, 2))
-
-    def add(self, t, q, dq, beta, tau, lam, slip, normal, traction, lift) -> None:
-        i = self.n
-        self.t[i], self.q[i], self.dq[i], self.beta[i], self.tau[i] = t, q, dq, beta, tau
-        self.lam[i], self.slip[i], self.normal[i], self.traction[i], self.lift[i] = lam, slip, normal, traction, lift
-        self.n += 1
-
-    def arrays(self) -> dict:
-        names = ("t", "q", "dq", "beta", "tau", "lam", "slip", "normal", "traction", "lift")
-        return {k: getattr(self, k)[: self.n].copy() for k in names}
