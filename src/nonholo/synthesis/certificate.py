@@ -18,16 +18,16 @@ of ``K`` or ``P``.
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 
 from ..errors import InputError, SynthesisError, check_finite, check_shape
 from ..files import to_jsonable
 from .error_system import ChainedErrorSystem, chained_error_matrices
 from .hinf import hinf_norm
+from .inequality18 import Inequality18Check, check_inequality18
+from .riccati import riccati_certificate
 from .validation import as_float_array, check_decay_rate, check_gain_shape, check_real, readonly_copy
 
 __all__ = [
@@ -38,12 +38,6 @@ __all__ = [
     "verify_gain",
     "check_gain",
 ]
-
-_EPS = np.finfo(float).eps
-#: Safety factor on the componentwise rounding bound of the residual of (18).
-_ROUNDING_SAFETY = 10.0
-#: ``P`` counts as positive definite if ``λ_min(P) > _P_GUARD · eps · ‖P‖``.
-_P_GUARD = 1e3
 
 
 @dataclass(frozen=True)
@@ -123,194 +117,6 @@ class GainCertificate:
                 "decay_rate": self.decay_rate,
             }
         )
-
-
-# --------------------------------------------------------------------------
-# Bounded-real Riccati certificate
-# --------------------------------------------------------------------------
-def riccati_certificate(A_cl, E, F, *, gamma: float | None = None) -> np.ndarray:
-    """Certificate ``P > 0`` of (18) from a bounded-real Riccati equation.
-
-    Solves ``A_clᵀP + P A_cl + P E Eᵀ P + FᵀF + εI = 0`` for its stabilising
-    solution (``A_cl + E Eᵀ P`` Hurwitz) with ``scipy.linalg.solve_continuous_are``
-    (``R = -I``), falling back to the stable invariant subspace of the
-    Hamiltonian ``[[A_cl, EEᵀ], [-(FᵀF + εI), -A_clᵀ]]``.  ``ε`` is chosen so
-    that ``‖(FᵀF + εI)^{1/2} (sI - A_cl)^{-1} E‖_∞ = (1 + γ)/2`` with
-    ``γ = ‖F (sI - A_cl)^{-1} E‖_∞ < 1``; then (18) holds with residual
-    ``-ε``.  ``F`` must be a multiple of the identity (``F = T I``).
-
-    Parameters
-    ----------
-    A_cl : ndarray, shape (m, m)
-        Hurwitz closed-loop matrix.
-    E : ndarray, shape (m, q)
-    F : ndarray, shape (m, m)
-        ``T I``.
-    gamma : float, optional
-        Precomputed ``‖F (sI - A_cl)^{-1} E‖_∞``.
-
-    Returns
-    -------
-    ndarray, shape (m, m)
-        Symmetric ``P``.
-
-    Raises
-    ------
-    InputError
-        ``F`` is not a multiple of the identity.
-    SynthesisError
-        If ``γ >= 1`` or the Riccati equation cannot be solved.
-    """
-    A_cl = np.asarray(A_cl, float)
-    E = np.asarray(E, float)
-    F = np.asarray(F, float)
-    m = A_cl.shape[0]
-    t = float(F[0, 0])
-    if not np.allclose(F, t * np.eye(m)):
-        raise InputError("riccati_certificate expects F = T I")
-    if gamma is None:
-        gamma = hinf_norm(A_cl, E, F)
-    if not gamma < 1.0:
-        raise SynthesisError(f"no certificate of (18): ||F(sI-A-BK)^-1 E||_inf = {gamma} >= 1")
-    Q = _riccati_weight(gamma, t) * np.eye(m)
-    P = _care_solution(A_cl, E, Q)
-    if P is None:
-        P = _hamiltonian_stable_solution(A_cl, E @ E.T, Q)
-    return 0.5 * (P + P.T)
-
-
-def _riccati_weight(gamma: float, t: float) -> float:
-    """``q = T² + ε`` with ``‖√q (sI - A_cl)^{-1} E‖_∞ = (1 + γ)/2`` (``γ`` for weight ``T``)."""
-    rho = 0.5 * (1.0 + gamma)
-    return (rho * t / gamma) ** 2 if gamma > 0 else t**2 + 1.0
-
-
-def _care_solution(A_cl: np.ndarray, E: np.ndarray, Q: np.ndarray) -> np.ndarray | None:
-    """Stabilising ``P`` of ``A_clᵀP + P A_cl + P E Eᵀ P + Q = 0`` by scipy (``R = -I``); ``None`` on failure."""
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            P = sla.solve_continuous_are(A_cl, E, Q, -np.eye(E.shape[1]))
-    except (np.linalg.LinAlgError, ValueError):
-        return None
-    return P if np.all(np.isfinite(P)) else None
-
-
-def _hamiltonian_stable_solution(A_cl: np.ndarray, G: np.ndarray, Q: np.ndarray) -> np.ndarray:
-    """``P = U2 U1^{-1}`` from the stable invariant subspace of ``[[A_cl, G], [-Q, -A_clᵀ]]``, shape (m, m)."""
-    m = A_cl.shape[0]
-    H = np.block([[A_cl, G], [-Q, -A_cl.T]])
-    try:
-        _, Z, sdim = sla.schur(H, output="real", sort="lhp")
-        if sdim != m:
-            raise np.linalg.LinAlgError("stable subspace has wrong dimension")
-        U1, U2 = Z[:m, :m], Z[m:, :m]
-        return np.linalg.solve(U1.T, U2.T).T
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise SynthesisError(f"bounded-real Riccati equation not solvable: {exc}") from exc
-
-
-# --------------------------------------------------------------------------
-# The residual of (18) and its rounding bound
-# --------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Inequality18Check:
-    """(18) evaluated at a candidate ``P`` in floating point.
-
-    Attributes
-    ----------
-    residual : float
-        ``λ_max`` of the computed left side ``L`` of (18).
-    residual_guard : float
-        Bound on the error of ``residual`` due to rounding; (18) is certified
-        if ``residual < -residual_guard``.
-    p_min : float
-        ``λ_min(P)``.
-    p_guard : float
-        ``P`` counts as positive definite if ``p_min > p_guard``
-        (``1e3 · eps · ‖P‖_2``, i.e. ``cond(P) < 1/(1e3 eps)``).
-    """
-
-    residual: float
-    residual_guard: float
-    p_min: float
-    p_guard: float
-
-    @property
-    def holds(self) -> bool:
-        """``P > 0`` and (18) hold beyond rounding."""
-        return self.p_min > self.p_guard and self.residual < -self.residual_guard
-
-    def problems(self) -> list[str]:
-        """The failed conditions, as messages (empty if :attr:`holds`)."""
-        out = []
-        if not self.p_min > self.p_guard:
-            out.append(f"P is not positive definite (min eigenvalue {self.p_min:.6g})")
-        if not self.residual < -self.residual_guard:
-            out.append(
-                f"(18) does not hold at P: max eigenvalue of its left side is {self.residual:.6g} (must be < {-self.residual_guard:.3g})"
-            )
-        return out
-
-
-def check_inequality18(A_s, E, F, P) -> Inequality18Check:
-    """Evaluate (18), ``A_sᵀP + P A_s + P E Eᵀ P + FᵀF < 0``, with a rigorous rounding guard.
-
-    The left side ``L`` is computed in floating point.  Its componentwise
-    error is at most ``γ_k (|A_s|ᵀ|P| + |P||A_s| + |P||EEᵀ||P| + |FᵀF|)``
-    with ``γ_k = k eps / (1 - k eps)``, ``k = 2m + 4`` (Higham, *Accuracy
-    and Stability of Numerical Algorithms*, §3.5), and the symmetric
-    eigensolver adds at most about ``m eps ‖L‖_2``.  The guard is 10 times
-    the sum (Frobenius norm of the componentwise bound).  Unlike a bound
-    built from ``‖A_s‖ ‖P‖``, it is not inflated by large entries that do
-    not meet in the products, so high-gain certificates are not rejected
-    for their scaling alone.
-
-    Parameters
-    ----------
-    A_s : ndarray, shape (m, m)
-        Closed loop ``A + BK + αI``.
-    E : ndarray, shape (m, q)
-    F : ndarray, shape (m, m)
-    P : ndarray, shape (m, m)
-        Symmetric candidate certificate.
-
-    Returns
-    -------
-    Inequality18Check
-
-    Raises
-    ------
-    InputError
-        The left side of (18) or its rounding bound overflows (entries of
-        ``P`` or ``A_s`` far too large to be a certificate).
-    """
-    m = A_s.shape[0]
-    G = E @ E.T
-    with np.errstate(over="ignore", invalid="ignore"):
-        FtF = F.T @ F
-        L = A_s.T @ P + P @ A_s + P @ G @ P + FtF
-        L = 0.5 * (L + L.T)
-        aA, aP = np.abs(A_s), np.abs(P)
-        bound = aA.T @ aP + aP @ aA + aP @ np.abs(G) @ aP + np.abs(FtF)
-    if not (np.all(np.isfinite(L)) and np.all(np.isfinite(bound))):
-        raise InputError(
-            f"(18) cannot be evaluated in floating point: its left side overflows for max |P| = {float(np.max(np.abs(P))):.3g} "
-            f"and max |A+BK| = {float(np.max(np.abs(A_s))):.3g}; a certificate P (and the gain K) must have entries of moderate size "
-            "(P can be rescaled: (18) needs P E Eᵀ P of the order of FᵀF)"
-        )
-    eig_L = np.linalg.eigvalsh(L)
-    k = 2 * m + 4
-    gamma_k = k * _EPS / (1.0 - k * _EPS)
-    guard = _ROUNDING_SAFETY * (gamma_k * float(np.linalg.norm(bound, "fro")) + m * _EPS * float(np.max(np.abs(eig_L))))
-    eig_P = np.linalg.eigvalsh(P)
-    nP = float(np.max(np.abs(eig_P)))
-    return Inequality18Check(
-        residual=float(eig_L[-1]),
-        residual_guard=guard,
-        p_min=float(eig_P[0]),
-        p_guard=_P_GUARD * _EPS * max(nP, 1e-300),
-    )
 
 
 # --------------------------------------------------------------------------
