@@ -276,7 +276,7 @@ def check_cycles(idx: PackageIndex, allowed=None) -> list[Offence]:
 #: The layers of the package, lowest first: a node may import only nodes of lower layers (nodes of one layer are
 #: independent of one another).  The root facade ``nonholo`` (which imports everything) is outside the order.
 LAYERS = (
-    ("nonholo.errors", "nonholo.status", "nonholo.units", "nonholo.version"),  # the vocabulary
+    ("nonholo.errors", "nonholo.jsonable", "nonholo.status", "nonholo.units", "nonholo.version"),  # the vocabulary
     ("nonholo.files", "nonholo.conditions", "nonholo.motors", "nonholo.sensors"),  # files; option objects of the loop
     ("nonholo.codegen", "nonholo.loop", "nonholo.synthesis"),  # sympy → code; the loop's kernels; the LMI
     ("nonholo.models", "nonholo.transforms", "nonholo.blocks"),  # blocks: the public face of the loop's block protocol
