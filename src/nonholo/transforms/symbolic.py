@@ -114,58 +114,16 @@ class SymbolicChainedTransform(KernelTransform):
         name: str = "symbolic",
         newton_guess=None,
     ) -> None:
-        import sympy
-
         qs = _symbols("q", q)
         n = len(qs)
         if n < 3:
             raise InputError(f"a chained form needs n ≥ 3 coordinates, got {n}")
         psi = _exprs("chained_state", chained_state, n)
-        params, values = [], []
-        for s, v in (parameters or {}).items():
-            if not isinstance(s, sympy.Symbol):
-                raise InputError(f"parameter key {s!r} is not a sympy Symbol")
-            try:
-                fv = float(v)
-            except (TypeError, ValueError):
-                raise InputError(f"parameter {s} = {v!r} is not a number") from None
-            if not math.isfinite(fv):
-                raise InputError(f"parameter {s} = {v!r} is not finite; give a finite value in SI units")
-            params.append(s)
-            values.append(fv)
-        if (velocity_matrix is None) == (null_space is None):
-            raise InputError("give exactly one of velocity_matrix=R2 (n×2, q̇ = R2 u) or null_space=R (n×2) with optional omega1=Ω1")
+        params, values = _parameter_values(parameters)
+        R2, R, Om = _velocity_inputs(n, velocity_matrix, null_space, omega1)
+        xs, inv = _inverse_inputs(n, inverse, chained_symbols, params)
         allowed = set(qs) | set(params)
-        R2 = R = Om = None
-        if velocity_matrix is not None:
-            if omega1 is not None:
-                raise InputError("omega1 is only used with null_space=; with velocity_matrix=R2 leave it out")
-            R2 = sympy.ImmutableMatrix(_mat("velocity_matrix", velocity_matrix, (n, 2)))
-        else:
-            R = sympy.ImmutableMatrix(_mat("null_space", null_space, (n, 2)))
-            if omega1 is not None:
-                Om = sympy.ImmutableMatrix(_mat("omega1", omega1, (2, 2)))
-        xs = None
-        inv = None
-        if inverse is not None:
-            xs = _symbols("chained_symbols", chained_symbols) if chained_symbols is not None else list(sympy.symbols(f"x1:{n + 1}"))
-            if len(xs) != n:
-                raise ShapeError(f"chained_symbols has {len(xs)} symbols, expected {n}")
-            inv = _exprs("inverse", inverse, n)
-            extra = set().union(*(e.free_symbols for e in inv)) - set(xs) - set(params)
-            if extra:
-                raise InputError(
-                    f"inverse uses {sorted(map(str, extra))}, which are neither chained symbols {[str(s) for s in xs]} "
-                    "nor parameters; pass chained_symbols= (the symbols of x) and give parameter values"
-                )
-        for label, exprs in (("chained_state", psi), ("velocity_matrix", R2), ("null_space", R), ("omega1", Om)):
-            if exprs is None:
-                continue
-            extra = set().union(*(sympy.sympify(e).free_symbols for e in exprs)) - allowed
-            if extra:
-                raise InputError(
-                    f"{label} uses {sorted(map(str, extra))}, which are not in q and have no value; add them to parameters={{symbol: value}}"
-                )
+        _check_free_symbols(allowed, chained_state=psi, velocity_matrix=R2, null_space=R, omega1=Om)
 
         self.n = n
         self.name = name
@@ -187,51 +145,15 @@ class SymbolicChainedTransform(KernelTransform):
         self.key = key
 
         def build() -> str:
-            taken = {str(s) for s in allowed}
-            dqs = []
-            for s in qs:
-                nm = f"{s.name}_dot"
-                while nm in taken:
-                    nm += "_"
-                taken.add(nm)
-                dqs.append(sympy.Symbol(nm))
-            Jpsi = sympy.Matrix([[sympy.diff(p_, s) for s in qs] for p_ in psi])
-            Vm, Omm = R2, Om
-            if Vm is None:
-                if Omm is None:
-                    Omm = (Jpsi[:2, :] * R).applyfunc(sympy.simplify).inv().applyfunc(sympy.simplify)
-                Vm = (R * Omm).applyfunc(sympy.simplify)
-            dR2 = sympy.zeros(n, 2)
-            for i, s in enumerate(qs):
-                dR2 += sympy.Matrix(Vm).diff(s) * dqs[i]
-            dR2 = dR2.applyfunc(sympy.simplify)
-            u = Jpsi[:2, :] * sympy.Matrix(dqs)
-            K = codegen.KernelSpec
-            specs = [
-                K("to_chained", (("q", qs),), sympy.Matrix(psi), vector=True),
-                K("velocity_matrix", (("q", qs),), Vm),
-                K("velocity_matrix_rate", (("q", qs), ("dq", dqs)), dR2),
-                K("chained_input", (("q", qs), ("dq", dqs)), u, vector=True),
-                K("jacobian", (("q", qs),), Jpsi),
-            ]
-            if inv is not None:
-                specs.append(K("from_chained", (("x", xs),), sympy.Matrix(inv), vector=True))
-            if Omm is not None:
-                specs.append(K("independent_velocity_map", (("q", qs),), sympy.Matrix(Omm)))
-            meta = {"kind": "chained-transform", "n": n, "inverse": inv is not None, "omega1": Omm is not None}
+            specs, has_omega1 = _kernel_specs(qs, psi, R2, R, Om, xs, inv, allowed)
+            meta = {"kind": "chained-transform", "n": n, "inverse": inv is not None, "omega1": has_omega1}
             return codegen.generate_source(key, specs, params, meta)
 
         mod = codegen.load_kernels("transforms", key, build)
         self._module = mod
         self._jacobian = mod.jacobian
         self._omega1 = getattr(mod, "independent_velocity_map", None)
-        if newton_guess is None:
-            guess = np.zeros(n)
-        else:
-            guess = np.asarray(newton_guess, dtype=float)
-            if guess.shape != (n,) or not np.all(np.isfinite(guess)):
-                raise ShapeError(f"newton_guess must be {n} finite numbers, got {np.asarray(newton_guess).tolist()}")
-        self._guess = guess
+        self._guess = _newton_guess(n, newton_guess)
         from_chained = getattr(mod, "from_chained", None) or self._python_newton_kernel()
         self.kernels = TransformKernels(
             to_chained=mod.to_chained,
@@ -321,3 +243,128 @@ class SymbolicChainedTransform(KernelTransform):
     def __repr__(self) -> str:
         vals = ", ".join(f"{s}={v:g}" for s, v in zip(self.parameter_symbols, self._values))
         return f"SymbolicChainedTransform(name={self.name!r}, n={self.n}{', ' + vals if vals else ''})"
+
+
+# ---------------------------------------------------------------------- the inputs of SymbolicTransform
+def _parameter_values(parameters) -> tuple[list, list[float]]:
+    """(symbols, finite float values) of ``parameters`` ({sympy.Symbol: number}), InputError naming a bad one."""
+    import sympy
+
+    params, values = [], []
+    for s, v in (parameters or {}).items():
+        if not isinstance(s, sympy.Symbol):
+            raise InputError(f"parameter key {s!r} is not a sympy Symbol")
+        try:
+            fv = float(v)
+        except (TypeError, ValueError):
+            raise InputError(f"parameter {s} = {v!r} is not a number") from None
+        if not math.isfinite(fv):
+            raise InputError(f"parameter {s} = {v!r} is not finite; give a finite value in SI units")
+        params.append(s)
+        values.append(fv)
+    return params, values
+
+
+def _velocity_inputs(n: int, velocity_matrix, null_space, omega1):
+    """(R2, R, Ω1) as immutable matrices, exactly one of R2 and R given (Ω1 only with R)."""
+    import sympy
+
+    if (velocity_matrix is None) == (null_space is None):
+        raise InputError("give exactly one of velocity_matrix=R2 (n×2, q̇ = R2 u) or null_space=R (n×2) with optional omega1=Ω1")
+    if velocity_matrix is not None:
+        if omega1 is not None:
+            raise InputError("omega1 is only used with null_space=; with velocity_matrix=R2 leave it out")
+        return sympy.ImmutableMatrix(_mat("velocity_matrix", velocity_matrix, (n, 2))), None, None
+    R = sympy.ImmutableMatrix(_mat("null_space", null_space, (n, 2)))
+    Om = None if omega1 is None else sympy.ImmutableMatrix(_mat("omega1", omega1, (2, 2)))
+    return None, R, Om
+
+
+def _inverse_inputs(n: int, inverse, chained_symbols, params):
+    """(chained symbols x, inverse expressions q(x)), or (None, None) without an inverse."""
+    import sympy
+
+    if inverse is None:
+        return None, None
+    xs = _symbols("chained_symbols", chained_symbols) if chained_symbols is not None else list(sympy.symbols(f"x1:{n + 1}"))
+    if len(xs) != n:
+        raise ShapeError(f"chained_symbols has {len(xs)} symbols, expected {n}")
+    inv = _exprs("inverse", inverse, n)
+    extra = set().union(*(e.free_symbols for e in inv)) - set(xs) - set(params)
+    if extra:
+        raise InputError(
+            f"inverse uses {sorted(map(str, extra))}, which are neither chained symbols {[str(s) for s in xs]} "
+            "nor parameters; pass chained_symbols= (the symbols of x) and give parameter values"
+        )
+    return xs, inv
+
+
+def _check_free_symbols(allowed: set, **inputs) -> None:
+    """InputError naming the input that uses a symbol neither in q nor among the parameters."""
+    import sympy
+
+    for label, exprs in inputs.items():
+        if exprs is None:
+            continue
+        extra = set().union(*(sympy.sympify(e).free_symbols for e in exprs)) - allowed
+        if extra:
+            raise InputError(
+                f"{label} uses {sorted(map(str, extra))}, which are not in q and have no value; add them to parameters={{symbol: value}}"
+            )
+
+
+def _velocity_symbols(qs, taken: set) -> list:
+    """A symbol ``<q>_dot`` for each coordinate, renamed (``_`` appended) where it clashes with ``taken``."""
+    import sympy
+
+    taken = {str(s) for s in taken}
+    dqs = []
+    for s in qs:
+        nm = f"{s.name}_dot"
+        while nm in taken:
+            nm += "_"
+        taken.add(nm)
+        dqs.append(sympy.Symbol(nm))
+    return dqs
+
+
+def _kernel_specs(qs, psi, R2, R, Om, xs, inv, allowed) -> tuple[list, bool]:
+    """The kernels of a chained transform (ψ, R2, Ṙ2, u = ∂ψ₁₂/∂q q̇, ∂ψ/∂q, the inverse, Ω1) and whether Ω1 is one."""
+    import sympy
+
+    n = len(qs)
+    dqs = _velocity_symbols(qs, allowed)
+    Jpsi = sympy.Matrix([[sympy.diff(p_, s) for s in qs] for p_ in psi])
+    Vm, Omm = R2, Om
+    if Vm is None:
+        if Omm is None:
+            Omm = (Jpsi[:2, :] * R).applyfunc(sympy.simplify).inv().applyfunc(sympy.simplify)
+        Vm = (R * Omm).applyfunc(sympy.simplify)
+    dR2 = sympy.zeros(n, 2)
+    for i, s in enumerate(qs):
+        dR2 += sympy.Matrix(Vm).diff(s) * dqs[i]
+    dR2 = dR2.applyfunc(sympy.simplify)
+    u = Jpsi[:2, :] * sympy.Matrix(dqs)
+    K = codegen.KernelSpec
+    specs = [
+        K("to_chained", (("q", qs),), sympy.Matrix(psi), vector=True),
+        K("velocity_matrix", (("q", qs),), Vm),
+        K("velocity_matrix_rate", (("q", qs), ("dq", dqs)), dR2),
+        K("chained_input", (("q", qs), ("dq", dqs)), u, vector=True),
+        K("jacobian", (("q", qs),), Jpsi),
+    ]
+    if inv is not None:
+        specs.append(K("from_chained", (("x", xs),), sympy.Matrix(inv), vector=True))
+    if Omm is not None:
+        specs.append(K("independent_velocity_map", (("q", qs),), sympy.Matrix(Omm)))
+    return specs, Omm is not None
+
+
+def _newton_guess(n: int, newton_guess) -> np.ndarray:
+    """The starting point (n,) of the numerical inverse: zeros, or the user's finite guess."""
+    if newton_guess is None:
+        return np.zeros(n)
+    guess = np.asarray(newton_guess, dtype=float)
+    if guess.shape != (n,) or not np.all(np.isfinite(guess)):
+        raise ShapeError(f"newton_guess must be {n} finite numbers, got {np.asarray(newton_guess).tolist()}")
+    return guess
