@@ -151,44 +151,18 @@ def check_chained_form(
     smin, smin_at = np.inf, ()
     singular = []
     for q, u in zip(Q, U):
-        try:
-            with np.errstate(all="ignore"):
-                R2 = transform.velocity_matrix(q)
-                x = transform.to_chained(q)
-                s = np.linalg.svd(R2, compute_uv=False) if np.all(np.isfinite(R2)) else np.array([np.nan])
-        except (ValueError, ZeroDivisionError, OverflowError, np.linalg.LinAlgError):
+        sample = _regular_sample(transform, q, singular_tol)
+        if sample is None:
             singular.append(tuple(map(float, q)))
             continue
-        if not (np.all(np.isfinite(s)) and np.all(np.isfinite(x))) or s[-1] <= singular_tol * max(1.0, s[0]):
-            singular.append(tuple(map(float, q)))
-            continue
-        if s[-1] < smin:
-            smin, smin_at = float(s[-1]), tuple(map(float, q))
-        dq = R2 @ u
-        xdot = (transform.to_chained(q + step * dq) - transform.to_chained(q - step * dq)) / (2 * step)
-        g = transform.chained_vector_fields(x) @ u
-        max_err = max(max_err, float(np.abs(xdot - g).max() / (1.0 + np.abs(g).max())))
-        inp_err = max(inp_err, float(np.abs(transform.chained_input(q, dq) - u).max()))
-        try:
-            rt = float(np.abs(transform.from_chained(x) - q).max())
-        except (InputError, ValueError, ZeroDivisionError, OverflowError):
-            rt = np.inf
-        rt_err = max(rt_err, rt if np.isfinite(rt) else np.inf)
+        R2, x, sigma = sample
+        if sigma < smin:
+            smin, smin_at = sigma, tuple(map(float, q))
+        errors = _sample_errors(transform, model, q, u, R2, x, step)
+        max_err, inp_err, rt_err = max(max_err, errors[0]), max(inp_err, errors[1]), max(rt_err, errors[2])
         if model is not None:
-            c_err = max(c_err, float(np.abs(model.constraint_matrix(q) @ R2).max()))
-    failed = []
-    if max_err >= tolerance:
-        failed.append(f"ẋ differs from the chained vector fields by {max_err:.3g} (relative)")
-    if inp_err >= tolerance:
-        failed.append(f"chained_input does not invert R2 (error {inp_err:.3g})")
-    if rt_err >= tolerance:
-        failed.append(f"Ψ⁻¹(Ψ(q)) differs from q by {rt_err:.3g}")
-    if c_err is not None and c_err >= tolerance:
-        failed.append(f"J R2 ≠ 0 (max {c_err:.3g}): R2 is not an admissible velocity of the model")
-    if singular:
-        failed.append(
-            f"R2 is singular or not finite at {len(singular)} of {int(samples)} samples (first at q = {np.round(singular[0], 4).tolist()})"
-        )
+            c_err = max(c_err, errors[3])
+    failed = _failures(max_err, inp_err, rt_err, c_err, tolerance, singular, int(samples))
     if len(singular) == int(samples):
         smin = 0.0
     ok = not failed
@@ -210,3 +184,51 @@ def check_chained_form(
         ok=ok,
         message=msg,
     )
+
+
+def _regular_sample(transform: ChainedTransform, q: np.ndarray, singular_tol: float):
+    """(R2, x, smallest singular value of R2) at q, or None where R2 is singular or something is not finite."""
+    try:
+        with np.errstate(all="ignore"):
+            R2 = transform.velocity_matrix(q)
+            x = transform.to_chained(q)
+            s = np.linalg.svd(R2, compute_uv=False) if np.all(np.isfinite(R2)) else np.array([np.nan])
+    except (ValueError, ZeroDivisionError, OverflowError, np.linalg.LinAlgError):
+        return None
+    if not (np.all(np.isfinite(s)) and np.all(np.isfinite(x))) or s[-1] <= singular_tol * max(1.0, s[0]):
+        return None
+    return R2, x, float(s[-1])
+
+
+def _sample_errors(transform: ChainedTransform, model, q, u, R2, x, step: float) -> tuple[float, float, float, float | None]:
+    """(chained-field error (relative), input-map error, round-trip error, |J R2| or None) at one sample."""
+    dq = R2 @ u
+    xdot = (transform.to_chained(q + step * dq) - transform.to_chained(q - step * dq)) / (2 * step)
+    g = transform.chained_vector_fields(x) @ u
+    field = float(np.abs(xdot - g).max() / (1.0 + np.abs(g).max()))
+    inp = float(np.abs(transform.chained_input(q, dq) - u).max())
+    try:
+        rt = float(np.abs(transform.from_chained(x) - q).max())
+    except (InputError, ValueError, ZeroDivisionError, OverflowError):
+        rt = np.inf
+    rt = rt if np.isfinite(rt) else np.inf
+    constraint = None if model is None else float(np.abs(model.constraint_matrix(q) @ R2).max())
+    return field, inp, rt, constraint
+
+
+def _failures(max_err, inp_err, rt_err, c_err, tolerance: float, singular: list, samples: int) -> list[str]:
+    """What the check found wrong, one phrase per property (empty: the chained form is confirmed)."""
+    failed = []
+    if max_err >= tolerance:
+        failed.append(f"ẋ differs from the chained vector fields by {max_err:.3g} (relative)")
+    if inp_err >= tolerance:
+        failed.append(f"chained_input does not invert R2 (error {inp_err:.3g})")
+    if rt_err >= tolerance:
+        failed.append(f"Ψ⁻¹(Ψ(q)) differs from q by {rt_err:.3g}")
+    if c_err is not None and c_err >= tolerance:
+        failed.append(f"J R2 ≠ 0 (max {c_err:.3g}): R2 is not an admissible velocity of the model")
+    if singular:
+        failed.append(
+            f"R2 is singular or not finite at {len(singular)} of {samples} samples (first at q = {np.round(singular[0], 4).tolist()})"
+        )
+    return failed
