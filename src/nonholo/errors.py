@@ -22,6 +22,7 @@ __all__ = [
     "ResultFileError",
     "MissingExtraError",
     "BlockError",
+    "ExportError",
     "NonholoWarning",
     "InaccurateSolveWarning",
     "ForceNotControllableWarning",
@@ -83,6 +84,10 @@ class ResultFileError(InputError):
 
 class BlockError(InputError):
     """A block (:mod:`nonholo.blocks`) breaks the protocol: the message names the block, what is wrong and the fix."""
+
+
+class ExportError(InputError):
+    """A controller cannot be exported to C: a stage without kernels, or a kernel construct outside the C subset."""
 
 
 class MissingExtraError(InputError, ImportError):

@@ -38,7 +38,17 @@ from ..loop.markers import PARALLEL, emit_kind
 from ..loop.structure import LoopStructure, erk_constants, loop_constants, python_kernel
 from . import inline, intrinsics
 
-__all__ = ["GENERATOR_VERSION", "FASTMATH", "METHODS", "ENTRIES", "METHOD_ENTRIES", "generate_source", "module_source"]
+__all__ = [
+    "GENERATOR_VERSION",
+    "FASTMATH",
+    "METHODS",
+    "ENTRIES",
+    "METHOD_ENTRIES",
+    "REALTIME_ENTRIES",
+    "generate_source",
+    "module_source",
+    "realtime_source",
+]
 
 #: Bump when the generated code changes in a way the source hashes miss.
 GENERATOR_VERSION = 3
@@ -65,6 +75,9 @@ ENTRIES = {
     "zoh": realtime.zoh,
     "zoh_many": realtime.zoh_many,
 }
+
+#: The entry points of the real-time face (what :func:`realtime_source` generates; the C export translates them).
+REALTIME_ENTRIES = {"realtime_update": realtime.realtime_update, "realtime_update_electric": realtime.realtime_update_electric}
 
 #: Entry points made once per integration method (``integrate_RK45``, ``batch_RK45``, …).
 METHOD_ENTRIES = {"integrate": integrate.integrate, "batch": integrate.integrate_many}
@@ -252,6 +265,15 @@ def generate_source(st: LoopStructure, key: str, persistent: bool) -> str:
         methods=METHODS,
         blocks=st.blocks,
     )
+
+
+def realtime_source(st: LoopStructure) -> str:
+    """The generated module of ``st`` reduced to the real-time face: :data:`REALTIME_ENTRIES` and what they call.
+
+    The text is made as :func:`generate_source` makes the compiled core's (the same binding removal, inlining and
+    folding), so the C export (:mod:`nonholo.export`) translates the update numba compiles.
+    """
+    return module_source(REALTIME_ENTRIES, loop_constants(st), st.kernels, label=st.label, key="realtime", persistent=True, blocks=st.blocks)
 
 
 def module_source(

@@ -1,0 +1,190 @@
+"""The text of the three files: ``nonholo_controller.h``, ``nonholo_controller.c`` and ``README.md``.
+
+The functions here only lay out what :mod:`nonholo.export.api` gathered (:class:`Export`): the translated functions,
+the packed parameters with their offsets, the initial state and the summary of the controller's constants.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .c_expr import HELPERS
+
+__all__ = ["Export", "CODES", "header_text", "source_text"]
+
+#: The return codes of the C API: (macro suffix, value, meaning).
+CODES = (
+    ("OK", 0, "success: the outputs are written and the state advanced"),
+    ("ERR_Q", 1, "q is not finite"),
+    ("ERR_DQ", 2, "dq is not finite"),
+    ("ERR_TIME", 3, "t does not increase (t must be larger than the previous call's)"),
+    ("ERR_CURRENT", 4, "a measured current is not finite"),
+    ("ERR_SINGULAR", 5, "the law's output is not finite at this (t, q, dq): a singular transform or input matrix (or an overflow)"),
+    ("ERR_NULL", 6, "a pointer argument is NULL"),
+    ("ERR_DRIVE", 7, "the wrong update for this drive: call the _update_electric function of an electric drive"),
+)
+
+
+@dataclass
+class Export:
+    """What the files are made of."""
+
+    prefix: str
+    precision: str
+    n: int
+    m: int
+    r: int
+    p: int
+    nstate: int
+    electric: bool
+    cfg: list  # values
+    cfg_blocks: list  # (name, offset, size), in offset order
+    state0: list
+    functions: list  # C lines of every translated function, callees first
+    prototypes: list
+    entry: str  # C name of the translated update
+    enums: dict
+    reals: dict
+    helpers: set
+    summary: list  # comment lines: scenario, version, hash, gains, certificate, limits, period
+    sample_period: float
+    stack_bytes: int
+    literal: object  # Precision.literal
+
+    @property
+    def up(self) -> str:
+        return self.prefix.upper()
+
+
+def _comment(lines) -> list[str]:
+    return ["/*", *(f" * {ln}".rstrip() for ln in lines), " */"]
+
+
+def header_text(e: Export) -> str:
+    """``nonholo_controller.h``: sizes, codes, the state type and the API."""
+    P, U = e.prefix, e.up
+    lines = [*_comment(e.summary), f"#ifndef {U}_CONTROLLER_H", f"#define {U}_CONTROLLER_H", "", "#include <stddef.h>", ""]
+    lines += [
+        f"#define {U}_NQ {e.n} /* generalized coordinates q, dq */",
+        f"#define {U}_NU {e.r} /* inputs: torques tau (or with an electric drive the voltages) */",
+        f"#define {U}_NBETA {e.p} /* estimated parameters beta_hat */",
+        f"#define {U}_NLAMBDA {e.m} /* constraints */",
+        f"#define {U}_NSTATE {e.nstate} /* reals in the controller state */",
+        f"#define {U}_ELECTRIC {int(e.electric)} /* 1: call {P}_update_electric (currents in, voltages out) */",
+        f"#define {U}_SAMPLE_PERIOD {e.literal(e.sample_period) if e.sample_period > 0 else '0.0'} /* s; 0: any rate */",
+        "",
+    ]
+    lines += [f"#define {U}_{name} {value} /* {meaning} */" for name, value, meaning in CODES]
+    lines += [
+        "",
+        f"typedef {e.precision} {P}_real;",
+        f"/* A controller state with static storage: `static {P}_state s; {P}_init(&s);` */",
+        f"typedef struct {{ {P}_real v[{U}_NSTATE]; }} {P}_state;",
+        "",
+        f"size_t {P}_state_size(void);",
+        f"int {P}_init(void *state);",
+        f"int {P}_update(void *state, {P}_real t, const {P}_real *q, const {P}_real *dq, {P}_real *tau);",
+    ]
+    if e.electric:
+        lines.append(
+            f"int {P}_update_electric(void *state, {P}_real t, const {P}_real *q, const {P}_real *dq, "
+            f"const {P}_real *current, {P}_real *voltage);"
+        )
+    lines += [f"void {P}_estimates(const void *state, {P}_real *beta_hat);", "", f"#endif /* {U}_CONTROLLER_H */", ""]
+    return "\n".join(lines)
+
+
+def _cfg_lines(e: Export) -> list[str]:
+    out = [f"static const nh__real nh__cfg[{max(len(e.cfg), 1)}] = {{"]
+    for name, off, size in e.cfg_blocks:
+        values = ", ".join(e.literal(v) for v in e.cfg[off : off + size])
+        out.append(f"    /* O_{name} = {off} ({size}) */ {values},")
+    return [*out, "};"]
+
+
+def _constants(e: Export) -> list[str]:
+    lines = []
+    if e.enums:
+        lines += ["enum {", *(f"    {name} = {value}," for name, value in sorted(e.enums.items())), "};"]
+    lines += [f"static const nh__real {name} = {e.literal(v)};" for name, v in sorted(e.reals.items())]
+    return lines
+
+
+def _api(e: Export) -> list[str]:
+    P, U, n, r, m, s = e.prefix, e.up, e.n, e.r, e.m, e.nstate
+    check = f"{{ int i; for (i = 0; i < {r}; i++) if (!isfinite(out[i])) code = {U}_ERR_SINGULAR; }}"
+    common = [
+        "    nh__real *st = (nh__real *)state;",
+        f"    nh__real saved[{s}], qv[{n}], dqv[{n}], lam[{max(m, 1)}], lam_c[{max(m, 1)}], out[{r}];",
+        "    int i, code;",
+        "    if (!state || !q || !dq || !OUT) return " + f"{U}_ERR_NULL;",
+        f"    for (i = 0; i < {s}; i++) saved[i] = st[i];",
+        f"    for (i = 0; i < {n}; i++) {{ qv[i] = q[i]; dqv[i] = dq[i]; }}",
+        f"    for (i = 0; i < {max(m, 1)}; i++) lam[i] = 0;  /* no measured force: the force loop uses lambda_d */",
+    ]
+    tail = [
+        f"    if (code == {U}_OK) {check}",
+        f"    if (code != {U}_OK) {{ for (i = 0; i < {s}; i++) st[i] = saved[i]; return code; }}",
+        f"    for (i = 0; i < {r}; i++) OUT[i] = out[i];",
+        f"    return {U}_OK;",
+        "}",
+    ]
+    lines = [
+        f"size_t {P}_state_size(void) {{ return sizeof(nh__real) * {U}_NSTATE; }}",
+        "",
+        f"int {P}_init(void *state)",
+        "{",
+        "    int i;",
+        f"    if (!state) return {U}_ERR_NULL;",
+        f"    for (i = 0; i < {s}; i++) ((nh__real *)state)[i] = nh__state0[i];",
+        f"    return {U}_OK;",
+        "}",
+        "",
+    ]
+    upd = f"int {P}_update(void *state, nh__real t, const nh__real *q, const nh__real *dq, nh__real *tau)"
+    if e.electric:
+        lines += [upd, "{", "    (void)state; (void)t; (void)q; (void)dq; (void)tau;", f"    return {U}_ERR_DRIVE;", "}", ""]
+        head = (
+            f"int {P}_update_electric(void *state, nh__real t, const nh__real *q, const nh__real *dq, "
+            "const nh__real *current, nh__real *voltage)"
+        )
+        body = [x.replace("OUT", "voltage").replace("!dq ||", "!dq || !current ||") for x in common]
+        body += [f"    nh__real cur[{r}];", f"    for (i = 0; i < {r}; i++) cur[i] = current[i];"]
+        call = f"    code = {e.entry}(t, qv, dqv, cur, lam, 0, st, nh__cfg, out, lam_c);"
+        lines += [head, "{", *_declarations_first(body), call, *[x.replace("OUT", "voltage") for x in tail], ""]
+    else:
+        call = f"    code = {e.entry}(t, qv, dqv, lam, 0, st, nh__cfg, out, lam_c);"
+        lines += [upd, "{", *[x.replace("OUT", "tau") for x in common], call, *[x.replace("OUT", "tau") for x in tail], ""]
+    lines += [
+        f"void {P}_estimates(const void *state, nh__real *beta_hat)",
+        "{",
+        "    int j;",
+        "    if (!state || !beta_hat) return;",
+        f"    for (j = 0; j < {e.p}; j++) beta_hat[j] = ((const nh__real *)state)[{2 + e.p} + j];",
+        "}",
+        "",
+    ]
+    return lines
+
+
+def _declarations_first(body: list[str]) -> list[str]:
+    """The electric update's extra array declared with the others (C99 allows later ones; this keeps one style)."""
+    decl = [ln for ln in body if ln.strip().startswith(("nh__real", "int "))]
+    return decl + [ln for ln in body if ln not in decl]
+
+
+def source_text(e: Export) -> str:
+    """``nonholo_controller.c``: the constants, the translated functions and the API."""
+    lines = [*_comment(e.summary), "#include <math.h>", "", '#include "nonholo_controller.h"', ""]
+    lines += [f"typedef {e.prefix}_real nh__real;", ""]
+    lines += ["/* the structure's sizes, flags and the offsets into the packed parameters (names of the binding) */"]
+    lines += _constants(e) + [""]
+    lines += ["/* the packed parameters cfg (nonholo.loop.assemble.pack_parameters), block by block */", *_cfg_lines(e), ""]
+    lines += [f"static const nh__real nh__state0[{e.nstate}] = {{{', '.join(e.literal(v) for v in e.state0)}}};", ""]
+    lines += [HELPERS[h] for h in sorted(e.helpers)]
+    lines += ["", "/* the real-time update and every kernel it calls, translated from the generated module */"]
+    lines += [*e.prototypes, ""]
+    for fn in e.functions:
+        lines += [*fn, ""]
+    lines += ["/* the API */", *_api(e)]
+    return "\n".join(lines)
