@@ -219,16 +219,26 @@ class FunctionTranslator(ExprTranslator):
         step = 1 if len(args) < 3 else self.constant(it.args[2])
         if not isinstance(step, int) or step == 0:
             raise Unsupported(st, "range() needs a constant, non-zero step in the C subset")
-        self.bind(st, st.target.id, INT)
-        var = c_name(st.target.id)
+        name, missing = st.target.id, object()
+        if name in self.params:
+            raise Unsupported(st, f"the loop variable {name} is an argument")
+        saved = self.env.get(name, missing)  # the loop's own int (C99 declares it in the for): a name may be reused
+        self.env[name] = INT
+        var = c_name(name)
         body = self.indent(self.block(st.body, not self.inferring))
+        if self.env[name] != INT:
+            raise Unsupported(st, f"the loop variable {name} is given a float inside its loop")
+        if saved is missing:
+            del self.env[name]
+        else:
+            self.env[name] = saved
         end = hi
         out = []
         if self.constant(it.args[-2 if len(args) == 3 else -1 if len(args) < 3 else 1]) is None:
             end = self.fresh("end")
             out.append(f"const int {end} = {hi};")
         inc = f"{var}++" if step == 1 else (f"{var}--" if step == -1 else f"{var} += {step}")
-        head = f"for ({var} = {lo}; {var} {'<' if step > 0 else '>'} {end}; {inc}) {{"
+        head = f"for (int {var} = {lo}; {var} {'<' if step > 0 else '>'} {end}; {inc}) {{"
         return ["{", *self.indent([*out, head, *body, "}"]), "}"] if out else [head, *body, "}"]
 
     def s_AugAssign(self, st):

@@ -1,0 +1,255 @@
+"""The controller exported to C99 (nonholo.export, docs/export_c.md): it compiles warning-free, it computes the torques
+of the Python real-time face, its error codes leave the state unchanged, and a construct outside the subset is named."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import warnings
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+import pytest
+
+import nonholo
+from c_export_support import CC, FLAGS, CController, c_driver, closed_loop
+from nonholo.blocks import Block
+from nonholo.errors import ExportError, ForceNotControllableWarning, InputError
+from nonholo.export import export_c
+
+pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler (cc or gcc) on this machine; .ci/run installs gcc")
+
+LIMITS = """
+name = "limits"
+[model]
+family = "paper"
+[conditions]
+control_rate = 1000.0
+torque_limit = 0.3
+torque_rate_limit = 5.0
+"""
+
+
+@pytest.fixture(autouse=True)
+def _quiet():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ForceNotControllableWarning)
+        yield
+
+
+def python_driver(rt):
+    return lambda t, q, dq: rt.update(t, q, dq)
+
+
+def agree_with_python_face(case, tmp_path, conditions=None):
+    """20 s at 1 kHz: the C torques against the Python face's (RealTimeController), sample by sample."""
+    export_c(case.controller, tmp_path / "c", conditions=conditions, certificate=case.synthesis, name=case.name)
+    ctrl = CController(tmp_path / "c")
+    r = case.controller.model.n_inputs
+    rt = nonholo.RealTimeController(case.controller, conditions=conditions)
+    q, worst, peak, taus = closed_loop(case, [c_driver(ctrl, r), python_driver(rt)])
+    assert worst[0] <= 1e-12 * max(1.0, peak), f"C and Python faces differ by {worst[0]:.3g} (peak |τ| {peak:.3g})"
+    np.testing.assert_allclose(ctrl.estimates(case.controller.model.n_params), rt.estimates, rtol=0, atol=1e-12)
+    return q, taus
+
+
+def test_paper_case_agrees_with_the_python_face(tmp_path):
+    case = nonholo.paper_case()
+    q, _ = agree_with_python_face(case, tmp_path)
+    qd = case.controller.reference.sample(20.0).q
+    assert math.hypot(*(q[:2] - qd[:2])) < 0.05  # and it tracks
+
+
+def test_car_agrees_with_the_python_face(tmp_path):
+    agree_with_python_face(nonholo.car_case(), tmp_path)
+
+
+def test_limited_scenario_agrees_with_the_python_face(tmp_path):
+    from nonholo.scenarios import loads_scenario
+
+    case = loads_scenario(LIMITS, name="limits").case
+    q, taus = agree_with_python_face(case, tmp_path, conditions=case.conditions)
+    assert np.isclose(np.abs(taus).max(), 0.3, rtol=0, atol=1e-12)  # the torque limit acts
+    steps = np.abs(np.diff(taus, axis=0)).max()
+    assert np.isclose(steps, 5.0e-3, rtol=1e-9)  # and the rate limit acts: 5 N·m/s over 1 ms
+
+
+def test_float_build_tracks_within_twice_the_double_error(tmp_path):
+    case = nonholo.paper_case()
+    errors = {}
+    for precision in ("double", "float"):
+        export_c(case.controller, tmp_path / precision, precision=precision, prefix="robot")
+        ctrl = CController(tmp_path / precision, prefix="robot", precision=precision)
+        q, _, _, _ = closed_loop(case, [c_driver(ctrl, 2)])
+        qd = case.controller.reference.sample(20.0).q
+        errors[precision] = math.hypot(*(q[:2] - qd[:2]))
+    assert errors["float"] <= 2.0 * errors["double"], errors
+    assert "float" in (tmp_path / "float" / "nonholo_controller.h").read_text().split("typedef ")[1]
+
+
+def test_header_names_the_contract(tmp_path):
+    case = nonholo.paper_case()
+    out = export_c(case.controller, tmp_path, certificate=case.synthesis, name="paper", prefix="robot")
+    h = out.header.read_text()
+    for text in (
+        "#define ROBOT_NQ 3",
+        "#define ROBOT_NU 2",
+        "#define ROBOT_NBETA 2",
+        "size_t robot_state_size(void);",
+        "int robot_init(void *state);",
+        "int robot_update(void *state, robot_real t, const robot_real *q, const robot_real *dq, robot_real *tau);",
+        "void robot_estimates(const void *state, robot_real *beta_hat);",
+        "Scenario: paper",
+        f"nonholo {nonholo.__version__}",
+        out.source_hash,
+        "LMI (19) certificate: admissible=True",
+    ):
+        assert text in h, text
+    c = out.source.read_text()
+    assert "#include <math.h>" in c and c.count("#include <") == 1  # only math.h (the header adds stddef.h for size_t)
+    for banned in ("malloc", "printf", "stdio", "free("):
+        assert banned not in c
+    assert f"/* O_K = {case.controller.loop()[0].layout.cfg['K'][0]} (2) */" in c  # every offset named
+    assert "stack" in out.readme.read_text() and out.stack_bytes > 0 and out.state_bytes == 8 * 8
+
+
+@pytest.fixture(scope="module")
+def paper_c(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("paper_c")
+    export_c(nonholo.paper_case().controller, folder)
+    return folder
+
+
+def fresh(folder):
+    ctrl = CController(folder)
+    s = nonholo.paper_case().controller.reference.sample(0.0)
+    assert ctrl.update(0.0, s.q, s.dq, 2)[0] == 0
+    return ctrl, s
+
+
+@pytest.mark.parametrize(
+    ("code", "t", "bad"),
+    [(1, 0.01, "q"), (2, 0.01, "dq"), (3, 0.0, None), (3, -1.0, None), (5, 0.01, "huge")],
+)
+def test_error_codes_leave_the_state_unchanged(paper_c, code, t, bad):
+    ctrl, s = fresh(paper_c)
+    q, dq = s.q.copy(), s.dq.copy()
+    if bad == "q":
+        q[1] = math.nan
+    elif bad == "dq":
+        dq[2] = math.inf
+    elif bad == "huge":
+        q[:2] = 1e300  # finite, but the law overflows: its output is not finite
+    before = ctrl.state.copy()
+    got, tau = ctrl.update(t, q, dq, 2)
+    assert got == code
+    np.testing.assert_array_equal(ctrl.state, before)
+    np.testing.assert_array_equal(tau, 7.0)  # the outputs are not written
+    assert ctrl.update(0.01, s.q, s.dq, 2)[0] == 0  # and the controller goes on
+
+
+def test_null_pointer_and_wrong_drive_codes(paper_c, tmp_path):
+    ctrl = CController(paper_c)
+    assert ctrl.f["init"](None) == 6
+    z = np.zeros(3)
+    assert ctrl.f["update"](ctrl.state.ctypes.data, 0.0, ctrl._p(z), None, ctrl._p(z)) == 6
+    el = nonholo.paper_case(drive="electric")
+    export_c(el.controller, tmp_path / "el")
+    ectrl = CController(tmp_path / "el", electric=True)
+    before = ectrl.state.copy()
+    assert ectrl.update(0.0, z, z, 2)[0] == 7  # nh_update of an electric drive
+    assert ectrl.update(0.0, z, z, 2, current=[math.nan, 0.0])[0] == 4
+    np.testing.assert_array_equal(ectrl.state, before)
+
+
+def test_electric_drive_agrees_with_the_python_face(tmp_path):
+    case = nonholo.paper_case(drive="electric")
+    export_c(case.controller, tmp_path)
+    ctrl = CController(tmp_path, electric=True)
+    rt = case.controller.real_time()
+    worst = 0.0
+    for i in range(400):
+        t = i * 1e-3
+        s = case.controller.reference.sample(t)
+        q, dq, cur = s.q + 0.02 * np.sin(3 * t), s.dq * 1.05, np.array([0.1 * np.cos(t), -0.2])
+        code, v = ctrl.update(t, q, dq, 2, current=cur)
+        assert code == 0
+        worst = max(worst, float(np.abs(v - rt.update(t, q, dq, current=cur)).max()))
+    assert worst <= 1e-12
+
+
+def test_construct_outside_the_subset_is_named(tmp_path):
+    from nonholo.export.c_program import Program, python_source
+    from nonholo.export.c_types import PRECISIONS, REAL, Arr
+
+    def kernel_with_a_list(q, p, out):
+        values = [q[0], q[1]]
+        out[0] = values[0]
+
+    with pytest.raises(ExportError) as exc:
+        Program(PRECISIONS["double"]).specialize(python_source(kernel_with_a_list), (Arr((3,)), Arr((1,)), Arr((3,))))
+    msg = str(exc.value)
+    assert "kernel_with_a_list" in msg and "test_export_c.py:" in msg and "[q[0], q[1]]" in msg and "List" in msg
+    assert "\n" not in msg
+
+    def kernel_with_a_float_index(q, p, out):
+        out[0] = q[0.5 * p[0]]
+
+    with pytest.raises(ExportError, match=r"an array index must be an int"):
+        Program(PRECISIONS["double"]).specialize(python_source(kernel_with_a_float_index), (Arr((3,)), Arr((1,)), Arr((3,))))
+    assert REAL == "real"
+
+
+def list_bias_actuate(k, t, q, dq, Bp, cfg, extra):
+    for j in range(k.R):
+        extra[j] += sum([cfg[k.O_bias + j]])  # a list: outside the C subset
+
+
+@dataclass(frozen=True)
+class ListBias(Block):
+    """A block whose kernel builds a list (outside the C subset)."""
+
+    bias: float = 0.1
+    name: ClassVar[str] = "list_bias"
+    kernels: ClassVar[dict] = {"actuate": list_bias_actuate}
+    units: ClassVar[dict] = {"bias": "N·m"}
+
+    def active(self, sizes):
+        return True
+
+    def parameters(self, sizes):
+        return {"bias": np.full(sizes.r, self.bias)}
+
+
+def test_block_outside_the_subset_is_refused_naming_the_block(tmp_path):
+    case = nonholo.paper_case(blocks=[ListBias()])
+    with pytest.raises(ExportError, match=r"block 'list_bias': kernel list_bias_actuate at hook 'actuate', .*test_export_c.py:\d+.*List"):
+        export_c(case.controller, tmp_path, blocks=case.blocks)
+
+
+def test_bad_options_are_refused(tmp_path):
+    ctrl = nonholo.paper_case().controller
+    with pytest.raises(InputError, match="precision='quad'"):
+        export_c(ctrl, tmp_path, precision="quad")
+    with pytest.raises(InputError, match="prefix"):
+        export_c(ctrl, tmp_path, prefix="1x")
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(InputError, match="is an existing file"):
+        export_c(ctrl, tmp_path / "file")
+    assert not (tmp_path / "nonholo_controller.c").exists()
+
+
+def test_c_loop_example_builds_runs_and_tracks(tmp_path):
+    from pathlib import Path
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "c_loop"
+    export_c(nonholo.paper_case().controller, tmp_path)
+    exe = tmp_path / "c_loop"
+    sources = [str(example / "main.c"), str(tmp_path / "nonholo_controller.c")]
+    done = subprocess.run([CC, *FLAGS, f"-I{tmp_path}", "-o", str(exe), *sources, "-lm"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stderr
+    err = float(run.stdout.split("final position error")[1].split()[0])
+    assert 0.0 < err < 0.05, run.stdout
