@@ -238,6 +238,10 @@ ALLOWED_IMPORTS = {
         "SimulationResult.plot() hands the result to the figures the commands write; results sits below plotting, "
         "so the method imports plotting when it is called (results never loads matplotlib or plotting on import)"
     ),
+    ("nonholo.controllers.cascaded", "nonholo.export.api"): (
+        "CascadedAdaptiveController.export_c() hands the controller to the C exporter, which translates the generated "
+        "module (compiled, above controllers); the method imports it when it is called"
+    ),
 }
 
 
@@ -285,7 +289,7 @@ LAYERS = (
     ("nonholo.results",),
     ("nonholo.simulation",),
     ("nonholo.cases", "nonholo.compiled", "nonholo.plotting"),
-    ("nonholo.backends", "nonholo.scenarios", "nonholo.plants", "nonholo.report"),
+    ("nonholo.backends", "nonholo.scenarios", "nonholo.plants", "nonholo.report", "nonholo.export"),
     ("nonholo.studies",),
     ("nonholo.cli",),
     ("nonholo.__main__",),

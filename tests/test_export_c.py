@@ -11,9 +11,9 @@ from typing import ClassVar
 
 import numpy as np
 import pytest
+from c_export_support import CC, FLAGS, CController, c_driver, closed_loop
 
 import nonholo
-from c_export_support import CC, FLAGS, CController, c_driver, closed_loop
 from nonholo.blocks import Block
 from nonholo.errors import ExportError, ForceNotControllableWarning, InputError
 from nonholo.export import export_c
@@ -69,7 +69,7 @@ def test_limited_scenario_agrees_with_the_python_face(tmp_path):
     from nonholo.scenarios import loads_scenario
 
     case = loads_scenario(LIMITS, name="limits").case
-    q, taus = agree_with_python_face(case, tmp_path, conditions=case.conditions)
+    _, taus = agree_with_python_face(case, tmp_path, conditions=case.conditions)
     assert np.isclose(np.abs(taus).max(), 0.3, rtol=0, atol=1e-12)  # the torque limit acts
     steps = np.abs(np.diff(taus, axis=0)).max()
     assert np.isclose(steps, 5.0e-3, rtol=1e-9)  # and the rate limit acts: 5 N·m/s over 1 ms
@@ -253,3 +253,40 @@ def test_c_loop_example_builds_runs_and_tracks(tmp_path):
     assert run.returncode == 0, run.stderr
     err = float(run.stdout.split("final position error")[1].split()[0])
     assert 0.0 < err < 0.05, run.stdout
+
+
+def test_python_only_stage_is_refused(tmp_path):
+    c = nonholo.paper_case().controller
+    ctrl = nonholo.CascadedAdaptiveController(
+        c.model, c.transform, c.reference, c.gains, c.initial_estimates, force_reference=lambda t: np.array([10.0])
+    )
+    with pytest.raises(ExportError, match=r"cannot export this controller to C: λ_d is a Python function") as exc:
+        ctrl.export_c(tmp_path)
+    assert "\n" not in str(exc.value)
+    assert not (tmp_path / "nonholo_controller.c").exists()
+
+
+def test_cli_export_c(tmp_path, capsys):
+    from nonholo.cli.main import main
+
+    assert main(["export-c", "realistic", "--out", str(tmp_path / "a"), "--precision", "float", "--prefix", "robot"]) == 0
+    h = (tmp_path / "a" / "nonholo_controller.h").read_text()
+    assert "typedef float robot_real;" in h and "#define ROBOT_SAMPLE_PERIOD 0.01f" in h
+    assert "Left to the robot" in h and "delay = 0.005 s" in h and "torque_limit = (0.8,)" in h
+    CController(tmp_path / "a", prefix="robot", precision="float")  # and it compiles
+    capsys.readouterr()
+    (tmp_path / "file").write_text("x")
+    bad = [
+        (["--out", str(tmp_path / "file")], "is an existing file"),
+        (["--out", str(tmp_path / "b"), "--precision", "quad"], "invalid choice: 'quad'"),
+        (["--out", str(tmp_path / "b"), "--prefix", "9x"], "not a C identifier prefix"),
+    ]
+    for extra, text in bad:
+        assert main(["export-c", "paper", *extra]) == 2
+        err = capsys.readouterr().err
+        assert text in err and err.count("\n") == 1, err
+    scenario = tmp_path / "blk.toml"
+    scenario.write_text('name = "blk"\nmodel.family = "paper"\n[[blocks]]\nentry_point = "test_export_c:ListBias"\nbias = 0.1\n')
+    assert main(["export-c", str(scenario), "--out", str(tmp_path / "c"), "--allow-code"]) == 2
+    err = capsys.readouterr().err
+    assert "blk: cannot export block 'list_bias'" in err and "List" in err and err.count("\n") == 1, err

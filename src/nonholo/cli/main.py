@@ -8,7 +8,7 @@ not converge exits 3 (:mod:`nonholo.cli.convergence`).
 
 The modules: :mod:`.options` (option types), :mod:`.parser` (:func:`build_parser`), :mod:`.checks` (the output
 folder and memory, after parsing), :mod:`.progress` (stderr), :mod:`.commands` (one case, a comparison, animate),
-:mod:`.sweeps` (sweep, study), :mod:`.tune` (tune); this module dispatches.
+:mod:`.sweeps` (sweep, study), :mod:`.tune` (tune), :mod:`.export` (export-c); this module dispatches.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from .checks import (  # noqa: F401 - kept importable from here
     available_memory,
 )
 from .commands import _cmd_animate, _cmd_car, _cmd_compare, _cmd_models, _cmd_paper, _cmd_run, _cmd_scenarios
+from .export import cmd_export_c
 from .options import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, _join_negative_values
 from .parser import build_parser
 from .progress import _announce_compiling, _Progress, _say  # noqa: F401 - _Progress kept importable from here
@@ -56,6 +57,7 @@ def main(argv: list[str] | None = None) -> int:
             "models": _cmd_models,
             "animate": _cmd_animate,
             "tune": cmd_tune,
+            "export-c": cmd_export_c,
         }
         from ..plotting.output import figure_formats
 

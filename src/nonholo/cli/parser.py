@@ -8,6 +8,7 @@ from ..cases import BUILTIN_MODELS
 from ..controllers.baselines import BASELINES
 from ..version import __version__
 from . import convergence
+from .export import add_export_parser
 from .options import (
     _animate_options,
     _cluster_options,
@@ -38,7 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="nonholo", description="Motion/force tracking control of nonholonomic mechanical systems.", formatter_class=_Formatter
     )
     parser.add_argument("--version", action="version", version=f"nonholo {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="{paper,car,run,compare,scenarios,sweep,study,animate,models,tune}")
+    sub = parser.add_subparsers(
+        dest="command", required=True, metavar="{paper,car,run,compare,scenarios,sweep,study,animate,models,tune,export-c}"
+    )
 
     def command(name: str, help: str) -> argparse.ArgumentParser:
         return sub.add_parser(name, help=help, description=help, formatter_class=_Formatter)
@@ -59,6 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     _study_command(command)
     _animate_options(command("animate", "animate a saved result: the robot (body, wheels, heading), its desired point and trail"))
     command("models", "list the built-in models (the names --model and model= accept)")
+    add_export_parser(command)  # nonholo export-c: cli/export.py
     return parser
 
 

@@ -273,7 +273,9 @@ def realtime_source(st: LoopStructure) -> str:
     The text is made as :func:`generate_source` makes the compiled core's (the same binding removal, inlining and
     folding), so the C export (:mod:`nonholo.export`) translates the update numba compiles.
     """
-    return module_source(REALTIME_ENTRIES, loop_constants(st), st.kernels, label=st.label, key="realtime", persistent=True, blocks=st.blocks)
+    return module_source(
+        REALTIME_ENTRIES, loop_constants(st), st.kernels, label=st.label, key="realtime", persistent=True, blocks=st.blocks
+    )
 
 
 def module_source(

@@ -445,6 +445,16 @@ class CascadedAdaptiveController:
         a delay or sensor noise there is refused: the face would not apply them)."""
         return RealTimeController(self, conditions=conditions)
 
+    def export_c(self, out, *, precision: str = "double", prefix: str = "nh", conditions=None, certificate=None, name=None):
+        """Write this controller's real-time update as dependency-free C99 into the folder ``out`` (docs/export_c.md).
+
+        ``out/nonholo_controller.h``, ``out/nonholo_controller.c`` and ``out/README.md``; the C is translated from the
+        generated real-time update (:func:`nonholo.export.export_c`, which documents the parameters and the errors).
+        """
+        from ..export.api import export_c
+
+        return export_c(self, out, precision=precision, prefix=prefix, conditions=conditions, certificate=certificate, name=name)
+
 
 @dataclass
 class RealTimeController:

@@ -62,6 +62,19 @@ def controller_conditions(conditions: Conditions | None) -> Conditions | None:
     )
 
 
+def _plant_side(conditions: Conditions | None) -> list[str]:
+    """The conditions the C leaves to the robot (they act on the plant: on a robot they are its own)."""
+    if conditions is None:
+        return []
+    c, out = conditions, []
+    out += [f"delay = {c.delay:g} s"] if c.delay > 0 else []
+    for name in ("noise_q_std", "noise_dq_std", "friction_viscous", "friction_coulomb"):
+        v = getattr(c, name)
+        if any(x > 0 for x in (v if isinstance(v, tuple) else (v,))):
+            out.append(f"{name} = {v}")
+    return out
+
+
 def _check_options(precision, prefix) -> None:
     if precision not in PRECISIONS:
         raise InputError(f"precision={precision!r} is not a C precision; give 'double' or 'float'")
@@ -76,7 +89,9 @@ def _check_folder(out) -> Path:
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise InputError(f"export_c: cannot create the folder {str(out)!r} ({exc.strerror or exc}); give a folder you can write to") from None
+        raise InputError(
+            f"export_c: cannot create the folder {str(out)!r} ({exc.strerror or exc}); give a folder you can write to"
+        ) from None
     return out
 
 
@@ -113,7 +128,7 @@ def _cfg_blocks(layout: dict, total: int) -> list:
     return blocks
 
 
-def _summary(name, controller, conditions, certificate, digest, precision, period) -> list[str]:
+def _summary(name, controller, conditions, certificate, digest, precision, period, dropped) -> list[str]:
     g = controller.gains
     fmt = np.array2string
     lines = [
@@ -141,6 +156,8 @@ def _summary(name, controller, conditions, certificate, digest, precision, perio
     c = conditions or Conditions()
     lines.append(f"Limits: torque_limit = {c.torque_limit}, torque_rate_limit = {c.torque_rate_limit} (per input; inf: none)")
     lines.append(f"Sample period: {period:g} s" if period > 0 else "Sample period: none fixed (continuous design; call at any rate)")
+    if dropped:
+        lines.append(f"Left to the robot (they act on the plant, not in this C): {', '.join(dropped)}")
     return lines
 
 
@@ -181,6 +198,7 @@ def export_c(
     """
     _check_options(precision, prefix)
     folder = _check_folder(out)
+    dropped = _plant_side(conditions)
     conditions = controller_conditions(conditions)
     sensor = ForceSensor()
     st = loop_structure(controller.model, controller, sensor, conditions, blocks)
@@ -215,7 +233,7 @@ def export_c(
         enums=program.enums,
         reals=program.reals,
         helpers=program.helpers,
-        summary=_summary(name or "controller", controller, conditions, certificate, digest, precision, period),
+        summary=_summary(name or "controller", controller, conditions, certificate, digest, precision, period, dropped),
         sample_period=period,
         stack_bytes=program.stack_bytes(root),
         literal=PRECISIONS[precision].literal,

@@ -171,7 +171,7 @@ class ExprTranslator:
 
     def e_Subscript(self, node):
         if isinstance(node.value, ast.Attribute) and node.value.attr == "shape":
-            arr, t = self.expr(node.value.value)
+            _, t = self.expr(node.value.value)
             i = self.constant(node.slice)
             if not isinstance(t, Arr) or not isinstance(i, int) or not -len(t.shape) <= i < len(t.shape):
                 raise Unsupported(node, "arr.shape[i] needs an array and a constant axis")

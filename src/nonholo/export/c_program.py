@@ -293,4 +293,3 @@ class Program:
 
         visit(root)
         return order
-

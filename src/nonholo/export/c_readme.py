@@ -53,7 +53,9 @@ def readme_text(e: Export, model) -> str:
         "## Arguments and units",
         "",
         f"- `t`: time, s; must increase from call to call (the adaptive law is integrated between calls); a sample period of "
-        f"{e.sample_period:g} s was designed for." if e.sample_period > 0 else "- `t`: time, s; must increase from call to call.",
+        f"{e.sample_period:g} s was designed for."
+        if e.sample_period > 0
+        else "- `t`: time, s; must increase from call to call.",
         f"- `q` ({U}_NQ = {e.n}): {q}.",
         f"- `dq` ({U}_NQ): {dq}.",
     ]

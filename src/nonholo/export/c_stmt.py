@@ -210,7 +210,9 @@ class FunctionTranslator(ExprTranslator):
         it = st.iter
         if st.orelse or not isinstance(st.target, ast.Name):
             raise Unsupported(st, "only `for name in range(…)` without else is in the C subset")
-        if not (isinstance(it, ast.Call) and isinstance(it.func, ast.Name) and it.func.id in ("range", "prange") and 1 <= len(it.args) <= 3):
+        if not (
+            isinstance(it, ast.Call) and isinstance(it.func, ast.Name) and it.func.id in ("range", "prange") and 1 <= len(it.args) <= 3
+        ):
             raise Unsupported(st, "only loops over range(…) are in the C subset")
         args = [self.expr(a) for a in it.args]
         if any(t not in (INT, BOOL) for _, t in args):
@@ -319,7 +321,9 @@ class FunctionTranslator(ExprTranslator):
 
     def is_slice(self, tgt) -> bool:
         idx = tgt.slice.elts if isinstance(tgt.slice, ast.Tuple) else [tgt.slice]
-        return any(isinstance(i, ast.Slice) for i in idx) or (isinstance(self.expr(tgt.value)[1], Arr) and len(idx) < len(self.expr(tgt.value)[1].shape))
+        return any(isinstance(i, ast.Slice) for i in idx) or (
+            isinstance(self.expr(tgt.value)[1], Arr) and len(idx) < len(self.expr(tgt.value)[1].shape)
+        )
 
     def fill(self, st, tgt, value) -> list[str]:
         code, t = self.expr(value)
