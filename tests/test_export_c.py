@@ -117,7 +117,9 @@ def test_header_names_the_contract(tmp_path):
 @pytest.fixture(scope="module")
 def paper_c(tmp_path_factory):
     folder = tmp_path_factory.mktemp("paper_c")
-    export_c(nonholo.paper_case().controller, folder)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ForceNotControllableWarning)
+        export_c(nonholo.paper_case().controller, folder)
     return folder
 
 

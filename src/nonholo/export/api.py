@@ -161,6 +161,21 @@ def _summary(name, controller, conditions, certificate, digest, precision, perio
     return lines
 
 
+def _translate(controller, precision: str, conditions, blocks):
+    """(structure, binding, cfg, generated text, Program, root Spec): the real-time entry translated with all it calls."""
+    sensor = ForceSensor()
+    st = loop_structure(controller.model, controller, sensor, conditions, blocks)
+    _refuse_python_only(st, blocks)
+    cfg = pack_parameters(st, controller.model, controller, sensor, 0.0, conditions, None, blocks)
+    k = PythonBinding.of(st)
+    text = realtime_source(st)
+    entry_name = "realtime_update_electric" if st.electric else "realtime_update"
+    funcs = generated_functions(text, f"the generated real-time update of {st.label}")
+    program = Program(PRECISIONS[precision])
+    root = program.specialize(funcs[entry_name], _entry_types(k, st, len(cfg), bool(st.electric)))
+    return st, k, cfg, text, program, root
+
+
 def export_c(
     controller, out, *, precision: str = "double", prefix: str = "nh", conditions=None, certificate=None, name=None, blocks=()
 ) -> ExportedController:
@@ -197,20 +212,11 @@ def export_c(
         A stage without kernels, or a kernel construct outside the C subset (the kernel and the line are named).
     """
     _check_options(precision, prefix)
-    folder = _check_folder(out)
+    if Path(out).expanduser().is_file():
+        raise InputError(f"export_c: {str(out)!r} is an existing file; give a folder (created if missing)")
     dropped = _plant_side(conditions)
     conditions = controller_conditions(conditions)
-    sensor = ForceSensor()
-    st = loop_structure(controller.model, controller, sensor, conditions, blocks)
-    _refuse_python_only(st, blocks)
-    cfg = pack_parameters(st, controller.model, controller, sensor, 0.0, conditions, None, blocks)
-    k = PythonBinding.of(st)
-    electric = bool(st.electric)
-    text = realtime_source(st)
-    entry_name = "realtime_update_electric" if electric else "realtime_update"
-    funcs = generated_functions(text, f"the generated real-time update of {st.label}")
-    program = Program(PRECISIONS[precision])
-    root = program.specialize(funcs[entry_name], _entry_types(k, st, len(cfg), electric))
+    st, k, cfg, text, program, root = _translate(controller, precision, conditions, blocks)
     specs = program.reachable(root)
     kernels = sorted(f"{s.label}\n{ast.unparse(s.node)}" for s in program.sources.values())
     digest = hashlib.sha256("\n".join([text, *kernels]).encode()).hexdigest()
@@ -223,7 +229,7 @@ def export_c(
         r=k.R,
         p=k.P,
         nstate=k.NSTATE,
-        electric=electric,
+        electric=bool(st.electric),
         cfg=[float(v) for v in cfg],
         cfg_blocks=_cfg_blocks(st.layout.cfg, len(cfg)),
         state0=[float(v) for v in new_realtime_state(k, controller)],
@@ -238,6 +244,7 @@ def export_c(
         stack_bytes=program.stack_bytes(root),
         literal=PRECISIONS[precision].literal,
     )
+    folder = _check_folder(out)
     paths = [folder / f for f in FILES]
     for path, body in zip(paths, (header_text(e), source_text(e), readme_text(e, controller.model))):
         atomic_write_text(path, body)
