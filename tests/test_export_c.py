@@ -292,3 +292,42 @@ def test_cli_export_c(tmp_path, capsys):
     assert main(["export-c", str(scenario), "--out", str(tmp_path / "c"), "--allow-code"]) == 2
     err = capsys.readouterr().err
     assert "blk: cannot export block 'list_bias'" in err and "List" in err and err.count("\n") == 1, err
+
+
+def test_user_controller_block_is_exported_and_agrees_with_the_python_kernel(tmp_path):
+    """A user block at the control hook (examples/custom_block.py's MyKanayama) is translated with the loop."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    from nonholo.controllers.cascaded import new_realtime_state
+    from nonholo.loop import realtime
+    from nonholo.loop.assemble import loop_structure, pack_parameters
+    from nonholo.loop.structure import PythonBinding
+    from nonholo.sensors import ForceSensor
+
+    if "custom_block" not in sys.modules:  # one module object per process (tests/test_block_entry_points.py shares it)
+        spec = importlib.util.spec_from_file_location("custom_block", Path(__file__).resolve().parents[1] / "examples" / "custom_block.py")
+        sys.modules["custom_block"] = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(sys.modules["custom_block"])
+    case = sys.modules["custom_block"].my_kanayama_case()
+    ctl = case.controller
+    export_c(ctl, tmp_path, blocks=case.blocks)
+    assert "my_kanayama" in (tmp_path / "nonholo_controller.c").read_text()  # the block's kernel is in the C
+    ctrl = CController(tmp_path)
+    st = loop_structure(ctl.model, ctl, ForceSensor(), None, case.blocks)
+    k, cfg = PythonBinding.of(st), pack_parameters(st, ctl.model, ctl, ForceSensor(), 0.0, None, None, case.blocks)
+    state, worst, plain = new_realtime_state(k, ctl), 0.0, ctl.real_time()
+    differs = 0.0
+    for i in range(300):
+        t = i * 1e-3
+        s = ctl.reference.sample(t)
+        q, dq = s.q + 0.05 * np.sin(t), s.dq
+        code, tau = ctrl.update(t, q, dq, 2)
+        assert code == 0
+        ref, lam_c = np.zeros(2), np.zeros(1)
+        assert realtime.realtime_update(k, t, q, dq, np.zeros(1), False, state, cfg, ref, lam_c) == 0
+        worst = max(worst, float(np.abs(tau - ref).max()))
+        differs = max(differs, float(np.abs(tau - plain.update(t, q, dq)).max()))
+    assert worst <= 1e-12
+    assert differs > 1e-3  # the block changes the law: it was not left out
