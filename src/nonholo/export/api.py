@@ -221,6 +221,7 @@ def export_c(
     kernels = sorted(f"{s.label}\n{ast.unparse(s.node)}" for s in program.sources.values())
     digest = hashlib.sha256("\n".join([text, *kernels]).encode()).hexdigest()
     period = 1.0 / conditions.control_rate if conditions is not None and conditions.control_rate else 0.0
+    real = 8 if precision == "double" else 4
     e = Export(
         prefix=prefix,
         precision=precision,
@@ -241,12 +242,11 @@ def export_c(
         helpers=program.helpers,
         summary=_summary(name or "controller", controller, conditions, certificate, digest, precision, period, dropped),
         sample_period=period,
-        stack_bytes=program.stack_bytes(root),
+        stack_bytes=program.stack_bytes(root) + real * (k.NSTATE + 2 * k.N + 2 * max(k.M, 1) + (3 if st.electric else 2) * k.R),
         literal=PRECISIONS[precision].literal,
     )
     folder = _check_folder(out)
     paths = [folder / f for f in FILES]
     for path, body in zip(paths, (header_text(e), source_text(e), readme_text(e, controller.model))):
         atomic_write_text(path, body)
-    real = 8 if precision == "double" else 4
     return ExportedController(folder, *paths, precision, prefix, real * k.NSTATE, e.stack_bytes, digest)

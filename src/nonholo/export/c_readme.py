@@ -82,7 +82,7 @@ def readme_text(e: Export, model) -> str:
         "",
         f"- state: {e.nstate} reals, {e.nstate * real} bytes (`{P}_state_size()`), owned by the caller;",
         f"- constants: {len(e.cfg)} packed parameters and {e.nstate} initial-state reals, {(len(e.cfg) + e.nstate) * real} bytes (read only);",
-        f"- stack: at most about {e.stack_bytes + (e.nstate + 2 * e.n + 2 * max(e.m, 1) + 2 * e.r) * real} bytes per call (the locals of the deepest "
+        f"- stack: at most about {e.stack_bytes} bytes per call (the locals of the deepest "
         "call chain and of the API wrapper, before the compiler inlines and reuses them).",
         "",
     ]
