@@ -169,8 +169,8 @@ def generated_functions(text: str, label: str) -> dict:
 
     def resolve(name: str):
         kind, value = names.get(name, ("missing", None))
-        if kind == "alias":
-            return resolve(value)
+        while kind == "alias":  # role = _k3, _k3 = njit(...)(_resolve(module, qualname)): the role names it
+            kind, value = names.get(value, ("missing", None))
         if kind == "def":
             return "func", defs[name]
         if kind == "pyfunc":
@@ -193,6 +193,10 @@ def generated_functions(text: str, label: str) -> dict:
             elif (fn := _resolve_call(value)) is not None:
                 names[name] = ("pyfunc", fn)
     return defs
+
+
+def _spelled(t) -> str:
+    return "x".join(map(str, t.shape)) if isinstance(t, Arr) else {REAL: "real"}.get(t, t)
 
 
 # ------------------------------------------------------------ specialisation
@@ -270,7 +274,9 @@ class Program:
         self.reals.update(tr.reals)
         names = [a.arg for a in tr.source.node.args.args]
         written = frozenset(i for i, n in enumerate(names) if n in tr.written)
-        lines = [proto, "{", *tr.indent(decls + voids + body), "}"]
+        label = tr.source.label.replace("*/", "* /")
+        lines = [f"/* {label}, for arguments ({', '.join(map(_spelled, tr.params.values()))}) */", proto, "{"]
+        lines += [*tr.indent(decls + voids + body), "}"]
         return Spec(tr.cname, tuple(params), ret, written, lines, set(tr.callees), proto + ";", frame)
 
     def stack_bytes(self, root: Spec) -> int:
