@@ -17,6 +17,7 @@ import nonholo
 from nonholo.blocks import Block
 from nonholo.errors import ExportError, ForceNotControllableWarning, InputError
 from nonholo.export import export_c
+from nonholo.loop.stack import stack_empty
 
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler (cc or gcc) on this machine; .ci/run installs gcc")
 
@@ -331,3 +332,69 @@ def test_user_controller_block_is_exported_and_agrees_with_the_python_kernel(tmp
         differs = max(differs, float(np.abs(tau - plain.update(t, q, dq)).max()))
     assert worst <= 1e-12
     assert differs > 1e-3  # the block changes the law: it was not left out
+
+
+def _fill_row(row, a):
+    for j in range(row.shape[0]):
+        row[j] = a * j
+
+
+def _two(a, b):
+    return a + b, a - b
+
+
+def semantics_kernel(x, out):
+    """Python semantics the translation must keep: int floor division and modulo, max/min, true division, tuple
+    swaps, negative constant indices, while/break/continue, views, slices, and/or/not, tuple returns."""
+    a, b, n = x[0], x[1], int(x[2])
+    out[0] = n // 3
+    out[1] = n % 3
+    out[2] = max(a, b, 0.5)
+    out[3] = min(a, b)
+    out[4] = 7 / 2 if n < 0 else 1 / 4
+    out[5] = a**2 + abs(b) + abs(n)
+    s, c = math.sin(a), math.cos(a)
+    s, c = c, s
+    out[6] = s - 2.0 * c
+    out[7] = x[-1]
+    i, acc = 0, 0
+    while True:
+        i += 1
+        if i > 5:
+            break
+        if i == 2:
+            continue
+        acc += i
+    out[8] = acc
+    out[9] = math.atan2(a, b) + math.hypot(a, b) + math.pi
+    v = stack_empty((2, 3))
+    v[:, :] = 1.5
+    _fill_row(v[1], a)
+    out[10] = v[1, 2] + v[0, 0] + v.shape[1]
+    out[11] = 1.0 if (a > 0 and b > 0) or not (n != -7) else -1.0
+    q0, q1 = _two(a, b)
+    out[12] = q0 * q1 + float(n) / 2
+
+
+def test_translation_keeps_python_semantics(tmp_path):
+    import ctypes
+
+    from nonholo.export.c_files import translation_unit
+    from nonholo.export.c_program import Program, python_source
+    from nonholo.export.c_types import PRECISIONS, Arr
+
+    program = Program(PRECISIONS["double"])
+    root = program.specialize(python_source(semantics_kernel), (Arr((4,)), Arr((13,))))
+    text = "#include <math.h>\ntypedef double nh__real;\n" + translation_unit(program, root)
+    text += f"\nvoid entry(const double *x, double *out) {{ {root.cname}(x, out); }}\n"
+    (tmp_path / "k.c").write_text(text)
+    lib = tmp_path / "k.so"
+    done = subprocess.run([CC, *FLAGS, "-fPIC", "-shared", "-o", str(lib), str(tmp_path / "k.c"), "-lm"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    entry = ctypes.CDLL(str(lib)).entry
+    for x in ([0.3, -1.2, -7.0, 2.5], [-2.0, 0.7, 8.0, -1.0], [1.1, 2.2, -1.0, 0.0], [0.0, 0.0, 0.0, 3.0]):
+        x = np.array(x)
+        want, got = np.zeros(13), np.full(13, np.nan)
+        semantics_kernel(x, want)
+        entry(x.ctypes.data_as(ctypes.c_void_p), got.ctypes.data_as(ctypes.c_void_p))
+        np.testing.assert_array_equal(got, want)

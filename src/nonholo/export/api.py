@@ -26,7 +26,7 @@ from ..loop.assemble import loop_structure, pack_parameters, python_only_reasons
 from ..loop.structure import PythonBinding, python_kernel
 from ..sensors import ForceSensor
 from ..version import __version__
-from .c_files import Export, header_text, source_text
+from .c_files import Export, header_text, source_text, used_constants
 from .c_program import Program, check_syntax, generated_functions, python_source
 from .c_readme import readme_text
 from .c_types import BOOL, PRECISIONS, REAL, Arr
@@ -218,6 +218,7 @@ def export_c(
     conditions = controller_conditions(conditions)
     st, k, cfg, text, program, root = _translate(controller, precision, conditions, blocks)
     specs = program.reachable(root)
+    enums, reals, helpers = used_constants(specs)
     kernels = sorted(f"{s.label}\n{ast.unparse(s.node)}" for s in program.sources.values())
     digest = hashlib.sha256("\n".join([text, *kernels]).encode()).hexdigest()
     period = 1.0 / conditions.control_rate if conditions is not None and conditions.control_rate else 0.0
@@ -237,9 +238,9 @@ def export_c(
         functions=[s.lines for s in specs],
         prototypes=[s.prototype for s in specs],
         entry=root.cname,
-        enums=program.enums,
-        reals=program.reals,
-        helpers=program.helpers,
+        enums=enums,
+        reals=reals,
+        helpers=helpers,
         summary=_summary(name or "controller", controller, conditions, certificate, digest, precision, period, dropped),
         sample_period=period,
         stack_bytes=program.stack_bytes(root) + real * (k.NSTATE + 2 * k.N + 2 * max(k.M, 1) + (3 if st.electric else 2) * k.R),

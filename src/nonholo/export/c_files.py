@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from .c_expr import HELPERS
 
-__all__ = ["Export", "CODES", "header_text", "source_text"]
+__all__ = ["Export", "CODES", "header_text", "source_text", "translation_unit", "used_constants"]
 
 #: The return codes of the C API: (macro suffix, value, meaning).
 CODES = (
@@ -102,12 +102,34 @@ def _cfg_lines(e: Export) -> list[str]:
     return [*out, "};"]
 
 
-def _constants(e: Export) -> list[str]:
+def used_constants(specs) -> tuple[dict, dict, set]:
+    """(int constants, real constants, helpers) that the C functions ``specs`` read, merged."""
+    enums, reals, helpers = {}, {}, set()
+    for s in specs:
+        enums.update(s.enums)
+        reals.update(s.reals)
+        helpers |= s.helpers
+    return enums, reals, helpers
+
+
+def _constants(enums: dict, reals: dict, literal) -> list[str]:
     lines = []
-    if e.enums:
-        lines += ["enum {", *(f"    {name} = {value}," for name, value in sorted(e.enums.items())), "};"]
-    lines += [f"static const nh__real {name} = {e.literal(v)};" for name, v in sorted(e.reals.items())]
+    if enums:
+        lines += ["enum {", *(f"    {name} = {value}," for name, value in sorted(enums.items())), "};"]
+    lines += [f"static const nh__real {name} = {literal(v)};" for name, v in sorted(reals.items())]
     return lines
+
+
+def translation_unit(program, root) -> str:
+    """The C functions ``root`` reaches with the constants and helpers they use (no API; ``nh__real`` and ``math.h``
+    must come first): what :func:`source_text` holds between the packed parameters and the API."""
+    specs = program.reachable(root)
+    enums, reals, helpers = used_constants(specs)
+    lines = [*_constants(enums, reals, program.prec.literal), *(HELPERS[h] for h in sorted(helpers)), ""]
+    lines += [*(s.prototype for s in specs), ""]
+    for s in specs:
+        lines += [*s.lines, ""]
+    return "\n".join(lines)
 
 
 def _api(e: Export) -> list[str]:
@@ -178,7 +200,7 @@ def source_text(e: Export) -> str:
     lines = [*_comment(e.summary), "#include <math.h>", "", '#include "nonholo_controller.h"', ""]
     lines += [f"typedef {e.prefix}_real nh__real;", ""]
     lines += ["/* the structure's sizes, flags and the offsets into the packed parameters (names of the binding) */"]
-    lines += _constants(e) + [""]
+    lines += _constants(e.enums, e.reals, e.literal) + [""]
     lines += ["/* the packed parameters cfg (nonholo.loop.assemble.pack_parameters), block by block */", *_cfg_lines(e), ""]
     lines += [f"static const nh__real nh__state0[{e.nstate}] = {{{', '.join(e.literal(v) for v in e.state0)}}};", ""]
     lines += [HELPERS[h] for h in sorted(e.helpers)]

@@ -73,6 +73,9 @@ class Spec:
     callees: set = field(default_factory=set)
     prototype: str = ""
     frame: int = 0  # bytes of its local variables
+    enums: dict = field(default_factory=dict)  # int and bool constants it reads
+    reals: dict = field(default_factory=dict)  # real constants it reads
+    helpers: set = field(default_factory=set)  # helper functions (nonholo.export.c_expr.HELPERS) it calls
 
 
 def check_syntax(source: Source) -> None:
@@ -207,9 +210,6 @@ class Program:
         self.prec = prec
         self.specs: dict = {}
         self.busy: set = set()
-        self.helpers: set = set()
-        self.enums: dict = {}
-        self.reals: dict = {}
         self.count = 0
         self.sources: dict = {}  # id -> Source, every function translated
 
@@ -228,7 +228,7 @@ class Program:
         tr = FunctionTranslator(self, source, argtypes, cname)
         try:
             tr.infer()
-            tr.returns = []
+            tr.returns, tr.helpers, tr.enums, tr.reals = [], set(), {}, {}  # what the C uses, not what inference tried
             body = tr.block(source.node.body, emit=True)
             spec = self._finish(tr, body)
         except Unsupported as exc:
@@ -269,15 +269,12 @@ class Program:
             else:
                 decls.append(f"{tr.ctype(t)} {c_name(name)} = 0;")
             voids.append(f"(void){c_name(name)};")
-        self.helpers |= tr.helpers
-        self.enums.update(tr.enums)
-        self.reals.update(tr.reals)
         names = [a.arg for a in tr.source.node.args.args]
         written = frozenset(i for i, n in enumerate(names) if n in tr.written)
         label = tr.source.label.replace("*/", "* /")
         lines = [f"/* {label}, for arguments ({', '.join(map(_spelled, tr.params.values()))}) */", proto, "{"]
         lines += [*tr.indent(decls + voids + body), "}"]
-        return Spec(tr.cname, tuple(params), ret, written, lines, set(tr.callees), proto + ";", frame)
+        return Spec(tr.cname, tuple(params), ret, written, lines, set(tr.callees), proto + ";", frame, tr.enums, tr.reals, tr.helpers)
 
     def stack_bytes(self, root: Spec) -> int:
         """Bytes of locals on the deepest call chain from ``root`` (an upper bound: the compiler inlines and reuses)."""
