@@ -201,6 +201,16 @@ def test_construct_outside_the_subset_is_named(tmp_path):
 
     with pytest.raises(ExportError, match=r"an array index must be an int"):
         Program(PRECISIONS["double"]).specialize(python_source(kernel_with_a_float_index), (Arr((3,)), Arr((1,)), Arr((3,))))
+
+    def kernel_reading_its_loop_variable_after_the_loop(q, p, out):
+        for i in range(3):
+            out[i] = q[i]
+        out[0] = i  # Python keeps the last i; the C loop's variable ends with its loop
+
+    with pytest.raises(ExportError, match=r"`out\[0\] = i`: i is read where it has no value yet"):
+        Program(PRECISIONS["double"]).specialize(
+            python_source(kernel_reading_its_loop_variable_after_the_loop), (Arr((3,)), Arr((1,)), Arr((3,)))
+        )
     assert REAL == "real"
 
 

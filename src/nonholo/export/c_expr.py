@@ -86,11 +86,11 @@ class ExprTranslator:
             return c_name(name), t
         if name in self.params:
             return c_name(name), self.params[name]
+        if name in self.assigned:  # a local (assigned somewhere in the function) whose type is not known here yet
+            raise Pending(name)
         g = self.glob(node, name)
         if g[0] == "const":
             return self.const_name(name, g[1])
-        if self.inferring and name in self.assigned:
-            raise Pending(name)
         raise Unsupported(node, f"{name!r} is not a number, a local variable or an array argument here")
 
     def e_Attribute(self, node):

@@ -140,9 +140,11 @@ class FunctionTranslator(ExprTranslator):
         for st in body:
             try:
                 out += self.stmt(st)
-            except Pending:
+            except Pending as exc:
                 if emit:
-                    raise
+                    raise Unsupported(
+                        st, f"{exc.args[0]} is read where it has no value yet (before it is assigned, or a loop's variable after its loop)"
+                    ) from None
             except Unsupported as exc:
                 exc.node = exc.node if getattr(exc.node, "lineno", None) else st
                 raise
