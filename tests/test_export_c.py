@@ -408,3 +408,26 @@ def test_translation_keeps_python_semantics(tmp_path):
         semantics_kernel(x, want)
         entry(x.ctypes.data_as(ctypes.c_void_p), got.ctypes.data_as(ctypes.c_void_p))
         np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.parametrize("scenario", ["identification", "drift", "robustness", "payload", "realistic", "car-lane-change", "full"])
+def test_every_shipped_scenario_exports_and_agrees(scenario, tmp_path):
+    """Composite adaptation, safeguards, payload, the realistic conditions (their controller side), the car's lane
+    change and the force loop of the fully actuated robot: 300 samples against the Python face."""
+    from nonholo.export import controller_conditions
+    from nonholo.scenarios import find_scenario, load_scenario
+
+    case = nonholo.paper_case(actuation="full") if scenario == "full" else load_scenario(find_scenario(scenario)).case
+    conditions = controller_conditions(case.conditions)
+    export_c(case.controller, tmp_path, conditions=conditions)
+    ctrl, rt = CController(tmp_path), nonholo.RealTimeController(case.controller, conditions=conditions)
+    r, worst, peak = case.controller.model.n_inputs, 0.0, 0.0
+    for i in range(300):
+        t = i * 1e-2
+        s = case.controller.reference.sample(t)
+        q, dq = s.q + 0.03 * np.sin(t + np.arange(s.q.size)), s.dq * 1.02
+        code, tau = ctrl.update(t, q, dq, r)
+        assert code == 0
+        ref = rt.update(t, q, dq)
+        worst, peak = max(worst, float(np.abs(tau - ref).max())), max(peak, float(np.abs(ref).max()))
+    assert peak > 1e-3 and worst <= 1e-12 * max(1.0, peak)
