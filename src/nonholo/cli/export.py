@@ -38,7 +38,7 @@ def cmd_export_c(args) -> int:
     """Load the scenario, export its controller (with the scenario's torque and rate limits), print what was written."""
     import warnings
 
-    from ..errors import ExportError, ForceNotControllableWarning
+    from ..errors import ForceNotControllableWarning, InputError
     from ..export import export_c
     from ..scenarios import ScenarioError, find_scenario, load_scenario
 
@@ -62,7 +62,7 @@ def cmd_export_c(args) -> int:
             name=scenario.name,
             blocks=case.blocks,
         )
-    except ExportError as exc:
+    except InputError as exc:  # ExportError among them: a stage or a kernel the C export cannot translate
         raise _UsageError(f"{scenario.name}: {exc}") from None
     print(f"wrote {done.header}, {done.source} and {done.readme}")
     print(f"precision {done.precision}, prefix {done.prefix}: state {done.state_bytes} bytes, stack at most about {done.stack_bytes} bytes")
