@@ -39,7 +39,21 @@ FILES = ("nonholo_controller.h", "nonholo_controller.c", "README.md")
 
 @dataclass(frozen=True)
 class ExportedController:
-    """What :func:`export_c` wrote: the folder, the files, the sizes and the estimated stack use."""
+    """What :func:`export_c` wrote.
+
+    Attributes
+    ----------
+    folder, header, source, readme : Path
+        The folder and its three files.
+    precision, prefix : str
+        As given.
+    state_bytes : int
+        ``nh_state_size()``.
+    stack_bytes : int
+        An upper bound of the stack one update uses (the locals of the deepest call chain and the API wrapper's).
+    source_hash : str
+        SHA-256 of the generated real-time module's text and of every translated kernel's source.
+    """
 
     folder: Path
     header: Path
