@@ -6,18 +6,14 @@ from __future__ import annotations
 import math
 import subprocess
 import warnings
-from dataclasses import dataclass
-from typing import ClassVar
 
 import numpy as np
 import pytest
 from c_export_support import CC, FLAGS, CController, c_driver, closed_loop
 
 import nonholo
-from nonholo.blocks import Block
-from nonholo.errors import ExportError, ForceNotControllableWarning, InputError
+from nonholo.errors import ForceNotControllableWarning, InputError
 from nonholo.export import export_c
-from nonholo.loop.stack import stack_empty
 
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler (cc or gcc) on this machine; .ci/run installs gcc")
 
@@ -182,65 +178,6 @@ def test_electric_drive_agrees_with_the_python_face(tmp_path):
     assert worst <= 1e-12
 
 
-def test_construct_outside_the_subset_is_named(tmp_path):
-    from nonholo.export.c_program import Program, python_source
-    from nonholo.export.c_types import PRECISIONS, REAL, Arr
-
-    def kernel_with_a_list(q, p, out):
-        values = [q[0], q[1]]
-        out[0] = values[0]
-
-    with pytest.raises(ExportError) as exc:
-        Program(PRECISIONS["double"]).specialize(python_source(kernel_with_a_list), (Arr((3,)), Arr((1,)), Arr((3,))))
-    msg = str(exc.value)
-    assert "kernel_with_a_list" in msg and "test_export_c.py:" in msg and "[q[0], q[1]]" in msg and "List" in msg
-    assert "\n" not in msg
-
-    def kernel_with_a_float_index(q, p, out):
-        out[0] = q[0.5 * p[0]]
-
-    with pytest.raises(ExportError, match=r"an array index must be an int"):
-        Program(PRECISIONS["double"]).specialize(python_source(kernel_with_a_float_index), (Arr((3,)), Arr((1,)), Arr((3,))))
-
-    def kernel_reading_its_loop_variable_after_the_loop(q, p, out):
-        for i in range(3):
-            out[i] = q[i]
-        out[0] = i  # Python keeps the last i; the C loop's variable ends with its loop
-
-    with pytest.raises(ExportError, match=r"`out\[0\] = i`: i is read where it has no value yet"):
-        Program(PRECISIONS["double"]).specialize(
-            python_source(kernel_reading_its_loop_variable_after_the_loop), (Arr((3,)), Arr((1,)), Arr((3,)))
-        )
-    assert REAL == "real"
-
-
-def list_bias_actuate(k, t, q, dq, Bp, cfg, extra):
-    for j in range(k.R):
-        extra[j] += sum([cfg[k.O_bias + j]])  # a list: outside the C subset
-
-
-@dataclass(frozen=True)
-class ListBias(Block):
-    """A block whose kernel builds a list (outside the C subset)."""
-
-    bias: float = 0.1
-    name: ClassVar[str] = "list_bias"
-    kernels: ClassVar[dict] = {"actuate": list_bias_actuate}
-    units: ClassVar[dict] = {"bias": "N·m"}
-
-    def active(self, sizes):
-        return True
-
-    def parameters(self, sizes):
-        return {"bias": np.full(sizes.r, self.bias)}
-
-
-def test_block_outside_the_subset_is_refused_naming_the_block(tmp_path):
-    case = nonholo.paper_case(blocks=[ListBias()])
-    with pytest.raises(ExportError, match=r"block 'list_bias': kernel list_bias_actuate at hook 'actuate', .*test_export_c.py:\d+.*List"):
-        export_c(case.controller, tmp_path, blocks=case.blocks)
-
-
 def test_bad_options_are_refused(tmp_path):
     ctrl = nonholo.paper_case().controller
     with pytest.raises(InputError, match="precision='quad'"):
@@ -268,17 +205,6 @@ def test_c_loop_example_builds_runs_and_tracks(tmp_path):
     assert 0.0 < err < 0.05, run.stdout
 
 
-def test_python_only_stage_is_refused(tmp_path):
-    c = nonholo.paper_case().controller
-    ctrl = nonholo.CascadedAdaptiveController(
-        c.model, c.transform, c.reference, c.gains, c.initial_estimates, force_reference=lambda t: np.array([10.0])
-    )
-    with pytest.raises(ExportError, match=r"cannot export this controller to C: λ_d is a Python function") as exc:
-        ctrl.export_c(tmp_path)
-    assert "\n" not in str(exc.value)
-    assert not (tmp_path / "nonholo_controller.c").exists()
-
-
 def test_cli_export_c(tmp_path, capsys):
     from nonholo.cli.main import main
 
@@ -299,7 +225,7 @@ def test_cli_export_c(tmp_path, capsys):
         err = capsys.readouterr().err
         assert text in err and err.count("\n") == 1, err
     scenario = tmp_path / "blk.toml"
-    scenario.write_text('name = "blk"\nmodel.family = "paper"\n[[blocks]]\nentry_point = "test_export_c:ListBias"\nbias = 0.1\n')
+    scenario.write_text('name = "blk"\nmodel.family = "paper"\n[[blocks]]\nentry_point = "test_export_c_subset:ListBias"\nbias = 0.1\n')
     assert main(["export-c", str(scenario), "--out", str(tmp_path / "c"), "--allow-code"]) == 2
     err = capsys.readouterr().err
     assert "blk: cannot export block 'list_bias'" in err and "List" in err and err.count("\n") == 1, err
@@ -342,72 +268,6 @@ def test_user_controller_block_is_exported_and_agrees_with_the_python_kernel(tmp
         differs = max(differs, float(np.abs(tau - plain.update(t, q, dq)).max()))
     assert worst <= 1e-12
     assert differs > 1e-3  # the block changes the law: it was not left out
-
-
-def _fill_row(row, a):
-    for j in range(row.shape[0]):
-        row[j] = a * j
-
-
-def _two(a, b):
-    return a + b, a - b
-
-
-def semantics_kernel(x, out):
-    """Python semantics the translation must keep: int floor division and modulo, max/min, true division, tuple
-    swaps, negative constant indices, while/break/continue, views, slices, and/or/not, tuple returns."""
-    a, b, n = x[0], x[1], int(x[2])
-    out[0] = n // 3
-    out[1] = n % 3
-    out[2] = max(a, b, 0.5)
-    out[3] = min(a, b)
-    out[4] = 7 / 2 if n < 0 else 1 / 4
-    out[5] = a**2 + abs(b) + abs(n)
-    s, c = math.sin(a), math.cos(a)
-    s, c = c, s
-    out[6] = s - 2.0 * c
-    out[7] = x[-1]
-    i, acc = 0, 0
-    while True:
-        i += 1
-        if i > 5:
-            break
-        if i == 2:
-            continue
-        acc += i
-    out[8] = acc
-    out[9] = math.atan2(a, b) + math.hypot(a, b) + math.pi
-    v = stack_empty((2, 3))
-    v[:, :] = 1.5
-    _fill_row(v[1], a)
-    out[10] = v[1, 2] + v[0, 0] + v.shape[1]
-    out[11] = 1.0 if (a > 0 and b > 0) or not (n != -7) else -1.0
-    q0, q1 = _two(a, b)
-    out[12] = q0 * q1 + float(n) / 2
-
-
-def test_translation_keeps_python_semantics(tmp_path):
-    import ctypes
-
-    from nonholo.export.c_files import translation_unit
-    from nonholo.export.c_program import Program, python_source
-    from nonholo.export.c_types import PRECISIONS, Arr
-
-    program = Program(PRECISIONS["double"])
-    root = program.specialize(python_source(semantics_kernel), (Arr((4,)), Arr((13,))))
-    text = "#include <math.h>\ntypedef double nh__real;\n" + translation_unit(program, root)
-    text += f"\nvoid entry(const double *x, double *out) {{ {root.cname}(x, out); }}\n"
-    (tmp_path / "k.c").write_text(text)
-    lib = tmp_path / "k.so"
-    done = subprocess.run([CC, *FLAGS, "-fPIC", "-shared", "-o", str(lib), str(tmp_path / "k.c"), "-lm"], capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
-    entry = ctypes.CDLL(str(lib)).entry
-    for x in ([0.3, -1.2, -7.0, 2.5], [-2.0, 0.7, 8.0, -1.0], [1.1, 2.2, -1.0, 0.0], [0.0, 0.0, 0.0, 3.0]):
-        x = np.array(x)
-        want, got = np.zeros(13), np.full(13, np.nan)
-        semantics_kernel(x, want)
-        entry(x.ctypes.data_as(ctypes.c_void_p), got.ctypes.data_as(ctypes.c_void_p))
-        np.testing.assert_array_equal(got, want)
 
 
 @pytest.mark.parametrize("scenario", ["identification", "drift", "robustness", "payload", "realistic", "car-lane-change", "full"])
