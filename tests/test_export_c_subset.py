@@ -159,3 +159,48 @@ def test_translation_keeps_python_semantics(tmp_path):
         semantics_kernel(x, want)
         entry(x.ctypes.data_as(ctypes.c_void_p), got.ctypes.data_as(ctypes.c_void_p))
         np.testing.assert_array_equal(got, want)
+
+
+def _alias(q, out):
+    x = q
+    out[0] = x[0]
+
+
+def _truth(q, out):
+    out[0] = q[0] if q else 1.0
+
+
+def _returns_array(q, out):
+    return q
+
+
+def _undefined(q, out):
+    out[0] = not_defined_anywhere  # noqa: F821
+
+
+def _tuple_value(q, out):
+    a = (1, 2)
+    out[0] = a[0]
+
+
+def _copy_slice(q, out):
+    out[0:2] = q[0:2]
+
+
+@pytest.mark.parametrize(
+    ("kernel", "why"),
+    [
+        (_alias, "`x = q`: an array can only be made by stack_empty"),
+        (_truth, "`q`: the truth of an array is outside the C subset"),
+        (_returns_array, "`q`: returning an array is outside the C subset"),
+        (_undefined, "'not_defined_anywhere' is not defined"),
+        (_tuple_value, "`(1, 2)`: Tuple expressions are outside the C subset"),
+        (_copy_slice, "a slice can only be set to one number"),
+    ],
+)
+def test_each_refusal_names_the_line_and_the_construct(kernel, why):
+    with pytest.raises(ExportError) as exc:
+        Program(PRECISIONS["double"]).specialize(python_source(kernel), (Arr((3,)), Arr((3,))))
+    msg = str(exc.value)
+    assert f"kernel test_export_c_subset.{kernel.__name__}, " in msg and "test_export_c_subset.py:" in msg
+    assert why in msg and "\n" not in msg

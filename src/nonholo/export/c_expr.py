@@ -99,9 +99,9 @@ class ExprTranslator:
         raise Unsupported(node, f"the attribute .{node.attr} is outside the C subset (math.pi, math.inf, arr.shape[i] are in it)")
 
     def e_UnaryOp(self, node):
-        code, t = self.expr(node.operand)
         if isinstance(node.op, ast.Not):
-            return f"(!{code})", BOOL
+            return f"(!{self.condition(node.operand)})", BOOL
+        code, t = self.expr(node.operand)
         if isinstance(node.op, ast.USub):
             return f"(-{code})", INT if t == BOOL else t
         if isinstance(node.op, ast.UAdd):
@@ -126,9 +126,15 @@ class ExprTranslator:
             return f"{helper}({a}, {b})", INT
         raise Unsupported(node, f"the operator {type(node.op).__name__} on {'floats' if num == REAL else 'ints'} is outside the C subset")
 
-    def scalar(self, node, t) -> None:
+    def scalar(self, node, t, what: str = "arithmetic on a whole array") -> None:
         if t not in (INT, REAL, BOOL):
-            raise Unsupported(node, "arithmetic on a whole array is outside the C subset (write the loop)")
+            raise Unsupported(node, f"{what} is outside the C subset (write the loop)")
+
+    def condition(self, node) -> str:
+        """The C text of a test (a number: an array's truth is refused, as numpy refuses it)."""
+        code, t = self.expr(node)
+        self.scalar(node, t, "the truth of an array")
+        return code
 
     def e_BoolOp(self, node):
         v = self.constant(node)
@@ -137,9 +143,7 @@ class ExprTranslator:
         op = " && " if isinstance(node.op, ast.And) else " || "
         parts = []
         for value in node.values:
-            code, t = self.expr(value)
-            self.scalar(value, t)
-            parts.append(code)
+            parts.append(self.condition(value))
         return "(" + op.join(parts) + ")", BOOL
 
     def e_Compare(self, node):
@@ -162,7 +166,7 @@ class ExprTranslator:
         v = self.constant(node.test)
         if v is not None:
             return self.expr(node.body if v else node.orelse)
-        test, _ = self.expr(node.test)
+        test = self.condition(node.test)
         (a, ta), (b, tb) = self.expr(node.body), self.expr(node.orelse)
         t = join(ta, tb)
         if t == REAL:

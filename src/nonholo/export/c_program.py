@@ -236,6 +236,11 @@ class Program:
                 f"cannot export {source.where(exc.node or source.node)}: {exc.why}; the C export supports {SUBSET}; "
                 "rewrite the kernel in that subset"
             ) from None
+        except (TypeError, ValueError, KeyError, AttributeError, IndexError) as exc:  # a construct the checks missed
+            raise ExportError(
+                f"cannot export {source.where(source.node)}: its translation failed ({type(exc).__name__}: {exc}); the C "
+                f"export supports {SUBSET}; rewrite the kernel in that subset, or report the kernel if it is in it"
+            ) from None
         finally:
             self.busy.discard(key)
         self.specs[key] = spec

@@ -182,12 +182,12 @@ class FunctionTranslator(ExprTranslator):
         values = st.value.elts if isinstance(st.value, ast.Tuple) else None
         if values is None:
             code, t = self.expr(st.value)
-            self.scalar(st.value, t)
+            self.scalar(st.value, t, "returning an array")
             self.returns.append(t)
             return [f"return {code};"]
         typed = [self.expr(v) for v in values]
         for v, (_, t) in zip(values, typed):
-            self.scalar(v, t)
+            self.scalar(v, t, "returning an array")
         self.returns.append(Tup(tuple(t for _, t in typed)))
         return [f"*nh__r{i} = {c};" for i, (c, _) in enumerate(typed)] + ["return;"]
 
@@ -195,7 +195,7 @@ class FunctionTranslator(ExprTranslator):
         v = self.constant(st.test)
         if v is not None:
             return self.block(st.body if v else st.orelse, not self.inferring)
-        test, _ = self.expr(st.test)
+        test = self.condition(st.test)
         emit = not self.inferring
         out = [f"if ({test}) {{", *self.indent(self.block(st.body, emit))]
         if st.orelse:
@@ -205,7 +205,7 @@ class FunctionTranslator(ExprTranslator):
     def s_While(self, st):
         if st.orelse:
             raise Unsupported(st, "while … else is outside the C subset")
-        test, _ = self.expr(st.test)
+        test = self.condition(st.test)
         return [f"while ({test}) {{", *self.indent(self.block(st.body, not self.inferring)), "}"]
 
     def s_For(self, st):
