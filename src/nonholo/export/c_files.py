@@ -21,7 +21,7 @@ CODES = (
     ("ERR_CURRENT", 4, "a measured current is not finite"),
     ("ERR_SINGULAR", 5, "the law's output is not finite at this (t, q, dq): a singular transform or input matrix (or an overflow)"),
     ("ERR_NULL", 6, "a pointer argument is NULL"),
-    ("ERR_DRIVE", 7, "the wrong update for this drive: call the _update_electric function of an electric drive"),
+    ("ERR_DRIVE", 7, "the wrong update for this drive: an electric drive is driven by {p}_update_electric"),
 )
 
 
@@ -74,7 +74,7 @@ def header_text(e: Export) -> str:
         f"#define {U}_SAMPLE_PERIOD {e.literal(e.sample_period) if e.sample_period > 0 else '0.0'} /* s; 0: any rate */",
         "",
     ]
-    lines += [f"#define {U}_{name} {value} /* {meaning} */" for name, value, meaning in CODES]
+    lines += [f"#define {U}_{name} {value} /* {meaning.format(p=P)} */" for name, value, meaning in CODES]
     lines += [
         "",
         f"typedef {e.precision} {P}_real;",
@@ -134,7 +134,7 @@ def translation_unit(program, root) -> str:
 
 def _api(e: Export) -> list[str]:
     P, U, n, r, m, s = e.prefix, e.up, e.n, e.r, e.m, e.nstate
-    check = f"{{ int i; for (i = 0; i < {r}; i++) if (!isfinite(out[i])) code = {U}_ERR_SINGULAR; }}"
+    check = f"{{ for (i = 0; i < {r}; i++) if (!isfinite(out[i])) code = {U}_ERR_SINGULAR; }}"
     common = [
         "    nh__real *st = (nh__real *)state;",
         f"    nh__real saved[{s}], qv[{n}], dqv[{n}], lam[{max(m, 1)}], lam_c[{max(m, 1)}], out[{r}];",

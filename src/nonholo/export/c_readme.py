@@ -76,7 +76,7 @@ def readme_text(e: Export, model) -> str:
         "",
         "On any nonzero code the state is left as it was before the call and the outputs are not written.",
         "",
-        *[f"- `{U}_{name}` = {value}: {meaning}" for name, value, meaning in CODES],
+        *[f"- `{U}_{name}` = {value}: {meaning.format(p=P)}" for name, value, meaning in CODES],
         "",
         "## Memory",
         "",
