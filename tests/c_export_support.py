@@ -40,6 +40,9 @@ class CController:
         if electric:
             self.f["update_electric"] = getattr(self.lib, f"{prefix}_update_electric")
             self.f["update_electric"].argtypes = [ctypes.c_void_p, self.real, ptr, ptr, ptr, ptr]
+        if hasattr(self.lib, f"{prefix}_update_force"):
+            self.f["update_force"] = getattr(self.lib, f"{prefix}_update_force")
+            self.f["update_force"].argtypes = [ctypes.c_void_p, self.real, ptr, ptr, ptr, ptr]
         self.state_bytes = int(self.f["state_size"]())
         self.state = np.zeros(self.state_bytes // np.dtype(self.dtype).itemsize, dtype=self.dtype)
         self.nu = None
@@ -48,11 +51,14 @@ class CController:
     def _p(self, a: np.ndarray):
         return a.ctypes.data_as(ctypes.POINTER(self.real))
 
-    def update(self, t, q, dq, nu: int, current=None):
+    def update(self, t, q, dq, nu: int, current=None, lam=None):
         q = np.ascontiguousarray(q, dtype=self.dtype)
         dq = np.ascontiguousarray(dq, dtype=self.dtype)
         out = np.full(nu, 7.0, dtype=self.dtype)  # a sentinel: an error must not write the outputs
-        if current is None:
+        if lam is not None:
+            lv = np.ascontiguousarray(lam, dtype=self.dtype)
+            code = self.f["update_force"](self.state.ctypes.data, t, self._p(q), self._p(dq), self._p(lv), self._p(out))
+        elif current is None:
             code = self.f["update"](self.state.ctypes.data, t, self._p(q), self._p(dq), self._p(out))
         else:
             cur = np.ascontiguousarray(current, dtype=self.dtype)

@@ -291,3 +291,24 @@ def test_every_shipped_scenario_exports_and_agrees(scenario, tmp_path):
         ref = rt.update(t, q, dq)
         worst, peak = max(worst, float(np.abs(tau - ref).max())), max(peak, float(np.abs(ref).max()))
     assert peak > 1e-3 and worst <= 1e-12 * max(1.0, peak)
+
+
+def test_force_loop_update_takes_the_measured_force(tmp_path):
+    """The fully actuated robot's force loop: nh_update_force(…, λ_meas, τ) against the Python face given λ."""
+    case = nonholo.paper_case(actuation="full")
+    out = export_c(case.controller, tmp_path)
+    assert "#define NH_FORCE_LOOP 1" in out.header.read_text() and "nh_update_force" in out.header.read_text()
+    ctrl, rt = CController(tmp_path), case.controller.real_time()
+    worst, moved = 0.0, 0.0
+    for i in range(300):
+        t = i * 1e-2
+        s = case.controller.reference.sample(t)
+        q, dq, lam = s.q + 0.03 * np.sin(t + np.arange(3)), s.dq * 1.02, np.array([9.0 + np.cos(t)])
+        code, tau = ctrl.update(t, q, dq, 3, lam=lam)
+        assert code == 0
+        ref = rt.update(t, q, dq, lam=lam)
+        worst = max(worst, float(np.abs(tau - ref).max()))
+        moved = max(moved, float(np.abs(ref - case.controller.real_time().update(t, q, dq)).max()))
+    assert worst <= 1e-12 * max(1.0, float(np.abs(ref).max()))
+    assert moved > 1e-3  # the measured force changes the torques: it is not ignored
+    assert "int nh_update_force(" not in export_c(nonholo.paper_case().controller, tmp_path / "w").header.read_text()

@@ -246,6 +246,7 @@ def export_c(
         p=k.P,
         nstate=k.NSTATE,
         electric=bool(st.electric),
+        force_loop=bool(st.force_loop),
         cfg=[float(v) for v in cfg],
         cfg_blocks=_cfg_blocks(st.layout.cfg, len(cfg)),
         state0=[float(v) for v in new_realtime_state(k, controller)],

@@ -37,6 +37,7 @@ class Export:
     p: int
     nstate: int
     electric: bool
+    force_loop: bool  # the force loop acts: an update with the measured constraint force is written too
     cfg: list  # values
     cfg_blocks: list  # (name, offset, size), in offset order
     state0: list
@@ -71,6 +72,7 @@ def header_text(e: Export) -> str:
         f"#define {U}_NLAMBDA {e.m} /* constraints */",
         f"#define {U}_NSTATE {e.nstate} /* reals in the controller state */",
         f"#define {U}_ELECTRIC {int(e.electric)} /* 1: call {P}_update_electric (currents in, voltages out) */",
+        f"#define {U}_FORCE_LOOP {int(e.force_loop)} /* 1: {P}_update_force takes the measured constraint force */",
         f"#define {U}_SAMPLE_PERIOD {e.literal(e.sample_period) if e.sample_period > 0 else '0.0'} /* s; 0: any rate */",
         "",
     ]
@@ -85,6 +87,11 @@ def header_text(e: Export) -> str:
         f"int {P}_init(void *state);",
         f"int {P}_update(void *state, {P}_real t, const {P}_real *q, const {P}_real *dq, {P}_real *tau);",
     ]
+    if e.force_loop and not e.electric:
+        lines.append(
+            f"int {P}_update_force(void *state, {P}_real t, const {P}_real *q, const {P}_real *dq, "
+            f"const {P}_real *lambda_meas, {P}_real *tau);"
+        )
     if e.electric:
         lines.append(
             f"int {P}_update_electric(void *state, {P}_real t, const {P}_real *q, const {P}_real *dq, "
@@ -132,25 +139,38 @@ def translation_unit(program, root) -> str:
     return "\n".join(lines)
 
 
-def _api(e: Export) -> list[str]:
-    P, U, n, r, m, s = e.prefix, e.up, e.n, e.r, e.m, e.nstate
-    check = f"{{ for (i = 0; i < {r}; i++) if (!isfinite(out[i])) code = {U}_ERR_SINGULAR; }}"
-    common = [
+def _update_function(e: Export, name: str, inputs: tuple, output: str, measured_force: bool) -> list[str]:
+    """One update of the API: copy the inputs, run the translated update, check its output, restore the state on a
+    nonzero code (the outputs are then not written)."""
+    U, n, r, s, mm = e.up, e.n, e.r, e.nstate, max(e.m, 1)
+    args = ["void *state", "nh__real t", "const nh__real *q", "const nh__real *dq", *(f"const nh__real *{x}" for x in inputs)]
+    pointers = ["state", "q", "dq", *inputs, output]
+    cur = ["cur"] if e.electric else []
+    lines = [
+        f"int {e.prefix}_{name}({', '.join([*args, f'nh__real *{output}'])})",
+        "{",
         "    nh__real *st = (nh__real *)state;",
-        f"    nh__real saved[{s}], qv[{n}], dqv[{n}], lam[{max(m, 1)}], lam_c[{max(m, 1)}], out[{r}];",
+        f"    nh__real saved[{s}], qv[{n}], dqv[{n}], {''.join(f'{c}[{r}], ' for c in cur)}lam[{mm}], lam_c[{mm}], out[{r}];",
         "    int i, code;",
-        "    if (!state || !q || !dq || !OUT) return " + f"{U}_ERR_NULL;",
+        f"    if ({' || '.join('!' + x for x in pointers)}) return {U}_ERR_NULL;",
         f"    for (i = 0; i < {s}; i++) saved[i] = st[i];",
         f"    for (i = 0; i < {n}; i++) {{ qv[i] = q[i]; dqv[i] = dq[i]; }}",
-        f"    for (i = 0; i < {max(m, 1)}; i++) lam[i] = 0;  /* no measured force: the force loop uses lambda_d */",
-    ]
-    tail = [
-        f"    if (code == {U}_OK) {check}",
+        *([f"    for (i = 0; i < {r}; i++) cur[i] = current[i];"] if e.electric else []),
+        f"    for (i = 0; i < {mm}; i++) lam[i] = "
+        + ("lambda_meas[i];" if measured_force else "0;  /* no measured force: the force loop uses lambda_d */"),
+        f"    code = {e.entry}({', '.join(['t', 'qv', 'dqv', *cur, 'lam', '1' if measured_force else '0', 'st', 'nh__cfg', 'out', 'lam_c'])});",
+        f"    if (code == {U}_OK) {{ for (i = 0; i < {r}; i++) if (!isfinite(out[i])) code = {U}_ERR_SINGULAR; }}",
         f"    if (code != {U}_OK) {{ for (i = 0; i < {s}; i++) st[i] = saved[i]; return code; }}",
-        f"    for (i = 0; i < {r}; i++) OUT[i] = out[i];",
+        f"    for (i = 0; i < {r}; i++) {output}[i] = out[i];",
         f"    return {U}_OK;",
         "}",
+        "",
     ]
+    return lines
+
+
+def _api(e: Export) -> list[str]:
+    P, U, s = e.prefix, e.up, e.nstate
     lines = [
         f"size_t {P}_state_size(void) {{ return sizeof(nh__real) * {U}_NSTATE; }}",
         "",
@@ -163,20 +183,14 @@ def _api(e: Export) -> list[str]:
         "}",
         "",
     ]
-    upd = f"int {P}_update(void *state, nh__real t, const nh__real *q, const nh__real *dq, nh__real *tau)"
     if e.electric:
-        lines += [upd, "{", "    (void)state; (void)t; (void)q; (void)dq; (void)tau;", f"    return {U}_ERR_DRIVE;", "}", ""]
-        head = (
-            f"int {P}_update_electric(void *state, nh__real t, const nh__real *q, const nh__real *dq, "
-            "const nh__real *current, nh__real *voltage)"
-        )
-        body = [x.replace("OUT", "voltage").replace("!dq ||", "!dq || !current ||") for x in common]
-        body += [f"    nh__real cur[{r}];", f"    for (i = 0; i < {r}; i++) cur[i] = current[i];"]
-        call = f"    code = {e.entry}(t, qv, dqv, cur, lam, 0, st, nh__cfg, out, lam_c);"
-        lines += [head, "{", *_declarations_first(body), call, *[x.replace("OUT", "voltage") for x in tail], ""]
+        lines += [f"int {P}_update(void *state, nh__real t, const nh__real *q, const nh__real *dq, nh__real *tau)", "{"]
+        lines += ["    (void)state; (void)t; (void)q; (void)dq; (void)tau;", f"    return {U}_ERR_DRIVE;", "}", ""]
+        lines += _update_function(e, "update_electric", ("current",), "voltage", False)
     else:
-        call = f"    code = {e.entry}(t, qv, dqv, lam, 0, st, nh__cfg, out, lam_c);"
-        lines += [upd, "{", *[x.replace("OUT", "tau") for x in common], call, *[x.replace("OUT", "tau") for x in tail], ""]
+        lines += _update_function(e, "update", (), "tau", False)
+        if e.force_loop:
+            lines += _update_function(e, "update_force", ("lambda_meas",), "tau", True)
     lines += [
         f"void {P}_estimates(const void *state, nh__real *beta_hat)",
         "{",
@@ -187,12 +201,6 @@ def _api(e: Export) -> list[str]:
         "",
     ]
     return lines
-
-
-def _declarations_first(body: list[str]) -> list[str]:
-    """The electric update's extra array declared with the others (C99 allows later ones; this keeps one style)."""
-    decl = [ln for ln in body if ln.strip().startswith(("nh__real", "int "))]
-    return decl + [ln for ln in body if ln not in decl]
 
 
 def source_text(e: Export) -> str:

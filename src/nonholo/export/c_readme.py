@@ -67,6 +67,11 @@ def readme_text(e: Export, model) -> str:
         ]
     else:
         lines.append(f"- `tau` ({U}_NU = {e.r}): out, the inputs to hold until the next call: {tau}.")
+    if e.force_loop and not e.electric:
+        lines.append(
+            f"- `lambda_meas` ({U}_NLAMBDA = {e.m}): the measured constraint force, N, for `{P}_update_force` (the force "
+            f"loop's lambda; `{P}_update` uses lambda = lambda_d)."
+        )
     lines += [
         f"- `beta_hat` ({U}_NBETA = {e.p}): out of `{P}_estimates`, the current estimates: {beta}.",
         "",
