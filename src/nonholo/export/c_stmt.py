@@ -122,6 +122,7 @@ class FunctionTranslator(ExprTranslator):
             raise Unsupported(self.source.node, f"the type of {unknown} is never known (used before it is assigned?)")
 
     def bind(self, node, name: str, t) -> None:
+        """``name`` is assigned a value of type ``t``: a local's type joins it, an argument keeps its own."""
         if name in self.params:
             if self.params[name] != t and not (self.params[name] in (INT, REAL) and t in (INT, REAL, BOOL)):
                 raise Unsupported(node, f"the argument {name} is given a {describe(t)}")
