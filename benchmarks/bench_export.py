@@ -91,7 +91,7 @@ def compiled_update_ns(case, n: int) -> tuple[float, float]:
     from numba import njit
 
     from nonholo.compiled import CompiledRealTimeController, compile_case
-    from nonholo.controllers.cascaded import new_realtime_state
+    from nonholo.controllers.realtime_face import new_realtime_state
     from nonholo.loop.structure import PythonBinding
 
     cc = compile_case(case, warm=())

@@ -298,6 +298,10 @@ LAYERS = (
 #: Cycles between modules of one node left out of rule (e): (module, module) → reason; each edge of the cycle
 #: in one direction at least must be an import inside a function (``test_allowed_module_cycles_are_lazy``).
 ALLOWED_MODULE_CYCLES = {
+    ("nonholo.controllers.cascaded", "nonholo.controllers.realtime_face"): (
+        "CascadedAdaptiveController.real_time() returns the RealTimeController face, which wraps (and checks for) the "
+        "controller class; the method imports the face when it is called"
+    ),
     ("nonholo.results.simulation_result", "nonholo.results.store"): (
         "SimulationResult.save() calls the store, and the store builds a SimulationResult when it loads one; "
         "both imports sit inside the functions that need them"

@@ -237,7 +237,7 @@ def test_user_controller_block_is_exported_and_agrees_with_the_python_kernel(tmp
     import sys
     from pathlib import Path
 
-    from nonholo.controllers.cascaded import new_realtime_state
+    from nonholo.controllers.realtime_face import new_realtime_state
     from nonholo.loop import realtime
     from nonholo.loop.assemble import loop_structure, pack_parameters
     from nonholo.loop.structure import PythonBinding

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..controllers.cascaded import CascadedAdaptiveController, RealTimeController, checked_current, new_realtime_state
+from ..controllers.cascaded import CascadedAdaptiveController
+from ..controllers.realtime_face import RealTimeController, checked_current, new_realtime_state
 from ..errors import InputError, check_finite, check_shape
 from ..loop.assemble import loop_structure, pack_parameters
 from ..loop.realtime import RT_BAD_DQ, RT_BAD_Q, RT_MESSAGES, RT_TIME

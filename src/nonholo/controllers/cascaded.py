@@ -25,11 +25,10 @@ reference supply every quantity.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..conditions import Conditions
 from ..errors import ForceFeedforwardWarning, ForceNotControllableWarning, InputError, ShapeError, check_finite, check_shape
 from ..loop import closed_loop as loop_closed
 from ..loop import identification as loop_identification
@@ -42,148 +41,21 @@ from ..reference.base import Reference
 from ..reference.consistency import check_reference
 from ..reference.force import as_force_reference
 from ..sensors import ForceSensor
-from ..synthesis.validation import as_float_array
 from ..transforms.base import ChainedTransform
 from .composite import CompositeAdaptation
 from .current import resolve_current_loop
+from .gains import ControllerGains
 from .safeguards import AdaptationSafeguards
 
-__all__ = ["ControllerGains", "ControlEvaluation", "CascadedAdaptiveController", "RealTimeController"]
+__all__ = [
+    "ControllerGains",
+    "ControlEvaluation",
+    "CascadedAdaptiveController",
+]
 
 #: The reference is checked against the controller's model and transform on [0, this] s when a controller
 #: is built (a Case checks it again over its whole horizon).
 REFERENCE_CHECK_HORIZON = 1.0
-
-
-def _as_square(name: str, value, size: int) -> np.ndarray:
-    arr = as_float_array(name, value, f"a number, {size} numbers or a ({size}, {size}) matrix")
-    # finite before inf · I makes NaN off the diagonal (a RuntimeWarning)
-    if arr.ndim == 0 and not np.isfinite(arr):
-        raise InputError(f"{name}={float(arr)!r} must be a finite number (or an array of finite numbers)")
-    arr = check_finite(name, arr)
-    if arr.ndim == 0:
-        arr = float(arr) * np.eye(size)
-    elif arr.ndim == 1 and arr.shape == (size,):
-        arr = np.diag(arr)
-    return check_finite(name, check_shape(name, arr, (size, size)))
-
-
-def _check_gain_definiteness(P, damping, adaptation, force_gain) -> None:
-    """P and Γ symmetric positive definite, K_e positive definite, I + K_λ positive definite."""
-    for label, M in (("P", P), ("adaptation (Γ)", adaptation)):
-        if not np.allclose(M, M.T, rtol=1e-10, atol=1e-12):
-            raise InputError(f"{label} must be symmetric")
-        if np.linalg.eigvalsh(M).min() <= 0:
-            raise InputError(f"{label} must be positive definite; smallest eigenvalue {np.linalg.eigvalsh(M).min():.3g}")
-    ke_min = float(np.linalg.eigvalsh(0.5 * (damping + damping.T)).min())
-    if ke_min <= 0:
-        raise InputError(
-            f"damping (K_e) must be positive definite (the derivation needs Kd = R2ᵀ K_e R2 > 0); its smallest "
-            f"eigenvalue is {ke_min:.3g}; use e.g. K_e = 5 I"
-        )
-    I_K = np.eye(force_gain.shape[0]) + force_gain
-    if np.linalg.eigvalsh(0.5 * (I_K + I_K.T)).min() <= 0:
-        raise InputError(
-            f"force_gain K_λ={force_gain.tolist()} makes I + K_λ not positive definite; the force error "
-            "(I + K_λ)⁻¹ λ_nat would not exist or grow; use K_λ > −1 (e.g. K_λ ≥ 0)"
-        )
-
-
-@dataclass(frozen=True)
-class ControllerGains:
-    """Gains of the cascaded adaptive law.
-
-    Attributes
-    ----------
-    k1 : float
-        Gain of u1* (eq. 15), 1/s, > 0.
-    K : ndarray, shape (1, n−1)
-        Gain of u2* (eq. 16) from the LMI (19).
-    P : ndarray, shape (n−1, n−1)
-        Lyapunov matrix of (18); enters N and V (eq. 23).
-    damping : ndarray, shape (n, n)
-        K_e; the ξ-damping is Kd = R2ᵀ K_e R2 (the paper's γ R2).
-    adaptation : ndarray, shape (p, p)
-        Γ of V (eq. 23); the adaptation rate is Γ⁻¹.
-    force_gain : ndarray, shape (m, m)
-        K_λ of λ_c = λ_d − K_λ (λ − λ_d); I + K_λ must be positive definite.
-    interconnection : bool
-        Keep the term Yᵀ P g(x) of the interconnection f in N1 (errata).
-    """
-
-    k1: float
-    K: np.ndarray
-    P: np.ndarray
-    damping: np.ndarray
-    adaptation: np.ndarray
-    force_gain: np.ndarray
-    interconnection: bool = True
-
-    @classmethod
-    def build(cls, *, k1, K, P, damping, adaptation, force_gain, n: int, p: int, m: int, interconnection: bool = True) -> ControllerGains:
-        """Validate and normalise gains; scalars and diagonals are expanded.
-
-        Raises
-        ------
-        InputError, ShapeError
-            On a non-positive k1, wrong shapes, a P or Γ that is not symmetric
-            positive definite, a K_e that is not positive definite, or K_λ with
-            I + K_λ not positive definite (e.g. K_λ ≤ −1).
-        """
-        K = np.asarray(K, dtype=float)
-        if K.ndim == 1:
-            K = K.reshape(1, -1)
-        return cls(
-            k1=k1,
-            K=check_shape("K", K, (1, n - 1)),
-            P=_as_square("P", P, n - 1),
-            damping=_as_square("damping (K_e)", damping, n),
-            adaptation=_as_square("adaptation (Γ)", adaptation, p),
-            force_gain=_as_square("force_gain (K_λ)", force_gain, m),
-            interconnection=interconnection,
-        )
-
-    def __post_init__(self) -> None:
-        """Every gain is checked however the object is made (``build`` only expands scalars and diagonals)."""
-        if isinstance(self.k1, bool) or not isinstance(self.k1, (int, float, np.floating, np.integer)):
-            raise InputError(f"k1={self.k1!r} must be a positive finite number (eq. 15)")
-        k1 = float(self.k1)
-        if not np.isfinite(k1) or k1 <= 0:
-            raise InputError(f"k1={k1!r} must be a positive finite number (eq. 15)")
-        arrays = {}
-        for name, label in (
-            ("K", "K"),
-            ("P", "P"),
-            ("damping", "damping (K_e)"),
-            ("adaptation", "adaptation (Γ)"),
-            ("force_gain", "force_gain (K_λ)"),
-        ):
-            a = check_finite(label, np.array(getattr(self, name), dtype=float))
-            if a.ndim != 2 or (name != "K" and a.shape[0] != a.shape[1]):
-                raise ShapeError(f"{label} must be a {'row' if name == 'K' else 'square'} matrix, got shape {a.shape}")
-            arrays[name] = a
-        n = arrays["damping"].shape[0]
-        check_shape("K", arrays["K"], (1, n - 1))
-        check_shape("P", arrays["P"], (n - 1, n - 1))
-        _check_gain_definiteness(arrays["P"], arrays["damping"], arrays["adaptation"], arrays["force_gain"])
-        for name, a in arrays.items():
-            a.setflags(write=False)
-            object.__setattr__(self, name, a)
-        object.__setattr__(self, "k1", k1)
-        object.__setattr__(self, "interconnection", bool(self.interconnection))
-
-    def packed(self) -> dict:
-        """The gains as the loop's packed blocks (``K1, K, P, KE, GI = Γ⁻¹, G = Γ, KL, IC``)."""
-        return {
-            "K1": self.k1,
-            "K": self.K[0],
-            "P": self.P,
-            "KE": self.damping,
-            "GI": np.linalg.inv(self.adaptation),
-            "G": self.adaptation,
-            "KL": self.force_gain,
-            "IC": 1.0 if self.interconnection else 0.0,
-        }
 
 
 @dataclass(frozen=True)
@@ -440,9 +312,11 @@ class CascadedAdaptiveController:
         loop_identification.composite_initial_state(k, np.asarray(q, float), np.asarray(dq, float), cfg, out)
         return out
 
-    def real_time(self, conditions=None) -> RealTimeController:
+    def real_time(self, conditions=None):
         """A :class:`RealTimeController` face of this controller (with the torque and rate limits of ``conditions``;
         a delay or sensor noise there is refused: the face would not apply them)."""
+        from .realtime_face import RealTimeController  # the face wraps this class: it imports this module
+
         return RealTimeController(self, conditions=conditions)
 
     def export_c(self, out, *, precision: str = "double", prefix: str = "nh", conditions=None, certificate=None, name=None):
@@ -454,118 +328,6 @@ class CascadedAdaptiveController:
         from ..export.api import export_c
 
         return export_c(self, out, precision=precision, prefix=prefix, conditions=conditions, certificate=certificate, name=name)
-
-
-@dataclass
-class RealTimeController:
-    """Discrete-time face for a real robot or another simulator.
-
-    Call :meth:`update` at every control instant with the measured state; it
-    integrates the adaptive law between calls (trapezoidal rule, exact for a
-    rate that is linear in time; the rate does not depend on β̂ so the rule
-    stays explicit; with leakage it is evaluated at the previous β̂, and a
-    projection clips the updated β̂ into its box) and returns τ to hold until
-    the next call, rate-limited and saturated by the torque limits of
-    ``conditions`` (the controller-side conditions; the plant-side ones act on the
-    plant and are not read here).  A ``delay`` or sensor noise in ``conditions`` is
-    refused (:class:`~nonholo.InputError`): :meth:`update` returns at once and uses
-    the state it is given, so it would ignore them; simulate them by giving the
-    Conditions to the case.  The law is
-    the kernel :func:`nonholo.loop.realtime.realtime_update`, run as Python
-    (:class:`nonholo.compiled.CompiledRealTimeController` runs it compiled).
-
-    With a current loop (``controller.current_loop``) :meth:`update` also takes
-    the measured motor currents and returns the voltages to hold (V, clipped to
-    the loop's voltage limit): the kernel
-    :func:`nonholo.loop.realtime.realtime_update_electric` (the command filter
-    and β̂_e integrated by the trapezoidal rule; docs/electric.md §7).
-
-    Examples
-    --------
-    >>> rt = case.controller.real_time()          # doctest: +SKIP
-    >>> tau = rt.update(t, q, dq)                 # doctest: +SKIP
-    >>> v = rt.update(t, q, dq, current=i)        # doctest: +SKIP  (electric drive)
-    """
-
-    controller: CascadedAdaptiveController
-    conditions: Conditions | None = None
-    state: np.ndarray = field(init=False, repr=False)
-    lambda_command: np.ndarray = field(init=False, repr=False)
-
-    def __post_init__(self) -> None:
-        if self.conditions is not None and not isinstance(self.conditions, Conditions):
-            raise InputError(f"conditions must be a nonholo Conditions or None, got {type(self.conditions).__name__}")
-        if self.conditions is not None:
-            self.conditions.check_real_time("real_time(conditions=...)")
-        self._binding = self.controller.law_binding() if self.conditions is None else self.controller.loop(conditions=self.conditions)
-        self.reset()
-
-    def reset(self, estimates=None, electrical_estimates=None) -> None:
-        """Forget the history; restart from β̂(0) (and β̂_e(0)) or the given estimates."""
-        c = self.controller
-        _, k, _ = self._binding
-        self.state = new_realtime_state(k, c, estimates, electrical_estimates)
-        self.lambda_command = np.zeros(c.model.n_constraints)
-
-    @property
-    def estimates(self) -> np.ndarray:
-        """Current β̂, shape (p,) (a copy)."""
-        p = self.controller.model.n_params
-        return self.state[2 + p : 2 + 2 * p].copy()
-
-    @property
-    def electrical_estimates(self) -> np.ndarray:
-        """Current β̂_e = (L̂, R̂, k̂_b) per motor, shape (3 r,) (empty when torque-driven; a copy)."""
-        _, k, _ = self._binding
-        return self.state[k.S_BE : k.S_BE + k.PE].copy() if k.EL else np.zeros(0)
-
-    @property
-    def last_time(self) -> float | None:
-        """Time of the last update, or None."""
-        return float(self.state[1]) if self.state[0] else None
-
-    def update(self, t: float, q, dq, lam=None, current=None) -> np.ndarray:
-        """Advance to time t and return the inputs to hold: τ (N·m), or with a current loop the voltages (V), shape (r,).
-
-        Parameters
-        ----------
-        t : float
-            Time, s; must increase from call to call.
-        q, dq : array_like, shape (n,)
-            Measured configuration and velocity.
-        lam : array_like, shape (m,), optional
-            Measured constraint force (N); used by the force loop only.
-        current : array_like, shape (r,), optional
-            Measured motor currents (A): required with a current loop, refused without.
-
-        Raises
-        ------
-        InputError
-            If t does not increase, q, q̇ or the currents are not finite, or ``current`` is missing / given
-            for the wrong kind of drive.
-        ShapeError
-            If q, q̇ are not of shape (n,) or the currents not of shape (r,).
-        """
-        c = self.controller
-        n, m, r = c.model.n_coords, c.model.n_constraints, c.model.n_inputs
-        q = check_finite("q", check_shape("q", q, (n,)))
-        dq = check_finite("dq", check_shape("dq", dq, (n,)))
-        lam_meas = np.zeros(m) if lam is None else check_finite("lam", check_shape("lam", lam, (m,)))
-        cur = checked_current(c, current)
-        t = float(t)
-        _, k, cfg = self._binding
-        out = np.empty(r)
-        lam_c = np.empty(m)
-        if cur is None:
-            code = loop_realtime.realtime_update(k, t, q, dq, lam_meas, lam is not None, self.state, cfg, out, lam_c)
-        else:
-            code = loop_realtime.realtime_update_electric(k, t, q, dq, cur, lam_meas, lam is not None, self.state, cfg, out, lam_c)
-        if code == loop_realtime.RT_TIME:
-            raise InputError(f"update times must increase: got t={t} after t={self.state[1]}")
-        if code != loop_realtime.RT_OK:
-            raise InputError(f"the real-time law could not be evaluated at t={t}: {loop_realtime.RT_MESSAGES.get(code, f'code {code}')}")
-        self.lambda_command = lam_c
-        return out
 
 
 def adapted_parameters(adapt, names) -> bool | tuple:
@@ -602,42 +364,3 @@ def masked_adaptation(gamma: np.ndarray, mask: np.ndarray) -> dict:
         g[np.ix_(a, f)] = 0.0
         g[np.ix_(f, a)] = 0.0
     return {"GI": gi, "G": g}
-
-
-def checked_current(controller: CascadedAdaptiveController, current) -> np.ndarray | None:
-    """The measured currents for a controller with a current loop (shape (r,), finite), None for a torque-driven one.
-
-    Raises
-    ------
-    InputError
-        ``current`` missing with a current loop, or given without one.
-    """
-    r = controller.model.n_inputs
-    if controller.current_loop is None:
-        if current is not None:
-            raise InputError(
-                "current= is the measured motor current of an electric drive; this controller is torque-driven (no current_loop)"
-            )
-        return None
-    if current is None:
-        raise InputError(
-            f"this controller drives motors (current_loop): update(t, q, dq, current=i) needs the measured currents, shape ({r},), A"
-        )
-    return np.array(check_finite("current", check_shape("current", current, (r,))), dtype=float)
-
-
-def new_realtime_state(k, controller: CascadedAdaptiveController, estimates=None, electrical_estimates=None) -> np.ndarray:
-    """A fresh real-time state (length ``k.NSTATE``): β̂ = β̂(0) or ``estimates``, β̂_e = the nominal values or ``electrical_estimates``."""
-    p = controller.model.n_params
-    beta = controller.initial_estimates if estimates is None else check_finite("estimates", check_shape("estimates", estimates, (p,)))
-    state = np.zeros(k.NSTATE)
-    state[2 + p : 2 + 2 * p] = beta
-    if k.EL:
-        r = controller.model.n_inputs
-        be = controller.current_loop.initial_estimates(r)
-        if electrical_estimates is not None:
-            be = check_finite("electrical_estimates", check_shape("electrical_estimates", electrical_estimates, (k.PE,)))
-        state[k.S_BE : k.S_BE + k.PE] = be
-    elif electrical_estimates is not None:
-        raise InputError("electrical_estimates are the current loop's β̂_e; this controller is torque-driven")
-    return state

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..compiled.emit import realtime_source
 from ..conditions import Conditions
-from ..controllers.cascaded import new_realtime_state
+from ..controllers.realtime_face import new_realtime_state
 from ..errors import ExportError, InputError
 from ..files import atomic_write_text
 from ..loop.assemble import loop_structure, pack_parameters, python_only_reasons

@@ -1,0 +1,167 @@
+"""The discrete-time face of the cascaded controller, for a real robot or another simulator (the kernel run as Python)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..conditions import Conditions
+from ..errors import InputError, check_finite, check_shape
+from ..loop import realtime as loop_realtime
+from .cascaded import CascadedAdaptiveController
+
+__all__ = ["RealTimeController", "checked_current", "new_realtime_state"]
+
+
+@dataclass
+class RealTimeController:
+    """Discrete-time face for a real robot or another simulator.
+
+    Call :meth:`update` at every control instant with the measured state; it
+    integrates the adaptive law between calls (trapezoidal rule, exact for a
+    rate that is linear in time; the rate does not depend on β̂ so the rule
+    stays explicit; with leakage it is evaluated at the previous β̂, and a
+    projection clips the updated β̂ into its box) and returns τ to hold until
+    the next call, rate-limited and saturated by the torque limits of
+    ``conditions`` (the controller-side conditions; the plant-side ones act on the
+    plant and are not read here).  A ``delay`` or sensor noise in ``conditions`` is
+    refused (:class:`~nonholo.InputError`): :meth:`update` returns at once and uses
+    the state it is given, so it would ignore them; simulate them by giving the
+    Conditions to the case.  The law is
+    the kernel :func:`nonholo.loop.realtime.realtime_update`, run as Python
+    (:class:`nonholo.compiled.CompiledRealTimeController` runs it compiled).
+
+    With a current loop (``controller.current_loop``) :meth:`update` also takes
+    the measured motor currents and returns the voltages to hold (V, clipped to
+    the loop's voltage limit): the kernel
+    :func:`nonholo.loop.realtime.realtime_update_electric` (the command filter
+    and β̂_e integrated by the trapezoidal rule; docs/electric.md §7).
+
+    Examples
+    --------
+    >>> rt = case.controller.real_time()          # doctest: +SKIP
+    >>> tau = rt.update(t, q, dq)                 # doctest: +SKIP
+    >>> v = rt.update(t, q, dq, current=i)        # doctest: +SKIP  (electric drive)
+    """
+
+    controller: CascadedAdaptiveController
+    conditions: Conditions | None = None
+    state: np.ndarray = field(init=False, repr=False)
+    lambda_command: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.controller, CascadedAdaptiveController):
+            raise InputError(f"RealTimeController expects a CascadedAdaptiveController, got {type(self.controller).__name__}")
+        if self.conditions is not None and not isinstance(self.conditions, Conditions):
+            raise InputError(f"conditions must be a nonholo Conditions or None, got {type(self.conditions).__name__}")
+        if self.conditions is not None:
+            self.conditions.check_real_time("real_time(conditions=...)")
+        self._binding = self.controller.law_binding() if self.conditions is None else self.controller.loop(conditions=self.conditions)
+        self.reset()
+
+    def reset(self, estimates=None, electrical_estimates=None) -> None:
+        """Forget the history; restart from β̂(0) (and β̂_e(0)) or the given estimates."""
+        c = self.controller
+        _, k, _ = self._binding
+        self.state = new_realtime_state(k, c, estimates, electrical_estimates)
+        self.lambda_command = np.zeros(c.model.n_constraints)
+
+    @property
+    def estimates(self) -> np.ndarray:
+        """Current β̂, shape (p,) (a copy)."""
+        p = self.controller.model.n_params
+        return self.state[2 + p : 2 + 2 * p].copy()
+
+    @property
+    def electrical_estimates(self) -> np.ndarray:
+        """Current β̂_e = (L̂, R̂, k̂_b) per motor, shape (3 r,) (empty when torque-driven; a copy)."""
+        _, k, _ = self._binding
+        return self.state[k.S_BE : k.S_BE + k.PE].copy() if k.EL else np.zeros(0)
+
+    @property
+    def last_time(self) -> float | None:
+        """Time of the last update, or None."""
+        return float(self.state[1]) if self.state[0] else None
+
+    def update(self, t: float, q, dq, lam=None, current=None) -> np.ndarray:
+        """Advance to time t and return the inputs to hold: τ (N·m), or with a current loop the voltages (V), shape (r,).
+
+        Parameters
+        ----------
+        t : float
+            Time, s; must increase from call to call.
+        q, dq : array_like, shape (n,)
+            Measured configuration and velocity.
+        lam : array_like, shape (m,), optional
+            Measured constraint force (N); used by the force loop only.
+        current : array_like, shape (r,), optional
+            Measured motor currents (A): required with a current loop, refused without.
+
+        Raises
+        ------
+        InputError
+            If t does not increase, q, q̇ or the currents are not finite, or ``current`` is missing / given
+            for the wrong kind of drive.
+        ShapeError
+            If q, q̇ are not of shape (n,) or the currents not of shape (r,).
+        """
+        c = self.controller
+        n, m, r = c.model.n_coords, c.model.n_constraints, c.model.n_inputs
+        q = check_finite("q", check_shape("q", q, (n,)))
+        dq = check_finite("dq", check_shape("dq", dq, (n,)))
+        lam_meas = np.zeros(m) if lam is None else check_finite("lam", check_shape("lam", lam, (m,)))
+        cur = checked_current(c, current)
+        t = float(t)
+        _, k, cfg = self._binding
+        out = np.empty(r)
+        lam_c = np.empty(m)
+        if cur is None:
+            code = loop_realtime.realtime_update(k, t, q, dq, lam_meas, lam is not None, self.state, cfg, out, lam_c)
+        else:
+            code = loop_realtime.realtime_update_electric(k, t, q, dq, cur, lam_meas, lam is not None, self.state, cfg, out, lam_c)
+        if code == loop_realtime.RT_TIME:
+            raise InputError(f"update times must increase: got t={t} after t={self.state[1]}")
+        if code != loop_realtime.RT_OK:
+            raise InputError(f"the real-time law could not be evaluated at t={t}: {loop_realtime.RT_MESSAGES.get(code, f'code {code}')}")
+        self.lambda_command = lam_c
+        return out
+
+
+def checked_current(controller: CascadedAdaptiveController, current) -> np.ndarray | None:
+    """The measured currents for a controller with a current loop (shape (r,), finite), None for a torque-driven one.
+
+    Raises
+    ------
+    InputError
+        ``current`` missing with a current loop, or given without one.
+    """
+    r = controller.model.n_inputs
+    if controller.current_loop is None:
+        if current is not None:
+            raise InputError(
+                "current= is the measured motor current of an electric drive; this controller is torque-driven (no current_loop)"
+            )
+        return None
+    if current is None:
+        raise InputError(
+            f"this controller drives motors (current_loop): update(t, q, dq, current=i) needs the measured currents, shape ({r},), A"
+        )
+    return np.array(check_finite("current", check_shape("current", current, (r,))), dtype=float)
+
+
+def new_realtime_state(k, controller: CascadedAdaptiveController, estimates=None, electrical_estimates=None) -> np.ndarray:
+    """A fresh real-time state (length ``k.NSTATE``): β̂ = β̂(0) or ``estimates``, β̂_e = the nominal values or ``electrical_estimates``."""
+    p = controller.model.n_params
+    beta = controller.initial_estimates if estimates is None else check_finite("estimates", check_shape("estimates", estimates, (p,)))
+    state = np.zeros(k.NSTATE)
+    state[2 + p : 2 + 2 * p] = beta
+    if k.EL:
+        r = controller.model.n_inputs
+        be = controller.current_loop.initial_estimates(r)
+        if electrical_estimates is not None:
+            be = check_finite("electrical_estimates", check_shape("electrical_estimates", electrical_estimates, (k.PE,)))
+        state[k.S_BE : k.S_BE + k.PE] = be
+    elif electrical_estimates is not None:
+        raise InputError("electrical_estimates are the current loop's β̂_e; this controller is torque-driven")
+    return state
