@@ -13,18 +13,16 @@ a resumed study runs until ``trials`` are counted.
 
 from __future__ import annotations
 
-import math
 import multiprocessing
-import os
-import socket
 import time
 import warnings
 from pathlib import Path
 
-from ..errors import InputError, NonholoError
-from .tune_eval import LmiCache, TrialContext, _base, check_metric, controller_of, evaluate, make_draws, parse_constraint, resolve_space
+from ..errors import InputError
+from .tune_eval import LmiCache, TrialContext, _base, check_metric, controller_of, make_draws, parse_constraint, resolve_space
+from .tune_loop import work
 from .tune_outputs import TuningResult
-from .tune_storage import _optuna, alive, check_resume, counted, counted_trials, fail_stale, fingerprint, open_storage, taken, trial_attrs
+from .tune_storage import _optuna, check_resume, counted_trials, fail_stale, fingerprint, open_storage, trial_attrs
 
 __all__ = ["tune", "TuningResult", "TuneInterrupted", "SAMPLERS", "STUDY_FILE", "open_storage", "counted_trials", "trial_attrs"]
 
@@ -35,23 +33,12 @@ SAMPLERS = ("tpe", "cmaes", "random")
 STUDY_FILE = "study.db"
 
 
-class TrialFailed(NonholoError, RuntimeError):
-    """A trial whose LMI is infeasible or whose runs failed (recorded with the reason, counted)."""
-
-
 class TuneInterrupted(KeyboardInterrupt):
     """Ctrl-C: ``result`` holds what the study had (it is kept and resumable with ``--resume``)."""
 
     def __init__(self, result):
         super().__init__("tuning interrupted")
         self.result = result
-
-
-def _suggest(trial, p):
-    """The trial's value of parameter ``p`` (a float on its bounds, log scale or grid; or a category)."""
-    if p.categorical:
-        return trial.suggest_categorical(p.name, list(p.choices))
-    return trial.suggest_float(p.name, p.low, p.high, log=p.log and p.step is None, step=p.step)
 
 
 def _sampler(name: str, seed: int):
@@ -63,46 +50,6 @@ def _sampler(name: str, seed: int):
             warnings.simplefilter("ignore")
             return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
     return optuna.samplers.RandomSampler(seed=seed)
-
-
-def _objective_fn(study, ctx, space, n_trials: int):
-    worker = f"{socket.gethostname()}:{os.getpid()}"
-    flags = {"surplus": False}
-
-    def objective(trial):
-        trial.set_user_attr("worker", worker)
-        if trial.number >= n_trials and taken(study, trial.number, n_trials):
-            trial.set_user_attr("nonholo", {"state": "surplus"})  # another worker took the last trial: not evaluated, not counted
-            flags["surplus"] = True
-            raise TrialFailed("surplus trial (the study had its trials)")
-        values = {p.name: _suggest(trial, p) for p in space}
-        try:
-            out = evaluate(ctx, values)
-        except KeyboardInterrupt:
-            trial.set_user_attr("nonholo", {"state": "interrupted"})
-            raise
-        violations = [c.violation(out.constraints[c.text]) if c.text in out.constraints else 1.0 for c in ctx.constraints]
-        attrs = {
-            "state": out.state,
-            "reason": out.reason,
-            "constraints": out.constraints,
-            "constraint_values": [*violations, 0.0 if out.state != "infeasible" or out.violation == 0 else out.violation],
-            "nominal": out.nominal,
-            "gains": out.gains,
-            "engine_s": out.engine_s,
-            "duration_s": out.total_s,
-            "counted": True,
-        }
-        trial.set_user_attr("nonholo", attrs)
-        # One Optuna constraint, the sum of the misses (each constraint's and the non-converged share; <= 0: met): TPE
-        # ranks infeasible trials by that sum and samples around the feasible ones; one storage write, not one per constraint.
-        miss = sum(max(0.0, v) if math.isfinite(v) else 1e300 for v in attrs["constraint_values"])
-        trial.set_constraint("nonholo", min(miss, 1e300))
-        if out.state == "failed":
-            raise TrialFailed(out.reason)
-        return out.value
-
-    return objective, flags
 
 
 def _lmi_cache(study) -> LmiCache:
@@ -128,26 +75,6 @@ def _setup(scenario, controller, objective, quantile, constraints, draws, seed, 
     return ctx, space, fixed, cons
 
 
-def _work(study, ctx, space, n_trials, deadline, progress) -> None:
-    """Run trials in this process until the study has ``n_trials`` counted (or the deadline passes)."""
-    objective, flags = _objective_fn(study, ctx, space, n_trials)
-    S = _optuna().trial.TrialState
-    while True:
-        trials = study.get_trials(deepcopy=False)
-        done = len(counted(trials))
-        if progress is not None:
-            progress(done, n_trials)
-        if done >= n_trials or (deadline is not None and time.time() >= deadline):
-            return
-        busy = [t for t in trials if t.state == S.RUNNING and alive(trial_attrs(t).get("worker", ""))]
-        if done + len(busy) >= n_trials:  # the other workers hold the last trials: wait for them (a new one would be surplus)
-            time.sleep(0.2)
-            continue
-        study.optimize(objective, n_trials=1, catch=(TrialFailed,), gc_after_trial=False)
-        if flags["surplus"]:
-            return
-
-
 def _worker(spec: dict, ready) -> None:
     """A ``--workers`` process: load the scenario, say it is ready, and work on the shared study."""
     from ..scenarios import loads_scenario
@@ -159,12 +86,12 @@ def _worker(spec: dict, ready) -> None:
     ctx = _with(ctx, spec["threads"])
     optuna = _optuna()
     storage = open_storage(spec["storage"], heartbeat=spec["heartbeat"])
-    study = optuna.load_study(study_name=spec["study_name"], storage=storage, sampler=_sampler(spec["sampler"], spec["seed"]))
+    study = optuna.load_study(study_name=spec["study_name"], storage=storage)
     ctx = _with(ctx, spec["threads"], _lmi_cache(study))
     _base(ctx)  # the compiled core loaded before the trials start
     ready.release()
     try:
-        _work(study, ctx, space, spec["trials"], spec["deadline"], None)
+        work(study, ctx, space, _sampler(spec["sampler"], spec["seed"]), spec["trials"], spec["deadline"], None, spec["heartbeat"])
     except KeyboardInterrupt:
         pass
 
@@ -287,7 +214,7 @@ def tune(
         raise InputError(
             f"{out} holds the study {others[0]!r} (another scenario or controller), not {name!r}; tune {scenario.name!r} into another --out"
         )
-    study = optuna.create_study(study_name=name, storage=st, direction="minimize", sampler=_sampler(sampler, seed), load_if_exists=True)
+    study = optuna.create_study(study_name=name, storage=st, direction="minimize", load_if_exists=True)
     check_resume(study, fp, resume, url)
     fail_stale(study)
     threads = None if workers == 1 else max(1, _cores() // workers)
@@ -314,7 +241,7 @@ def tune(
                 "deadline": deadline,
             }
             procs = _spawn(workers - 1, spec)
-        _work(study, ctx, space, trials, deadline, progress)
+        work(study, ctx, space, _sampler(sampler, seed), trials, deadline, progress, storage is not None)
         for p in procs:
             p.join()
     except KeyboardInterrupt:

@@ -25,7 +25,8 @@ from ..controllers.baselines import baseline_controller
 from ..controllers.tuning import T_GRID_POINTS, block_space, tuned_blocks, tuned_controller, tuning_space
 from ..errors import ForceNotControllableWarning, InaccurateSolveWarning, InputError, SynthesisError
 from ..loop.assemble import loop_structure, pack_parameters
-from ..synthesis import synthesize_gain, verify_gain
+from ..synthesis import verify_gain
+from ..synthesis.cache import cached_synthesize_gain
 from .compare import CONTROLLERS
 from .tune_draws import Draws, make_draws
 
@@ -237,7 +238,7 @@ class LmiCache:
             try:
                 with warnings.catch_warnings():  # an inaccurate solve that passed verification: certified below all the same
                     warnings.simplefilter("ignore", InaccurateSolveWarning)
-                    r = synthesize_gain(n, D, T, objective=objective)
+                    r = cached_synthesize_gain(n, D, T, objective=objective)  # on disk across studies, re-verified
                 hit = {"K": np.asarray(r.K, dtype=float).ravel().tolist(), "P": np.asarray(r.P, dtype=float).tolist()}
             except (SynthesisError, InputError) as exc:
                 hit = {"error": f"LMI (19) at T = {T:g}, objective {objective}: {exc}"}
