@@ -14,7 +14,7 @@ from . import convergence
 from .checks import _check_out, _check_out_file, _check_record_memory, _UsageError
 from .options import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE
 from .progress import _Progress, _say
-from .tune import cmd_compare_tuned
+from .tune import cmd_compare_tuned, tune_only_given
 
 
 def _progress_options(progress: _Progress, t_final: float):
@@ -121,6 +121,10 @@ def _cmd_compare(args) -> int:
         names = parse_controllers(args.controllers, allow_code=args.allow_code)
         if args.tune and any(":" in n for n in names):
             raise NonholoError("--tune tunes the built-in controllers; compare a user controller block (module:Class) without --tune")
+        given = None if args.tune else tune_only_given(args)
+        if given is not None:
+            flag = f"--{given}"
+            raise NonholoError(f"{flag} sets the tuning of --tune N, which this command does not run; add --tune N, or drop {flag}")
         overrides = {"simulation.t_final": args.t_final} if hasattr(args, "t_final") else None
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ForceNotControllableWarning)

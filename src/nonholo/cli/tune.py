@@ -14,7 +14,7 @@ import time
 from . import convergence
 from .options import _integer, _number, _seed
 
-__all__ = ["add_tune_parser", "cmd_tune", "add_compare_tune_options", "cmd_compare_tuned"]
+__all__ = ["add_tune_parser", "cmd_tune", "add_compare_tune_options", "cmd_compare_tuned", "tune_only_given"]
 
 
 def _positive_int(text: str) -> int:
@@ -160,9 +160,25 @@ def cmd_tune(args) -> int:
 def add_compare_tune_options(k: argparse.ArgumentParser) -> None:
     """``nonholo compare --tune N`` and the tuning options every controller shares."""
     k.add_argument("--tune", type=_positive_int, default=0, metavar="N", help="tune every controller with N trials first (docs/tuning.md)")
-    k.add_argument("--objective", default="iae", help="with --tune: the run metric minimised (mean over the draws)")
+    k.add_argument("--objective", default=None, help="with --tune: the run metric minimised (default iae, the mean over the draws)")
+    k.add_argument(
+        "--quantile", type=_fraction, default=None, help="with --tune: minimise this quantile over the draws instead of the mean"
+    )
     k.add_argument("--constraint", action="append", default=[], metavar="EXPR", help="with --tune: METRIC<=VALUE or METRIC>=VALUE")
-    k.add_argument("--draws", type=_positive_int, default=64, help="with --tune: draws per trial")
+    k.add_argument("--draws", type=_positive_int, default=None, help="with --tune: draws per trial (default 64; with --mismatch M: M)")
+    k.add_argument("--workers", type=_positive_int, default=None, help="with --tune: processes working on each study")
+
+
+#: The options only ``--tune`` reads (given without it, they would be ignored: refused instead).
+TUNE_ONLY = ("objective", "quantile", "constraint", "draws", "workers")
+
+
+def tune_only_given(args) -> str | None:
+    """The first tuning option given to ``nonholo compare`` without ``--tune`` (None: none)."""
+    for name in TUNE_ONLY:
+        if getattr(args, name) not in (None, []):
+            return name
+    return None
 
 
 def cmd_compare_tuned(args, scenario, names, out) -> int:
@@ -171,9 +187,6 @@ def cmd_compare_tuned(args, scenario, names, out) -> int:
     from ..studies.compare_tune import run_compare_tuned
     from ..studies.tune import TuneInterrupted
 
-    if args.mismatch:
-        _say("nonholo compare: error: --tune and --mismatch together are not supported yet; run them separately")
-        return 2
     bar = _Bar(args.quiet)
     try:
         report = run_compare_tuned(
@@ -181,10 +194,13 @@ def cmd_compare_tuned(args, scenario, names, out) -> int:
             out,
             trials=args.tune,
             controllers=names,
-            objective=args.objective,
+            objective=args.objective or "iae",
+            quantile=args.quantile,
             constraints=tuple(args.constraint),
             draws=args.draws,
+            mismatch=args.mismatch,
             seed=args.seed,
+            workers=args.workers or 1,
             progress=lambda i, n, name: bar(i, n),
         )
     except NonholoError as exc:

@@ -20,7 +20,7 @@ import numpy as np
 from ..errors import NonholoWarning
 from ..motors import CurrentLoop
 
-__all__ = ["CURRENT_GAIN_MARGIN", "current_gain_bound", "resolve_current_loop"]
+__all__ = ["CURRENT_GAIN_MARGIN", "current_gain_bound", "reference_gain_bound", "resolve_current_loop"]
 
 #: The default current gain K_i as a multiple of :func:`current_gain_bound` (the largest along the reference).
 CURRENT_GAIN_MARGIN = 2.0
@@ -53,12 +53,17 @@ def current_gain_bound(model, transform, damping: np.ndarray, loop: CurrentLoop,
     return 0.25 * float(np.linalg.eigvalsh(M.T @ np.linalg.solve(Kd, M)).max())
 
 
+def reference_gain_bound(model, transform, reference, damping: np.ndarray, loop: CurrentLoop) -> float:
+    """The largest :func:`current_gain_bound` on q_d(t) at the instants :data:`BOUND_SAMPLES` (V/A)."""
+    return max(current_gain_bound(model, transform, damping, loop, reference.sample(float(t)).q) for t in BOUND_SAMPLES)
+
+
 def resolve_current_loop(model, transform, reference, damping: np.ndarray, loop: CurrentLoop) -> CurrentLoop:
     """``loop`` with its current gain: :data:`CURRENT_GAIN_MARGIN` × the largest bound on q_d([0, 1 s]) when None.
 
     A given gain below the bound is kept, with a :class:`~nonholo.errors.NonholoWarning` (V_e need not decrease).
     """
-    bound = max(current_gain_bound(model, transform, damping, loop, reference.sample(float(t)).q) for t in BOUND_SAMPLES)
+    bound = reference_gain_bound(model, transform, reference, damping, loop)
     if loop.current_gain is None:
         return dataclasses.replace(loop, current_gain=CURRENT_GAIN_MARGIN * bound)
     low = min(loop.gains(model.n_inputs))

@@ -140,10 +140,33 @@ def kanayama_space(controller) -> tuple[TunableParameter, ...]:
 
 
 def current_loop_space(loop) -> tuple[TunableParameter, ...]:
-    """K_i (V/A) and the command filter's T_f (s) of an electric drive's current loop."""
-    ki = float(min(loop.gains(1))) if loop.current_gain is not None else 1.0
-    tf = loop.filter_time_constant if loop.filter_time_constant is not None else 1e-3
-    return (_positive("current_gain", ki, "V/A", "K_i of the voltage law"), _positive("filter_time_constant", tf, "s", "T_f"))
+    """K_i (V/A) and the command filter's T_f (s) of an electric drive's current loop, each 0.1–10 × the loop's."""
+    ki = float(min(loop.gains(len(loop.motors)))) if loop.current_gain is not None else 1.0
+    tf = float(loop.filter_time(len(loop.motors)))
+    return (
+        _positive("current_gain", ki, "V/A", "K_i of the voltage law (a trial at or under the bound of docs/electric.md §4 fails)"),
+        _positive("filter_time_constant", tf, "s", "T_f of the current command filter"),
+    )
+
+
+def _tuned_loop(controller, values: dict, damping: np.ndarray):
+    """The controller's current loop with a trial's K_i and T_f; a K_i at or under the least gain with which V_e
+    decreases (with the trial's K_e) is refused, so that a tuned drive keeps the argument of docs/electric.md §4."""
+    from .current import reference_gain_bound
+
+    loop = getattr(controller, "current_loop", None)
+    if loop is None or not ("current_gain" in values or "filter_time_constant" in values):
+        return loop
+    r = controller.model.n_inputs
+    ki = float(values.get("current_gain", min(loop.gains(r))))
+    loop = dataclasses.replace(loop, current_gain=ki, filter_time_constant=float(values.get("filter_time_constant", loop.filter_time(r))))
+    bound = reference_gain_bound(controller.model, controller.transform, controller.reference, damping, loop)
+    if ki <= bound:
+        raise InputError(
+            f"current_gain {ki:.4g} V/A is not above {bound:.4g} V/A, the least with which V_e decreases at this trial's K_e "
+            "(docs/electric.md §4); raise the low bound of current_gain in [tune.bounds]"
+        )
+    return loop
 
 
 def tuning_space(controller, assumption) -> tuple[TunableParameter, ...]:
@@ -196,13 +219,7 @@ def tuned_controller(controller, values: dict, synthesis=None):
         m=g.force_gain.shape[0],
         interconnection=g.interconnection,
     )
-    loop = getattr(controller, "current_loop", None)
-    if loop is not None and ("current_gain" in values or "filter_time_constant" in values):
-        loop = dataclasses.replace(
-            loop,
-            current_gain=float(values.get("current_gain", min(loop.gains(1)))),
-            filter_time_constant=float(values.get("filter_time_constant", loop.filter_time_constant)),
-        )
+    loop = _tuned_loop(controller, values, gains.damping)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ForceNotControllableWarning)  # the base controller already warned
         base = CascadedAdaptiveController(

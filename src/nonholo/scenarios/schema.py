@@ -373,6 +373,55 @@ SECTIONS: tuple[Section, ...] = (
         ),
     ),
     Section(
+        "drive",
+        "The wheels' drive: absent, the paper's torque inputs; `kind = \"electric\"`, DC motors (the default motor) driven "
+        "by the controller's voltage law through a current loop (docs/electric.md). `nonholo tune` searches the current "
+        "loop's `current_gain` and `filter_time_constant` (docs/tuning.md).",
+        (
+            _case(
+                "kind",
+                "string",
+                "`torque` (the paper's torque inputs) or `electric` (DC motors and the current loop)",
+                option="drive",
+                families=_PAPER,
+                choices=("torque", "electric"),
+            ),
+            _case(
+                "current_gain",
+                "number",
+                "K_i of the voltage law (electric)",
+                "V/A",
+                families=_PAPER,
+                default=None,
+                absent="twice the least gain with which V_e decreases along the reference (docs/electric.md §4)",
+                **_POSITIVE,
+            ),
+            _case(
+                "current_filter",
+                "number",
+                "T_f, the time constant of the current command filter (electric)",
+                "s",
+                families=_PAPER,
+                default=None,
+                absent="4 L/R of the nominal motor, at most 2 ms",
+                **_POSITIVE,
+            ),
+            _case(
+                "voltage_limit",
+                "number",
+                "supply voltage of the output stage: the voltages are clipped to ± it (electric)",
+                "V",
+                families=_PAPER,
+                default=None,
+                absent="unlimited",
+                inf=True,
+                **_POSITIVE,
+            ),
+        ),
+        families=_PAPER,
+        optional=True,
+    ),
+    Section(
         "baseline",
         "Run a baseline law of `nonholo compare` (docs/baselines.md) instead of the paper's, built from this case as "
         "`nonholo compare` builds it: `[gains]` adaptation is Γ of `fukao`, and `paper-nonadaptive` is the paper's law with `[gains]` and no adaptation (it takes no Kanayama "

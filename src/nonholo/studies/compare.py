@@ -276,14 +276,17 @@ def _draws(case, n: int, seed: int):
     return pp, q0
 
 
-def compare_robustness(case, names, n: int, *, seed: int = 0, gains: dict | None = None, user=None) -> list[dict]:
+def compare_robustness(
+    case, names, n: int, *, seed: int = 0, gains: dict | None = None, user=None, cases: dict | None = None
+) -> list[dict]:
     """Share of converged runs and final-error quantiles per controller over n draws of the true masses and inertias (±50 %) and q(0).
 
     The draws are the same for every controller; the kinematic ideal has no
     parameters to mismatch and is left out.  Every run sees the case's conditions (the batch engine runs them), so
     each row's :data:`CONDITION_COLUMNS` name them all.  Besides :data:`ROBUST_COLUMNS`, each row holds ``_errors`` (the
     final position errors, m), ``_threshold`` (the batch's tracking threshold, m) and ``_mismatch`` (what was
-    drawn), for :func:`nonholo.plotting.comparison.plot_robustness`.
+    drawn), for :func:`nonholo.plotting.comparison.plot_robustness`.  ``cases`` (name → case) gives a controller's own
+    case instead (``nonholo compare --tune``: its tuned gains).
     """
     from ..compiled.batch import run_batch
 
@@ -293,7 +296,7 @@ def compare_robustness(case, names, n: int, *, seed: int = 0, gains: dict | None
     for name in names:
         if name == "kinematic":
             continue
-        bc = _quiet_case(case, name, (gains or {}).get(name), user)
+        bc = (cases or {}).get(name) or _quiet_case(case, name, (gains or {}).get(name), user)
         b = run_batch(bc, plant_parameters=pp, q0=q0)
         pe = np.asarray(b.metrics["final_position_error"], dtype=float)
         ok = np.isfinite(pe)
@@ -313,6 +316,15 @@ def compare_robustness(case, names, n: int, *, seed: int = 0, gains: dict | None
             }
         )
     return out
+
+
+def robustness_line(robust: list[dict], mismatch: int, seed: int, names) -> str:
+    """The summary's line of the mismatch study."""
+    rows = "; ".join(
+        f"{r['controller']} {100 * r['converged_share']:.0f} % converged, median {r['median_final_error']:.3g} m" for r in robust
+    )
+    left = "; kinematic left out (it has no masses or inertias to draw)" if "kinematic" in names else ""
+    return f"mismatch study ({mismatch} draws, seed {seed}): {rows}{left}"
 
 
 def run_compare(
@@ -356,13 +368,7 @@ def run_compare(
     files = write_comparison(out, result, robust)
     lines = [f"nonholo compare {scenario.name}: {len(names)} controllers, {result.rule}", result.table_md().split("\n\n")[1]]
     if robust:
-        lines.append(
-            f"mismatch study ({mismatch} draws, seed {seed}): "
-            + "; ".join(
-                f"{r['controller']} {100 * r['converged_share']:.0f} % converged, median {r['median_final_error']:.3g} m" for r in robust
-            )
-            + ("; kinematic left out (it has no masses or inertias to draw)" if "kinematic" in names else "")
-        )
+        lines.append(robustness_line(robust, mismatch, seed, names))
     summary = "\n".join(lines)
     files.append(atomic_write_text(out / "summary.txt", summary + "\n"))
     files += _write_record(out, scenario.name, result, robust, summary, files, scenario.case)

@@ -8,7 +8,7 @@ import numpy as np
 
 __all__ = ["tuned_document"]
 
-#: Trial parameter → scenario key (``[gains]``, ``[synthesis]``, and the Kanayama laws' ``[baseline]``).
+#: Trial parameter → scenario key (``[gains]``, ``[synthesis]``, the Kanayama laws' ``[baseline]``, the current loop's ``[drive]``).
 _KEYS = {
     "k1": ("gains", "k1"),
     "T": ("synthesis", "T"),
@@ -16,6 +16,8 @@ _KEYS = {
     "kx": ("baseline", "kx"),
     "ky": ("baseline", "ky"),
     "ktheta": ("baseline", "ktheta"),
+    "current_gain": ("drive", "current_gain"),
+    "filter_time_constant": ("drive", "current_filter"),
 }
 
 #: Trial parameter prefix → (table, key) of a diagonal given as a list (``damping_2`` is ``[gains] damping[1]``).

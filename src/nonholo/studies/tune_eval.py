@@ -153,9 +153,10 @@ def resolve_space(controller, assumption, table: dict | None, blocks=()):
             raise InputError(
                 f"[tune] bounds of {name}: it is categorical ({', '.join(space[name].choices)}); fix it in [tune.fixed] instead"
             )
+    # held values (the paper law's LMI objective) only when T is searched: otherwise the scenario's K stays
     held = (
         {}
-        if own and not table.get("parameters")
+        if (own and not table.get("parameters")) or "T" not in names
         else {n: p.unsearched for n, p in space.items() if not p.searched_by_default and n not in names}
     )
     fixed = {**held, **table.get("fixed", {})}
