@@ -12,10 +12,16 @@ What is measured, on this machine (2 cores, shared: ``load_average`` is reported
   compared all the same), or the closest trial when none meets the constraint;
 * the same study with the constraint at the default gains' own worst draw (``peak_torque<=1.5``);
 * every trial's K re-verified by :func:`nonholo.verify_gain` with its P (``all_certified``);
-* ``tune_trials_per_s`` — trials evaluated per second of the whole ``tune`` call (sampling, storage in SQLite, the
-  LMI solves, the batches, without the output files), and ``tune_outside_engine_fraction`` — the share of that time
-  not spent inside :func:`nonholo.compiled.run_batch` (with ``--workers N``, the share of the N processes' combined time).
+* ``tune_trials_per_s`` — trials per second of the whole ``tune`` call as ``nonholo tune`` makes it: opening
+  DIR/study.db, the trials (sampling, the SQLite writes, the LMI solves or their disk cache, the batches) and every
+  output file (tuned.toml and its run, trials.csv/.parquet, the two figures, metrics.json, report.html);
+  ``tune_outside_engine_fraction`` — the share of that same wall time not spent inside
+  :func:`nonholo.compiled.run_batch` (with ``--workers N``, of the N processes' combined time);
+* ``loop_trials_per_s`` and ``loop_outside_engine_fraction`` — the same over the trial loop alone (what the
+  command's summary line prints), and ``outputs_s`` — the rest of the call (the storage opened, the files written).
 
+The LMI solutions of the T grid are read from the disk cache (``$NONHOLO_CACHE_DIR/lmi``) when an earlier run
+solved them, as the compiled core is: ``lmi_cached`` counts them (of 9; a first run solves them all, ~2 s).
 The compiled core is built before anything is timed.  The last line printed is one JSON object.
 """
 
@@ -26,15 +32,30 @@ import json
 import os
 import shutil
 import tempfile
+import time
 import warnings
 from pathlib import Path
 
 
 def _study(scenario, out: Path, trials: int, draws: int, constraint: str, workers: int = 1):
+    """(the TuningResult, the wall time of the whole call, outputs written)."""
     from nonholo.studies.tune import tune
 
-    r = tune(scenario, out, trials=trials, draws=draws, seed=0, objective="iae", constraints=(constraint,), write=False, workers=workers)
-    return r
+    t0 = time.perf_counter()
+    r = tune(scenario, out, trials=trials, draws=draws, seed=0, objective="iae", constraints=(constraint,), workers=workers)
+    return r, time.perf_counter() - t0
+
+
+def _lmi_cached(scenario) -> int:
+    """How many of the default T grid's 9 LMI solutions the disk cache holds (the others this run solves; an
+    infeasible one, T = 0.9 with ``max_decay``, is never stored)."""
+    from nonholo.controllers.tuning import tuning_space
+    from nonholo.synthesis.cache import _path
+
+    a = scenario.case.assumption
+    t = next(p for p in tuning_space(scenario.case.controller, a) if p.name == "T")
+    grid = [t.low + i * t.step for i in range(round((t.high - t.low) / t.step) + 1)]
+    return sum(1 for T in grid if (p := _path(3, a.D, T, "max_decay")) is not None and p.is_file())
 
 
 def _certified(out: Path, scenario) -> tuple[int, int]:
@@ -74,7 +95,9 @@ def main() -> None:
     out: dict = {"trials": trials, "draws": draws, "workers": args.workers, "cpu_count": os.cpu_count()}
     try:
         for label, constraint in (("issue", "peak_torque<=0.7"), ("admissible", "peak_torque<=1.5")):
-            r = _study(scenario, tmp / label, trials, draws, constraint, args.workers)
+            cached = _lmi_cached(scenario)
+            r, call = _study(scenario, tmp / label, trials, draws, constraint, args.workers)
+            procs = max(1, r.stats["workers"])
             n, ok = _certified(tmp / label, scenario)
             best = r.best or {}
             out[label] = {
@@ -90,13 +113,19 @@ def main() -> None:
                 "closest": None if r.closest is None else {k: r.closest[k] for k in ("number", "value", "reason", "params")},
                 "trials_with_K": n,
                 "all_certified": n == ok,
-                "tune_trials_per_s": r.stats["tune_trials_per_s"],
-                "tune_outside_engine_fraction": r.stats["outside_engine_fraction"],
-                "wall_time_s": r.stats["wall_time_s"],
+                "tune_trials_per_s": r.stats["trials_this_run"] / call,
+                "tune_outside_engine_fraction": 1.0 - r.stats["engine_time_s"] / (call * procs),
+                "loop_trials_per_s": r.stats["tune_trials_per_s"],
+                "loop_outside_engine_fraction": r.stats["outside_engine_fraction"],
+                "wall_time_s": call,
+                "engine_time_s": r.stats["engine_time_s"],
+                "outputs_s": call - r.stats["wall_time_s"],
+                "lmi_cached": cached,
             }
             print(label, json.dumps(out[label]), flush=True)
         out["tune_trials_per_s"] = out["admissible"]["tune_trials_per_s"]
         out["tune_outside_engine_fraction"] = out["admissible"]["tune_outside_engine_fraction"]
+        out["loop_outside_engine_fraction"] = out["admissible"]["loop_outside_engine_fraction"]
         out["load_average"] = os.getloadavg()
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

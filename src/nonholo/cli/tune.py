@@ -113,7 +113,7 @@ def _summary(r) -> str:
             f"  no trial met the constraints: closest trial {c['number']} has {r.objective} {c['value']:.6g}; the scenario's gains {d['value']:.6g}"
         )
     lines.append(
-        f"  {r.stats['tune_trials_per_s']:.3g} trials/s, {100 * r.stats['outside_engine_fraction']:.0f} % of the time outside the batch engine"
+        f"  {r.stats['tune_trials_per_s']:.3g} trials/s, {100 * r.stats['outside_engine_fraction']:.0f} % of the trial loop outside the batch engine"
     )
     return "\n".join(lines)
 
