@@ -4,8 +4,11 @@ A study is an Optuna study in ``DIR/study.db`` (SQLite) or ``--storage URL``
 (an RDB URL, or ``journal:PATH`` for Optuna's journal file).  Each trial
 samples the controller's space (:func:`nonholo.controllers.tuning.tuning_space`
 narrowed by the scenario's ``[tune]`` table), gets its K and P from the LMI
-(19) at its T and objective (solved once per value and study), and runs the
-nominal case and M draws as one batch (:func:`nonholo.studies.tune_eval.evaluate`).
+(19) at its T and objective (solved once per value and machine: the disk cache
+of :mod:`nonholo.synthesis.cache`), and runs the nominal case and M draws on the
+batch engine, four trials per call (:mod:`nonholo.studies.tune_loop`, whose
+sampler runs on an in-memory mirror of the study, and
+:func:`nonholo.studies.tune_batch.evaluate_many`).
 ``trials`` counts the trials evaluated (complete, infeasible or failed with a
 reason); an interrupted or killed trial is recorded as such, not counted, and
 a resumed study runs until ``trials`` are counted.

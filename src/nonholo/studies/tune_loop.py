@@ -200,7 +200,31 @@ def _batch(study, mirror, ctx, space, n_trials, k, worker, heartbeat) -> tuple[l
 
 
 def work(study, ctx, space, sampler, n_trials: int, deadline, progress, heartbeat: bool = False) -> None:
-    """Run trials in this process until the study has ``n_trials`` counted (or the deadline passes)."""
+    """Run trials in this process until the study has ``n_trials`` counted (or the deadline passes).
+
+    Parameters
+    ----------
+    study : optuna.Study
+        The stored study (its storage is written to; its own sampler is not used).
+    ctx : TrialContext
+    space : sequence of TunableParameter
+        The searched parameters.
+    sampler : optuna.samplers.BaseSampler
+        The sampler of this process's mirror.
+    n_trials : int
+        Counted trials the study must reach (with every worker's).
+    deadline : float or None
+        ``time.time()`` after which no batch starts.
+    progress : callable (done, total) or None
+    heartbeat : bool
+        The storage was opened with a heartbeat (an RDB ``--storage``): record it for the running trials and fail
+        the stale trials of dead processes.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        On Ctrl-C, once the batch's trials are recorded as interrupted (not counted).
+    """
     S = _optuna().trial.TrialState
     worker = f"{socket.gethostname()}:{os.getpid()}"
     mirror = Mirror(sampler)
