@@ -298,6 +298,7 @@ def test_ctrl_c_exits_130_and_keeps_the_study(tmp_path):
     assert "--resume" in err and "Traceback" not in err
     n = len(counted_trials(_study(out)))
     assert 2 <= n < 40 and (out / "metrics.json").is_file()
+    assert all(t.state != optuna.trial.TrialState.RUNNING for t in _study(out).get_trials())  # the batch's trials: interrupted
 
 
 def test_compare_tune_runs_each_controller_with_its_studys_best_gains(tmp_path):

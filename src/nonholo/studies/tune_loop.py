@@ -176,26 +176,35 @@ def _beating(study, heartbeat: bool, trials):
 
 
 def _batch(study, mirror, ctx, space, n_trials, k, worker, heartbeat) -> tuple[list, bool]:
-    """Reserve up to ``k`` trials, evaluate them in one batch and store them: (the trials evaluated, surplus seen)."""
+    """Reserve up to ``k`` trials, evaluate them in one batch and store them: (the trials evaluated, surplus seen).
+
+    On Ctrl-C (or any error) the batch's trials not yet stored are recorded as interrupted (not counted).
+    """
     dists = {p.name: _distribution(p) for p in space}
-    batch, surplus = [], False
-    for _ in range(k):
-        t = _reserve(study, mirror, dists, worker)
-        if t.number >= n_trials and taken(study, t.number, n_trials):
-            _close(study, mirror, t, {"state": "surplus"}, None, None)  # another worker took the last trial: not counted
-            surplus = True
-            break
-        batch.append(t)
+    batch, surplus, open_ = [], False, []
     try:
+        for _ in range(k):
+            t = _reserve(study, mirror, dists, worker)
+            open_.append(t)
+            if t.number >= n_trials and taken(study, t.number, n_trials):
+                open_.remove(t)
+                _close(study, mirror, t, {"state": "surplus"}, None, None)  # another worker took the last trial: not counted
+                surplus = True
+                break
+            batch.append(t)
         with _beating(study, heartbeat, batch):
             outs = evaluate_many(ctx, [dict(t.mirrored.params) for t in batch])
+        for t, out in zip(batch, outs, strict=True):
+            attrs, miss = _record(ctx, out)
+            _close(study, mirror, t, attrs, None if out.state == "failed" else out.value, miss)
+            open_.remove(t)
     except BaseException:
-        for t in batch:
-            _close(study, mirror, t, {"state": "interrupted"}, None, None)
+        for t in open_:
+            try:
+                _close(study, mirror, t, {"state": "interrupted"}, None, None)
+            except Exception:  # stored already (stopped inside _close): it stands; a RUNNING one is failed at the next start
+                pass
         raise
-    for t, out in zip(batch, outs, strict=True):
-        attrs, miss = _record(ctx, out)
-        _close(study, mirror, t, attrs, None if out.state == "failed" else out.value, miss)
     return batch, surplus
 
 
