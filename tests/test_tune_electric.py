@@ -55,7 +55,7 @@ def test_a_torque_drive_with_current_options_is_refused(tmp_path, capsys):
     path.write_text(path.read_text().replace('kind = "electric"', 'kind = "torque"'))
     assert main(["run", str(path), "--out", str(tmp_path / "o"), "--quiet"]) == 2
     err = capsys.readouterr().err
-    assert "electric" in err and "Traceback" not in err
+    assert "drive.kind" in err and '[drive].kind = "electric"' in err and "Traceback" not in err
 
 
 def test_tuning_an_electric_scenario_changes_the_current_loop_and_tuned_toml_reruns(tmp_path):

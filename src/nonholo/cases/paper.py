@@ -354,7 +354,8 @@ def _electric_drive(o: dict, overrides: dict):
         given = [key for key in ELECTRIC_OPTIONS if key in overrides]
         if given:
             raise InputError(
-                f"paper_case: {given} set the motors of an electric drive; add drive='electric' (the default drive is 'torque')"
+                f"paper_case: {given} set the motors of an electric drive; add drive='electric' (in a scenario, [drive].kind = \"electric\"; "
+                "the default drive is 'torque')"
             )
         return None, None
     motor = DEFAULT_MOTOR if o["motor"] is None else o["motor"]
