@@ -188,6 +188,56 @@ def tune(
     TuneInterrupted
         On Ctrl-C, with the result so far (outputs written).
     """
+    _check_options(scenario, sampler, trials, workers, timeout)
+    table = scenario.resolved.get("tune")
+    ctx, space, fixed, cons = _setup(scenario, controller, objective, quantile, constraints, draws, seed, table)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    url = storage or f"sqlite:///{(out / STUDY_FILE).resolve()}"
+    fp = fingerprint(scenario, controller, objective, quantile, cons, draws, seed, space, fixed)
+    name = f"nonholo-tune:{scenario.name}:{controller}"
+    study = _open_study(url, storage is not None, name, scenario.name, out, fp, resume)
+    setup = (controller, objective, quantile, [c.text for c in cons], draws, seed, table)
+    run = {"workers": workers, "trials": trials, "sampler": sampler, "seed": seed, "timeout": timeout, "heartbeat": storage is not None}
+    return _run(scenario, study, url, ctx, space, fixed, out, setup, run, progress, write)
+
+
+def _run(scenario, study, url, ctx, space, fixed, out, setup, run: dict, progress, write: bool) -> TuningResult:
+    """Work on the study in this process and ``run["workers"] − 1`` more until it has its trials (or the timeout),
+    then :func:`~nonholo.studies.tune_outputs.finish` it (on Ctrl-C too, raising :class:`TuneInterrupted`)."""
+    from .tune_outputs import finish
+
+    workers, trials = run["workers"], run["trials"]
+    threads = None if workers == 1 else max(1, _cores() // workers)
+    ctx = _with(ctx, threads, _lmi_cache(study))
+    deadline = None if run["timeout"] is None else time.time() + float(run["timeout"])
+    t0 = time.perf_counter()
+    procs = []
+    try:
+        if workers > 1:
+            spec = {
+                "text": scenario.to_toml(),
+                "name": scenario.name,
+                "allow_code": bool(scenario.provenance.get("allow_code")),
+                "setup": setup,
+                **{"threads": threads, "storage": url, "heartbeat": run["heartbeat"], "study_name": study.study_name},
+                **{"sampler": run["sampler"], "seed": run["seed"], "trials": trials, "deadline": deadline},
+            }
+            procs = _spawn(workers - 1, spec)
+        work(study, ctx, space, _sampler(run["sampler"], run["seed"]), trials, deadline, progress, run["heartbeat"])
+        for p in procs:
+            p.join()
+    except KeyboardInterrupt:
+        for p in procs:
+            p.join(timeout=30)
+        result = finish(scenario, study, url, ctx, fixed, out, time.perf_counter() - t0, "interrupted", write)
+        raise TuneInterrupted(result) from None
+    status = "complete" if len(counted_trials(study)) >= trials else "timeout"
+    return finish(scenario, study, url, ctx, fixed, out, time.perf_counter() - t0, status, write)
+
+
+def _check_options(scenario, sampler: str, trials, workers, timeout) -> None:
+    """Refuse a bad sampler, number of trials or workers, timeout, or a scenario of another family (one line each)."""
     if sampler not in SAMPLERS:
         raise InputError(f"--sampler {sampler!r}; valid: {', '.join(SAMPLERS)}")
     if int(trials) != trials or trials < 1:
@@ -200,60 +250,25 @@ def tune(
         raise InputError(
             f"nonholo tune needs a paper-family scenario (unicycle kinematics); {scenario.name!r} is of the {scenario.family!r} family"
         )
-    table = scenario.resolved.get("tune")
-    ctx, space, fixed, cons = _setup(scenario, controller, objective, quantile, constraints, draws, seed, table)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    url = storage or f"sqlite:///{(out / STUDY_FILE).resolve()}"
+
+
+def _open_study(url: str, given: bool, name: str, scenario_name: str, out: Path, fp: dict, resume: bool):
+    """The study ``name`` in the storage at ``url`` (created, or continued with ``resume``), its fingerprint checked
+    and the running trials of dead processes failed; ``given``: ``--storage`` was given (else DIR/study.db)."""
     optuna = _optuna()
-    st = open_storage(url, heartbeat=storage is not None)
-    name = f"nonholo-tune:{scenario.name}:{controller}"
-    fp = fingerprint(scenario, controller, objective, quantile, cons, draws, seed, space, fixed)
+    st = open_storage(url, heartbeat=given)
     names = [s.study_name for s in optuna.get_all_study_summaries(st)]
     if name in names and not resume:
         raise InputError(f"{url} already holds the study {name!r}; add --resume to continue it, or use another --out")
     others = [n for n in names if n != name and n.startswith("nonholo-tune:")]
-    if name not in names and others and storage is None:
+    if name not in names and others and not given:
         raise InputError(
-            f"{out} holds the study {others[0]!r} (another scenario or controller), not {name!r}; tune {scenario.name!r} into another --out"
+            f"{out} holds the study {others[0]!r} (another scenario or controller), not {name!r}; tune {scenario_name!r} into another --out"
         )
     study = optuna.create_study(study_name=name, storage=st, direction="minimize", load_if_exists=True)
     check_resume(study, fp, resume, url)
     fail_stale(study)
-    threads = None if workers == 1 else max(1, _cores() // workers)
-    ctx = _with(ctx, threads, _lmi_cache(study))
-    deadline = None if timeout is None else time.time() + float(timeout)
-    t0 = time.perf_counter()
-    procs = []
-    from .tune_outputs import finish
-
-    try:
-        if workers > 1:
-            spec = {
-                "text": scenario.to_toml(),
-                "name": scenario.name,
-                "allow_code": bool(scenario.provenance.get("allow_code")),
-                "setup": (controller, objective, quantile, [c.text for c in cons], draws, seed, table),
-                "threads": threads,
-                "storage": url,
-                "heartbeat": storage is not None,
-                "study_name": name,
-                "sampler": sampler,
-                "seed": seed,
-                "trials": trials,
-                "deadline": deadline,
-            }
-            procs = _spawn(workers - 1, spec)
-        work(study, ctx, space, _sampler(sampler, seed), trials, deadline, progress, storage is not None)
-        for p in procs:
-            p.join()
-    except KeyboardInterrupt:
-        for p in procs:
-            p.join(timeout=30)
-        result = finish(scenario, study, url, ctx, fixed, out, time.perf_counter() - t0, "interrupted", write)
-        raise TuneInterrupted(result) from None
-    status = "complete" if len(counted_trials(study)) >= trials else "timeout"
-    return finish(scenario, study, url, ctx, fixed, out, time.perf_counter() - t0, status, write)
+    return study
 
 
 def _cores() -> int:
