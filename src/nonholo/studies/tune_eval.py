@@ -25,7 +25,8 @@ from ..controllers.baselines import baseline_controller
 from ..controllers.tuning import T_GRID_POINTS, block_space, tuned_blocks, tuned_controller, tuning_space
 from ..errors import ForceNotControllableWarning, InaccurateSolveWarning, InputError, SynthesisError
 from ..loop.assemble import loop_structure, pack_parameters
-from ..synthesis import synthesize_gain, verify_gain
+from ..synthesis import verify_gain
+from ..synthesis.cache import cached_synthesize_gain
 from .compare import CONTROLLERS
 from .tune_draws import Draws, make_draws
 
@@ -152,9 +153,10 @@ def resolve_space(controller, assumption, table: dict | None, blocks=()):
             raise InputError(
                 f"[tune] bounds of {name}: it is categorical ({', '.join(space[name].choices)}); fix it in [tune.fixed] instead"
             )
+    # held values (the paper law's LMI objective) only when T is searched: otherwise the scenario's K stays
     held = (
         {}
-        if own and not table.get("parameters")
+        if (own and not table.get("parameters")) or "T" not in names
         else {n: p.unsearched for n, p in space.items() if not p.searched_by_default and n not in names}
     )
     fixed = {**held, **table.get("fixed", {})}
@@ -237,7 +239,7 @@ class LmiCache:
             try:
                 with warnings.catch_warnings():  # an inaccurate solve that passed verification: certified below all the same
                     warnings.simplefilter("ignore", InaccurateSolveWarning)
-                    r = synthesize_gain(n, D, T, objective=objective)
+                    r = cached_synthesize_gain(n, D, T, objective=objective)  # on disk across studies, re-verified
                 hit = {"K": np.asarray(r.K, dtype=float).ravel().tolist(), "P": np.asarray(r.P, dtype=float).tolist()}
             except (SynthesisError, InputError) as exc:
                 hit = {"error": f"LMI (19) at T = {T:g}, objective {objective}: {exc}"}
