@@ -242,6 +242,10 @@ ALLOWED_IMPORTS = {
         "CascadedAdaptiveController.export_c() hands the controller to the C exporter, which translates the generated "
         "module (compiled, above controllers); the method imports it when it is called"
     ),
+    ("nonholo.simulation.case", "nonholo.export.api"): (
+        "Case.export_c() hands the case (controller, blocks, conditions, certificate) to the C exporter, which sits "
+        "above simulation; the method imports it when it is called"
+    ),
 }
 
 

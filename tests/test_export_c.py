@@ -100,7 +100,7 @@ def test_header_names_the_contract(tmp_path):
         "Scenario: paper",
         f"nonholo {nonholo.__version__}",
         out.source_hash,
-        "LMI (19) certificate: admissible=True",
+        "Certificate of K (LMI (18), nonholo.synthesis): admissible=True",
     ):
         assert text in h, text
     c = out.source.read_text()

@@ -39,7 +39,7 @@ def cmd_export_c(args) -> int:
     import warnings
 
     from ..errors import ForceNotControllableWarning, InputError
-    from ..export import export_c
+    from ..export.api import export_case
     from ..scenarios import ScenarioError, find_scenario, load_scenario
 
     try:
@@ -50,18 +50,8 @@ def cmd_export_c(args) -> int:
     except ScenarioError as exc:
         raise _UsageError(str(exc)) from None
     out = _check_out(args.out)
-    case = scenario.case
     try:
-        done = export_c(
-            case.controller,
-            out,
-            precision=args.precision,
-            prefix=args.prefix,
-            conditions=case.conditions,
-            certificate=case.synthesis,
-            name=scenario.name,
-            blocks=case.blocks,
-        )
+        done = export_case(scenario.case, out, precision=args.precision, prefix=args.prefix, name=scenario.name)
     except InputError as exc:  # ExportError among them: a stage or a kernel the C export cannot translate
         raise _UsageError(f"{scenario.name}: {exc}") from None
     print(f"wrote {done.header}, {done.source} and {done.readme}")

@@ -324,6 +324,9 @@ class CascadedAdaptiveController:
 
         ``out/nonholo_controller.h``, ``out/nonholo_controller.c`` and ``out/README.md``; the C is translated from the
         generated real-time update (:func:`nonholo.export.export_c`, which documents the parameters and the errors).
+        This is the controller alone: a case's blocks (a user law at the control hook among them: the controller
+        cannot know them) and its conditions are not in it unless given; the files say so.  ``case.export_c(DIR)``
+        exports what a case runs, as ``nonholo export-c SCENARIO`` does.
         """
         from ..export.api import export_c
 

@@ -5,6 +5,6 @@ kernel it calls (:mod:`.c_program`, :mod:`.c_stmt`, :mod:`.c_expr`, :mod:`.c_typ
 source and a README (:mod:`.c_files`, :mod:`.c_readme`).
 """
 
-from .api import FILES, ExportedController, controller_conditions, export_c
+from .api import FILES, ExportedController, controller_conditions, export_c, export_case
 
-__all__ = ["FILES", "ExportedController", "controller_conditions", "export_c"]
+__all__ = ["FILES", "ExportedController", "controller_conditions", "export_c", "export_case"]

@@ -11,7 +11,7 @@ def _units(names, units) -> str:
     return ", ".join(f"`{n}` ({u or '-'})" for n, u in zip(names, units)) or "-"
 
 
-def readme_text(e: Export, model) -> str:
+def readme_text(e: Export, model, title: str = "the controller") -> str:
     """The README of the folder (Markdown)."""
     P, U = e.prefix, e.up
     u = model.units
@@ -22,7 +22,7 @@ def readme_text(e: Export, model) -> str:
     beta = _units(model.parameter_names, u["beta"])
     out = "voltage" if e.electric else "tau"
     lines = [
-        "# nonholo_controller: the adaptive controller in C99",
+        f"# nonholo_controller: {title} in C99",
         "",
         *[f"    {ln}" for ln in e.summary],
         "",

@@ -130,6 +130,19 @@ class Case:
         """The chained-form transform."""
         return self.controller.transform
 
+    def export_c(self, out, *, precision: str = "double", prefix: str = "nh"):
+        """Write what this case runs as dependency-free C99 into the folder ``out`` (docs/export_c.md): the controller with
+        the case's blocks, its controller-side conditions (torque and rate limits, the control period), its certificate
+        and its name, exactly as ``nonholo export-c SCENARIO`` does (:func:`nonholo.export.export_case`).
+
+        Returns
+        -------
+        ExportedController
+        """
+        from ..export.api import export_case
+
+        return export_case(self, out, precision=precision, prefix=prefix)
+
 
 def _check_drive(case: Case) -> None:
     """A drive exactly with a current loop, one motor per input, no torque limits on an electric drive."""
