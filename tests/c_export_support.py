@@ -34,15 +34,15 @@ class CController:
         self.f = {n: getattr(self.lib, f"{prefix}_{n}") for n in ("state_size", "init", "update", "estimates")}
         self.f["state_size"].restype = ctypes.c_size_t
         self.f["init"].argtypes = [ctypes.c_void_p]
-        self.f["update"].argtypes = [ctypes.c_void_p, self.real, ptr, ptr, ptr]
+        self.f["update"].argtypes = [ctypes.c_void_p, ctypes.c_double, ptr, ptr, ptr]  # t is a double in every build
         self.f["estimates"].argtypes = [ctypes.c_void_p, ptr]
         self.f["estimates"].restype = None
         if electric:
             self.f["update_electric"] = getattr(self.lib, f"{prefix}_update_electric")
-            self.f["update_electric"].argtypes = [ctypes.c_void_p, self.real, ptr, ptr, ptr, ptr]
+            self.f["update_electric"].argtypes = [ctypes.c_void_p, ctypes.c_double, ptr, ptr, ptr, ptr]
         if hasattr(self.lib, f"{prefix}_update_force"):
             self.f["update_force"] = getattr(self.lib, f"{prefix}_update_force")
-            self.f["update_force"].argtypes = [ctypes.c_void_p, self.real, ptr, ptr, ptr, ptr]
+            self.f["update_force"].argtypes = [ctypes.c_void_p, ctypes.c_double, ptr, ptr, ptr, ptr]
         self.state_bytes = int(self.f["state_size"]())
         self.state = np.zeros(self.state_bytes // np.dtype(self.dtype).itemsize, dtype=self.dtype)
         self.nu = None

@@ -95,7 +95,7 @@ def test_header_names_the_contract(tmp_path):
         "#define ROBOT_NBETA 2",
         "size_t robot_state_size(void);",
         "int robot_init(void *state);",
-        "int robot_update(void *state, robot_real t, const robot_real *q, const robot_real *dq, robot_real *tau);",
+        "int robot_update(void *state, double t, const robot_real *q, const robot_real *dq, robot_real *tau);",
         "void robot_estimates(const void *state, robot_real *beta_hat);",
         "Scenario: paper",
         f"nonholo {nonholo.__version__}",

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 from c_export_support import CC, CController
 
-import nonholo
 from nonholo.errors import ForceNotControllableWarning
 
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler (cc or gcc) on this machine; .ci/run installs gcc")

@@ -6,19 +6,11 @@ Exit codes: 0 written, 2 bad input or a controller that cannot be exported (one 
 from __future__ import annotations
 
 import argparse
-import re
+from pathlib import Path
 
 from .checks import _check_out, _UsageError
 
 __all__ = ["add_export_parser", "cmd_export_c"]
-
-
-def _prefix(text: str) -> str:
-    if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]{0,30}", text) or text.startswith("nh__"):
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is not a C identifier prefix; give letters, digits and _ starting with a letter, e.g. nh"
-        )
-    return text
 
 
 def add_export_parser(command) -> argparse.ArgumentParser:
@@ -27,7 +19,7 @@ def add_export_parser(command) -> argparse.ArgumentParser:
     e.add_argument("scenario", metavar="SCENARIO", help="a scenario file, or the name of a shipped scenario (nonholo scenarios)")
     e.add_argument("--out", required=True, default=argparse.SUPPRESS, help="output folder (created; must not be a file)")
     e.add_argument("--precision", choices=["double", "float"], default="double", help="the C type of every real")
-    e.add_argument("--prefix", type=_prefix, default="nh", help="prefix of the API's names: nh_update, NH_NQ, … (default nh)")
+    e.add_argument("--prefix", default="nh", help="prefix of the API's names: nh_update, NH_NQ, …")
     e.add_argument(
         "--allow-code", action="store_true", help="allow a scenario whose model or blocks are Python entry points (imports that code)"
     )
@@ -39,9 +31,13 @@ def cmd_export_c(args) -> int:
     import warnings
 
     from ..errors import ForceNotControllableWarning, InputError
-    from ..export.api import export_case
+    from ..export.api import check_options, export_case
     from ..scenarios import ScenarioError, find_scenario, load_scenario
 
+    try:
+        check_options(args.precision, args.prefix)  # the API's own check: one rule for both
+    except InputError as exc:
+        raise _UsageError(f"argument --prefix: {exc}") from None
     try:
         path = find_scenario(args.scenario)
         with warnings.catch_warnings():
@@ -49,10 +45,13 @@ def cmd_export_c(args) -> int:
             scenario = load_scenario(path, allow_code=args.allow_code)
     except ScenarioError as exc:
         raise _UsageError(str(exc)) from None
+    made = not Path(args.out).expanduser().exists()
     out = _check_out(args.out)
     try:
         done = export_case(scenario.case, out, precision=args.precision, prefix=args.prefix, name=scenario.name)
     except InputError as exc:  # ExportError among them: a stage or a kernel the C export cannot translate
+        if made and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()  # a refused export leaves no folder it created
         raise _UsageError(f"{scenario.name}: {exc}") from None
     print(f"wrote {done.header}, {done.source} and {done.readme}")
     print(f"precision {done.precision}, prefix {done.prefix}: state {done.state_bytes} bytes, stack at most about {done.stack_bytes} bytes")

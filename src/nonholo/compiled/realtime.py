@@ -123,7 +123,7 @@ class CompiledRealTimeController:
         if code == RT_BAD_DQ:
             check_finite("dq", dq)
         if code == RT_TIME:
-            raise InputError(f"update times must increase: got t={t} after t={self._state[1]}")
+            raise InputError(f"t is not finite or does not increase (update times must increase): got t={t} after t={self._state[1]}")
         raise InputError(f"compiled controller update failed: {RT_MESSAGES.get(code, f'code {code}')}")
 
     # ---------------------------------------------------------------- public

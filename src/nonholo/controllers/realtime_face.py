@@ -121,7 +121,7 @@ class RealTimeController:
         else:
             code = loop_realtime.realtime_update_electric(k, t, q, dq, cur, lam_meas, lam is not None, self.state, cfg, out, lam_c)
         if code == loop_realtime.RT_TIME:
-            raise InputError(f"update times must increase: got t={t} after t={self.state[1]}")
+            raise InputError(f"t is not finite or does not increase (update times must increase): got t={t} after t={self.state[1]}")
         if code != loop_realtime.RT_OK:
             raise InputError(f"the real-time law could not be evaluated at t={t}: {loop_realtime.RT_MESSAGES.get(code, f'code {code}')}")
         self.lambda_command = lam_c

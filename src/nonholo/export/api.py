@@ -10,12 +10,9 @@ from __future__ import annotations
 
 import ast
 import hashlib
-import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
-
-import numpy as np
 
 from ..compiled.emit import realtime_source
 from ..conditions import Conditions
@@ -89,17 +86,30 @@ def _plant_side(conditions: Conditions | None) -> list[str]:
     return out
 
 
-def _check_options(precision, prefix) -> None:
+def check_options(precision, prefix) -> None:
+    """Refuse, in one line, a precision that is not ``'double'`` or ``'float'`` or a prefix that is not a C identifier
+    prefix the generated names can take (the CLI and :func:`export_c` share this check).
+
+    A prefix ends in a letter or a digit: ``P_real`` and the other API names must not run into the file's internal
+    names ``nh__*`` (``--prefix nh_`` would give ``typedef nh__real nh__real;``) nor hold a double underscore.
+    """
     if precision not in PRECISIONS:
         raise InputError(f"precision={precision!r} is not a C precision; give 'double' or 'float'")
-    if not isinstance(prefix, str) or not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]{0,30}", prefix) or prefix.startswith("nh__"):
-        raise InputError(f"prefix={prefix!r} is not a C identifier prefix; give letters, digits and _ starting with a letter, e.g. 'nh'")
+    if not isinstance(prefix, str) or not re.fullmatch(r"[A-Za-z](?:[A-Za-z0-9_]{0,29}[A-Za-z0-9])?", prefix) or "__" in prefix:
+        raise InputError(
+            f"prefix={prefix!r} is not a C identifier prefix; give letters, digits and single _ starting with a letter "
+            "and ending in a letter or digit, e.g. 'nh'"
+        )
 
 
-def _check_folder(out) -> Path:
+def _check_folder(out, create: bool = True) -> Path:
+    """The output folder: an existing file is refused; created (with its parents) only when ``create``, after the
+    translation succeeded, so that a refused export leaves no folder behind."""
     out = Path(out).expanduser()
     if out.exists() and not out.is_dir():
         raise InputError(f"export_c: {str(out)!r} is an existing file; give a folder (created if missing)")
+    if not create:
+        return out
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -224,9 +234,8 @@ def export_c(
     ExportError
         A stage without kernels, or a kernel construct outside the C subset (the kernel and the line are named).
     """
-    _check_options(precision, prefix)
-    if Path(out).expanduser().is_file():
-        raise InputError(f"export_c: {str(out)!r} is an existing file; give a folder (created if missing)")
+    check_options(precision, prefix)
+    _check_folder(out, create=False)
     dropped = _plant_side(conditions)
     conditions = controller_conditions(conditions)
     st, k, cfg, text, program, root = _translate(controller, precision, conditions, blocks)
@@ -235,7 +244,7 @@ def export_c(
     kernels = sorted(f"{s.label}\n{ast.unparse(s.node)}" for s in program.sources.values())
     digest = hashlib.sha256("\n".join([text, *kernels]).encode()).hexdigest()
     period = 1.0 / conditions.control_rate if conditions is not None and conditions.control_rate else 0.0
-    real = 8 if precision == "double" else 4
+    real = PRECISIONS[precision].bytes
     e = Export(
         prefix=prefix,
         precision=precision,
@@ -256,9 +265,20 @@ def export_c(
         reals=reals,
         helpers=helpers,
         summary=summary_lines(
-            {"name": name or "controller", "scope": scope, "digest": digest, "precision": precision, "period": period,
-             "dropped": dropped, "force_loop": bool(st.force_loop), "electric": bool(st.electric)},
-            controller, conditions, certificate, blocks,
+            {
+                "name": name or "controller",
+                "scope": scope,
+                "digest": digest,
+                "precision": precision,
+                "period": period,
+                "dropped": dropped,
+                "force_loop": bool(st.force_loop),
+                "electric": bool(st.electric),
+            },
+            controller,
+            conditions,
+            certificate,
+            blocks,
         ),
         sample_period=period,
         stack_bytes=program.stack_bytes(root) + real * (k.NSTATE + 2 * k.N + 2 * max(k.M, 1) + (3 if st.electric else 2) * k.R),

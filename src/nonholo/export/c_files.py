@@ -17,9 +17,13 @@ CODES = (
     ("OK", 0, "success: the outputs are written and the state advanced"),
     ("ERR_Q", 1, "q is not finite"),
     ("ERR_DQ", 2, "dq is not finite"),
-    ("ERR_TIME", 3, "t does not increase (t must be larger than the previous call's)"),
+    ("ERR_TIME", 3, "t is not finite or does not increase (t must be larger than the previous call's)"),
     ("ERR_CURRENT", 4, "a measured current is not finite"),
-    ("ERR_SINGULAR", 5, "the law's output is not finite at this (t, q, dq): a singular transform or input matrix (or an overflow)"),
+    (
+        "ERR_SINGULAR",
+        5,
+        "the chained transform is singular at q (R2 loses rank, Assumption 3), or the law's output is not finite (an overflow)",
+    ),
     ("ERR_NULL", 6, "a pointer argument is NULL"),
     ("ERR_DRIVE", 7, "the wrong update for this drive: an electric drive is driven by {p}_update_electric"),
 )
@@ -65,6 +69,7 @@ def header_text(e: Export) -> str:
     """``nonholo_controller.h``: sizes, codes, the state type and the API."""
     P, U = e.prefix, e.up
     lines = [*_comment(e.summary), f"#ifndef {U}_CONTROLLER_H", f"#define {U}_CONTROLLER_H", "", "#include <stddef.h>", ""]
+    lines += ["#ifdef __cplusplus", 'extern "C" {', "#endif", ""]
     lines += [
         f"#define {U}_NQ {e.n} /* generalized coordinates q, dq */",
         f"#define {U}_NU {e.r} /* inputs: torques tau (or with an electric drive the voltages) */",
@@ -85,19 +90,20 @@ def header_text(e: Export) -> str:
         "",
         f"size_t {P}_state_size(void);",
         f"int {P}_init(void *state);",
-        f"int {P}_update(void *state, {P}_real t, const {P}_real *q, const {P}_real *dq, {P}_real *tau);",
+        f"int {P}_update(void *state, double t, const {P}_real *q, const {P}_real *dq, {P}_real *tau);",
     ]
     if e.force_loop and not e.electric:
         lines.append(
-            f"int {P}_update_force(void *state, {P}_real t, const {P}_real *q, const {P}_real *dq, "
+            f"int {P}_update_force(void *state, double t, const {P}_real *q, const {P}_real *dq, "
             f"const {P}_real *lambda_meas, {P}_real *tau);"
         )
     if e.electric:
         lines.append(
-            f"int {P}_update_electric(void *state, {P}_real t, const {P}_real *q, const {P}_real *dq, "
+            f"int {P}_update_electric(void *state, double t, const {P}_real *q, const {P}_real *dq, "
             f"const {P}_real *current, {P}_real *voltage);"
         )
-    lines += [f"void {P}_estimates(const void *state, {P}_real *beta_hat);", "", f"#endif /* {U}_CONTROLLER_H */", ""]
+    lines += [f"void {P}_estimates(const void *state, {P}_real *beta_hat);", ""]
+    lines += ["#ifdef __cplusplus", "}", "#endif", "", f"#endif /* {U}_CONTROLLER_H */", ""]
     return "\n".join(lines)
 
 
@@ -143,7 +149,7 @@ def _update_function(e: Export, name: str, inputs: tuple, output: str, measured_
     """One update of the API: copy the inputs, run the translated update, check its output, restore the state on a
     nonzero code (the outputs are then not written)."""
     U, n, r, s, mm = e.up, e.n, e.r, e.nstate, max(e.m, 1)
-    args = ["void *state", "nh__real t", "const nh__real *q", "const nh__real *dq", *(f"const nh__real *{x}" for x in inputs)]
+    args = ["void *state", "double t", "const nh__real *q", "const nh__real *dq", *(f"const nh__real *{x}" for x in inputs)]
     pointers = ["state", "q", "dq", *inputs, output]
     cur = ["cur"] if e.electric else []
     lines = [
@@ -153,12 +159,13 @@ def _update_function(e: Export, name: str, inputs: tuple, output: str, measured_
         f"    nh__real saved[{s}], qv[{n}], dqv[{n}], {''.join(f'{c}[{r}], ' for c in cur)}lam[{mm}], lam_c[{mm}], out[{r}];",
         "    int i, code;",
         f"    if ({' || '.join('!' + x for x in pointers)}) return {U}_ERR_NULL;",
+        f"    if (!isfinite(t)) return {U}_ERR_TIME;",
         f"    for (i = 0; i < {s}; i++) saved[i] = st[i];",
         f"    for (i = 0; i < {n}; i++) {{ qv[i] = q[i]; dqv[i] = dq[i]; }}",
         *([f"    for (i = 0; i < {r}; i++) cur[i] = current[i];"] if e.electric else []),
         f"    for (i = 0; i < {mm}; i++) lam[i] = "
         + ("lambda_meas[i];" if measured_force else "0;  /* no measured force: the force loop uses lambda_d */"),
-        f"    code = {e.entry}({', '.join(['t', 'qv', 'dqv', *cur, 'lam', '1' if measured_force else '0', 'st', 'nh__cfg', 'out', 'lam_c'])});",
+        f"    code = {e.entry}({', '.join(['(nh__real)t', 'qv', 'dqv', *cur, 'lam', '1' if measured_force else '0', 'st', 'nh__cfg', 'out', 'lam_c'])});",
         f"    if (code == {U}_OK) {{ for (i = 0; i < {r}; i++) if (!isfinite(out[i])) code = {U}_ERR_SINGULAR; }}",
         f"    if (code != {U}_OK) {{ for (i = 0; i < {s}; i++) st[i] = saved[i]; return code; }}",
         f"    for (i = 0; i < {r}; i++) {output}[i] = out[i];",
@@ -184,7 +191,7 @@ def _api(e: Export) -> list[str]:
         "",
     ]
     if e.electric:
-        lines += [f"int {P}_update(void *state, nh__real t, const nh__real *q, const nh__real *dq, nh__real *tau)", "{"]
+        lines += [f"int {P}_update(void *state, double t, const nh__real *q, const nh__real *dq, nh__real *tau)", "{"]
         lines += ["    (void)state; (void)t; (void)q; (void)dq; (void)tau;", f"    return {U}_ERR_DRIVE;", "}", ""]
         lines += _update_function(e, "update_electric", ("current",), "voltage", False)
     else:

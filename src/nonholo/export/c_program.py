@@ -266,7 +266,7 @@ class Program:
         rtype = "void" if ret is None or isinstance(ret, Tup) else tr.ctype(ret)
         proto = f"static {rtype} {tr.cname}({', '.join(params) or 'void'})"
         decls, voids = [], [f"(void){c_name(n)};" for n in tr.params]
-        real = 8 if self.prec.name == "double" else 4
+        real = self.prec.bytes
         frame = sum(real * t.size if isinstance(t, Arr) else (real if t == REAL else 4) for t in tr.env.values())
         for name, t in sorted(tr.env.items()):
             if isinstance(t, Arr):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from .c_files import CODES, Export
+from .c_types import PRECISIONS
 
 __all__ = ["readme_text"]
 
@@ -15,7 +16,7 @@ def readme_text(e: Export, model, title: str = "the controller") -> str:
     """The README of the folder (Markdown)."""
     P, U = e.prefix, e.up
     u = model.units
-    real = 8 if e.precision == "double" else 4
+    real = PRECISIONS[e.precision].bytes
     q = _units(model.coordinate_names, u["q"])
     dq = _units(model.coordinate_names, [f"{x}/s" if x else "1/s" for x in u["q"]])
     tau = _units(model.input_names, u["tau"])

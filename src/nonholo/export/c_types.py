@@ -13,7 +13,21 @@ import math
 import operator
 from dataclasses import dataclass
 
-__all__ = ["INT", "REAL", "BOOL", "Arr", "Tup", "join", "Precision", "PRECISIONS", "const_value", "C_RESERVED", "c_name"]
+__all__ = [
+    "INT",
+    "REAL",
+    "BOOL",
+    "Arr",
+    "Tup",
+    "join",
+    "Precision",
+    "PRECISIONS",
+    "FLT_MAX",
+    "FLT_TRUE_MIN",
+    "const_value",
+    "C_RESERVED",
+    "c_name",
+]
 
 INT = "int"
 REAL = "real"
@@ -96,6 +110,11 @@ MATH_PREDICATES = {"isfinite": "isfinite", "isnan": "isnan", "isinf": "isinf"}
 MATH_CONSTANTS = {"pi": math.pi, "e": math.e, "tau": math.tau, "inf": math.inf, "nan": math.nan}
 
 
+#: The largest finite float and the smallest positive (subnormal) float.
+FLT_MAX = 3.4028234663852886e38
+FLT_TRUE_MIN = 1.401298464324817e-45
+
+
 @dataclass(frozen=True)
 class Precision:
     """How reals are spelled: ``double`` or ``float`` (literals with ``f``, ``sinf`` …)."""
@@ -106,6 +125,11 @@ class Precision:
     def ctype(self) -> str:
         """The C type of a real in the generated functions (``nh__real``, a typedef of double or float)."""
         return "nh__real"
+
+    @property
+    def bytes(self) -> int:
+        """Bytes of one real (``sizeof(nh_real)``)."""
+        return 8 if self.name == "double" else 4
 
     def function(self, name: str) -> str:
         """The math.h function of ``math.<name>`` in this precision."""
@@ -118,6 +142,10 @@ class Precision:
             return "INFINITY" if v > 0 else "(-INFINITY)"
         if math.isnan(v):
             return "NAN"
+        if self.name == "float" and abs(v) > FLT_MAX:  # no 1e+39f: the float's value is an infinity
+            return "INFINITY" if v > 0 else "(-INFINITY)"
+        if self.name == "float" and 0.0 < abs(v) < FLT_TRUE_MIN / 2:  # no 1e-50f: it rounds to zero
+            return "0.0f"
         text = repr(v)
         if "e" not in text and "." not in text:
             text += ".0"

@@ -6,7 +6,31 @@ them as they are, the compiled core wraps them with ``numba.njit``.
 
 from __future__ import annotations
 
-__all__ = ["solve2", "ldl_factor", "ldl_solve", "ldl_solve_vec", "lu_solve_vec"]
+import math
+
+__all__ = ["rank2_lost", "solve2", "ldl_factor", "ldl_solve", "ldl_solve_vec", "lu_solve_vec"]
+
+
+def rank2_lost(R, n):
+    """True when the n×2 matrix R has σ_min/σ_max ≤ 1e-8 (or is not finite): the rank check of Assumption 3.
+
+    From the Gram matrix G = RᵀR in closed form: λ_max(G) = tr/2 + √(((a − c)/2)² + b²) and det G as the sum of the
+    squared 2×2 minors of R (Cauchy–Binet, no cancellation between terms); σ_min²/σ_max² = det G / λ_max² ≤ 1e-16.
+    """
+    a = 0.0
+    b = 0.0
+    c = 0.0
+    det = 0.0
+    for i in range(n):
+        a += R[i, 0] * R[i, 0]
+        b += R[i, 0] * R[i, 1]
+        c += R[i, 1] * R[i, 1]
+        for j in range(i + 1, n):
+            minor = R[i, 0] * R[j, 1] - R[j, 0] * R[i, 1]
+            det += minor * minor
+    half = 0.5 * (a - c)
+    lmax = 0.5 * (a + c) + math.sqrt(half * half + b * b)
+    return not (det > 1e-16 * lmax * lmax)
 
 
 def solve2(a00, a01, a10, a11, b0, b1):

@@ -29,6 +29,7 @@ from .law import (
     unpack_kernel_parameters,
 )
 from .laws import law_at_estimates, law_terms
+from .linalg import rank2_lost
 from .markers import entry
 from .metrics import final_errors, observe, position_error, start_metrics, write_metrics
 from .plant import plant_accel
@@ -40,6 +41,7 @@ __all__ = [
     "RT_BAD_DQ",
     "RT_TIME",
     "RT_BAD_CURRENT",
+    "RT_SINGULAR",
     "RT_MESSAGES",
     "realtime_update",
     "realtime_update_electric",
@@ -54,13 +56,15 @@ RT_BAD_Q = 1
 RT_BAD_DQ = 2
 RT_TIME = 3
 RT_BAD_CURRENT = 4
+RT_SINGULAR = 5
 
 #: What each non-zero code of :func:`realtime_update` means.
 RT_MESSAGES = {
     RT_BAD_Q: "q is not finite",
     RT_BAD_DQ: "dq is not finite",
-    RT_TIME: "update times do not increase",
+    RT_TIME: "t is not finite or does not increase",
     RT_BAD_CURRENT: "the measured current is not finite",
+    RT_SINGULAR: "the chained transform is singular at q (R2 loses rank, Assumption 3)",
 }
 
 
@@ -68,8 +72,8 @@ RT_MESSAGES = {
 def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
     """Advance the controller state to t and write τ (and λ_c) for the measured q, q̇ (and λ).
 
-    Returns 0, or 1 / 2 when q / q̇ is not finite, 3 when t does not
-    increase (the state is then untouched).  Without a measured λ the force
+    Returns 0, or 1 / 2 when q / q̇ is not finite, 3 when t is not finite or does not
+    increase, 5 when R2 loses rank at q (the state is then untouched).  Without a measured λ the force
     loop uses λ = λ_d.
     """
     for i in range(k.N):
@@ -78,7 +82,7 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
     for i in range(k.N):
         if not math.isfinite(dq[i]):
             return RT_BAD_DQ
-    if state[0] != 0.0 and not (t - state[1] > 0.0):
+    if not math.isfinite(t) or (state[0] != 0.0 and not (t - state[1] > 0.0)):
         return RT_TIME
     pp = stack_empty((k.LPP,))
     cp = stack_empty((k.LCP,))
@@ -103,6 +107,8 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
     Phi0 = stack_empty((2,))
     Kd = stack_empty((2, 2))
     law_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Phi0, Kd)
+    if rank2_lost(R2, k.N):
+        return RT_SINGULAR  # Assumption 3 fails at q: the state is untouched
     beta = stack_empty((k.P,))
     for j in range(k.P):
         beta[j] = state[2 + k.P + j]
