@@ -54,5 +54,7 @@ def cmd_export_c(args) -> int:
             out.rmdir()  # a refused export leaves no folder it created
         raise _UsageError(f"{scenario.name}: {exc}") from None
     print(f"wrote {done.header}, {done.source} and {done.readme}")
-    print(f"precision {done.precision}, prefix {done.prefix}: state {done.state_bytes} bytes, stack at most about {done.stack_bytes} bytes")
+    print(
+        f"precision {done.precision}, prefix {done.prefix}: state {done.state_bytes} bytes, stack about {done.stack_bytes} bytes (an estimate; README.md: how to measure)"
+    )
     return 0

@@ -47,7 +47,8 @@ class ExportedController:
     state_bytes : int
         ``nh_state_size()``.
     stack_bytes : int
-        An upper bound of the stack one update uses (the locals of the deepest call chain and the API wrapper's).
+        An estimate, not a bound, of the stack one update uses: the declared locals of the deepest call chain and the
+        API wrapper's (a compiler may use less, e.g. gcc -O2, or more, e.g. -O0; the README says how to measure).
     source_hash : str
         SHA-256 of the generated real-time module's text and of every translated kernel's source.
     """
