@@ -85,8 +85,11 @@ def _adaptation(controller) -> list[str]:
     which = "all" if controller.adapt is True else ", ".join(controller.adapt)
     lines.append(f"Adaptation gain Gamma = {_fmt(controller.gains.adaptation)} (adapted: {which})")
     sg = controller.safeguards
-    if sg is not None:
-        lines.append(f"Projection bounds {_fmt(sg.projection_lower)} .. {_fmt(sg.projection_upper)}, leakage {sg.leakage!r}")
+    if sg is not None and (sg.projection_lower is not None or sg.projection_upper is not None):
+        lo, hi = (_fmt(b) if b is not None else "none" for b in (sg.projection_lower, sg.projection_upper))
+        lines.append(f"Projection bounds of beta_hat: lower {lo}, upper {hi}")
+    if sg is not None and sg.leakage > 0:
+        lines.append(f"Leakage sigma = {sg.leakage!r} 1/s")
     ca = getattr(controller, "composite", None)
     if ca is not None:
         lines.append(f"Composite adaptation: filter bandwidth {ca.bandwidth!r} rad/s, weight R = {_fmt(ca.weight)}")
