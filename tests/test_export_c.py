@@ -202,7 +202,7 @@ def test_c_loop_example_builds_runs_and_tracks(tmp_path):
     run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
     assert run.returncode == 0, run.stderr
     err = float(run.stdout.split("final position error")[1].split()[0])
-    assert 0.0 < err < 0.05, run.stdout
+    assert 0.0 < err < 2e-3, run.stdout  # the example gives 1.0135e-3 m (docs/export_c.md)
 
 
 def test_cli_export_c(tmp_path, capsys):

@@ -67,7 +67,7 @@ int main(void)
         dq[0] = (nh_real)(-s[3] * sin(s[2]));
         dq[1] = (nh_real)(s[3] * cos(s[2]));
         dq[2] = (nh_real)s[4];
-        code = nh_update(&state, (nh_real)t, q, dq, tau);
+        code = nh_update(&state, t, q, dq, tau);
         if (code != NH_OK) {
             fprintf(stderr, "nh_update returned %d at t = %g s\n", code, t);
             return 1;
