@@ -55,7 +55,7 @@ int main(int argc, char **argv)
             double t = i * 1e-3;
             q[0] = (nh_real)(2.0 * cos(t) + 0.01); q[1] = (nh_real)(2.0 * sin(t)); q[2] = (nh_real)t;
             dq[0] = (nh_real)(-2.0 * sin(t)); dq[1] = (nh_real)(2.0 * cos(t)); dq[2] = (nh_real)1.0;
-            code |= nh_update(&s, (nh_real)t, q, dq, tau);
+            code |= nh_update(&s, t, q, dq, tau);
         }
         clock_gettime(CLOCK_MONOTONIC, &b);
         double ns = ((b.tv_sec - a.tv_sec) * 1e9 + (b.tv_nsec - a.tv_nsec)) / n;
