@@ -168,6 +168,37 @@ def _translate(controller, precision: str, conditions, blocks):
     return st, k, cfg, text, program, root
 
 
+def _layout(st, k, cfg, program, root, controller, precision: str, prefix: str, period: float, summary: list) -> Export:
+    """What the three files are made of: the sizes, the packed parameters, the translated functions, the comment."""
+    specs = program.reachable(root)
+    enums, reals, helpers = used_constants(specs)
+    real = PRECISIONS[precision].bytes
+    return Export(
+        prefix=prefix,
+        precision=precision,
+        n=k.N,
+        m=k.M,
+        r=k.R,
+        p=k.P,
+        nstate=k.NSTATE,
+        electric=bool(st.electric),
+        force_loop=bool(st.force_loop),
+        cfg=[float(v) for v in cfg],
+        cfg_blocks=_cfg_blocks(st.layout.cfg, len(cfg)),
+        state0=[float(v) for v in new_realtime_state(k, controller)],
+        functions=[s.lines for s in specs],
+        prototypes=[s.prototype for s in specs],
+        entry=root.cname,
+        enums=enums,
+        reals=reals,
+        helpers=helpers,
+        summary=summary,
+        sample_period=period,
+        stack_bytes=program.stack_bytes(root) + real * (k.NSTATE + 2 * k.N + 2 * max(k.M, 1) + (3 if st.electric else 2) * k.R),
+        literal=PRECISIONS[precision].literal,
+    )
+
+
 def export_case(case, out, *, precision: str = "double", prefix: str = "nh", name=None) -> ExportedController:
     """Export exactly what ``case`` runs (what ``nonholo export-c SCENARIO`` writes): its controller with the case's
     blocks, its controller-side conditions (torque and rate limits, the control period), its certificate and its name.
@@ -240,51 +271,14 @@ def export_c(
     dropped = _plant_side(conditions)
     conditions = controller_conditions(conditions)
     st, k, cfg, text, program, root = _translate(controller, precision, conditions, blocks)
-    specs = program.reachable(root)
-    enums, reals, helpers = used_constants(specs)
     kernels = sorted(f"{s.label}\n{ast.unparse(s.node)}" for s in program.sources.values())
     digest = hashlib.sha256("\n".join([text, *kernels]).encode()).hexdigest()
     period = 1.0 / conditions.control_rate if conditions is not None and conditions.control_rate else 0.0
+    about = {"name": name or "controller", "scope": scope, "digest": digest, "precision": precision, "period": period}
+    about |= {"dropped": dropped, "force_loop": bool(st.force_loop), "electric": bool(st.electric)}
+    summary = summary_lines(about, controller, conditions, certificate, blocks)
+    e = _layout(st, k, cfg, program, root, controller, precision, prefix, period, summary)
     real = PRECISIONS[precision].bytes
-    e = Export(
-        prefix=prefix,
-        precision=precision,
-        n=k.N,
-        m=k.M,
-        r=k.R,
-        p=k.P,
-        nstate=k.NSTATE,
-        electric=bool(st.electric),
-        force_loop=bool(st.force_loop),
-        cfg=[float(v) for v in cfg],
-        cfg_blocks=_cfg_blocks(st.layout.cfg, len(cfg)),
-        state0=[float(v) for v in new_realtime_state(k, controller)],
-        functions=[s.lines for s in specs],
-        prototypes=[s.prototype for s in specs],
-        entry=root.cname,
-        enums=enums,
-        reals=reals,
-        helpers=helpers,
-        summary=summary_lines(
-            {
-                "name": name or "controller",
-                "scope": scope,
-                "digest": digest,
-                "precision": precision,
-                "period": period,
-                "dropped": dropped,
-                "force_loop": bool(st.force_loop),
-                "electric": bool(st.electric),
-            },
-            controller,
-            conditions,
-            certificate,
-            blocks,
-        ),
-        sample_period=period,
-        stack_bytes=program.stack_bytes(root) + real * (k.NSTATE + 2 * k.N + 2 * max(k.M, 1) + (3 if st.electric else 2) * k.R),
-        literal=PRECISIONS[precision].literal,
-    )
     folder = _check_folder(out)
     paths = [folder / f for f in FILES]
     for path, body in zip(paths, (header_text(e), source_text(e), readme_text(e, controller.model, law_title(controller)))):
