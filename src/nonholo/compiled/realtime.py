@@ -170,7 +170,8 @@ class CompiledRealTimeController:
         Raises
         ------
         InputError
-            If t does not increase, q, q̇ or the currents are not finite, or ``current`` is missing / given
+            If t is not finite or does not increase, q, q̇ or the currents are not finite, the chained transform is
+            singular at q (R2 loses rank, Assumption 3), or ``current`` is missing / given
             for the wrong kind of drive.
         ShapeError
             If q, q̇ are not of shape (n,), the currents not of shape (r,).
