@@ -96,7 +96,7 @@ def test_float_time_resolution_is_the_documented_one(tmp_path):
     assert set(codes["float"][1000.0]) == {0} and set(codes["float"][16000.0]) == {0}  # below the horizon
     assert 3 in codes["float"][20000.0]  # beyond it samples collide: NH_ERR_TIME
     readme = (tmp_path / "float" / "README.md").read_text()
-    assert "from t = 16384 s samples 0.001 s apart can round to the same float" in readme
+    assert "from t = 16384 s samples 0.001 s apart can round to the same float" in " ".join(readme.split())
     assert "int nh_update(void *state, double t," in (tmp_path / "float" / "nonholo_controller.h").read_text()
 
 

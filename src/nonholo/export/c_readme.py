@@ -24,15 +24,15 @@ def _time_lines(e: Export) -> list[str]:
     period = e.sample_period if e.sample_period > 0 else 1e-3
     lines = [
         "- `t` (double): time, s, on the clock of the scenario: the reference is a function of t from the scenario's "
-        "t = 0 (start at the initial pose at t = 0); it must increase from call to call"
+        "t = 0 (t = 0 is where the scenario's reference starts); finite, increasing from call to call"
         + (f" (designed for a sample period of {e.sample_period:g} s)." if e.sample_period > 0 else "."),
     ]
     if e.precision == "float":
         h = float_time_horizon(period)
         lines.append(
-            f"  The float build keeps t as a float: dt is exact to 2^(floor(log2 t) - 23) s (6.1e-05 s at t = 1000 s), and from "
-            f"t = {h:g} s samples {period:g} s apart can round to the same float (`{e.up}_ERR_TIME`): restart the "
-            "scenario's clock (and the reference) before that, or use the double build."
+            f"  The float build rounds t to a float inside: dt is off by up to 2^(floor(log2 t) - 23) s (6.1e-05 s at "
+            f"t = 1000 s), and from t = {h:g} s samples {period:g} s apart can round to the same float "
+            f"(`{e.up}_ERR_TIME`): use the double build for runs that long."
         )
     return lines
 
