@@ -95,12 +95,12 @@ def test_header_names_the_contract(tmp_path):
         "#define ROBOT_NBETA 2",
         "size_t robot_state_size(void);",
         "int robot_init(void *state);",
-        "int robot_update(void *state, robot_real t, const robot_real *q, const robot_real *dq, robot_real *tau);",
+        "int robot_update(void *state, double t, const robot_real *q, const robot_real *dq, robot_real *tau);",
         "void robot_estimates(const void *state, robot_real *beta_hat);",
         "Scenario: paper",
         f"nonholo {nonholo.__version__}",
         out.source_hash,
-        "LMI (19) certificate: admissible=True",
+        "Certificate of K (LMI (18), nonholo.synthesis): admissible=True",
     ):
         assert text in h, text
     c = out.source.read_text()
@@ -202,7 +202,7 @@ def test_c_loop_example_builds_runs_and_tracks(tmp_path):
     run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
     assert run.returncode == 0, run.stderr
     err = float(run.stdout.split("final position error")[1].split()[0])
-    assert 0.0 < err < 0.05, run.stdout
+    assert 0.0 < err < 2e-3, run.stdout  # the example gives 1.0135e-3 m (docs/export_c.md)
 
 
 def test_cli_export_c(tmp_path, capsys):

@@ -101,7 +101,8 @@ class RealTimeController:
         Raises
         ------
         InputError
-            If t does not increase, q, q̇ or the currents are not finite, or ``current`` is missing / given
+            If t is not finite or does not increase, q, q̇ or the currents are not finite, the chained transform is
+            singular at q (R2 loses rank, Assumption 3), or ``current`` is missing / given
             for the wrong kind of drive.
         ShapeError
             If q, q̇ are not of shape (n,) or the currents not of shape (r,).
@@ -121,7 +122,7 @@ class RealTimeController:
         else:
             code = loop_realtime.realtime_update_electric(k, t, q, dq, cur, lam_meas, lam is not None, self.state, cfg, out, lam_c)
         if code == loop_realtime.RT_TIME:
-            raise InputError(f"update times must increase: got t={t} after t={self.state[1]}")
+            raise InputError(f"t is not finite or does not increase (update times must increase): got t={t} after t={self.state[1]}")
         if code != loop_realtime.RT_OK:
             raise InputError(f"the real-time law could not be evaluated at t={t}: {loop_realtime.RT_MESSAGES.get(code, f'code {code}')}")
         self.lambda_command = lam_c
