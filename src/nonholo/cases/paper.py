@@ -27,6 +27,7 @@ from ..reference.excitation import DEFAULT_SPEED_VARIATION, DEFAULT_VARIATION_RA
 from ..simulation.case import Case, InitialState
 from ..synthesis.error_system import PAPER_GAIN
 from ..transforms.unicycle import UnicycleChainedTransform
+from .friction import FRICTION_DEFAULTS, FRICTION_KINDS, friction_controller_options, friction_model
 from ._common import check_horizon, check_model_choice, check_plant, check_reference_constraint, merge_options, resolve_gain
 
 __all__ = ["paper_case", "PAPER_GAIN", "PAPER_DEFAULTS", "PAPER_MODELS", "OFFSET_DISTANCE", "ELECTRIC_OPTIONS"]
@@ -72,6 +73,7 @@ PAPER_DEFAULTS: dict = {
     "electrical_adaptation": None,  # Γ_e for (L, R, k_b) (None: DEFAULT_ELECTRICAL_ADAPTATION)
     "current_filter": None,  # T_f, s (None: 4 L/R of the nominal motor)
     "initial_current": 0.0,  # i(0), A
+    **FRICTION_DEFAULTS,  # adapt_friction, friction_velocity, friction_adaptation (docs/real_robot.md)
 }
 
 #: The options that only an electric drive takes.
@@ -97,6 +99,7 @@ PAPER_OPTION_KINDS = {
     "initial_current": "numbers",
     "adapt": None,  # checked by the controller
     "composite": None,  # checked below
+    **FRICTION_KINDS,
 }
 
 #: The references :func:`paper_case` accepts for ``reference=``.
@@ -176,7 +179,11 @@ def paper_case(*, blocks=(), **overrides) -> Case:
         ``initial_estimates`` when given).  ``composite=True`` (or a
         :class:`~nonholo.controllers.composite.CompositeAdaptation`) adds the
         prediction error of the filtered dynamics to the adaptation
-        (docs/identification.md).
+        (docs/identification.md).  ``adapt_friction=True`` extends β̂ by a
+        viscous and a Coulomb friction coefficient per wheel (regressor
+        columns B ω and B tanh(ω/ω_s) on ω = Bᵀq̇; ``friction_velocity`` ω_s
+        in rad/s, default the conditions'; ``friction_adaptation`` Γ_f;
+        estimates start at 0 and are projected onto F ≥ 0; docs/derivation.md §13).
 
     Returns
     -------
@@ -218,18 +225,6 @@ def paper_case(*, blocks=(), **overrides) -> Case:
     synthesis, gain_source = resolve_gain(o["gain"], n, assumption, o["objective"], {"paper": (PAPER_GAIN, "paper (Section IV-B)")})
     K, P = synthesis.K, synthesis.P
 
-    gains = ControllerGains.build(
-        k1=o["k1"],
-        K=K,
-        P=P,
-        damping=o["damping"],
-        adaptation=o["adaptation"],
-        force_gain=o["force_gain"],
-        n=n,
-        p=plant.n_params,
-        m=plant.n_constraints,
-        interconnection=o["interconnection"],
-    )
     if "initial_estimates" not in overrides and plant.n_params != len(PAPER_DEFAULTS["initial_estimates"]):
         if o["model"] != "wheeled-offset":
             raise InputError(
@@ -239,6 +234,20 @@ def paper_case(*, blocks=(), **overrides) -> Case:
         m_hat, I_hat = PAPER_DEFAULTS["initial_estimates"]
         o["initial_estimates"] = (m_hat, m_hat * OFFSET_DISTANCE, I_hat)  # β = (m, m d, I_a): the paper's m̂, Î0
     o["initial_estimates"] = _fixed_at_true_values(o, overrides, plant)
+    plant = friction_model(o, overrides, plant, o["conditions"], o["q0"])  # adapt_friction: β̂ gains (F_v, F_c)
+    fo = friction_controller_options(o, plant, o["adaptation"], o["initial_estimates"], o["adapt"], o["safeguards"])
+    gains = ControllerGains.build(
+        k1=o["k1"],
+        K=K,
+        P=P,
+        damping=o["damping"],
+        adaptation=fo["adaptation"],
+        force_gain=o["force_gain"],
+        n=n,
+        p=plant.n_params,
+        m=plant.n_constraints,
+        interconnection=o["interconnection"],
+    )
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         controller = CascadedAdaptiveController(
@@ -246,12 +255,12 @@ def paper_case(*, blocks=(), **overrides) -> Case:
             transform,
             reference,
             gains,
-            o["initial_estimates"],
+            fo["initial_estimates"],
             force_reference=o["lambda_desired"],
             force_feedforward=o["force_feedforward"],
-            safeguards=o["safeguards"],
+            safeguards=fo["safeguards"],
             current_loop=current_loop,
-            adapt=o["adapt"],
+            adapt=fo["adapt"],
             composite=_composite(o["composite"]),
         )
     for w in caught:  # re-emit at the caller of paper_case
@@ -329,7 +338,7 @@ def _composite(value):
 
 
 #: The options of docs/identification.md, left out of a case's provenance while at their defaults (it stays as before).
-IDENTIFICATION_OPTIONS = ("reference", "speed_variation", "variation_rate", "adapt", "composite")
+IDENTIFICATION_OPTIONS = ("reference", "speed_variation", "variation_rate", "adapt", "composite", *FRICTION_DEFAULTS)
 
 
 def _identification_default(key: str, o: dict) -> bool:

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..conditions import IDEAL, Conditions
 from ..errors import InputError, ShapeError
+from ..models.friction import FrictionAdaptiveModel
 from ..motors import ElectricDrive
 from .blocks import Sizes, declare_blocks
 from .disturbance import condition_blocks, condition_values
@@ -130,12 +131,18 @@ def _params(obj) -> np.ndarray:
     return kp if kp.size else np.zeros(1)
 
 
+def kernel_model(model):
+    """The model whose kernels the loop runs: the base of a friction-adaptive model (the loop adds its friction
+    columns, ``k.FA``), else the model itself."""
+    return model.base if isinstance(model, FrictionAdaptiveModel) else model
+
+
 def _stages(plant, controller, force_sensor) -> dict:
     """Block name → (role, object, description) of every stage of the loop."""
     ref = controller.reference
     return {
-        "PP": ("pl", plant, "plant model"),
-        "CP": ("cm", controller.model, "controller model"),
+        "PP": ("pl", kernel_model(plant), "plant model"),
+        "CP": ("cm", kernel_model(controller.model), "controller model"),
         "TP": ("tr", controller.transform, "chained transform"),
         "RTP": ("rt", ref.transform, "reference's chained transform"),
         "RP": ("rc" if _is_chained(ref) else "rf", ref, "reference"),
@@ -170,6 +177,12 @@ def loop_structure(plant, controller, force_sensor, conditions: Conditions | Non
             f"the controller model has sizes (n, m, r, p) = {(model.n_coords, model.n_constraints, model.n_inputs, model.n_params)} but the plant has "
             f"{(n, m, r, p)}; give the controller a model of the same structure"
         )
+    friction = isinstance(model, FrictionAdaptiveModel)
+    if friction != isinstance(plant, FrictionAdaptiveModel):
+        raise ShapeError(
+            "the controller model adapts its friction but the plant does not carry the true friction coefficients "
+            "(or the reverse); give both as FrictionAdaptiveModel (paper_case(adapt_friction=True) does)"
+        )
     stages = _stages(plant, controller, force_sensor)
     found = {role: stage_kernels(obj, role, what) for _, (role, obj, what) in stages.items()}
     chained = stages["RP"][0] == "rc"
@@ -200,7 +213,8 @@ def loop_structure(plant, controller, force_sensor, conditions: Conditions | Non
         + (" electric" if _current_loop(controller) is not None else "")
         + (" known-terms" if _has_known_terms(model) else "")
         + (" composite" if _composite(controller) is not None else "")
-        + (f" blocks={','.join(b.name for b in specs)}" if specs else ""),
+        + (f" blocks={','.join(b.name for b in specs)}" if specs else "")
+        + (" friction-adaptive" if friction else ""),
         conditions=conditions.in_loop,
         safeguards=controller.safeguards.active,
         law=int(getattr(controller, "law_code", 0)),
@@ -208,6 +222,7 @@ def loop_structure(plant, controller, force_sensor, conditions: Conditions | Non
         known_terms=_has_known_terms(model),
         composite=_composite(controller) is not None,
         blocks=specs,
+        friction=friction,
     )
 
 
@@ -268,6 +283,10 @@ def pack_parameters(
     packed["BT"] = plant.parameter_vector()
     packed["STAB"] = float(stabilization)
     packed.update(condition_values(conditions, plant))  # the built-in condition blocks' values too
+    if st.friction:  # the true friction of β̃ is the run's (a sweep may change it), ω_s the controller's
+        for key in ("BT", "BT2"):
+            packed[key] = np.concatenate([np.asarray(packed[key], float)[: st.p - 2 * st.r], packed["FV"], packed["FCU"]])
+        packed["FAW"] = controller.model.friction_velocity
     packed.update(controller.safeguards.packed(controller.initial_estimates))
     packed["BG"] = controller.baseline_gains_packed() if hasattr(controller, "baseline_gains_packed") else np.zeros(9)
     if callable(getattr(controller, "adaptation_packed", None)):

@@ -202,7 +202,7 @@ def rhs(k, t, z, cfg, dz, aux):
         Cm = stack_empty((2, k.P))
         p0 = stack_empty((2,))
         c0 = stack_empty((2,))
-        filtered_dynamics_terms(k, q, dq, cp, tp, Pm, Cm, p0, c0)
+        filtered_dynamics_terms(k, q, dq, cfg, cp, tp, Pm, Cm, p0, c0)
         zw = stack_empty((k.NPHI,))
         zt = stack_empty((2,))
         for j in range(2 * k.P):

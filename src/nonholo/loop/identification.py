@@ -19,6 +19,7 @@ so that e = W β − τ_f obeys ė = −a e, and e ≡ 0 when z_W(0) = −a Ψp(
 
 from __future__ import annotations
 
+from .law import friction_product
 from .laws import law_terms
 from .linalg import lu_solve_vec
 from .stack import stack_empty
@@ -35,7 +36,7 @@ __all__ = [
 
 
 def dynamics_split(k, q, dq, cp, YD, YG, H):
-    """Y_D(q; q̇) (D q̇ = Y_D β), Y_G (G = Y_G β) and H (Cᵀ q̇ = H β), each (N, P), from the regressor kernel."""
+    """Y_D(q; q̇) (D q̇ = Y_D β), Y_G (G = Y_G β) and H (Cᵀ q̇ = H β), each (N, PM), from the regressor kernel."""
     zero = stack_empty((k.N,))
     e = stack_empty((k.N,))
     for i in range(k.N):
@@ -44,14 +45,14 @@ def dynamics_split(k, q, dq, cp, YD, YG, H):
     k.cm_regressor(q, dq, zero, zero, cp, YG)
     k.cm_regressor(q, dq, zero, dq, cp, YD)
     for i in range(k.N):
-        for j in range(k.P):
+        for j in range(k.PM):
             YD[i, j] -= YG[i, j]
-    Yc = stack_empty((k.N, k.P))
+    Yc = stack_empty((k.N, k.PM))
     for c in range(k.N):
         e[c] = 1.0
         k.cm_regressor(q, dq, e, zero, cp, Yc)
         e[c] = 0.0
-        for j in range(k.P):
+        for j in range(k.PM):
             s = 0.0
             for i in range(k.N):
                 s += dq[i] * (Yc[i, j] - YG[i, j])
@@ -80,18 +81,29 @@ def known_dynamics_split(k, q, dq, cp, yd, yg, h):
         h[c] = s
 
 
-def filtered_dynamics_terms(k, q, dq, cp, tp, Pm, Cm, p0, c0):
-    """Ψp, Ψc (2 × P) and p0, c0 (2,) of (C1) at (q, q̇): the reduced momentum and the rest of the reduced dynamics."""
+def filtered_dynamics_terms(k, q, dq, cfg, cp, tp, Pm, Cm, p0, c0):
+    """Ψp, Ψc (2 × P) and p0, c0 (2,) of (C1) at (q, q̇): the reduced momentum and the rest of the reduced dynamics.
+
+    With friction adaptation (``k.FA``) the friction is a static term like G: its columns of Ψp are zero and
+    those of Ψc are R2ᵀ F (:func:`nonholo.loop.law.friction_columns`; docs/derivation.md §13).
+    """
     R2 = stack_empty((k.N, 2))
     dR2 = stack_empty((k.N, 2))
     k.tr_velocity_matrix(q, tp, R2)
     k.tr_velocity_matrix_rate(q, dq, tp, dR2)
-    YD = stack_empty((k.N, k.P))
-    YG = stack_empty((k.N, k.P))
-    H = stack_empty((k.N, k.P))
+    YD = stack_empty((k.N, k.PM))
+    YG = stack_empty((k.N, k.PM))
+    H = stack_empty((k.N, k.PM))
     dynamics_split(k, q, dq, cp, YD, YG, H)
+    if k.FA:
+        Pf = stack_empty((2, k.P))
+        friction_product(k, q, dq, cfg, cp, R2, Pf)
+        for a in range(2):
+            for j in range(k.PM, k.P):
+                Pm[a, j] = 0.0
+                Cm[a, j] = Pf[a, j]
     for a in range(2):
-        for j in range(k.P):
+        for j in range(k.PM):
             sp = 0.0
             sc = 0.0
             for i in range(k.N):
@@ -172,7 +184,7 @@ def composite_initial_state(k, q, dq, cfg, zc):
     Cm = stack_empty((2, k.P))
     p0 = stack_empty((2,))
     c0 = stack_empty((2,))
-    filtered_dynamics_terms(k, q, dq, cp, tp, Pm, Cm, p0, c0)
+    filtered_dynamics_terms(k, q, dq, cfg, cp, tp, Pm, Cm, p0, c0)
     a = cfg[k.O_CAF]
     for r in range(2):
         for j in range(k.P):
@@ -208,7 +220,7 @@ def realtime_filter_rate(k, q, dq, cfg, cp, tp, tau, Pm, p0, dzc):
     """The filter rates (ż_W, ż_τ) of (C2) at (q, q̇) with the input ``tau`` held; also returns Ψp and p0 in Pm, p0."""
     Cm = stack_empty((2, k.P))
     c0 = stack_empty((2,))
-    filtered_dynamics_terms(k, q, dq, cp, tp, Pm, Cm, p0, c0)
+    filtered_dynamics_terms(k, q, dq, cfg, cp, tp, Pm, Cm, p0, c0)
     tu = stack_empty((2,))
     reduced_input(k, q, cp, tp, tau, tu)
     zw = stack_empty((k.NPHI,))

@@ -23,6 +23,8 @@ Equations (docs/derivation.md):
 
 from __future__ import annotations
 
+import math
+
 from .conditions import safeguard_rate
 from .linalg import ldl_factor, ldl_solve, lu_solve_vec, solve2
 from .stack import stack_empty
@@ -137,20 +139,24 @@ def regressor_product(k, q, dq, cp, us, dus, R2, dR2, Phi, Phi0):
     """Φ = R2ᵀ Y and Φ0 = R2ᵀ Y0 at (q, q̇, R2 u*, R2 u̇* + Ṙ2 u*): Φ β + Φ0 = D3 u̇* + C3 u* + G3 (no acceleration measured).
 
     Φ0, the known terms (docs/derivation.md §11), is zero unless the controller's model has some (``k.KT``).
+    With friction adaptation (``k.FA``) the model's kernel gives the first ``k.PM`` columns; the friction
+    columns are left zero here (:func:`friction_columns` adds them, :func:`control_terms` calls it).
     """
     dqr = stack_empty((k.N,))
     ddqr = stack_empty((k.N,))
     for i in range(k.N):
         dqr[i] = R2[i, 0] * us[0] + R2[i, 1] * us[1]
         ddqr[i] = (R2[i, 0] * dus[0] + R2[i, 1] * dus[1]) + (dR2[i, 0] * us[0] + dR2[i, 1] * us[1])
-    Yr = stack_empty((k.N, k.P))
+    Yr = stack_empty((k.N, k.PM))
     k.cm_regressor(q, dq, dqr, ddqr, cp, Yr)
     for a in range(2):
-        for j in range(k.P):
+        for j in range(k.PM):
             s = 0.0
             for i in range(k.N):
                 s += R2[i, a] * Yr[i, j]
             Phi[a, j] = s
+        for j in range(k.PM, k.P):
+            Phi[a, j] = 0.0  # the friction columns (k.FA): friction_columns writes them
     Phi0[0] = 0.0
     Phi0[1] = 0.0
     if k.KT:
@@ -161,6 +167,36 @@ def regressor_product(k, q, dq, cp, us, dus, R2, dR2, Phi, Phi0):
             for i in range(k.N):
                 s += R2[i, a] * Y0[i]
             Phi0[a] = s
+
+
+def friction_columns(k, q, dq, cfg, cp, F):
+    """F = (B diag(ω), B diag(tanh(ω/ω_s))) (N × 2R) at ω = Bᵀ q̇, the controller model's B: the regressor of B τ_f.
+
+    τ_f,j = F_v,j ω_j + F_c,j tanh(ω_j/ω_s) (docs/derivation.md §13), so B τ_f = F (F_v, F_c); ω_s is ``FAW``.
+    """
+    B = stack_empty((k.N, k.R))
+    k.cm_input_matrix(q, cp, B)
+    ws = cfg[k.O_FAW]
+    for j in range(k.R):
+        w = 0.0
+        for i in range(k.N):
+            w += B[i, j] * dq[i]
+        c = math.tanh(w / ws)
+        for i in range(k.N):
+            F[i, j] = B[i, j] * w
+            F[i, k.R + j] = B[i, j] * c
+
+
+def friction_product(k, q, dq, cfg, cp, R2, Phi):
+    """The friction columns of Φ (``k.FA``): Φ[:, PM:] = R2ᵀ F, the reduced-dynamics image of B τ_f."""
+    F = stack_empty((k.N, k.NFR))
+    friction_columns(k, q, dq, cfg, cp, F)
+    for a in range(2):
+        for c in range(k.NFR):
+            s = 0.0
+            for i in range(k.N):
+                s += R2[i, a] * F[i, c]
+            Phi[a, k.PM + c] = s
 
 
 def reduced_damping(k, cfg, R2, Kd):
@@ -183,6 +219,7 @@ def reduced_damping(k, cfg, R2, Kd):
 def control_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Phi0, Kd):
     """Every term of the law that depends on the measured state only (not on β̂ or λ).
 
+    With friction adaptation (``k.FA``) Φ carries the friction columns R2ᵀ F (:func:`friction_product`).
     Writes x = Ψ(q), x_d, q_d, q̇_d, u, u_d, u*, u̇*, y, ξ = u − u*, N, R2, Ṙ2, Φ, Φ0 and Kd.
     """
     dud = stack_empty((2,))
@@ -196,6 +233,8 @@ def control_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, 
     xi[1] = u[1] - us[1]
     coupling_term(k, cfg, x, y, Nv)
     regressor_product(k, q, dq, cp, us, dus, R2, dR2, Phi, Phi0)
+    if k.FA:
+        friction_product(k, q, dq, cfg, cp, R2, Phi)
     reduced_damping(k, cfg, R2, Kd)
 
 
@@ -315,7 +354,7 @@ def input_pseudoinverse_split(k, B, fm, J, tau_m, Mm):
                 Mm[j, c] = -s
 
 
-def estimated_natural_force(k, q, beta, cp, tp, u, dus, R2, B, J, tau_m, lam_hat):
+def estimated_natural_force(k, q, beta, cfg, cp, tp, u, dus, R2, B, J, tau_m, lam_hat):
     """λ̂ = −(J Jᵀ)⁻¹ J (B τ_m − Y(q, R2u, R2u, R2 u̇* + Ṙ2(q, R2u) u) β̂ − Y0(…)): the force the motion alone would cause."""
     v = stack_empty((k.N,))
     for i in range(k.N):
@@ -325,8 +364,11 @@ def estimated_natural_force(k, q, beta, cp, tp, u, dus, R2, B, J, tau_m, lam_hat
     acc = stack_empty((k.N,))
     for i in range(k.N):
         acc[i] = (R2[i, 0] * dus[0] + R2[i, 1] * dus[1]) + (dR2v[i, 0] * u[0] + dR2v[i, 1] * u[1])
-    Yf = stack_empty((k.N, k.P))
+    Yf = stack_empty((k.N, k.PM))
     k.cm_regressor(q, v, v, acc, cp, Yf)
+    F = stack_empty((k.N, k.NFR))
+    if k.FA:
+        friction_columns(k, q, v, cfg, cp, F)
     Y0f = stack_empty((k.N,))
     for i in range(k.N):
         Y0f[i] = 0.0
@@ -338,8 +380,11 @@ def estimated_natural_force(k, q, beta, cp, tp, u, dus, R2, B, J, tau_m, lam_hat
         for j in range(k.R):
             s += B[i, j] * tau_m[j]
         s2 = 0.0
-        for j in range(k.P):
+        for j in range(k.PM):
             s2 += Yf[i, j] * beta[j]
+        if k.FA:
+            for c in range(k.NFR):
+                s2 += F[i, c] * beta[k.PM + c]
         bt[i] = s - s2 - Y0f[i]
     JJ = stack_empty((k.M, k.M))
     for a in range(k.M):
@@ -392,7 +437,7 @@ def force_split(k, q, beta, cfg, cp, tp, u, dus, Phi, Phi0, Nv, Kd, xi, R2, tau_
         k.cm_constraint_matrix(q, cp, J)
         input_pseudoinverse_split(k, B, fm, J, tau_m, Mm)
         if cfg[k.O_FF] != 0.0:
-            estimated_natural_force(k, q, beta, cp, tp, u, dus, R2, B, J, tau_m, lam_hat)
+            estimated_natural_force(k, q, beta, cfg, cp, tp, u, dus, R2, B, J, tau_m, lam_hat)
 
 
 def force_command_offset(k, t, cfg, lam_hat, c0):

@@ -157,6 +157,10 @@ class LoopStructure:
     blocks : tuple of BlockSpec
         The case's active blocks (:mod:`nonholo.blocks`): their parameters follow the other blocks of ``cfg``, their
         kernels run at the loop's hooks (``k.H_<HOOK>``).
+    friction : bool
+        Whether β̂ ends with the 2r friction coefficients (F_v, F_c) of the inputs (``k.FA``;
+        :class:`nonholo.models.friction.FrictionAdaptiveModel`): p counts them, the model's regressor kernel
+        gives the first ``k.PM = p − 2r`` columns and :func:`nonholo.loop.law.friction_columns` the others.
     """
 
     n: int
@@ -175,6 +179,7 @@ class LoopStructure:
     known_terms: bool = False
     composite: bool = False
     blocks: tuple = ()
+    friction: bool = False
 
     @functools.cached_property
     def layout(self) -> Layout:
@@ -224,6 +229,7 @@ class Layout:
     SGU     projection upper bounds of β̂
     SGS     σ of the leakage, 1/s
     SGB     β̂₀, the leakage centre
+    FAW     friction adaptation (size 0 without): ω_s of the regressor columns tanh(ω/ω_s), rad/s
     CAF     composite adaptation (size 0 without): a of the filter a/(s + a), 1/s
     CAR     its prediction-error weight R, 2 × 2
     BG      baseline gains (K_x, K_y, K_θ, c, K_4 row-major, φ0; zero for the paper's law)
@@ -287,6 +293,7 @@ class Layout:
             ("BG", 9),
         ]
         blocks += _electric_blocks(st)
+        blocks += [("FAW", 1 if st.friction else 0)]
         blocks += [("CAF", 1 if st.composite else 0), ("CAR", 4 if st.composite else 0)]
         blocks += [(f"{b.name}.{pname}", size) for b in st.blocks for pname, size in b.parameters]
         rows = [
@@ -381,6 +388,9 @@ def loop_constants(st: LoopStructure) -> dict:
         "M": m,
         "R": r,
         "P": p,
+        "PM": p - 2 * r if st.friction else p,
+        "FA": bool(st.friction),
+        "NFR": 2 * r,
         "NY": n - 1,
         "M1": m + 1,
         **electric_sizes(st),
