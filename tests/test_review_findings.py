@@ -55,16 +55,18 @@ def test_a_batch_without_seeds_uses_the_documented_rule():
     assert np.abs(default.final_state - plus.final_state).max(axis=1).min() > 1e-9  # every run differs from seed + i
 
 
-# ------------------------------------------------------------------ composite adaptation with a delay
+# ------------------------------------------------------------------ composite adaptation with a delay or noise
 @pytest.mark.parametrize("backend", ["scipy", "compiled"])
-def test_composite_adaptation_with_a_delay_is_never_called_identified(backend):
-    case = quiet(reference="exciting", composite=True, conditions=Conditions(control_rate=100.0, delay=0.02))
-    m = nonholo.simulate(case, 0.5, backend=backend).metrics()
-    assert m["estimates_caveats"] and "undelayed command" in m["estimates_caveats"][0]
+def test_composite_adaptation_with_noise_is_never_called_identified_and_a_delay_no_longer_biases(backend):
+    """The sampled loop feeds the composite filter the delayed torque the plant receives (issue 23), so a delay is
+    no caveat; measurement noise biases the filtered dynamics, so it is one."""
+    noisy = quiet(reference="exciting", composite=True, conditions=Conditions(control_rate=100.0, noise_dq_std=0.01))
+    m = nonholo.simulate(noisy, 0.5, backend=backend).metrics()
+    assert m["estimates_caveats"] and "measurement noise" in m["estimates_caveats"][0]
     assert m["estimates_excited_and_settled"] is False and m["estimates_trusted"] is False
-    assert m["identification_verdict"].startswith("estimates not assessed: composite adaptation with an input delay")
-    undelayed = quiet(reference="exciting", composite=True, conditions=Conditions(control_rate=100.0))
-    assert nonholo.simulate(undelayed, 0.5, backend=backend).metrics()["estimates_caveats"] == []
+    assert m["identification_verdict"].startswith("estimates not assessed: composite adaptation with measurement noise")
+    delayed = quiet(reference="exciting", composite=True, conditions=Conditions(control_rate=100.0, delay=0.02))
+    assert nonholo.simulate(delayed, 0.5, backend=backend).metrics()["estimates_caveats"] == []
 
 
 # ------------------------------------------------------------------ the electric sampled loop's substep against L/R

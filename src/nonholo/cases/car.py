@@ -27,6 +27,7 @@ from ..reference.base import check_assumption1
 from ..reference.chained import ChainedReference
 from ..simulation.case import Case, InitialState
 from ..transforms.car import car_chained_transform
+from .friction import FRICTION_DEFAULTS, FRICTION_KINDS, friction_controller_options, friction_model
 from ._common import check_horizon, check_model_choice, check_plant, check_reference_constraint, merge_options, resolve_gain
 
 __all__ = ["car_case", "CAR_DEFAULTS", "CAR_PATHS", "CAR_ESTIMATE_SCALE"]
@@ -62,6 +63,7 @@ CAR_DEFAULTS: dict = {
     "t_final": 20.0,
     "conditions": None,  # a nonholo.Conditions (None: the ideal loop)
     "safeguards": None,  # a nonholo.AdaptationSafeguards (None: the paper's law)
+    **FRICTION_DEFAULTS,  # adapt_friction, friction_velocity, friction_adaptation (docs/real_robot.md)
 }
 
 #: What each option of :data:`CAR_DEFAULTS` accepts where its default does not tell (see ``merge_options``).
@@ -75,6 +77,7 @@ CAR_OPTION_KINDS = {
     "initial_estimates": "optional array",
     "damping": "numbers",
     "adaptation": "numbers",
+    **FRICTION_KINDS,
 }
 
 
@@ -127,18 +130,6 @@ def car_case(**overrides) -> Case:
     n = transform.n
 
     synthesis, gain_source = resolve_gain(o["gain"], n, assumption, o["objective"])
-    gains = ControllerGains.build(
-        k1=o["k1"],
-        K=synthesis.K,
-        P=synthesis.P,
-        damping=o["damping"],
-        adaptation=o["adaptation"],
-        force_gain=0.0,
-        n=n,
-        p=plant.n_params,
-        m=plant.n_constraints,
-        interconnection=o["interconnection"],
-    )
     beta = plant.parameter_vector()
     if o["initial_estimates"] is None:
         if len(beta) != len(CAR_ESTIMATE_SCALE):
@@ -146,10 +137,25 @@ def car_case(**overrides) -> Case:
         beta0 = beta * np.asarray(CAR_ESTIMATE_SCALE)
     else:
         beta0 = np.asarray(o["initial_estimates"], dtype=float)
+    plant = friction_model(o, overrides, plant, o["conditions"], reference.sample(0.0).q)  # adapt_friction: β̂ gains (F_v, F_c)
+    fo = friction_controller_options(o, plant, o["adaptation"], beta0, True, o["safeguards"])
+    beta0 = np.asarray(fo["initial_estimates"], dtype=float)
+    gains = ControllerGains.build(
+        k1=o["k1"],
+        K=synthesis.K,
+        P=synthesis.P,
+        damping=o["damping"],
+        adaptation=fo["adaptation"],
+        force_gain=0.0,
+        n=n,
+        p=plant.n_params,
+        m=plant.n_constraints,
+        interconnection=o["interconnection"],
+    )
     with warnings.catch_warnings():
         # the case has no force objective (λ_d = 0): λ is whatever the motion needs
         warnings.simplefilter("ignore", ForceNotControllableWarning)
-        controller = CascadedAdaptiveController(plant, transform, reference, gains, beta0, force_reference=0.0, safeguards=o["safeguards"])
+        controller = CascadedAdaptiveController(plant, transform, reference, gains, beta0, force_reference=0.0, safeguards=fo["safeguards"])
     if o["q0"] is None:
         q0 = reference.sample(0.0).q.copy()
         q0[1] += float(o["lateral_offset"])
@@ -164,7 +170,7 @@ def car_case(**overrides) -> Case:
         "options": {
             k: (np.asarray(v).tolist() if isinstance(v, (tuple, list, np.ndarray)) else v)
             for k, v in o.items()
-            if k != "model" or isinstance(v, str)
+            if (k != "model" or isinstance(v, str)) and not (k in FRICTION_DEFAULTS and v == FRICTION_DEFAULTS[k])
         },
         "model": plant.name,
         "plant_parameters": dataclasses.asdict(plant.params) if dataclasses.is_dataclass(plant.params) else repr(plant.params),

@@ -254,7 +254,7 @@ def composite_prediction_state(k, t, q, dq, cfg, cp, tp, state, beta, stiff, pre
     dzc = stack_empty((k.NCZ,))
     held = stack_empty((k.R,))
     for j in range(k.R):
-        held[j] = state[2 + 2 * k.P + j]
+        held[j] = state[k.S_CU + j]  # the input the filter was fed over the last interval (composite_store_rate)
     realtime_filter_rate(k, q, dq, cfg, cp, tp, held, Pm, p0, dzc)
     if state[0] != 0.0:
         dt = t - state[1]
@@ -318,7 +318,13 @@ def implicit_estimate_step(k, dt, stiff, last_rate, rate, delta):
 
 
 def composite_store_rate(k, q, dq, cfg, cp, tp, tau, state):
-    """Store the z-free filter rate at (q, q̇) with the new input τ (held until the next call) at ``k.S_CR``."""
+    """Store the z-free filter rate at (q, q̇) with the input τ the plant receives until the next call at ``k.S_CR``
+    and τ at ``k.S_CU``.
+
+    The real-time face feeds it its own command; the sampled loop (:func:`nonholo.loop.realtime.zoh`) then
+    stores it again with the torque the plant actually receives over the period (the delayed one), so that the
+    filtered dynamics (C2) see the plant's input and a delay does not bias the prediction error.
+    """
     nc = 2 * k.P + 2
     Pm = stack_empty((2, k.P))
     p0 = stack_empty((2,))
@@ -326,3 +332,5 @@ def composite_store_rate(k, q, dq, cfg, cp, tp, tau, state):
     realtime_filter_rate(k, q, dq, cfg, cp, tp, tau, Pm, p0, dzc)
     for j in range(nc):
         state[k.S_CR + j] = dzc[j]
+    for j in range(k.R):
+        state[k.S_CU + j] = tau[j]

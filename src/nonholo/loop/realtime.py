@@ -256,6 +256,21 @@ def record_sample(k, ir, t, q, dq, cur, state, tau, lamc, rec_t, rec_z, rec_tau,
         rec_lamc[ir, a] = lamc[a]
 
 
+def applied_to_filter(k, hc, phase, qm, dqm, cfg, state, tau_a, tau_b):
+    """Feed the composite filter the torque the plant receives over [t, t + hc): its mean (τ_a for ``phase`` s, then
+    τ_b), not the command just computed, so that a delay does not bias the prediction error (docs/identification.md)."""
+    cp = stack_empty((k.LCP,))
+    tp = stack_empty((k.LTP,))
+    for i in range(k.LCP):
+        cp[i] = cfg[k.O_CP + i]
+    for i in range(k.LTP):
+        tp[i] = cfg[k.O_TP + i]
+    mean = stack_empty((k.R,))
+    for j in range(k.R):
+        mean[j] = (phase * tau_a[j] + (hc - phase) * tau_b[j]) / hc
+    composite_store_rate(k, qm, dqm, cfg, cp, tp, mean, state)
+
+
 @entry
 def zoh(k, n_steps, hc, sub, rec_every, bound, thr, lag, phase, z0, cfg, buf, rec_t, rec_z, rec_tau, rec_lamc, res, zf):
     """Sampled-data run: the real-time law every hc s, τ held, ``sub`` RK4 substeps, λ of the previous sample.
@@ -337,6 +352,8 @@ def zoh(k, n_steps, hc, sub, rec_every, bound, thr, lag, phase, z0, cfg, buf, re
             buf[step % buf.shape[0], j] = tau[j]
         delayed_input(k, buf, step, lag + 1, tau_a)  # applied on [t, t + phase)
         delayed_input(k, buf, step, lag, tau_b)  # applied on [t + phase, t + hc)
+        if k.CA and (lag > 0 or phase > 0.0):
+            applied_to_filter(k, hc, phase, qm, dqm, cfg, state, tau_a, tau_b)
         now = stack_empty((k.R,))
         for j in range(k.R):
             now[j] = tau_a[j] if phase > 0.0 else tau_b[j]

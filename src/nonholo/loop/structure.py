@@ -354,20 +354,24 @@ def electric_sizes(st: LoopStructure) -> dict:
 
 def composite_sizes(st: LoopStructure, nz: int, nstate: int) -> dict:
     """Offsets of the composite filter states: z_W at Z_CW (2p), z_τ at Z_CT (2) after the ``nz`` other states of z,
-    and in the real-time state the filter states S_CZ (2p + 2) and their held rates S_CR (2p + 2) after ``nstate``.
+    and in the real-time state the filter states S_CZ (2p + 2), their held rates S_CR (2p + 2) and the input the
+    filter is fed until the next call S_CU (r: the command, or in the sampled loop the torque the plant receives
+    over the period, delayed) after ``nstate``.
 
     Without composite adaptation NZ and NSTATE are unchanged (the offsets are then unused).
     """
     nc = 2 * st.p + 2 if st.composite else 0
+    nu = st.r if st.composite else 0
     return {
         "NPHI": 2 * st.p,
         "NCZ": 2 * st.p + 2,
         "NZ": nz + nc,
         "Z_CW": nz,
         "Z_CT": nz + 2 * st.p,
-        "NSTATE": nstate + 2 * nc,
+        "NSTATE": nstate + 2 * nc + nu,
         "S_CZ": nstate,
         "S_CR": nstate + nc,
+        "S_CU": nstate + 2 * nc,
     }
 
 

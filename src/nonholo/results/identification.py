@@ -14,8 +14,8 @@ The regressor Φ (2 × p) of the law is recorded at every sample (the recorder's
   stopped moving — not that they are *true*: with a wrong known parameter (the controller's r and L 5 % off, say)
   the estimates settle, excited, on wrong values (Î0 10.5 % off). ``estimates_trusted``, the rule's old name, is
   kept: it is the rule and, besides, false when an estimate is physically impossible. A condition of the run
-  known to bias the estimates (a *caveat*: composite adaptation with an input delay, whose filter is fed the
-  undelayed command) makes both false and the verdict says why instead: excited and settled would then not mean
+  known to bias the estimates (a *caveat*: composite adaptation with measurement noise, whose filtered
+  dynamics are built from the noisy q̇) makes both false and the verdict says why instead: excited and settled would then not mean
   identified;
 * physically impossible estimates (``impossible_estimates``): a negative mass or inertia (a parameter in kg or
   kg·m², :data:`NONNEGATIVE_UNITS`).

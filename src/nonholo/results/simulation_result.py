@@ -365,10 +365,11 @@ class SimulationResult:
         true = (cs.get("payload") or {}).get("true_parameters_after") or cs.get("true_parameters")
         kw = {} if window is None else {"window": window}
         caveats = []
-        if cs.get("composite") and (self.stats.get("delay_s") or 0) > 0:
+        if cs.get("composite") and cs.get("measurement_noise"):
             caveats.append(
-                "composite adaptation with an input delay: its filter is fed the undelayed command, so the prediction error "
-                "it adapts on is biased"
+                "composite adaptation with measurement noise: the filtered dynamics are built from the measured q, q̇ "
+                "(quadratic in q̇) and the noise reaches τ through the feedback, so the prediction error it adapts on is "
+                "biased (m̂ 40 % off on the identification reference with 0.01 m/s velocity noise)"
             )
         units = (self.names.get("units") or {}).get("beta")
         return identification_metrics(

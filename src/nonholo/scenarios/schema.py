@@ -537,6 +537,29 @@ SECTIONS: tuple[Section, ...] = (
                 absent="no upper bound",
             ),
             _cond("leakage", "number", "σ of the leakage term −σ (β̂ − β̂(0))", "1/s", target="safeguards", **_NONNEG),
+            _case(
+                "friction",
+                "bool",
+                "adapt the input friction: β̂ gains F_v and F_c per input, regressor ω and tanh(ω/ω_s) on ω = Bᵀq̇, "
+                "from 0, projected onto F ≥ 0 (docs/real_robot.md)",
+                option="adapt_friction",
+                default=False,
+            ),
+            _case(
+                "friction_velocity",
+                "number",
+                "ω_s of the adapted Coulomb column tanh(ω/ω_s)",
+                "rad/s",
+                **_POSITIVE,
+                absent="the conditions' friction_velocity",
+            ),
+            _case(
+                "friction_adaptation",
+                "numbers",
+                "Γ_f of the friction estimates: (viscous, Coulomb) or one per coefficient (2r)",
+                **_POSITIVE,
+                absent="(1e5, 1e3)",
+            ),
         ),
     ),
     Section(

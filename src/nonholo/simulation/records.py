@@ -7,6 +7,8 @@ import time
 
 import numpy as np
 
+from ..models.friction import FrictionAdaptiveModel
+
 from ..results.simulation_result import SimulationResult, provenance
 from ..sensors import ForceSensor
 from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict
@@ -49,7 +51,7 @@ def case_summary(case: Case) -> dict:
         "k1": g.k1,
         "force_controllable": bool(case.controller.force_controllable),
         "force_gain": np.asarray(g.force_gain).tolist(),
-        "true_parameters": case.plant.parameter_vector().tolist(),
+        "true_parameters": true_parameters(case).tolist(),
         "payload": None
         if case.conditions.payload is None
         else {
@@ -60,7 +62,17 @@ def case_summary(case: Case) -> dict:
         "true_electrical_parameters": None if case.drive is None else case.drive.true_estimates(case.plant.n_inputs).tolist(),
         "adapted_parameters": [nm for nm, a in zip(case.plant.parameter_names, _adaptation_mask(case.controller)) if a],
         "composite": None if getattr(case.controller, "composite", None) is None else case.controller.composite.describe(),
+        "measurement_noise": bool(case.conditions.has_noise),
     }
+
+
+def true_parameters(case: Case) -> np.ndarray:
+    """The plant's true β; with friction adaptation its (F_v, F_c) are the case's conditions' (docs/real_robot.md)."""
+    plant = case.plant
+    if isinstance(plant, FrictionAdaptiveModel):
+        c = case.conditions
+        plant = plant.with_friction(c.friction_viscous, c.friction_coulomb)
+    return np.asarray(plant.parameter_vector(), dtype=float)
 
 
 def _adaptation_mask(controller) -> list:
