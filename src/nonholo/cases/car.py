@@ -27,8 +27,8 @@ from ..reference.base import check_assumption1
 from ..reference.chained import ChainedReference
 from ..simulation.case import Case, InitialState
 from ..transforms.car import car_chained_transform
-from .friction import FRICTION_DEFAULTS, FRICTION_KINDS, friction_controller_options, friction_model
 from ._common import check_horizon, check_model_choice, check_plant, check_reference_constraint, merge_options, resolve_gain
+from .friction import FRICTION_DEFAULTS, FRICTION_KINDS, friction_controller_options, friction_model
 
 __all__ = ["car_case", "CAR_DEFAULTS", "CAR_PATHS", "CAR_ESTIMATE_SCALE"]
 

@@ -27,8 +27,8 @@ from ..reference.excitation import DEFAULT_SPEED_VARIATION, DEFAULT_VARIATION_RA
 from ..simulation.case import Case, InitialState
 from ..synthesis.error_system import PAPER_GAIN
 from ..transforms.unicycle import UnicycleChainedTransform
-from .friction import FRICTION_DEFAULTS, FRICTION_KINDS, friction_controller_options, friction_model
 from ._common import check_horizon, check_model_choice, check_plant, check_reference_constraint, merge_options, resolve_gain
+from .friction import FRICTION_DEFAULTS, FRICTION_KINDS, friction_controller_options, friction_model
 
 __all__ = ["paper_case", "PAPER_GAIN", "PAPER_DEFAULTS", "PAPER_MODELS", "OFFSET_DISTANCE", "ELECTRIC_OPTIONS"]
 

@@ -1,6 +1,7 @@
 """Mechanical models of the class (1)–(2)."""
 
 from .base import KernelModel, MechanicalModel, ModelKernels
+from .friction import FrictionAdaptiveModel
 from .lagrangian import LagrangianModel, LagrangianSymbolic, from_lagrangian
 from .library import car_robot, lagrangian_wheeled_robot, offset_wheeled_robot
 from .wheeled import FullyActuatedWheeledRobot, WheeledRobot, WheeledRobotParameters
@@ -18,4 +19,5 @@ __all__ = [
     "car_robot",
     "lagrangian_wheeled_robot",
     "offset_wheeled_robot",
+    "FrictionAdaptiveModel",
 ]

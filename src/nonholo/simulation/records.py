@@ -8,7 +8,6 @@ import time
 import numpy as np
 
 from ..models.friction import FrictionAdaptiveModel
-
 from ..results.simulation_result import SimulationResult, provenance
 from ..sensors import ForceSensor
 from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict
