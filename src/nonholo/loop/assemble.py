@@ -12,7 +12,6 @@ import numpy as np
 
 from ..conditions import IDEAL, Conditions
 from ..errors import InputError, ShapeError
-from ..models.friction import FrictionAdaptiveModel
 from ..motors import ElectricDrive
 from .blocks import Sizes, declare_blocks
 from .disturbance import condition_blocks, condition_values
@@ -134,7 +133,12 @@ def _params(obj) -> np.ndarray:
 def kernel_model(model):
     """The model whose kernels the loop runs: the base of a friction-adaptive model (the loop adds its friction
     columns, ``k.FA``), else the model itself."""
-    return model.base if isinstance(model, FrictionAdaptiveModel) else model
+    return model.base if _adapts_friction(model) else model
+
+
+def _adapts_friction(model) -> bool:
+    """Whether β of ``model`` ends with the inputs' friction (:class:`nonholo.models.FrictionAdaptiveModel`)."""
+    return bool(getattr(model, "adapts_friction", False))
 
 
 def _stages(plant, controller, force_sensor) -> dict:
@@ -177,8 +181,8 @@ def loop_structure(plant, controller, force_sensor, conditions: Conditions | Non
             f"the controller model has sizes (n, m, r, p) = {(model.n_coords, model.n_constraints, model.n_inputs, model.n_params)} but the plant has "
             f"{(n, m, r, p)}; give the controller a model of the same structure"
         )
-    friction = isinstance(model, FrictionAdaptiveModel)
-    if friction != isinstance(plant, FrictionAdaptiveModel):
+    friction = _adapts_friction(model)
+    if friction != _adapts_friction(plant):
         raise ShapeError(
             "the controller model adapts its friction but the plant does not carry the true friction coefficients "
             "(or the reverse); give both as FrictionAdaptiveModel (paper_case(adapt_friction=True) does)"

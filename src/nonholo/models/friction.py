@@ -57,6 +57,9 @@ class FrictionAdaptiveModel(MechanicalModel):
         or be identified).
     """
 
+    #: Read by the loop's assembly (:mod:`nonholo.loop.assemble`, a lower layer that does not import models).
+    adapts_friction = True
+
     def __init__(self, base: MechanicalModel, friction_velocity: float, viscous=0.0, coulomb=0.0) -> None:
         if not isinstance(base, MechanicalModel):
             raise InputError(f"FrictionAdaptiveModel needs a nonholo model as base, got {type(base).__name__}")
