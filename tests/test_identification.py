@@ -303,7 +303,7 @@ def _consistent_filter_state(k, cfg, q, dq, beta, rng):
     """Random z_W and the z_τ that makes e = W β − τ_f zero (a state on the filter's invariant set)."""
     cp, tp = (np.array(cfg[getattr(k, "O_" + b) : getattr(k, "O_" + b) + getattr(k, "L" + b)]) for b in ("CP", "TP"))
     Pm, Cm, p0, c0 = np.empty((2, k.P)), np.empty((2, k.P)), np.empty(2), np.empty(2)
-    loop_ident.filtered_dynamics_terms(k, q, dq, cp, tp, Pm, Cm, p0, c0)
+    loop_ident.filtered_dynamics_terms(k, q, dq, cfg, cp, tp, Pm, Cm, p0, c0)
     a = cfg[k.O_CAF]
     zw = rng.normal(size=(2, k.P))
     zt = (a * Pm + zw) @ beta + a * p0
@@ -315,7 +315,7 @@ def filter_error(k, cfg, z, beta):
     n = k.N
     cp, tp = (np.array(cfg[getattr(k, "O_" + b) : getattr(k, "O_" + b) + getattr(k, "L" + b)]) for b in ("CP", "TP"))
     Pm, Cm, p0, c0 = np.empty((2, k.P)), np.empty((2, k.P)), np.empty(2), np.empty(2)
-    loop_ident.filtered_dynamics_terms(k, z[:n], z[n : 2 * n], cp, tp, Pm, Cm, p0, c0)
+    loop_ident.filtered_dynamics_terms(k, z[:n], z[n : 2 * n], cfg, cp, tp, Pm, Cm, p0, c0)
     a = cfg[k.O_CAF]
     W = a * Pm + z[k.Z_CW : k.Z_CW + 2 * k.P].reshape(2, k.P)
     return W @ beta - (z[k.Z_CT : k.Z_CT + 2] - a * p0)

@@ -9,7 +9,10 @@ modifications keep it bounded, both off by default:
   bias of order σ);
 * projection onto the box [lower, upper]: a component of the rate that
   pushes a bound outward is set to zero (Γ must be diagonal, so that the
-  projection does not increase V).
+  projection does not increase V);
+* saturation-aware adaptation (``saturation_aware``): the adaptation is frozen while an input is at its
+  torque limit, so that β̂ does not integrate the tracking error the clipping causes (conditional
+  integration, the anti-windup of adaptive laws; docs/derivation.md §15). It needs a torque limit.
 """
 
 from __future__ import annotations
@@ -50,21 +53,28 @@ class AdaptationSafeguards:
         parameter; None: no bound on that side.
     leakage : float
         σ ≥ 0, 1/s.
+    saturation_aware : bool
+        Freeze dβ̂/dt while an input is at its torque limit (docs/derivation.md §15); needs
+        ``Conditions(torque_limit=...)``.
     """
 
     projection_lower: float | tuple | None = None
     projection_upper: float | tuple | None = None
     leakage: float = 0.0
+    saturation_aware: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "projection_lower", _bounds("projection_lower", self.projection_lower, -math.inf))
         object.__setattr__(self, "projection_upper", _bounds("projection_upper", self.projection_upper, math.inf))
         check_number("AdaptationSafeguards.leakage", self.leakage, nonnegative=True)
+        if not isinstance(self.saturation_aware, (bool, np.bool_)):
+            raise InputError(f"AdaptationSafeguards.saturation_aware={self.saturation_aware!r} must be True or False")
+        object.__setattr__(self, "saturation_aware", bool(self.saturation_aware))
 
     @property
     def active(self) -> bool:
         """Whether any safeguard is on (the loop's ``SG`` structure flag)."""
-        return self.projection_lower is not None or self.projection_upper is not None or self.leakage > 0
+        return self.projection_lower is not None or self.projection_upper is not None or self.leakage > 0 or self.saturation_aware
 
     def bounds(self, p: int) -> tuple[np.ndarray, np.ndarray]:
         """(lower, upper), each shape (p,), with ±inf where there is no bound."""
@@ -110,13 +120,24 @@ class AdaptationSafeguards:
             )
 
     def packed(self, initial_estimates: np.ndarray) -> dict:
-        """The loop's blocks: SGL, SGU (bounds), SGS (σ) and SGB (β̂₀, the leakage centre)."""
+        """The loop's blocks: SGL, SGU (bounds), SGS (σ), SGB (β̂₀, the leakage centre) and SGA (1: saturation-aware)."""
         lo, hi = self.bounds(len(initial_estimates))
-        return {"SGL": lo, "SGU": hi, "SGS": float(self.leakage), "SGB": np.asarray(initial_estimates, dtype=float)}
+        return {
+            "SGL": lo,
+            "SGU": hi,
+            "SGS": float(self.leakage),
+            "SGB": np.asarray(initial_estimates, dtype=float),
+            "SGA": 1.0 if self.saturation_aware else 0.0,
+        }
 
     def to_dict(self) -> dict:
         """A JSON-friendly description."""
-        return {"projection_lower": self.projection_lower, "projection_upper": self.projection_upper, "leakage": self.leakage}
+        return {
+            "projection_lower": self.projection_lower,
+            "projection_upper": self.projection_upper,
+            "leakage": self.leakage,
+            "saturation_aware": self.saturation_aware,
+        }
 
 
 #: No safeguard (the paper's law).

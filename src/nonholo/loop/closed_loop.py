@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from .conditions import saturate, true_beta_offset, true_parameters
+from .conditions import saturate, saturation_freeze, true_beta_offset, true_parameters
 from .electric import electric_energy, electric_loop
 from .hooks import plant_input_offset
 from .identification import composite_filter_rate, filtered_dynamics_terms, prediction_term, reduced_input, regressor_row
@@ -119,6 +119,8 @@ def closed_loop(k, t, q, dq, beta, pred, cfg, pp, cp, tp, rtp, rp, tau, ddq, lam
     tau_p = stack_empty((k.R,))
     if k.CD:
         saturate(k, cfg, tau)
+        if k.SG:
+            saturation_freeze(k, cfg, tau, rate)
     for j in range(k.R):
         tau_p[j] = tau[j] + extra[j]
     plant_solve(k, tau_p, Dl, Di, J, DiJt, Sl, Si, hv, rb, Bp, ddq, lam)

@@ -23,6 +23,8 @@ __all__ = [
     "measurement_noise",
     "safeguard_rate",
     "project_estimates",
+    "at_limit",
+    "saturation_freeze",
 ]
 
 _MASK32 = 0xFFFFFFFF
@@ -130,3 +132,18 @@ def project_estimates(k, cfg, beta):
             beta[a] = cfg[k.O_SGU + a]
         elif beta[a] < cfg[k.O_SGL + a]:
             beta[a] = cfg[k.O_SGL + a]
+
+
+def at_limit(k, cfg, tau):
+    """Whether some input of τ (already saturated) is at its torque limit ±TL."""
+    for j in range(k.R):
+        if abs(tau[j]) >= cfg[k.O_TL + j]:
+            return True
+    return False
+
+
+def saturation_freeze(k, cfg, tau, rate):
+    """Saturation-aware adaptation (``SGA``): dβ̂/dt = 0 while an input of the applied τ is at its limit (§15)."""
+    if cfg[k.O_SGA] != 0.0 and at_limit(k, cfg, tau):
+        for a in range(k.P):
+            rate[a] = 0.0

@@ -18,7 +18,7 @@ import math
 
 from numba import prange
 
-from .conditions import measurement_noise, project_estimates, saturate, slew
+from .conditions import at_limit, measurement_noise, project_estimates, saturate, slew
 from .electric import electric_segment, finite_currents, motor_torque, realtime_voltage
 from .identification import composite_prediction_state, composite_store_rate, implicit_estimate_step
 from .law import (
@@ -114,7 +114,14 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
     adaptation_rate(k, cfg, Phi, xi, pred, beta, rate)
     had_last = state[0] != 0.0
     dt = t - state[1]
-    if had_last and k.CA:
+    frozen = False
+    if k.CD and k.SG and had_last and cfg[k.O_SGA] != 0.0:
+        held = stack_empty((k.R,))
+        for j in range(k.R):
+            held[j] = state[2 + 2 * k.P + j]
+        frozen = at_limit(k, cfg, held)  # saturation-aware: β̂ holds over an interval whose input was at its limit
+    step = had_last and not frozen
+    if step and k.CA:
         last = stack_empty((k.P,))
         delta = stack_empty((k.P,))
         for j in range(k.P):
@@ -124,7 +131,7 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
             beta[j] = beta[j] + delta[j]
         if k.SG:
             project_estimates(k, cfg, beta)
-    elif had_last:
+    elif step:
         for j in range(k.P):
             beta[j] = beta[j] + 0.5 * dt * (state[2 + j] + rate[j])
         if k.SG:

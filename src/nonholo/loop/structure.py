@@ -229,6 +229,7 @@ class Layout:
     SGU     projection upper bounds of β̂
     SGS     σ of the leakage, 1/s
     SGB     β̂₀, the leakage centre
+    SGA     1.0: saturation-aware adaptation (dβ̂/dt frozen while an input is at its torque limit), else 0.0
     FAW     friction adaptation (size 0 without): ω_s of the regressor columns tanh(ω/ω_s), rad/s
     CAF     composite adaptation (size 0 without): a of the filter a/(s + a), 1/s
     CAR     its prediction-error weight R, 2 × 2
@@ -290,6 +291,7 @@ class Layout:
             ("SGU", p),
             ("SGS", 1),
             ("SGB", p),
+            ("SGA", 1),
             ("BG", 9),
         ]
         blocks += _electric_blocks(st)

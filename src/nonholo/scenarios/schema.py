@@ -537,6 +537,14 @@ SECTIONS: tuple[Section, ...] = (
                 absent="no upper bound",
             ),
             _cond("leakage", "number", "σ of the leakage term −σ (β̂ − β̂(0))", "1/s", target="safeguards", **_NONNEG),
+            _cond(
+                "saturation_aware",
+                "bool",
+                "freeze the adaptation while an input is at its torque limit (needs `[conditions] torque_limit`; "
+                "docs/derivation.md §15)",
+                target="safeguards",
+                default=False,
+            ),
             _case(
                 "friction",
                 "bool",

@@ -67,7 +67,31 @@ def check_case(case, t_final: float | None = None) -> None:
         raise AssumptionError(f"case check 'Assumption 1 on [0, {horizon:g}] s': {exc}") from None
     check_force_controllability(case.plant, case.controller, horizon)
     cond = case.conditions
+    check_saturation_aware(case)
     if getattr(case, "drive", None) is not None and cond.sampled:  # the RK4 substeps against the motors' L/R
         from ..motors import check_substep
 
         check_substep(case.drive, case.plant.n_inputs, cond.control_rate, cond.control_substeps)
+
+
+def check_saturation_aware(case) -> None:
+    """Saturation-aware adaptation needs a torque limit to act on, and a torque-driven controller.
+
+    Raises
+    ------
+    InputError
+        Naming the key and the fix.
+    """
+    sg = getattr(case.controller, "safeguards", None)
+    if sg is None or not getattr(sg, "saturation_aware", False):
+        return
+    if getattr(case.controller, "current_loop", None) is not None:
+        raise InputError(
+            "[adaptation] saturation_aware = true acts on the torque limit; with an electric drive the voltage limit is "
+            "not handled yet; drop saturation_aware (or drive='electric')"
+        )
+    if not any(math.isfinite(v) for v in case.conditions.torque_limit):
+        raise InputError(
+            "[adaptation] saturation_aware = true needs a torque limit to be aware of, and the conditions have none; "
+            "set [conditions] torque_limit (N·m, Conditions(torque_limit=...)) or drop saturation_aware"
+        )
