@@ -104,7 +104,8 @@ def friction_safeguards(safeguards, p: int, r: int) -> AdaptationSafeguards:
         raise InputError(f"safeguards must be an AdaptationSafeguards, got {type(sg).__name__}")
     lo, hi = sg.bounds(p)
     return AdaptationSafeguards(
-        projection_lower=tuple(lo) + (0.0,) * (2 * r), projection_upper=tuple(hi) + (math.inf,) * (2 * r),
+        projection_lower=tuple(lo) + (0.0,) * (2 * r),
+        projection_upper=tuple(hi) + (math.inf,) * (2 * r),
         leakage=sg.leakage,
         saturation_aware=sg.saturation_aware,
     )

@@ -540,8 +540,7 @@ SECTIONS: tuple[Section, ...] = (
             _cond(
                 "saturation_aware",
                 "bool",
-                "freeze the adaptation while an input is at its torque limit (needs `[conditions] torque_limit`; "
-                "docs/derivation.md §15)",
+                "freeze the adaptation while an input is at its torque limit (needs `[conditions] torque_limit`; docs/derivation.md §15)",
                 target="safeguards",
                 default=False,
             ),
