@@ -55,6 +55,7 @@ VALUE_NAMES = {
     "conditions.friction_viscous": "FV",
     "conditions.friction_coulomb": "FCU",
     "conditions.friction_velocity": "FW",
+    "controller.friction_velocity": "FAW",
     "conditions.disturbance.constant": "input_disturbance.constant",  # the disturbance is a block (loop/disturbance.py)
     "conditions.disturbance.sine_amplitude": "input_disturbance.sine_amplitude",
     "conditions.disturbance.sine_omega": "input_disturbance.sine_omega",
@@ -73,6 +74,7 @@ VALUE_NAMES = {
     "safeguards.projection_upper": "SGU",
     "safeguards.leakage": "SGS",
     "safeguards.leakage_centre": "SGB",
+    "safeguards.saturation_aware": "SGA",
     "drive.motors": "EM",
 }
 

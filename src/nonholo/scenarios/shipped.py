@@ -21,7 +21,7 @@ def shipped_folder() -> Path:
 
 def shipped_scenarios() -> dict[str, Path]:
     """{name: file} of the shipped scenarios, sorted by name."""
-    return {p.stem: p for p in sorted(shipped_folder().glob("*.toml"))}
+    return {p.stem: p for p in sorted(shipped_folder().glob("*.toml"), key=lambda p: p.stem)}  # by name: realistic < realistic-adaptive
 
 
 def describe_shipped() -> dict[str, str]:
