@@ -49,7 +49,7 @@ def test_the_extended_regressor_is_the_dynamics_plus_the_friction_written_indepe
     rng = np.random.default_rng(3)
     beta = model.parameter_vector()
     np.testing.assert_allclose(beta, [M, I0, FV, FV, FC, FC])
-    assert model.parameter_names[2:] == ("F_v,tau_right", "F_v,tau_left", "F_c,tau_right", "F_c,tau_left")
+    assert model.parameter_names[2:] == ("F_v_tau_right", "F_v_tau_left", "F_c_tau_right", "F_c_tau_left")
     assert model.units["beta"][2:] == ("N·m·s/rad",) * 2 + ("N·m",) * 2
     for _ in range(5):
         q, dq, dqr, ddqr = (rng.normal(size=3) for _ in range(4))
@@ -115,10 +115,10 @@ def test_friction_adaptation_tracks_the_friction_only_case_to_within_twice_the_i
         assert res.beta_hat[:, 2:].min() >= -1e-7
         np.testing.assert_allclose(res.beta_hat[0, 2:], 0.0)  # from 0
     m = composite.metrics()
-    assert m["parameter_names"][2:] == ["F_v,tau_right", "F_v,tau_left", "F_c,tau_right", "F_c,tau_left"]
+    assert m["parameter_names"][2:] == ["F_v_tau_right", "F_v_tau_left", "F_c_tau_right", "F_c_tau_left"]
     assert m["true_parameters"] == [M, I0, FV, FV, FC, FC]
     assert composite.units["beta"][2:] == ["N·m·s/rad", "N·m·s/rad", "N·m", "N·m"]
-    assert "F_v,tau_right_hat" in composite.columns()
+    assert "F_v_tau_right_hat" in composite.columns()
 
 
 @pytest.mark.parametrize("model", ["wheeled-lagrangian", "car"])

@@ -24,8 +24,8 @@ __all__ = ["FrictionAdaptiveModel", "friction_parameter_names", "friction_units"
 
 
 def friction_parameter_names(input_names) -> tuple:
-    """``("F_v,<input>", …, "F_c,<input>", …)``: the names of the 2r friction coefficients, viscous first."""
-    return tuple(f"F_v,{n}" for n in input_names) + tuple(f"F_c,{n}" for n in input_names)
+    """``("F_v_<input>", …, "F_c_<input>", …)``: the names of the 2r friction coefficients, viscous first."""
+    return tuple(f"F_v_{n}" for n in input_names) + tuple(f"F_c_{n}" for n in input_names)
 
 
 def friction_units(input_units) -> tuple:
