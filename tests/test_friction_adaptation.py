@@ -172,3 +172,17 @@ def test_a_scenario_with_a_negative_friction_velocity_names_the_key(tmp_path):
     path.write_text('[model]\nfamily = "paper"\n[adaptation]\nfriction = true\nfriction_velocity = -0.5\n', encoding="utf-8")
     with pytest.raises(ScenarioError, match=r"adaptation\.friction_velocity"):
         load_scenario(path)
+
+
+def test_the_realistic_adaptive_scenario_tracks_within_its_limits():
+    """`nonholo run realistic-adaptive`: the robot of realistic.toml (0.10 m off with the paper's law) to 2.6 mm."""
+    from nonholo.scenarios import find_scenario, load_scenario
+
+    sc = load_scenario(find_scenario("realistic-adaptive"))
+    res = nonholo.simulate(sc.case, **{**sc.simulate_options, "backend": "compiled"})
+    t, pe = res.t, res.position_error
+    assert pe[t >= t[-1] - 10.0].mean() <= 0.01  # measured 0.0026 m
+    assert np.abs(res.tau).max() <= 0.8  # the torque limit (peak 0.47 N·m)
+    lo, hi = sc.case.controller.safeguards.bounds(res.beta_hat.shape[1])
+    assert np.all((res.beta_hat >= lo) & (res.beta_hat <= hi))  # the sampled loop clips into the box exactly
+    assert res.metrics()["estimates_trusted"] is False  # composite adaptation under noise: the verdict is withheld
