@@ -93,6 +93,10 @@ def car_case(**overrides) -> Case:
         (q = (x, y, θ, φ), wheelbase ``ell``) or the name "car" (the built-in
         car with m, a, I_c, I_phi, ell); ``path`` is "sine" or
         "lane-change"; ``gain`` is "lmi" or an explicit K of shape (3,).
+        ``adapt_friction=True`` extends β̂ by a viscous (N·s/m for the drive
+        force, N·m·s/rad for the steering) and a Coulomb coefficient per input,
+        from 0, projected onto F ≥ 0, with ``friction_velocity`` ω_s and
+        ``friction_adaptation`` Γ_f (docs/derivation.md §13).
 
     Returns
     -------
