@@ -18,7 +18,7 @@ import math
 
 from numba import prange
 
-from .conditions import measurement_noise, project_estimates, saturate, slew
+from .conditions import at_limit, measurement_noise, project_estimates, saturate, slew
 from .electric import electric_segment, finite_currents, motor_torque, realtime_voltage
 from .identification import composite_prediction_state, composite_store_rate, implicit_estimate_step
 from .law import (
@@ -120,7 +120,14 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
     adaptation_rate(k, cfg, Phi, xi, pred, beta, rate)
     had_last = state[0] != 0.0
     dt = t - state[1]
-    if had_last and k.CA:
+    frozen = False
+    if k.CD and k.SG and had_last and cfg[k.O_SGA] != 0.0:
+        held = stack_empty((k.R,))
+        for j in range(k.R):
+            held[j] = state[2 + 2 * k.P + j]
+        frozen = at_limit(k, cfg, held)  # saturation-aware: β̂ holds over an interval whose input was at its limit
+    step = had_last and not frozen
+    if step and k.CA:
         last = stack_empty((k.P,))
         delta = stack_empty((k.P,))
         for j in range(k.P):
@@ -130,7 +137,7 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
             beta[j] = beta[j] + delta[j]
         if k.SG:
             project_estimates(k, cfg, beta)
-    elif had_last:
+    elif step:
         for j in range(k.P):
             beta[j] = beta[j] + 0.5 * dt * (state[2 + j] + rate[j])
         if k.SG:
@@ -262,6 +269,21 @@ def record_sample(k, ir, t, q, dq, cur, state, tau, lamc, rec_t, rec_z, rec_tau,
         rec_lamc[ir, a] = lamc[a]
 
 
+def applied_to_filter(k, hc, phase, qm, dqm, cfg, state, tau_a, tau_b):
+    """Feed the composite filter the torque the plant receives over [t, t + hc): its mean (τ_a for ``phase`` s, then
+    τ_b), not the command just computed, so that a delay does not bias the prediction error (docs/identification.md)."""
+    cp = stack_empty((k.LCP,))
+    tp = stack_empty((k.LTP,))
+    for i in range(k.LCP):
+        cp[i] = cfg[k.O_CP + i]
+    for i in range(k.LTP):
+        tp[i] = cfg[k.O_TP + i]
+    mean = stack_empty((k.R,))
+    for j in range(k.R):
+        mean[j] = (phase * tau_a[j] + (hc - phase) * tau_b[j]) / hc
+    composite_store_rate(k, qm, dqm, cfg, cp, tp, mean, state)
+
+
 @entry
 def zoh(k, n_steps, hc, sub, rec_every, bound, thr, lag, phase, z0, cfg, buf, rec_t, rec_z, rec_tau, rec_lamc, res, zf):
     """Sampled-data run: the real-time law every hc s, τ held, ``sub`` RK4 substeps, λ of the previous sample.
@@ -343,6 +365,8 @@ def zoh(k, n_steps, hc, sub, rec_every, bound, thr, lag, phase, z0, cfg, buf, re
             buf[step % buf.shape[0], j] = tau[j]
         delayed_input(k, buf, step, lag + 1, tau_a)  # applied on [t, t + phase)
         delayed_input(k, buf, step, lag, tau_b)  # applied on [t + phase, t + hc)
+        if k.CA and (lag > 0 or phase > 0.0):
+            applied_to_filter(k, hc, phase, qm, dqm, cfg, state, tau_a, tau_b)
         now = stack_empty((k.R,))
         for j in range(k.R):
             now[j] = tau_a[j] if phase > 0.0 else tau_b[j]

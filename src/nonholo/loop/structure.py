@@ -157,6 +157,10 @@ class LoopStructure:
     blocks : tuple of BlockSpec
         The case's active blocks (:mod:`nonholo.blocks`): their parameters follow the other blocks of ``cfg``, their
         kernels run at the loop's hooks (``k.H_<HOOK>``).
+    friction : bool
+        Whether β̂ ends with the 2r friction coefficients (F_v, F_c) of the inputs (``k.FA``;
+        :class:`nonholo.models.friction.FrictionAdaptiveModel`): p counts them, the model's regressor kernel
+        gives the first ``k.PM = p − 2r`` columns and :func:`nonholo.loop.law.friction_columns` the others.
     """
 
     n: int
@@ -175,6 +179,7 @@ class LoopStructure:
     known_terms: bool = False
     composite: bool = False
     blocks: tuple = ()
+    friction: bool = False
 
     @functools.cached_property
     def layout(self) -> Layout:
@@ -224,6 +229,8 @@ class Layout:
     SGU     projection upper bounds of β̂
     SGS     σ of the leakage, 1/s
     SGB     β̂₀, the leakage centre
+    SGA     1.0: saturation-aware adaptation (dβ̂/dt frozen while an input is at its torque limit), else 0.0
+    FAW     friction adaptation (size 0 without): ω_s of the regressor columns tanh(ω/ω_s), rad/s
     CAF     composite adaptation (size 0 without): a of the filter a/(s + a), 1/s
     CAR     its prediction-error weight R, 2 × 2
     BG      baseline gains (K_x, K_y, K_θ, c, K_4 row-major, φ0; zero for the paper's law)
@@ -284,9 +291,11 @@ class Layout:
             ("SGU", p),
             ("SGS", 1),
             ("SGB", p),
+            ("SGA", 1),
             ("BG", 9),
         ]
         blocks += _electric_blocks(st)
+        blocks += [("FAW", 1 if st.friction else 0)]
         blocks += [("CAF", 1 if st.composite else 0), ("CAR", 4 if st.composite else 0)]
         blocks += [(f"{b.name}.{pname}", size) for b in st.blocks for pname, size in b.parameters]
         rows = [
@@ -347,20 +356,24 @@ def electric_sizes(st: LoopStructure) -> dict:
 
 def composite_sizes(st: LoopStructure, nz: int, nstate: int) -> dict:
     """Offsets of the composite filter states: z_W at Z_CW (2p), z_τ at Z_CT (2) after the ``nz`` other states of z,
-    and in the real-time state the filter states S_CZ (2p + 2) and their held rates S_CR (2p + 2) after ``nstate``.
+    and in the real-time state the filter states S_CZ (2p + 2), their held rates S_CR (2p + 2) and the input the
+    filter is fed until the next call S_CU (r: the command, or in the sampled loop the torque the plant receives
+    over the period, delayed) after ``nstate``.
 
     Without composite adaptation NZ and NSTATE are unchanged (the offsets are then unused).
     """
     nc = 2 * st.p + 2 if st.composite else 0
+    nu = st.r if st.composite else 0
     return {
         "NPHI": 2 * st.p,
         "NCZ": 2 * st.p + 2,
         "NZ": nz + nc,
         "Z_CW": nz,
         "Z_CT": nz + 2 * st.p,
-        "NSTATE": nstate + 2 * nc,
+        "NSTATE": nstate + 2 * nc + nu,
         "S_CZ": nstate,
         "S_CR": nstate + nc,
+        "S_CU": nstate + 2 * nc,
     }
 
 
@@ -381,6 +394,9 @@ def loop_constants(st: LoopStructure) -> dict:
         "M": m,
         "R": r,
         "P": p,
+        "PM": p - 2 * r if st.friction else p,
+        "FA": bool(st.friction),
+        "NFR": 2 * r,
         "NY": n - 1,
         "M1": m + 1,
         **electric_sizes(st),
