@@ -40,6 +40,8 @@ __all__ = [
     "information_matrices",
     "window_excitation",
     "identification_metrics",
+    "identification_caveats",
+    "NOISE_CAVEAT",
     "IDENTIFICATION_KEYS",
 ]
 
@@ -227,3 +229,16 @@ def _verdict(m: dict, window: float) -> str:
     if not m["estimates_settled"]:
         why.append("the estimates are still moving")
     return f"estimates not identified: {' and '.join(why)} ({rule}){flags}"
+
+
+#: Why composite adaptation under measurement noise cannot vouch for its estimates (a caveat of the verdict).
+NOISE_CAVEAT = (
+    "composite adaptation with measurement noise: the filtered dynamics are built from the measured q, q̇ "
+    "(quadratic in q̇) and the noise reaches τ through the feedback, so the prediction error it adapts on is "
+    "biased (m̂ 40 % off on the identification reference with 0.01 m/s velocity noise)"
+)
+
+
+def identification_caveats(case_summary: dict) -> list[str]:
+    """What withholds the estimates' verdict for a run with this case summary: composite adaptation with noise."""
+    return [NOISE_CAVEAT] if case_summary.get("composite") and case_summary.get("measurement_noise") else []

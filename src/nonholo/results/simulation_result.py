@@ -2,21 +2,17 @@
 
 from __future__ import annotations
 
-import dataclasses
-import datetime
-import io
 import math
-import platform
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from ..jsonable import to_jsonable  # floats for JSON: non-finite values become None, never a silent NaN
 from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, convergence_window, settling_time_of, tracking_verdict
-from ..units import input_metric_units, rate_unit
-from .context import run_context
-from .identification import identification_metrics
-from .io import atomic_write_json, atomic_write_text
+from .identification import identification_caveats, identification_metrics
+from .provenance import provenance
+from .result_columns import electrical_names, metric_units_of, record_units, result_series, schema_path, series_frame, write_series_csv
 
 __all__ = ["SimulationResult", "provenance", "SETTLING_THRESHOLD", "schema_path"]
 
@@ -24,89 +20,8 @@ __all__ = ["SimulationResult", "provenance", "SETTLING_THRESHOLD", "schema_path"
 SETTLING_THRESHOLD = TRACKING_THRESHOLD
 
 
-def _versions() -> dict:
-    import scipy
-
-    from ..version import __version__
-
-    return {"nonholo": __version__, "numpy": np.__version__, "scipy": scipy.__version__, "python": platform.python_version()}
-
-
-def provenance(case, *, t_final, solver, sampling) -> dict:
-    """JSON-serialisable description of how a result was produced."""
-    return {
-        "case": case.name,
-        "case_info": case.info,
-        "plant": type(case.plant).__name__,
-        "plant_parameters": dataclasses.asdict(case.plant.params),
-        "plant_parameter_units": dict(case.plant.physical_units),
-        "t_final": float(t_final),
-        "solver": dataclasses.asdict(solver) if sampling is None else None,
-        "sampling": dataclasses.asdict(sampling) if sampling is not None else None,
-        "conditions": None if case.conditions.ideal else case.conditions.to_dict(),
-        "safeguards": case.controller.safeguards.to_dict() if case.controller.safeguards.active else None,
-        "drive": _drive_record(case),
-        "model": getattr(case.plant, "name", type(case.plant).__name__),
-        "transform": type(case.controller.transform).__name__,
-        "reference": _short_repr(case.controller.reference),
-        "force_reference": _short_repr(getattr(case.controller, "force_reference", None)),
-        "gains": _gain_record(case.controller.gains),
-        "versions": _versions(),
-        **run_context(),
-        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-    }
-
-
-def _short_repr(obj, limit: int = 400) -> str | None:
-    """``repr(obj)`` cut to ``limit`` characters (None for None)."""
-    if obj is None:
-        return None
-    text = repr(obj)
-    if text.startswith("<") and " object at 0x" in text:  # the default repr: name the class and its plain attributes
-        plain = {k: v for k, v in vars(obj).items() if not k.startswith("_") and _plain(v)}
-        text = f"{type(obj).__name__}({', '.join(f'{k}={v!r}' for k, v in plain.items())})"
-    return text if len(text) <= limit else text[: limit - 1] + "…"
-
-
-def _plain(v) -> bool:
-    """A number, a string, or a short tuple of numbers (what a one-line description shows)."""
-    if isinstance(v, (bool, int, float, str)):
-        return True
-    return isinstance(v, tuple) and len(v) <= 6 and all(isinstance(x, (int, float)) for x in v)
-
-
-def _gain_record(gains) -> dict:
-    """The controller gains beyond K and P (which ``case_summary`` holds): k1, the damping and adaptation matrices, K_λ."""
-    out = {"k1": float(gains.k1)}
-    for name in ("damping", "adaptation", "force_gain"):
-        value = getattr(gains, name, None)
-        out[name] = None if value is None else np.asarray(value, dtype=float).tolist()
-    return out
-
-
-def _drive_record(case) -> dict | None:
-    """The true motors and the current loop of an electric case (None when torque-driven)."""
-    drive = getattr(case, "drive", None)
-    if drive is None:
-        return None
-    return {"motors": drive.to_dict(), "current_loop": case.controller.current_loop.to_dict()}
-
-
 def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2 * np.pi) - np.pi
-
-
-def _residual_unit(force_unit: str) -> str:
-    """The unit of a row of J q̇ whose constraint force is in ``force_unit`` (their product is a power, W)."""
-    return {"N": "m/s", "N·m": "rad/s"}.get(force_unit, "")
-
-
-def _finite(x):
-    """Floats for JSON: non-finite values become None (never a silent NaN)."""
-    if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
-    x = float(x)
-    return x if math.isfinite(x) else None
 
 
 @dataclass(frozen=True)
@@ -304,9 +219,9 @@ class SimulationResult:
             return {"iae": None, "rms_position_error": None, "control_energy": None}
         span = float(self.t[-1] - self.t[0])
         return {
-            "iae": _finite(np.trapezoid(pe, self.t)),
-            "rms_position_error": _finite(np.sqrt(np.trapezoid(pe**2, self.t) / span)),
-            "control_energy": _finite(self._control_energy()),
+            "iae": to_jsonable(np.trapezoid(pe, self.t)),
+            "rms_position_error": to_jsonable(np.sqrt(np.trapezoid(pe**2, self.t) / span)),
+            "control_energy": to_jsonable(self._control_energy()),
         }
 
     def metrics(self) -> dict:
@@ -322,34 +237,34 @@ class SimulationResult:
             "converged": verdict is TrackingVerdict.CONVERGED,
             "tracking_status": verdict.value,
             "tracking_threshold": self.tracking_threshold,
-            "convergence_window": _finite(self.convergence_window),
-            "t_final": _finite(self.t[-1]) if self.t.size else None,
+            "convergence_window": to_jsonable(self.convergence_window),
+            "t_final": to_jsonable(self.t[-1]) if self.t.size else None,
             "K": cs.get("K"),
             "P": cs.get("P"),
             "T": cs.get("T"),
             "D": cs.get("D"),
             "hinf_norm": cs.get("hinf_norm"),
             "k1": cs.get("k1"),
-            "final_position_error": _finite(pe[-1]),
-            "final_heading_error": _finite(abs(self.heading_error[-1])),
-            "final_chained_error": _finite(np.linalg.norm(self.y[-1])),
-            "settling_time": _finite(settling),
+            "final_position_error": to_jsonable(pe[-1]),
+            "final_heading_error": to_jsonable(abs(self.heading_error[-1])),
+            "final_chained_error": to_jsonable(np.linalg.norm(self.y[-1])),
+            "settling_time": to_jsonable(settling),
             "settling_threshold": self.tracking_threshold,
-            "estimates": _finite(self.beta_hat[-1].tolist()),
+            "estimates": to_jsonable(self.beta_hat[-1].tolist()),
             "true_parameters": cs.get("true_parameters"),
             "true_parameters_after_payload": (cs.get("payload") or {}).get("true_parameters_after"),
             "parameter_names": list(self.names.get("beta", ())),
-            "peak_torque": _finite(np.abs(self.tau).max()),
+            "peak_torque": to_jsonable(np.abs(self.tau).max()),
             **self._integrals(pe),
-            "lambda_final": _finite(self.lam[-1].tolist()) if self.lam.shape[1] > 1 else _finite(self.lam[-1, 0]),
-            "lambda_desired": _finite(self.lam_desired[-1].tolist()) if self.lam.shape[1] > 1 else _finite(self.lam_desired[-1, 0]),
-            "lambda_error_final": _finite(np.linalg.norm(self.lam[-1] - self.lam_desired[-1])),
+            "lambda_final": to_jsonable(self.lam[-1].tolist()) if self.lam.shape[1] > 1 else to_jsonable(self.lam[-1, 0]),
+            "lambda_desired": to_jsonable(self.lam_desired[-1].tolist()) if self.lam.shape[1] > 1 else to_jsonable(self.lam_desired[-1, 0]),
+            "lambda_error_final": to_jsonable(np.linalg.norm(self.lam[-1] - self.lam_desired[-1])),
             "force_controllable": cs.get("force_controllable"),
             "force_gain": cs.get("force_gain"),
-            "V_initial": _finite(self.V[0]),
-            "V_final": _finite(self.V[-1]),
-            "V_max_increase": _finite(max(0.0, float(dV.max())) if dV.size else 0.0),
-            "max_constraint_residual": _finite(np.abs(self.constraint_residual).max()),
+            "V_initial": to_jsonable(self.V[0]),
+            "V_final": to_jsonable(self.V[-1]),
+            "V_max_increase": to_jsonable(max(0.0, float(dV.max())) if dV.size else 0.0),
+            "max_constraint_residual": to_jsonable(np.abs(self.constraint_residual).max()),
             **self._electric_metrics(),
             **self.identification(),
             "wall_time_s": self.stats.get("wall_time_s"),
@@ -364,13 +279,6 @@ class SimulationResult:
         cs = self.case_summary
         true = (cs.get("payload") or {}).get("true_parameters_after") or cs.get("true_parameters")
         kw = {} if window is None else {"window": window}
-        caveats = []
-        if cs.get("composite") and cs.get("measurement_noise"):
-            caveats.append(
-                "composite adaptation with measurement noise: the filtered dynamics are built from the measured q, q̇ "
-                "(quadratic in q̇) and the noise reaches τ through the feedback, so the prediction error it adapts on is "
-                "biased (m̂ 40 % off on the identification reference with 0.01 m/s velocity noise)"
-            )
         units = (self.names.get("units") or {}).get("beta")
         return identification_metrics(
             self.t,
@@ -380,7 +288,7 @@ class SimulationResult:
             self.names.get("beta", ()),
             adapted=cs.get("adapted_parameters"),
             units=units,
-            caveats=caveats,
+            caveats=identification_caveats(cs),
             **kw,
         )
 
@@ -401,21 +309,20 @@ class SimulationResult:
             return dict.fromkeys(keys)
         dVe = np.diff(self.V_e)
         return {
-            "peak_voltage": _finite(np.abs(self.voltage).max()),
-            "peak_current": _finite(np.abs(self.current).max()),
-            "final_current_error": _finite(np.abs(self.current[-1] - self.current_reference[-1]).max()),
-            "electrical_estimates": _finite(self.electrical_estimates[-1].tolist()),
+            "peak_voltage": to_jsonable(np.abs(self.voltage).max()),
+            "peak_current": to_jsonable(np.abs(self.current).max()),
+            "final_current_error": to_jsonable(np.abs(self.current[-1] - self.current_reference[-1]).max()),
+            "electrical_estimates": to_jsonable(self.electrical_estimates[-1].tolist()),
             "electrical_parameter_names": self._electrical_names(),
             "true_electrical_parameters": self.case_summary.get("true_electrical_parameters"),
-            "V_e_initial": _finite(self.V_e[0]),
-            "V_e_final": _finite(self.V_e[-1]),
-            "V_e_max_increase": _finite(max(0.0, float(dVe.max())) if dVe.size else 0.0),
+            "V_e_initial": to_jsonable(self.V_e[0]),
+            "V_e_final": to_jsonable(self.V_e[-1]),
+            "V_e_max_increase": to_jsonable(max(0.0, float(dVe.max())) if dVe.size else 0.0),
         }
 
     def _electrical_names(self) -> list[str]:
         """``L1, R1, kb1, L2, …``: the electrical estimates' labels (motor j = input j)."""
-        r = self.current.shape[1]
-        return [f"{name}{j + 1}" for j in range(r) for name in ("L", "R", "kb")]
+        return electrical_names(self.current.shape[1])
 
     @property
     def units(self) -> dict:
@@ -426,58 +333,16 @@ class SimulationResult:
         model's ``constraint_units`` when it states them, else N for each row, the unit of constraints on
         velocities in m/s as the shipped models have).  Each is a list as long as its names.
         """
-        given = self.names.get("units") or {}
-        n, r, p, m = self.q.shape[1], self.tau.shape[1], self.beta_hat.shape[1], self.lam.shape[1]
-        out = {}
-        for kind, size in (("q", n), ("tau", r), ("beta", p), ("x", n), ("u", 2), ("lambda", m)):
-            u = list(given.get(kind) or ())
-            out[kind] = u if len(u) == size else (["N"] * m if kind == "lambda" else [""] * size)
-        return out
+        return record_units(self)
 
     def series(self) -> list[tuple[str, np.ndarray, str, str]]:
         """(column name, 1-D series of shape (N,), unit, description) of every recorded series, in the CSV's order.
 
         The one list behind :meth:`columns`, :meth:`schema`, :meth:`to_csv` and :meth:`to_pandas`; a subclass
-        with records of its own extends it (``super().series() + [...]``).
+        with records of its own extends it (``super().series() + [...]``); built by
+        :func:`nonholo.results.result_columns.result_series`.
         """
-        qn = self.names.get("q") or [f"q{i}" for i in range(self.q.shape[1])]
-        tn = self.names.get("tau") or [f"tau{i}" for i in range(self.tau.shape[1])]
-        bn = self.names.get("beta") or [f"beta{i}" for i in range(self.beta_hat.shape[1])]
-        u = self.units
-        rows = [("t", self.t, "s", "time")]
-        for i, nme in enumerate(qn):
-            rows.append((nme, self.q[:, i], u["q"][i], f"coordinate {nme} of the plant"))
-            rows.append((f"d{nme}", self.dq[:, i], rate_unit(u["q"][i]), f"velocity of {nme}"))
-            rows.append((f"{nme}_desired", self.q_desired[:, i], u["q"][i], f"reference {nme}_d(t)"))
-        for i in range(self.y.shape[1]):
-            rows.append((f"y{i + 1}", self.y[:, i], u["x"][i], f"chained tracking error x{i + 1} - x{i + 1}_d"))
-        for i in range(2):
-            rows.append((f"xi{i + 1}", self.xi[:, i], u["u"][i], f"xi{i + 1} = u{i + 1} - u{i + 1}* (eq. 21)"))
-        for i, nme in enumerate(tn):
-            rows.append((nme, self.tau[:, i], u["tau"][i], f"input {nme}"))
-        for i, nme in enumerate(bn):
-            rows.append((f"{nme}_hat", self.beta_hat[:, i], u["beta"][i], f"estimate of the parameter {nme}"))
-        for j in range(self.lam.shape[1]):
-            sfx = "" if self.lam.shape[1] == 1 else str(j + 1)
-            unit = u["lambda"][j]
-            rows.append((f"lambda{sfx}", self.lam[:, j], unit, f"constraint force lambda{sfx}"))
-            rows.append((f"lambda{sfx}_desired", self.lam_desired[:, j], unit, f"force reference lambda{sfx}_d"))
-            rows.append((f"constraint_residual{sfx}", self.constraint_residual[:, j], _residual_unit(unit), f"row {j + 1} of J(q) dq"))
-            if self.lam_natural.shape[1] == self.lam.shape[1]:
-                what = f"lambda{sfx} the motion alone imposes (no commanded input)"
-                rows.append((f"lambda{sfx}_natural", self.lam_natural[:, j], unit, what))
-        rows.append(("V", self.V, "", "Lyapunov function (23) (mixed units: no single unit)"))
-        if self.electric:
-            for j in range(self.current.shape[1]):
-                rows.append((f"current{j + 1}", self.current[:, j], "A", f"motor current i{j + 1}"))
-                rows.append((f"current{j + 1}_reference", self.current_reference[:, j], "A", f"reference current i{j + 1}*"))
-                rows.append((f"current{j + 1}_filtered", self.current_filtered[:, j], "A", f"filtered command i_f{j + 1}"))
-                rows.append((f"voltage{j + 1}", self.voltage[:, j], "V", f"applied motor voltage v{j + 1}"))
-            for i, nme in enumerate(self._electrical_names()):
-                unit = {"L": "H", "R": "Ω", "kb": "V·s/rad"}[nme.rstrip("0123456789")]
-                rows.append((f"{nme}_hat", self.electrical_estimates[:, i], unit, f"estimate of the motor parameter {nme}"))
-            rows.append(("V_e", self.V_e, "", "extended Lyapunov function (E9) (mixed units)"))
-        return rows
+        return result_series(self)
 
     def columns(self) -> dict[str, np.ndarray]:
         """Named 1-D columns of every recorded series (for CSV or pandas); units in :meth:`schema`."""
@@ -492,50 +357,7 @@ class SimulationResult:
 
     def metric_units(self) -> dict[str, object]:
         """Units of the keys of :meth:`metrics` (a list for a per-parameter or per-row entry; "" for a pure number)."""
-        u = self.units
-        lam = u["lambda"][0] if len(set(u["lambda"])) == 1 else u["lambda"]
-        out = {
-            "tracking_threshold": "m",
-            "convergence_window": "s",
-            "t_final": "s",
-            "T": "",
-            "D": "",
-            "hinf_norm": "",
-            "final_position_error": "m",
-            "final_heading_error": u["q"][2] if len(u["q"]) > 2 else "rad",
-            "final_chained_error": "(mixed: " + ", ".join(x or "-" for x in u["x"]) + ")",
-            "settling_time": "s",
-            "settling_threshold": "m",
-            "estimates": u["beta"],
-            "true_parameters": u["beta"],
-            "true_parameters_after_payload": u["beta"],
-            "iae": "m·s",
-            "rms_position_error": "m",
-            **input_metric_units(u["tau"]),
-            "lambda_final": lam,
-            "lambda_desired": lam,
-            "lambda_error_final": lam,
-            "lambda_natural_final": lam,
-            "lambda_error_predicted": lam,
-            "max_constraint_residual": _residual_unit(lam if isinstance(lam, str) else lam[0]),
-            "wall_time_s": "s",
-            "t_reached": "s",
-            "estimate_errors": "",
-            "excitation_window": "s",
-            "excitation_min_eigenvalue": "(Φ units)²·s",
-            "information_min_eigenvalue": "(Φ units)²·s",
-            "information_condition_number": "",
-        }
-        if self.electric:
-            r = self.current.shape[1]
-            out.update(
-                peak_voltage="V",
-                peak_current="A",
-                final_current_error="A",
-                electrical_estimates=["H", "Ω", "V·s/rad"] * r,
-                true_electrical_parameters=["H", "Ω", "V·s/rad"] * r,
-            )
-        return out
+        return metric_units_of(self)
 
     def to_pandas(self):
         """The records as a pandas DataFrame (pandas must be installed), one column per :meth:`columns` entry.
@@ -543,20 +365,7 @@ class SimulationResult:
         ``df.attrs["units"]`` maps each column to its unit and ``df.attrs["descriptions"]`` to what it is
         (:meth:`schema`); ``df.attrs["names"]`` holds the names and units by kind (``names``).
         """
-        from .io import import_pandas
-
-        pd = import_pandas()
-        df = pd.DataFrame(self.columns())
-        schema = self.schema()
-        df.attrs["units"] = {k: v["unit"] for k, v in schema.items()}
-        df.attrs["descriptions"] = {k: v["description"] for k, v in schema.items()}
-        df.attrs["names"] = {
-            "q": list(self.names.get("q", ())),
-            "tau": list(self.names.get("tau", ())),
-            "beta": list(self.names.get("beta", ())),
-            "units": self.units,
-        }
-        return df
+        return series_frame(self)
 
     def to_csv(self, path, *, schema: bool = True) -> Path:
         """Write every series to ``path`` as CSV, atomically, and its schema beside it.
@@ -574,15 +383,7 @@ class SimulationResult:
         Path
             The CSV file.
         """
-        cols = self.columns()
-        names = list(cols)
-        data = np.column_stack([cols[k] for k in names])
-        buf = io.StringIO()
-        np.savetxt(buf, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
-        path = atomic_write_text(path, buf.getvalue())
-        if schema:
-            atomic_write_json(schema_path(path), {"file": path.name, "format": "csv", "columns": self.schema()})
-        return path
+        return write_series_csv(self, path, schema=schema)
 
     def save(self, path) -> Path:
         """Write the whole result to one ``.npz`` file (every array bit for bit, all metadata); see :mod:`nonholo.results.store`.
@@ -592,9 +393,3 @@ class SimulationResult:
         from .store import save_result
 
         return save_result(self, path)
-
-
-def schema_path(csv_path) -> Path:
-    """The schema sidecar of a CSV file: ``timeseries.csv`` → ``timeseries.schema.json``."""
-    csv_path = Path(csv_path)
-    return csv_path.with_name(csv_path.stem + ".schema.json")
