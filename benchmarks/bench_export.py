@@ -92,7 +92,7 @@ def compiled_update_ns(case, n: int) -> tuple[float, float]:
 
     from nonholo.compiled import CompiledRealTimeController, compile_case
     from nonholo.controllers.realtime_face import new_realtime_state
-    from nonholo.loop.structure import PythonBinding
+    from nonholo.loop.binding import PythonBinding
 
     cc = compile_case(case, warm=())
     rt = CompiledRealTimeController(cc)

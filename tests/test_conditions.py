@@ -22,7 +22,7 @@ from nonholo.errors import InputError, ShapeError
 from nonholo.loop import conditions as loop_conditions
 from nonholo.loop import plant as loop_plant
 from nonholo.loop.assemble import loop_structure, pack_parameters
-from nonholo.loop.structure import PythonBinding
+from nonholo.loop.binding import PythonBinding
 from nonholo.sensors import ForceSensor
 
 THRESHOLD = nonholo.status.TRACKING_THRESHOLD

@@ -240,7 +240,7 @@ def test_user_controller_block_is_exported_and_agrees_with_the_python_kernel(tmp
     from nonholo.controllers.realtime_face import new_realtime_state
     from nonholo.loop import realtime
     from nonholo.loop.assemble import loop_structure, pack_parameters
-    from nonholo.loop.structure import PythonBinding
+    from nonholo.loop.binding import PythonBinding
     from nonholo.sensors import ForceSensor
 
     if "custom_block" not in sys.modules:  # one module object per process (tests/test_block_entry_points.py shares it)

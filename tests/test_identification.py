@@ -19,7 +19,7 @@ from nonholo.controllers.cascaded import masked_adaptation
 from nonholo.controllers.composite import CompositeAdaptation
 from nonholo.loop import closed_loop as loop_closed
 from nonholo.loop import identification as loop_ident
-from nonholo.loop.structure import PythonBinding
+from nonholo.loop.binding import PythonBinding
 from nonholo.models.library import offset_wheeled_robot
 from nonholo.results.identification import EXCITATION_THRESHOLD, information_matrices, window_excitation
 from nonholo.simulation.executor import PythonExecutor

@@ -19,8 +19,9 @@ import types
 
 import numpy as np
 
+from ..loop.binding import erk_constants, loop_constants
 from ..loop.hooks import HOOKS, hook_arguments
-from ..loop.structure import LoopStructure, erk_constants, loop_constants, python_kernel
+from ..loop.structure import LoopStructure, python_kernel
 from . import emit
 from .emit import ENTRIES, FASTMATH, GENERATOR_VERSION, METHOD_ENTRIES, METHODS
 

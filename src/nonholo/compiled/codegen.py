@@ -34,8 +34,9 @@ from ..errors import BlockError, InputError, NonholoWarning
 from ..files import UnsafeFileError, import_generated, write_once
 from ..files import cache_dir as package_cache_dir
 from ..loop.assemble import python_only_reasons
+from ..loop.binding import loop_constants
 from ..loop.hooks import HOOKS
-from ..loop.structure import LoopStructure, loop_constants, python_kernel
+from ..loop.structure import LoopStructure, python_kernel
 from .cachekey import import_path, loop_modules, module_digest, structure_key
 from .emit import ENTRIES, FASTMATH, GENERATOR_VERSION, METHOD_ENTRIES, METHODS, generate_source, module_source
 

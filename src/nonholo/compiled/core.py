@@ -20,7 +20,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..loop.assemble import loop_structure, pack_parameters
-from ..loop.structure import Layout, LoopStructure, loop_constants
+from ..loop.binding import loop_constants
+from ..loop.structure import Layout, LoopStructure
 from ..results.simulation_result import SETTLING_THRESHOLD
 from ..sensors import ForceSensor
 from ..simulation.case import Case, initial_vector

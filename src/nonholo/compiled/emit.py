@@ -33,9 +33,10 @@ import numpy as np
 
 from ..errors import InputError
 from ..loop import closed_loop, integrate, plant, realtime, stack
+from ..loop.binding import erk_constants, loop_constants
 from ..loop.hooks import HOOKS, hook_arguments, hook_function
 from ..loop.markers import PARALLEL, emit_kind
-from ..loop.structure import LoopStructure, erk_constants, loop_constants, python_kernel
+from ..loop.structure import LoopStructure, python_kernel
 from . import inline, intrinsics
 
 __all__ = [

@@ -8,8 +8,8 @@ from ..controllers.cascaded import CascadedAdaptiveController
 from ..controllers.realtime_face import RealTimeController, checked_current, new_realtime_state
 from ..errors import InputError, check_finite, check_shape
 from ..loop.assemble import loop_structure, pack_parameters
+from ..loop.binding import PythonBinding
 from ..loop.realtime import RT_BAD_DQ, RT_BAD_Q, RT_MESSAGES, RT_TIME
-from ..loop.structure import PythonBinding
 from ..sensors import ForceSensor
 from ..simulation.case import Case
 from .codegen import load_core

@@ -34,7 +34,7 @@ from ..loop import closed_loop as loop_closed
 from ..loop import identification as loop_identification
 from ..loop import realtime as loop_realtime
 from ..loop.assemble import loop_structure, pack_parameters
-from ..loop.structure import PythonBinding
+from ..loop.binding import PythonBinding
 from ..models.base import MechanicalModel
 from ..motors import CurrentLoop
 from ..reference.base import Reference

@@ -20,7 +20,8 @@ from ..controllers.realtime_face import new_realtime_state
 from ..errors import ExportError, InputError
 from ..files import atomic_write_text
 from ..loop.assemble import loop_structure, pack_parameters, python_only_reasons
-from ..loop.structure import PythonBinding, python_kernel
+from ..loop.binding import PythonBinding
+from ..loop.structure import python_kernel
 from ..sensors import ForceSensor
 from .c_files import Export, header_text, source_text, used_constants
 from .c_program import Program, check_syntax, generated_functions, python_source

@@ -13,9 +13,10 @@ import numpy as np
 from ..conditions import IDEAL, Conditions
 from ..errors import InputError, ShapeError
 from ..motors import ElectricDrive
+from .binding import check_sizes
 from .blocks import Sizes, declare_blocks
 from .disturbance import condition_blocks, condition_values
-from .structure import ROLES, BlockSpec, Layout, LoopStructure, check_sizes
+from .structure import ROLES, BlockSpec, Layout, LoopStructure
 
 __all__ = ["loop_structure", "pack_parameters", "python_only_reasons", "electric_blocks", "block_specs"]
 

@@ -8,7 +8,7 @@ transforms and the reference bound by role (``k.cm_regressor``,
 ``k.tr_velocity_matrix``, …).  Outputs are written into the arrays passed
 in; nothing is allocated but :func:`~nonholo.loop.stack.stack_empty`
 scratch.  The Python path runs these functions as they are (with a
-:class:`~nonholo.loop.structure.PythonBinding`); the compiled core inlines
+:class:`~nonholo.loop.binding.PythonBinding`); the compiled core inlines
 the same source (see :mod:`nonholo.compiled.codegen`).
 
 Equations (docs/derivation.md):

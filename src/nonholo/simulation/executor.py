@@ -14,7 +14,8 @@ import numpy as np
 from ..loop import closed_loop as loop_closed
 from ..loop import realtime as loop_realtime
 from ..loop.assemble import loop_structure, pack_parameters
-from ..loop.structure import RESULT_FIELDS, LoopStructure, PythonBinding
+from ..loop.binding import PythonBinding
+from ..loop.structure import RESULT_FIELDS, LoopStructure
 from .case import Case
 
 __all__ = ["PythonExecutor", "RECORD_NAMES", "split_records", "RESULT_INDEX"]
