@@ -34,16 +34,9 @@ def _check_out(text: str) -> Path:
             if not parent.is_dir():
                 raise _UsageError(f"argument --out: {text!r} lies under the file {str(parent)!r}; give a folder that is not inside a file")
             break
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        import tempfile
-
-        fd, probe = tempfile.mkstemp(dir=out, prefix=".nonholo-write-test-")
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        reason = exc.strerror or str(exc)
-        raise _UsageError(f"argument --out: cannot write into {text!r} ({reason}); give a folder you can write to") from None
+    reason = _unwritable(out)
+    if reason:
+        raise _UsageError(f"argument --out: cannot write into {text!r} ({reason}); give a folder you can write to")
     return out
 
 
@@ -103,15 +96,22 @@ def _check_out_file(text: str, out: Path) -> None:
             if not parent.is_dir():
                 raise _UsageError(f"argument --out: {text!r} lies under the file {str(parent)!r}; give a file in a folder")
             break
-    try:
-        import tempfile
+    reason = _unwritable(folder)
+    if reason:
+        raise _UsageError(
+            f"argument --out: cannot write into the folder {str(folder)!r} of {text!r} ({reason}); give a file in a folder you can write to"
+        )
 
+
+def _unwritable(folder: Path) -> str | None:
+    """Why ``folder`` (created if missing) cannot be written into, or None: a probe file is made and removed."""
+    import tempfile
+
+    try:
         folder.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(dir=folder, prefix=".nonholo-write-test-")
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        reason = exc.strerror or str(exc)
-        raise _UsageError(
-            f"argument --out: cannot write into the folder {str(folder)!r} of {text!r} ({reason}); give a file in a folder you can write to"
-        ) from None
+        return exc.strerror or str(exc)
+    return None
