@@ -199,22 +199,7 @@ def paper_case(*, blocks=(), **overrides) -> Case:
     """
     o = merge_options("paper_case", PAPER_DEFAULTS, overrides, PAPER_OPTION_KINDS)
     current_loop, drive = _electric_drive(o, overrides)
-    if o["actuation"] not in ("wheels", "full"):
-        raise InputError(f"actuation={o['actuation']!r}; expected 'wheels' (two wheel torques) or 'full' (adds a force along Jᵀ)")
-
-    if o["model"] is not None:
-        builders = {name: (lambda name=name: _named_model(name, o)) for name in PAPER_MODELS}
-        plant = check_plant(check_model_choice(o["model"], builders, "paper_case"), 3, "(x, y, θ)")
-        full = plant.n_inputs >= plant.n_coords
-        if "actuation" in overrides and (o["actuation"] == "full") != full:
-            raise InputError(
-                f"actuation={o['actuation']!r} but the model {plant.name!r} has {plant.n_inputs} inputs; "
-                "'full' needs an input along Jᵀ (e.g. model='wheeled-full'), 'wheels' the two wheel torques; omit actuation"
-            )
-        o["actuation"] = "full" if full else "wheels"
-    else:
-        params = WheeledRobotParameters(m=o["m"], I0=o["I0"], r=o["r"], L=o["L"])
-        plant = (FullyActuatedWheeledRobot if o["actuation"] == "full" else WheeledRobot)(params)
+    plant = _paper_plant(o, overrides)
     t_final = check_horizon("paper_case", o["t_final"])  # before the reference is sampled on [0, t_final]
     transform = UnicycleChainedTransform()
     reference = _reference(o, overrides, transform)
@@ -225,15 +210,7 @@ def paper_case(*, blocks=(), **overrides) -> Case:
     synthesis, gain_source = resolve_gain(o["gain"], n, assumption, o["objective"], {"paper": (PAPER_GAIN, "paper (Section IV-B)")})
     K, P = synthesis.K, synthesis.P
 
-    if "initial_estimates" not in overrides and plant.n_params != len(PAPER_DEFAULTS["initial_estimates"]):
-        if o["model"] != "wheeled-offset":
-            raise InputError(
-                f"the model {plant.name!r} has {plant.n_params} unknown parameters {list(plant.parameter_names)}; "
-                f"give initial_estimates= with {plant.n_params} values"
-            )
-        m_hat, I_hat = PAPER_DEFAULTS["initial_estimates"]
-        o["initial_estimates"] = (m_hat, m_hat * OFFSET_DISTANCE, I_hat)  # β = (m, m d, I_a): the paper's m̂, Î0
-    o["initial_estimates"] = _fixed_at_true_values(o, overrides, plant)
+    o["initial_estimates"] = _fixed_at_true_values(o, overrides, plant, _initial_estimates(o, overrides, plant))
     plant = friction_model(o, overrides, plant, o["conditions"], o["q0"])  # adapt_friction: β̂ gains (F_v, F_c)
     fo = friction_controller_options(o, plant, o["adaptation"], o["initial_estimates"], o["adapt"], o["safeguards"])
     gains = ControllerGains.build(
@@ -266,7 +243,58 @@ def paper_case(*, blocks=(), **overrides) -> Case:
     for w in caught:  # re-emit at the caller of paper_case
         warnings.warn(w.message, w.category, stacklevel=2)
     initial = InitialState.build(o["q0"], o["dq0"], n)
-    info = {
+    return Case(
+        name="paper",
+        plant=plant,
+        controller=controller,
+        initial=initial,
+        synthesis=synthesis,
+        assumption=assumption,
+        t_final=t_final,
+        conditions=Conditions() if o["conditions"] is None else o["conditions"],
+        info=_paper_info(o, plant, gain_source),
+        drive=drive,
+        blocks=blocks,
+    )
+
+
+def _paper_plant(o: dict, overrides: dict):
+    """The true plant: a model given by object or name (``actuation`` then follows its inputs), or the paper's robot
+    with m, I0, r, L and ``actuation``."""
+    if o["actuation"] not in ("wheels", "full"):
+        raise InputError(f"actuation={o['actuation']!r}; expected 'wheels' (two wheel torques) or 'full' (adds a force along Jᵀ)")
+    if o["model"] is None:
+        params = WheeledRobotParameters(m=o["m"], I0=o["I0"], r=o["r"], L=o["L"])
+        return (FullyActuatedWheeledRobot if o["actuation"] == "full" else WheeledRobot)(params)
+    builders = {name: (lambda name=name: _named_model(name, o)) for name in PAPER_MODELS}
+    plant = check_plant(check_model_choice(o["model"], builders, "paper_case"), 3, "(x, y, θ)")
+    full = plant.n_inputs >= plant.n_coords
+    if "actuation" in overrides and (o["actuation"] == "full") != full:
+        raise InputError(
+            f"actuation={o['actuation']!r} but the model {plant.name!r} has {plant.n_inputs} inputs; "
+            "'full' needs an input along Jᵀ (e.g. model='wheeled-full'), 'wheels' the two wheel torques; omit actuation"
+        )
+    o["actuation"] = "full" if full else "wheels"
+    return plant
+
+
+def _initial_estimates(o: dict, overrides: dict, plant) -> tuple:
+    """β̂(0) as given, the paper's (m̂, Î0), or for ``model="wheeled-offset"`` (m̂, m̂ d, Î0); a model with other
+    unknowns must be given its ``initial_estimates``."""
+    if "initial_estimates" in overrides or plant.n_params == len(PAPER_DEFAULTS["initial_estimates"]):
+        return o["initial_estimates"]
+    if o["model"] != "wheeled-offset":
+        raise InputError(
+            f"the model {plant.name!r} has {plant.n_params} unknown parameters {list(plant.parameter_names)}; "
+            f"give initial_estimates= with {plant.n_params} values"
+        )
+    m_hat, I_hat = PAPER_DEFAULTS["initial_estimates"]
+    return (m_hat, m_hat * OFFSET_DISTANCE, I_hat)  # β = (m, m d, I_a): the paper's m̂, Î0
+
+
+def _paper_info(o: dict, plant, gain_source: str) -> dict:
+    """The case's provenance: the options that shaped it (defaults of unused features left out) and the plant."""
+    return {
         "scenario": "paper Section IV",
         "gain_source": gain_source,
         "options": {
@@ -277,19 +305,6 @@ def paper_case(*, blocks=(), **overrides) -> Case:
         "model": plant.name,
         "plant_parameters": dataclasses.asdict(plant.params) if dataclasses.is_dataclass(plant.params) else repr(plant.params),
     }
-    return Case(
-        name="paper",
-        plant=plant,
-        controller=controller,
-        initial=initial,
-        synthesis=synthesis,
-        assumption=assumption,
-        t_final=t_final,
-        conditions=Conditions() if o["conditions"] is None else o["conditions"],
-        info=info,
-        drive=drive,
-        blocks=blocks,
-    )
 
 
 def _reference(o: dict, overrides: dict, transform):
@@ -310,15 +325,15 @@ def _reference(o: dict, overrides: dict, transform):
     )
 
 
-def _fixed_at_true_values(o: dict, overrides: dict, plant) -> tuple:
-    """β̂(0) with the parameters that ``adapt`` fixes at the plant's true values (they are known), unless
-    ``initial_estimates`` was given (its values are then the nominal ones)."""
+def _fixed_at_true_values(o: dict, overrides: dict, plant, estimates) -> tuple:
+    """β̂(0) = ``estimates`` with the parameters that ``adapt`` fixes at the plant's true values (they are known),
+    unless ``initial_estimates`` was given (its values are then the nominal ones)."""
     adapt = o["adapt"]
     if "initial_estimates" in overrides or isinstance(adapt, bool) or not isinstance(adapt, (tuple, list)):
-        return o["initial_estimates"]
-    beta0 = np.array(o["initial_estimates"], dtype=float)
+        return estimates
+    beta0 = np.array(estimates, dtype=float)
     if beta0.shape != (plant.n_params,):
-        return o["initial_estimates"]  # the controller names the shape error
+        return estimates  # the controller names the shape error
     true = plant.parameter_vector()
     for j, name in enumerate(plant.parameter_names):
         if name not in adapt:

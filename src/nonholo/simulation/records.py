@@ -80,6 +80,40 @@ def _adaptation_mask(controller) -> list:
     return list(mask) if mask is not None else [True] * controller.model.n_params
 
 
+def _empty_outputs(case: Case) -> dict:
+    """The derived signals of a run that recorded nothing: every series with zero rows and its width."""
+    plant = case.plant
+    n, m, r = plant.n_coords, plant.n_constraints, plant.n_inputs
+    electric = r if case.drive is not None else 0
+    sizes = {
+        "tau": r,
+        "lam": m,
+        "lam_desired": m,
+        "lam_command": m,
+        "y": n,
+        "xi": 2,
+        "constraint_residual": m,
+        "q_desired": n,
+        "x_desired": n,
+        "lam_natural": m,
+        "voltage": electric,
+        "current_reference": electric,
+        "regressor": 2 * plant.n_params,
+    }
+    out = {key: np.zeros((0, s)) for key, s in sizes.items()}
+    out["V"] = np.zeros(0)
+    out["V_e"] = np.zeros(0)
+    return out
+
+
+def _run_provenance(case: Case, *, t_final: float, solver, sampling, force_sensor) -> dict:
+    """How the run was produced, with the force sensor's record when it is not ideal."""
+    prov = provenance(case, t_final=t_final, solver=solver, sampling=sampling)
+    ideal = force_sensor is None or bool(getattr(force_sensor, "ideal", False))
+    prov["force_sensor"] = None if ideal else force_sensor_record(force_sensor)
+    return prov
+
+
 def build_result(
     case: Case,
     executor,
@@ -102,7 +136,7 @@ def build_result(
     """
     started = time.perf_counter()
     plant = case.plant
-    n, m, r = plant.n_coords, plant.n_constraints, plant.n_inputs
+    n = plant.n_coords
     N = len(ts)
     ts = np.asarray(ts, dtype=float).reshape(N)
     states = np.asarray(states, dtype=float).reshape(N, -1)
@@ -111,33 +145,14 @@ def build_result(
         if applied is not None:
             out["lam_command"] = np.asarray(applied["lam_command"], dtype=float).copy()
     else:
-        sizes = {
-            "tau": r,
-            "lam": m,
-            "lam_desired": m,
-            "lam_command": m,
-            "y": n,
-            "xi": 2,
-            "constraint_residual": m,
-            "q_desired": n,
-            "x_desired": n,
-            "lam_natural": m,
-            "voltage": r if case.drive is not None else 0,
-            "current_reference": r if case.drive is not None else 0,
-        }
-        out = {key: np.zeros((0, s)) for key, s in sizes.items()}
-        out["V"] = np.zeros(0)
-        out["V_e"] = np.zeros(0)
-        out["regressor"] = np.zeros((0, 2 * plant.n_params))
+        out = _empty_outputs(case)
     if N and not np.all(np.isfinite(states)) and status is RunStatus.SUCCESS:
         status, message = RunStatus.NONFINITE, RunStatus.NONFINITE.describe()
     full = dict.fromkeys(STAT_KEYS)
     full.update(stats)
     full["samples"] = N
     full["tracking_threshold"] = TRACKING_THRESHOLD
-    prov = provenance(case, t_final=t_final, solver=solver, sampling=sampling)
-    ideal = force_sensor is None or bool(getattr(force_sensor, "ideal", False))
-    prov["force_sensor"] = None if ideal else force_sensor_record(force_sensor)
+    prov = _run_provenance(case, t_final=t_final, solver=solver, sampling=sampling, force_sensor=force_sensor)
     prov["backend"] = full["backend"]
     electric = electric_records(case, states)
     result = SimulationResult(
