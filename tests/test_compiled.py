@@ -937,21 +937,61 @@ print(json.dumps({"report": cc.cache_report(), "q": res.q[-1].tolist(), "tau": r
 
 def test_cold_and_warm_processes_run_the_same_cached_code(tmp_path):
     """On a cold cache the recorder is compiled by a child process (and read here from the cache) while this one
-    compiles the integrator; a second process imports the intact generated file without generating it and
-    reads everything from the cache."""
+    compiles the integrator; a second process started at the same moment waits for the first (the compile lock)
+    and reads its work from the cache instead of compiling it again; a third imports the intact generated file
+    without generating it and reads everything from the cache."""
     env = {**os.environ, "NONHOLO_CACHE_DIR": str(tmp_path / "cache")}
     env["PYTHONPATH"] = str(Path(nonholo.__file__).resolve().parents[1]) + os.pathsep + env.get("PYTHONPATH", "")
-    runs = {}
-    for mode in ("cold", "warm"):
-        out = subprocess.run([sys.executable, "-c", COLD_SCRIPT, mode], capture_output=True, text=True, env=env, timeout=600)
-        assert out.returncode == 0, out.stderr
-        runs[mode] = json.loads(out.stdout.strip().splitlines()[-1])
+
+    def start(mode):
+        return subprocess.Popen(
+            [sys.executable, "-c", COLD_SCRIPT, mode], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+        )
+
+    def finish(proc):
+        out, err = proc.communicate(timeout=900)
+        assert proc.returncode == 0, err
+        return json.loads(out.strip().splitlines()[-1])
+
+    first, second = start("cold"), start("cold")
+    together = [finish(first), finish(second)]
+    runs = {"warm": finish(start("warm"))}
+    compiled = [r for r in together if "compiled" in r["report"].values()]
+    assert len(compiled) == 1, [r["report"] for r in together]  # without the lock both compile
+    runs["cold"], waited = compiled[0], next(r for r in together if r is not compiled[0])
     assert runs["cold"]["report"]["integrate_RK45"] == "compiled"
     assert runs["cold"]["report"]["outputs_many"] == "disk"  # compiled by the child, read from the cache
+    assert set(waited["report"].values()) == {"disk"}, waited["report"]
     assert set(runs["warm"]["report"].values()) == {"disk"}, runs["warm"]["report"]
     # compiled here or read from the cache: the same code up to the last bits (measured 1e-15)
-    assert_allclose(runs["warm"]["q"], runs["cold"]["q"], rtol=1e-13, atol=1e-13)
-    assert_allclose(runs["warm"]["tau"], runs["cold"]["tau"], rtol=1e-12, atol=1e-12)
+    for other in (runs["warm"], waited):
+        assert_allclose(other["q"], runs["cold"]["q"], rtol=1e-13, atol=1e-13)
+        assert_allclose(other["tau"], runs["cold"]["tau"], rtol=1e-12, atol=1e-12)
+
+
+def test_compile_lock_is_held_across_processes_and_given_up_after_its_timeout(tmp_path):
+    """While one process holds a core's compile lock another cannot take it (it gives up after its timeout and
+    compiles for itself); once released, it can."""
+    from nonholo.compiled.child import compile_lock
+
+    path = tmp_path / "nonholo_core_x.py"
+    probe = (
+        "import sys, pathlib; from nonholo.compiled.child import compile_lock\n"
+        "with compile_lock(pathlib.Path(sys.argv[1]), timeout=0.3) as held: print(held)"
+    )
+    env = {**os.environ, "PYTHONPATH": str(Path(nonholo.__file__).resolve().parents[1]) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+
+    def other_takes_it():
+        out = subprocess.run([sys.executable, "-c", probe, str(path)], capture_output=True, text=True, env=env, timeout=120)
+        assert out.returncode == 0, out.stderr
+        return out.stdout.strip() == "True"
+
+    with compile_lock(path) as held:
+        assert held
+        assert not other_takes_it()
+    assert other_takes_it()
+    with compile_lock(None) as held:  # an in-memory core has no file to lock
+        assert not held
 
 
 def test_truncated_generated_module_is_generated_again(wheels, tmp_path):

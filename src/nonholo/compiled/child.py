@@ -10,20 +10,38 @@ input, compiles them and exits; if it fails, nothing is lost: the parent
 compiles what is not in the cache itself.
 
 Run as ``python -m nonholo.compiled.child`` (by :func:`compile_in_child` only).
+
+Processes that need the same cold parts at once (test workers, a user's
+parallel jobs) take turns through :func:`compile_lock`: the first compiles, the
+others wait and then read its work from the disk cache instead of compiling the
+same code again on the same cores.
 """
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import os
 import pickle
 import subprocess
 import sys
+import time
 from pathlib import Path
 
-__all__ = ["in_disk_cache", "spare_core", "compile_in_child", "ChildCompile", "main"]
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not on POSIX: no lock, each process compiles for itself
+    fcntl = None
+
+__all__ = ["in_disk_cache", "spare_core", "compile_in_child", "compile_lock", "ChildCompile", "main"]
+
+LOG = logging.getLogger("nonholo.compiled")
 
 #: How long the parent waits for a child before compiling the rest itself, s.
 CHILD_TIMEOUT_S = 600.0
+
+#: How long a process waits for another compiling the same core before compiling it itself, s.
+LOCK_TIMEOUT_S = 600.0
 
 
 def spare_core() -> bool:
@@ -56,6 +74,55 @@ class ChildCompile:
         except subprocess.TimeoutExpired:
             self.process.kill()
             self.process.wait()
+            return False
+
+
+@contextlib.contextmanager
+def compile_lock(path: Path | None, timeout: float = LOCK_TIMEOUT_S):
+    """Hold the compile lock of the generated module ``path`` (a ``.lock`` file beside it) while the block runs.
+
+    Yields True when this process holds the lock and False when it could not be taken (no ``path``, no POSIX
+    locks, an unwritable folder, or ``timeout`` s spent waiting for a process that may hang): the block then
+    compiles without it, as every process did before, so a lock can delay a compilation but never stop one.
+    """
+    handle = _open_lock(path)
+    if handle is None:
+        yield False
+        return
+    with handle:
+        held = _acquire(handle, path, timeout)
+        try:
+            yield held
+        finally:
+            if held:
+                fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _open_lock(path: Path | None):
+    if path is None or fcntl is None:
+        return None
+    try:
+        return open(path.with_suffix(".lock"), "a")
+    except OSError:
+        return None
+
+
+def _acquire(handle, path: Path, timeout: float) -> bool:
+    """Take the lock, waiting (and saying so once) while another process compiles; False after ``timeout`` s."""
+    deadline, said = time.monotonic() + timeout, False
+    while True:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return True
+        except BlockingIOError:
+            if time.monotonic() > deadline:
+                LOG.warning("gave up waiting for the process compiling %s; compiling it here too", path.name)
+                return False
+            if not said:
+                LOG.info("another process is compiling %s; waiting to read it from the cache", path.name)
+                said = True
+            time.sleep(0.05)
+        except OSError:
             return False
 
 

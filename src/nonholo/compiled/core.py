@@ -30,7 +30,7 @@ from ..simulation.options import ProgressOptions, RecordOptions, SolverOptions, 
 from ..simulation.records import build_result
 from ..simulation.scipy_backend import finite_horizon, record_grid, run_sampled
 from ..status import RunStatus
-from .child import compile_in_child, in_disk_cache, spare_core
+from .child import compile_in_child, compile_lock, in_disk_cache, spare_core
 from .codegen import METHODS, LoadedCore, load_core
 from .values import with_values
 
@@ -214,20 +214,31 @@ class CompiledCase:
         compiles everything here).  A process that compiled the integrator itself can differ from one that read
         it from the cache in the last bit of a result (1e-15 m after a 5 s run: the kernels it calls resolve to this
         process's own compilation); :mod:`nonholo.studies.sweep` therefore runs its chunks from cached code only.
+        Processes warming the same cold core at once take turns (:func:`~nonholo.compiled.child.compile_lock`):
+        the one that waited reads what the other compiled instead of compiling it again.
         Returns how many of the calls were not in the disk cache.
         """
         # parts this process already holds need nothing: no look into the cache folder, no warm-up call
         calls = [call for name in names for call in self._warm_calls(name) if not self.function(call[0]).signatures]
-        cold = [call for call in calls if not in_disk_cache(self.function(call[0]))]
+        cold = self._cold(calls)
         if cold and self.core.persistent:
-            child = compile_in_child(self.core, cold[1:]) if parallel and len(cold) > 1 and spare_core() else None
-            for fname, args in cold[:1] if child is not None else cold:
-                self.function(fname)(*args)
-            if child is not None:
-                child.wait()
+            with compile_lock(self.core.path):
+                cold = self._cold(calls)  # what another process compiled while this one waited is read, not compiled
+                self._compile(cold, parallel)
         for fname, args in calls:
             self.function(fname)(*args)
         return len(cold)
+
+    def _cold(self, calls: list) -> list:
+        return [call for call in calls if not in_disk_cache(self.function(call[0]))]
+
+    def _compile(self, cold: list, parallel: bool) -> None:
+        """Compile the ``cold`` calls into the disk cache, all but the first in a child process when a core is spare."""
+        child = compile_in_child(self.core, cold[1:]) if parallel and len(cold) > 1 and spare_core() else None
+        for fname, args in cold[:1] if child is not None else cold:
+            self.function(fname)(*args)
+        if child is not None:
+            child.wait()
 
     def _warm_calls(self, name: str) -> list:
         """The calls ``(function name, arguments)`` that compile the part ``name`` (tiny arguments of the run-time types)."""
