@@ -14,6 +14,7 @@ from pathlib import Path
 from ..cases import car_case, paper_case
 from ..conditions import Conditions, InputDisturbance, Payload
 from ..controllers import AdaptationSafeguards
+from ..controllers.composite import CompositeAdaptation
 from ..errors import ForceNotControllableWarning, InputError, NonholoError
 from ..models.base import MechanicalModel
 from ..simulation.case import Case
@@ -178,6 +179,11 @@ def case_options(resolved: dict, family: str, entry: EntryPointModel | None) -> 
         options["model"] = resolved["model"]["name"]
     options["conditions"] = conditions_of(resolved, family)
     options["safeguards"] = safeguards_of(resolved, family)
+    composite = {k: v for k, v in _sourced(resolved, "composite", family).items() if v is not None}
+    if composite:
+        if options.get("composite") is not True:
+            raise InputError("[controller] composite_bandwidth shapes the composite filter; add `composite = true` (or drop it)")
+        options["composite"] = CompositeAdaptation(**composite)
     return options
 
 

@@ -163,6 +163,18 @@ CASE_SECTIONS: tuple[Section, ...] = (
                 families=_PAPER,
                 default=False,
             ),
+            Key(
+                "composite_bandwidth",
+                "number",
+                "a of the composite filter a/(s + a): a lower a lets less velocity noise into the filtered dynamics "
+                "(docs/real_robot.md §4); needs `composite = true`",
+                "1/s",
+                families=_PAPER,
+                source=("composite", "bandwidth"),
+                default=None,
+                absent="5 (CompositeAdaptation's default)",
+                **_POSITIVE,
+            ),
         ),
     ),
     Section(
