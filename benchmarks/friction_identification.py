@@ -1,44 +1,62 @@
 """Long runs of the friction adaptation (issue 23): do the friction estimates reach the true coefficients?
 
-Not part of the test suite (minutes on 2 cores); ``python benchmarks/friction_identification.py [t_final]``
-prints, for each setting, the final position error and the relative estimate errors of the exciting-circle
-run with friction and composite adaptation (docs/derivation.md §13, docs/real_robot.md §4).  Measured at
-300 s: friction 5e-4 N·m·s/rad, 5 mN·m, continuous, no noise: F_v 4 %, 4 %, F_c 17 %, 12 %; the friction of
-realistic.toml (1e-4, 2 mN·m): 27 %, 27 %, 42 %, 32 %.
+``python benchmarks/friction_identification.py`` runs ``scenarios/realistic-identification.toml`` (realistic.toml's
+robot: 100 Hz, 5 ms delay, odometry noise, 0.8 N·m limits, friction 1e-4 N·m·s/rad and 2 mN·m) and the variants that
+isolate why the estimates missed before (docs/real_robot.md §4), one setting changed each, and prints for each the
+worst relative estimate error at the end and over the second half (t ≥ 300 s) and the per-parameter errors.
+About 3 s a run once compiled.  Measured (600 s):
+
+    realistic-identification                     end  7.4 %, after 300 s 13.6 %
+    composite_bandwidth = 5 (the default)        end 54.3 %, after 300 s 63.4 %
+    variation_rate = 0.5 (identification.toml)   end 36.5 %, after 300 s 38.4 %
+    friction_adaptation = [1e6, 1e4]             end 13.0 %, after 300 s 14.9 %
+    no noise, composite_bandwidth = 5            end  6.7 %, after 300 s  7.1 %
+    no noise, bandwidth 5, variation_rate 0.5    end  7.0 %, after 300 s 21.0 % (m̂ swings 0.10-0.74 kg)
 """
 
 from __future__ import annotations
 
-import sys
 import warnings
 
+import numpy as np
+
 import nonholo
-from nonholo import Conditions
-from nonholo.cases.paper import paper_case
+from nonholo.scenarios import find_scenario, load_scenario
 
-#: (label, friction_viscous N·m·s/rad, friction_coulomb N·m)
-SETTINGS = (("issue friction", 5e-4, 5e-3), ("realistic friction", 1e-4, 2e-3))
+#: m, I0, F_v (right, left), F_c (right, left) of the scenario's plant and conditions.
+TRUE = np.array([0.5, 0.5, 1e-4, 1e-4, 2e-3, 2e-3])
+NO_NOISE = {"conditions.noise_q_std": 0.0, "conditions.noise_dq_std": 0.0}
+VARIANTS = (
+    ("realistic-identification", {}),
+    ("composite_bandwidth = 5 (the default)", {"controller.composite_bandwidth": 5.0}),
+    ("variation_rate = 0.5 (identification.toml)", {"reference.variation_rate": 0.5}),
+    ("friction_adaptation = [1e6, 1e4]", {"adaptation.friction_adaptation": [1e6, 1e4]}),
+    ("no noise, composite_bandwidth = 5", {"controller.composite_bandwidth": 5.0, **NO_NOISE}),
+    ("no noise, bandwidth 5, variation_rate 0.5", {"controller.composite_bandwidth": 5.0, "reference.variation_rate": 0.5, **NO_NOISE}),
+)
 
 
-def run(t_final: float = 300.0) -> list[dict]:
-    """One row per setting: its label, the final position error (m) and the relative estimate errors."""
+def run() -> list[dict]:
+    """One row per variant: its label, the worst relative error at the end and after 300 s, the errors by name."""
     rows = []
-    for label, fv, fc in SETTINGS:
+    for label, overrides in VARIANTS:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
-            case = paper_case(
-                conditions=Conditions(friction_viscous=fv, friction_coulomb=fc),
-                adapt_friction=True,
-                composite=True,
-                reference="exciting",
-                t_final=t_final,
-            )
-        m = nonholo.simulate(case, backend="compiled").metrics()
-        rows.append({"setting": label, "final_position_error": m["final_position_error"], "errors": m["estimate_errors"]})
+            sc = load_scenario(find_scenario("realistic-identification"), overrides=overrides)
+            res = nonholo.simulate(sc.case, **{**sc.simulate_options, "backend": "compiled"})
+        worst = (np.abs(res.beta_hat - TRUE) / TRUE).max(axis=1)
+        rows.append(
+            {
+                "setting": label,
+                "end": float(worst[-1]),
+                "after_300s": float(worst[res.t >= 300.0].max()),
+                "errors": res.metrics()["estimate_errors"],
+            }
+        )
     return rows
 
 
 if __name__ == "__main__":
-    for row in run(float(sys.argv[1]) if len(sys.argv) > 1 else 300.0):
+    for row in run():
         errors = ", ".join(f"{k} {100 * v:.1f} %" for k, v in row["errors"].items())
-        print(f"{row['setting']}: final position error {row['final_position_error']:.2e} m; {errors}")
+        print(f"{row['setting']:<44} end {100 * row['end']:4.1f} %, after 300 s {100 * row['after_300s']:4.1f} %  ({errors})")
