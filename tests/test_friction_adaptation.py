@@ -175,13 +175,13 @@ def test_a_scenario_with_a_negative_friction_velocity_names_the_key(tmp_path):
 
 
 def test_the_realistic_adaptive_scenario_tracks_within_its_limits():
-    """`nonholo run realistic-adaptive`: the robot of realistic.toml (0.10 m off with the paper's law) to 2.6 mm."""
+    """`nonholo run realistic-adaptive`: the robot of realistic.toml (0.10 m off with the paper's law) to 3.3 mm."""
     from nonholo.scenarios import find_scenario, load_scenario
 
     sc = load_scenario(find_scenario("realistic-adaptive"))
     res = nonholo.simulate(sc.case, **{**sc.simulate_options, "backend": "compiled"})
     t, pe = res.t, res.position_error
-    assert pe[t >= t[-1] - 10.0].mean() <= 0.01  # measured 0.0026 m
+    assert pe[t >= t[-1] - 10.0].mean() <= 0.01  # measured 0.0033 m
     assert np.abs(res.tau).max() <= 0.8  # the torque limit (peak 0.47 N·m)
     lo, hi = sc.case.controller.safeguards.bounds(res.beta_hat.shape[1])
     assert np.all((res.beta_hat >= lo) & (res.beta_hat <= hi))  # the sampled loop clips into the box exactly

@@ -76,3 +76,17 @@ def test_a_filter_bandwidth_without_composite_adaptation_is_refused(tmp_path):
     path.write_text('[model]\nfamily = "paper"\n[controller]\ncomposite_bandwidth = 1.0\n', encoding="utf-8")
     with pytest.raises((ScenarioError, nonholo.errors.InputError), match=r"composite_bandwidth.*composite = true"):
         load_scenario(path)
+
+
+def test_realistic_adaptive_identifies_the_friction_on_a_long_exciting_run():
+    """The issue's must-show: `realistic-adaptive`'s controller (a = 1, Γ_f (1e6, 1e4)) on the exciting circle
+    for 600 s identifies every estimate to within 20 % (measured 13 %; with a = 5: 94 %)."""
+    long_run = {"reference.kind": "exciting", "reference.variation_rate": 2.0, "simulation.t_final": 600.0}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        sc = load_scenario(find_scenario("realistic-adaptive"), overrides=long_run)
+        res = nonholo.simulate(sc.case, **{**sc.simulate_options, "backend": "compiled"})
+    assert res.success
+    worst = (np.abs(res.beta_hat - TRUE) / TRUE).max(axis=1)
+    assert worst[-1] <= 0.2  # measured 13.0 % (F_c right)
+    assert np.abs(res.tau).max() <= 0.8 + 1e-12
