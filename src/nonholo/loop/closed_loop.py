@@ -16,17 +16,13 @@ from .conditions import saturate, saturation_freeze, true_beta_offset, true_para
 from .electric import electric_energy, electric_loop
 from .hooks import plant_input_offset
 from .identification import composite_filter_rate, filtered_dynamics_terms, prediction_term, reduced_input, regressor_row
-from .law import (
-    force_command_offset,
-    force_desired,
-    force_sensor_offset,
-    unpack_kernel_parameters,
-)
+from .law import unpack_kernel_parameters
 from .laws import law_at_estimates
 from .linalg import lu_solve_vec
 from .markers import entry
 from .plant import force_sensitivity, plant_accel, plant_prepare, plant_solve
 from .stack import stack_empty
+from .torque_split import force_command_offset, force_desired, force_sensor_offset
 
 __all__ = ["closed_loop", "rhs", "lyapunov", "output_row", "outputs_many", "rhs_many", "rhs_repeat"]
 

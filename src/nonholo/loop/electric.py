@@ -21,11 +21,11 @@ import math
 
 from .conditions import true_parameters
 from .hooks import plant_input_offset
-from .law import force_input, force_sensor_offset
 from .laws import law_at_estimates
 from .markers import entry
 from .plant import plant_accel, plant_prepare, plant_solve
 from .stack import stack_empty
+from .torque_split import force_input, force_sensor_offset
 
 __all__ = [
     "motor_torque",

@@ -8,8 +8,9 @@ adaptation rate and torque split finish either law.
 from __future__ import annotations
 
 from .kanayama import kanayama_terms, reference_accelerations
-from .law import adaptation_rate, control_terms, force_split, reference_chained
+from .law import adaptation_rate, control_terms, reference_chained
 from .stack import stack_empty
+from .torque_split import force_split
 
 __all__ = ["CTRL_PAPER", "CTRL_KANAYAMA", "law_terms", "law_at_estimates"]
 

@@ -21,19 +21,14 @@ from numba import prange
 from .conditions import at_limit, measurement_noise, project_estimates, saturate, slew
 from .electric import electric_segment, finite_currents, motor_torque, realtime_voltage
 from .identification import composite_prediction_state, composite_store_rate, implicit_estimate_step
-from .law import (
-    adaptation_rate,
-    force_input,
-    force_sensor_offset,
-    force_split,
-    unpack_kernel_parameters,
-)
+from .law import adaptation_rate, unpack_kernel_parameters
 from .laws import law_at_estimates, law_terms
 from .linalg import rank2_lost
 from .markers import entry
 from .metrics import final_errors, observe, position_error, start_metrics, write_metrics
 from .plant import plant_accel
 from .stack import stack_empty
+from .torque_split import force_input, force_sensor_offset, force_split
 
 __all__ = [
     "RT_OK",
