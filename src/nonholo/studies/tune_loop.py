@@ -24,6 +24,7 @@ import time
 import warnings
 
 from .tune_batch import evaluate_many
+from .tune_record import Closing, record_of
 from .tune_storage import _optuna, alive, counted, taken, trial_attrs
 
 __all__ = ["Mirror", "work", "TRIALS_PER_BATCH"]
@@ -73,8 +74,8 @@ class _Trial:
         self.mirrored, self.trial_id, self.number, self.attrs = mirrored, trial_id, number, attrs
 
 
-def _reserve(study, mirror: Mirror, dists: dict, worker: str) -> _Trial:
-    """Ask the mirror for a trial and create it RUNNING in the storage (one transaction)."""
+def _ask(mirror: Mirror, dists: dict, worker: str):
+    """(the mirror's new trial, its system attributes, the template of the stored trial: RUNNING, its parameters)."""
     optuna = _optuna()
     mt = mirror.study.ask(dists)
     attrs = mirror.system_attrs(mt)
@@ -91,26 +92,34 @@ def _reserve(study, mirror: Mirror, dists: dict, worker: str) -> _Trial:
         intermediate_values={},
         trial_id=-1,
     )
-    st = study._storage  # the study's own storage (Optuna's cache of an RDB): Optuna has no public face for a template
-    tid = st.create_new_trial(study._study_id, template_trial=template)
-    return _Trial(mt, tid, st.get_trial_number_from_id(tid), attrs)
+    return mt, attrs, template
 
 
-def _close(study, mirror: Mirror, t: _Trial, record: dict, value: float | None, miss: float | None) -> None:
-    """Store the trial's record, its constraint and its state (COMPLETE with the value, else FAIL); tell the mirror."""
-    optuna = _optuna()
-    S = optuna.trial.TrialState
-    st = study._storage
-    st.set_trial_user_attr(t.trial_id, "nonholo", record)
+def _reserve(rec, mirror: Mirror, dists: dict, worker: str, k: int) -> list[_Trial]:
+    """Ask the mirror for ``k`` trials and create them RUNNING in the storage (one transaction for an RDB storage:
+    the storage numbers them, which reserves them against the other workers)."""
+    asked = [_ask(mirror, dists, worker) for _ in range(k)]
+    stored = rec.reserve([a[2] for a in asked])
+    return [_Trial(mt, tid, number, attrs) for (mt, attrs, _), (tid, number) in zip(asked, stored, strict=True)]
+
+
+def _closing(mirror: Mirror, t: _Trial, record: dict, value: float | None, miss: float | None) -> Closing:
+    """What to store of a trial: its record, the constraint (set on the mirror's trial too), its state and value."""
+    S = _optuna().trial.TrialState
+    changed = {}
     if miss is not None:
         t.mirrored.set_constraint("nonholo", miss)
-        for k, v in mirror.system_attrs(t.mirrored).items():
-            if t.attrs.get(k) != v:
-                st.set_trial_system_attr(t.trial_id, k, v)
+        changed = {k: v for k, v in mirror.system_attrs(t.mirrored).items() if t.attrs.get(k) != v}
     ok = value is not None and math.isfinite(value)
-    st.set_trial_state_values(t.trial_id, S.COMPLETE if ok else S.FAIL, [float(value)] if ok else None)
-    mirror.study.tell(t.mirrored, float(value) if ok else None, state=S.COMPLETE if ok else S.FAIL)
-    mirror.seen.add(t.number)
+    return Closing(t.trial_id, record, changed, S.COMPLETE if ok else S.FAIL, float(value) if ok else None)
+
+
+def _close(rec, mirror: Mirror, trials: list[_Trial], closings: list[Closing]) -> None:
+    """Store the trials (one transaction for an RDB storage), then tell the mirror."""
+    rec.close(closings)
+    for t, c in zip(trials, closings, strict=True):
+        mirror.study.tell(t.mirrored, c.value, state=c.state)
+        mirror.seen.add(t.number)
 
 
 def _record(ctx, out) -> tuple[dict, float]:
@@ -175,37 +184,40 @@ def _beating(study, heartbeat: bool, trials):
         thread.join()
 
 
-def _batch(study, mirror, ctx, space, n_trials, k, worker, heartbeat) -> tuple[list, bool]:
+def _batch(study, rec, mirror, ctx, space, n_trials, k, worker, heartbeat) -> tuple[list, bool]:
     """Reserve up to ``k`` trials, evaluate them in one batch and store them: (the trials evaluated, surplus seen).
 
     On Ctrl-C (or any error) the batch's trials not yet stored are recorded as interrupted (not counted).
     """
     dists = {p.name: _distribution(p) for p in space}
-    batch, surplus, open_ = [], False, []
+    open_: list[_Trial] = []
     try:
-        for _ in range(k):
-            t = _reserve(study, mirror, dists, worker)
-            open_.append(t)
-            if t.number >= n_trials and taken(study, t.number, n_trials):
-                open_.remove(t)
-                _close(study, mirror, t, {"state": "surplus"}, None, None)  # another worker took the last trial: not counted
-                surplus = True
-                break
-            batch.append(t)
+        open_ = reserved = _reserve(rec, mirror, dists, worker, k)
+        n = next((i for i, t in enumerate(reserved) if t.number >= n_trials and taken(study, t.number, n_trials)), len(reserved))
+        batch, extra = reserved[:n], reserved[n:]
+        if extra:  # another worker took the last trials: these are not counted
+            _close(rec, mirror, extra, [_closing(mirror, t, {"state": "surplus"}, None, None) for t in extra])
+            open_ = batch
         with _beating(study, heartbeat, batch):
             outs = evaluate_many(ctx, [dict(t.mirrored.params) for t in batch])
+        closings = []
         for t, out in zip(batch, outs, strict=True):
             attrs, miss = _record(ctx, out)
-            _close(study, mirror, t, attrs, None if out.state == "failed" else out.value, miss)
-            open_.remove(t)
+            closings.append(_closing(mirror, t, attrs, None if out.state == "failed" else out.value, miss))
+        _close(rec, mirror, batch, closings)
+        open_ = []
     except BaseException:
-        for t in open_:
-            try:
-                _close(study, mirror, t, {"state": "interrupted"}, None, None)
-            except Exception:  # stored already (stopped inside _close): it stands; a RUNNING one is failed at the next start
-                pass
+        _interrupted(rec, mirror, open_)
         raise
-    return batch, surplus
+    return batch, bool(extra)
+
+
+def _interrupted(rec, mirror: Mirror, trials: list[_Trial]) -> None:
+    """Record the batch's trials not yet stored as interrupted (not counted)."""
+    try:
+        _close(rec, mirror, trials, [_closing(mirror, t, {"state": "interrupted"}, None, None) for t in trials])
+    except Exception:  # stored already (stopped inside the close): they stand; a RUNNING one is failed at the next start
+        pass
 
 
 def work(study, ctx, space, sampler, n_trials: int, deadline, progress, heartbeat: bool = False) -> None:
@@ -237,6 +249,7 @@ def work(study, ctx, space, sampler, n_trials: int, deadline, progress, heartbea
     S = _optuna().trial.TrialState
     worker = f"{socket.gethostname()}:{os.getpid()}"
     mirror = Mirror(sampler)
+    rec = record_of(study)
     while True:
         _fail_stale(study, heartbeat)
         trials = study.get_trials(deepcopy=False)
@@ -251,7 +264,7 @@ def work(study, ctx, space, sampler, n_trials: int, deadline, progress, heartbea
             time.sleep(0.2)
             continue
         mirror.sync(trials)
-        batch, surplus = _batch(study, mirror, ctx, space, n_trials, min(TRIALS_PER_BATCH, free), worker, heartbeat)
+        batch, surplus = _batch(study, rec, mirror, ctx, space, n_trials, min(TRIALS_PER_BATCH, free), worker, heartbeat)
         if progress is not None:
             for i in range(1, len(batch)):  # one line per trial (the last is the loop's)
                 progress(done + i, n_trials)
