@@ -73,7 +73,7 @@ class OptunaRecord:
 
 def _utc_now() -> datetime.datetime:
     """Now, as Optuna's RDB storage keeps its datetimes: naive UTC."""
-    return datetime.datetime.now(datetime.timezone.utc).replace(tzinfo=None)
+    return datetime.datetime.now(datetime.UTC).replace(tzinfo=None)
 
 
 class RdbRecord:
