@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 import warnings
 from pathlib import Path
 
@@ -21,6 +22,7 @@ from nonholo.studies.tune_eval import LmiCache, TrialContext, evaluate, make_dra
 from nonholo.synthesis import verify_gain
 
 SRC = Path(__file__).resolve().parents[1] / "src"
+S = optuna.trial.TrialState
 
 
 def _scenario_file(tmp_path: Path, t_final: float = 5.0, tune_table: str = "", name: str = "paper") -> Path:
@@ -201,10 +203,33 @@ def test_killed_study_resumes_to_exactly_n_trials(tmp_path):
     assert all(t.state != optuna.trial.TrialState.RUNNING for t in _study(out).get_trials())
 
 
-def test_two_workers_share_one_journal_storage(tmp_path):
+@pytest.mark.parametrize("pause", [0.0, 0.13, 0.37])
+def test_a_study_killed_at_any_moment_loses_only_the_trials_in_flight(tmp_path, pause):
+    """SIGKILL between, during or after a batch's storage writes: every stored trial stands, the study reads as an
+    ordinary Optuna study, and a resume reaches exactly N with unique numbers."""
+    path, out = _scenario_file(tmp_path), tmp_path / "out"
+    p = _start_until([str(path), "--out", str(out), "--trials", "40", "--draws", "3"], 5)
+    time.sleep(pause)
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    p.stderr.close()
+    stored = _study(out).get_trials()
+    before = {t.number: (t.params, t.value) for t in counted_trials(_study(out))}
+    assert len(before) >= 5 and all(t.state in (S.COMPLETE, S.FAIL, S.RUNNING) for t in stored)
+    assert sum(t.state == S.RUNNING for t in stored) <= 4  # at most the batch in flight
+    assert len(before) < 40
+    r = tune(_load(path), out, trials=len(before) + 3, draws=3, resume=True)
+    after = counted_trials(_study(out))
+    assert len(after) == len(before) + 3 == r.counts["trials"]
+    assert {t.number: (t.params, t.value) for t in after if t.number in before} == before  # nothing stored was lost
+    assert len({t.number for t in _study(out).get_trials()}) == len(_study(out).get_trials())
+
+
+@pytest.mark.parametrize("storage", ["journal", "sqlite"])
+def test_two_workers_share_one_storage(tmp_path, storage):
     path = _scenario_file(tmp_path)
-    url = f"journal:{tmp_path / 'tune.log'}"
-    r = tune(_load(path), tmp_path / "out", trials=16, draws=3, workers=2, storage=url)
+    url = f"journal:{tmp_path / 'tune.log'}" if storage == "journal" else f"sqlite:///{tmp_path / 'out' / 'study.db'}"
+    r = tune(_load(path), tmp_path / "out", trials=16, draws=3, workers=2, storage=None if storage == "sqlite" else url)
     study = optuna.load_study(study_name="nonholo-tune:paper:paper", storage=open_storage(url))
     counted = counted_trials(study)
     assert len(counted) == 16 == r.counts["trials"]
