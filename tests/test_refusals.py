@@ -188,3 +188,16 @@ def test_a_scenario_horizon_too_long_is_reported_as_the_scenario_key(tmp_path, c
     assert main(["run", str(path), "--out", str(tmp_path / "o"), "--t-final", "1e9", "--quiet"]) == 2
     err = one_line_error(capsys, "run")
     assert err.startswith("nonholo run: error: argument --t-final: 1e+09 s is too long") and "use --t-final <= " in err
+
+
+def test_a_reference_declared_checked_skips_only_those_very_objects(paper):
+    from nonholo.reference.consistency import check_reference, checked_reference
+
+    plant = OtherHeadingRobot(paper.plant.params)
+    ref = paper.controller.reference
+    with checked_reference(plant, paper.transform, ref):
+        check_reference(plant, paper.transform, ref, 1.0)  # declared: not sampled again
+        with pytest.raises(InputError, match="J\\(q_d\\) q̇_d = 0"):
+            check_reference(OtherHeadingRobot(paper.plant.params), paper.transform, ref, 1.0)  # another model: checked
+    with pytest.raises(InputError, match="J\\(q_d\\) q̇_d = 0"):
+        check_reference(plant, paper.transform, ref, 1.0)  # outside the block: checked

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ForceNotControllableWarning, InputError
+from ..reference.consistency import checked_reference
 from ..synthesis.objectives import OBJECTIVES
 
 __all__ = ["TunableParameter", "tuning_space", "tuned_controller", "block_space", "tuned_blocks", "LMI_OBJECTIVES", "T_GRID_POINTS"]
@@ -220,7 +221,8 @@ def tuned_controller(controller, values: dict, synthesis=None):
         interconnection=g.interconnection,
     )
     loop = _tuned_loop(controller, values, gains.damping)
-    with warnings.catch_warnings():
+    same = checked_reference(controller.model, controller.transform, controller.reference)  # the base controller passed it
+    with warnings.catch_warnings(), same:
         warnings.simplefilter("ignore", ForceNotControllableWarning)  # the base controller already warned
         base = CascadedAdaptiveController(
             controller.model,

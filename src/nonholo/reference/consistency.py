@@ -2,14 +2,33 @@
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
+
 import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["REFERENCE_RTOL", "check_reference"]
+__all__ = ["REFERENCE_RTOL", "check_reference", "checked_reference"]
 
 #: Relative tolerance of the reference checks (violations are relative to the size of q̇_d, x_d, u_d).
 REFERENCE_RTOL = 1e-6
+
+
+#: (model, transform, reference) triples a block declared checked already (by identity; see :func:`checked_reference`).
+_CHECKED: contextvars.ContextVar[tuple] = contextvars.ContextVar("nonholo_checked_reference", default=())
+
+
+@contextlib.contextmanager
+def checked_reference(model, transform, reference):
+    """Within the block, :func:`check_reference` of these very objects returns at once: for code that builds many
+    controllers from one that passed it (``nonholo tune``: a trial's controller is the case's with other gains, and
+    its 21-sample check cost 4 ms a trial)."""
+    token = _CHECKED.set((*_CHECKED.get(), (model, transform, reference)))
+    try:
+        yield
+    finally:
+        _CHECKED.reset(token)
 
 
 def _times(t_final: float, samples: int) -> np.ndarray:
@@ -34,6 +53,8 @@ def check_reference(model, transform, reference, t_final: float, samples: int = 
     convention, another constraint) fails here instead of running to a wrong
     answer.
     """
+    if any(m is model and t is transform and r is reference for m, t, r in _CHECKED.get()):
+        return
     ref, tr, plant = reference, transform, model
     ts = _times(t_final, samples)
     cons, cscale, xerr, xscale, uerr, uscale = (np.zeros(len(ts)) for _ in range(6))
