@@ -16,13 +16,15 @@ What is measured, on this machine (2 cores, shared: ``load_average`` is reported
   DIR/study.db, the trials (sampling, the SQLite writes, the LMI solves or their disk cache, the batches) and every
   output file (tuned.toml and its run, trials.csv/.parquet, the two figures, metrics.json, report.html);
   ``tune_outside_engine_fraction`` — the share of that same wall time not spent inside
-  :func:`nonholo.compiled.run_batch` (with ``--workers N``, of the N processes' combined time);
+  :func:`nonholo.compiled.run_batch` (with ``--workers N``, of the N processes' combined time): the trials'
+  batches and the batch of the scenario's gains on the same draws that the outputs compare with
+  (``default_engine_s``; before 2026-12-24 that batch was counted outside the engine although it runs in it);
 * ``loop_trials_per_s`` and ``loop_outside_engine_fraction`` — the same over the trial loop alone (what the
   command's summary line prints), and ``outputs_s`` — the rest of the call (the storage opened, the files written).
 
 The LMI solutions of the T grid are read from the disk cache (``$NONHOLO_CACHE_DIR/lmi``) when an earlier run
 solved them, as the compiled core is: ``lmi_cached`` counts them (of 9; a first run solves them all, ~2 s).
-The compiled core is built before anything is timed.  The last line printed is one JSON object.
+The compiled core (the batch's and the single run's) is built before anything is timed.  The last line printed is one JSON object.
 """
 
 from __future__ import annotations
@@ -86,11 +88,13 @@ def main() -> None:
     args = ap.parse_args()
     trials, draws = (20, 16) if args.quick else (args.trials, args.draws)
     warnings.simplefilter("ignore")
+    from nonholo.backends import simulate
     from nonholo.compiled import run_batch
     from nonholo.scenarios import find_scenario, load_scenario
 
     scenario = load_scenario(find_scenario("paper"))
     run_batch(scenario.case, n_runs=2)  # the compiled core loaded (or built) before timing
+    simulate(scenario.case, 0.1, **scenario.simulate_options)  # and the single run's (tuned.toml's run)
     tmp = Path(tempfile.mkdtemp(prefix="bench-tune-"))
     out: dict = {"trials": trials, "draws": draws, "workers": args.workers, "cpu_count": os.cpu_count()}
     try:
@@ -114,7 +118,7 @@ def main() -> None:
                 "trials_with_K": n,
                 "all_certified": n == ok,
                 "tune_trials_per_s": r.stats["trials_this_run"] / call,
-                "tune_outside_engine_fraction": 1.0 - r.stats["engine_time_s"] / (call * procs),
+                "tune_outside_engine_fraction": 1.0 - (r.stats["engine_time_s"] + r.stats["default_engine_s"]) / (call * procs),
                 "loop_trials_per_s": r.stats["tune_trials_per_s"],
                 "loop_outside_engine_fraction": r.stats["outside_engine_fraction"],
                 "wall_time_s": call,

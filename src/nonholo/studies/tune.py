@@ -205,8 +205,10 @@ def tune(
 def _run(scenario, study, url, ctx, space, fixed, out, setup, run: dict, progress, write: bool) -> TuningResult:
     """Work on the study in this process and ``run["workers"] − 1`` more until it has its trials (or the timeout),
     then :func:`~nonholo.studies.tune_outputs.finish` it (on Ctrl-C too, raising :class:`TuneInterrupted`)."""
-    from .tune_outputs import finish
+    from .tune_outputs import finish, preload
 
+    if write:
+        preload()
     workers, trials = run["workers"], run["trials"]
     threads = None if workers == 1 else max(1, _cores() // workers)
     ctx = _with(ctx, threads, _lmi_cache(study))

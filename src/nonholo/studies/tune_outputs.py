@@ -16,7 +16,29 @@ from .tune_document import tuned_document
 from .tune_eval import METRICS, evaluate
 from .tune_storage import counted_trials, trial_attrs
 
-__all__ = ["finish", "tuned_document", "TuningResult", "TUNED_FILE", "TRIAL_COLUMNS"]
+__all__ = ["finish", "preload", "tuned_document", "TuningResult", "TUNED_FILE", "TRIAL_COLUMNS"]
+
+#: What writing the outputs imports (about 1 s): :func:`preload` imports it while the trials run.
+OUTPUT_MODULES = ("matplotlib.pyplot", "optuna.visualization.matplotlib", "optuna.importance", "pyarrow.parquet", "nonholo.report")
+
+
+def preload():
+    """Import :data:`OUTPUT_MODULES` in a daemon thread and return it: the batch engine releases the GIL, so the
+    imports run beside the trials instead of after them (an import that fails here fails again, reported, when
+    the outputs are written)."""
+    import importlib
+    import threading
+
+    def run():
+        for name in OUTPUT_MODULES:
+            try:
+                importlib.import_module(name)
+            except Exception:  # reported by the same import in finish()
+                return
+
+    thread = threading.Thread(target=run, name="nonholo-tune-preload", daemon=True)
+    thread.start()
+    return thread
 
 
 @dataclass(frozen=True)
@@ -264,6 +286,7 @@ def finish(scenario, study, url, ctx, fixed, out: Path, wall: float, status: str
         "engine_time_s": engine,
         "outside_engine_fraction": max(0.0, 1.0 - engine / (wall * procs)) if wall > 0 and session else math.nan,
         "workers": procs,
+        "default_engine_s": default.engine_s,  # the scenario's gains on the same draws (after the loop, in the batch engine)
     }
     best, closest = _trial_dict(best_t), _trial_dict(closest_t)
     dflt = {
