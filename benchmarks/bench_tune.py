@@ -118,7 +118,7 @@ def main() -> None:
                 "trials_with_K": n,
                 "all_certified": n == ok,
                 "tune_trials_per_s": r.stats["trials_this_run"] / call,
-                "tune_outside_engine_fraction": 1.0 - (r.stats["engine_time_s"] + r.stats["default_engine_s"]) / (call * procs),
+                "tune_outside_engine_fraction": 1.0 - (r.stats["engine_time_s"] + r.stats.get("default_engine_s", 0.0)) / (call * procs),
                 "loop_trials_per_s": r.stats["tune_trials_per_s"],
                 "loop_outside_engine_fraction": r.stats["outside_engine_fraction"],
                 "wall_time_s": call,

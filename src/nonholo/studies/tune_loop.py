@@ -3,13 +3,16 @@
 Optuna's ask/tell on an SQLite study costs about 55 ms of storage traffic per trial (each suggested parameter,
 attribute and state change is its own transaction, and every read re-reads the running trials), as much as the
 trial's 65 runs.  So the sampler runs on an in-memory study (:class:`Mirror`) holding a copy of the stored
-study's finished trials, and each trial reaches the storage in four writes: created RUNNING with its parameters
-and its worker (one transaction: the trial's number, which the storage assigns atomically, reserves it against
-the other workers), then its nonholo record, its constraint and its final state and value.  A worker copies the
-other workers' finished trials into its mirror before each batch, and a resumed study starts from all of them.
+study's finished trials, and a batch's trials reach the storage in two writes
+(:mod:`nonholo.studies.tune_record`): created RUNNING with their parameters and their worker (the storage numbers
+them, which reserves them against the other workers), then closed with their nonholo record, their constraint and
+their final state and value.  A worker copies the other workers' finished trials into its mirror before each
+batch, and a resumed study starts from all of them.
 
-Each batch asks up to :data:`TRIALS_PER_BATCH` trials (TPE's constant liar spreads them) and runs their draws in
-one engine call (:func:`nonholo.studies.tune_batch.evaluate_many`).
+Each batch asks up to :data:`TRIALS_PER_BATCH` trials and runs their draws in one engine call
+(:func:`nonholo.studies.tune_batch.evaluate_many`).  The sampler is Optuna's as configured by
+:func:`nonholo.studies.tune._sampler` (TPE without its constant liar: the batch's trials are each drawn from the
+finished trials' model, with their own random draws).
 """
 
 from __future__ import annotations
