@@ -207,8 +207,7 @@ def _run(scenario, study, url, ctx, space, fixed, out, setup, run: dict, progres
     then :func:`~nonholo.studies.tune_outputs.finish` it (on Ctrl-C too, raising :class:`TuneInterrupted`)."""
     from .tune_outputs import finish, preload
 
-    if write:
-        preload()
+    loading = preload() if write else None
     workers, trials = run["workers"], run["trials"]
     threads = None if workers == 1 else max(1, _cores() // workers)
     ctx = _with(ctx, threads, _lmi_cache(study))
@@ -232,9 +231,13 @@ def _run(scenario, study, url, ctx, space, fixed, out, setup, run: dict, progres
     except KeyboardInterrupt:
         for p in procs:
             p.join(timeout=30)
+        if loading is not None:
+            loading.join()
         result = finish(scenario, study, url, ctx, fixed, out, time.perf_counter() - t0, "interrupted", write)
         raise TuneInterrupted(result) from None
     status = "complete" if len(counted_trials(study)) >= trials else "timeout"
+    if loading is not None:
+        loading.join()
     return finish(scenario, study, url, ctx, fixed, out, time.perf_counter() - t0, status, write)
 
 

@@ -18,14 +18,22 @@ from .tune_storage import counted_trials, trial_attrs
 
 __all__ = ["finish", "preload", "tuned_document", "TuningResult", "TUNED_FILE", "TRIAL_COLUMNS"]
 
-#: What writing the outputs imports (about 1 s): :func:`preload` imports it while the trials run.
-OUTPUT_MODULES = ("matplotlib.pyplot", "optuna.visualization.matplotlib", "optuna.importance", "pyarrow.parquet", "nonholo.report")
+#: What writing the outputs imports (about 1 s; pyarrow imports pandas on its first table): :func:`preload` imports
+#: it while the trials run.
+OUTPUT_MODULES = (
+    "matplotlib.pyplot",
+    "optuna.visualization.matplotlib",
+    "optuna.importance",
+    "pyarrow.parquet",
+    "pandas",
+    "nonholo.report",
+)
 
 
 def preload():
     """Import :data:`OUTPUT_MODULES` in a daemon thread and return it: the batch engine releases the GIL, so the
     imports run beside the trials instead of after them (an import that fails here fails again, reported, when
-    the outputs are written)."""
+    the outputs are written).  Join it before writing them: the thread only imports."""
     import importlib
     import threading
 
