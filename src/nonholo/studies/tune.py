@@ -202,12 +202,43 @@ def tune(
     return _run(scenario, study, url, ctx, space, fixed, out, setup, run, progress, write)
 
 
+#: What writing the outputs (:mod:`~nonholo.studies.tune_outputs`) imports (about 1 s; pyarrow imports pandas on its first table): :func:`preload` imports
+#: it while the trials run.
+OUTPUT_MODULES = (
+    "matplotlib.pyplot",
+    "optuna.visualization.matplotlib",
+    "optuna.importance",
+    "pyarrow.parquet",
+    "pandas",
+    "nonholo.report",
+)
+
+
+def _preload():
+    """Import :data:`OUTPUT_MODULES` in a daemon thread and return it: the batch engine releases the GIL, so the
+    imports run beside the trials instead of after them (an import that fails here fails again, reported, when
+    the outputs are written).  Join it before writing them: the thread only imports."""
+    import importlib
+    import threading
+
+    def run():
+        for name in OUTPUT_MODULES:
+            try:
+                importlib.import_module(name)
+            except Exception:  # reported by the same import in finish()
+                return
+
+    thread = threading.Thread(target=run, name="nonholo-tune-preload", daemon=True)
+    thread.start()
+    return thread
+
+
 def _run(scenario, study, url, ctx, space, fixed, out, setup, run: dict, progress, write: bool) -> TuningResult:
     """Work on the study in this process and ``run["workers"] − 1`` more until it has its trials (or the timeout),
     then :func:`~nonholo.studies.tune_outputs.finish` it (on Ctrl-C too, raising :class:`TuneInterrupted`)."""
-    from .tune_outputs import finish, preload
+    from .tune_outputs import finish
 
-    loading = preload() if write else None
+    loading = _preload() if write else None
     workers, trials = run["workers"], run["trials"]
     threads = None if workers == 1 else max(1, _cores() // workers)
     ctx = _with(ctx, threads, _lmi_cache(study))

@@ -16,37 +16,7 @@ from .tune_document import tuned_document
 from .tune_eval import METRICS, evaluate
 from .tune_storage import counted_trials, trial_attrs
 
-__all__ = ["finish", "preload", "tuned_document", "TuningResult", "TUNED_FILE", "TRIAL_COLUMNS"]
-
-#: What writing the outputs imports (about 1 s; pyarrow imports pandas on its first table): :func:`preload` imports
-#: it while the trials run.
-OUTPUT_MODULES = (
-    "matplotlib.pyplot",
-    "optuna.visualization.matplotlib",
-    "optuna.importance",
-    "pyarrow.parquet",
-    "pandas",
-    "nonholo.report",
-)
-
-
-def preload():
-    """Import :data:`OUTPUT_MODULES` in a daemon thread and return it: the batch engine releases the GIL, so the
-    imports run beside the trials instead of after them (an import that fails here fails again, reported, when
-    the outputs are written).  Join it before writing them: the thread only imports."""
-    import importlib
-    import threading
-
-    def run():
-        for name in OUTPUT_MODULES:
-            try:
-                importlib.import_module(name)
-            except Exception:  # reported by the same import in finish()
-                return
-
-    thread = threading.Thread(target=run, name="nonholo-tune-preload", daemon=True)
-    thread.start()
-    return thread
+__all__ = ["finish", "tuned_document", "TuningResult", "TUNED_FILE", "TRIAL_COLUMNS"]
 
 
 @dataclass(frozen=True)
