@@ -264,6 +264,7 @@ def finish(scenario, study, url, ctx, fixed, out: Path, wall: float, status: str
         "engine_time_s": engine,
         "outside_engine_fraction": max(0.0, 1.0 - engine / (wall * procs)) if wall > 0 and session else math.nan,
         "workers": procs,
+        "default_engine_s": default.engine_s,  # the scenario's gains on the same draws (after the loop, in the batch engine)
     }
     best, closest = _trial_dict(best_t), _trial_dict(closest_t)
     dflt = {
