@@ -162,6 +162,25 @@ def test_generated_module_matches_the_python_path(on):
     assert_allclose(out_py, ref, rtol=0, atol=1e-15)
 
 
+def _calls(node) -> set[str]:
+    return {n.func.id for n in ast.walk(node) if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)}
+
+
+def test_a_shared_kernel_is_one_strict_function_in_the_integrators_and_inlined_elsewhere(structure):
+    from nonholo.compiled import emit
+
+    defs = {n.name: n for n in ast.parse(emit.generate_source(structure, "t", True)).body if isinstance(n, ast.FunctionDef)}
+    strict = defs["observe__strict"]
+    keywords = {kw.arg for kw in strict.decorator_list[0].keywords}
+    assert "fastmath" not in keywords and {"no_cpython_wrapper", "error_model"} <= keywords
+    for method in emit.METHODS:  # each integrator calls the one function instead of four copies
+        assert "observe__strict" in _calls(defs[f"integrate_{method}"])
+    # the sampled loop is compiled with fastmath: there the kernel stays inlined, as before
+    assert "fastmath" in {kw.arg for kw in defs["zoh"].decorator_list[0].keywords}
+    assert not {"observe", "observe__strict"} & _calls(defs["zoh"]) and "dt_observe" in ast.unparse(defs["zoh"])
+    assert "observe" not in defs
+
+
 def test_missing_binding_names_are_named():
     with pytest.raises(InputError, match="NOT_DEFINED"):
         codegen.module_source({"unbound_name": unbound_name}, {"N": 3}, (), label="t", key="t", persistent=False)

@@ -12,8 +12,16 @@ For one :class:`~nonholo.loop.structure.LoopStructure` the module
 * contains the loop kernels of :mod:`nonholo.loop` with the binding removed
   (:mod:`nonholo.compiled.inline`): entry points become
   ``@njit(cache=True)`` functions, kernels that return a value become
-  functions, the others are inlined at their call sites; branches the
-  structure never takes (``if FC:``, ``if R == 2:``) are removed;
+  functions, the others are inlined at their call sites (numba's compile time
+  grows with the code it types and lowers, about linearly: splitting the law
+  or the plant into functions of their own saves under 1 %, and inlining the
+  stage kernels saves nothing, so only copies are worth avoiding), except a
+  :func:`~nonholo.loop.markers.shared` kernel called from an integrator: that
+  is one function ``<name>__strict`` without fastmath, the integrators' flags,
+  so IEEE arithmetic keeps the results of the inlined text bit for bit
+  (``observe``, four call sites per integrator: 8 % of the first compiled
+  run's numba work); branches the structure never takes (``if FC:``,
+  ``if R == 2:``) are removed;
 * binds the blocks' kernels (:mod:`nonholo.blocks`) in their namespaces and
   generates, per hook a block uses, a dispatcher whose only text is the calls
   of those kernels.
@@ -35,7 +43,7 @@ from ..errors import InputError
 from ..loop import closed_loop, integrate, plant, realtime, stack
 from ..loop.binding import erk_constants, loop_constants
 from ..loop.hooks import HOOKS, hook_arguments, hook_function
-from ..loop.markers import PARALLEL, emit_kind
+from ..loop.markers import PARALLEL, SHARED, emit_kind
 from ..loop.structure import LoopStructure, python_kernel
 from . import inline, intrinsics
 
@@ -105,9 +113,17 @@ def _generated_name(fn, method: str | None, alias: str | None = None) -> str:
     return f"{base}_{method}" if method is not None and alias else (f"{base}__{method}" if method else base)
 
 
-def _decorator(fn, node, method) -> str | None:
+#: A shared kernel (:func:`~nonholo.loop.markers.shared`) as a function of the integrators: their flags, no wrappers.
+STRICT_FUNCTION = "@njit(error_model='numpy', no_cpython_wrapper=True, no_cfunc_wrapper=True)"
+
+
+def _decorator(fn, node, method, strict: bool = False) -> str | None:
     kind = emit_kind(fn)
     fm = "" if method else ", fastmath=FASTMATH"
+    if strict:
+        return STRICT_FUNCTION
+    if kind == SHARED:
+        return "@macro"
     if kind == PARALLEL:
         return f"@njit(error_model='numpy', cache=CACHE, parallel=True{fm})"
     if kind is not None or inline.returns_value(node):
@@ -133,7 +149,10 @@ def _resolve_global(fn, name: str, method, out: _Emit, ns=None) -> str | None:
         return None
     in_loop = getattr(python_kernel(obj), "__module__", "").startswith("nonholo.loop")
     if inline.is_loop_kernel(python_kernel(obj)):
-        return _collect(python_kernel(obj), method if _method_dependent(obj) else None, out, ns=None if in_loop else ns)
+        # a shared kernel called from an integrator (compiled without fastmath) is one function there
+        strict = method is not None and emit_kind(python_kernel(obj)) == SHARED and not _method_dependent(obj)
+        m = method if _method_dependent(obj) else None
+        return _collect(python_kernel(obj), m, out, ns=None if in_loop else ns, strict=strict)
     if callable(obj) and in_loop:
         prev = out.helpers.setdefault(name, obj)
         if prev is not obj:
@@ -148,16 +167,18 @@ def _resolve_global(fn, name: str, method, out: _Emit, ns=None) -> str | None:
     )
 
 
-def _collect(fn, method: str | None, out: _Emit, alias: str | None = None, ns=None) -> str:
+def _collect(fn, method: str | None, out: _Emit, alias: str | None = None, ns=None, strict: bool = False) -> str:
     """Add the bound definition of loop kernel ``fn`` (and of what it calls) to ``out``; returns its name.
 
     ``ns``: the block whose kernel ``fn`` is; its local binding names (``k.O_bias``) become the namespaced
     ones (``torque_bias__O_bias``) and the definition is named ``<block>__<function>``.
+    ``strict``: a shared kernel as a function of the integrators (``<function>__strict``, compiled without fastmath).
     """
-    key = (id(fn), method, None if ns is None else ns.name)  # an entry collected under its alias keeps that one name
+    key = (id(fn), method, None if ns is None else ns.name, strict)  # an entry collected under its alias keeps that one name
     if key in out.seen:
         return out.seen[key]
     name = _generated_name(fn, method, alias) if ns is None else f"{ns.name}__{fn.__name__}"
+    name = f"{name}__strict" if strict else name
     out.seen[key] = name
     node = inline.kernel_tree(fn)
     calls = {}
@@ -168,7 +189,7 @@ def _collect(fn, method: str | None, out: _Emit, alias: str | None = None, ns=No
     local = {} if ns is None else ns.local_names()
     attrs = {a: (f"{a}__{method}" if method and a.startswith("ERK_") else local.get(a, a)) for a in inline.binding_attributes(node)}
     out.attrs.update(attrs.values())
-    out.defs.append((name, inline.bind_source(node, name, attrs, calls), _decorator(fn, node, method)))
+    out.defs.append((name, inline.bind_source(node, name, attrs, calls), _decorator(fn, node, method, strict)))
     return name
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 from .law import reference_position
+from .markers import shared
 from .stack import stack_empty
 
 __all__ = ["NACC", "observe", "start_metrics", "write_metrics", "final_errors", "position_error"]
@@ -20,6 +21,7 @@ def start_metrics(k, acc):
         acc[i] = 0.0
 
 
+@shared
 def observe(k, acc, tm, peak_now, pe, tt, thr):
     """Add the instant tm (peak |τ|, position error pe in m, τᵀτ) to the running metrics.
 
