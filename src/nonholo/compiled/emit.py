@@ -14,8 +14,8 @@ For one :class:`~nonholo.loop.structure.LoopStructure` the module
   ``@njit(cache=True)`` functions, kernels that return a value become
   functions, the others are inlined at their call sites (numba's compile time
   grows with the code it types and lowers, about linearly: splitting the law
-  or the plant into functions of their own saves under 1 %, and inlining the
-  stage kernels saves nothing, so only copies are worth avoiding), except a
+  or the plant into functions of their own saves under 1 %, inlining the
+  stage kernels costs 7 % more, so only copies are worth avoiding), except a
   :func:`~nonholo.loop.markers.shared` kernel called from an integrator: that
   is one function ``<name>__strict`` without fastmath, the integrators' flags,
   so IEEE arithmetic keeps the results of the inlined text bit for bit
