@@ -215,7 +215,7 @@ def run_batch(
     Notes
     -----
     With a digital controller (``case.conditions.control_rate``) every run
-    is the sampled-data loop :func:`nonholo.loop.realtime.zoh` (its metrics
+    is the sampled-data loop :func:`nonholo.loop.sampled.zoh` (its metrics
     at the control instants; ``solver`` and ``metrics_on`` do not apply, and
     trajectories are not kept).
     """

@@ -182,7 +182,7 @@ class CompiledCase:
     evaluate = outputs
 
     def zoh(self, n_steps, h, substeps, rec_every, bound, thr, lag, phase, z0, buf, rec_t, rec_z, rec_tau, rec_lamc, res, zf) -> int:
-        """The sampled-data loop (see :func:`nonholo.loop.realtime.zoh`)."""
+        """The sampled-data loop (see :func:`nonholo.loop.sampled.zoh`)."""
         return int(
             self.core.module.zoh(
                 int(n_steps),

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
-from ..loop import closed_loop, integrate, plant, realtime, stack
+from ..loop import closed_loop, integrate, plant, realtime, recorder, sampled, stack
 from ..loop.binding import erk_constants, loop_constants
 from ..loop.hooks import HOOKS, hook_arguments, hook_function
 from ..loop.markers import PARALLEL, SHARED, emit_kind
@@ -71,18 +71,18 @@ METHODS = ("RK45", "DOP853", "RK23")
 #: The entry points of the compiled core, by generated name.
 ENTRIES = {
     "rhs": closed_loop.rhs,
-    "output_row": closed_loop.output_row,
-    "outputs_many": closed_loop.outputs_many,
-    "held_input_row": closed_loop.held_input_row,
-    "held_outputs_many": closed_loop.held_outputs_many,
+    "output_row": recorder.output_row,
+    "outputs_many": recorder.outputs_many,
+    "held_input_row": recorder.held_input_row,
+    "held_outputs_many": recorder.held_outputs_many,
     "rhs_many": closed_loop.rhs_many,
     "rhs_repeat": closed_loop.rhs_repeat,
     "plant_accel": plant.plant_accel,
     "realtime_update": realtime.realtime_update,
     "realtime_update_electric": realtime.realtime_update_electric,
     "control_law": realtime.control_law,
-    "zoh": realtime.zoh,
-    "zoh_many": realtime.zoh_many,
+    "zoh": sampled.zoh,
+    "zoh_many": sampled.zoh_many,
 }
 
 #: The entry points of the real-time face (what :func:`realtime_source` generates; the C export translates them).

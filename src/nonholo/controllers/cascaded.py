@@ -30,9 +30,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ForceFeedforwardWarning, ForceNotControllableWarning, InputError, ShapeError, check_finite, check_shape
-from ..loop import closed_loop as loop_closed
 from ..loop import identification as loop_identification
 from ..loop import realtime as loop_realtime
+from ..loop import recorder as loop_recorder
 from ..loop.assemble import loop_structure, pack_parameters
 from ..loop.binding import PythonBinding
 from ..models.base import MechanicalModel
@@ -298,7 +298,7 @@ class CascadedAdaptiveController:
         pp = cfg[lay["PP"][0] : lay["PP"][0] + lay["PP"][1]].copy()
         tp = cfg[lay["TP"][0] : lay["TP"][0] + lay["TP"][1]].copy()
         return float(
-            loop_closed.lyapunov(
+            loop_recorder.lyapunov(
                 k, 0.0, cfg, np.asarray(q, float), pp, tp, np.asarray(y, float), np.asarray(xi, float), np.asarray(beta_hat, float)
             )
         )

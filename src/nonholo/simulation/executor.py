@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..loop import closed_loop as loop_closed
-from ..loop import realtime as loop_realtime
+from ..loop import recorder as loop_recorder
+from ..loop import sampled as loop_sampled
 from ..loop.assemble import loop_structure, pack_parameters
 from ..loop.binding import PythonBinding
 from ..loop.structure import RESULT_FIELDS, LoopStructure
@@ -93,15 +94,15 @@ class PythonExecutor:
         out = np.zeros((len(ts), self.structure.layout.nout))
         Z = np.asarray(Z, dtype=float)
         if tau is None:
-            loop_closed.outputs_many(self.k, ts, Z, self.cfg, out)
+            loop_recorder.outputs_many(self.k, ts, Z, self.cfg, out)
         else:
-            loop_closed.held_outputs_many(self.k, ts, Z, self.cfg, np.asarray(tau, dtype=float), out)
+            loop_recorder.held_outputs_many(self.k, ts, Z, self.cfg, np.asarray(tau, dtype=float), out)
         return split_records(self.structure, out)
 
     def zoh(self, n_steps, h, substeps, rec_every, bound, thr, lag, phase, z0, buf, rec_t, rec_z, rec_tau, rec_lamc, res, zf) -> int:
-        """The sampled-data loop (see :func:`nonholo.loop.realtime.zoh`)."""
+        """The sampled-data loop (see :func:`nonholo.loop.sampled.zoh`)."""
         return int(
-            loop_realtime.zoh(
+            loop_sampled.zoh(
                 self.k,
                 int(n_steps),
                 float(h),

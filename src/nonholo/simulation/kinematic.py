@@ -12,7 +12,7 @@ the command is computed at the control rate from q measured with the
 conditions' noise (the same samples the torque-level loops draw,
 :func:`nonholo.loop.conditions.measurement_noise`), held, and applied after
 the delay (the delay line of the sampled loop,
-:func:`nonholo.loop.realtime.delayed_input`); a torque limit with wheel
+:func:`nonholo.loop.sampled.delayed_input`); a torque limit with wheel
 friction bounds the wheel speeds (:func:`wheel_speed_limit`).  The
 conditions that act on forces and inertia cannot act on it and are named.
 """
@@ -33,7 +33,7 @@ from ..errors import InputError, expand_numbers
 from ..loop import kanayama
 from ..loop.conditions import measurement_noise, saturate
 from ..loop.law import reference_chained
-from ..loop.realtime import delayed_input
+from ..loop.sampled import delayed_input
 from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, convergence_window, settling_time_of, tracking_verdict
 from .options import RecordOptions, ZeroOrderHold
 from .scipy_backend import check_delay, sampled_steps

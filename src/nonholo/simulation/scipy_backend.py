@@ -3,8 +3,8 @@
 Continuous-time control is integrated step by step with scipy's solver
 classes (the ones ``solve_ivp`` uses), the right-hand side being the loop
 kernel :func:`nonholo.loop.closed_loop.rhs` evaluated by an executor;
-sampled-data control runs the loop kernel :func:`nonholo.loop.realtime.zoh`.
-The recorder is the loop kernel :func:`nonholo.loop.closed_loop.output_row`.
+sampled-data control runs the loop kernel :func:`nonholo.loop.sampled.zoh`.
+The recorder is the loop kernel :func:`nonholo.loop.recorder.output_row`.
 """
 
 from __future__ import annotations
