@@ -25,7 +25,7 @@ from ..errors import InputError
 from .tune_eval import LmiCache, TrialContext, _base, check_metric, controller_of, make_draws, parse_constraint, resolve_space
 from .tune_loop import work
 from .tune_outputs import TuningResult
-from .tune_storage import _optuna, check_resume, counted_trials, fail_stale, fingerprint, open_storage, trial_attrs
+from .tune_storage import _optuna, check_resume, counted_trials, fail_stale, fingerprint, open_storage, record_target, trial_attrs
 
 __all__ = ["tune", "TuningResult", "TuneInterrupted", "SAMPLERS", "STUDY_FILE", "open_storage", "counted_trials", "trial_attrs"]
 
@@ -88,13 +88,13 @@ def _worker(spec: dict, ready) -> None:
     ctx, space, *_ = _setup(scenario, *spec["setup"])
     ctx = _with(ctx, spec["threads"])
     optuna = _optuna()
-    storage = open_storage(spec["storage"], heartbeat=spec["heartbeat"])
+    storage = open_storage(spec["storage"])
     study = optuna.load_study(study_name=spec["study_name"], storage=storage)
     ctx = _with(ctx, spec["threads"], _lmi_cache(study))
     _base(ctx)  # the compiled core loaded before the trials start
     ready.release()
     try:
-        work(study, ctx, space, _sampler(spec["sampler"], spec["seed"]), spec["trials"], spec["deadline"], None, spec["heartbeat"])
+        work(study, ctx, space, _sampler(spec["sampler"], spec["seed"]), spec["trials"], spec["deadline"], None)
     except KeyboardInterrupt:
         pass
 
@@ -198,7 +198,8 @@ def tune(
     name = f"nonholo-tune:{scenario.name}:{controller}"
     study = _open_study(url, storage is not None, name, scenario.name, out, fp, resume)
     setup = (controller, objective, quantile, [c.text for c in cons], draws, seed, table)
-    run = {"workers": workers, "trials": trials, "sampler": sampler, "seed": seed, "timeout": timeout, "heartbeat": storage is not None}
+    record_target(study, trials)
+    run = {"workers": workers, "trials": trials, "sampler": sampler, "seed": seed, "timeout": timeout}
     return _run(scenario, study, url, ctx, space, fixed, out, setup, run, progress, write)
 
 
@@ -252,11 +253,11 @@ def _run(scenario, study, url, ctx, space, fixed, out, setup, run: dict, progres
                 "name": scenario.name,
                 "allow_code": bool(scenario.provenance.get("allow_code")),
                 "setup": setup,
-                **{"threads": threads, "storage": url, "heartbeat": run["heartbeat"], "study_name": study.study_name},
+                **{"threads": threads, "storage": url, "study_name": study.study_name},
                 **{"sampler": run["sampler"], "seed": run["seed"], "trials": trials, "deadline": deadline},
             }
             procs = _spawn(workers - 1, spec)
-        work(study, ctx, space, _sampler(run["sampler"], run["seed"]), trials, deadline, progress, run["heartbeat"])
+        work(study, ctx, space, _sampler(run["sampler"], run["seed"]), trials, deadline, progress)
         for p in procs:
             p.join()
     except KeyboardInterrupt:
@@ -292,7 +293,7 @@ def _open_study(url: str, given: bool, name: str, scenario_name: str, out: Path,
     """The study ``name`` in the storage at ``url`` (created, or continued with ``resume``), its fingerprint checked
     and the running trials of dead processes failed; ``given``: ``--storage`` was given (else DIR/study.db)."""
     optuna = _optuna()
-    st = open_storage(url, heartbeat=given)
+    st = open_storage(url)
     names = [s.study_name for s in optuna.get_all_study_summaries(st)]
     if name in names and not resume:
         raise InputError(f"{url} already holds the study {name!r}; add --resume to continue it, or use another --out")
@@ -303,7 +304,7 @@ def _open_study(url: str, given: bool, name: str, scenario_name: str, out: Path,
         )
     study = optuna.create_study(study_name=name, storage=st, direction="minimize", load_if_exists=True)
     check_resume(study, fp, resume, url)
-    fail_stale(study)
+    fail_stale(study, st)
     return study
 
 

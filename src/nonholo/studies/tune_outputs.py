@@ -223,7 +223,7 @@ def _counts(study) -> dict:
 def _best(study):
     """(best trial, closest trial): the lowest objective among the trials meeting every constraint, else the
     infeasible trial that misses them by the least."""
-    done = [t for t in study.get_trials(deepcopy=False) if trial_attrs(t).get("counted") and t.values]
+    done = [t for t in counted_trials(study) if t.values]  # the study's first N counted trials
     ok = [t for t in done if trial_attrs(t).get("state") == "complete"]
     if ok:
         return min(ok, key=lambda t: t.value), None

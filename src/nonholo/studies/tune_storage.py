@@ -6,11 +6,23 @@ from __future__ import annotations
 import math
 import os
 import socket
-import warnings
 
 from ..errors import InputError
 
-__all__ = ["open_storage", "trial_attrs", "counted_trials", "counted", "alive", "fail_stale", "taken", "fingerprint", "check_resume"]
+__all__ = [
+    "open_storage",
+    "trial_attrs",
+    "counted_trials",
+    "counted",
+    "record_target",
+    "alive",
+    "fail_stale",
+    "fingerprint",
+    "check_resume",
+]
+
+#: The study's user attribute holding the N of its last ``nonholo tune`` run: :func:`counted_trials` counts up to it.
+TARGET_ATTR = "nonholo:trials"
 
 
 def _optuna():
@@ -20,13 +32,11 @@ def _optuna():
     return optuna
 
 
-def open_storage(url: str, heartbeat: bool = True):
+def open_storage(url: str):
     """An Optuna storage: ``journal:PATH`` is a journal file, anything else an RDB URL (sqlite:///…, postgresql://…).
 
-    ``heartbeat``: an RDB storage records a heartbeat of each running trial, so that a trial of a dead process on
-    another machine is failed after a minute; a study in ``DIR/study.db`` is worked on by this machine's processes
-    only, whose running trials :func:`fail_stale` checks by process id, so it goes without (a storage write and a
-    thread less per trial).
+    No heartbeat: ``nonholo tune`` stores its trials finished (:mod:`~nonholo.studies.tune_record`), so no trial of a
+    dead process is left RUNNING to be failed.
     """
     optuna = _optuna()
     if url.startswith("journal:"):
@@ -38,10 +48,7 @@ def open_storage(url: str, heartbeat: bool = True):
         return optuna.storages.JournalStorage(JournalFileBackend(path))
     kwargs = {"connect_args": {"timeout": 120}} if url.startswith("sqlite") else {}
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # the heartbeat (stale trials of a dead worker)
-            beat = {"heartbeat_interval": 10, "grace_period": 60} if heartbeat else {}
-            st = optuna.storages.RDBStorage(url, engine_kwargs=kwargs, **beat)
+        st = optuna.storages.RDBStorage(url, engine_kwargs=kwargs)
     except Exception as exc:  # sqlalchemy's many errors: a bad URL or an unreachable server
         raise InputError(
             f"--storage {url!r}: cannot open it ({type(exc).__name__}: {exc}); give sqlite:///PATH, an RDB URL or journal:PATH"
@@ -72,19 +79,30 @@ def trial_attrs(t) -> dict:
 
 
 def counted_trials(study) -> list:
-    """The trials a study has evaluated (complete, pruned, or failed with a reason), in trial order."""
-    return counted(study.get_trials(deepcopy=False))
+    """The trials a study has evaluated (complete, pruned, or failed with a reason), in trial order: the first N,
+    N the study's target (:func:`record_target`; all of them in a study without one)."""
+    return counted(study.get_trials(deepcopy=False), study.user_attrs.get(TARGET_ATTR))
 
 
-def counted(trials) -> list:
+def counted(trials, limit: int | None = None) -> list:
+    """The counted trials of ``trials`` (in trial order), the first ``limit`` of them: two workers that store their
+    last batches at the same moment may both store counted trials past N, and those, later in the numbering, are
+    not counted."""
     S = _optuna().trial.TrialState
-    return [t for t in trials if t.state in (S.COMPLETE, S.PRUNED) or (t.state == S.FAIL and trial_attrs(t).get("counted"))]
+    out = [t for t in trials if t.state in (S.COMPLETE, S.PRUNED) or (t.state == S.FAIL and trial_attrs(t).get("counted"))]
+    return out if limit is None else sorted(out, key=lambda t: t.number)[: int(limit)]
+
+
+def record_target(study, n_trials: int) -> None:
+    """Record the N of this run in the study (:func:`counted_trials` counts up to it; a ``--resume`` with another N
+    replaces it)."""
+    study.set_user_attr(TARGET_ATTR, int(n_trials))
 
 
 def alive(worker: str) -> bool:
     host, _, pid = (worker or "").rpartition(":")
     if host != socket.gethostname() or not pid.isdigit():
-        return True  # another machine's: its heartbeat (RDB storages) decides
+        return True  # another machine's: not known here
     try:
         os.kill(int(pid), 0)
     except ProcessLookupError:
@@ -94,29 +112,26 @@ def alive(worker: str) -> bool:
     return True
 
 
-def fail_stale(study) -> int:
-    """Mark RUNNING trials of dead processes on this machine as interrupted (not counted); their number."""
-    optuna = _optuna()
-    S = optuna.trial.TrialState
-    n = 0
-    for t in study.get_trials(deepcopy=False, states=(S.RUNNING,)):  # Optuna has no public face for another trial's state
-        if not alive(trial_attrs(t).get("worker", "")):
-            study._storage.set_trial_user_attr(t._trial_id, "nonholo", {"state": "interrupted"})
-            study._storage.set_trial_state_values(t._trial_id, S.FAIL)
-            n += 1
-    return n
+def fail_stale(study, storage) -> int:
+    """Mark RUNNING trials of dead processes on this machine as interrupted (not counted); their number.
 
-
-def taken(study, number: int, n_trials: int) -> bool:
-    """Whether the trials ahead of trial ``number`` (counted, or running in a live process) already make ``n_trials``.
-
-    Only a trial numbered ``n_trials`` or more can find them taken (fewer trials are ahead of it), so a study's first
-    ``n_trials`` trials never read the storage here.
+    ``nonholo tune`` no longer leaves RUNNING trials (it stores them finished); these are a study's of an earlier
+    version.  Optuna's ``Study`` has no public way to change a trial it did not ask, so this goes through the public
+    methods of the study's ``storage`` (the one it was opened with), the trial found by the study's id and its number.
     """
     S = _optuna().trial.TrialState
-    ahead = [t for t in study.get_trials(deepcopy=False) if t.number < number]
-    busy = sum(1 for t in ahead if t.state == S.RUNNING and alive(trial_attrs(t).get("worker", "")))
-    return len(counted(ahead)) + busy >= n_trials
+    n = 0
+    running = study.get_trials(deepcopy=False, states=(S.RUNNING,))
+    if not running:
+        return 0
+    sid = storage.get_study_id_from_name(study.study_name)
+    for t in running:
+        if not alive(trial_attrs(t).get("worker", "")):
+            tid = storage.get_trial_id_from_study_id_trial_number(sid, t.number)
+            storage.set_trial_user_attr(tid, "nonholo", {"state": "interrupted"})
+            storage.set_trial_state_values(tid, S.FAIL)
+            n += 1
+    return n
 
 
 def fingerprint(scenario, controller, objective, quantile, constraints, draws, seed, space, fixed) -> dict:
