@@ -67,7 +67,8 @@ def test_quantile_and_workers_reach_every_study(tmp_path):
     study = optuna.load_study(study_name=m["study_name"], storage=open_storage(m["storage"]))
     trials = counted_trials(study)
     assert len(trials) == 8 and len({t.number for t in trials}) == 8
-    assert len({trial_attrs(t)["worker"] for t in trials}) == 2  # both processes of --workers 2 evaluated trials
+    # both processes of --workers 2 evaluated and stored trials (a last batch stored after the N is surplus)
+    assert len({trial_attrs(t)["worker"] for t in study.get_trials()}) == 2
 
 
 @pytest.mark.parametrize(

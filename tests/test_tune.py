@@ -215,8 +215,7 @@ def test_a_study_killed_at_any_moment_loses_only_the_trials_in_flight(tmp_path, 
     p.stderr.close()
     stored = _study(out).get_trials()
     before = {t.number: (t.params, t.value) for t in counted_trials(_study(out))}
-    assert len(before) >= 5 and all(t.state in (S.COMPLETE, S.FAIL, S.RUNNING) for t in stored)
-    assert sum(t.state == S.RUNNING for t in stored) <= 4  # at most the batch in flight
+    assert len(before) >= 5 and all(t.state in (S.COMPLETE, S.FAIL) for t in stored)  # stored finished or not at all
     assert len(before) < 40
     r = tune(_load(path), out, trials=len(before) + 3, draws=3, resume=True)
     after = counted_trials(_study(out))
@@ -233,11 +232,16 @@ def test_two_workers_share_one_storage(tmp_path, storage):
     study = optuna.load_study(study_name="nonholo-tune:paper:paper", storage=open_storage(url))
     counted = counted_trials(study)
     assert len(counted) == 16 == r.counts["trials"]
-    workers = {trial_attrs(t)["worker"] for t in counted}
-    assert len(workers) == 2  # both processes evaluated trials
-    numbers = [t.number for t in counted]
-    assert len(set(numbers)) == len(numbers)
-    assert len({json.dumps(t.params, sort_keys=True) for t in counted}) == len(counted)  # no trial evaluated twice
+    stored = study.get_trials()
+    # both processes evaluated and stored trials (a batch that ends after the other stored the last of the N is kept
+    # as surplus, not counted)
+    assert len({trial_attrs(t)["worker"] for t in stored}) == 2
+    assert all(t.state in (S.COMPLETE, S.FAIL) for t in stored)  # nothing left RUNNING
+    last = max(t.number for t in counted)  # the others: marked surplus, or stored past the N-th at the same moment
+    assert all(trial_attrs(t)["state"] == "surplus" or t.number > last for t in stored if t.number not in {c.number for c in counted})
+    numbers = [t.number for t in stored]
+    assert len(set(numbers)) == len(numbers) and sorted(numbers) == list(range(len(stored)))
+    assert len({json.dumps(t.params, sort_keys=True) for t in stored}) == len(stored)  # no trial evaluated twice
 
 
 @pytest.mark.parametrize(
@@ -323,7 +327,7 @@ def test_ctrl_c_exits_130_and_keeps_the_study(tmp_path):
     assert "--resume" in err and "Traceback" not in err
     n = len(counted_trials(_study(out)))
     assert 2 <= n < 40 and (out / "metrics.json").is_file()
-    assert all(t.state != optuna.trial.TrialState.RUNNING for t in _study(out).get_trials())  # the batch's trials: interrupted
+    assert all(t.state != optuna.trial.TrialState.RUNNING for t in _study(out).get_trials())  # the batch's trials: not stored
 
 
 def test_compare_tune_runs_each_controller_with_its_studys_best_gains(tmp_path):

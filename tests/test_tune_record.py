@@ -93,3 +93,22 @@ def test_optuna_refuses_another_distribution_and_writes_nothing(tmp_path):
     with pytest.raises(ValueError):  # a COMPLETE trial needs its value (Optuna's validation)
         store(study, [finished_trial({"k1": 0.5, "T": 0.1}, DISTS, S.COMPLETE, None, {}, {}, datetime.datetime.now())])
     assert len(optuna.load_study(study_name="s", storage=url).get_trials()) == 1
+
+
+def test_a_study_counts_its_first_n_trials_in_storage_order(tmp_path):
+    """Two workers that store their last batches at once may pass N: the study's first N counted trials are its N."""
+    from nonholo.studies.tune_storage import counted, counted_trials, record_target
+
+    url = f"sqlite:///{tmp_path / 's.db'}"
+    study = _study(url)
+    now = datetime.datetime.now()
+    surplus = {"nonholo": {"state": "surplus", "counted": False}}
+    failed = {"nonholo": {"state": "failed", "counted": True}}
+    trials = [finished_trial({"k1": 0.5 + i, "T": 0.1}, DISTS, S.COMPLETE, float(i), {}, {}, now) for i in range(4)]
+    trials[1:1] = [finished_trial({"k1": 0.1, "T": 0.1}, DISTS, S.FAIL, None, surplus, {}, now)]  # number 1: not counted
+    trials[3:3] = [finished_trial({"k1": 0.2, "T": 0.1}, DISTS, S.FAIL, None, failed, {}, now)]  # number 3: counted
+    store(study, trials)
+    assert [t.number for t in counted_trials(study)] == [0, 2, 3, 4, 5]  # no target: every counted trial
+    record_target(study, 3)
+    assert [t.number for t in counted_trials(optuna.load_study(study_name="s", storage=url))] == [0, 2, 3]
+    assert [t.number for t in counted(list(reversed(study.get_trials())), 4)] == [0, 2, 3, 4]

@@ -206,9 +206,17 @@ def _figures(study, ctx, default, scenario_name: str, out: Path) -> list[Path]:
     return files
 
 
+def _row_state(t, counted: set) -> str:
+    """A trial's state in the counts: its record's, or ``surplus`` for an evaluated trial past the study's first N
+    (two workers stored their last batches at once)."""
+    state = trial_attrs(t).get("state") or t.state.name.lower()
+    return "surplus" if t.number not in counted and trial_attrs(t).get("counted") else state
+
+
 def _counts(study) -> dict:
-    rows = [trial_attrs(t).get("state") or t.state.name.lower() for t in study.get_trials(deepcopy=False)]
     counted = counted_trials(study)
+    mine = {t.number for t in counted}
+    rows = [_row_state(t, mine) for t in study.get_trials(deepcopy=False)]
     return {
         "trials": len(counted),
         "complete": rows.count("complete"),
