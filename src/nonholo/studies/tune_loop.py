@@ -4,11 +4,13 @@ Optuna's ask/tell on an SQLite study costs about 55 ms of storage traffic per tr
 attribute and state change is its own transaction, and every read re-reads the running trials), as much as the
 trial's 65 runs.  So the sampler runs on an in-memory study (:class:`Mirror`) holding a copy of the stored
 study's finished trials, and a batch's trials reach the storage once they have run, each written finished in one
-transaction through Optuna's public ``Study.add_trials`` (:mod:`nonholo.studies.tune_record`).  A worker copies
-the other workers' finished trials into its mirror before each batch, and a resumed study starts from all of them.
+transaction through Optuna's public ``Study.add_trials`` (:mod:`nonholo.studies.tune_record`), in a thread while
+the next batch runs (:class:`~nonholo.studies.tune_record.Writer`).  A worker copies the other workers' finished
+trials into its mirror before each batch, and a resumed study starts from all of them.
 
-Nothing is stored RUNNING: a killed process (SIGKILL, Ctrl-C) loses the batch it was running, at most
-:data:`TRIALS_PER_BATCH` trials, and leaves the stored trials as they were; ``--resume`` runs the missing ones.
+Nothing is stored RUNNING: a process killed with SIGKILL loses the batch it was running and the trials of the batch
+before not yet written (at most 2 × :data:`TRIALS_PER_BATCH` trials), and leaves the stored trials as they were;
+on Ctrl-C the batch being written is stored first.  ``--resume`` runs the missing trials.
 The storage numbers the trials as they are written, and the study's first N counted trials in that order are
 its N (:func:`~nonholo.studies.tune_storage.counted`): before writing, a worker marks the trials beyond the N
 still missing as ``surplus``; two workers that write their last batches at the same moment may both store
@@ -30,7 +32,7 @@ import time
 import uuid
 
 from .tune_batch import evaluate_many
-from .tune_record import finished_trial, store
+from .tune_record import Writer, finished_trial
 from .tune_storage import _optuna, counted, trial_attrs
 
 __all__ = ["Mirror", "work", "TRIALS_PER_BATCH"]
@@ -119,19 +121,26 @@ def _record(ctx, out) -> tuple[dict, float]:
     return attrs, min(miss, 1e300)
 
 
-def _batch(study, mirror: Mirror, ctx, dists: dict, k: int, n_trials: int, worker: str) -> int:
-    """Ask a batch, evaluate it in one engine call and store its trials finished: the number stored.
+#: Counted trials still missing below which a worker re-reads the study before storing a batch (other workers'
+#: trials meanwhile make this batch's surplus) and stores its batches in the foreground (the count is then exact).
+END_GAME = 8 * TRIALS_PER_BATCH
 
-    Nothing is stored until the batch has run: on Ctrl-C (or any error) its trials are lost, the study is as it was.
+
+def _batch(study, writer: Writer, mirror: Mirror, ctx, dists: dict, k: int, done: int, n_trials: int, worker: str) -> None:
+    """Ask a batch, evaluate it in one engine call and hand its trials, finished, to ``writer``.
+
+    Nothing of the batch is stored before it has run: on Ctrl-C (or any error) during the run, its trials are lost.
     """
     asked = _asked(mirror, dists, k)
     outs = evaluate_many(ctx, [dict(mt.params) for mt, _ in asked])
-    room = n_trials - len(counted(study.get_trials(deepcopy=False), n_trials))  # the other workers' trials meanwhile
+    writer.join()  # the batch before is stored
+    room = k
+    if n_trials - done <= END_GAME:  # the other workers' trials meanwhile
+        room = n_trials - len(counted(study.get_trials(deepcopy=False), n_trials))
     trials = [
         _finished(mirror, mt, started, out, ctx, worker, i >= room) for i, ((mt, started), out) in enumerate(zip(asked, outs, strict=True))
     ]
-    store(study, trials)
-    return len(trials)
+    writer.submit(trials)
 
 
 def work(study, ctx, space, sampler, n_trials: int, deadline, progress) -> None:
@@ -155,20 +164,30 @@ def work(study, ctx, space, sampler, n_trials: int, deadline, progress) -> None:
     Raises
     ------
     KeyboardInterrupt
-        On Ctrl-C; the batch that was running is not stored (nothing of it is: no trial is left RUNNING).
+        On Ctrl-C, once the batch being written is stored; the batch that was running is not (nothing of it is: no
+        trial is left RUNNING).
     """
     worker = f"{socket.gethostname()}:{os.getpid()}"
     mirror = Mirror(sampler)
     dists = {p.name: _distribution(p) for p in space}
-    while True:
-        trials = study.get_trials(deepcopy=False)
-        done = len(counted(trials, n_trials))
-        if progress is not None:
-            progress(done, n_trials)
-        if done >= n_trials or (deadline is not None and time.time() >= deadline):
-            return
-        mirror.sync(trials)
-        stored = _batch(study, mirror, ctx, dists, min(TRIALS_PER_BATCH, n_trials - done), n_trials, worker)
-        if progress is not None:
-            for i in range(1, stored):  # one line per trial (the last is the loop's)
-                progress(min(n_trials, done + i), n_trials)
+    writer, shown = Writer(study), None
+    try:
+        while True:
+            trials = study.get_trials(deepcopy=False)
+            done = len(counted(trials, n_trials))
+            if writer.busy and n_trials - done <= 2 * TRIALS_PER_BATCH:
+                writer.join()  # near the end: count this process's last batches once stored
+                continue
+            if progress is not None:  # one line per stored trial
+                for i in range(done if shown is None else min(shown + 1, done), done + 1):
+                    progress(i, n_trials)
+                shown = done
+            if done >= n_trials or (deadline is not None and time.time() >= deadline):
+                return
+            mirror.sync(trials)
+            _batch(study, writer, mirror, ctx, dists, min(TRIALS_PER_BATCH, n_trials - done), done, n_trials, worker)
+    except BaseException:
+        writer.join(raise_error=False)  # the evaluated batch being written is kept
+        raise
+    finally:
+        writer.join()
