@@ -177,9 +177,14 @@ def _run_cli(args, **kw):
     return subprocess.Popen([sys.executable, "-m", "nonholo.cli.main", "tune", *args], env=env, **kw)
 
 
+def _default_sigint():  # a child of a shell that ignores SIGINT (a background job) would inherit SIG_IGN
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start_until(args, trials_done: int):
-    """Start ``nonholo tune`` in a child process and return it once its progress line says ``trials_done`` trials."""
-    p = _run_cli(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    """Start ``nonholo tune`` in a child process and return it once its progress line says ``trials_done`` trials
+    (with SIGINT's default action, so that Ctrl-C reaches it even when the tests run as a background job)."""
+    p = _run_cli(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
     for line in p.stderr:  # "tuning [###---] 3/40 trials, ..." (one line per trial when stderr is not a terminal)
         if f" {trials_done}/" in line:
             return p
