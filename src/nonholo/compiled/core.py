@@ -216,18 +216,18 @@ class CompiledCase:
         process's own compilation); :mod:`nonholo.studies.sweep` therefore runs its chunks from cached code only.
         Processes warming the same cold core at once take turns (:func:`~nonholo.compiled.child.compile_lock`):
         the one that waited reads what the other compiled instead of compiling it again.
-        Returns how many of the calls were not in the disk cache.
+        Returns how many of the calls were not in the disk cache when asked (a wait for another process compiling them counts).
         """
         # parts this process already holds need nothing: no look into the cache folder, no warm-up call
         calls = [call for name in names for call in self._warm_calls(name) if not self.function(call[0]).signatures]
         cold = self._cold(calls)
         if cold and self.core.persistent:
             with compile_lock(self.core.path):
-                cold = self._cold(calls)  # what another process compiled while this one waited is read, not compiled
-                self._compile(cold, parallel)
+                # what another process compiled while this one waited is read, not compiled
+                self._compile(self._cold(calls), parallel)
         for fname, args in calls:
             self.function(fname)(*args)
-        return len(cold)
+        return len(cold)  # counted when asked: time spent waiting for another process is compile time too
 
     def _cold(self, calls: list) -> list:
         return [call for call in calls if not in_disk_cache(self.function(call[0]))]
