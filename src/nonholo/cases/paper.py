@@ -62,6 +62,7 @@ PAPER_DEFAULTS: dict = {
     "variation_rate": DEFAULT_VARIATION_RATE,  # Ω of reference="exciting", rad/s
     "adapt": True,  # True, False or the names of the adapted parameters (the others fixed at their nominal values)
     "composite": None,  # None (the paper's (27)), True (the default CompositeAdaptation) or a CompositeAdaptation
+    "delay_prediction": False,  # True: the law at the state predicted over the conditions' delay (docs/derivation.md §16)
     "t_final": 20.0,
     "conditions": None,  # a nonholo.Conditions (None: the ideal loop)
     "safeguards": None,  # a nonholo.AdaptationSafeguards (None: the paper's law)
@@ -184,6 +185,8 @@ def paper_case(*, blocks=(), **overrides) -> Case:
         columns B ω and B tanh(ω/ω_s) on ω = Bᵀq̇; ``friction_velocity`` ω_s
         in rad/s, default the conditions'; ``friction_adaptation`` Γ_f;
         estimates start at 0 and are projected onto F ≥ 0; docs/derivation.md §13).
+        ``delay_prediction=True`` compensates the conditions' input delay (the
+        law at the state predicted over it; docs/derivation.md §16).
 
     Returns
     -------
@@ -239,6 +242,7 @@ def paper_case(*, blocks=(), **overrides) -> Case:
             current_loop=current_loop,
             adapt=fo["adapt"],
             composite=_composite(o["composite"]),
+            delay_prediction=o["delay_prediction"],
         )
     for w in caught:  # re-emit at the caller of paper_case
         warnings.warn(w.message, w.category, stacklevel=2)

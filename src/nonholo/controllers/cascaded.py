@@ -128,6 +128,11 @@ class CascadedAdaptiveController:
     composite : CompositeAdaptation, optional
         Add the prediction error of the filtered reduced dynamics to the adaptation (docs/identification.md):
         dβ̂/dt = −Γ⁻¹ (Φᵀ ξ + Wᵀ R (W β̂ − τ_f)).  None: the paper's (27).
+    delay_prediction : bool
+        Compensate the conditions' input delay d: at each control sample the law runs at the state predicted at
+        t + d by the controller's model under the commands already sent (:mod:`nonholo.loop.prediction`,
+        docs/derivation.md §16).  Needs a delay (a digital controller's ``Conditions(delay=...)``, or
+        ``real_time(delay=...)`` on a robot); off by default.
     current_loop : CurrentLoop, optional
         The voltage law of an electrically driven robot (:class:`nonholo.motors.CurrentLoop`, docs/electric.md):
         the torque law (27) becomes the reference current i* = τ*/(N k_t), and the real-time face takes
@@ -150,6 +155,7 @@ class CascadedAdaptiveController:
         adapt=True,
         current_loop: CurrentLoop | None = None,
         composite: CompositeAdaptation | None = None,
+        delay_prediction: bool = False,
     ) -> None:
         if not isinstance(gains, ControllerGains):
             raise InputError(f"gains must be a ControllerGains (see ControllerGains.build), got {type(gains).__name__}")
@@ -181,6 +187,11 @@ class CascadedAdaptiveController:
         if composite is not None and current_loop is not None:
             raise InputError("composite adaptation is not available with an electric drive (current_loop); drop one of them")
         self.composite = composite
+        if not isinstance(delay_prediction, (bool, np.bool_)):
+            raise InputError(f"delay_prediction={delay_prediction!r} must be True or False")
+        if delay_prediction and current_loop is not None:
+            raise InputError("delay_prediction is not available with an electric drive (current_loop); drop one of them")
+        self.delay_prediction = bool(delay_prediction)
         if current_loop is not None and not isinstance(current_loop, CurrentLoop):
             raise InputError(f"current_loop must be a nonholo CurrentLoop or None, got {type(current_loop).__name__}")
         if current_loop is not None:

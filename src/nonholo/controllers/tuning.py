@@ -236,6 +236,7 @@ def tuned_controller(controller, values: dict, synthesis=None):
             adapt=controller.adapt,
             current_loop=loop,
             composite=controller.composite,
+            delay_prediction=controller.delay_prediction,
         )
     if not isinstance(controller, BaselineController):
         return base

@@ -219,7 +219,8 @@ def loop_structure(plant, controller, force_sensor, conditions: Conditions | Non
         + (" known-terms" if _has_known_terms(model) else "")
         + (" composite" if _composite(controller) is not None else "")
         + (f" blocks={','.join(b.name for b in specs)}" if specs else "")
-        + (" friction-adaptive" if friction else ""),
+        + (" friction-adaptive" if friction else "")
+        + (" delay-prediction" if getattr(controller, "delay_prediction", False) else ""),
         conditions=conditions.in_loop,
         safeguards=controller.safeguards.active,
         law=int(getattr(controller, "law_code", 0)),
@@ -228,6 +229,7 @@ def loop_structure(plant, controller, force_sensor, conditions: Conditions | Non
         composite=_composite(controller) is not None,
         blocks=specs,
         friction=friction,
+        prediction=bool(getattr(controller, "delay_prediction", False)),
     )
 
 

@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import InputError
 from ..status import RunStatus
 from .hooks import HOOKS, hook_flag, hook_function
-from .structure import RESULT_FIELDS, LoopStructure, composite_sizes, electric_sizes, python_kernel
+from .structure import RESULT_FIELDS, LoopStructure, composite_sizes, electric_sizes, prediction_sizes, python_kernel
 
 __all__ = ["loop_constants", "erk_constants", "PythonBinding", "check_sizes"]
 
@@ -41,6 +41,7 @@ def loop_constants(st: LoopStructure) -> dict:
         "SG": bool(st.safeguards),
         "KT": bool(st.known_terms),
         "CA": bool(st.composite),
+        "PR": bool(st.prediction),
         "CTRL": int(st.law),
         "REF_CHAINED": bool(st.ref_chained),
         "NCFG": lay.ncfg,
@@ -48,6 +49,7 @@ def loop_constants(st: LoopStructure) -> dict:
         "NAUX": lay.naux,
         "NRES": len(RESULT_FIELDS),
     }
+    c.update(prediction_sizes(st, c["NSTATE"]))
     for name, size in st.lengths:
         c["L" + name] = size
     for prefix, table in (("O_", lay.cfg), ("W_", lay.row), ("A_", lay.aux)):

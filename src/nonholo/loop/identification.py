@@ -334,3 +334,27 @@ def composite_store_rate(k, q, dq, cfg, cp, tp, tau, state):
         state[k.S_CR + j] = dzc[j]
     for j in range(k.R):
         state[k.S_CU + j] = tau[j]
+
+
+def measured_point(k, state, q, dq):
+    """The measured (q, q̇) kept at ``k.S_PM`` with delay prediction (``k.PR``): the composite filter's point, while
+    the law sees the predicted state (:mod:`nonholo.loop.prediction`)."""
+    for i in range(k.N):
+        q[i] = state[k.S_PM + i]
+        dq[i] = state[k.S_PM + k.N + i]
+
+
+def measured_prediction_state(k, t, cfg, cp, tp, state, beta, stiff, pred):
+    """:func:`composite_prediction_state` at the measured point (``k.PR``): the filter sees the plant, not the prediction."""
+    q = stack_empty((k.N,))
+    dq = stack_empty((k.N,))
+    measured_point(k, state, q, dq)
+    composite_prediction_state(k, t, q, dq, cfg, cp, tp, state, beta, stiff, pred)
+
+
+def measured_store_rate(k, cfg, cp, tp, tau, state):
+    """:func:`composite_store_rate` at the measured point (``k.PR``)."""
+    q = stack_empty((k.N,))
+    dq = stack_empty((k.N,))
+    measured_point(k, state, q, dq)
+    composite_store_rate(k, q, dq, cfg, cp, tp, tau, state)

@@ -18,7 +18,13 @@ import math
 
 from .conditions import at_limit, project_estimates, saturate, slew
 from .electric import finite_currents, realtime_voltage
-from .identification import composite_prediction_state, composite_store_rate, implicit_estimate_step
+from .identification import (
+    composite_prediction_state,
+    composite_store_rate,
+    implicit_estimate_step,
+    measured_prediction_state,
+    measured_store_rate,
+)
 from .law import adaptation_rate, unpack_kernel_parameters
 from .laws import law_at_estimates, law_terms
 from .linalg import rank2_lost
@@ -105,7 +111,10 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
     pred = stack_empty((k.P,))
     stiff = stack_empty((k.P, k.P))
     if k.CA:
-        composite_prediction_state(k, t, q, dq, cfg, cp, tp, state, beta, stiff, pred)
+        if k.PR:  # delay prediction: q, q̇ are predicted, the filter takes the measured point
+            measured_prediction_state(k, t, cfg, cp, tp, state, beta, stiff, pred)
+        else:
+            composite_prediction_state(k, t, q, dq, cfg, cp, tp, state, beta, stiff, pred)
     adaptation_rate(k, cfg, Phi, xi, pred, beta, rate)
     had_last = state[0] != 0.0
     dt = t - state[1]
@@ -150,7 +159,10 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
     for j in range(k.R):
         state[2 + 2 * k.P + j] = tau[j]
     if k.CA:
-        composite_store_rate(k, q, dq, cfg, cp, tp, tau, state)
+        if k.PR:
+            measured_store_rate(k, cfg, cp, tp, tau, state)
+        else:
+            composite_store_rate(k, q, dq, cfg, cp, tp, tau, state)
     return RT_OK
 
 

@@ -33,6 +33,7 @@ __all__ = [
     "Layout",
     "electric_sizes",
     "composite_sizes",
+    "prediction_sizes",
     "python_kernel",
 ]
 
@@ -152,6 +153,9 @@ class LoopStructure:
         Whether β̂ ends with the 2r friction coefficients (F_v, F_c) of the inputs (``k.FA``;
         :class:`nonholo.models.friction.FrictionAdaptiveModel`): p counts them, the model's regressor kernel
         gives the first ``k.PM = p − 2r`` columns and :func:`nonholo.loop.law.friction_columns` the others.
+    prediction : bool
+        Whether the sampled law is evaluated at the state predicted over the input delay (``k.PR``;
+        :mod:`nonholo.loop.prediction`): the real-time state gains the measured point (2n) the composite filter reads.
     """
 
     n: int
@@ -171,6 +175,7 @@ class LoopStructure:
     composite: bool = False
     blocks: tuple = ()
     friction: bool = False
+    prediction: bool = False
 
     @functools.cached_property
     def layout(self) -> Layout:
@@ -366,6 +371,12 @@ def composite_sizes(st: LoopStructure, nz: int, nstate: int) -> dict:
         "S_CR": nstate + nc,
         "S_CU": nstate + 2 * nc,
     }
+
+
+def prediction_sizes(st: LoopStructure, nstate: int) -> dict:
+    """With delay prediction the real-time state ends with the measured point (q, q̇) at S_PM (2n) after the ``nstate``
+    other states (the law sees the predicted one, the composite filter this one); without it NSTATE is unchanged."""
+    return {"NSTATE": nstate + (2 * st.n if st.prediction else 0), "S_PM": nstate}
 
 
 def _offsets(blocks) -> tuple[dict, int]:

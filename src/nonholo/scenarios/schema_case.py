@@ -175,6 +175,14 @@ CASE_SECTIONS: tuple[Section, ...] = (
                 absent="5 (CompositeAdaptation's default)",
                 **_POSITIVE,
             ),
+            _case(
+                "delay_prediction",
+                "bool",
+                "evaluate the law at the state predicted over the conditions' delay by the controller's model "
+                "(docs/derivation.md §16); needs [conditions] control_rate and delay",
+                families=_PAPER,
+                default=False,
+            ),
         ),
     ),
     Section(

@@ -68,6 +68,7 @@ def check_case(case, t_final: float | None = None) -> None:
     check_force_controllability(case.plant, case.controller, horizon)
     cond = case.conditions
     check_saturation_aware(case)
+    check_delay_prediction(case)
     if getattr(case, "drive", None) is not None and cond.sampled:  # the RK4 substeps against the motors' L/R
         from ..motors import check_substep
 
@@ -94,4 +95,24 @@ def check_saturation_aware(case) -> None:
         raise InputError(
             "[adaptation] saturation_aware = true needs a torque limit to be aware of, and the conditions have none; "
             "set [conditions] torque_limit (N·m, Conditions(torque_limit=...)) or drop saturation_aware"
+        )
+
+
+def check_delay_prediction(case) -> None:
+    """Delay prediction needs a delay to predict over, in a digital controller (docs/derivation.md §16).
+
+    Raises
+    ------
+    InputError
+        Naming the key and the fix.
+    """
+    if not getattr(case.controller, "delay_prediction", False):
+        return
+    cond = case.conditions
+    if not (cond.sampled and cond.delay > 0):
+        got = f"delay = {cond.delay:g} s" + ("" if cond.sampled else ", no control_rate")
+        raise InputError(
+            "[controller] delay_prediction = true predicts the state over the input delay of a digital controller, and "
+            f"the conditions have {got}; set [conditions] control_rate (Hz) and delay (s) (Conditions(control_rate=..., "
+            "delay=...)) or drop delay_prediction"
         )
