@@ -75,6 +75,11 @@ class CompiledRealTimeController:
         self._n, self._m, self._p, self._r = c.model.n_coords, c.model.n_constraints, c.model.n_params, c.model.n_inputs
         self._k = PythonBinding.of(st)  # sizes and state offsets
         self._electric = bool(st.electric)
+        if st.prediction:
+            raise InputError(
+                "delay_prediction runs in the Python real-time face, case.controller.real_time(delay=d); the compiled "
+                "face does not keep a delay line yet: use that face or drop delay_prediction"
+            )
         self._update = self._module.realtime_update_electric if self._electric else self._module.realtime_update
         self._state = np.zeros(self._k.NSTATE)
         self._tau = np.zeros(self._r)

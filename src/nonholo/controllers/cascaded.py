@@ -323,12 +323,13 @@ class CascadedAdaptiveController:
         loop_identification.composite_initial_state(k, np.asarray(q, float), np.asarray(dq, float), cfg, out)
         return out
 
-    def real_time(self, conditions=None):
+    def real_time(self, conditions=None, delay=None):
         """A :class:`RealTimeController` face of this controller (with the torque and rate limits of ``conditions``;
-        a delay or sensor noise there is refused: the face would not apply them)."""
+        a delay or sensor noise there is refused: the face would not apply them).  ``delay``: the robot's input
+        delay in s, for the composite filter and ``delay_prediction`` (:mod:`nonholo.controllers.delay_line`)."""
         from .realtime_face import RealTimeController  # the face wraps this class: it imports this module
 
-        return RealTimeController(self, conditions=conditions)
+        return RealTimeController(self, conditions=conditions, delay=delay)
 
     def export_c(self, out, *, precision: str = "double", prefix: str = "nh", conditions=None, certificate=None, name=None):
         """Write this controller's real-time update as dependency-free C99 into the folder ``out`` (docs/export_c.md).

@@ -10,6 +10,7 @@ from ..conditions import Conditions
 from ..errors import InputError, check_finite, check_shape
 from ..loop import realtime as loop_realtime
 from .cascaded import CascadedAdaptiveController
+from .delay_line import DelayLine, checked_applied, checked_delay
 
 __all__ = ["RealTimeController", "checked_current", "new_realtime_state"]
 
@@ -38,6 +39,11 @@ class RealTimeController:
     :func:`nonholo.loop.realtime.realtime_update_electric` (the command filter
     and β̂_e integrated by the trapezoidal rule; docs/electric.md §7).
 
+    On a robot with an input delay ``delay`` (s, measured; :mod:`nonholo.controllers.delay_line`) the face keeps
+    the commands it sent: composite adaptation's filter is fed the torque the plant received since the previous
+    call (the line's commands d later; or the caller's ``update(..., applied=τ)``), and a controller with
+    ``delay_prediction`` runs the law at the state its model predicts at t + d (docs/derivation.md §16).
+
     Examples
     --------
     >>> rt = case.controller.real_time()          # doctest: +SKIP
@@ -47,6 +53,7 @@ class RealTimeController:
 
     controller: CascadedAdaptiveController
     conditions: Conditions | None = None
+    delay: float | None = None
     state: np.ndarray = field(init=False, repr=False)
     lambda_command: np.ndarray = field(init=False, repr=False)
 
@@ -57,6 +64,11 @@ class RealTimeController:
             raise InputError(f"conditions must be a nonholo Conditions or None, got {type(self.conditions).__name__}")
         if self.conditions is not None:
             self.conditions.check_real_time("real_time(conditions=...)")
+        self.delay = checked_delay(self.controller, self.delay)
+        if self.controller.current_loop is not None and self.delay > 0:
+            raise InputError(
+                "real_time(delay=...) feeds the composite filter and the predictor; a controller with a current loop has neither: drop delay="
+            )
         self._binding = self.controller.law_binding() if self.conditions is None else self.controller.loop(conditions=self.conditions)
         self.reset()
 
@@ -65,6 +77,7 @@ class RealTimeController:
         c = self.controller
         _, k, _ = self._binding
         self.state = new_realtime_state(k, c, estimates, electrical_estimates)
+        self._line = DelayLine(k, self.delay)
         self.lambda_command = np.zeros(c.model.n_constraints)
 
     @property
@@ -82,9 +95,11 @@ class RealTimeController:
     @property
     def last_time(self) -> float | None:
         """Time of the last update, or None."""
-        return float(self.state[1]) if self.state[0] else None
+        if not self.state[0]:
+            return None
+        return float(self.state[1]) - (self.delay if self.controller.delay_prediction else 0.0)  # the law's time is t + d
 
-    def update(self, t: float, q, dq, lam=None, current=None) -> np.ndarray:
+    def update(self, t: float, q, dq, lam=None, current=None, applied=None) -> np.ndarray:
         """Advance to time t and return the inputs to hold: τ (N·m), or with a current loop the voltages (V), shape (r,).
 
         Parameters
@@ -97,6 +112,9 @@ class RealTimeController:
             Measured constraint force (N); used by the force loop only.
         current : array_like, shape (r,), optional
             Measured motor currents (A): required with a current loop, refused without.
+        applied : array_like, shape (r,), optional
+            The mean torque the plant received since the previous call (N·m; e.g. from the measured motor currents):
+            composite adaptation's filter is fed it instead of the command (or, with ``delay``, the delayed commands).
 
         Raises
         ------
@@ -113,18 +131,25 @@ class RealTimeController:
         dq = check_finite("dq", check_shape("dq", dq, (n,)))
         lam_meas = np.zeros(m) if lam is None else check_finite("lam", check_shape("lam", lam, (m,)))
         cur = checked_current(c, current)
+        applied = checked_applied(c, applied)
         t = float(t)
         _, k, cfg = self._binding
         out = np.empty(r)
         lam_c = np.empty(m)
-        if cur is None:
-            code = loop_realtime.realtime_update(k, t, q, dq, lam_meas, lam is not None, self.state, cfg, out, lam_c)
+        last = self.last_time
+        if last is not None and not t > last:
+            code = loop_realtime.RT_TIME
+        elif cur is None:
+            self._line.feed_filter(t, self.state, cfg, applied)
+            tl, ql, dql = self._line.predicted(t, q, dq, self.state, cfg) if c.delay_prediction else (t, q, dq)
+            code = loop_realtime.realtime_update(k, tl, ql, dql, lam_meas, lam is not None, self.state, cfg, out, lam_c)
         else:
             code = loop_realtime.realtime_update_electric(k, t, q, dq, cur, lam_meas, lam is not None, self.state, cfg, out, lam_c)
         if code == loop_realtime.RT_TIME:
-            raise InputError(f"t is not finite or does not increase (update times must increase): got t={t} after t={self.state[1]}")
+            raise InputError(f"t is not finite or does not increase (update times must increase): got t={t} after t={last}")
         if code != loop_realtime.RT_OK:
             raise InputError(f"the real-time law could not be evaluated at t={t}: {loop_realtime.RT_MESSAGES.get(code, f'code {code}')}")
+        self._line.sent(t, q, dq, out)
         self.lambda_command = lam_c
         return out
 

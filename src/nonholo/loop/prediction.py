@@ -8,18 +8,18 @@ law runs at (t_k + d, q̂, q̂̇).  The model is the reduced dynamics R2ᵀ(D̂ 
 with q̈ = R2 u̇ + Ṙ2 u (q̇ = R2 u), from the regressor of the controller's model (λ drops out: R2 spans ker J),
 one classical Runge–Kutta step per held segment of the line.
 
-:func:`predicted_update` is the sampled loop's (:func:`nonholo.loop.sampled.zoh`, the ring buffer of commands it
-keeps); :func:`predicted_update_line` the real-time face's (the commands it sent, with their times).  Both keep the
-measured point for the composite filter (``k.S_PM``, :func:`nonholo.loop.identification.measured_point`).
+:func:`predict_ring` is the sampled loop's (:func:`nonholo.loop.sampled.zoh`, from the ring buffer of commands it
+keeps); :func:`predict_line` the real-time face's (from the commands it sent, with their times).  Both keep the
+measured point for the composite filter (``k.S_PM``, :func:`nonholo.loop.identification.measured_point`); the
+caller then runs :func:`nonholo.loop.realtime.realtime_update` at (t + d, q̂, q̂̇).
 """
 
 from __future__ import annotations
 
 from .law import friction_columns, unpack_kernel_parameters
-from .realtime import realtime_update
 from .stack import stack_empty
 
-__all__ = ["model_acceleration", "predicted_update", "predicted_update_line", "line_mean"]
+__all__ = ["model_acceleration", "predict_ring", "predict_line", "line_mean"]
 
 
 def model_acceleration(k, q, dq, beta, tau, cp, tp, cfg, ddq):
@@ -129,37 +129,30 @@ def start_prediction(k, q, dq, state, cfg, cp, tp, beta, qp, dqp):
         beta[j] = state[2 + k.P + j]
 
 
-def predicted_update(k, t, hc, lag, phase, buf, step, q, dq, lam, has_lam, state, cfg, tau, lamc):
-    """The sampled loop's law at the predicted state: the model run over the delay d = lag hc + phase under the
-    commands of ``buf`` (sent at samples step − lag − 1 … step − 1), then the law at (t + d, q̂, q̂̇).
-
-    Returns the code of :func:`nonholo.loop.realtime.realtime_update`.
-    """
+def predict_ring(k, hc, lag, phase, buf, step, q, dq, state, cfg, qp, dqp):
+    """The sampled loop's prediction: (q̂, q̂̇) at t + d, d = lag hc + phase, from the measured (q, q̇) at t = step hc
+    under the commands of the ring ``buf`` sent at samples step − lag − 1 … step − 1 (the one of step − lag − 1
+    for ``phase`` s, then one period each); keeps the measured point at ``k.S_PM``."""
     cp = stack_empty((k.LCP,))
     tp = stack_empty((k.LTP,))
     beta = stack_empty((k.P,))
-    qp = stack_empty((k.N,))
-    dqp = stack_empty((k.N,))
     start_prediction(k, q, dq, state, cfg, cp, tp, beta, qp, dqp)
     held = stack_empty((k.R,))
-    if phase > 0.0:  # [t, t + phase): the command of sample step − lag − 1
+    if phase > 0.0:
         ring_input(k, buf, step, lag + 1, held)
         model_segment(k, qp, dqp, beta, held, phase, cp, tp, cfg)
-    for j in range(lag):  # then one period each: step − lag … step − 1
+    for j in range(lag):
         ring_input(k, buf, step, lag - j, held)
         model_segment(k, qp, dqp, beta, held, hc, cp, tp, cfg)
-    return realtime_update(k, t + lag * hc + phase, qp, dqp, lam, has_lam, state, cfg, tau, lamc)
 
 
-def predicted_update_line(k, t, d, line_t, line_tau, n, q, dq, lam, has_lam, state, cfg, tau, lamc):
-    """The real-time face's law at the predicted state: the commands ``line_tau[i]`` sent at ``line_t[i]``
-    (i < n, increasing times) act from line_t[i] + d; the model runs over [t, t + d] under them, then the law at
-    (t + d, q̂, q̂̇).  Returns the code of :func:`nonholo.loop.realtime.realtime_update`."""
+def predict_line(k, t, d, line_t, line_tau, n, q, dq, state, cfg, qp, dqp):
+    """The real-time face's prediction: (q̂, q̂̇) at t + d from the measured (q, q̇) at t, the commands ``line_tau[i]``
+    sent at ``line_t[i]`` (i < n, increasing times) acting from line_t[i] + d (zero before the first); keeps the
+    measured point at ``k.S_PM``."""
     cp = stack_empty((k.LCP,))
     tp = stack_empty((k.LTP,))
     beta = stack_empty((k.P,))
-    qp = stack_empty((k.N,))
-    dqp = stack_empty((k.N,))
     start_prediction(k, q, dq, state, cfg, cp, tp, beta, qp, dqp)
     held = stack_empty((k.R,))
     for j in range(k.R):
@@ -175,7 +168,6 @@ def predicted_update_line(k, t, d, line_t, line_tau, n, q, dq, lam, has_lam, sta
         for j in range(k.R):
             held[j] = line_tau[i, j]
     model_segment(k, qp, dqp, beta, held, t + d - s, cp, tp, cfg)
-    return realtime_update(k, t + d, qp, dqp, lam, has_lam, state, cfg, tau, lamc)
 
 
 def line_mean(k, t0, t1, d, line_t, line_tau, n, out):

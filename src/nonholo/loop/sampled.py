@@ -22,7 +22,7 @@ from .identification import composite_store_rate
 from .markers import entry
 from .metrics import final_errors, observe, position_error, start_metrics, write_metrics
 from .plant import plant_accel
-from .prediction import predicted_update
+from .prediction import predict_ring
 from .realtime import realtime_update, realtime_update_electric
 from .stack import stack_empty
 from .torque_split import force_sensor_offset
@@ -178,7 +178,10 @@ def zoh(k, n_steps, hc, sub, rec_every, bound, thr, lag, phase, z0, cfg, buf, re
         if k.CD:
             measurement_noise(k, cfg, step, q, dq, qm, dqm)
         if k.PR:  # delay prediction: the law at the state predicted over the delay (loop.prediction)
-            code = predicted_update(k, t, hc, lag, phase, buf, step, qm, dqm, lam, has_lam, state, cfg, tau, lamc)
+            qp = stack_empty((k.N,))
+            dqp = stack_empty((k.N,))
+            predict_ring(k, hc, lag, phase, buf, step, qm, dqm, state, cfg, qp, dqp)
+            code = realtime_update(k, t + lag * hc + phase, qp, dqp, lam, has_lam, state, cfg, tau, lamc)
         elif k.EL:
             code = realtime_update_electric(k, t, qm, dqm, cur, lam, has_lam, state, cfg, tau, lamc)
         else:

@@ -1,0 +1,221 @@
+"""Delay compensation by state prediction (issue 23, `[controller] delay_prediction`, docs/derivation.md §16).
+
+Without it a 20 ms delay at 100 Hz leaves a tracking error even at the true parameters (6.7e-4 m against 1.3e-4 m
+on the exciting circle) and composite adaptation settles where Φᵀξ balances WᵀRWβ̃: estimate errors five times the
+undelayed ones.  The law evaluated at the state the controller's model predicts at t + d removes both.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import warnings
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import nonholo
+from nonholo import Conditions
+from nonholo.cases.paper import paper_case
+from nonholo.errors import InputError
+from nonholo.loop import plant as lp
+from nonholo.loop import prediction as lpred
+
+M, I0, R, L = 0.5, 0.5, 0.05, 0.2  # the paper's robot (mass, inertia, wheel radius, half-track)
+
+
+@pytest.fixture(autouse=True)
+def _quiet():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        yield
+
+
+def _case(delay, prediction=False, composite=True, **options):
+    cond = Conditions(control_rate=100.0, delay=delay)
+    return paper_case(reference="exciting", composite=composite, delay_prediction=prediction, conditions=cond, **options)
+
+
+def _metrics(delay, prediction=False, **options):
+    return nonholo.simulate(_case(delay, prediction, **options), 60.0, backend="compiled").metrics()
+
+
+def test_prediction_brings_the_composite_estimates_within_twice_the_undelayed_errors():
+    """Measured (60 s, exciting circle, 100 Hz): m 4.2e-6, I0 3.1e-5 without delay; with 20 ms 2.1e-5, 1.5e-4
+    (5.1, 5.0 times) and with the prediction 6.2e-6, 3.0e-5 (1.47, 0.98 times)."""
+    base = _metrics(0.0)["estimate_errors"]
+    off = _metrics(0.02)["estimate_errors"]
+    on = _metrics(0.02, prediction=True)["estimate_errors"]
+    for name in ("m", "I0"):
+        assert on[name] <= 2.0 * base[name], (name, on[name] / base[name])
+        assert off[name] >= 4.0 * base[name], (name, off[name] / base[name])  # what the prediction removes
+
+
+def test_at_the_true_parameters_the_predicted_loop_tracks_like_the_undelayed_one():
+    """β̂ = β, no adaptation: the final error at 60 s is 1.31e-4 m without delay, 6.69e-4 m with 20 ms, 1.31e-4 m
+    with 20 ms and the prediction (exact up to the model's one RK4 step per period)."""
+    beta = tuple(paper_case().plant.parameter_vector())
+    opts = dict(composite=None, adapt=False, initial_estimates=beta)
+    e0 = _metrics(0.0, **opts)["final_position_error"]
+    off = _metrics(0.02, **opts)["final_position_error"]
+    on = _metrics(0.02, prediction=True, **opts)["final_position_error"]
+    assert on == pytest.approx(e0, rel=0.05), (on, e0)
+    assert off >= 4.0 * e0
+
+
+def test_the_sampled_loop_is_the_same_in_the_python_path_the_compiled_core_and_the_batch_engine():
+    """25 ms at 100 Hz: two whole periods and a 5 ms phase, so every segment kind of the ring is predicted."""
+    case = _case(0.025, prediction=True)
+    python = nonholo.simulate(case, 0.5, execution="python")
+    compiled = nonholo.simulate(case, 0.5, backend="compiled")
+    np.testing.assert_allclose(compiled.q, python.q, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(compiled.tau, python.tau, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(compiled.beta_hat, python.beta_hat, rtol=1e-9, atol=1e-12)
+    from nonholo.compiled import run_batch
+
+    batch = run_batch(case, n_runs=2, t_final=0.5)
+    np.testing.assert_allclose(batch.final_state[0, 6:8], python.beta_hat[-1], rtol=1e-9, atol=1e-12)
+    plain = nonholo.simulate(_case(0.025), 0.5, execution="python")
+    assert np.abs(plain.tau - python.tau).max() > 1e-3  # the prediction changes the commands
+
+
+def _robot_rate(tau_of_t):
+    """The robot written here: diag(M, M, I0) q̈ = B τ + Jᵀ λ, J = (cos θ, sin θ, 0), J q̈ = −J̇ q̇."""
+
+    def rate(t, z):
+        q, dq = z[:3], z[3:]
+        s, c = math.sin(q[2]), math.cos(q[2])
+        B = np.array([[-s, -s], [c, c], [L, -L]]) / R
+        J = np.array([c, s, 0.0])
+        A = np.zeros((4, 4))
+        A[:3, :3] = np.diag([M, M, I0])
+        A[:3, 3] = -J
+        A[3, :3] = J
+        rhs = np.concatenate([B @ tau_of_t(t), [-dq[2] * (-s * dq[0] + c * dq[1])]])
+        return np.concatenate([dq, np.linalg.solve(A, rhs)[:3]])
+
+    return rate
+
+
+def test_the_prediction_is_the_motion_of_the_robot_written_independently():
+    """At β̂ = β the model run over the line (commands sent at 5, 15, 25 ms, acting 20 ms later) is the robot's
+    motion from the measured state, integrated here to 1e-12: within 1e-9 m (one RK4 step per segment)."""
+    beta = paper_case().plant.parameter_vector()
+    cond = Conditions(control_rate=100.0, delay=0.02)
+    case = paper_case(initial_estimates=tuple(beta), delay_prediction=True, conditions=cond)
+    _, k, cfg = case.controller.loop(case.plant, conditions=cond)
+    state = np.zeros(k.NSTATE)
+    state[2 + k.P : 2 + 2 * k.P] = beta
+    line_t = np.array([-0.015, -0.005, 0.005, 0.015])
+    line_tau = np.array([[0.05, -0.02], [0.1, 0.08], [-0.04, 0.12], [0.3, 0.3]])
+    q = np.array([1.0, 0.5, 0.3])
+    dq = np.array([-math.sin(0.3) * 1.5, math.cos(0.3) * 1.5, 0.7])  # on the constraint
+    d, t = 0.02, 0.01
+    for n in (4, 0):
+        qp, dqp = np.empty(3), np.empty(3)
+        st = state.copy()
+        lpred.predict_line(k, t, d, line_t, line_tau, n, q, dq, st, cfg, qp, dqp)
+
+        def tau_of_t(s, n=n):
+            acting = [i for i in range(n) if line_t[i] + d <= s + 1e-15]
+            return line_tau[acting[-1]] if acting else np.zeros(2)
+
+        bps = sorted({t, t + d, *[x + d for x in line_t[:n] if t < x + d < t + d]})
+        z = np.concatenate([q, dq])
+        for a, b in itertools.pairwise(bps):
+            mid = 0.5 * (a + b)
+            z = solve_ivp(_robot_rate(lambda s, m=mid: tau_of_t(m)), (a, b), z, rtol=1e-12, atol=1e-14, method="DOP853").y[:, -1]
+        np.testing.assert_allclose(qp, z[:3], atol=1e-9)
+        np.testing.assert_allclose(dqp, z[3:], atol=1e-7)
+        np.testing.assert_allclose(st[k.S_PM : k.S_PM + 6], np.concatenate([q, dq]))  # the filter's point
+        if n:
+            wrong = qp.copy()
+            st[2 + k.P : 2 + 2 * k.P] = 2.0 * beta  # the estimates enter the prediction
+            lpred.predict_line(k, t, d, line_t, line_tau, n, q, dq, st, cfg, qp, dqp)
+            assert np.abs(qp - wrong).max() > 1e-6
+
+
+@pytest.mark.parametrize("prediction", [True, False])
+def test_the_real_time_face_with_its_delay_line_reproduces_the_sampled_loop(prediction):
+    """A robot simulated here (the plant kernel, RK4 under the held input, our own 20 ms delay line) driven by
+    ``real_time(delay=0.02)``: the face's delay line feeds the composite filter (and the predictor) exactly as
+    the sampled loop does, so its commands and estimates are the sampled loop's."""
+    case = _case(0.02, prediction=prediction)
+    ref = nonholo.simulate(case, 0.3, execution="python")
+    _, k, cfg = case.controller.loop(case.plant, conditions=case.conditions)
+    rt = case.controller.real_time(delay=0.02)
+    h, sub, lag = 0.01, int(case.conditions.control_substeps), 2
+    q, dq = ref.q[0].copy(), ref.dq[0].copy()
+    sent, taus = [], []
+    for step in range(31):
+        t = step * h
+        sent.append(rt.update(t, q, dq))
+        tau = sent[step - lag] if step >= lag else np.zeros(2)
+        taus.append(tau)
+        for s in range(sub):  # RK4 with τ held
+            dt, ts = h / sub, t + s * h / sub
+            k1q, k1v = dq, _acc(k, ts, q, dq, tau, cfg)
+            k2q, k2v = dq + 0.5 * dt * k1v, _acc(k, ts + 0.5 * dt, q + 0.5 * dt * k1q, dq + 0.5 * dt * k1v, tau, cfg)
+            k3q, k3v = dq + 0.5 * dt * k2v, _acc(k, ts + 0.5 * dt, q + 0.5 * dt * k2q, dq + 0.5 * dt * k2v, tau, cfg)
+            k4q, k4v = dq + dt * k3v, _acc(k, ts + dt, q + dt * k3q, dq + dt * k3v, tau, cfg)
+            q = q + dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+            dq = dq + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    np.testing.assert_allclose(np.array(taus), ref.tau, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(rt.estimates, ref.beta_hat[-1], rtol=1e-9, atol=1e-13)
+    assert rt.last_time == pytest.approx(0.3)
+
+
+def _acc(k, t, q, dq, tau, cfg):
+    ddq, lam = np.zeros(3), np.zeros(1)
+    lp.plant_accel(k, t, q, dq, tau, cfg, ddq, lam)
+    return ddq
+
+
+def test_the_face_feeds_the_filter_the_torque_the_caller_says_was_applied():
+    """Without a delay line, ``applied=`` replaces the command in the filter: fed the command back, nothing changes;
+    fed another torque, the estimates move differently."""
+    case = paper_case(reference="exciting", composite=True)
+    a, b, c = (case.controller.real_time() for _ in range(3))
+    s = [case.controller.reference.sample(t) for t in (0.0, 0.01, 0.02, 0.03)]
+    last = None
+    for i, smp in enumerate(s):
+        t, q, dq = 0.01 * i, smp.q + 0.02, smp.dq * 1.03
+        ta = a.update(t, q, dq)
+        b.update(t, q, dq, applied=last)
+        c.update(t, q, dq, applied=None if last is None else 0.5 * last)
+        last = ta
+    np.testing.assert_allclose(b.estimates, a.estimates, rtol=1e-12)
+    assert np.abs(c.estimates - a.estimates).max() > 1e-9
+
+
+@pytest.mark.parametrize(
+    ("make", "says"),
+    [
+        (lambda: nonholo.simulate(_case(0.0, prediction=True), 0.1), "delay_prediction"),
+        (lambda: paper_case(delay_prediction=True), "delay_prediction"),
+        (lambda: _case(0.02, prediction=True).controller.real_time(), r"real_time\(delay=d\)"),
+        (lambda: paper_case().controller.real_time(delay=-0.01), "delay"),
+        (lambda: paper_case().controller.real_time().update(0.0, np.zeros(3), np.zeros(3), applied=np.zeros(2)), "composite"),
+        (lambda: paper_case(delay_prediction="yes"), "delay_prediction"),
+    ],
+)
+def test_bad_delay_prediction_input_is_one_clear_error(make, says):
+    with pytest.raises(InputError, match=says) as err:
+        make()
+    assert "\n" not in str(err.value)
+
+
+def test_a_scenario_with_delay_prediction_and_no_delay_names_the_key(tmp_path):
+    from nonholo.scenarios import ScenarioError, load_scenario
+
+    path = tmp_path / "bad.toml"
+    path.write_text('[model]\nfamily = "paper"\n[controller]\ndelay_prediction = true\n', encoding="utf-8")
+    with pytest.raises((ScenarioError, InputError), match=r"delay_prediction"):
+        load_scenario(path)
+    ok = tmp_path / "ok.toml"
+    ok.write_text(
+        '[model]\nfamily = "paper"\n[controller]\ndelay_prediction = true\n[conditions]\ncontrol_rate = 100.0\ndelay = 0.02\n',
+        encoding="utf-8",
+    )
+    assert load_scenario(ok).case.controller.delay_prediction is True
