@@ -8,7 +8,8 @@ m, I0 to 1e-10 with or without the delay.  What remains is the tracking term's b
 tracking error ξ ≠ 0 even at β̂ = β, and the rate −Γ⁻¹(Φᵀξ + Wᵀ R W β̃) settles where Wᵀ R W β̃ = −Φᵀξ.  That
 error grows with the loop's whole effective delay, the zero-order hold's half period plus the transport delay,
 so the estimate errors do too (docs/derivation.md §14): 4.2e-6, 3.1e-5 at 100 Hz without delay (5 ms of hold),
-2.1e-5, 1.5e-4 with 20 ms (25 ms): five times, not the issue's two.
+2.1e-5, 1.5e-4 with 20 ms (25 ms): five times, not the issue's two.  These tests are the loop without delay
+compensation; `delay_prediction` removes the delay's share (tests/test_delay_prediction.py).
 """
 
 from __future__ import annotations

@@ -80,8 +80,9 @@ def test_the_sampled_loop_is_the_same_in_the_python_path_the_compiled_core_and_t
     assert np.abs(plain.tau - python.tau).max() > 1e-3  # the prediction changes the commands
 
 
-def _robot_rate(tau_of_t):
-    """The robot written here: diag(M, M, I0) q̈ = B τ + Jᵀ λ, J = (cos θ, sin θ, 0), J q̈ = −J̇ q̇."""
+def _robot_rate(tau_of_t, fv=0.0, fc=0.0, ws=1.0):
+    """The robot written here: diag(M, M, I0) q̈ = B (τ − τ_f(ω)) + Jᵀ λ, J = (cos θ, sin θ, 0), J q̈ = −J̇ q̇, with
+    the wheel friction τ_f = F_v ω + F_c tanh(ω/ω_s) at ω = Bᵀ q̇."""
 
     def rate(t, z):
         q, dq = z[:3], z[3:]
@@ -92,19 +93,25 @@ def _robot_rate(tau_of_t):
         A[:3, :3] = np.diag([M, M, I0])
         A[:3, 3] = -J
         A[3, :3] = J
-        rhs = np.concatenate([B @ tau_of_t(t), [-dq[2] * (-s * dq[0] + c * dq[1])]])
+        w = B.T @ dq
+        rhs = np.concatenate([B @ (tau_of_t(t) - fv * w - fc * np.tanh(w / ws)), [-dq[2] * (-s * dq[0] + c * dq[1])]])
         return np.concatenate([dq, np.linalg.solve(A, rhs)[:3]])
 
     return rate
 
 
-def test_the_prediction_is_the_motion_of_the_robot_written_independently():
-    """At β̂ = β the model run over the line (commands sent at 5, 15, 25 ms, acting 20 ms later) is the robot's
-    motion from the measured state, integrated here to 1e-12: within 1e-9 m (one RK4 step per segment)."""
-    beta = paper_case().plant.parameter_vector()
-    cond = Conditions(control_rate=100.0, delay=0.02)
-    case = paper_case(initial_estimates=tuple(beta), delay_prediction=True, conditions=cond)
+@pytest.mark.parametrize("friction", [False, True])
+def test_the_prediction_is_the_motion_of_the_robot_written_independently(friction):
+    """At β̂ = β the model run over the line (commands sent at −15, −5, 5, 15 ms, acting 20 ms later) is the robot's
+    motion from the measured state, integrated here to 1e-12: within 1e-9 m (one RK4 step per segment).  With
+    friction adaptation β̂ carries the friction coefficients, and the model their torque."""
+    fr = dict(fv=5e-4, fc=5e-3, ws=0.5) if friction else {}  # the friction-only case of issue 23
+    cond = Conditions(control_rate=100.0, delay=0.02, **({"friction_viscous": fr["fv"], "friction_coulomb": fr["fc"]} if friction else {}))
+    extra = dict(adapt_friction=True, friction_velocity=fr["ws"]) if friction else {}
+    case = paper_case(delay_prediction=True, conditions=cond, **extra)
+    beta = np.array([M, I0, *([fr["fv"]] * 2 + [fr["fc"]] * 2 if friction else [])])
     _, k, cfg = case.controller.loop(case.plant, conditions=cond)
+    assert k.P == beta.size
     state = np.zeros(k.NSTATE)
     state[2 + k.P : 2 + 2 * k.P] = beta
     line_t = np.array([-0.015, -0.005, 0.005, 0.015])
@@ -125,7 +132,7 @@ def test_the_prediction_is_the_motion_of_the_robot_written_independently():
         z = np.concatenate([q, dq])
         for a, b in itertools.pairwise(bps):
             mid = 0.5 * (a + b)
-            z = solve_ivp(_robot_rate(lambda s, m=mid: tau_of_t(m)), (a, b), z, rtol=1e-12, atol=1e-14, method="DOP853").y[:, -1]
+            z = solve_ivp(_robot_rate(lambda s, m=mid: tau_of_t(m), **fr), (a, b), z, rtol=1e-12, atol=1e-14, method="DOP853").y[:, -1]
         np.testing.assert_allclose(qp, z[:3], atol=1e-9)
         np.testing.assert_allclose(dqp, z[3:], atol=1e-7)
         np.testing.assert_allclose(st[k.S_PM : k.S_PM + 6], np.concatenate([q, dq]))  # the filter's point
@@ -219,3 +226,28 @@ def test_a_scenario_with_delay_prediction_and_no_delay_names_the_key(tmp_path):
         encoding="utf-8",
     )
     assert load_scenario(ok).case.controller.delay_prediction is True
+
+
+def test_off_by_default_the_generated_module_holds_no_prediction_code():
+    """Compile count: without delay_prediction the module is today's (the prediction's branches are folded away);
+    with it the ZOH loop runs the model."""
+    from nonholo.compiled.emit import generate_source
+    from nonholo.loop.assemble import loop_structure
+    from nonholo.sensors import ForceSensor
+
+    def text(case):
+        return generate_source(loop_structure(case.plant, case.controller, ForceSensor(), case.conditions, case.blocks), "k", True)
+
+    off, on = text(_case(0.02)), text(_case(0.02, prediction=True))
+    assert "model_acceleration" not in off and "predict_ring" not in off and "measured_point" not in off
+    assert "model_acceleration" in on or "tr_chained_input(qt_model_segment" in on
+
+
+def test_the_compiled_face_and_the_c_export_refuse_what_they_cannot_predict(tmp_path):
+    from nonholo.compiled import CompiledRealTimeController
+
+    case = _case(0.02, prediction=True)
+    with pytest.raises(InputError, match=r"real_time\(delay=d\)"):
+        CompiledRealTimeController(case.controller)
+    with pytest.raises(InputError, match="delay_prediction"):
+        case.controller.export_c(tmp_path / "c")

@@ -159,6 +159,11 @@ def _translate(controller, precision: str, conditions, blocks):
     sensor = ForceSensor()
     st = loop_structure(controller.model, controller, sensor, conditions, blocks)
     _refuse_python_only(st, blocks)
+    if st.prediction:
+        raise InputError(
+            "export_c translates the real-time update alone; delay_prediction needs the face's delay line and predictor "
+            "(docs/derivation.md §16), which are not exported: drop delay_prediction for the C controller"
+        )
     cfg = pack_parameters(st, controller.model, controller, sensor, 0.0, conditions, None, blocks)
     k = PythonBinding.of(st)
     text = realtime_source(st)
