@@ -205,6 +205,7 @@ def test_the_face_feeds_the_filter_the_torque_the_caller_says_was_applied():
         (lambda: paper_case().controller.real_time(delay=-0.01), "delay"),
         (lambda: paper_case().controller.real_time().update(0.0, np.zeros(3), np.zeros(3), applied=np.zeros(2)), "composite"),
         (lambda: paper_case(delay_prediction="yes"), "delay_prediction"),
+        (lambda: _case(0.02, prediction=True, composite=None, drive="electric"), "not available with an electric drive"),
     ],
 )
 def test_bad_delay_prediction_input_is_one_clear_error(make, says):
@@ -218,7 +219,7 @@ def test_a_scenario_with_delay_prediction_and_no_delay_names_the_key(tmp_path):
 
     path = tmp_path / "bad.toml"
     path.write_text('[model]\nfamily = "paper"\n[controller]\ndelay_prediction = true\n', encoding="utf-8")
-    with pytest.raises((ScenarioError, InputError), match=r"delay_prediction"):
+    with pytest.raises(ScenarioError, match=r"controller\.delay_prediction: .*set \[conditions\] control_rate"):
         load_scenario(path)
     ok = tmp_path / "ok.toml"
     ok.write_text(

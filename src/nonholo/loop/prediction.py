@@ -22,18 +22,9 @@ from .stack import stack_empty
 __all__ = ["model_acceleration", "predict_ring", "predict_line", "line_mean"]
 
 
-def model_acceleration(k, q, dq, beta, tau, cp, tp, cfg, ddq):
-    """q̈ of the controller's model at (q, q̇) under τ with the estimates β̂ (reduced dynamics, λ-free)."""
-    R2 = stack_empty((k.N, 2))
-    dR2 = stack_empty((k.N, 2))
-    u = stack_empty((2,))
-    k.tr_velocity_matrix(q, tp, R2)
-    k.tr_velocity_matrix_rate(q, dq, tp, dR2)
-    k.tr_chained_input(q, dq, tp, u)
-    base = stack_empty((k.N,))
-    for i in range(k.N):
-        base[i] = dR2[i, 0] * u[0] + dR2[i, 1] * u[1]
-    g = stack_empty((3, 2))  # R2ᵀ(D̂ q̈_r + ĥ) at q̈_r = Ṙ2 u, Ṙ2 u + R2 e_0, Ṙ2 u + R2 e_1
+def reduced_model(k, q, dq, beta, cp, R2, base, g):
+    """g[c] = R2ᵀ(D̂ q̈_r + Ĉ q̇ + Ĝ) (+ the known terms) at q̈_r = Ṙ2 u (c = 0) and Ṙ2 u + R2 e_{c−1} (c = 1, 2):
+    the reduced dynamics of the controller's model, affine in u̇, from its regressor with β̂; ``base`` = Ṙ2 u."""
     ddqr = stack_empty((k.N,))
     Y = stack_empty((k.N, k.PM))
     f = stack_empty((k.N,))
@@ -56,22 +47,45 @@ def model_acceleration(k, q, dq, beta, tau, cp, tp, cfg, ddq):
             for i in range(k.N):
                 s += R2[i, a] * f[i]
             g[c, a] = s
+
+
+def reduced_input_side(k, q, dq, beta, tau, cp, cfg, R2, g0, rhs):
+    """rhs = R2ᵀ B̂ τ − g0 (− R2ᵀ F β̂_f with friction adaptation, a static term like G)."""
     B = stack_empty((k.N, k.R))
     k.cm_input_matrix(q, cp, B)
-    rhs = stack_empty((2,))
     for a in range(2):
-        s = -g[0, a]
+        s = -g0[a]
         for i in range(k.N):
             for j in range(k.R):
                 s += R2[i, a] * B[i, j] * tau[j]
         rhs[a] = s
-    if k.FA:  # the estimated friction, a static term like G
+    if k.FA:
         F = stack_empty((k.N, k.NFR))
         friction_columns(k, q, dq, cfg, cp, F)
         for a in range(2):
             for c in range(k.NFR):
                 for i in range(k.N):
                     rhs[a] -= R2[i, a] * F[i, c] * beta[k.PM + c]
+
+
+def model_acceleration(k, q, dq, beta, tau, cp, tp, cfg, ddq):
+    """q̈ = R2 u̇ + Ṙ2 u of the controller's model at (q, q̇) under τ with the estimates β̂ (reduced dynamics, λ-free)."""
+    R2 = stack_empty((k.N, 2))
+    dR2 = stack_empty((k.N, 2))
+    u = stack_empty((2,))
+    k.tr_velocity_matrix(q, tp, R2)
+    k.tr_velocity_matrix_rate(q, dq, tp, dR2)
+    k.tr_chained_input(q, dq, tp, u)
+    base = stack_empty((k.N,))
+    for i in range(k.N):
+        base[i] = dR2[i, 0] * u[0] + dR2[i, 1] * u[1]
+    g = stack_empty((3, 2))
+    reduced_model(k, q, dq, beta, cp, R2, base, g)
+    g0 = stack_empty((2,))
+    g0[0] = g[0, 0]
+    g0[1] = g[0, 1]
+    rhs = stack_empty((2,))
+    reduced_input_side(k, q, dq, beta, tau, cp, cfg, R2, g0, rhs)
     m00 = g[1, 0] - g[0, 0]
     m10 = g[1, 1] - g[0, 1]
     m01 = g[2, 0] - g[0, 0]
