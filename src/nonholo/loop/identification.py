@@ -321,9 +321,11 @@ def composite_store_rate(k, q, dq, cfg, cp, tp, tau, state):
     """Store the z-free filter rate at (q, q̇) with the input τ the plant receives until the next call at ``k.S_CR``
     and τ at ``k.S_CU``.
 
-    The real-time face feeds it its own command; the sampled loop (:func:`nonholo.loop.sampled.zoh`) then
-    stores it again with the torque the plant actually receives over the period (the delayed one), so that the
-    filtered dynamics (C2) see the plant's input and a delay does not bias the prediction error.
+    :func:`nonholo.loop.realtime.realtime_update` feeds it its own command; the sampled loop
+    (:func:`nonholo.loop.sampled.zoh`) then stores it again with the torque the plant actually receives over the
+    period (the delayed one), and the real-time face, told the delay or the applied torque, at its next call
+    (:mod:`nonholo.controllers.delay_line`), so that the filtered dynamics (C2) see the plant's input and a delay
+    does not bias the prediction error.
     """
     nc = 2 * k.P + 2
     Pm = stack_empty((2, k.P))
