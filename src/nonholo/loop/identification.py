@@ -321,9 +321,11 @@ def composite_store_rate(k, q, dq, cfg, cp, tp, tau, state):
     """Store the z-free filter rate at (q, q̇) with the input τ the plant receives until the next call at ``k.S_CR``
     and τ at ``k.S_CU``.
 
-    The real-time face feeds it its own command; the sampled loop (:func:`nonholo.loop.sampled.zoh`) then
-    stores it again with the torque the plant actually receives over the period (the delayed one), so that the
-    filtered dynamics (C2) see the plant's input and a delay does not bias the prediction error.
+    :func:`nonholo.loop.realtime.realtime_update` feeds it its own command; the sampled loop
+    (:func:`nonholo.loop.sampled.zoh`) then stores it again with the torque the plant actually receives over the
+    period (the delayed one), and the real-time face, told the delay or the applied torque, at its next call
+    (:mod:`nonholo.controllers.delay_line`), so that the filtered dynamics (C2) see the plant's input and a delay
+    does not bias the prediction error.
     """
     nc = 2 * k.P + 2
     Pm = stack_empty((2, k.P))
@@ -334,3 +336,27 @@ def composite_store_rate(k, q, dq, cfg, cp, tp, tau, state):
         state[k.S_CR + j] = dzc[j]
     for j in range(k.R):
         state[k.S_CU + j] = tau[j]
+
+
+def measured_point(k, state, q, dq):
+    """The measured (q, q̇) kept at ``k.S_PM`` with delay prediction (``k.PR``): the composite filter's point, while
+    the law sees the predicted state (:mod:`nonholo.loop.prediction`)."""
+    for i in range(k.N):
+        q[i] = state[k.S_PM + i]
+        dq[i] = state[k.S_PM + k.N + i]
+
+
+def measured_prediction_state(k, t, cfg, cp, tp, state, beta, stiff, pred):
+    """:func:`composite_prediction_state` at the measured point (``k.PR``): the filter sees the plant, not the prediction."""
+    q = stack_empty((k.N,))
+    dq = stack_empty((k.N,))
+    measured_point(k, state, q, dq)
+    composite_prediction_state(k, t, q, dq, cfg, cp, tp, state, beta, stiff, pred)
+
+
+def measured_store_rate(k, cfg, cp, tp, tau, state):
+    """:func:`composite_store_rate` at the measured point (``k.PR``)."""
+    q = stack_empty((k.N,))
+    dq = stack_empty((k.N,))
+    measured_point(k, state, q, dq)
+    composite_store_rate(k, q, dq, cfg, cp, tp, tau, state)
