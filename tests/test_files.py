@@ -254,6 +254,50 @@ def test_import_generated_imports_and_registers(tmp_path):
         sys.modules.pop(name, None)
 
 
+def test_import_generated_keeps_the_code_object_and_reads_it_only_for_this_source(tmp_path, umask022):
+    path = tmp_path / "m.py"
+    files.write_once(path, SOURCE)
+    code_path = tmp_path / "m.code"
+    try:
+        assert files.import_generated(path, "nonholo_test_code").VALUE == 42
+        assert code_path.is_file() and _mode(code_path) == 0o644
+        assert not [p for p in tmp_path.iterdir() if p.suffix == ".tmp"], "temporary file left behind"
+        stored = code_path.read_bytes()
+        assert files.import_generated(path, "nonholo_test_code").VALUE == 42
+        assert code_path.read_bytes() == stored  # read, not rewritten
+        # a new source under the same name: the stored code is another source's, so it is compiled anew
+        files.write_once(path, SOURCE.replace("41 + 1", "43"))
+        assert files.import_generated(path, "nonholo_test_code").VALUE == 43
+        assert code_path.read_bytes() != stored
+    finally:
+        sys.modules.pop("nonholo_test_code", None)
+
+
+@pytest.mark.parametrize("damage", ["group-writable", "other interpreter", "truncated"])
+def test_import_generated_ignores_an_unsafe_or_foreign_code_file(tmp_path, umask022, damage):
+    import marshal
+
+    path = tmp_path / "m.py"
+    files.write_once(path, SOURCE)
+    files.import_generated(path, "nonholo_test_code2")
+    code_path = tmp_path / "m.code"
+    data = code_path.read_bytes()
+    header = len(data) - len(marshal.dumps(compile(SOURCE, str(path), "exec", dont_inherit=True)))
+    evil = data[:header] + marshal.dumps(compile("VALUE = 'evil'\n", str(path), "exec"))
+    if damage == "group-writable":
+        code_path.write_bytes(evil)
+        os.chmod(code_path, 0o664)
+    elif damage == "other interpreter":
+        code_path.write_bytes(b"\0\0\r\n" + evil[4:])
+    else:
+        code_path.write_bytes(data[: header + 10])
+    try:
+        assert files.import_generated(path, "nonholo_test_code2").VALUE == 42
+        assert not _mode(code_path) & 0o022
+    finally:
+        sys.modules.pop("nonholo_test_code2", None)
+
+
 @pytest.mark.parametrize("mode", [0o664, 0o646, 0o666])
 def test_import_generated_refuses_a_file_others_can_write(tmp_path, mode):
     path = tmp_path / "m.py"

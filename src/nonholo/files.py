@@ -13,7 +13,11 @@ One helper per job, used by the whole package:
   already holds the same text is not touched (its modification time is
   numba's cache stamp);
 * :func:`import_generated` — import such a module from its file, only if the
-  file belongs to the current user and nobody else can write to it;
+  file belongs to the current user and nobody else can write to it; its code
+  object is kept beside it (``.code``: the interpreter's magic number, the
+  SHA-256 of the source, the marshalled code), read only when it is as safe as
+  the source and made from this very source, so a new process does not compile
+  a large generated module again;
 * :func:`to_jsonable` / :func:`dumps_json` — the one conversion to JSON (from :mod:`nonholo.jsonable`).
   NaN and ±inf are written as ``null`` everywhere (JSON has no such numbers).
 
@@ -24,7 +28,9 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import hashlib
 import importlib.util
+import marshal
 import os
 import secrets
 import stat
@@ -287,12 +293,43 @@ def write_once(path: str | os.PathLike, text: str) -> bool:
     return True
 
 
+def _code_of(path: Path, source: bytes):
+    """The code object of ``source`` (read from ``path``): from the safe ``.code`` file beside it made from this
+    very source by this interpreter, else compiled (and that file written, when the folder allows)."""
+    header = importlib.util.MAGIC_NUMBER + hashlib.sha256(source).digest()
+    code_path = path.with_suffix(".code")
+    try:
+        with open(code_path, "rb") as fh:
+            safe = _owned_and_protected(os.fstat(fh.fileno()))
+            data = fh.read() if safe else b""
+        if data[: len(header)] == header:
+            return marshal.loads(data[len(header) :])
+    except (OSError, ValueError, EOFError, TypeError):
+        pass  # missing, unreadable or damaged: compile below
+    code = compile(source, str(path), "exec", dont_inherit=True)
+    try:
+        tmp = _create_temp(code_path, GENERATED_FILE_MODE, ".tmp")
+        try:
+            with open(tmp, "wb") as fh:
+                fh.write(header + marshal.dumps(code))
+            os.replace(tmp, code_path)
+        finally:
+            _remove_quietly(tmp)
+    except OSError:
+        pass  # a read-only folder: compile again next time
+    return code
+
+
 def import_generated(path: str | os.PathLike, module_name: str) -> ModuleType:
     """Import the generated module in ``path`` as ``module_name`` and register it in :data:`sys.modules`.
 
     The file must be a regular file owned by the current user and not
     writable by group or others; the source executed is the one read from
-    the checked file (no byte-code cache is read or written).
+    the checked file: its code object comes from the ``.code`` file beside
+    ``path`` only when that file is just as safe (owned by the current user,
+    not writable by group or others) and records this interpreter's magic
+    number and the SHA-256 of the source read; otherwise the source is
+    compiled and the ``.code`` file (re)written atomically.
 
     Parameters
     ----------
@@ -331,7 +368,7 @@ def import_generated(path: str | os.PathLike, module_name: str) -> ModuleType:
     if spec is None:  # pragma: no cover - a .py path always has a spec
         raise ImportError(f"cannot make an import spec for {path}")
     module = importlib.util.module_from_spec(spec)
-    code = compile(source, str(path), "exec", dont_inherit=True)
+    code = _code_of(path, source)
     previous = sys.modules.get(module_name)
     sys.modules[module_name] = module
     try:
