@@ -72,3 +72,25 @@ def test_circle_arguments_validated():
         CircleReference(TR, radius=-1.0)
     with pytest.raises(InputError, match="finite"):
         CircleReference(TR, angular_rate=float("nan"))
+
+
+def test_assumption1_and_constraint_checks_use_an_overridden_chained_or_sample():
+    """The checks read u_d and q_d, q̇_d without x_d and u̇_d only for the stock TrajectoryReference methods; a
+    subclass's own ``chained`` / ``sample`` is what they check."""
+    import dataclasses
+
+    class Flipped(CircleReference):  # u1d crosses zero at t = 10 s
+        def chained(self, t):
+            x, u, du = super().chained(t)
+            return x, np.array([u[0] * (10.0 - t), u[1]]), du
+
+    class Sliding(CircleReference):  # q̇_d gets a lateral component: J(q_d) q̇_d = 0.25
+        def sample(self, t):
+            s = super().sample(t)
+            th = s.q[2]
+            return dataclasses.replace(s, dq=s.dq + 0.25 * np.array([math.cos(th), math.sin(th), 0.0]))
+
+    assert check_assumption1(CircleReference(TR), 20.0).u1d_min == pytest.approx(1.0, abs=1e-12)
+    with pytest.raises(AssumptionError, match="crosses zero"):
+        check_assumption1(Flipped(TR), 20.0)
+    assert constraint_residual(Sliding(TR), WheeledRobot(), 20.0) == pytest.approx(0.25, rel=1e-12)

@@ -247,7 +247,12 @@ def _first_chained_input(reference: Reference, t_start: float, t_final: float, s
 
 
 def _sample_first_chained_input(reference: Reference, t_start: float, t_final: float, samples: int) -> np.ndarray:
-    d = np.array([reference.chained(t)[1][0] for t in np.linspace(t_start, t_final, samples)])
+    ts = np.linspace(t_start, t_final, samples)
+    if type(reference).chained is TrajectoryReference.chained:  # u_d alone, the same as chained()'s, without x_d and u̇_d
+        tr, q, dq = reference.transform, reference._q, reference._dq
+        d = np.array([tr.chained_input(q(t), dq(t))[0] for t in ts])
+    else:
+        d = np.array([reference.chained(t)[1][0] for t in ts])
     d.setflags(write=False)
     return d
 
@@ -291,8 +296,12 @@ def constraint_residual(reference: Reference, model, t_final: float, *, samples:
     """max |J(q_d) q̇_d| over [0, t_final]: the reference must satisfy constraint (2)."""
     if not (isinstance(t_final, (int, float, np.floating, np.integer)) and math.isfinite(t_final) and t_final > 0):
         raise InputError(f"t_final={t_final!r} must be a finite horizon > 0 (s) to check the reference's constraint on [0, t_final]")
+    if type(reference).sample is TrajectoryReference.sample:  # q_d and q̇_d alone, the same as sample()'s
+        q_d, dq_d = reference._q, reference._dq
+        states = ((np.asarray(q_d(t), dtype=float), np.asarray(dq_d(t), dtype=float)) for t in np.linspace(0.0, t_final, samples))
+    else:
+        states = ((s.q, s.dq) for s in map(reference.sample, np.linspace(0.0, t_final, samples)))
     worst = 0.0
-    for t in np.linspace(0.0, t_final, samples):
-        s = reference.sample(t)
-        worst = max(worst, float(np.abs(model.constraint_matrix(s.q) @ s.dq).max()))
+    for q, dq in states:
+        worst = max(worst, float(np.abs(model.constraint_matrix(q) @ dq).max()))
     return worst

@@ -20,7 +20,6 @@ import hashlib
 import json
 import os
 from dataclasses import replace
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -85,13 +84,18 @@ def _key(n: int, D: float, T: float, objective: str) -> str:
 
 
 def _versions() -> list[str]:
+    """``dist==version`` of cvxpy, clarabel, numpy and scipy (numpy's and scipy's from the modules already imported)."""
+    from importlib import metadata  # only here: importing it costs about 20 ms of every start
+
+    import scipy
+
     out = []
-    for dist in ("cvxpy", "clarabel", "numpy", "scipy"):
+    for dist in ("cvxpy", "clarabel"):
         try:
             out.append(f"{dist}=={metadata.version(dist)}")
         except metadata.PackageNotFoundError:
             out.append(f"{dist}==?")
-    return out
+    return [*out, f"numpy=={np.__version__}", f"scipy=={scipy.__version__}"]
 
 
 def _path(n: int, D: float, T: float, objective: str) -> Path | None:
