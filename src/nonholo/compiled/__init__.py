@@ -17,11 +17,9 @@ Examples
 >>> batch.summary()["final_position_error"]["p95"]                      # doctest: +SKIP
 """
 
-from .batch import BatchInterrupted, BatchResult, perturb, run_batch
 from .child import in_disk_cache
 from .codegen import CompilationCacheWarning, cache_dir
 from .core import CompiledCase, compile_case, simulate_compiled
-from .realtime import CompiledRealTimeController
 
 __all__ = [
     "BatchInterrupted",
@@ -36,3 +34,23 @@ __all__ = [
     "run_batch",
     "simulate_compiled",
 ]
+
+
+def __getattr__(name: str):
+    """The batch engine's and the real-time controller's names, imported when first asked for (PEP 562): a single
+    run needs neither, so ``import nonholo`` does not load them."""
+    if name in ("batch", "BatchInterrupted", "BatchResult", "perturb", "run_batch"):
+        from .batch import BatchInterrupted, BatchResult, perturb, run_batch
+
+        globals().update(BatchInterrupted=BatchInterrupted, BatchResult=BatchResult, perturb=perturb, run_batch=run_batch)
+    elif name in ("realtime", "CompiledRealTimeController"):
+        from .realtime import CompiledRealTimeController
+
+        globals()["CompiledRealTimeController"] = CompiledRealTimeController
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return globals()[name]
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

@@ -1,0 +1,96 @@
+"""Start-up: ``import nonholo`` and ``paper_case()`` load nothing the first scipy-backend result does not need.
+
+A new process pays for every module it imports before its first result (issue 24: ≤ 1 s with warm caches), so
+the optional dependencies (plotting, the LMI solver, symbolic algebra, tables, tuning, parallel sweeps, the MuJoCo
+plant) and nonholo's own command-line, study, report, export and batch layers are imported only where they are
+used.  Each check runs a fresh interpreter (no timing: only which modules it loaded), so a new module-level import
+anywhere on the path of ``import nonholo`` fails here, naming the module and who imported it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import warnings
+from pathlib import Path
+
+import pytest
+
+import nonholo
+
+#: Third-party packages the first scipy-backend result of the paper case does not use (numpy, scipy.integrate and
+#: numba it does use).  cvxpy and clarabel only solve the LMI, which paper_case() reads from the disk cache.
+HEAVY_THIRD_PARTY = ("matplotlib", "cvxpy", "clarabel", "sympy", "pandas", "pyarrow", "optuna", "dask", "mujoco", "IPython", "PIL")
+#: nonholo's layers above a single run.
+LATER_NONHOLO = (
+    "nonholo.cli",
+    "nonholo.studies",
+    "nonholo.plotting",
+    "nonholo.report",
+    "nonholo.export",
+    "nonholo.plants",
+    "nonholo.scenarios",
+    "nonholo.compiled.batch",
+    "nonholo.compiled.realtime",
+)
+
+PROBE = textwrap.dedent(
+    """
+    import json, sys, warnings
+    warnings.simplefilter("ignore")
+    import nonholo
+    after_import = sorted(sys.modules)
+    nonholo.paper_case()
+    print(json.dumps({"import": after_import, "paper_case": sorted(sys.modules)}))
+    """
+)
+
+
+def _loaded(names: list[str], forbidden: tuple[str, ...]) -> list[str]:
+    return sorted(m for m in names if any(m == f or m.startswith(f + ".") for f in forbidden))
+
+
+@pytest.fixture(scope="module")
+def probe():
+    """The modules a fresh interpreter holds after ``import nonholo`` and after ``paper_case()`` (warm LMI cache)."""
+    if os.environ.get("NONHOLO_LMI_CACHE", "1").strip().lower() in ("0", "off", "no", "false"):
+        pytest.skip("NONHOLO_LMI_CACHE is off: paper_case() solves the LMI (cvxpy) in every process")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        nonholo.paper_case()  # writes the LMI solution to this session's cache if it is not there yet
+    src = str(Path(nonholo.__file__).resolve().parents[1])
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([src, *filter(None, [os.environ.get("PYTHONPATH")])])}
+    out = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("stage", ["import", "paper_case"])
+def test_no_heavy_third_party_module_before_the_first_result(probe, stage):
+    loaded = _loaded(probe[stage], HEAVY_THIRD_PARTY)
+    assert not loaded, f"after {stage}: {loaded[:10]} imported; import them inside the functions that use them"
+
+
+@pytest.mark.parametrize("stage", ["import", "paper_case"])
+def test_no_later_nonholo_layer_before_the_first_result(probe, stage):
+    loaded = _loaded(probe[stage], LATER_NONHOLO)
+    assert not loaded, f"after {stage}: {loaded[:10]} imported; import them lazily (see nonholo/compiled/__init__.py)"
+
+
+def test_the_probe_sees_what_a_single_run_does_import(probe):
+    """The probe is not blind: the modules the first result needs are there."""
+    for needed in ("numpy", "scipy.integrate", "nonholo.simulation.scipy_backend", "nonholo.cases.paper"):
+        assert needed in probe["paper_case"], needed
+
+
+def test_public_names_stay_importable_from_the_lazy_package():
+    from nonholo import compiled
+
+    for name in compiled.__all__:
+        assert getattr(compiled, name) is not None, name
+    assert set(compiled.__all__) <= set(dir(compiled))
+    with pytest.raises(AttributeError, match="no attribute 'no_such_name'"):
+        compiled.no_such_name  # noqa: B018
