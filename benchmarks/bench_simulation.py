@@ -27,8 +27,11 @@ Everything is measured in this one process on this machine:
 * start-up in fresh processes with warm caches: ``import_s`` (``import
   nonholo``), ``paper_case_warm_s`` (``paper_case()`` with the LMI solution on
   disk), ``first_result_warm_s`` (process start to the first simulated result
-  of the paper case, scipy backend), and ``cold_compile_s`` (the first compiled
-  run with empty caches);
+  of the paper case, scipy backend; byte code cached as an installed package
+  has it, see :func:`startup_env`), ``startup_floor_s`` (what the same
+  dependencies cost any program: numpy, scipy.integrate and numba imported and
+  one cached ``@njit`` function called), and ``cold_compile_s`` (the first
+  compiled run with empty caches);
 * ``batch_bytes_per_run``: the peak memory ``run_batch`` allocates (tracemalloc)
   beyond the arrays it returns, per run, at N = 10 000.
 
@@ -110,15 +113,61 @@ print(t1 - t0, t2 - t1, t3 - t0)
 """
 
 
-def startup_seconds(repeat: int = 3) -> dict:
-    """Fresh processes with this process's (warm) caches: import, paper_case, first result; the best of ``repeat``."""
-    import subprocess
+FLOOR_SCRIPT = """
+import time
+t0 = time.perf_counter()
+import numpy as np
+import scipy.integrate
+import numba
 
-    best = [math.inf] * 3
-    for _ in range(repeat):
-        out = subprocess.run([sys.executable, "-c", STARTUP_SCRIPT], capture_output=True, text=True, check=True)
-        best = [min(b, float(v)) for b, v in zip(best, out.stdout.split(), strict=True)]
-    return {"import_s": best[0], "paper_case_warm_s": best[1], "first_result_warm_s": best[2]}
+
+@numba.njit(cache=True)
+def f(x):
+    return np.sin(x).sum()
+
+
+f(np.ones(3))
+print(time.perf_counter() - t0)
+"""
+
+
+def startup_env(tmp: str) -> dict:
+    """This process's environment for the start-up subprocesses, with byte-code caches as an installed package has them.
+
+    ``pip install`` compiles a package's byte code; a checkout run with ``PYTHONDONTWRITEBYTECODE`` set (as some
+    shared machines do) compiles every nonholo module from source in every new process (about 0.1 s).  Then the
+    subprocesses get ``PYTHONPYCACHEPREFIX=tmp`` with writing allowed, and a first run that is not counted fills it.
+    """
+    env = dict(os.environ)
+    if sys.flags.dont_write_bytecode or env.get("PYTHONDONTWRITEBYTECODE"):
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = os.path.join(tmp, "pycache")
+    return env
+
+
+def startup_seconds(repeat: int = 3) -> dict:
+    """Fresh processes with this process's (warm) caches: import, paper_case, first result; the best of ``repeat``.
+
+    ``startup_floor_s`` is what any program pays for the same dependencies: a process that imports numpy,
+    scipy.integrate and numba and calls one cached ``@njit`` function (numba's first call sets up its compiler
+    whatever the function).
+    """
+    import subprocess
+    import tempfile
+
+    best = [math.inf] * 4
+    with tempfile.TemporaryDirectory() as tmp:
+        env = startup_env(tmp)
+        floor = os.path.join(tmp, "floor.py")
+        with open(floor, "w", encoding="utf-8") as fh:
+            fh.write(FLOOR_SCRIPT)
+        for i in range(repeat + 1):  # the first run of each fills the byte-code and numba caches
+            out = subprocess.run([sys.executable, "-c", STARTUP_SCRIPT], env=env, capture_output=True, text=True, check=True)
+            low = subprocess.run([sys.executable, floor], env=env, capture_output=True, text=True, check=True)
+            if i:
+                values = [*map(float, out.stdout.split()), float(low.stdout)]
+                best = [min(b, v) for b, v in zip(best, values, strict=True)]
+    return {"import_s": best[0], "paper_case_warm_s": best[1], "first_result_warm_s": best[2], "startup_floor_s": best[3]}
 
 
 def batch_bytes_per_run(cc, case, solver, n: int) -> float:
@@ -295,7 +344,8 @@ def main(argv=None) -> dict:
     )
     print(
         f"start-up (fresh processes, warm caches): import {startup['import_s']:.2f} s, paper_case {startup['paper_case_warm_s']:.2f} s, "
-        f"first result {startup['first_result_warm_s']:.2f} s; cold compile {cold:.2f} s"
+        f"first result {startup['first_result_warm_s']:.2f} s (numpy + scipy.integrate + numba and a first cached call alone: "
+        f"{startup['startup_floor_s']:.2f} s); cold compile {cold:.2f} s"
     )
     print(
         f"final state: baselines vs scipy backend (rtol 1e-6): {diff_base:.2e}; compiled vs scipy backend "
@@ -332,6 +382,7 @@ def main(argv=None) -> dict:
         "import_s": round(startup["import_s"], 3),
         "paper_case_warm_s": round(startup["paper_case_warm_s"], 3),
         "first_result_warm_s": round(startup["first_result_warm_s"], 3),
+        "startup_floor_s": round(startup["startup_floor_s"], 3),
         "batch_bytes_per_run": round(bytes_per_run, 1),
     }
     print(json.dumps(out))
