@@ -34,7 +34,17 @@ import numba
 import numpy as np
 from scipy.integrate import solve_ivp
 
-__all__ = ["paper_constants", "naive_rhs", "careful_rhs", "njit_rhs", "solve_with", "handwritten_dopri5", "initial_state"]
+__all__ = [
+    "paper_constants",
+    "naive_rhs",
+    "careful_rhs",
+    "njit_rhs",
+    "solve_with",
+    "handwritten_dopri5",
+    "handwritten_inputs",
+    "handwritten_loop",
+    "initial_state",
+]
 
 
 def paper_constants(case) -> np.ndarray:
@@ -324,6 +334,17 @@ def _dopri5(z0, c, t_final, rtol, atol, CC, AA, BB, EE):
     return y, nfev
 
 
+def handwritten_inputs(case) -> tuple[np.ndarray, np.ndarray]:
+    """(z0, constants) of :func:`handwritten_loop`, read from the case (about 35 µs of Python: done once, before timing,
+    as ``compile_case`` packs nonholo's parameter row once)."""
+    return initial_state(case), paper_constants(case)
+
+
+def handwritten_loop(z0: np.ndarray, c: np.ndarray, t_final: float, rtol: float, atol: float) -> tuple[np.ndarray, int]:
+    """The straight numba loop from prepared inputs: final state (8,) and number of right-hand-side evaluations."""
+    return _dopri5(z0, c, float(t_final), float(rtol), float(atol), _C, _A, _B, _E)
+
+
 def handwritten_dopri5(case, t_final: float, rtol: float, atol: float) -> tuple[np.ndarray, int]:
     """Final state (8,) and number of right-hand-side evaluations of the straight numba loop."""
-    return _dopri5(initial_state(case), paper_constants(case), float(t_final), float(rtol), float(atol), _C, _A, _B, _E)
+    return handwritten_loop(*handwritten_inputs(case), t_final, rtol, atol)

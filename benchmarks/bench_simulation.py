@@ -42,6 +42,21 @@ result), ``compiled_vs_handwritten`` (the straight numba loop over the compiled
 integration alone, both final state only); ``batch_parallel_efficiency`` is the
 runs/s of one ``run_batch`` call on 2 threads over twice its runs/s on 1 thread.
 
+``compiled_vs_handwritten`` compares like with like: the same 1934 evaluations
+and steps (scipy's step control in both), each side from inputs prepared
+once outside the clock (the hand loop's constants read from the case by
+``handwritten_inputs``, about 35 µs, as ``compile_case`` packs nonholo's
+parameter row once; ``handwritten_from_case_ms`` is the hand loop reading
+them in every call), and both returning the final state only: the compiled
+run records t = 0 and t_final alone (``RecordOptions(interval=t_final)``).
+Until 2026-12 the compiled side recorded the dense output at all 2001
+instants of the 10 ms grid, about 45 µs of work the hand loop does not do
+(``compiled_integration_recorded_ms`` keeps that figure).  What remains is
+nonholo's: the generic right-hand side of the loop kernels (the hand loop's is
+the paper case's closed forms; a hand DOPRI5 loop around nonholo's compiled
+``rhs`` took as long as nonholo's own integrator, within 5 %), its run
+metrics, and about 20 µs of Python around the call.
+
 Single runs use the paper case (``nonholo.paper_case()``), t_final = 20 s,
 RK45 with rtol = 1e-6, atol = 1e-9.  The agreement check runs both backends
 at rtol = 1e-10, atol = 1e-12.  The last line printed is one JSON object.
@@ -239,8 +254,11 @@ def main(argv=None) -> dict:
     t_njit, sol_n = best_of(lambda: run_baseline(case, njit), rep)
     rows.append(("baseline_njit_rhs: solve_ivp + numba RHS", t_njit, f"nfev {sol_n.nfev}"))
     baselines.handwritten_dopri5(case, 1e-3, RTOL, ATOL)  # compile outside the clock
-    t_hand, (z_hand, nfev_hand) = best_of(lambda: baselines.handwritten_dopri5(case, T_FINAL, RTOL, ATOL), 10 if args.quick else 30)
+    hand_inputs = baselines.handwritten_inputs(case)  # read from the case once, as compile_case packs nonholo's row once
+    t_hand, (z_hand, nfev_hand) = best_of(lambda: baselines.handwritten_loop(*hand_inputs, T_FINAL, RTOL, ATOL), 10 if args.quick else 30)
+    t_hand_case, _ = best_of(lambda: baselines.handwritten_dopri5(case, T_FINAL, RTOL, ATOL), 10 if args.quick else 30)
     rows.append(("handwritten_numba: @njit DOPRI5 loop", t_hand, f"nfev {nfev_hand}, final state only"))
+    rows.append(("  the same, reading the case's constants", t_hand_case, "paper_constants(case) in every call"))
 
     # package scipy backend
     t_ref, ref = best_of(lambda: nonholo.simulate(case, T_FINAL, solver=solver), rep)
@@ -249,9 +267,15 @@ def main(argv=None) -> dict:
     # compiled backend, warm
     nonholo.simulate(cc, T_FINAL, solver=solver, backend="compiled")
     t_comp, comp = best_of(lambda: nonholo.simulate(cc, T_FINAL, solver=solver, backend="compiled"), 10 if args.quick else 30)
-    t_int = min(nonholo.simulate(cc, T_FINAL, solver=solver, backend="compiled").stats["wall_time_s"] for _ in range(10))
+    final_only = nonholo.RecordOptions(interval=T_FINAL)  # records t = 0 and t_final alone: the final state, as the hand loop
+    t_int = min(
+        nonholo.simulate(cc, T_FINAL, solver=solver, backend="compiled", record=final_only).stats["wall_time_s"]
+        for _ in range(10 if args.quick else 30)
+    )
+    t_int_rec = min(nonholo.simulate(cc, T_FINAL, solver=solver, backend="compiled").stats["wall_time_s"] for _ in range(10))
     rows.append(("compiled simulate_compiled (full result)", t_comp, f"nfev {comp.stats['nfev']}, steps {comp.stats['steps']}"))
-    rows.append(("compiled integration only", t_int, f"{t_int / comp.stats['nfev'] * 1e9:.0f} ns per RHS incl. integrator"))
+    rows.append(("compiled integration only, final state", t_int, f"{t_int / comp.stats['nfev'] * 1e9:.0f} ns per RHS incl. integrator"))
+    rows.append(("compiled integration, 2001 records", t_int_rec, "the dense output at every 10 ms instant"))
     diff_base = max(float(np.abs(z - final_state(ref)).max()) for z in (sol.y[:, -1], sol_c.y[:, -1], sol_n.y[:, -1], z_hand))
 
     # agreement at tight tolerance
@@ -366,6 +390,8 @@ def main(argv=None) -> dict:
         "scipy_backend_ms": round(t_ref * 1e3, 3),
         "compiled_ms": round(t_comp * 1e3, 4),
         "compiled_integration_ms": round(t_int * 1e3, 4),
+        "compiled_integration_recorded_ms": round(t_int_rec * 1e3, 4),
+        "handwritten_from_case_ms": round(t_hand_case * 1e3, 4),
         "batch_runs_per_s_1000": round(batch[1000][0], 1),
         "batch_runs_per_s_10000": round(batch[10000][0], 1),
         "update_us": round(best_c, 3),
