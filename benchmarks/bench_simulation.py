@@ -52,10 +52,12 @@ run records t = 0 and t_final alone (``RecordOptions(interval=t_final)``).
 Until 2026-12 the compiled side recorded the dense output at all 2001
 instants of the 10 ms grid, about 45 µs of work the hand loop does not do
 (``compiled_integration_recorded_ms`` keeps that figure).  What remains is
-nonholo's: the generic right-hand side of the loop kernels (the hand loop's is
-the paper case's closed forms; a hand DOPRI5 loop around nonholo's compiled
-``rhs`` took as long as nonholo's own integrator, within 5 %), its run
-metrics, and about 20 µs of Python around the call.
+nonholo's, and ``handwritten_around_nonholo_rhs_ms`` (the hand loop of
+``benchmarks/dopri5_around.py`` calling nonholo's compiled ``rhs``) splits it:
+over the hand loop, the generic right-hand side of the loop kernels (the hand
+loop's is the paper case's closed forms; measured 0.29 against 0.21 ms, about
+40 ns an evaluation); over that, nonholo's integrator with its run metrics
+(called directly, within 3 % of it) and about 20 µs of Python around the call.
 
 Single runs use the paper case (``nonholo.paper_case()``), t_final = 20 s,
 RK45 with rtol = 1e-6, atol = 1e-9.  The agreement check runs both backends
@@ -85,6 +87,7 @@ from nonholo.compiled import (
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import baselines  # benchmarks/baselines.py, beside this file
+import dopri5_around  # benchmarks/dopri5_around.py
 
 T_FINAL = 20.0
 RTOL, ATOL = 1e-6, 1e-9
@@ -276,7 +279,10 @@ def main(argv=None) -> dict:
     rows.append(("compiled simulate_compiled (full result)", t_comp, f"nfev {comp.stats['nfev']}, steps {comp.stats['steps']}"))
     rows.append(("compiled integration only, final state", t_int, f"{t_int / comp.stats['nfev'] * 1e9:.0f} ns per RHS incl. integrator"))
     rows.append(("compiled integration, 2001 records", t_int_rec, "the dense output at every 10 ms instant"))
-    diff_base = max(float(np.abs(z - final_state(ref)).max()) for z in (sol.y[:, -1], sol_c.y[:, -1], sol_n.y[:, -1], z_hand))
+    dopri5_around.loop_around(cc, 1e-3, RTOL, ATOL)  # compile outside the clock
+    t_around, (z_around, nfev_around) = best_of(lambda: dopri5_around.loop_around(cc, T_FINAL, RTOL, ATOL), 10 if args.quick else 30)
+    rows.append(("hand DOPRI5 loop around nonholo's rhs", t_around, f"nfev {nfev_around}: the right-hand side's share"))
+    diff_base = max(float(np.abs(z - final_state(ref)).max()) for z in (sol.y[:, -1], sol_c.y[:, -1], sol_n.y[:, -1], z_hand, z_around))
 
     # agreement at tight tolerance
     tight = nonholo.SolverOptions(method="RK45", **TIGHT)
@@ -392,6 +398,7 @@ def main(argv=None) -> dict:
         "compiled_integration_ms": round(t_int * 1e3, 4),
         "compiled_integration_recorded_ms": round(t_int_rec * 1e3, 4),
         "handwritten_from_case_ms": round(t_hand_case * 1e3, 4),
+        "handwritten_around_nonholo_rhs_ms": round(t_around * 1e3, 4),
         "batch_runs_per_s_1000": round(batch[1000][0], 1),
         "batch_runs_per_s_10000": round(batch[10000][0], 1),
         "update_us": round(best_c, 3),

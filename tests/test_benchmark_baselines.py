@@ -17,6 +17,7 @@ import nonholo
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import baselines
+import dopri5_around
 
 T_FINAL = 20.0
 TIGHT = dict(rtol=1e-10, atol=1e-12)
@@ -43,6 +44,17 @@ def test_the_handwritten_loop_ends_where_nonholo_ends_with_scipys_step_control(p
     _, nfev = baselines.handwritten_dopri5(paper, T_FINAL, 1e-6, 1e-9)
     sol = baselines.solve_with(baselines.careful_rhs(paper), baselines.initial_state(paper), T_FINAL, 1e-6, 1e-9)
     assert nfev == sol.nfev
+
+
+def test_the_hand_loop_around_nonholos_rhs_ends_where_nonholo_ends_step_for_step(paper, nonholo_final):
+    """benchmarks/dopri5_around.py: the hand loop calling the compiled core's rhs, same end and evaluations."""
+    from nonholo.compiled import compile_case
+
+    cc = compile_case(paper, warm=("RK45",))
+    z, _ = dopri5_around.loop_around(cc, T_FINAL, TIGHT["rtol"], TIGHT["atol"])
+    np.testing.assert_allclose(z, nonholo_final, rtol=0, atol=AGREE)
+    _, nfev = dopri5_around.loop_around(cc, T_FINAL, 1e-6, 1e-9)
+    assert nfev == baselines.handwritten_dopri5(paper, T_FINAL, 1e-6, 1e-9)[1]
 
 
 def test_a_wrong_baseline_would_be_caught(paper, nonholo_final, monkeypatch):
