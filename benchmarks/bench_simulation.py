@@ -47,8 +47,13 @@ and steps (scipy's step control in both), each side from inputs prepared
 once outside the clock (the hand loop's constants read from the case by
 ``handwritten_inputs``, about 35 µs, as ``compile_case`` packs nonholo's
 parameter row once; ``handwritten_from_case_ms`` is the hand loop reading
-them in every call), and both returning the final state only: the compiled
-run records t = 0 and t_final alone (``RecordOptions(interval=t_final)``).
+them in every call), both returning the final state only (the compiled
+run records t = 0 and t_final alone: ``RecordOptions(interval=t_final)``),
+and both timed alike, best of 30 calls back to back (the compiled side is
+what ``simulate`` runs between its checks and the result: grid, arrays, the
+compiled integrator, status).  ``stats["wall_time_s"]`` of a ``simulate``
+call reads about 20 µs more for the same work (``compiled_integration_wall_ms``:
+the checks before it leave the caches cooler).
 Until 2026-12 the compiled side recorded the dense output at all 2001
 instants of the 10 ms grid, about 45 µs of work the hand loop does not do
 (``compiled_integration_recorded_ms`` keeps that figure).  What remains is
@@ -204,6 +209,15 @@ def batch_bytes_per_run(cc, case, solver, n: int) -> float:
     return (peak - kept) / n
 
 
+def compiled_integration(cc, t_final: float, solver, record):
+    """What ``simulate(cc, backend="compiled")`` runs between its checks and the result: the record grid, the arrays,
+    the compiled integrator and its status (``nonholo.compiled.core._integrate``, private: there is no public face for
+    the integration alone)."""
+    from nonholo.compiled.core import _integrate
+
+    return _integrate(cc, t_final, solver, record)
+
+
 def final_state(res):
     return np.concatenate([res.q[-1], res.dq[-1], res.beta_hat[-1]])
 
@@ -271,14 +285,16 @@ def main(argv=None) -> dict:
     nonholo.simulate(cc, T_FINAL, solver=solver, backend="compiled")
     t_comp, comp = best_of(lambda: nonholo.simulate(cc, T_FINAL, solver=solver, backend="compiled"), 10 if args.quick else 30)
     final_only = nonholo.RecordOptions(interval=T_FINAL)  # records t = 0 and t_final alone: the final state, as the hand loop
-    t_int = min(
-        nonholo.simulate(cc, T_FINAL, solver=solver, backend="compiled", record=final_only).stats["wall_time_s"]
-        for _ in range(10 if args.quick else 30)
+    # the compiled integration as simulate runs it (grid, arrays, the compiled integrator, status), timed as the hand loop is
+    t_int, _ = best_of(lambda: compiled_integration(cc, T_FINAL, solver, final_only), 10 if args.quick else 30)
+    t_int_rec, _ = best_of(lambda: compiled_integration(cc, T_FINAL, solver, nonholo.RecordOptions()), 10)
+    t_int_wall = min(
+        nonholo.simulate(cc, T_FINAL, solver=solver, backend="compiled", record=final_only).stats["wall_time_s"] for _ in range(10)
     )
-    t_int_rec = min(nonholo.simulate(cc, T_FINAL, solver=solver, backend="compiled").stats["wall_time_s"] for _ in range(10))
     rows.append(("compiled simulate_compiled (full result)", t_comp, f"nfev {comp.stats['nfev']}, steps {comp.stats['steps']}"))
     rows.append(("compiled integration only, final state", t_int, f"{t_int / comp.stats['nfev'] * 1e9:.0f} ns per RHS incl. integrator"))
     rows.append(("compiled integration, 2001 records", t_int_rec, "the dense output at every 10 ms instant"))
+    rows.append(("  final state, stats['wall_time_s']", t_int_wall, "inside simulate, after its checks"))
     dopri5_around.loop_around(cc, 1e-3, RTOL, ATOL)  # compile outside the clock
     t_around, (z_around, nfev_around) = best_of(lambda: dopri5_around.loop_around(cc, T_FINAL, RTOL, ATOL), 10 if args.quick else 30)
     rows.append(("hand DOPRI5 loop around nonholo's rhs", t_around, f"nfev {nfev_around}: the right-hand side's share"))
@@ -397,6 +413,7 @@ def main(argv=None) -> dict:
         "compiled_ms": round(t_comp * 1e3, 4),
         "compiled_integration_ms": round(t_int * 1e3, 4),
         "compiled_integration_recorded_ms": round(t_int_rec * 1e3, 4),
+        "compiled_integration_wall_ms": round(t_int_wall * 1e3, 4),
         "handwritten_from_case_ms": round(t_hand_case * 1e3, 4),
         "handwritten_around_nonholo_rhs_ms": round(t_around * 1e3, 4),
         "batch_runs_per_s_1000": round(batch[1000][0], 1),
