@@ -27,8 +27,11 @@ Everything is measured in this one process on this machine:
 * start-up in fresh processes with warm caches: ``import_s`` (``import
   nonholo``), ``paper_case_warm_s`` (``paper_case()`` with the LMI solution on
   disk), ``first_result_warm_s`` (process start to the first simulated result
-  of the paper case, scipy backend), and ``cold_compile_s`` (the first compiled
-  run with empty caches);
+  of the paper case, scipy backend; byte code cached as an installed package
+  has it, see :func:`startup_env`), ``startup_floor_s`` (what the same
+  dependencies cost any program: numpy, scipy.integrate and numba imported and
+  one cached ``@njit`` function called), and ``cold_compile_s`` (the first
+  compiled run with empty caches);
 * ``batch_bytes_per_run``: the peak memory ``run_batch`` allocates (tracemalloc)
   beyond the arrays it returns, per run, at N = 10 000.
 
@@ -38,6 +41,28 @@ Ratios are time ratios "baseline over nonholo" (> 1: nonholo is faster):
 result), ``compiled_vs_handwritten`` (the straight numba loop over the compiled
 integration alone, both final state only); ``batch_parallel_efficiency`` is the
 runs/s of one ``run_batch`` call on 2 threads over twice its runs/s on 1 thread.
+
+``compiled_vs_handwritten`` compares like with like: the same 1934 evaluations
+and steps (scipy's step control in both), each side from inputs prepared
+once outside the clock (the hand loop's constants read from the case by
+``handwritten_inputs``, about 35 µs, as ``compile_case`` packs nonholo's
+parameter row once; ``handwritten_from_case_ms`` is the hand loop reading
+them in every call), both returning the final state only (the compiled
+run records t = 0 and t_final alone: ``RecordOptions(interval=t_final)``),
+and both timed alike, best of 30 calls back to back (the compiled side is
+what ``simulate`` runs between its checks and the result: grid, arrays, the
+compiled integrator, status).  ``stats["wall_time_s"]`` of a ``simulate``
+call reads about 20 µs more for the same work (``compiled_integration_wall_ms``:
+the checks before it leave the caches cooler).
+Until 2026-12 the compiled side recorded the dense output at all 2001
+instants of the 10 ms grid, about 45 µs of work the hand loop does not do
+(``compiled_integration_recorded_ms`` keeps that figure).  What remains is
+nonholo's, and ``handwritten_around_nonholo_rhs_ms`` (the hand loop of
+``benchmarks/dopri5_around.py`` calling nonholo's compiled ``rhs``) splits it:
+over the hand loop, the generic right-hand side of the loop kernels (the hand
+loop's is the paper case's closed forms; measured 0.29 against 0.21 ms, about
+40 ns an evaluation); over that, nonholo's integrator with its run metrics
+(called directly, within 3 % of it) and about 20 µs of Python around the call.
 
 Single runs use the paper case (``nonholo.paper_case()``), t_final = 20 s,
 RK45 with rtol = 1e-6, atol = 1e-9.  The agreement check runs both backends
@@ -67,6 +92,7 @@ from nonholo.compiled import (
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import baselines  # benchmarks/baselines.py, beside this file
+import dopri5_around  # benchmarks/dopri5_around.py
 
 T_FINAL = 20.0
 RTOL, ATOL = 1e-6, 1e-9
@@ -110,15 +136,61 @@ print(t1 - t0, t2 - t1, t3 - t0)
 """
 
 
-def startup_seconds(repeat: int = 3) -> dict:
-    """Fresh processes with this process's (warm) caches: import, paper_case, first result; the best of ``repeat``."""
-    import subprocess
+FLOOR_SCRIPT = """
+import time
+t0 = time.perf_counter()
+import numpy as np
+import scipy.integrate
+import numba
 
-    best = [math.inf] * 3
-    for _ in range(repeat):
-        out = subprocess.run([sys.executable, "-c", STARTUP_SCRIPT], capture_output=True, text=True, check=True)
-        best = [min(b, float(v)) for b, v in zip(best, out.stdout.split(), strict=True)]
-    return {"import_s": best[0], "paper_case_warm_s": best[1], "first_result_warm_s": best[2]}
+
+@numba.njit(cache=True)
+def f(x):
+    return np.sin(x).sum()
+
+
+f(np.ones(3))
+print(time.perf_counter() - t0)
+"""
+
+
+def startup_env(tmp: str) -> dict:
+    """This process's environment for the start-up subprocesses, with byte-code caches as an installed package has them.
+
+    ``pip install`` compiles a package's byte code; a checkout run with ``PYTHONDONTWRITEBYTECODE`` set (as some
+    shared machines do) compiles every nonholo module from source in every new process (about 0.1 s).  Then the
+    subprocesses get ``PYTHONPYCACHEPREFIX=tmp`` with writing allowed, and a first run that is not counted fills it.
+    """
+    env = dict(os.environ)
+    if sys.flags.dont_write_bytecode or env.get("PYTHONDONTWRITEBYTECODE"):
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = os.path.join(tmp, "pycache")
+    return env
+
+
+def startup_seconds(repeat: int = 3) -> dict:
+    """Fresh processes with this process's (warm) caches: import, paper_case, first result; the best of ``repeat``.
+
+    ``startup_floor_s`` is what any program pays for the same dependencies: a process that imports numpy,
+    scipy.integrate and numba and calls one cached ``@njit`` function (numba's first call sets up its compiler
+    whatever the function).
+    """
+    import subprocess
+    import tempfile
+
+    best = [math.inf] * 4
+    with tempfile.TemporaryDirectory() as tmp:
+        env = startup_env(tmp)
+        floor = os.path.join(tmp, "floor.py")
+        with open(floor, "w", encoding="utf-8") as fh:
+            fh.write(FLOOR_SCRIPT)
+        for i in range(repeat + 1):  # the first run of each fills the byte-code and numba caches
+            out = subprocess.run([sys.executable, "-c", STARTUP_SCRIPT], env=env, capture_output=True, text=True, check=True)
+            low = subprocess.run([sys.executable, floor], env=env, capture_output=True, text=True, check=True)
+            if i:
+                values = [*map(float, out.stdout.split()), float(low.stdout)]
+                best = [min(b, v) for b, v in zip(best, values, strict=True)]
+    return {"import_s": best[0], "paper_case_warm_s": best[1], "first_result_warm_s": best[2], "startup_floor_s": best[3]}
 
 
 def batch_bytes_per_run(cc, case, solver, n: int) -> float:
@@ -135,6 +207,15 @@ def batch_bytes_per_run(cc, case, solver, n: int) -> float:
     kept = sum(np.asarray(v).nbytes for v in res.metrics.values()) + res.status.nbytes + res.final_state.nbytes
     kept += np.asarray(res.verdict).nbytes + sum(sys.getsizeof(m) for m in res.messages)
     return (peak - kept) / n
+
+
+def compiled_integration(cc, t_final: float, solver, record):
+    """What ``simulate(cc, backend="compiled")`` runs between its checks and the result: the record grid, the arrays,
+    the compiled integrator and its status (``nonholo.compiled.core._integrate``, private: there is no public face for
+    the integration alone)."""
+    from nonholo.compiled.core import _integrate
+
+    return _integrate(cc, t_final, solver, record)
 
 
 def final_state(res):
@@ -190,8 +271,11 @@ def main(argv=None) -> dict:
     t_njit, sol_n = best_of(lambda: run_baseline(case, njit), rep)
     rows.append(("baseline_njit_rhs: solve_ivp + numba RHS", t_njit, f"nfev {sol_n.nfev}"))
     baselines.handwritten_dopri5(case, 1e-3, RTOL, ATOL)  # compile outside the clock
-    t_hand, (z_hand, nfev_hand) = best_of(lambda: baselines.handwritten_dopri5(case, T_FINAL, RTOL, ATOL), 10 if args.quick else 30)
+    hand_inputs = baselines.handwritten_inputs(case)  # read from the case once, as compile_case packs nonholo's row once
+    t_hand, (z_hand, nfev_hand) = best_of(lambda: baselines.handwritten_loop(*hand_inputs, T_FINAL, RTOL, ATOL), 10 if args.quick else 30)
+    t_hand_case, _ = best_of(lambda: baselines.handwritten_dopri5(case, T_FINAL, RTOL, ATOL), 10 if args.quick else 30)
     rows.append(("handwritten_numba: @njit DOPRI5 loop", t_hand, f"nfev {nfev_hand}, final state only"))
+    rows.append(("  the same, reading the case's constants", t_hand_case, "paper_constants(case) in every call"))
 
     # package scipy backend
     t_ref, ref = best_of(lambda: nonholo.simulate(case, T_FINAL, solver=solver), rep)
@@ -200,10 +284,21 @@ def main(argv=None) -> dict:
     # compiled backend, warm
     nonholo.simulate(cc, T_FINAL, solver=solver, backend="compiled")
     t_comp, comp = best_of(lambda: nonholo.simulate(cc, T_FINAL, solver=solver, backend="compiled"), 10 if args.quick else 30)
-    t_int = min(nonholo.simulate(cc, T_FINAL, solver=solver, backend="compiled").stats["wall_time_s"] for _ in range(10))
+    final_only = nonholo.RecordOptions(interval=T_FINAL)  # records t = 0 and t_final alone: the final state, as the hand loop
+    # the compiled integration as simulate runs it (grid, arrays, the compiled integrator, status), timed as the hand loop is
+    t_int, _ = best_of(lambda: compiled_integration(cc, T_FINAL, solver, final_only), 10 if args.quick else 30)
+    t_int_rec, _ = best_of(lambda: compiled_integration(cc, T_FINAL, solver, nonholo.RecordOptions()), 10)
+    t_int_wall = min(
+        nonholo.simulate(cc, T_FINAL, solver=solver, backend="compiled", record=final_only).stats["wall_time_s"] for _ in range(10)
+    )
     rows.append(("compiled simulate_compiled (full result)", t_comp, f"nfev {comp.stats['nfev']}, steps {comp.stats['steps']}"))
-    rows.append(("compiled integration only", t_int, f"{t_int / comp.stats['nfev'] * 1e9:.0f} ns per RHS incl. integrator"))
-    diff_base = max(float(np.abs(z - final_state(ref)).max()) for z in (sol.y[:, -1], sol_c.y[:, -1], sol_n.y[:, -1], z_hand))
+    rows.append(("compiled integration only, final state", t_int, f"{t_int / comp.stats['nfev'] * 1e9:.0f} ns per RHS incl. integrator"))
+    rows.append(("compiled integration, 2001 records", t_int_rec, "the dense output at every 10 ms instant"))
+    rows.append(("  final state, stats['wall_time_s']", t_int_wall, "inside simulate, after its checks"))
+    dopri5_around.loop_around(cc, 1e-3, RTOL, ATOL)  # compile outside the clock
+    t_around, (z_around, nfev_around) = best_of(lambda: dopri5_around.loop_around(cc, T_FINAL, RTOL, ATOL), 10 if args.quick else 30)
+    rows.append(("hand DOPRI5 loop around nonholo's rhs", t_around, f"nfev {nfev_around}: the right-hand side's share"))
+    diff_base = max(float(np.abs(z - final_state(ref)).max()) for z in (sol.y[:, -1], sol_c.y[:, -1], sol_n.y[:, -1], z_hand, z_around))
 
     # agreement at tight tolerance
     tight = nonholo.SolverOptions(method="RK45", **TIGHT)
@@ -295,7 +390,8 @@ def main(argv=None) -> dict:
     )
     print(
         f"start-up (fresh processes, warm caches): import {startup['import_s']:.2f} s, paper_case {startup['paper_case_warm_s']:.2f} s, "
-        f"first result {startup['first_result_warm_s']:.2f} s; cold compile {cold:.2f} s"
+        f"first result {startup['first_result_warm_s']:.2f} s (numpy + scipy.integrate + numba and a first cached call alone: "
+        f"{startup['startup_floor_s']:.2f} s); cold compile {cold:.2f} s"
     )
     print(
         f"final state: baselines vs scipy backend (rtol 1e-6): {diff_base:.2e}; compiled vs scipy backend "
@@ -316,6 +412,10 @@ def main(argv=None) -> dict:
         "scipy_backend_ms": round(t_ref * 1e3, 3),
         "compiled_ms": round(t_comp * 1e3, 4),
         "compiled_integration_ms": round(t_int * 1e3, 4),
+        "compiled_integration_recorded_ms": round(t_int_rec * 1e3, 4),
+        "compiled_integration_wall_ms": round(t_int_wall * 1e3, 4),
+        "handwritten_from_case_ms": round(t_hand_case * 1e3, 4),
+        "handwritten_around_nonholo_rhs_ms": round(t_around * 1e3, 4),
         "batch_runs_per_s_1000": round(batch[1000][0], 1),
         "batch_runs_per_s_10000": round(batch[10000][0], 1),
         "update_us": round(best_c, 3),
@@ -332,6 +432,7 @@ def main(argv=None) -> dict:
         "import_s": round(startup["import_s"], 3),
         "paper_case_warm_s": round(startup["paper_case_warm_s"], 3),
         "first_result_warm_s": round(startup["first_result_warm_s"], 3),
+        "startup_floor_s": round(startup["startup_floor_s"], 3),
         "batch_bytes_per_run": round(bytes_per_run, 1),
     }
     print(json.dumps(out))
