@@ -143,34 +143,47 @@ def test_the_prediction_is_the_motion_of_the_robot_written_independently(frictio
             assert np.abs(qp - wrong).max() > 1e-6
 
 
-@pytest.mark.parametrize("prediction", [True, False])
-def test_the_real_time_face_with_its_delay_line_reproduces_the_sampled_loop(prediction):
-    """A robot simulated here (the plant kernel, RK4 under the held input, our own 20 ms delay line) driven by
-    ``real_time(delay=0.02)``: the face's delay line feeds the composite filter (and the predictor) exactly as
-    the sampled loop does, so its commands and estimates are the sampled loop's."""
-    case = _case(0.02, prediction=prediction)
+@pytest.mark.parametrize(("prediction", "delay"), [(True, 0.02), (False, 0.02), (True, 0.025), (False, 0.025)])
+def test_the_real_time_face_with_its_delay_line_reproduces_the_sampled_loop(prediction, delay):
+    """A robot simulated here (the plant kernel, RK4 under the held input, our own delay line) driven by
+    ``real_time(delay=d)``: the face's delay line feeds the composite filter (and the predictor) exactly as
+    the sampled loop does, so its commands and estimates are the sampled loop's.  At 25 ms (two periods and a
+    5 ms phase) the sampled loop's phase segment is checked against the face's line, whose prediction is the
+    independent robot's (``test_the_prediction_is_the_motion_of_the_robot_written_independently``)."""
+    case = _case(delay, prediction=prediction)
     ref = nonholo.simulate(case, 0.3, execution="python")
     _, k, cfg = case.controller.loop(case.plant, conditions=case.conditions)
-    rt = case.controller.real_time(delay=0.02)
-    h, sub, lag = 0.01, int(case.conditions.control_substeps), 2
+    rt = case.controller.real_time(delay=delay)
+    h, sub = 0.01, int(case.conditions.control_substeps)
+    lag, phase = case.conditions.delay_steps(h)
     q, dq = ref.q[0].copy(), ref.dq[0].copy()
     sent, taus = [], []
     for step in range(31):
         t = step * h
         sent.append(rt.update(t, q, dq))
-        tau = sent[step - lag] if step >= lag else np.zeros(2)
-        taus.append(tau)
-        for s in range(sub):  # RK4 with τ held
-            dt, ts = h / sub, t + s * h / sub
-            k1q, k1v = dq, _acc(k, ts, q, dq, tau, cfg)
-            k2q, k2v = dq + 0.5 * dt * k1v, _acc(k, ts + 0.5 * dt, q + 0.5 * dt * k1q, dq + 0.5 * dt * k1v, tau, cfg)
-            k3q, k3v = dq + 0.5 * dt * k2v, _acc(k, ts + 0.5 * dt, q + 0.5 * dt * k2q, dq + 0.5 * dt * k2v, tau, cfg)
-            k4q, k4v = dq + dt * k3v, _acc(k, ts + dt, q + dt * k3q, dq + dt * k3v, tau, cfg)
-            q = q + dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-            dq = dq + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        tau_a = sent[step - lag - 1] if step >= lag + 1 else np.zeros(2)  # on [t, t + phase)
+        tau_b = sent[step - lag] if step >= lag else np.zeros(2)  # on [t + phase, t + h)
+        taus.append(tau_a if phase > 0.0 else tau_b)
+        if phase > 0.0:
+            q, dq = _rk4_held(k, t, phase, sub, q, dq, tau_a, cfg)
+        q, dq = _rk4_held(k, t + phase, h - phase, sub, q, dq, tau_b, cfg)
     np.testing.assert_allclose(np.array(taus), ref.tau, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(rt.estimates, ref.beta_hat[-1], rtol=1e-9, atol=1e-13)
     assert rt.last_time == pytest.approx(0.3)
+
+
+def _rk4_held(k, t, length, sub, q, dq, tau, cfg):
+    """``sub`` classical Runge–Kutta steps of the plant kernel over [t, t + length] with τ held."""
+    dt = length / sub
+    for s in range(sub):
+        ts = t + s * dt
+        k1q, k1v = dq, _acc(k, ts, q, dq, tau, cfg)
+        k2q, k2v = dq + 0.5 * dt * k1v, _acc(k, ts + 0.5 * dt, q + 0.5 * dt * k1q, dq + 0.5 * dt * k1v, tau, cfg)
+        k3q, k3v = dq + 0.5 * dt * k2v, _acc(k, ts + 0.5 * dt, q + 0.5 * dt * k2q, dq + 0.5 * dt * k2v, tau, cfg)
+        k4q, k4v = dq + dt * k3v, _acc(k, ts + dt, q + dt * k3q, dq + dt * k3v, tau, cfg)
+        q = q + dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+        dq = dq + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    return q, dq
 
 
 def _acc(k, t, q, dq, tau, cfg):
