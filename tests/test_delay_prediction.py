@@ -265,3 +265,26 @@ def test_the_compiled_face_and_the_c_export_refuse_what_they_cannot_predict(tmp_
         CompiledRealTimeController(case.controller)
     with pytest.raises(InputError, match="delay_prediction"):
         case.controller.export_c(tmp_path / "c")
+
+
+def test_the_model_acceleration_keeps_the_coriolis_terms_of_a_model_that_has_them():
+    """The paper robot has a constant D (no Ĉq̇ term), so its independent check cannot see a dropped Coriolis term;
+    the car (inertia depending on θ, φ) can: at β̂ = β the reduced dynamics (P2) solved for q̈ is the plant
+    kernel's constrained acceleration (a KKT solve with λ, another formulation) to 1e-10 (measured 4e-15; with
+    Ĉq̇ dropped from the model, 4.5e-4)."""
+    from nonholo.cases.car import car_case
+    from nonholo.controllers.delay_line import parameters
+
+    case = car_case()
+    _, k, cfg = case.controller.loop(case.plant)
+    cp, tp = parameters(k, cfg)
+    beta = np.array(case.plant.parameter_vector(), dtype=float)
+    q = case.controller.reference.sample(0.7).q + np.array([0.0, 0.1, 0.05, 0.05])
+    R2 = np.empty((k.N, 2))
+    k.tr_velocity_matrix(q, tp, R2)
+    dq = R2 @ np.array([1.1, -0.4])  # on the constraints
+    tau = np.array([0.7, -0.2])
+    model, plant, lam = np.empty(k.N), np.empty(k.N), np.empty(k.M)
+    lpred.model_acceleration(k, q, dq, beta, tau, cp, tp, cfg, model)
+    lp.plant_accel(k, 0.7, q, dq, tau, cfg, plant, lam)
+    np.testing.assert_allclose(model, plant, rtol=0, atol=1e-10)
