@@ -273,6 +273,26 @@ def test_import_generated_keeps_the_code_object_and_reads_it_only_for_this_sourc
         sys.modules.pop("nonholo_test_code", None)
 
 
+def test_import_generated_does_not_reuse_the_code_of_a_moved_folder(tmp_path, umask022):
+    """The code object records its file name (numba's cache=True locates its index by it): a cache folder copied or
+    moved elsewhere must not hand out code naming the old place (numba then raised "no locator available" once
+    the old folder was gone, or wrote its cache into it while it was there)."""
+    import shutil
+
+    old, new = tmp_path / "old", tmp_path / "new"
+    old.mkdir(mode=0o700)
+    files.write_once(old / "m.py", "def f():\n    return 1\n")
+    try:
+        assert files.import_generated(old / "m.py", "nonholo_test_moved").f.__code__.co_filename == str(old / "m.py")
+        shutil.copytree(old, new)
+        shutil.rmtree(old)
+        module = files.import_generated(new / "m.py", "nonholo_test_moved")
+        assert module.f.__code__.co_filename == str(new / "m.py")
+        assert module.f() == 1
+    finally:
+        sys.modules.pop("nonholo_test_moved", None)
+
+
 @pytest.mark.parametrize("damage", ["group-writable", "other interpreter", "truncated"])
 def test_import_generated_ignores_an_unsafe_or_foreign_code_file(tmp_path, umask022, damage):
     import marshal

@@ -15,9 +15,9 @@ One helper per job, used by the whole package:
 * :func:`import_generated` — import such a module from its file, only if the
   file belongs to the current user and nobody else can write to it; its code
   object is kept beside it (``.code``: the interpreter's magic number, the
-  SHA-256 of the source, the marshalled code), read only when it is as safe as
-  the source and made from this very source, so a new process does not compile
-  a large generated module again;
+  SHA-256 of the path and the source, the marshalled code), read only when it
+  is as safe as the source and made from this very source at this path, so a
+  new process does not compile a large generated module again;
 * :func:`to_jsonable` / :func:`dumps_json` — the one conversion to JSON (from :mod:`nonholo.jsonable`).
   NaN and ±inf are written as ``null`` everywhere (JSON has no such numbers).
 
@@ -295,8 +295,12 @@ def write_once(path: str | os.PathLike, text: str) -> bool:
 
 def _code_of(path: Path, source: bytes):
     """The code object of ``source`` (read from ``path``): from the safe ``.code`` file beside it made from this
-    very source by this interpreter, else compiled (and that file written, when the folder allows)."""
-    header = importlib.util.MAGIC_NUMBER + hashlib.sha256(source).digest()
+    very source at this very path by this interpreter, else compiled (and that file written, when the folder allows).
+
+    The path is hashed with the source: the code object records its file name, by which tracebacks and numba's
+    ``cache=True`` locate the file, so a copied or moved cache folder compiles its modules again.
+    """
+    header = importlib.util.MAGIC_NUMBER + hashlib.sha256(os.fsencode(str(path)) + b"\0" + source).digest()
     code_path = path.with_suffix(".code")
     try:
         with open(code_path, "rb") as fh:
@@ -328,7 +332,7 @@ def import_generated(path: str | os.PathLike, module_name: str) -> ModuleType:
     the checked file: its code object comes from the ``.code`` file beside
     ``path`` only when that file is just as safe (owned by the current user,
     not writable by group or others) and records this interpreter's magic
-    number and the SHA-256 of the source read; otherwise the source is
+    number and the SHA-256 of ``path`` and the source read; otherwise the source is
     compiled and the ``.code`` file (re)written atomically.
 
     Parameters
