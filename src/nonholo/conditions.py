@@ -293,6 +293,12 @@ class Conditions:
                 "ignored (update() returns the inputs at once and uses the state it is given: on a real robot the delay and "
                 "the noise are the robot's own). To simulate them, give these Conditions to the case (nonholo.simulate applies "
                 "the delay line and the measurement noise); here pass Conditions(torque_limit=..., torque_rate_limit=...)"
+                + (
+                    ""
+                    if self.delay == 0
+                    else " and give the robot's measured delay as real_time(delay=d) (the Python face's "
+                    "composite filter and delay_prediction use it)"
+                )
             )
 
     def to_dict(self) -> dict:
