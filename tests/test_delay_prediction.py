@@ -216,6 +216,7 @@ def test_the_face_feeds_the_filter_the_torque_the_caller_says_was_applied():
         (lambda: paper_case(delay_prediction=True), "delay_prediction"),
         (lambda: _case(0.02, prediction=True).controller.real_time(), r"real_time\(delay=d\)"),
         (lambda: paper_case().controller.real_time(delay=-0.01), "delay"),
+        (lambda: paper_case().controller.real_time(delay=0.02), "the delay would be ignored; drop delay="),
         (lambda: _case(0.02).controller.real_time(Conditions(control_rate=100.0, delay=0.02)), r"real_time\(delay=d\)"),
         (lambda: paper_case().controller.real_time().update(0.0, np.zeros(3), np.zeros(3), applied=np.zeros(2)), "composite"),
         (lambda: paper_case(delay_prediction="yes"), "delay_prediction"),

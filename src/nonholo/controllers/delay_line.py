@@ -26,7 +26,8 @@ def checked_delay(controller, delay) -> float:
     Raises
     ------
     InputError
-        A delay that is not a finite number ≥ 0, or ``delay_prediction`` without a positive delay.
+        A delay that is not a finite number ≥ 0, ``delay_prediction`` without a positive delay, or a positive delay
+        for a controller with neither composite adaptation nor ``delay_prediction`` (nothing would use it).
     """
     d = 0.0 if delay is None else delay
     if isinstance(d, bool) or not isinstance(d, (int, float, np.floating, np.integer)) or not (math.isfinite(d) and d >= 0):
@@ -35,6 +36,12 @@ def checked_delay(controller, delay) -> float:
         raise InputError(
             "this controller has delay_prediction = true: the real-time face predicts over the robot's input delay and "
             "needs its value; pass real_time(delay=d) with d the measured delay in s (docs/real_robot.md §1)"
+        )
+    if d > 0 and getattr(controller, "composite", None) is None and not getattr(controller, "delay_prediction", False):
+        raise InputError(
+            f"real_time(delay={delay!r}) feeds the composite filter and delay_prediction, and this controller has neither "
+            "(composite=None, delay_prediction=False): the delay would be ignored; drop delay= or build the controller with "
+            "composite adaptation or delay_prediction=True"
         )
     return float(d)
 
