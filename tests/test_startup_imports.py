@@ -4,7 +4,8 @@ A new process pays for every module it imports before its first result (issue 24
 the optional dependencies (plotting, the LMI solver, symbolic algebra, tables, tuning, parallel sweeps, the MuJoCo
 plant) and nonholo's own command-line, study, report, export and batch layers are imported only where they are
 used.  Each check runs a fresh interpreter (no timing: only which modules it loaded), so a new module-level import
-anywhere on the path of ``import nonholo`` fails here, naming the module and who imported it.
+anywhere on the path of ``import nonholo`` fails here, naming the modules loaded (``python -X importtime`` shows
+who imported them).
 """
 
 from __future__ import annotations
