@@ -290,3 +290,16 @@ def test_the_model_acceleration_keeps_the_coriolis_terms_of_a_model_that_has_the
     lpred.model_acceleration(k, q, dq, beta, tau, cp, tp, cfg, model)
     lp.plant_accel(k, 0.7, q, dq, tau, cfg, plant, lam)
     np.testing.assert_allclose(model, plant, rtol=0, atol=1e-10)
+
+
+def test_the_face_says_the_prediction_failed_not_that_the_measured_state_is_not_finite():
+    """At m̂ = Î0 = 0 (a start the law itself accepts) the model's reduced inertia R2ᵀD̂R2 is singular and the
+    predicted state is NaN: the face's error names the prediction and the fix, not the caller's finite q."""
+    cond = Conditions(control_rate=100.0, delay=0.02)
+    case = paper_case(initial_estimates=(0.0, 0.0), delay_prediction=True, conditions=cond)
+    rt = case.controller.real_time(delay=0.02)
+    with np.errstate(all="ignore"), pytest.raises(InputError, match="state predicted over the delay is not finite") as err:
+        rt.update(0.0, case.initial.q, case.initial.dq)
+    assert "projection_lower" in str(err.value) and "\n" not in str(err.value)
+    plain = paper_case(initial_estimates=(0.0, 0.0), conditions=cond).controller.real_time(delay=None)
+    assert np.all(np.isfinite(plain.update(0.0, case.initial.q, case.initial.dq)))  # the law alone is fine there

@@ -147,6 +147,13 @@ class RealTimeController:
             code = loop_realtime.realtime_update_electric(k, t, q, dq, cur, lam_meas, lam is not None, self.state, cfg, out, lam_c)
         if code == loop_realtime.RT_TIME:
             raise InputError(f"t is not finite or does not increase (update times must increase): got t={t} after t={last}")
+        if code in (loop_realtime.RT_BAD_Q, loop_realtime.RT_BAD_DQ) and c.delay_prediction:  # q, q̇ were checked finite
+            raise InputError(
+                f"the real-time law could not be evaluated at t={t}: the state predicted over the delay is not finite (the "
+                "controller's model at the current estimates has a singular reduced inertia R2ᵀD̂R2, e.g. estimates at or "
+                "below zero, or the prediction diverged); start from physical estimates and keep them so with "
+                "AdaptationSafeguards(projection_lower=...), or drop delay_prediction"
+            )
         if code != loop_realtime.RT_OK:
             raise InputError(f"the real-time law could not be evaluated at t={t}: {loop_realtime.RT_MESSAGES.get(code, f'code {code}')}")
         self._line.sent(t, q, dq, out)
