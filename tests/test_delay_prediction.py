@@ -296,10 +296,21 @@ def test_the_face_says_the_prediction_failed_not_that_the_measured_state_is_not_
     """At m̂ = Î0 = 0 (a start the law itself accepts) the model's reduced inertia R2ᵀD̂R2 is singular and the
     predicted state is NaN: the face's error names the prediction and the fix, not the caller's finite q."""
     cond = Conditions(control_rate=100.0, delay=0.02)
-    case = paper_case(initial_estimates=(0.0, 0.0), delay_prediction=True, conditions=cond)
+    case = paper_case(delay_prediction=True, conditions=cond)
     rt = case.controller.real_time(delay=0.02)
+    rt.reset(estimates=(0.0, 0.0))  # as if adaptation had driven them there (a case refuses to start there)
     with np.errstate(all="ignore"), pytest.raises(InputError, match="state predicted over the delay is not finite") as err:
         rt.update(0.0, case.initial.q, case.initial.dq)
     assert "projection_lower" in str(err.value) and "\n" not in str(err.value)
     plain = paper_case(initial_estimates=(0.0, 0.0), conditions=cond).controller.real_time(delay=None)
     assert np.all(np.isfinite(plain.update(0.0, case.initial.q, case.initial.dq)))  # the law alone is fine there
+
+
+def test_a_case_whose_initial_estimates_leave_the_prediction_undefined_is_refused_before_it_runs():
+    """At m̂ = Î0 = 0 the first sample's prediction is NaN (the run then ended with no sample recorded and a
+    traceback while building the result): one clear error at construction instead; a start above zero is fine."""
+    cond = Conditions(control_rate=100.0, delay=0.02)
+    with pytest.raises(InputError, match=r"singular at the initial estimates \[0\.0, 0\.0\].*initial_estimates") as err:
+        paper_case(initial_estimates=(0.0, 0.0), delay_prediction=True, conditions=cond)
+    assert "\n" not in str(err.value)
+    assert paper_case(initial_estimates=(0.01, 0.01), delay_prediction=True, conditions=cond).controller.delay_prediction

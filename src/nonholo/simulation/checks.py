@@ -116,3 +116,24 @@ def check_delay_prediction(case) -> None:
             f"the conditions have {got}; set [conditions] control_rate (Hz) and delay (s) (Conditions(control_rate=..., "
             "delay=...)) or drop delay_prediction"
         )
+    if not _prediction_defined_at_start(case):
+        raise InputError(
+            "[controller] delay_prediction = true integrates the controller's model over the delay, and its reduced inertia "
+            f"R2ᵀD̂R2 is singular at the initial estimates {np.round(case.controller.initial_estimates, 6).tolist()} (the "
+            "prediction would be NaN at the first sample); start the inertial estimates above zero ([controller] "
+            "initial_estimates) or drop delay_prediction"
+        )
+
+
+def _prediction_defined_at_start(case) -> bool:
+    """Whether the controller's model gives a finite acceleration at (q(0), q̇(0), β̂(0)) under τ = 0 (docs/derivation.md §16)."""
+    from ..controllers.delay_line import parameters
+    from ..loop.prediction import model_acceleration
+
+    _, k, cfg = case.controller.loop(case.plant, conditions=case.conditions)
+    cp, tp = parameters(k, cfg)
+    q, dq = np.asarray(case.initial.q, dtype=float), np.asarray(case.initial.dq, dtype=float)
+    ddq = np.empty(k.N)
+    with np.errstate(all="ignore"):
+        model_acceleration(k, q, dq, np.asarray(case.controller.initial_estimates, dtype=float), np.zeros(k.R), cp, tp, cfg, ddq)
+    return bool(np.all(np.isfinite(ddq)))
