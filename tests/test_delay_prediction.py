@@ -143,34 +143,47 @@ def test_the_prediction_is_the_motion_of_the_robot_written_independently(frictio
             assert np.abs(qp - wrong).max() > 1e-6
 
 
-@pytest.mark.parametrize("prediction", [True, False])
-def test_the_real_time_face_with_its_delay_line_reproduces_the_sampled_loop(prediction):
-    """A robot simulated here (the plant kernel, RK4 under the held input, our own 20 ms delay line) driven by
-    ``real_time(delay=0.02)``: the face's delay line feeds the composite filter (and the predictor) exactly as
-    the sampled loop does, so its commands and estimates are the sampled loop's."""
-    case = _case(0.02, prediction=prediction)
+@pytest.mark.parametrize(("prediction", "delay"), [(True, 0.02), (False, 0.02), (True, 0.025), (False, 0.025)])
+def test_the_real_time_face_with_its_delay_line_reproduces_the_sampled_loop(prediction, delay):
+    """A robot simulated here (the plant kernel, RK4 under the held input, our own delay line) driven by
+    ``real_time(delay=d)``: the face's delay line feeds the composite filter (and the predictor) exactly as
+    the sampled loop does, so its commands and estimates are the sampled loop's.  At 25 ms (two periods and a
+    5 ms phase) the sampled loop's phase segment is checked against the face's line, whose prediction is the
+    independent robot's (``test_the_prediction_is_the_motion_of_the_robot_written_independently``)."""
+    case = _case(delay, prediction=prediction)
     ref = nonholo.simulate(case, 0.3, execution="python")
     _, k, cfg = case.controller.loop(case.plant, conditions=case.conditions)
-    rt = case.controller.real_time(delay=0.02)
-    h, sub, lag = 0.01, int(case.conditions.control_substeps), 2
+    rt = case.controller.real_time(delay=delay)
+    h, sub = 0.01, int(case.conditions.control_substeps)
+    lag, phase = case.conditions.delay_steps(h)
     q, dq = ref.q[0].copy(), ref.dq[0].copy()
     sent, taus = [], []
     for step in range(31):
         t = step * h
         sent.append(rt.update(t, q, dq))
-        tau = sent[step - lag] if step >= lag else np.zeros(2)
-        taus.append(tau)
-        for s in range(sub):  # RK4 with τ held
-            dt, ts = h / sub, t + s * h / sub
-            k1q, k1v = dq, _acc(k, ts, q, dq, tau, cfg)
-            k2q, k2v = dq + 0.5 * dt * k1v, _acc(k, ts + 0.5 * dt, q + 0.5 * dt * k1q, dq + 0.5 * dt * k1v, tau, cfg)
-            k3q, k3v = dq + 0.5 * dt * k2v, _acc(k, ts + 0.5 * dt, q + 0.5 * dt * k2q, dq + 0.5 * dt * k2v, tau, cfg)
-            k4q, k4v = dq + dt * k3v, _acc(k, ts + dt, q + dt * k3q, dq + dt * k3v, tau, cfg)
-            q = q + dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-            dq = dq + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        tau_a = sent[step - lag - 1] if step >= lag + 1 else np.zeros(2)  # on [t, t + phase)
+        tau_b = sent[step - lag] if step >= lag else np.zeros(2)  # on [t + phase, t + h)
+        taus.append(tau_a if phase > 0.0 else tau_b)
+        if phase > 0.0:
+            q, dq = _rk4_held(k, t, phase, sub, q, dq, tau_a, cfg)
+        q, dq = _rk4_held(k, t + phase, h - phase, sub, q, dq, tau_b, cfg)
     np.testing.assert_allclose(np.array(taus), ref.tau, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(rt.estimates, ref.beta_hat[-1], rtol=1e-9, atol=1e-13)
     assert rt.last_time == pytest.approx(0.3)
+
+
+def _rk4_held(k, t, length, sub, q, dq, tau, cfg):
+    """``sub`` classical Runge–Kutta steps of the plant kernel over [t, t + length] with τ held."""
+    dt = length / sub
+    for s in range(sub):
+        ts = t + s * dt
+        k1q, k1v = dq, _acc(k, ts, q, dq, tau, cfg)
+        k2q, k2v = dq + 0.5 * dt * k1v, _acc(k, ts + 0.5 * dt, q + 0.5 * dt * k1q, dq + 0.5 * dt * k1v, tau, cfg)
+        k3q, k3v = dq + 0.5 * dt * k2v, _acc(k, ts + 0.5 * dt, q + 0.5 * dt * k2q, dq + 0.5 * dt * k2v, tau, cfg)
+        k4q, k4v = dq + dt * k3v, _acc(k, ts + dt, q + dt * k3q, dq + dt * k3v, tau, cfg)
+        q = q + dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+        dq = dq + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    return q, dq
 
 
 def _acc(k, t, q, dq, tau, cfg):
@@ -203,6 +216,8 @@ def test_the_face_feeds_the_filter_the_torque_the_caller_says_was_applied():
         (lambda: paper_case(delay_prediction=True), "delay_prediction"),
         (lambda: _case(0.02, prediction=True).controller.real_time(), r"real_time\(delay=d\)"),
         (lambda: paper_case().controller.real_time(delay=-0.01), "delay"),
+        (lambda: paper_case().controller.real_time(delay=0.02), "the delay would be ignored; drop delay="),
+        (lambda: _case(0.02).controller.real_time(Conditions(control_rate=100.0, delay=0.02)), r"real_time\(delay=d\)"),
         (lambda: paper_case().controller.real_time().update(0.0, np.zeros(3), np.zeros(3), applied=np.zeros(2)), "composite"),
         (lambda: paper_case(delay_prediction="yes"), "delay_prediction"),
         (lambda: _case(0.02, prediction=True, composite=None, drive="electric"), "not available with an electric drive"),
@@ -252,3 +267,50 @@ def test_the_compiled_face_and_the_c_export_refuse_what_they_cannot_predict(tmp_
         CompiledRealTimeController(case.controller)
     with pytest.raises(InputError, match="delay_prediction"):
         case.controller.export_c(tmp_path / "c")
+
+
+def test_the_model_acceleration_keeps_the_coriolis_terms_of_a_model_that_has_them():
+    """The paper robot has a constant D (no Ĉq̇ term), so its independent check cannot see a dropped Coriolis term;
+    the car (inertia depending on θ, φ) can: at β̂ = β the reduced dynamics (P2) solved for q̈ is the plant
+    kernel's constrained acceleration (a KKT solve with λ, another formulation) to 1e-10 (measured 4e-15; with
+    Ĉq̇ dropped from the model, 4.5e-4)."""
+    from nonholo.cases.car import car_case
+    from nonholo.controllers.delay_line import parameters
+
+    case = car_case()
+    _, k, cfg = case.controller.loop(case.plant)
+    cp, tp = parameters(k, cfg)
+    beta = np.array(case.plant.parameter_vector(), dtype=float)
+    q = case.controller.reference.sample(0.7).q + np.array([0.0, 0.1, 0.05, 0.05])
+    R2 = np.empty((k.N, 2))
+    k.tr_velocity_matrix(q, tp, R2)
+    dq = R2 @ np.array([1.1, -0.4])  # on the constraints
+    tau = np.array([0.7, -0.2])
+    model, plant, lam = np.empty(k.N), np.empty(k.N), np.empty(k.M)
+    lpred.model_acceleration(k, q, dq, beta, tau, cp, tp, cfg, model)
+    lp.plant_accel(k, 0.7, q, dq, tau, cfg, plant, lam)
+    np.testing.assert_allclose(model, plant, rtol=0, atol=1e-10)
+
+
+def test_the_face_says_the_prediction_failed_not_that_the_measured_state_is_not_finite():
+    """At m̂ = Î0 = 0 (a start the law itself accepts) the model's reduced inertia R2ᵀD̂R2 is singular and the
+    predicted state is NaN: the face's error names the prediction and the fix, not the caller's finite q."""
+    cond = Conditions(control_rate=100.0, delay=0.02)
+    case = paper_case(delay_prediction=True, conditions=cond)
+    rt = case.controller.real_time(delay=0.02)
+    rt.reset(estimates=(0.0, 0.0))  # as if adaptation had driven them there (a case refuses to start there)
+    with np.errstate(all="ignore"), pytest.raises(InputError, match="state predicted over the delay is not finite") as err:
+        rt.update(0.0, case.initial.q, case.initial.dq)
+    assert "projection_lower" in str(err.value) and "\n" not in str(err.value)
+    plain = paper_case(initial_estimates=(0.0, 0.0), conditions=cond).controller.real_time(delay=None)
+    assert np.all(np.isfinite(plain.update(0.0, case.initial.q, case.initial.dq)))  # the law alone is fine there
+
+
+def test_a_case_whose_initial_estimates_leave_the_prediction_undefined_is_refused_before_it_runs():
+    """At m̂ = Î0 = 0 the first sample's prediction is NaN (the run then ended with no sample recorded and a
+    traceback while building the result): one clear error at construction instead; a start above zero is fine."""
+    cond = Conditions(control_rate=100.0, delay=0.02)
+    with pytest.raises(InputError, match=r"singular at the initial estimates \[0\.0, 0\.0\].*initial_estimates") as err:
+        paper_case(initial_estimates=(0.0, 0.0), delay_prediction=True, conditions=cond)
+    assert "\n" not in str(err.value)
+    assert paper_case(initial_estimates=(0.01, 0.01), delay_prediction=True, conditions=cond).controller.delay_prediction
