@@ -231,6 +231,7 @@ class SimulationResult:
         dV = np.diff(self.V)
         cs = self.case_summary
         verdict = self.verdict
+        first, last, peak = _first, _last, _peak  # NaN (written null) for a run that recorded nothing
         out = {
             "status": str(self.status),
             "message": self.message,
@@ -245,26 +246,28 @@ class SimulationResult:
             "D": cs.get("D"),
             "hinf_norm": cs.get("hinf_norm"),
             "k1": cs.get("k1"),
-            "final_position_error": to_jsonable(pe[-1]),
-            "final_heading_error": to_jsonable(abs(self.heading_error[-1])),
-            "final_chained_error": to_jsonable(np.linalg.norm(self.y[-1])),
+            "final_position_error": to_jsonable(last(pe)),
+            "final_heading_error": to_jsonable(abs(last(self.heading_error))),
+            "final_chained_error": to_jsonable(np.linalg.norm(last(self.y))),
             "settling_time": to_jsonable(settling),
             "settling_threshold": self.tracking_threshold,
-            "estimates": to_jsonable(self.beta_hat[-1].tolist()),
+            "estimates": to_jsonable(last(self.beta_hat).tolist()),
             "true_parameters": cs.get("true_parameters"),
             "true_parameters_after_payload": (cs.get("payload") or {}).get("true_parameters_after"),
             "parameter_names": list(self.names.get("beta", ())),
-            "peak_torque": to_jsonable(np.abs(self.tau).max()),
+            "peak_torque": to_jsonable(peak(self.tau)),
             **self._integrals(pe),
-            "lambda_final": to_jsonable(self.lam[-1].tolist()) if self.lam.shape[1] > 1 else to_jsonable(self.lam[-1, 0]),
-            "lambda_desired": to_jsonable(self.lam_desired[-1].tolist()) if self.lam.shape[1] > 1 else to_jsonable(self.lam_desired[-1, 0]),
-            "lambda_error_final": to_jsonable(np.linalg.norm(self.lam[-1] - self.lam_desired[-1])),
+            "lambda_final": to_jsonable(last(self.lam).tolist()) if self.lam.shape[1] > 1 else to_jsonable(last(self.lam)[0]),
+            "lambda_desired": to_jsonable(last(self.lam_desired).tolist())
+            if self.lam.shape[1] > 1
+            else to_jsonable(last(self.lam_desired)[0]),
+            "lambda_error_final": to_jsonable(np.linalg.norm(last(self.lam) - last(self.lam_desired))),
             "force_controllable": cs.get("force_controllable"),
             "force_gain": cs.get("force_gain"),
-            "V_initial": to_jsonable(self.V[0]),
-            "V_final": to_jsonable(self.V[-1]),
+            "V_initial": to_jsonable(first(self.V)),
+            "V_final": to_jsonable(last(self.V)),
             "V_max_increase": to_jsonable(max(0.0, float(dV.max())) if dV.size else 0.0),
-            "max_constraint_residual": to_jsonable(np.abs(self.constraint_residual).max()),
+            "max_constraint_residual": to_jsonable(peak(self.constraint_residual)),
             **self._electric_metrics(),
             **self.identification(),
             "wall_time_s": self.stats.get("wall_time_s"),
@@ -393,3 +396,18 @@ class SimulationResult:
         from .store import save_result
 
         return save_result(self, path)
+
+
+def _first(a: np.ndarray):
+    """The first record of a series, NaN of its width when it has none."""
+    return a[0] if len(a) else np.full(a.shape[1:], np.nan)
+
+
+def _last(a: np.ndarray):
+    """The last record of a series, NaN of its width when it has none."""
+    return a[-1] if len(a) else np.full(a.shape[1:], np.nan)
+
+
+def _peak(a: np.ndarray) -> float:
+    """max |a| over every record, NaN when there is none."""
+    return float(np.abs(a).max()) if a.size else math.nan

@@ -139,7 +139,7 @@ def build_result(
     n = plant.n_coords
     N = len(ts)
     ts = np.asarray(ts, dtype=float).reshape(N)
-    states = np.asarray(states, dtype=float).reshape(N, -1)
+    states = np.asarray(states, dtype=float).reshape(N, -1 if N else executor.nz)  # a run that recorded nothing: 0 rows
     if N:
         out = executor.outputs(ts, states, None if applied is None else applied["tau"])
         if applied is not None:
