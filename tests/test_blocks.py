@@ -302,7 +302,8 @@ def test_the_disturbance_block_is_the_old_loop_bit_for_bit(paper, disturbance):
     cond = Conditions(disturbance=disturbance, friction_viscous=1e-3, friction_coulomb=(0.002, 0.004), seed=7)
     case = dataclasses.replace(paper, conditions=cond)
     ex = PythonExecutor(case, ForceSensor())
-    assert [b.name for b in ex.structure.blocks] == ["input_disturbance"] and not any("DC" == k for k in ex.structure.layout.cfg)
+    assert [b.name for b in ex.structure.blocks] == ["wheel_friction", "input_disturbance"]
+    assert not any("DC" == k for k in ex.structure.layout.cfg)
     rng = np.random.default_rng(3)
     for _ in range(20):
         t, q, dq, Bp = rng.uniform(0, 20), rng.standard_normal(3), rng.standard_normal(3), rng.standard_normal((3, 2))
@@ -312,4 +313,87 @@ def test_the_disturbance_block_is_the_old_loop_bit_for_bit(paper, disturbance):
     plain = PythonExecutor(dataclasses.replace(paper, conditions=Conditions(friction_viscous=1e-3)), ForceSensor())
     extra = np.zeros(2)
     plant_input_offset(plain.k, 1.0, q, dq, Bp, plain.cfg, extra)
-    assert not plain.structure.blocks and np.max(np.abs(extra - _old_input_offset(cond, 2, 1.0, Bp, dq))) > 1e-4
+    assert [b.name for b in plain.structure.blocks] == ["wheel_friction"] and np.max(
+        np.abs(extra - _old_input_offset(cond, 2, 1.0, Bp, dq))
+    ) > 1e-4
+
+
+# ------------------------------------------------------------------ the other built-in conditions, blocks (item 2)
+#: The Layout entries (and binding offsets) of the conditions that became blocks: none may be left.
+MOVED_CODES = ("FV", "FCU", "FW")
+#: Every condition on (the continuous ones: the loop's structure holds them all the same).
+EVERY_CONDITION = dict(
+    control_rate=100.0,
+    torque_limit=0.4,
+    torque_rate_limit=30.0,
+    noise_q_std=0.001,
+    friction_viscous=2e-4,
+    friction_coulomb=0.002,
+    disturbance=InputDisturbance("constant", 0.01),
+)
+
+
+def test_the_conditions_that_are_blocks_have_no_special_case_left(paper):
+    """No Layout entry, binding offset, packed value or loop-kernel read of theirs; their blocks take their place."""
+    from nonholo.loop.binding import PythonBinding
+
+    cond = Conditions(**EVERY_CONDITION)
+    st = loop_structure(paper.plant, paper.controller, ForceSensor(), cond)
+    assert not set(MOVED_CODES) & set(st.layout.cfg)
+    assert not any(hasattr(PythonBinding.of(st), f"O_{c}") for c in MOVED_CODES)
+    assert not set(MOVED_CODES) & set(cond.packed(paper.plant))
+    assert {"wheel_friction.viscous", "wheel_friction.coulomb", "wheel_friction.velocity"} <= set(st.layout.cfg)
+    loop_dir = Path(nonholo.__file__).parent / "loop"
+    for path in loop_dir.glob("*.py"):
+        text = path.read_text(encoding="utf-8")
+        assert not [c for c in MOVED_CODES if f"k.O_{c} " in text or f"k.O_{c}]" in text], path.name
+    ideal = loop_structure(paper.plant, paper.controller, ForceSensor(), Conditions())
+    assert not ideal.blocks and not any(k.startswith("wheel_friction.") for k in ideal.layout.cfg)  # the ideal loop: none
+
+
+def _flipped_friction(k, t, q, dq, Bp, cfg, extra):
+    """The wheel friction with its sign flipped (a wrong block: it pushes the wheels)."""
+    for j in range(k.R):
+        w = 0.0
+        for i in range(k.N):
+            w += Bp[i, j] * dq[i]
+        extra[j] += cfg[k.O_viscous + j] * w + cfg[k.O_coulomb + j] * np.tanh(w / cfg[k.O_velocity])
+
+
+def _friction_blocks():
+    from nonholo.loop.wheel_friction import WheelFrictionBlock
+
+    @dataclass(frozen=True)
+    class Flipped(WheelFrictionBlock):
+        name: ClassVar[str] = "flipped_friction"
+        kernels: ClassVar[dict] = {"actuate": _flipped_friction}
+
+    kw = dict(viscous=(1e-3,), coulomb=(0.002, 0.004), velocity=0.05)
+    return WheelFrictionBlock(**kw), Flipped(**kw)
+
+
+def test_the_friction_block_alone_is_the_friction_condition(paper):
+    """WheelFrictionBlock given as a case's block (no conditions) is the conditions' friction: the same plant input
+    at every state and the same run, exactly; the block with its sign flipped is not."""
+    from nonholo.loop.hooks import plant_input_offset
+    from nonholo.simulation.executor import PythonExecutor
+
+    block, flipped = _friction_blocks()
+    by_cond = dataclasses.replace(
+        paper, conditions=Conditions(friction_viscous=1e-3, friction_coulomb=(0.002, 0.004), friction_velocity=0.05)
+    )
+    by_block, wrong = (dataclasses.replace(paper, blocks=(b,)) for b in (block, flipped))
+    ex = {name: PythonExecutor(c, ForceSensor()) for name, c in (("cond", by_cond), ("block", by_block), ("wrong", wrong))}
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        t, q, dq, Bp = rng.uniform(0, 20), rng.standard_normal(3), rng.standard_normal(3), rng.standard_normal((3, 2))
+        out = {}
+        for name, e in ex.items():
+            out[name] = np.full(2, np.nan)
+            plant_input_offset(e.k, t, q, dq, Bp, e.cfg, out[name])
+        np.testing.assert_array_equal(out["block"], out["cond"])
+        assert np.max(np.abs(out["wrong"] - out["cond"])) > 1e-3
+    a, b, w = (nonholo.simulate(c, 0.2, execution="python") for c in (by_cond, by_block, wrong))
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.tau, b.tau)
+    assert np.max(np.abs(w.dq - a.dq)) > 1e-5

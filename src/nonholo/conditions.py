@@ -255,8 +255,9 @@ class Conditions:
 
     @property
     def in_loop(self) -> bool:
-        """Whether the loop's own condition code runs (its ``CD`` structure flag): every condition but the input
-        disturbance, which is a block (:mod:`nonholo.loop.disturbance`)."""
+        """Whether a condition other than the input disturbance is on: the loop's condition blocks
+        (:mod:`nonholo.loop.condition_blocks`) are then there, whatever their values, and its own condition code runs
+        (its ``CD`` structure flag)."""
         return self.sampled or self.plant_side or self.has_noise
 
     @property
@@ -303,15 +304,13 @@ class Conditions:
 
     # ------------------------------------------------------------ packing
     def packed(self, plant) -> dict:
-        """The ``cfg`` blocks of :mod:`nonholo.loop.conditions` for ``plant`` (sizes checked); the input disturbance's
-        values are its block's (:func:`nonholo.loop.disturbance.condition_values` gives both)."""
+        """The ``cfg`` blocks of :mod:`nonholo.loop.conditions` for ``plant`` (sizes checked); the values of the
+        conditions that are blocks (friction, input disturbance) are their blocks'
+        (:func:`nonholo.loop.condition_blocks.condition_values` gives both)."""
         r, c = plant.n_inputs, "Conditions"
         blocks = {
             "TL": expand_numbers(c, "torque_limit", self.torque_limit, r, "inputs"),
             "RL": expand_numbers(c, "torque_rate_limit", self.torque_rate_limit, r, "inputs"),
-            "FV": expand_numbers(c, "friction_viscous", self.friction_viscous, r, "inputs"),
-            "FCU": expand_numbers(c, "friction_coulomb", self.friction_coulomb, r, "inputs"),
-            "FW": self.friction_velocity,
         }
         after = plant if self.payload is None else self.payload.plant_after(plant)
         blocks["TPAY"] = math.inf if self.payload is None else float(self.payload.time)

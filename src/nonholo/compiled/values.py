@@ -52,9 +52,9 @@ VALUE_NAMES = {
     "gains.interconnection": "IC",
     "conditions.torque_limit": "TL",
     "conditions.torque_rate_limit": "RL",
-    "conditions.friction_viscous": "FV",
-    "conditions.friction_coulomb": "FCU",
-    "conditions.friction_velocity": "FW",
+    "conditions.friction_viscous": "wheel_friction.viscous",  # the friction is a block (loop/wheel_friction.py)
+    "conditions.friction_coulomb": "wheel_friction.coulomb",
+    "conditions.friction_velocity": "wheel_friction.velocity",
     "controller.friction_velocity": "FAW",
     "conditions.disturbance.constant": "input_disturbance.constant",  # the disturbance is a block (loop/disturbance.py)
     "conditions.disturbance.sine_amplitude": "input_disturbance.sine_amplitude",
@@ -87,6 +87,9 @@ MOVED_CODES = {
     "DNA": "conditions.disturbance.noise_amplitude",
     "DNW": "conditions.disturbance.noise_omega",
     "DNP": "conditions.disturbance.noise_phases",
+    "FV": "conditions.friction_viscous",
+    "FCU": "conditions.friction_coulomb",
+    "FW": "conditions.friction_velocity",
 }
 
 #: Code (old or current) → option name (the inverse of :data:`VALUE_NAMES`, and :data:`MOVED_CODES`).
@@ -113,7 +116,9 @@ def value_code(name: str, layout: Mapping, where: str = "values", stacklevel: in
     if key is not None and key in layout:
         return key
     if (key is not None and name in VALUE_NAMES) or name in CODE_NAMES:
-        raise InputError(f"{where}: {name!r} is not a value of this case: its loop has no {key} (e.g. no input disturbance)")
+        raise InputError(
+            f"{where}: {name!r} is not a value of this case: its loop has no {key} (the condition is off in the case: turn it on, e.g. a torque limit never reached, or an input disturbance)"
+        )
     blocks = sorted(k for k in layout if "." in k)
     extra = f"; the case's blocks: {', '.join(blocks)}" if blocks else ""
     raise InputError(

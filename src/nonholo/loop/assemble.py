@@ -15,8 +15,9 @@ from ..errors import InputError, ShapeError
 from ..motors import ElectricDrive
 from .binding import check_sizes
 from .blocks import Sizes, declare_blocks
-from .disturbance import condition_blocks, condition_values
+from .condition_blocks import condition_blocks, condition_values
 from .structure import ROLES, BlockSpec, Layout, LoopStructure
+from .wheel_friction import true_friction
 
 __all__ = ["loop_structure", "pack_parameters", "python_only_reasons", "electric_blocks", "block_specs"]
 
@@ -290,7 +291,7 @@ def pack_parameters(
     packed.update(condition_values(conditions, plant))  # the built-in condition blocks' values too
     if st.friction:  # the true friction of β̃ is the run's (a sweep may change it), ω_s the controller's
         for key in ("BT", "BT2"):
-            packed[key] = np.concatenate([np.asarray(packed[key], float)[: st.p - 2 * st.r], packed["FV"], packed["FCU"]])
+            packed[key] = np.concatenate([np.asarray(packed[key], float)[: st.p - 2 * st.r], *true_friction(conditions, st.r)])
         packed["FAW"] = controller.model.friction_velocity
     packed.update(controller.safeguards.packed(controller.initial_estimates))
     packed["BG"] = controller.baseline_gains_packed() if hasattr(controller, "baseline_gains_packed") else np.zeros(9)

@@ -1,5 +1,5 @@
-"""Realistic conditions as loop kernels: actuator limits, friction, payload, sensor noise, safeguards (the input
-disturbance is a block: :mod:`nonholo.loop.disturbance`).
+"""Realistic conditions as loop kernels: actuator limits, payload, sensor noise, safeguards (the wheel friction and the
+input disturbance are blocks: :mod:`nonholo.loop.wheel_friction`, :mod:`nonholo.loop.disturbance`).
 
 They read the blocks :meth:`nonholo.Conditions.packed` and
 :meth:`nonholo.AdaptationSafeguards.packed` write into ``cfg``, and run only
@@ -19,7 +19,6 @@ __all__ = [
     "true_beta_offset",
     "saturate",
     "slew",
-    "input_offset",
     "measurement_noise",
     "safeguard_rate",
     "project_estimates",
@@ -65,20 +64,6 @@ def slew(k, cfg, dt, prev, tau):
             tau[j] = prev[j] + step
         elif d < -step:
             tau[j] = prev[j] - step
-
-
-def input_offset(k, t, dq, Bp, cfg, extra):
-    """extra = 0 − τ_f(ω): minus the friction at the input speeds ω = Bᵀ(q) q̇.
-
-    τ_f = f_v ω + f_c tanh(ω/ω_s) per input (smooth Coulomb).  The input disturbance d(t) is a block at the
-    actuate hook (:mod:`nonholo.loop.disturbance`), which adds itself after this.
-    """
-    for j in range(k.R):
-        w = 0.0
-        for i in range(k.N):
-            w += Bp[i, j] * dq[i]
-        f = cfg[k.O_FV + j] * w + cfg[k.O_FCU + j] * math.tanh(w / cfg[k.O_FW])
-        extra[j] = 0.0 - f
 
 
 def mix32(k, x):

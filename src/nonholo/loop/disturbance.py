@@ -3,9 +3,10 @@
 It uses the public block protocol (:mod:`nonholo.blocks`, docs/blocks.md) and nothing else: one kernel at the
 ``actuate`` hook, its values as the block's parameters (``input_disturbance.constant``, …, under the option
 names ``conditions.disturbance.*`` of :data:`nonholo.compiled.values.VALUE_NAMES`), no flag, constant or
-layout entry of its own.  A case's ``conditions.disturbance`` becomes this block (:func:`condition_blocks`),
-ahead of the case's own blocks: the loop's friction is written first (``extra = 0 − τ_f``), then
-d(t) is added, which is the same number, bit for bit, as the ``d − τ_f`` of the loop before the move.
+layout entry of its own.  A case's ``conditions.disturbance`` becomes this block
+(:func:`nonholo.loop.condition_blocks.condition_blocks`), ahead of the case's own blocks and after the wheel
+friction's (``extra = 0 − τ_f`` first, then d(t) is added: the same number, bit for bit, as the ``d − τ_f`` of
+the loop before the move).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from ..conditions import DISTURBANCE_COMPONENTS, InputDisturbance, disturbance_p
 from ..errors import expand_numbers
 from .blocks import Block, Sizes
 
-__all__ = ["InputDisturbanceBlock", "disturbance_actuate", "condition_blocks", "condition_values"]
+__all__ = ["InputDisturbanceBlock", "disturbance_actuate"]
 
 
 def disturbance_actuate(k, t, q, dq, Bp, cfg, extra):
@@ -74,20 +75,3 @@ class InputDisturbanceBlock(Block):
                 noise_phases=disturbance_phases(self.seed, r * K),
             )
         return out
-
-
-def condition_blocks(conditions) -> tuple:
-    """The built-in conditions of ``conditions`` that are blocks (the input disturbance), in the loop's order."""
-    if conditions is None or conditions.disturbance is None:
-        return ()
-    return (InputDisturbanceBlock(conditions.disturbance, int(conditions.seed)),)
-
-
-def condition_values(conditions, plant) -> dict:
-    """Every packed value of ``conditions`` for ``plant``: :meth:`~nonholo.Conditions.packed` and its blocks'
-    parameters under ``<block>.<parameter>``."""
-    out = dict(conditions.packed(plant))
-    sizes = Sizes(int(plant.n_coords), int(plant.n_constraints), int(plant.n_inputs), int(plant.n_params))
-    for b in condition_blocks(conditions):
-        out.update({f"{b.name}.{name}": v for name, v in b.parameters(sizes).items()})
-    return out

@@ -173,7 +173,7 @@ def electric_loop(
     tau_p = stack_empty((k.R,))
     for j in range(k.R):
         tau_p[j] = tau[j]
-    if k.CD or k.H_ACTUATE:
+    if k.H_ACTUATE:
         extra = stack_empty((k.R,))
         plant_input_offset(k, t, q, dq, Bp, cfg, extra)
         for j in range(k.R):

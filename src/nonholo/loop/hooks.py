@@ -12,7 +12,6 @@ under its own names (``k.O_bias``: the offset in ``cfg`` of its parameter ``bias
 from __future__ import annotations
 
 from .blocks import EXCLUSIVE_HOOKS, HOOKS, hook_arguments
-from .conditions import input_offset
 
 __all__ = ["HOOKS", "EXCLUSIVE_HOOKS", "hook_arguments", "hook_flag", "hook_function", "plant_input_offset"]
 
@@ -28,11 +27,9 @@ def hook_function(hook: str) -> str:
 
 
 def plant_input_offset(k, t, q, dq, Bp, cfg, extra):
-    """extra (R,): what the plant receives on top of the applied input: −τ_f(ω) of the conditions, then the blocks'
-    (the built-in input disturbance d(t) first, then the case's)."""
+    """extra (R,): what the plant receives on top of the applied input, the sum of the blocks' at the actuate hook
+    (the built-in wheel friction −τ_f(ω) and input disturbance d(t) first, then the case's)."""
     for j in range(k.R):
         extra[j] = 0.0
-    if k.CD:
-        input_offset(k, t, dq, Bp, cfg, extra)
     if k.H_ACTUATE:
         k.hk_actuate(t, q, dq, Bp, cfg, extra)

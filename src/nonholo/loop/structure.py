@@ -207,8 +207,6 @@ class Layout:
     BT      the true β of the plant (for β̃ in V only)
     STAB    the plant's Baumgarte gain α
     TL, RL  torque limit (N·m) and rate limit (N·m/s) per input
-    FV, FCU viscous (N·m·s/rad) and Coulomb (N·m) friction per input
-    FW      ω_s of the smooth Coulomb model, rad/s
     TPAY    payload time (inf: none), s
     PP2     the true plant's kernel parameters after the payload
     BT2     the true β after the payload
@@ -234,8 +232,9 @@ class Layout:
     EVL     the voltage limit per input, V (inf: none)
     ======  ==============================================================
 
-    The blocks' parameters follow, under ``<block>.<parameter>``: the built-in input disturbance's
-    (``input_disturbance.constant``, …, :mod:`nonholo.loop.disturbance`) first, then the case's blocks'.
+    The blocks' parameters follow, under ``<block>.<parameter>``: the built-in condition blocks' first
+    (:mod:`nonholo.loop.condition_blocks`: the wheel friction's ``wheel_friction.viscous``, ``.coulomb``,
+    ``.velocity``; the input disturbance's ``input_disturbance.constant``, …), then the case's blocks'.
 
     The rows add VOLT (v, V), IREF (i*, A) and VE (V_e) with an electric drive, and the aux
     row VOLT and IREF (all of size 0 without).  Every row ends with PHI, the law's regressor Φ (2 × p,
@@ -268,9 +267,6 @@ class Layout:
             ("STAB", 1),
             ("TL", r),
             ("RL", r),
-            ("FV", r),
-            ("FCU", r),
-            ("FW", 1),
             ("TPAY", 1),
             ("PP2", dict(st.lengths)["PP"]),
             ("BT2", p),

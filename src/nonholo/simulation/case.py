@@ -12,6 +12,7 @@ from ..blocks import Sizes, declare_blocks
 from ..conditions import Conditions
 from ..controllers.cascaded import CascadedAdaptiveController
 from ..errors import InputError, ShapeError, check_finite, check_shape
+from ..loop.condition_blocks import condition_values
 from ..models.base import MechanicalModel
 from ..motors import ElectricDrive
 from ..reference.base import Assumption1
@@ -112,7 +113,7 @@ class Case:
             raise InputError(f"Case.plant_stabilization={self.plant_stabilization!r} must be a finite number >= 0 (1/s)")
         if not isinstance(self.conditions, Conditions):
             raise InputError(f"Case.conditions must be a nonholo Conditions, got {type(self.conditions).__name__}")
-        self.conditions.packed(self.plant)  # sizes and payload names against the plant, now rather than at the first run
+        condition_values(self.conditions, self.plant)  # sizes and payload names against the plant, now rather than at the first run
         if isinstance(self.blocks, list):
             object.__setattr__(self, "blocks", tuple(self.blocks))
         p = self.plant

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..compiled import compile_case, in_disk_cache, run_batch
 from ..compiled.values import named_values
-from ..loop.disturbance import condition_values
+from ..loop.condition_blocks import condition_values
 from ..results.identification import impossible_estimates
 from ..scenarios import Scenario
 from ..scenarios.sweep import SweepSpec, Variable
@@ -191,7 +191,7 @@ class RunMapper:
             plant = self._plant_of(rows[i]) if rows is not None else self.case.plant
             key = ("cond", repr(sorted(changes.items(), key=lambda kv: kv[0])), None if rows is None else tuple(rows[i].tolist()))
             if key not in self._memo:
-                self._memo[key] = condition_values(dataclasses.replace(cond, **changes), plant)  # with the disturbance block's
+                self._memo[key] = condition_values(dataclasses.replace(cond, **changes), plant, cond.in_loop)  # the base's blocks
             for name, value in self._memo[key].items():
                 if name != "SEED":
                     blocks.setdefault(name, []).append(np.atleast_1d(np.asarray(value, dtype=float)))

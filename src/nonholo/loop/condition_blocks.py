@@ -1,0 +1,40 @@
+"""The built-in conditions that are blocks (:mod:`nonholo.blocks`): which a case's conditions give, and their values.
+
+A case with conditions on (:attr:`nonholo.Conditions.in_loop`) gets the wheel friction block
+(:mod:`nonholo.loop.wheel_friction`) whatever its values, as the loop ran its condition code before the
+move (so no case compiles another structure than it did); an input disturbance gives its block
+(:mod:`nonholo.loop.disturbance`).  They come in the loop's order, ahead of the case's own blocks.
+"""
+
+from __future__ import annotations
+
+from .blocks import Sizes
+from .disturbance import InputDisturbanceBlock
+from .wheel_friction import WheelFrictionBlock
+
+__all__ = ["condition_blocks", "condition_values"]
+
+
+def condition_blocks(conditions, in_loop: bool | None = None) -> tuple:
+    """The blocks of ``conditions``, in the loop's order.
+
+    ``in_loop``: whether the loop's condition blocks are there (default ``conditions.in_loop``); a sweep passes its
+    base case's, so that a run whose values turn every condition off still fills the base structure's blocks.
+    """
+    if conditions is None:
+        return ()
+    on = conditions.in_loop if in_loop is None else bool(in_loop)
+    out = [WheelFrictionBlock.of(conditions)] if on else []
+    if conditions.disturbance is not None:
+        out.append(InputDisturbanceBlock(conditions.disturbance, int(conditions.seed)))
+    return tuple(out)
+
+
+def condition_values(conditions, plant, in_loop: bool | None = None) -> dict:
+    """Every packed value of ``conditions`` for ``plant``: :meth:`~nonholo.Conditions.packed` and its blocks'
+    parameters under ``<block>.<parameter>`` (``in_loop`` as for :func:`condition_blocks`)."""
+    out = dict(conditions.packed(plant))
+    sizes = Sizes(int(plant.n_coords), int(plant.n_constraints), int(plant.n_inputs), int(plant.n_params))
+    for b in condition_blocks(conditions, in_loop):
+        out.update({f"{b.name}.{name}": v for name, v in b.parameters(sizes).items()})
+    return out
