@@ -208,12 +208,15 @@ class Uncompilable(Good):
         (Mutable(), r"block Mutable: a block must be a @dataclass\(frozen=True\)"),
         (BadName(), r"name='Bad-Name' must be a lowercase identifier"),
         (Reserved(), r"not one of .*conditions"),
-        (UnknownHook(), r"block 'unknown_hook' \(UnknownHook\): kernel at hook 'steer': no such hook; the hooks are actuate, control"),
+        (
+            UnknownHook(),
+            r"block 'unknown_hook' \(UnknownHook\): kernel at hook 'steer': no such hook; the hooks are actuate, limit, control",
+        ),
         (
             WrongSignature(),
             r"_short_kernel\('k', 't', 'q', 'extra'\) does not have the hook's signature; expected \(k, t, q, dq, Bp, cfg, extra\)",
         ),
-        (BadParameter(), r"block 'bad_parameter': parameter 'gain' must be a non-empty 1-D vector of finite numbers"),
+        (BadParameter(), r"block 'bad_parameter': parameter 'gain' must be a non-empty 1-D vector of numbers without NaN"),
         (BadUnits(), r"block 'bad_units': units names 'missing', which is not an option field"),
         ("not a block", r"blocks must be a list or tuple"),
     ],
@@ -302,7 +305,7 @@ def test_the_disturbance_block_is_the_old_loop_bit_for_bit(paper, disturbance):
     cond = Conditions(disturbance=disturbance, friction_viscous=1e-3, friction_coulomb=(0.002, 0.004), seed=7)
     case = dataclasses.replace(paper, conditions=cond)
     ex = PythonExecutor(case, ForceSensor())
-    assert [b.name for b in ex.structure.blocks] == ["wheel_friction", "input_disturbance"]
+    assert [b.name for b in ex.structure.blocks] == ["wheel_friction", "torque_limits", "input_disturbance"]
     assert not any("DC" == k for k in ex.structure.layout.cfg)
     rng = np.random.default_rng(3)
     for _ in range(20):
@@ -313,14 +316,14 @@ def test_the_disturbance_block_is_the_old_loop_bit_for_bit(paper, disturbance):
     plain = PythonExecutor(dataclasses.replace(paper, conditions=Conditions(friction_viscous=1e-3)), ForceSensor())
     extra = np.zeros(2)
     plant_input_offset(plain.k, 1.0, q, dq, Bp, plain.cfg, extra)
-    assert [b.name for b in plain.structure.blocks] == ["wheel_friction"] and np.max(
+    assert [b.name for b in plain.structure.blocks] == ["wheel_friction", "torque_limits"] and np.max(
         np.abs(extra - _old_input_offset(cond, 2, 1.0, Bp, dq))
     ) > 1e-4
 
 
 # ------------------------------------------------------------------ the other built-in conditions, blocks (item 2)
 #: The Layout entries (and binding offsets) of the conditions that became blocks: none may be left.
-MOVED_CODES = ("FV", "FCU", "FW")
+MOVED_CODES = ("FV", "FCU", "FW", "TL", "RL", "DT0")
 #: Every condition on (the continuous ones: the loop's structure holds them all the same).
 EVERY_CONDITION = dict(
     control_rate=100.0,
@@ -343,6 +346,7 @@ def test_the_conditions_that_are_blocks_have_no_special_case_left(paper):
     assert not any(hasattr(PythonBinding.of(st), f"O_{c}") for c in MOVED_CODES)
     assert not set(MOVED_CODES) & set(cond.packed(paper.plant))
     assert {"wheel_friction.viscous", "wheel_friction.coulomb", "wheel_friction.velocity"} <= set(st.layout.cfg)
+    assert {"torque_limits.limit", "torque_limits.rate_limit", "torque_limits.first_period"} <= set(st.layout.cfg)
     loop_dir = Path(nonholo.__file__).parent / "loop"
     for path in loop_dir.glob("*.py"):
         text = path.read_text(encoding="utf-8")
@@ -397,3 +401,54 @@ def test_the_friction_block_alone_is_the_friction_condition(paper):
     np.testing.assert_array_equal(a.q, b.q)
     np.testing.assert_array_equal(a.tau, b.tau)
     assert np.max(np.abs(w.dq - a.dq)) > 1e-5
+
+
+def _old_limits(tau, prev, h, rate, lim):
+    """The loop's slew then saturate and at_limit as they were written before the limits became a block."""
+    tau = np.array(tau, dtype=float)
+    for j in range(tau.size):
+        step = rate[j] * h
+        d = tau[j] - prev[j]
+        tau[j] = prev[j] + step if d > step else (prev[j] - step if d < -step else tau[j])
+    tau = np.where(tau > lim, lim, np.where(tau < -lim, -lim, tau))
+    return tau, bool(np.any(np.abs(tau) >= lim))
+
+
+def _loose_limit(k, t, dt, prev, cfg, tau, at):
+    """A wrong limit block: it clips to twice the limit."""
+    for j in range(k.R):
+        lim = 2.0 * cfg[k.O_limit + j]
+        tau[j] = min(max(tau[j], -lim), lim)
+
+
+def test_the_torque_limits_block_is_the_old_output_stage_and_alone_the_limit_condition(paper):
+    """Through the limit hook: the old slew-then-clip and at-limit test exactly (first command and later ones); the
+    block given alone as a case's block runs as Conditions(torque_limit=...), a wrong block does not."""
+    from nonholo.loop.torque_limits import TorqueLimitsBlock
+    from nonholo.simulation.executor import PythonExecutor
+
+    cond = Conditions(control_rate=100.0, torque_limit=(0.3, 0.2), torque_rate_limit=(20.0, 40.0))
+    k = PythonExecutor(dataclasses.replace(paper, conditions=cond), ForceSensor()).k
+    cfg = PythonExecutor(dataclasses.replace(paper, conditions=cond), ForceSensor()).cfg
+    rng = np.random.default_rng(8)
+    for i in range(40):
+        tau, prev = rng.uniform(-0.6, 0.6, 2), rng.uniform(-0.3, 0.3, 2)
+        dt = 0.0 if i % 4 == 0 else rng.uniform(1e-3, 2e-2)
+        out, at = tau.copy(), np.zeros(2)
+        k.hk_limit(0.1 * i, dt, prev, cfg, out, at)
+        want, at_want = _old_limits(tau, prev, dt if dt > 0 else 0.01, (20.0, 40.0), np.array([0.3, 0.2]))
+        np.testing.assert_array_equal(out, want)
+        assert bool(at.any()) == at_want and set(np.flatnonzero(at)) == set(np.flatnonzero(np.abs(want) >= [0.3, 0.2]))
+
+    @dataclass(frozen=True)
+    class Loose(TorqueLimitsBlock):
+        name: ClassVar[str] = "loose_limits"
+        kernels: ClassVar[dict] = {"limit": _loose_limit}
+
+    by_cond = dataclasses.replace(paper, conditions=Conditions(torque_limit=0.05))
+    by_block, wrong = (dataclasses.replace(paper, blocks=(b((0.05,)),)) for b in (TorqueLimitsBlock, Loose))
+    a, b, w = (nonholo.simulate(c, 0.2, execution="python") for c in (by_cond, by_block, wrong))
+    assert np.abs(a.tau).max() == 0.05  # the limit binds
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.tau, b.tau)
+    assert np.abs(w.tau).max() > 0.06

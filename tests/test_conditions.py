@@ -23,6 +23,7 @@ from nonholo.loop import conditions as loop_conditions
 from nonholo.loop import plant as loop_plant
 from nonholo.loop.assemble import loop_structure, pack_parameters
 from nonholo.loop.binding import PythonBinding
+from nonholo.loop.measurement_noise import noise_measure
 from nonholo.sensors import ForceSensor
 
 THRESHOLD = nonholo.status.TRACKING_THRESHOLD
@@ -226,12 +227,12 @@ def test_same_seed_reproduces_bit_for_bit_and_another_seed_differs():
 
 def _noise_generator(seed: int, n: int = 3):
     """g(sample) → (g_q, g_dq), shape (n,) each: the loop's generator with unit standard deviations."""
-    k = type("K", (), {"N": n, "O_SEED": 0, "O_NQS": 1, "O_NDS": 1 + n})()
+    k = type("K", (), {"N": n, "O_seed": 0, "O_q_std": 1, "O_dq_std": 1 + n})()  # the noise block's names
     cfg = np.concatenate([[float(seed)], np.ones(2 * n)])
 
     def g(sample: int):
-        qm, dqm = np.empty(n), np.empty(n)
-        loop_conditions.measurement_noise(k, cfg, sample, np.zeros(n), np.zeros(n), qm, dqm)
+        qm, dqm = np.zeros(n), np.zeros(n)  # the measure hook adds the noise to the measured values
+        noise_measure(k, sample, np.zeros(n), np.zeros(n), cfg, qm, dqm)
         return qm, dqm
 
     return g

@@ -243,8 +243,10 @@ def test_editing_a_built_in_block_module_changes_the_key_of_the_cases_that_use_i
     from nonholo.sensors import ForceSensor
 
     mods = _loop_kernel_modules(blocks=True)
-    assert {"nonholo.loop.disturbance", "nonholo.loop.wheel_friction"} <= mods
-    case = dataclasses.replace(paper, conditions=Conditions(disturbance=InputDisturbance(amplitude=0.05), friction_viscous=1e-3))
+    assert {"nonholo.loop.disturbance", "nonholo.loop.wheel_friction", "nonholo.loop.torque_limits"} <= mods
+    case = dataclasses.replace(
+        paper, conditions=Conditions(disturbance=InputDisturbance(amplitude=0.05), friction_viscous=1e-3)
+    )  # every built-in block
     st = loop_structure(case.plant, case.controller, ForceSensor(), case.conditions)
     base, _ = codegen.structure_key(st)
     real = cachekey.module_digest

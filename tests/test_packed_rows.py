@@ -66,8 +66,8 @@ def test_run_batch_keeps_only_the_varied_columns_per_run(paper):
     assert cfg.nbytes < 0.3 * n * width * 8  # far below the dense (N, len(cfg)) copy
     # each run's row is the one its inputs describe: rerunning run 17 alone from its row's parameters agrees
     one = run_batch(paper, t_final=0.2, **{k: v[17:18] for k, v in kw.items()})
-    o_seed, n_seed = compile_case(paper).layout.cfg["SEED"]
+    assert "measurement_noise.seed" not in compile_case(paper).layout.cfg  # the ideal loop has no noise seed to set
     differ = np.flatnonzero(np.asarray(one.inputs["cfg"])[0] != cfg[17])
-    assert set(differ.tolist()) <= set(range(o_seed, o_seed + n_seed))  # only the run's seed (run 0 there, 17 here)
+    assert differ.size == 0  # the very row (a noisy case's rows differ in the run's seed alone: test_conditions)
     assert np.allclose(one.final_state[0], res.final_state[17], rtol=0, atol=1e-12)
     assert nonholo.compiled.batch_chunks.MAX_CHUNK_RUNS >= 64

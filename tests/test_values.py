@@ -65,7 +65,7 @@ def test_torque_limit_by_option_name(limited):
 def test_with_values_by_option_name(limited):
     cc = compile_case(limited, warm=())
     cfg = cc.with_values({"conditions.torque_limit": [0.3, 0.4], "gains.k1": 0.7})
-    o, _ = cc.layout.cfg["TL"]
+    o, _ = cc.layout.cfg["torque_limits.limit"]
     k, _ = cc.layout.cfg["K1"]
     assert cfg[o : o + 2].tolist() == [0.3, 0.4] and cfg[k] == 0.7
     with pytest.warns(DeprecationWarning, match="'gains.k1' instead"):

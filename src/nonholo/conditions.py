@@ -305,13 +305,10 @@ class Conditions:
     # ------------------------------------------------------------ packing
     def packed(self, plant) -> dict:
         """The ``cfg`` blocks of :mod:`nonholo.loop.conditions` for ``plant`` (sizes checked); the values of the
-        conditions that are blocks (friction, input disturbance) are their blocks'
+        conditions that are blocks (friction, input disturbance, torque limits) are their blocks'
         (:func:`nonholo.loop.condition_blocks.condition_values` gives both)."""
-        r, c = plant.n_inputs, "Conditions"
-        blocks = {
-            "TL": expand_numbers(c, "torque_limit", self.torque_limit, r, "inputs"),
-            "RL": expand_numbers(c, "torque_rate_limit", self.torque_rate_limit, r, "inputs"),
-        }
+        c = "Conditions"
+        blocks = {}
         after = plant if self.payload is None else self.payload.plant_after(plant)
         blocks["TPAY"] = math.inf if self.payload is None else float(self.payload.time)
         blocks["PP2"] = _kernel_parameters(after)
@@ -320,7 +317,6 @@ class Conditions:
         blocks["NQS"] = expand_numbers(c, "noise_q_std", self.noise_q_std, n, "coordinates")
         blocks["NDS"] = expand_numbers(c, "noise_dq_std", self.noise_dq_std, n, "coordinates")
         blocks["SEED"] = float(self.seed)
-        blocks["DT0"] = 1.0 / self.control_rate if self.sampled else math.inf
         return blocks
 
     def delay_steps(self, period: float) -> tuple[int, float]:

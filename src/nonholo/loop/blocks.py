@@ -37,12 +37,18 @@ __all__ = ["HOOKS", "EXCLUSIVE_HOOKS", "RESERVED_NAMES", "Sizes", "Block", "Decl
 #: * ``actuate`` — add to ``extra`` (R,) what the plant receives on top of the applied input τ, N·m, at
 #:   (t, q, q̇) with the true input matrix ``Bp`` (N, R).  The conditions' disturbance and friction are
 #:   already in ``extra``; the exact force loop sees the sum as the plant does.
+#: * ``limit`` — the actuators' output stage: limit the applied input τ (R,) in place and set ``at[j] = 1.0``
+#:   for each input it leaves at its magnitude limit (the loop zeroes ``at`` first; the saturation-aware
+#:   adaptation freezes on it).  ``prev`` (R,) is the input held until now and ``dt`` > 0 the time since it was
+#:   commanded, s; ``dt = 0`` when there is none: the first command of a digital controller (``prev = 0``, the
+#:   actuator at rest) and the continuous loop (``prev = τ``).
 #: * ``control`` — the controller's law in the slots of the paper's (:func:`nonholo.loop.law.control_terms`):
 #:   from (t, q, q̇, cfg and the stages' parameters cp, tp, rtp, rp) fill x, x_d, q_d, q̇_d (N,), u, u_d, u*,
 #:   u̇* (2,), y (N,), ξ (2,), N (2,), R2, Ṙ2 (N, 2), Φ (2, P), Φ0 (2,), Kd (2, 2); the paper's adaptation
 #:   rate and torque split finish the law.  One block at most (:data:`EXCLUSIVE_HOOKS`).
 HOOKS = {
     "actuate": (("t", 0), ("q", 1), ("dq", 1), ("Bp", 2), ("cfg", 1), ("extra", 1)),
+    "limit": (("t", 0), ("dt", 0), ("prev", 1), ("cfg", 1), ("tau", 1), ("at", 1)),
     "control": (
         ("t", 0),
         ("q", 1),
@@ -202,10 +208,10 @@ def _one(block, sizes: Sizes, problems: list) -> Declaration | None:
     if active:
         for pname, value in dict(block.parameters(sizes)).items():
             v = np.asarray(value, dtype=float)
-            if not (isinstance(pname, str) and pname.isidentifier()) or v.ndim != 1 or v.size == 0 or not np.all(np.isfinite(v)):
+            if not (isinstance(pname, str) and pname.isidentifier()) or v.ndim != 1 or v.size == 0 or np.isnan(v).any():
                 problems.append(
-                    f"block {name!r}: parameter {pname!r} must be a non-empty 1-D vector of finite numbers named by an "
-                    f"identifier, got shape {v.shape}"
+                    f"block {name!r}: parameter {pname!r} must be a non-empty 1-D vector of numbers without NaN (±inf "
+                    f"allowed, e.g. for 'no limit') named by an identifier, got shape {v.shape}"
                 )
                 continue
             values[pname] = np.ascontiguousarray(v)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from .conditions import saturate, saturation_freeze, true_parameters
+from .conditions import saturation_freeze, true_parameters
 from .electric import electric_loop
 from .hooks import plant_input_offset
 from .identification import composite_filter_rate, filtered_dynamics_terms, prediction_term, reduced_input
@@ -114,10 +114,13 @@ def closed_loop(k, t, q, dq, beta, pred, cfg, pp, cp, tp, rtp, rp, tau, ddq, lam
             s += Mm[j, a] * lam_c[a]
         tau[j] = s
     tau_p = stack_empty((k.R,))
-    if k.CD:
-        saturate(k, cfg, tau)
+    if k.H_LIMIT:  # the output stage (the torque limit): no previous command in the continuous loop
+        at = stack_empty((k.R,))
+        for j in range(k.R):
+            at[j] = 0.0
+        k.hk_limit(t, 0.0, tau, cfg, tau, at)
         if k.SG:
-            saturation_freeze(k, cfg, tau, rate)
+            saturation_freeze(k, cfg, at, rate)
     for j in range(k.R):
         tau_p[j] = tau[j] + extra[j]
     plant_solve(k, tau_p, Dl, Di, J, DiJt, Sl, Si, hv, rb, Bp, ddq, lam)

@@ -1,5 +1,6 @@
-"""Realistic conditions as loop kernels: actuator limits, payload, sensor noise, safeguards (the wheel friction and the
-input disturbance are blocks: :mod:`nonholo.loop.wheel_friction`, :mod:`nonholo.loop.disturbance`).
+"""Realistic conditions as loop kernels: payload, sensor noise, safeguards (the wheel friction, the input disturbance and
+the torque limits are blocks: :mod:`nonholo.loop.wheel_friction`, :mod:`nonholo.loop.disturbance`,
+:mod:`nonholo.loop.torque_limits`).
 
 They read the blocks :meth:`nonholo.Conditions.packed` and
 :meth:`nonholo.AdaptationSafeguards.packed` write into ``cfg``, and run only
@@ -17,12 +18,9 @@ import math
 __all__ = [
     "true_parameters",
     "true_beta_offset",
-    "saturate",
-    "slew",
     "measurement_noise",
     "safeguard_rate",
     "project_estimates",
-    "at_limit",
     "saturation_freeze",
 ]
 
@@ -43,27 +41,6 @@ def true_beta_offset(k, t, cfg):
     if k.CD and t >= cfg[k.O_TPAY]:
         return k.O_BT2
     return k.O_BT
-
-
-def saturate(k, cfg, tau):
-    """Clip τ to ±TL in place (the symmetric torque limit)."""
-    for j in range(k.R):
-        lim = cfg[k.O_TL + j]
-        if tau[j] > lim:
-            tau[j] = lim
-        elif tau[j] < -lim:
-            tau[j] = -lim
-
-
-def slew(k, cfg, dt, prev, tau):
-    """Limit the change of τ from ``prev`` to RL·dt per input, in place (the torque rate limit)."""
-    for j in range(k.R):
-        step = cfg[k.O_RL + j] * dt
-        d = tau[j] - prev[j]
-        if d > step:
-            tau[j] = prev[j] + step
-        elif d < -step:
-            tau[j] = prev[j] - step
 
 
 def mix32(k, x):
@@ -119,16 +96,12 @@ def project_estimates(k, cfg, beta):
             beta[a] = cfg[k.O_SGL + a]
 
 
-def at_limit(k, cfg, tau):
-    """Whether some input of τ (already saturated) is at its torque limit ±TL."""
-    for j in range(k.R):
-        if abs(tau[j]) >= cfg[k.O_TL + j]:
-            return True
-    return False
-
-
-def saturation_freeze(k, cfg, tau, rate):
-    """Saturation-aware adaptation (``SGA``): dβ̂/dt = 0 while an input of the applied τ is at its limit (§15)."""
-    if cfg[k.O_SGA] != 0.0 and at_limit(k, cfg, tau):
-        for a in range(k.P):
-            rate[a] = 0.0
+def saturation_freeze(k, cfg, at, rate):
+    """Saturation-aware adaptation (``SGA``): dβ̂/dt = 0 while an input of the applied τ is at its limit (§15): ``at``
+    (R,) is what the ``limit`` hook reported (non-zero at a limit)."""
+    if cfg[k.O_SGA] != 0.0:
+        for j in range(k.R):
+            if at[j] != 0.0:
+                for a in range(k.P):
+                    rate[a] = 0.0
+                return

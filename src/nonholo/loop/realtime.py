@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 
-from .conditions import at_limit, project_estimates, saturate, slew
+from .conditions import project_estimates
 from .electric import finite_currents, realtime_voltage
 from .identification import composite_prediction_state, composite_store_rate, implicit_estimate_step
 from .law import adaptation_rate, unpack_kernel_parameters
@@ -55,6 +55,23 @@ RT_MESSAGES = {
     RT_BAD_CURRENT: "the measured current is not finite",
     RT_SINGULAR: "the chained transform is singular at q (R2 loses rank, Assumption 3)",
 }
+
+
+def held_at_limit(k, t, dt, state, cfg):
+    """Whether the input held since the last call (the state's τ_last, already limited) has an input at its limit: what
+    the ``limit`` hook reports for it (it leaves an input that is within its limits unchanged)."""
+    held = stack_empty((k.R,))
+    tau = stack_empty((k.R,))
+    at = stack_empty((k.R,))
+    for j in range(k.R):
+        held[j] = state[2 + 2 * k.P + j]
+        tau[j] = held[j]
+        at[j] = 0.0
+    k.hk_limit(t, dt, held, cfg, tau, at)
+    for j in range(k.R):
+        if at[j] != 0.0:
+            return True
+    return False
 
 
 @entry
@@ -110,11 +127,8 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
     had_last = state[0] != 0.0
     dt = t - state[1]
     frozen = False
-    if k.CD and k.SG and had_last and cfg[k.O_SGA] != 0.0:
-        held = stack_empty((k.R,))
-        for j in range(k.R):
-            held[j] = state[2 + 2 * k.P + j]
-        frozen = at_limit(k, cfg, held)  # saturation-aware: β̂ holds over an interval whose input was at its limit
+    if k.H_LIMIT and k.SG and had_last and cfg[k.O_SGA] != 0.0:
+        frozen = held_at_limit(k, t, dt, state, cfg)  # saturation-aware: β̂ holds over an interval whose input was at its limit
     step = had_last and not frozen
     if step and k.CA:
         last = stack_empty((k.P,))
@@ -141,12 +155,13 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
     lam_hat = stack_empty((k.M,))
     force_split(k, q, beta, cfg, cp, tp, u, dus, Phi, Phi0, Nv, Kd, xi, R2, tau_m, Mm, lam_hat)
     force_input(k, t, cfg, tau_m, Mm, lam_hat, lam_meas, has_lam, tau, lam_c)
-    if k.CD:
+    if k.H_LIMIT:  # the output stage: rate limit and torque limit
         prev = stack_empty((k.R,))
+        at = stack_empty((k.R,))
         for j in range(k.R):
             prev[j] = state[2 + 2 * k.P + j]  # zero before the first command: the actuator starts at rest
-        slew(k, cfg, dt if had_last else cfg[k.O_DT0], prev, tau)
-        saturate(k, cfg, tau)
+            at[j] = 0.0
+        k.hk_limit(t, dt if had_last else 0.0, prev, cfg, tau, at)
     for j in range(k.R):
         state[2 + 2 * k.P + j] = tau[j]
     if k.CA:

@@ -206,14 +206,12 @@ class Layout:
     FF      1.0 with the force feed-forward λ̂, else 0.0
     BT      the true β of the plant (for β̃ in V only)
     STAB    the plant's Baumgarte gain α
-    TL, RL  torque limit (N·m) and rate limit (N·m/s) per input
     TPAY    payload time (inf: none), s
     PP2     the true plant's kernel parameters after the payload
     BT2     the true β after the payload
     NQS     noise std of q per coordinate
     NDS     noise std of q̇ per coordinate
     SEED    the noise seed (an integer < 2⁵³)
-    DT0     the control period 1/control_rate (s; inf for continuous control): the first command's slew
     SGL     projection lower bounds of β̂
     SGU     projection upper bounds of β̂
     SGS     σ of the leakage, 1/s
@@ -234,7 +232,8 @@ class Layout:
 
     The blocks' parameters follow, under ``<block>.<parameter>``: the built-in condition blocks' first
     (:mod:`nonholo.loop.condition_blocks`: the wheel friction's ``wheel_friction.viscous``, ``.coulomb``,
-    ``.velocity``; the input disturbance's ``input_disturbance.constant``, …), then the case's blocks'.
+    ``.velocity``; the input disturbance's ``input_disturbance.constant``, …; the torque limits'
+    ``torque_limits.limit``, ``.rate_limit``, ``.first_period``), then the case's blocks'.
 
     The rows add VOLT (v, V), IREF (i*, A) and VE (V_e) with an electric drive, and the aux
     row VOLT and IREF (all of size 0 without).  Every row ends with PHI, the law's regressor Φ (2 × p,
@@ -265,15 +264,12 @@ class Layout:
             ("FF", 1),
             ("BT", p),
             ("STAB", 1),
-            ("TL", r),
-            ("RL", r),
             ("TPAY", 1),
             ("PP2", dict(st.lengths)["PP"]),
             ("BT2", p),
             ("NQS", n),
             ("NDS", n),
             ("SEED", 1),
-            ("DT0", 1),
             ("SGL", p),
             ("SGU", p),
             ("SGS", 1),

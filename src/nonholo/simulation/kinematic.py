@@ -31,7 +31,7 @@ from ..conditions import Conditions, ConditionUse
 from ..controllers.baselines import KanayamaGains, baseline_controller
 from ..errors import InputError, expand_numbers
 from ..loop import kanayama
-from ..loop.conditions import measurement_noise, saturate
+from ..loop.conditions import measurement_noise
 from ..loop.law import reference_chained
 from ..loop.sampled import delayed_input
 from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, convergence_window, settling_time_of, tracking_verdict
@@ -176,7 +176,7 @@ class _Law:
         speeds = A @ w
         if np.all(np.abs(speeds) <= self.limit):
             return w
-        saturate(SimpleNamespace(R=speeds.size, O_TL=0), self.limit, speeds)
+        speeds = np.clip(speeds, -self.limit, self.limit)
         return np.linalg.lstsq(A, speeds, rcond=None)[0]
 
 
