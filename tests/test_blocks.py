@@ -210,7 +210,7 @@ class Uncompilable(Good):
         (Reserved(), r"not one of .*conditions"),
         (
             UnknownHook(),
-            r"block 'unknown_hook' \(UnknownHook\): kernel at hook 'steer': no such hook; the hooks are actuate, limit, control",
+            r"block 'unknown_hook' \(UnknownHook\): kernel at hook 'steer': no such hook; the hooks are actuate, limit, measure, control",
         ),
         (
             WrongSignature(),
@@ -305,7 +305,7 @@ def test_the_disturbance_block_is_the_old_loop_bit_for_bit(paper, disturbance):
     cond = Conditions(disturbance=disturbance, friction_viscous=1e-3, friction_coulomb=(0.002, 0.004), seed=7)
     case = dataclasses.replace(paper, conditions=cond)
     ex = PythonExecutor(case, ForceSensor())
-    assert [b.name for b in ex.structure.blocks] == ["wheel_friction", "torque_limits", "input_disturbance"]
+    assert [b.name for b in ex.structure.blocks] == ["wheel_friction", "torque_limits", "measurement_noise", "input_disturbance"]
     assert not any("DC" == k for k in ex.structure.layout.cfg)
     rng = np.random.default_rng(3)
     for _ in range(20):
@@ -316,14 +316,14 @@ def test_the_disturbance_block_is_the_old_loop_bit_for_bit(paper, disturbance):
     plain = PythonExecutor(dataclasses.replace(paper, conditions=Conditions(friction_viscous=1e-3)), ForceSensor())
     extra = np.zeros(2)
     plant_input_offset(plain.k, 1.0, q, dq, Bp, plain.cfg, extra)
-    assert [b.name for b in plain.structure.blocks] == ["wheel_friction", "torque_limits"] and np.max(
+    assert [b.name for b in plain.structure.blocks] == ["wheel_friction", "torque_limits", "measurement_noise"] and np.max(
         np.abs(extra - _old_input_offset(cond, 2, 1.0, Bp, dq))
     ) > 1e-4
 
 
 # ------------------------------------------------------------------ the other built-in conditions, blocks (item 2)
 #: The Layout entries (and binding offsets) of the conditions that became blocks: none may be left.
-MOVED_CODES = ("FV", "FCU", "FW", "TL", "RL", "DT0")
+MOVED_CODES = ("FV", "FCU", "FW", "TL", "RL", "DT0", "NQS", "NDS", "SEED")
 #: Every condition on (the continuous ones: the loop's structure holds them all the same).
 EVERY_CONDITION = dict(
     control_rate=100.0,
@@ -347,6 +347,7 @@ def test_the_conditions_that_are_blocks_have_no_special_case_left(paper):
     assert not set(MOVED_CODES) & set(cond.packed(paper.plant))
     assert {"wheel_friction.viscous", "wheel_friction.coulomb", "wheel_friction.velocity"} <= set(st.layout.cfg)
     assert {"torque_limits.limit", "torque_limits.rate_limit", "torque_limits.first_period"} <= set(st.layout.cfg)
+    assert {"measurement_noise.q_std", "measurement_noise.dq_std", "measurement_noise.seed"} <= set(st.layout.cfg)
     loop_dir = Path(nonholo.__file__).parent / "loop"
     for path in loop_dir.glob("*.py"):
         text = path.read_text(encoding="utf-8")
@@ -452,3 +453,64 @@ def test_the_torque_limits_block_is_the_old_output_stage_and_alone_the_limit_con
     np.testing.assert_array_equal(a.q, b.q)
     np.testing.assert_array_equal(a.tau, b.tau)
     assert np.abs(w.tau).max() > 0.06
+
+
+def _old_measurement_noise(cfg_seed, q_std, dq_std, sample, q, dq):
+    """The loop's measurement_noise as it was written before the noise became a block (q + σ g, Box–Muller)."""
+    from nonholo.loop.measurement_noise import unit_uniform
+
+    qm, dqm = np.empty(q.size), np.empty(q.size)
+    for i in range(q.size):
+        for which in range(2):
+            ch = 2 * (2 * i + which)
+            u1, u2 = unit_uniform(None, cfg_seed, sample, ch), unit_uniform(None, cfg_seed, sample, ch + 1)
+            g = np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
+            if which == 0:
+                qm[i] = q[i] + q_std[i] * g
+            else:
+                dqm[i] = dq[i] + dq_std[i] * g
+    return qm, dqm
+
+
+def _loud_noise(k, sample, q, dq, cfg, qm, dqm):
+    """A wrong noise block: it adds the noise twice."""
+    for i in range(k.N):
+        qm[i] += 2.0 * (qm[i] - q[i])
+
+
+def test_the_noise_block_is_the_old_noise_and_alone_the_noise_condition(paper):
+    """Through the measure hook: the old q + σ g exactly; the block given alone as a case's block runs as
+    Conditions(noise_q_std=..., noise_dq_std=...) in the sampled loop, a wrong block does not."""
+    from nonholo.loop.measurement_noise import MeasurementNoiseBlock
+    from nonholo.simulation.executor import PythonExecutor
+
+    q_std, dq_std = (1e-3, 2e-3, 5e-4), (0.01,)
+    cond = Conditions(control_rate=50.0, noise_q_std=q_std, noise_dq_std=dq_std, seed=9)
+    ex = PythonExecutor(dataclasses.replace(paper, conditions=cond), ForceSensor())
+    rng = np.random.default_rng(2)
+    for sample in (0, 1, 7, 2**40 + 3):
+        q, dq = rng.standard_normal(3), rng.standard_normal(3)
+        qm, dqm = q.copy(), dq.copy()
+        ex.k.hk_measure(sample, q, dq, ex.cfg, qm, dqm)
+        want = _old_measurement_noise(9.0, np.array(q_std), np.full(3, 0.01), sample, q, dq)
+        np.testing.assert_array_equal(qm, want[0])
+        np.testing.assert_array_equal(dqm, want[1])
+
+    @dataclass(frozen=True)
+    class Sensors(MeasurementNoiseBlock):  # a digital case has the built-in block (zero noise): this one adds the noise
+        name: ClassVar[str] = "sensors"
+
+    @dataclass(frozen=True)
+    class Loud(MeasurementNoiseBlock):
+        name: ClassVar[str] = "loud_noise"
+        kernels: ClassVar[dict] = {"measure": _loud_noise}
+
+    digital = dataclasses.replace(paper, conditions=Conditions(control_rate=50.0))
+    by_cond = dataclasses.replace(paper, conditions=cond)
+    by_block = dataclasses.replace(digital, blocks=(Sensors(q_std, dq_std, 9),))
+    a, b = (nonholo.simulate(c, 0.3, execution="python") for c in (by_cond, by_block))
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.tau, b.tau)
+    loud = dataclasses.replace(digital, blocks=(Sensors(q_std, dq_std, 9), Loud(q_std, dq_std, 9)))
+    w = nonholo.simulate(loud, 0.3, execution="python")
+    assert np.max(np.abs(w.tau - a.tau)) > 1e-4

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import InputError, check_number, check_numbers, expand_numbers
+from .errors import InputError, check_number, check_numbers
 
 __all__ = [
     "Conditions",
@@ -305,18 +305,13 @@ class Conditions:
     # ------------------------------------------------------------ packing
     def packed(self, plant) -> dict:
         """The ``cfg`` blocks of :mod:`nonholo.loop.conditions` for ``plant`` (sizes checked); the values of the
-        conditions that are blocks (friction, input disturbance, torque limits) are their blocks'
+        conditions that are blocks (friction, input disturbance, torque limits, measurement noise) are their blocks'
         (:func:`nonholo.loop.condition_blocks.condition_values` gives both)."""
-        c = "Conditions"
         blocks = {}
         after = plant if self.payload is None else self.payload.plant_after(plant)
         blocks["TPAY"] = math.inf if self.payload is None else float(self.payload.time)
         blocks["PP2"] = _kernel_parameters(after)
         blocks["BT2"] = np.asarray(after.parameter_vector(), dtype=float)
-        n = plant.n_coords
-        blocks["NQS"] = expand_numbers(c, "noise_q_std", self.noise_q_std, n, "coordinates")
-        blocks["NDS"] = expand_numbers(c, "noise_dq_std", self.noise_dq_std, n, "coordinates")
-        blocks["SEED"] = float(self.seed)
         return blocks
 
     def delay_steps(self, period: float) -> tuple[int, float]:

@@ -157,7 +157,7 @@ def _apply_blocks(cc, CFG: np.ndarray, blocks: dict) -> None:
     if not blocks:
         return
     layout = cc.layout.cfg
-    if "SEED" in blocks:
+    if VALUE_NAMES["conditions.seed"] in blocks:
         raise InputError("conditions.seed (SEED) is set by seeds=, not values=")
     N = CFG.shape[0]
     for name, value in blocks.items():
@@ -192,7 +192,6 @@ def run_seed(seed: int, index) -> np.ndarray:
 def _batch_seeds(cc, CFG, seeds) -> None:
     """The noise seed of each run (``seeds`` (N,), or :func:`run_seed` of the case's seed and the run index) and the
     phases of a band-limited disturbance drawn from it, so that a batch run is the single run with its seed."""
-    o, _ = cc.layout.cfg["SEED"]
     N = CFG.shape[0]
     if seeds is None:
         s = run_seed(cc.case.conditions.seed, np.arange(N))
@@ -200,7 +199,9 @@ def _batch_seeds(cc, CFG, seeds) -> None:
         s = np.asarray(seeds)
         if s.shape != (N,) or not np.issubdtype(s.dtype, np.integer) or np.any(s < 0) or np.any(s >= 2**53):
             raise InputError(f"seeds must be {N} integers in [0, 2**53), one per run; got shape {s.shape} and dtype {s.dtype}")
-    CFG[:, o] = s.astype(float)
+    seed = VALUE_NAMES["conditions.seed"]  # the measurement noise's (a case with conditions on has it)
+    if seed in cc.layout.cfg:
+        CFG[:, cc.layout.cfg[seed][0]] = s.astype(float)
     d = cc.case.conditions.disturbance
     if d is not None and d.kind == "noise":
         od, size = cc.layout.cfg[VALUE_NAMES["conditions.disturbance.noise_phases"]]

@@ -42,6 +42,8 @@ __all__ = ["HOOKS", "EXCLUSIVE_HOOKS", "RESERVED_NAMES", "Sizes", "Block", "Decl
 #:   adaptation freezes on it).  ``prev`` (R,) is the input held until now and ``dt`` > 0 the time since it was
 #:   commanded, s; ``dt = 0`` when there is none: the first command of a digital controller (``prev = 0``, the
 #:   actuator at rest) and the continuous loop (``prev = τ``).
+#: * ``measure`` — what a digital controller measures at control sample ``sample`` (an integer): add to ``qm``,
+#:   ``dqm`` (N,), which the loop sets to the true q, q̇ first, what the sensors add (the sampled loop calls it).
 #: * ``control`` — the controller's law in the slots of the paper's (:func:`nonholo.loop.law.control_terms`):
 #:   from (t, q, q̇, cfg and the stages' parameters cp, tp, rtp, rp) fill x, x_d, q_d, q̇_d (N,), u, u_d, u*,
 #:   u̇* (2,), y (N,), ξ (2,), N (2,), R2, Ṙ2 (N, 2), Φ (2, P), Φ0 (2,), Kd (2, 2); the paper's adaptation
@@ -49,6 +51,7 @@ __all__ = ["HOOKS", "EXCLUSIVE_HOOKS", "RESERVED_NAMES", "Sizes", "Block", "Decl
 HOOKS = {
     "actuate": (("t", 0), ("q", 1), ("dq", 1), ("Bp", 2), ("cfg", 1), ("extra", 1)),
     "limit": (("t", 0), ("dt", 0), ("prev", 1), ("cfg", 1), ("tau", 1), ("at", 1)),
+    "measure": (("sample", 0), ("q", 1), ("dq", 1), ("cfg", 1), ("qm", 1), ("dqm", 1)),
     "control": (
         ("t", 0),
         ("q", 1),

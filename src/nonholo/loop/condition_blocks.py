@@ -1,8 +1,8 @@
 """The built-in conditions that are blocks (:mod:`nonholo.blocks`): which a case's conditions give, and their values.
 
 A case with conditions on (:attr:`nonholo.Conditions.in_loop`) gets the wheel friction block
-(:mod:`nonholo.loop.wheel_friction`) and the torque limits block (:mod:`nonholo.loop.torque_limits`) whatever
-their values, as the loop ran its condition code before the
+(:mod:`nonholo.loop.wheel_friction`), the torque limits block (:mod:`nonholo.loop.torque_limits`) and the
+measurement noise block (:mod:`nonholo.loop.measurement_noise`) whatever their values, as the loop ran its condition code before the
 move (so no case compiles another structure than it did); an input disturbance gives its block
 (:mod:`nonholo.loop.disturbance`).  They come in the loop's order, ahead of the case's own blocks.
 """
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from .blocks import Sizes
 from .disturbance import InputDisturbanceBlock
+from .measurement_noise import MeasurementNoiseBlock
 from .torque_limits import TorqueLimitsBlock
 from .wheel_friction import WheelFrictionBlock
 
@@ -26,7 +27,7 @@ def condition_blocks(conditions, in_loop: bool | None = None) -> tuple:
     if conditions is None:
         return ()
     on = conditions.in_loop if in_loop is None else bool(in_loop)
-    out = [WheelFrictionBlock.of(conditions), TorqueLimitsBlock.of(conditions)] if on else []
+    out = [WheelFrictionBlock.of(conditions), TorqueLimitsBlock.of(conditions), MeasurementNoiseBlock.of(conditions)] if on else []
     if conditions.disturbance is not None:
         out.append(InputDisturbanceBlock(conditions.disturbance, int(conditions.seed)))
     return tuple(out)

@@ -1,7 +1,7 @@
 """The sampled-data (zero-order-hold) loop, as loop kernels: the true plant between control instants, the real-time
 law at each.
 
-At each control instant the loop measures (with the conditions' noise), calls
+At each control instant the loop measures (the blocks at the ``measure`` hook: the conditions' noise), calls
 :func:`~nonholo.loop.realtime.realtime_update` (or its electric face), holds the
 command through the conditions' delay (:func:`delayed_input`, a whole number of
 periods ``lag`` and a ``phase`` within one) and integrates the plant over the
@@ -16,7 +16,6 @@ import math
 
 from numba import prange
 
-from .conditions import measurement_noise
 from .electric import electric_segment, motor_torque
 from .identification import composite_store_rate
 from .markers import entry
@@ -174,8 +173,8 @@ def zoh(k, n_steps, hc, sub, rec_every, bound, thr, lag, phase, z0, cfg, buf, re
         for i in range(k.N):
             qm[i] = q[i]
             dqm[i] = dq[i]
-        if k.CD:
-            measurement_noise(k, cfg, step, q, dq, qm, dqm)
+        if k.H_MEASURE:  # the sensors (the conditions' measurement noise is a block there)
+            k.hk_measure(step, q, dq, cfg, qm, dqm)
         if k.EL:
             code = realtime_update_electric(k, t, qm, dqm, cur, lam, has_lam, state, cfg, tau, lamc)
         else:

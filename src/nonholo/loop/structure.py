@@ -129,9 +129,9 @@ class LoopStructure:
     label : str
         Human-readable description.
     conditions : bool
-        Whether the actuator, plant or digital-controller conditions of
-        :mod:`nonholo.loop.conditions` are evaluated (``k.CD``; off, their code
-        is removed from the compiled core).
+        Whether a condition other than the input disturbance is on (``k.CD``): the payload's code of
+        :mod:`nonholo.loop.conditions` runs (off, it is removed from the compiled core); the conditions that are
+        blocks (:mod:`nonholo.loop.condition_blocks`) are among ``blocks`` under the same rule.
     safeguards : bool
         Whether the adaptation safeguards are evaluated (``k.SG``).
     law : int
@@ -209,9 +209,6 @@ class Layout:
     TPAY    payload time (inf: none), s
     PP2     the true plant's kernel parameters after the payload
     BT2     the true β after the payload
-    NQS     noise std of q per coordinate
-    NDS     noise std of q̇ per coordinate
-    SEED    the noise seed (an integer < 2⁵³)
     SGL     projection lower bounds of β̂
     SGU     projection upper bounds of β̂
     SGS     σ of the leakage, 1/s
@@ -233,7 +230,8 @@ class Layout:
     The blocks' parameters follow, under ``<block>.<parameter>``: the built-in condition blocks' first
     (:mod:`nonholo.loop.condition_blocks`: the wheel friction's ``wheel_friction.viscous``, ``.coulomb``,
     ``.velocity``; the input disturbance's ``input_disturbance.constant``, …; the torque limits'
-    ``torque_limits.limit``, ``.rate_limit``, ``.first_period``), then the case's blocks'.
+    ``torque_limits.limit``, ``.rate_limit``, ``.first_period``; the measurement noise's ``measurement_noise.q_std``,
+    ``.dq_std``, ``.seed``), then the case's blocks'.
 
     The rows add VOLT (v, V), IREF (i*, A) and VE (V_e) with an electric drive, and the aux
     row VOLT and IREF (all of size 0 without).  Every row ends with PHI, the law's regressor Φ (2 × p,
@@ -267,9 +265,6 @@ class Layout:
             ("TPAY", 1),
             ("PP2", dict(st.lengths)["PP"]),
             ("BT2", p),
-            ("NQS", n),
-            ("NDS", n),
-            ("SEED", 1),
             ("SGL", p),
             ("SGU", p),
             ("SGS", 1),

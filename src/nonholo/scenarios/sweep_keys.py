@@ -23,7 +23,7 @@ class PerRun:
     ``target``: ``q0``, ``dq0`` (initial state), ``estimates`` (β̂(0)), ``plant`` (true plant parameters),
     ``gains`` (controller gains), ``conditions`` (a condition's packed block), ``seed`` (the noise seed),
     ``safeguards`` (the adaptation safeguards' blocks).  ``needs``: "" (always), ``conditions`` (a condition
-    on: the structure flag CD), ``sampled`` (a digital controller), ``disturbance``, ``payload`` (that table),
+    other than the input disturbance on: the loop's condition blocks are there), ``sampled`` (a digital controller), ``disturbance``, ``payload`` (that table),
     ``safeguards`` (a safeguard on: the flag SG).
     """
 
@@ -79,8 +79,8 @@ REFUSED: dict[str, str] = {
 
 #: What a per-run key needs in the base scenario, and why.
 NEEDS = {
-    "conditions": "acts through the realistic-conditions code, which is compiled out when the base scenario has no "
-    "condition on (structure flag CD); turn one on in the base scenario, e.g. conditions.torque_limit = 1e12 "
+    "conditions": "acts through the conditions' blocks (friction, limits, noise), which the loop has only when the base "
+    "scenario has a condition other than an input disturbance on; turn one on in the base scenario, e.g. conditions.torque_limit = 1e12 "
     "(a limit never reached)",
     "sampled": "acts on a digital controller only: the base scenario needs conditions.control_rate",
     "disturbance": "needs a [conditions.disturbance] table in the base scenario (its kind fixes which loop parameters it feeds)",
@@ -126,7 +126,7 @@ def _base_has(needs: str, case: Case) -> bool:
     cond = case.conditions
     return {
         "": True,
-        "conditions": not cond.ideal,
+        "conditions": cond.in_loop,  # the loop's condition blocks are there (an input disturbance alone does not put them)
         "sampled": cond.sampled,
         "disturbance": cond.disturbance is not None,
         "payload": cond.payload is not None,

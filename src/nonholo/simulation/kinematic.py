@@ -10,7 +10,7 @@ Under a case's conditions the kinematic model runs the ones that act on a
 velocity-commanded robot (:func:`kinematic_condition_use`, docs/baselines.md):
 the command is computed at the control rate from q measured with the
 conditions' noise (the same samples the torque-level loops draw,
-:func:`nonholo.loop.conditions.measurement_noise`), held, and applied after
+:func:`nonholo.loop.measurement_noise.noise_measure` at the loop's ``measure`` hook), held, and applied after
 the delay (the delay line of the sampled loop,
 :func:`nonholo.loop.sampled.delayed_input`); a torque limit with wheel
 friction bounds the wheel speeds (:func:`wheel_speed_limit`).  The
@@ -31,7 +31,6 @@ from ..conditions import Conditions, ConditionUse
 from ..controllers.baselines import KanayamaGains, baseline_controller
 from ..errors import InputError, expand_numbers
 from ..loop import kanayama
-from ..loop.conditions import measurement_noise
 from ..loop.law import reference_chained
 from ..loop.sampled import delayed_input
 from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, convergence_window, settling_time_of, tracking_verdict
@@ -266,8 +265,8 @@ def _sampled(law, conditions, use, q0, t_final, interval):
         t = step * h
         dq = law.S(q) @ w_last
         qm, dqm = q.copy(), dq.copy()
-        if conditions.has_noise:
-            measurement_noise(law.k, law.cfg, step, q, dq, qm, dqm)
+        if conditions.has_noise and law.k.H_MEASURE:  # the loop's measure hook: the conditions' noise block
+            law.k.hk_measure(step, q, dq, law.cfg, qm, dqm)
         wc, qd = law.command(t, qm)
         buf[step % buf.shape[0]] = wc
         delayed_input(line, buf, step, lag + 1, wa)  # applied on [t, t + phase)

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from ..compiled import compile_case, in_disk_cache, run_batch
-from ..compiled.values import named_values
+from ..compiled.values import VALUE_NAMES, named_values
 from ..loop.condition_blocks import condition_values
 from ..results.identification import impossible_estimates
 from ..scenarios import Scenario
@@ -193,7 +193,7 @@ class RunMapper:
             if key not in self._memo:
                 self._memo[key] = condition_values(dataclasses.replace(cond, **changes), plant, cond.in_loop)  # the base's blocks
             for name, value in self._memo[key].items():
-                if name != "SEED":
+                if name != VALUE_NAMES["conditions.seed"]:  # set by seeds=
                     blocks.setdefault(name, []).append(np.atleast_1d(np.asarray(value, dtype=float)))
         return {name: np.vstack(v) for name, v in blocks.items()}
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..compiled.batch import run_batch
 from ..compiled.core import compile_case
-from ..compiled.values import named_values
+from ..compiled.values import VALUE_NAMES, named_values
 from ..controllers.baselines import baseline_controller
 from ..controllers.tuning import T_GRID_POINTS, block_space, tuned_blocks, tuned_controller, tuning_space
 from ..errors import ForceNotControllableWarning, InaccurateSolveWarning, InputError, SynthesisError
@@ -319,7 +319,7 @@ def trial_case(ctx: TrialContext, values: dict):
 
 
 #: Blocks the draws set per run (run_batch's plant_parameters and seeds), never copied from a trial's packing.
-_DRAWN_BLOCKS = ("PP", "PP2", "SEED", "DNP")
+_DRAWN_BLOCKS = ("PP", "PP2", VALUE_NAMES["conditions.seed"], VALUE_NAMES["conditions.disturbance.noise_phases"])
 
 
 def _base(ctx: TrialContext):
