@@ -514,3 +514,15 @@ def test_the_noise_block_is_the_old_noise_and_alone_the_noise_condition(paper):
     loud = dataclasses.replace(digital, blocks=(Sensors(q_std, dq_std, 9), Loud(q_std, dq_std, 9)))
     w = nonholo.simulate(loud, 0.3, execution="python")
     assert np.max(np.abs(w.tau - a.tau)) > 1e-4
+
+
+def test_every_hook_is_in_the_docs_table_with_its_arguments_and_takes_at_most_8_parameters():
+    """docs/blocks.md's hook table lists each hook of HOOKS with its arguments, and a hook's kernel takes at most 8
+    parameters with k (issue 21 item 5); the control hook is the exception the issue's item 5 has still to split."""
+    from nonholo.blocks import HOOKS
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "blocks.md").read_text(encoding="utf-8")
+    for hook, args in HOOKS.items():
+        row = f"| `{hook}` | `{', '.join(name for name, _ in args)}` |"
+        assert row in text, f"docs/blocks.md has no row {row}"
+        assert hook == "control" or 1 + len(args) <= 8, hook

@@ -119,7 +119,7 @@ REFUSED = {
     '"gains.K" = { uniform = [-1.0, 0.0] }': "gains.K",
     '"reference.radius" = { uniform = [1.0, 3.0] }': "one reference per sweep",
     '"simulation.t_final" = { grid = [1.0, 2.0] }': "shared by every run",
-    '"conditions.torque_limit" = { uniform = [0.3, 1.0] }': "structure flag CD",
+    '"conditions.torque_limit" = { uniform = [0.3, 1.0] }': "the loop has only when the base scenario has a condition other than an input disturbance on",
     '"conditions.control_rate" = { grid = [50.0, 100.0] }': "whole sampled-loop batch",
     '"initial.q0[5]" = { uniform = [0.0, 1.0] }': "out of range",
     '"initial.q0" = { uniform = [0.0, 1.0] }': "vary one entry",

@@ -274,7 +274,8 @@ def pack_parameters(
 
     The plant's values (its kernel parameters and its β for V) come from the
     one plant object; the gains from ``controller.gains.packed()``, the
-    conditions from ``conditions.packed(plant)``, the safeguards from
+    conditions from :func:`~nonholo.loop.condition_blocks.condition_values` (the payload's ``conditions.packed(plant)``
+    and the parameters of the conditions that are blocks), the safeguards from
     ``controller.safeguards.packed(β̂(0))`` and, for an electric structure,
     the true motors from ``drive.packed(r)`` (:class:`~nonholo.motors.ElectricDrive`)
     and the current loop's values from ``controller.current_loop.packed(r)``; each active block's values
