@@ -208,12 +208,15 @@ class Uncompilable(Good):
         (Mutable(), r"block Mutable: a block must be a @dataclass\(frozen=True\)"),
         (BadName(), r"name='Bad-Name' must be a lowercase identifier"),
         (Reserved(), r"not one of .*conditions"),
-        (UnknownHook(), r"block 'unknown_hook' \(UnknownHook\): kernel at hook 'steer': no such hook; the hooks are actuate, control"),
+        (
+            UnknownHook(),
+            r"block 'unknown_hook' \(UnknownHook\): kernel at hook 'steer': no such hook; the hooks are actuate, limit, measure, control",
+        ),
         (
             WrongSignature(),
             r"_short_kernel\('k', 't', 'q', 'extra'\) does not have the hook's signature; expected \(k, t, q, dq, Bp, cfg, extra\)",
         ),
-        (BadParameter(), r"block 'bad_parameter': parameter 'gain' must be a non-empty 1-D vector of finite numbers"),
+        (BadParameter(), r"block 'bad_parameter': parameter 'gain' must be a non-empty 1-D vector of numbers without NaN"),
         (BadUnits(), r"block 'bad_units': units names 'missing', which is not an option field"),
         ("not a block", r"blocks must be a list or tuple"),
     ],
@@ -302,7 +305,8 @@ def test_the_disturbance_block_is_the_old_loop_bit_for_bit(paper, disturbance):
     cond = Conditions(disturbance=disturbance, friction_viscous=1e-3, friction_coulomb=(0.002, 0.004), seed=7)
     case = dataclasses.replace(paper, conditions=cond)
     ex = PythonExecutor(case, ForceSensor())
-    assert [b.name for b in ex.structure.blocks] == ["input_disturbance"] and not any("DC" == k for k in ex.structure.layout.cfg)
+    assert [b.name for b in ex.structure.blocks] == ["wheel_friction", "torque_limits", "measurement_noise", "input_disturbance"]
+    assert not any("DC" == k for k in ex.structure.layout.cfg)
     rng = np.random.default_rng(3)
     for _ in range(20):
         t, q, dq, Bp = rng.uniform(0, 20), rng.standard_normal(3), rng.standard_normal(3), rng.standard_normal((3, 2))
@@ -312,4 +316,213 @@ def test_the_disturbance_block_is_the_old_loop_bit_for_bit(paper, disturbance):
     plain = PythonExecutor(dataclasses.replace(paper, conditions=Conditions(friction_viscous=1e-3)), ForceSensor())
     extra = np.zeros(2)
     plant_input_offset(plain.k, 1.0, q, dq, Bp, plain.cfg, extra)
-    assert not plain.structure.blocks and np.max(np.abs(extra - _old_input_offset(cond, 2, 1.0, Bp, dq))) > 1e-4
+    assert [b.name for b in plain.structure.blocks] == ["wheel_friction", "torque_limits", "measurement_noise"] and np.max(
+        np.abs(extra - _old_input_offset(cond, 2, 1.0, Bp, dq))
+    ) > 1e-4
+
+
+# ------------------------------------------------------------------ the other built-in conditions, blocks (item 2)
+#: The Layout entries (and binding offsets) of the conditions that became blocks: none may be left.
+MOVED_CODES = ("FV", "FCU", "FW", "TL", "RL", "DT0", "NQS", "NDS", "SEED")
+#: Every condition on (the continuous ones: the loop's structure holds them all the same).
+EVERY_CONDITION = dict(
+    control_rate=100.0,
+    torque_limit=0.4,
+    torque_rate_limit=30.0,
+    noise_q_std=0.001,
+    friction_viscous=2e-4,
+    friction_coulomb=0.002,
+    disturbance=InputDisturbance("constant", 0.01),
+)
+
+
+def test_the_conditions_that_are_blocks_have_no_special_case_left(paper):
+    """No Layout entry, binding offset, packed value or loop-kernel read of theirs; their blocks take their place."""
+    from nonholo.loop.binding import PythonBinding
+
+    cond = Conditions(**EVERY_CONDITION)
+    st = loop_structure(paper.plant, paper.controller, ForceSensor(), cond)
+    assert not set(MOVED_CODES) & set(st.layout.cfg)
+    assert not any(hasattr(PythonBinding.of(st), f"O_{c}") for c in MOVED_CODES)
+    assert not set(MOVED_CODES) & set(cond.packed(paper.plant))
+    assert {"wheel_friction.viscous", "wheel_friction.coulomb", "wheel_friction.velocity"} <= set(st.layout.cfg)
+    assert {"torque_limits.limit", "torque_limits.rate_limit", "torque_limits.first_period"} <= set(st.layout.cfg)
+    assert {"measurement_noise.q_std", "measurement_noise.dq_std", "measurement_noise.seed"} <= set(st.layout.cfg)
+    loop_dir = Path(nonholo.__file__).parent / "loop"
+    for path in loop_dir.glob("*.py"):
+        text = path.read_text(encoding="utf-8")
+        assert not [c for c in MOVED_CODES if f"k.O_{c} " in text or f"k.O_{c}]" in text], path.name
+    ideal = loop_structure(paper.plant, paper.controller, ForceSensor(), Conditions())
+    assert not ideal.blocks and not any(k.startswith("wheel_friction.") for k in ideal.layout.cfg)  # the ideal loop: none
+
+
+def _flipped_friction(k, t, q, dq, Bp, cfg, extra):
+    """The wheel friction with its sign flipped (a wrong block: it pushes the wheels)."""
+    for j in range(k.R):
+        w = 0.0
+        for i in range(k.N):
+            w += Bp[i, j] * dq[i]
+        extra[j] += cfg[k.O_viscous + j] * w + cfg[k.O_coulomb + j] * np.tanh(w / cfg[k.O_velocity])
+
+
+def _friction_blocks():
+    from nonholo.loop.wheel_friction import WheelFrictionBlock
+
+    @dataclass(frozen=True)
+    class Flipped(WheelFrictionBlock):
+        name: ClassVar[str] = "flipped_friction"
+        kernels: ClassVar[dict] = {"actuate": _flipped_friction}
+
+    kw = dict(viscous=(1e-3,), coulomb=(0.002, 0.004), velocity=0.05)
+    return WheelFrictionBlock(**kw), Flipped(**kw)
+
+
+def test_the_friction_block_alone_is_the_friction_condition(paper):
+    """WheelFrictionBlock given as a case's block (no conditions) is the conditions' friction: the same plant input
+    at every state and the same run, exactly; the block with its sign flipped is not."""
+    from nonholo.loop.hooks import plant_input_offset
+    from nonholo.simulation.executor import PythonExecutor
+
+    block, flipped = _friction_blocks()
+    by_cond = dataclasses.replace(
+        paper, conditions=Conditions(friction_viscous=1e-3, friction_coulomb=(0.002, 0.004), friction_velocity=0.05)
+    )
+    by_block, wrong = (dataclasses.replace(paper, blocks=(b,)) for b in (block, flipped))
+    ex = {name: PythonExecutor(c, ForceSensor()) for name, c in (("cond", by_cond), ("block", by_block), ("wrong", wrong))}
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        t, q, dq, Bp = rng.uniform(0, 20), rng.standard_normal(3), rng.standard_normal(3), rng.standard_normal((3, 2))
+        out = {}
+        for name, e in ex.items():
+            out[name] = np.full(2, np.nan)
+            plant_input_offset(e.k, t, q, dq, Bp, e.cfg, out[name])
+        np.testing.assert_array_equal(out["block"], out["cond"])
+        assert np.max(np.abs(out["wrong"] - out["cond"])) > 1e-3
+    a, b, w = (nonholo.simulate(c, 0.2, execution="python") for c in (by_cond, by_block, wrong))
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.tau, b.tau)
+    assert np.max(np.abs(w.dq - a.dq)) > 1e-5
+
+
+def _old_limits(tau, prev, h, rate, lim):
+    """The loop's slew then saturate and at_limit as they were written before the limits became a block."""
+    tau = np.array(tau, dtype=float)
+    for j in range(tau.size):
+        step = rate[j] * h
+        d = tau[j] - prev[j]
+        tau[j] = prev[j] + step if d > step else (prev[j] - step if d < -step else tau[j])
+    tau = np.where(tau > lim, lim, np.where(tau < -lim, -lim, tau))
+    return tau, bool(np.any(np.abs(tau) >= lim))
+
+
+def _loose_limit(k, t, dt, prev, cfg, tau, at):
+    """A wrong limit block: it clips to twice the limit."""
+    for j in range(k.R):
+        lim = 2.0 * cfg[k.O_limit + j]
+        tau[j] = min(max(tau[j], -lim), lim)
+
+
+def test_the_torque_limits_block_is_the_old_output_stage_and_alone_the_limit_condition(paper):
+    """Through the limit hook: the old slew-then-clip and at-limit test exactly (first command and later ones); the
+    block given alone as a case's block runs as Conditions(torque_limit=...), a wrong block does not."""
+    from nonholo.loop.torque_limits import TorqueLimitsBlock
+    from nonholo.simulation.executor import PythonExecutor
+
+    cond = Conditions(control_rate=100.0, torque_limit=(0.3, 0.2), torque_rate_limit=(20.0, 40.0))
+    k = PythonExecutor(dataclasses.replace(paper, conditions=cond), ForceSensor()).k
+    cfg = PythonExecutor(dataclasses.replace(paper, conditions=cond), ForceSensor()).cfg
+    rng = np.random.default_rng(8)
+    for i in range(40):
+        tau, prev = rng.uniform(-0.6, 0.6, 2), rng.uniform(-0.3, 0.3, 2)
+        dt = 0.0 if i % 4 == 0 else rng.uniform(1e-3, 2e-2)
+        out, at = tau.copy(), np.zeros(2)
+        k.hk_limit(0.1 * i, dt, prev, cfg, out, at)
+        want, at_want = _old_limits(tau, prev, dt if dt > 0 else 0.01, (20.0, 40.0), np.array([0.3, 0.2]))
+        np.testing.assert_array_equal(out, want)
+        assert bool(at.any()) == at_want and set(np.flatnonzero(at)) == set(np.flatnonzero(np.abs(want) >= [0.3, 0.2]))
+
+    @dataclass(frozen=True)
+    class Loose(TorqueLimitsBlock):
+        name: ClassVar[str] = "loose_limits"
+        kernels: ClassVar[dict] = {"limit": _loose_limit}
+
+    by_cond = dataclasses.replace(paper, conditions=Conditions(torque_limit=0.05))
+    by_block, wrong = (dataclasses.replace(paper, blocks=(b((0.05,)),)) for b in (TorqueLimitsBlock, Loose))
+    a, b, w = (nonholo.simulate(c, 0.2, execution="python") for c in (by_cond, by_block, wrong))
+    assert np.abs(a.tau).max() == 0.05  # the limit binds
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.tau, b.tau)
+    assert np.abs(w.tau).max() > 0.06
+
+
+def _old_measurement_noise(cfg_seed, q_std, dq_std, sample, q, dq):
+    """The loop's measurement_noise as it was written before the noise became a block (q + σ g, Box–Muller)."""
+    from nonholo.loop.measurement_noise import unit_uniform
+
+    qm, dqm = np.empty(q.size), np.empty(q.size)
+    for i in range(q.size):
+        for which in range(2):
+            ch = 2 * (2 * i + which)
+            u1, u2 = unit_uniform(None, cfg_seed, sample, ch), unit_uniform(None, cfg_seed, sample, ch + 1)
+            g = np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
+            if which == 0:
+                qm[i] = q[i] + q_std[i] * g
+            else:
+                dqm[i] = dq[i] + dq_std[i] * g
+    return qm, dqm
+
+
+def _loud_noise(k, sample, q, dq, cfg, qm, dqm):
+    """A wrong noise block: it adds the noise twice."""
+    for i in range(k.N):
+        qm[i] += 2.0 * (qm[i] - q[i])
+
+
+def test_the_noise_block_is_the_old_noise_and_alone_the_noise_condition(paper):
+    """Through the measure hook: the old q + σ g exactly; the block given alone as a case's block runs as
+    Conditions(noise_q_std=..., noise_dq_std=...) in the sampled loop, a wrong block does not."""
+    from nonholo.loop.measurement_noise import MeasurementNoiseBlock
+    from nonholo.simulation.executor import PythonExecutor
+
+    q_std, dq_std = (1e-3, 2e-3, 5e-4), (0.01,)
+    cond = Conditions(control_rate=50.0, noise_q_std=q_std, noise_dq_std=dq_std, seed=9)
+    ex = PythonExecutor(dataclasses.replace(paper, conditions=cond), ForceSensor())
+    rng = np.random.default_rng(2)
+    for sample in (0, 1, 7, 2**40 + 3):
+        q, dq = rng.standard_normal(3), rng.standard_normal(3)
+        qm, dqm = q.copy(), dq.copy()
+        ex.k.hk_measure(sample, q, dq, ex.cfg, qm, dqm)
+        want = _old_measurement_noise(9.0, np.array(q_std), np.full(3, 0.01), sample, q, dq)
+        np.testing.assert_array_equal(qm, want[0])
+        np.testing.assert_array_equal(dqm, want[1])
+
+    @dataclass(frozen=True)
+    class Sensors(MeasurementNoiseBlock):  # a digital case has the built-in block (zero noise): this one adds the noise
+        name: ClassVar[str] = "sensors"
+
+    @dataclass(frozen=True)
+    class Loud(MeasurementNoiseBlock):
+        name: ClassVar[str] = "loud_noise"
+        kernels: ClassVar[dict] = {"measure": _loud_noise}
+
+    digital = dataclasses.replace(paper, conditions=Conditions(control_rate=50.0))
+    by_cond = dataclasses.replace(paper, conditions=cond)
+    by_block = dataclasses.replace(digital, blocks=(Sensors(q_std, dq_std, 9),))
+    a, b = (nonholo.simulate(c, 0.3, execution="python") for c in (by_cond, by_block))
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.tau, b.tau)
+    loud = dataclasses.replace(digital, blocks=(Sensors(q_std, dq_std, 9), Loud(q_std, dq_std, 9)))
+    w = nonholo.simulate(loud, 0.3, execution="python")
+    assert np.max(np.abs(w.tau - a.tau)) > 1e-4
+
+
+def test_every_hook_is_in_the_docs_table_with_its_arguments_and_takes_at_most_8_parameters():
+    """docs/blocks.md's hook table lists each hook of HOOKS with its arguments, and a hook's kernel takes at most 8
+    parameters with k (issue 21 item 5); the control hook is the exception the issue's item 5 has still to split."""
+    from nonholo.blocks import HOOKS
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "blocks.md").read_text(encoding="utf-8")
+    for hook, args in HOOKS.items():
+        row = f"| `{hook}` | `{', '.join(name for name, _ in args)}` |"
+        assert row in text, f"docs/blocks.md has no row {row}"
+        assert hook == "control" or 1 + len(args) <= 8, hook

@@ -50,11 +50,11 @@ VALUE_NAMES = {
     "gains.adaptation": "G",
     "gains.force_gain": "KL",
     "gains.interconnection": "IC",
-    "conditions.torque_limit": "TL",
-    "conditions.torque_rate_limit": "RL",
-    "conditions.friction_viscous": "FV",
-    "conditions.friction_coulomb": "FCU",
-    "conditions.friction_velocity": "FW",
+    "conditions.torque_limit": "torque_limits.limit",  # the limits are a block (loop/torque_limits.py)
+    "conditions.torque_rate_limit": "torque_limits.rate_limit",
+    "conditions.friction_viscous": "wheel_friction.viscous",  # the friction is a block (loop/wheel_friction.py)
+    "conditions.friction_coulomb": "wheel_friction.coulomb",
+    "conditions.friction_velocity": "wheel_friction.velocity",
     "controller.friction_velocity": "FAW",
     "conditions.disturbance.constant": "input_disturbance.constant",  # the disturbance is a block (loop/disturbance.py)
     "conditions.disturbance.sine_amplitude": "input_disturbance.sine_amplitude",
@@ -66,10 +66,10 @@ VALUE_NAMES = {
     "conditions.payload.time": "TPAY",
     "conditions.payload.plant_parameters": "PP2",
     "conditions.payload.beta": "BT2",
-    "conditions.noise_q_std": "NQS",
-    "conditions.noise_dq_std": "NDS",
-    "conditions.seed": "SEED",
-    "conditions.control_period": "DT0",
+    "conditions.noise_q_std": "measurement_noise.q_std",  # the noise is a block (loop/measurement_noise.py)
+    "conditions.noise_dq_std": "measurement_noise.dq_std",
+    "conditions.seed": "measurement_noise.seed",
+    "conditions.control_period": "torque_limits.first_period",
     "safeguards.projection_lower": "SGL",
     "safeguards.projection_upper": "SGU",
     "safeguards.leakage": "SGS",
@@ -87,6 +87,15 @@ MOVED_CODES = {
     "DNA": "conditions.disturbance.noise_amplitude",
     "DNW": "conditions.disturbance.noise_omega",
     "DNP": "conditions.disturbance.noise_phases",
+    "TL": "conditions.torque_limit",
+    "RL": "conditions.torque_rate_limit",
+    "DT0": "conditions.control_period",
+    "NQS": "conditions.noise_q_std",
+    "NDS": "conditions.noise_dq_std",
+    "SEED": "conditions.seed",
+    "FV": "conditions.friction_viscous",
+    "FCU": "conditions.friction_coulomb",
+    "FW": "conditions.friction_velocity",
 }
 
 #: Code (old or current) → option name (the inverse of :data:`VALUE_NAMES`, and :data:`MOVED_CODES`).
@@ -113,7 +122,9 @@ def value_code(name: str, layout: Mapping, where: str = "values", stacklevel: in
     if key is not None and key in layout:
         return key
     if (key is not None and name in VALUE_NAMES) or name in CODE_NAMES:
-        raise InputError(f"{where}: {name!r} is not a value of this case: its loop has no {key} (e.g. no input disturbance)")
+        raise InputError(
+            f"{where}: {name!r} is not a value of this case: its loop has no {key} (the condition is off in the case: turn it on, e.g. a torque limit never reached, or an input disturbance)"
+        )
     blocks = sorted(k for k in layout if "." in k)
     extra = f"; the case's blocks: {', '.join(blocks)}" if blocks else ""
     raise InputError(

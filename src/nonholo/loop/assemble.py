@@ -15,8 +15,9 @@ from ..errors import InputError, ShapeError
 from ..motors import ElectricDrive
 from .binding import check_sizes
 from .blocks import Sizes, declare_blocks
-from .disturbance import condition_blocks, condition_values
+from .condition_blocks import condition_blocks, condition_values
 from .structure import ROLES, BlockSpec, Layout, LoopStructure
+from .wheel_friction import true_friction
 
 __all__ = ["loop_structure", "pack_parameters", "python_only_reasons", "electric_blocks", "block_specs"]
 
@@ -275,7 +276,8 @@ def pack_parameters(
 
     The plant's values (its kernel parameters and its β for V) come from the
     one plant object; the gains from ``controller.gains.packed()``, the
-    conditions from ``conditions.packed(plant)``, the safeguards from
+    conditions from :func:`~nonholo.loop.condition_blocks.condition_values` (the payload's ``conditions.packed(plant)``
+    and the parameters of the conditions that are blocks), the safeguards from
     ``controller.safeguards.packed(β̂(0))`` and, for an electric structure,
     the true motors from ``drive.packed(r)`` (:class:`~nonholo.motors.ElectricDrive`)
     and the current loop's values from ``controller.current_loop.packed(r)``; each active block's values
@@ -292,7 +294,7 @@ def pack_parameters(
     packed.update(condition_values(conditions, plant))  # the built-in condition blocks' values too
     if st.friction:  # the true friction of β̃ is the run's (a sweep may change it), ω_s the controller's
         for key in ("BT", "BT2"):
-            packed[key] = np.concatenate([np.asarray(packed[key], float)[: st.p - 2 * st.r], packed["FV"], packed["FCU"]])
+            packed[key] = np.concatenate([np.asarray(packed[key], float)[: st.p - 2 * st.r], *true_friction(conditions, st.r)])
         packed["FAW"] = controller.model.friction_velocity
     packed.update(controller.safeguards.packed(controller.initial_estimates))
     packed["BG"] = controller.baseline_gains_packed() if hasattr(controller, "baseline_gains_packed") else np.zeros(9)

@@ -1,5 +1,6 @@
-"""Realistic conditions as loop kernels: actuator limits, friction, payload, sensor noise, safeguards (the input
-disturbance is a block: :mod:`nonholo.loop.disturbance`).
+"""Realistic conditions as loop kernels: the payload and the adaptation safeguards (the wheel friction, the input
+disturbance, the torque limits and the measurement noise are blocks: :mod:`nonholo.loop.wheel_friction`,
+:mod:`nonholo.loop.disturbance`, :mod:`nonholo.loop.torque_limits`, :mod:`nonholo.loop.measurement_noise`).
 
 They read the blocks :meth:`nonholo.Conditions.packed` and
 :meth:`nonholo.AdaptationSafeguards.packed` write into ``cfg``, and run only
@@ -12,22 +13,13 @@ same in every backend, every batch chunk and every thread).
 
 from __future__ import annotations
 
-import math
-
 __all__ = [
     "true_parameters",
     "true_beta_offset",
-    "saturate",
-    "slew",
-    "input_offset",
-    "measurement_noise",
     "safeguard_rate",
     "project_estimates",
-    "at_limit",
     "saturation_freeze",
 ]
-
-_MASK32 = 0xFFFFFFFF
 
 
 def true_parameters(k, t, cfg, pp):
@@ -44,76 +36,6 @@ def true_beta_offset(k, t, cfg):
     if k.CD and t >= cfg[k.O_TPAY]:
         return k.O_BT2
     return k.O_BT
-
-
-def saturate(k, cfg, tau):
-    """Clip τ to ±TL in place (the symmetric torque limit)."""
-    for j in range(k.R):
-        lim = cfg[k.O_TL + j]
-        if tau[j] > lim:
-            tau[j] = lim
-        elif tau[j] < -lim:
-            tau[j] = -lim
-
-
-def slew(k, cfg, dt, prev, tau):
-    """Limit the change of τ from ``prev`` to RL·dt per input, in place (the torque rate limit)."""
-    for j in range(k.R):
-        step = cfg[k.O_RL + j] * dt
-        d = tau[j] - prev[j]
-        if d > step:
-            tau[j] = prev[j] + step
-        elif d < -step:
-            tau[j] = prev[j] - step
-
-
-def input_offset(k, t, dq, Bp, cfg, extra):
-    """extra = 0 − τ_f(ω): minus the friction at the input speeds ω = Bᵀ(q) q̇.
-
-    τ_f = f_v ω + f_c tanh(ω/ω_s) per input (smooth Coulomb).  The input disturbance d(t) is a block at the
-    actuate hook (:mod:`nonholo.loop.disturbance`), which adds itself after this.
-    """
-    for j in range(k.R):
-        w = 0.0
-        for i in range(k.N):
-            w += Bp[i, j] * dq[i]
-        f = cfg[k.O_FV + j] * w + cfg[k.O_FCU + j] * math.tanh(w / cfg[k.O_FW])
-        extra[j] = 0.0 - f
-
-
-def mix32(k, x):
-    """A 32-bit integer hash (two xor-shift-multiply rounds; every product stays below 2⁶³)."""
-    x = ((x >> 16) ^ x) & _MASK32
-    x = (x * 0x45D9F3B) & _MASK32
-    x = ((x >> 16) ^ x) & _MASK32
-    x = (x * 0x45D9F3B) & _MASK32
-    return ((x >> 16) ^ x) & _MASK32
-
-
-def unit_uniform(k, seed, sample, channel):
-    """A number in (0, 1) that depends only on (seed, sample, channel)."""
-    s = int(seed)
-    h = mix32(k, (s & _MASK32) ^ 0x9E3779B9)
-    h = mix32(k, h ^ ((s >> 32) & _MASK32))
-    h = mix32(k, h ^ (sample & _MASK32))
-    h = mix32(k, h ^ ((sample >> 32) & _MASK32))
-    h = mix32(k, h ^ (channel & _MASK32))
-    return (h + 0.5) / 4294967296.0
-
-
-def measurement_noise(k, cfg, sample, q, dq, qm, dqm):
-    """The measured (q, q̇) at control sample ``sample``: q + n_q, q̇ + n_q̇ with Gaussian n of std NQS, NDS."""
-    seed = cfg[k.O_SEED]
-    for i in range(k.N):
-        for which in range(2):
-            ch = 2 * (2 * i + which)
-            u1 = unit_uniform(k, seed, sample, ch)
-            u2 = unit_uniform(k, seed, sample, ch + 1)
-            g = math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
-            if which == 0:
-                qm[i] = q[i] + cfg[k.O_NQS + i] * g
-            else:
-                dqm[i] = dq[i] + cfg[k.O_NDS + i] * g
 
 
 def safeguard_rate(k, cfg, beta, rate):
@@ -134,16 +56,12 @@ def project_estimates(k, cfg, beta):
             beta[a] = cfg[k.O_SGL + a]
 
 
-def at_limit(k, cfg, tau):
-    """Whether some input of τ (already saturated) is at its torque limit ±TL."""
-    for j in range(k.R):
-        if abs(tau[j]) >= cfg[k.O_TL + j]:
-            return True
-    return False
-
-
-def saturation_freeze(k, cfg, tau, rate):
-    """Saturation-aware adaptation (``SGA``): dβ̂/dt = 0 while an input of the applied τ is at its limit (§15)."""
-    if cfg[k.O_SGA] != 0.0 and at_limit(k, cfg, tau):
-        for a in range(k.P):
-            rate[a] = 0.0
+def saturation_freeze(k, cfg, at, rate):
+    """Saturation-aware adaptation (``SGA``): dβ̂/dt = 0 while an input of the applied τ is at its limit (§15): ``at``
+    (R,) is what the ``limit`` hook reported (non-zero at a limit)."""
+    if cfg[k.O_SGA] != 0.0:
+        for j in range(k.R):
+            if at[j] != 0.0:
+                for a in range(k.P):
+                    rate[a] = 0.0
+                return
