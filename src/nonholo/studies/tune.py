@@ -215,31 +215,35 @@ OUTPUT_MODULES = (
 )
 
 
-def _preload():
-    """Import :data:`OUTPUT_MODULES` in a daemon thread and return it: the batch engine releases the GIL, so the
-    imports run beside the trials instead of after them (an import that fails here fails again, reported, when
-    the outputs are written).  Join it before writing them: the thread only imports."""
+def _preload(gate):
+    """Import :data:`OUTPUT_MODULES` in a daemon thread, each while ``gate`` is open (the batch engine runs and has
+    released the GIL), and return the :class:`~nonholo.studies.tune_record.Beside` doing it (its ``join`` imports
+    the rest at once): the imports run beside the trials instead of after them.  An import that fails here fails
+    again, reported, when the outputs are written."""
     import importlib
-    import threading
 
-    def run():
-        for name in OUTPUT_MODULES:
+    from .tune_record import Beside
+
+    def imported(name):
+        def step():
             try:
                 importlib.import_module(name)
             except Exception:  # reported by the same import in finish()
-                return
+                pass
 
-    thread = threading.Thread(target=run, name="nonholo-tune-preload", daemon=True)
-    thread.start()
-    return thread
+        return step
+
+    return Beside([imported(n) for n in OUTPUT_MODULES], gate, name="nonholo-tune-preload")
 
 
 def _run(scenario, study, url, ctx, space, fixed, out, setup, run: dict, progress, write: bool) -> TuningResult:
     """Work on the study in this process and ``run["workers"] − 1`` more until it has its trials (or the timeout),
     then :func:`~nonholo.studies.tune_outputs.finish` it (on Ctrl-C too, raising :class:`TuneInterrupted`)."""
     from .tune_outputs import finish
+    from .tune_record import Gate
 
-    loading = _preload() if write else None
+    gate = Gate()
+    loading = _preload(gate) if write else None
     workers, trials = run["workers"], run["trials"]
     threads = None if workers == 1 else max(1, _cores() // workers)
     ctx = _with(ctx, threads, _lmi_cache(study))
@@ -257,7 +261,7 @@ def _run(scenario, study, url, ctx, space, fixed, out, setup, run: dict, progres
                 **{"sampler": run["sampler"], "seed": run["seed"], "trials": trials, "deadline": deadline},
             }
             procs = _spawn(workers - 1, spec)
-        work(study, ctx, space, _sampler(run["sampler"], run["seed"]), trials, deadline, progress)
+        work(study, ctx, space, _sampler(run["sampler"], run["seed"]), trials, deadline, progress, gate)
         for p in procs:
             p.join()
     except KeyboardInterrupt:

@@ -11,6 +11,7 @@ computed alone, so a trial's numbers do not depend on the trials beside it
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import time
@@ -75,7 +76,7 @@ def _prepare(ctx: TrialContext, cc, values: dict):
     return {**drawn, **blocks}, cert, time.perf_counter() - t0
 
 
-def evaluate_many(ctx: TrialContext, values: list[dict]) -> list[TrialOutcome]:
+def evaluate_many(ctx: TrialContext, values: list[dict], engine=contextlib.nullcontext) -> list[TrialOutcome]:
     """:func:`~nonholo.studies.tune_eval.evaluate` of several trials, their runs in one batch (one engine call).
 
     Parameters
@@ -83,6 +84,8 @@ def evaluate_many(ctx: TrialContext, values: list[dict]) -> list[TrialOutcome]:
     ctx : TrialContext
     values : list of dict
         Each trial's parameter values.
+    engine : callable returning a context manager, optional
+        Entered around the engine call (:meth:`nonholo.studies.tune_record.Gate.engine`: background work runs then).
 
     Returns
     -------
@@ -106,14 +109,15 @@ def evaluate_many(ctx: TrialContext, values: list[dict]) -> list[TrialOutcome]:
     d = ctx.draws
     t0 = time.perf_counter()
     inputs = _stack_inputs(d.inputs, [prepared[i][0] for i in batch], cc)
-    te = time.perf_counter()
-    b = run_batch(cc, solver=ctx.solver, metrics_on="grid", threads=ctx.threads, chunk=inputs["n_runs"], **inputs)
-    engine = (time.perf_counter() - te) / len(batch)
+    with engine():
+        te = time.perf_counter()
+        b = run_batch(cc, solver=ctx.solver, metrics_on="grid", threads=ctx.threads, chunk=inputs["n_runs"], **inputs)
+        engine_s = (time.perf_counter() - te) / len(batch)
     share = (time.perf_counter() - t0) / len(batch)
     n = d.n_runs
     for j, i in enumerate(batch):
         s = slice(j * n, (j + 1) * n)
         rows = _Rows({m: np.asarray(b.metrics[m])[s] for m in METRICS}, b.converged[s], b.success[s])
-        o = _outcome(ctx, rows, prepared[i][1], engine, time.perf_counter())
+        o = _outcome(ctx, rows, prepared[i][1], engine_s, time.perf_counter())
         out[i] = dataclasses.replace(o, total_s=prepared[i][2] + share)
     return out

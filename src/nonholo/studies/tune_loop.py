@@ -32,7 +32,7 @@ import time
 import uuid
 
 from .tune_batch import evaluate_many
-from .tune_record import Writer, finished_trial
+from .tune_record import Gate, Writer, finished_trial
 from .tune_storage import _optuna, counted, trial_attrs
 
 __all__ = ["Mirror", "work", "TRIALS_PER_BATCH"]
@@ -126,13 +126,14 @@ def _record(ctx, out) -> tuple[dict, float]:
 END_GAME = 8 * TRIALS_PER_BATCH
 
 
-def _batch(study, writer: Writer, mirror: Mirror, ctx, dists: dict, k: int, done: int, n_trials: int, worker: str) -> None:
-    """Ask a batch, evaluate it in one engine call and hand its trials, finished, to ``writer``.
+def _batch(study, writer: Writer, gate: Gate, mirror: Mirror, ctx, dists: dict, k: int, done: int, n_trials: int, worker: str) -> None:
+    """Ask a batch, evaluate it in one engine call (``gate`` open meanwhile: the batch before is written then) and hand
+    its trials, finished, to ``writer``.
 
     Nothing of the batch is stored before it has run: on Ctrl-C (or any error) during the run, its trials are lost.
     """
     asked = _asked(mirror, dists, k)
-    outs = evaluate_many(ctx, [dict(mt.params) for mt, _ in asked])
+    outs = evaluate_many(ctx, [dict(mt.params) for mt, _ in asked], gate.engine)
     writer.join()  # the batch before is stored
     room = k
     if n_trials - done <= END_GAME:  # the other workers' trials meanwhile
@@ -143,7 +144,7 @@ def _batch(study, writer: Writer, mirror: Mirror, ctx, dists: dict, k: int, done
     writer.submit(trials)
 
 
-def work(study, ctx, space, sampler, n_trials: int, deadline, progress) -> None:
+def work(study, ctx, space, sampler, n_trials: int, deadline, progress, gate: Gate | None = None) -> None:
     """Run trials in this process until the study has ``n_trials`` counted (or the deadline passes).
 
     Parameters
@@ -160,6 +161,8 @@ def work(study, ctx, space, sampler, n_trials: int, deadline, progress) -> None:
     deadline : float or None
         ``time.time()`` after which no batch starts.
     progress : callable (done, total) or None
+    gate : Gate, optional
+        Opened around each engine call (the caller's background work waits for it too); a new one by default.
 
     Raises
     ------
@@ -170,7 +173,8 @@ def work(study, ctx, space, sampler, n_trials: int, deadline, progress) -> None:
     worker = f"{socket.gethostname()}:{os.getpid()}"
     mirror = Mirror(sampler)
     dists = {p.name: _distribution(p) for p in space}
-    writer, shown = Writer(study), None
+    gate = gate if gate is not None else Gate()
+    writer, shown = Writer(study, gate), None
     try:
         while True:
             trials = study.get_trials(deepcopy=False)
@@ -185,7 +189,7 @@ def work(study, ctx, space, sampler, n_trials: int, deadline, progress) -> None:
             if done >= n_trials or (deadline is not None and time.time() >= deadline):
                 return
             mirror.sync(trials)
-            _batch(study, writer, mirror, ctx, dists, min(TRIALS_PER_BATCH, n_trials - done), done, n_trials, worker)
+            _batch(study, writer, gate, mirror, ctx, dists, min(TRIALS_PER_BATCH, n_trials - done), done, n_trials, worker)
     except BaseException:
         writer.join(raise_error=False)  # the evaluated batch being written is kept
         raise

@@ -7,19 +7,22 @@ transaction (RDB storages: SQLite, PostgreSQL, MySQL) or one journal entry, numb
 distribution against the study's.  So a trial is in the storage finished or not at all: a killed process loses the
 batch it was running and leaves no RUNNING trial behind.  ``optuna.load_study`` reads an ordinary study.
 
-Optuna's storage spends about 25–30 ms on each trial (on ``DIR/study.db``: each parameter and attribute its own
-queries within the trial's transaction), so :class:`Writer` stores a batch in a thread while the next batch runs
-in the batch engine, which releases the GIL.
+Optuna's storage spends about 15–30 ms of CPU on each trial (on ``DIR/study.db``: each parameter and attribute its
+own queries within the trial's transaction, in SQLAlchemy's Python), so :class:`Writer` stores a batch in a thread
+while the next batch runs in the batch engine, which releases the GIL.  The thread holds the GIL while it writes:
+run beside the trial loop's own Python (the sampler, the trial's controller) it would halve that loop's speed, so it
+writes only while the engine runs (:class:`Gate`), a trial at a time, and at once when the loop waits for it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import datetime
 import threading
 
 from .tune_storage import _optuna
 
-__all__ = ["finished_trial", "store", "Writer"]
+__all__ = ["finished_trial", "store", "Writer", "Gate", "Beside"]
 
 
 def finished_trial(params: dict, distributions: dict, state, value, user_attrs: dict, system_attrs: dict, started) -> object:
@@ -47,41 +50,99 @@ def store(study, trials) -> None:
     study.add_trials(trials)
 
 
+class Gate:
+    """Open while the batch engine runs (:meth:`engine`): background work (:class:`Beside`) waits for it before each
+    of its steps, so that its Python runs while the trial loop's thread is inside the engine, which releases the GIL.
+    """
+
+    def __init__(self):
+        self._cv = threading.Condition()
+        self._open = False
+
+    @contextlib.contextmanager
+    def engine(self):
+        """Open the gate for the duration of the ``with`` block (the engine call)."""
+        with self._cv:
+            self._open = True
+            self._cv.notify_all()
+        try:
+            yield
+        finally:
+            with self._cv:
+                self._open = False
+
+    def wait(self, hurry: threading.Event) -> None:
+        """Return once the gate is open or ``hurry`` is set (then :meth:`wake` was called)."""
+        with self._cv:
+            self._cv.wait_for(lambda: self._open or hurry.is_set())
+
+    def wake(self) -> None:
+        """Make the waiters re-check their ``hurry``."""
+        with self._cv:
+            self._cv.notify_all()
+
+
+class Beside:
+    """Steps (callables) run one after the other in a daemon thread, each once ``gate`` is open (``None``: at once);
+    :meth:`join` runs the rest without waiting for the gate.  An exception ends the steps and is kept for :meth:`join`.
+    """
+
+    def __init__(self, steps, gate: Gate | None = None, name: str = "nonholo-beside"):
+        self._gate, self._hurry = gate, threading.Event()
+        self.error: BaseException | None = None
+
+        def run():
+            try:
+                for step in steps:
+                    if self._gate is not None:
+                        self._gate.wait(self._hurry)
+                    step()
+            except BaseException as exc:  # raised in the caller's thread by join()
+                self.error = exc
+
+        self._thread = threading.Thread(target=run, name=name, daemon=True)
+        self._thread.start()
+
+    @property
+    def busy(self) -> bool:
+        return self._thread.is_alive()
+
+    def join(self) -> BaseException | None:
+        """Run the remaining steps now, wait for them and return the error of a step (None if none failed)."""
+        self._hurry.set()
+        if self._gate is not None:
+            self._gate.wake()
+        self._thread.join()
+        return self.error
+
+
 class Writer:
-    """Stores batches of finished trials in a background thread, one batch at a time.
+    """Stores batches of finished trials in a background thread, one batch at a time, each trial while ``gate`` is
+    open (the next batch's engine call; :class:`Gate`).
 
     A process killed while a batch is being written loses the trials of it not yet written; on Ctrl-C (or any
     error) :meth:`join` waits for the write to end, so the evaluated batch is kept.
     """
 
-    def __init__(self, study):
+    def __init__(self, study, gate: Gate | None = None):
         self.study = study
-        self._thread: threading.Thread | None = None
-        self._error: BaseException | None = None
+        self._gate = gate
+        self._job: Beside | None = None
 
     @property
     def busy(self) -> bool:
-        """A batch is being written."""
-        return self._thread is not None and self._thread.is_alive()
+        """A batch is waiting to be written or being written."""
+        return self._job is not None and self._job.busy
 
     def submit(self, trials) -> None:
-        """Store ``trials`` (:func:`store`) in the background, once the batch before is stored."""
+        """Store ``trials`` (:func:`store`, one trial at a time) in the background, once the batch before is stored."""
         self.join()
-
-        def run():
-            try:
-                store(self.study, trials)
-            except BaseException as exc:  # raised in the caller's thread by join()
-                self._error = exc
-
-        self._thread = threading.Thread(target=run, name="nonholo-tune-store", daemon=True)
-        self._thread.start()
+        steps = [lambda t=t: store(self.study, [t]) for t in trials]
+        self._job = Beside(steps, self._gate, name="nonholo-tune-store")
 
     def join(self, raise_error: bool = True) -> None:
-        """Wait until the batch being written is stored; raise its error (``raise_error``)."""
-        if self._thread is not None:
-            self._thread.join()
-            self._thread = None
-        err, self._error = self._error, None
+        """Store what is left of the batch now, wait until it is stored; raise its error (``raise_error``)."""
+        job, self._job = self._job, None
+        err = job.join() if job is not None else None
         if err is not None and raise_error:
             raise err
