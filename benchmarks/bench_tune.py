@@ -22,6 +22,10 @@ What is measured, on this machine (2 cores, shared: ``load_average`` is reported
 * ``loop_trials_per_s`` and ``loop_outside_engine_fraction`` — the same over the trial loop alone (what the
   command's summary line prints), and ``outputs_s`` — the rest of the call (the storage opened, the files written).
 
+Each study's numbers are under its name (``issue``, ``admissible``); the top-level ``tune_trials_per_s``,
+``tune_outside_engine_fraction``, ``loop_trials_per_s`` and ``loop_outside_engine_fraction`` are the issue
+study's, the one issue 22's goal is on (≥ 10 trials/s, ≤ 30 % outside the engine).
+
 The LMI solutions of the T grid are read from the disk cache (``$NONHOLO_CACHE_DIR/lmi``) when an earlier run
 solved them, as the compiled core is: ``lmi_cached`` counts them (of 9; a first run solves them all, ~2 s).
 The compiled core (the batch's and the single run's) is built before anything is timed.  The last line printed is one JSON object.
@@ -127,9 +131,9 @@ def main() -> None:
                 "lmi_cached": cached,
             }
             print(label, json.dumps(out[label]), flush=True)
-        out["tune_trials_per_s"] = out["admissible"]["tune_trials_per_s"]
-        out["tune_outside_engine_fraction"] = out["admissible"]["tune_outside_engine_fraction"]
-        out["loop_outside_engine_fraction"] = out["admissible"]["loop_outside_engine_fraction"]
+        # The goal of issue 22 is on its own study: the top-level keys are the issue study's (the other's are under "admissible").
+        for key in ("tune_trials_per_s", "tune_outside_engine_fraction", "loop_trials_per_s", "loop_outside_engine_fraction"):
+            out[key] = out["issue"][key]
         out["load_average"] = os.getloadavg()
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
