@@ -46,31 +46,60 @@ def open_storage(url: str):
         if not path:
             raise InputError("--storage journal: needs a file, e.g. --storage journal:/shared/tune.log")
         return optuna.storages.JournalStorage(JournalFileBackend(path))
-    kwargs = {"connect_args": {"timeout": 120}} if url.startswith("sqlite") else {}
+    kwargs = _sqlite_kwargs(url)
     try:
         st = optuna.storages.RDBStorage(url, engine_kwargs=kwargs)
     except Exception as exc:  # sqlalchemy's many errors: a bad URL or an unreachable server
         raise InputError(
             f"--storage {url!r}: cannot open it ({type(exc).__name__}: {exc}); give sqlite:///PATH, an RDB URL or journal:PATH"
         ) from None
-    if url.startswith("sqlite"):
+    if "connect_args" in kwargs:  # a SQLite URL left to SQLAlchemy: the pragmas from its next connections on
         _sqlite_wal(st.engine)
     return st
 
 
 def _sqlite_wal(engine) -> None:
-    """SQLite in WAL mode with synchronous=NORMAL: a commit no longer waits for the disk (a trial makes ~20), and a
-    killed process still loses nothing committed (only a crash of the machine could lose the last commits)."""
+    """:data:`SQLITE_PRAGMAS` on the engine's connections from now on (SQLAlchemy's public ``connect`` event)."""
     from sqlalchemy import event
 
     def pragmas(conn, _record):
         cur = conn.cursor()
-        cur.execute("PRAGMA journal_mode=WAL")
-        cur.execute("PRAGMA synchronous=NORMAL")
+        for pragma in SQLITE_PRAGMAS:
+            cur.execute(pragma)
         cur.close()
 
     event.listen(engine, "connect", pragmas)
     engine.dispose()  # the connections made so far reconnect with the pragmas
+
+
+#: The pragmas of every connection to a SQLite study: WAL with synchronous=NORMAL, so a commit no longer waits for
+#: the disk (a trial makes one, the new study's tables ~30), and a killed process still loses nothing committed (only
+#: a crash of the machine could lose the last commits).
+SQLITE_PRAGMAS = ("PRAGMA journal_mode=WAL", "PRAGMA synchronous=NORMAL")
+
+
+def _sqlite_kwargs(url: str) -> dict:
+    """SQLAlchemy's ``create_engine`` arguments for ``url``: for a SQLite file, a ``creator`` (SQLAlchemy's public
+    argument) that connects with a 120 s busy timeout and :data:`SQLITE_PRAGMAS`, from the first connection on (the
+    study's tables are created with them); the other RDBs: none."""
+    if not url.startswith("sqlite"):
+        return {}
+    import sqlite3
+
+    from sqlalchemy.engine import make_url
+
+    u = make_url(url)
+    if u.query or not u.database or u.database == ":memory:" or u.database.startswith("file:"):
+        return {"connect_args": {"timeout": 120}}  # left to SQLAlchemy (options in the URL, in memory)
+    path = u.database
+
+    def connect():
+        conn = sqlite3.connect(path, timeout=120, check_same_thread=False)
+        for pragma in SQLITE_PRAGMAS:
+            conn.execute(pragma)
+        return conn
+
+    return {"creator": connect}
 
 
 def trial_attrs(t) -> dict:
