@@ -215,11 +215,15 @@ OUTPUT_MODULES = (
 )
 
 
-def _preload(gate):
-    """Import :data:`OUTPUT_MODULES` in a daemon thread, each while ``gate`` is open (the batch engine runs and has
-    released the GIL), and return the :class:`~nonholo.studies.tune_record.Beside` doing it (its ``join`` imports
-    the rest at once): the imports run beside the trials instead of after them.  An import that fails here fails
-    again, reported, when the outputs are written."""
+#: What the first LMI solve imports (cvxpy, ~0.3–0.5 s; the study's first trial at an uncached T needs it).
+LMI_MODULES = ("cvxpy",)
+
+
+def _preload(gate, modules=OUTPUT_MODULES):
+    """Import ``modules`` in a daemon thread, each while ``gate`` is open (the batch engine runs and has released the
+    GIL), and return the :class:`~nonholo.studies.tune_record.Beside` doing it (its ``join`` imports the rest at
+    once): the imports run beside the trials instead of in the trials' thread or after them.  An import that fails
+    here fails again, reported, where it is needed."""
     import importlib
 
     from .tune_record import Beside
@@ -233,7 +237,7 @@ def _preload(gate):
 
         return step
 
-    return Beside([imported(n) for n in OUTPUT_MODULES], gate, name="nonholo-tune-preload")
+    return Beside([imported(n) for n in modules], gate, name="nonholo-tune-preload")
 
 
 def _run(scenario, study, url, ctx, space, fixed, out, setup, run: dict, progress, write: bool) -> TuningResult:
@@ -243,7 +247,8 @@ def _run(scenario, study, url, ctx, space, fixed, out, setup, run: dict, progres
     from .tune_record import Gate
 
     gate = Gate()
-    loading = _preload(gate) if write else None
+    lmi = LMI_MODULES if {"T", "objective"} & {p.name for p in space} else ()
+    loading = _preload(gate, (*lmi, *(OUTPUT_MODULES if write else ()))) if lmi or write else None
     workers, trials = run["workers"], run["trials"]
     threads = None if workers == 1 else max(1, _cores() // workers)
     ctx = _with(ctx, threads, _lmi_cache(study))

@@ -196,7 +196,7 @@ def _figures(study, ctx, default, scenario_name: str, out: Path) -> list[Path]:
 
     from ..plotting.output import save_figure
 
-    title = f"nonholo tune {scenario_name} --controller {ctx.controller}: {len(study.trials)} trials"
+    title = f"nonholo tune {scenario_name} --controller {ctx.controller}: {len(study.get_trials(deepcopy=False))} trials"
     files = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -16,6 +16,7 @@ Set ``NONHOLO_LMI_CACHE=0`` to always solve.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -84,14 +85,16 @@ def _key(n: int, D: float, T: float, objective: str) -> str:
     return h.hexdigest()[:32]
 
 
-def _versions() -> list[str]:
+@functools.cache
+def _versions() -> tuple[str, ...]:
+    """The installed versions of the packages the solution depends on (read once per process: ~5 ms a package)."""
     out = []
     for dist in ("cvxpy", "clarabel", "numpy", "scipy"):
         try:
             out.append(f"{dist}=={metadata.version(dist)}")
         except metadata.PackageNotFoundError:
             out.append(f"{dist}==?")
-    return out
+    return tuple(out)  # JSON writes it as the list it was (the keys are unchanged)
 
 
 def _path(n: int, D: float, T: float, objective: str) -> Path | None:
