@@ -31,11 +31,12 @@ import socket
 import time
 import uuid
 
+from . import tune_writer
 from .tune_batch import evaluate_many
 from .tune_record import Gate, Writer, finished_trial
 from .tune_storage import _optuna, counted, trial_attrs
 
-__all__ = ["Mirror", "work", "TRIALS_PER_BATCH"]
+__all__ = ["Mirror", "work", "make_writer", "TRIALS_PER_BATCH"]
 
 #: Trials asked at once and evaluated in one batch of k × (M + 1) runs.
 TRIALS_PER_BATCH = 4
@@ -144,7 +145,16 @@ def _batch(study, writer: Writer, gate: Gate, mirror: Mirror, ctx, dists: dict, 
     writer.submit(trials)
 
 
-def work(study, ctx, space, sampler, n_trials: int, deadline, progress, gate: Gate | None = None) -> None:
+def make_writer(study, url: str | None, gate: Gate | None = None):
+    """The storage writer of a trial loop: a forked child process on Linux (:class:`~nonholo.studies.tune_writer.ProcessWriter`,
+    given the storage's ``url``), else a thread storing while ``gate`` is open (:class:`~nonholo.studies.tune_record.Writer`).
+    Make it before starting other threads (the child is forked)."""
+    if url is not None and tune_writer.can_fork():
+        return tune_writer.ProcessWriter(url, study.study_name)
+    return Writer(study, gate)
+
+
+def work(study, ctx, space, sampler, n_trials: int, deadline, progress, gate: Gate | None = None, writer=None) -> None:
     """Run trials in this process until the study has ``n_trials`` counted (or the deadline passes).
 
     Parameters
@@ -163,6 +173,8 @@ def work(study, ctx, space, sampler, n_trials: int, deadline, progress, gate: Ga
     progress : callable (done, total) or None
     gate : Gate, optional
         Opened around each engine call (the caller's background work waits for it too); a new one by default.
+    writer : ProcessWriter or Writer, optional
+        Stores the batches (:func:`make_writer`; by default a thread); closed when the loop ends.
 
     Raises
     ------
@@ -174,7 +186,7 @@ def work(study, ctx, space, sampler, n_trials: int, deadline, progress, gate: Ga
     mirror = Mirror(sampler)
     dists = {p.name: _distribution(p) for p in space}
     gate = gate if gate is not None else Gate()
-    writer, shown = Writer(study, gate), None
+    writer, shown = writer if writer is not None else Writer(study, gate), None
     try:
         while True:
             trials = study.get_trials(deepcopy=False)
@@ -194,4 +206,8 @@ def work(study, ctx, space, sampler, n_trials: int, deadline, progress, gate: Ga
         writer.join(raise_error=False)  # the evaluated batch being written is kept
         raise
     finally:
-        writer.join()
+        try:
+            writer.join()
+        finally:
+            if hasattr(writer, "close"):
+                writer.close()
