@@ -23,7 +23,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from .tune_eval import LmiCache, TrialContext, _base, check_metric, controller_of, make_draws, parse_constraint, resolve_space
-from .tune_loop import make_writer, work
+from .tune_loop import work
 from .tune_outputs import TuningResult
 from .tune_storage import _optuna, check_resume, counted_trials, fail_stale, fingerprint, open_storage, record_target, trial_attrs
 
@@ -91,11 +91,10 @@ def _worker(spec: dict, ready) -> None:
     storage = open_storage(spec["storage"])
     study = optuna.load_study(study_name=spec["study_name"], storage=storage)
     ctx = _with(ctx, spec["threads"], _lmi_cache(study))
-    writer = make_writer(study, spec["storage"])
     _base(ctx)  # the compiled core loaded before the trials start
     ready.release()
     try:
-        work(study, ctx, space, _sampler(spec["sampler"], spec["seed"]), spec["trials"], spec["deadline"], None, writer=writer)
+        work(study, ctx, space, _sampler(spec["sampler"], spec["seed"]), spec["trials"], spec["deadline"], None)
     except KeyboardInterrupt:
         pass
 
@@ -248,7 +247,6 @@ def _run(scenario, study, url, ctx, space, fixed, out, setup, run: dict, progres
     from .tune_record import Gate
 
     gate = Gate()
-    writer = make_writer(study, url, gate)  # before the threads below: it may fork
     lmi = LMI_MODULES if {"T", "objective"} & {p.name for p in space} else ()
     loading = _preload(gate, (*lmi, *(OUTPUT_MODULES if write else ()))) if lmi or write else None
     workers, trials = run["workers"], run["trials"]
@@ -268,7 +266,7 @@ def _run(scenario, study, url, ctx, space, fixed, out, setup, run: dict, progres
                 **{"sampler": run["sampler"], "seed": run["seed"], "trials": trials, "deadline": deadline},
             }
             procs = _spawn(workers - 1, spec)
-        work(study, ctx, space, _sampler(run["sampler"], run["seed"]), trials, deadline, progress, gate, writer)
+        work(study, ctx, space, _sampler(run["sampler"], run["seed"]), trials, deadline, progress, gate)
         for p in procs:
             p.join()
     except KeyboardInterrupt:

@@ -4,8 +4,10 @@ Optuna's ask/tell on an SQLite study costs about 55 ms of storage traffic per tr
 attribute and state change is its own transaction, and every read re-reads the running trials), as much as the
 trial's 65 runs.  So the sampler runs on an in-memory study (:class:`Mirror`) holding a copy of the stored
 study's finished trials, and a batch's trials reach the storage once they have run, each written finished in one
-transaction through Optuna's public ``Study.add_trials`` (:mod:`nonholo.studies.tune_record`), in a thread while
-the next batch runs (:class:`~nonholo.studies.tune_record.Writer`).  A worker copies the other workers' finished
+transaction through Optuna's public ``Study.add_trials`` (:mod:`nonholo.studies.tune_record`), by a thread that
+writes only while the next batch is in the engine (:class:`~nonholo.studies.tune_record.Writer` and its
+:class:`~nonholo.studies.tune_record.Gate`: the engine has released the GIL then, so the writes' Python does not slow
+the sampler's and the trials' own).  A worker copies the other workers' finished
 trials into its mirror before each batch, and a resumed study starts from all of them.
 
 Nothing is stored RUNNING: a process killed with SIGKILL loses the batch it was running and the trials of the batch
@@ -31,12 +33,11 @@ import socket
 import time
 import uuid
 
-from . import tune_writer
 from .tune_batch import evaluate_many
 from .tune_record import Gate, Writer, finished_trial
 from .tune_storage import _optuna, counted, trial_attrs
 
-__all__ = ["Mirror", "work", "make_writer", "TRIALS_PER_BATCH"]
+__all__ = ["Mirror", "work", "TRIALS_PER_BATCH"]
 
 #: Trials asked at once and evaluated in one batch of k × (M + 1) runs.
 TRIALS_PER_BATCH = 4
@@ -145,16 +146,7 @@ def _batch(study, writer: Writer, gate: Gate, mirror: Mirror, ctx, dists: dict, 
     writer.submit(trials)
 
 
-def make_writer(study, url: str | None, gate: Gate | None = None):
-    """The storage writer of a trial loop: a forked child process on Linux (:class:`~nonholo.studies.tune_writer.ProcessWriter`,
-    given the storage's ``url``), else a thread storing while ``gate`` is open (:class:`~nonholo.studies.tune_record.Writer`).
-    Make it before starting other threads (the child is forked)."""
-    if url is not None and tune_writer.can_fork():
-        return tune_writer.ProcessWriter(url, study.study_name)
-    return Writer(study, gate)
-
-
-def work(study, ctx, space, sampler, n_trials: int, deadline, progress, gate: Gate | None = None, writer=None) -> None:
+def work(study, ctx, space, sampler, n_trials: int, deadline, progress, gate: Gate | None = None) -> None:
     """Run trials in this process until the study has ``n_trials`` counted (or the deadline passes).
 
     Parameters
@@ -173,8 +165,6 @@ def work(study, ctx, space, sampler, n_trials: int, deadline, progress, gate: Ga
     progress : callable (done, total) or None
     gate : Gate, optional
         Opened around each engine call (the caller's background work waits for it too); a new one by default.
-    writer : ProcessWriter or Writer, optional
-        Stores the batches (:func:`make_writer`; by default a thread); closed when the loop ends.
 
     Raises
     ------
@@ -186,7 +176,7 @@ def work(study, ctx, space, sampler, n_trials: int, deadline, progress, gate: Ga
     mirror = Mirror(sampler)
     dists = {p.name: _distribution(p) for p in space}
     gate = gate if gate is not None else Gate()
-    writer, shown = writer if writer is not None else Writer(study, gate), None
+    writer, shown = Writer(study, gate), None
     try:
         while True:
             trials = study.get_trials(deepcopy=False)
@@ -206,8 +196,4 @@ def work(study, ctx, space, sampler, n_trials: int, deadline, progress, gate: Ga
         writer.join(raise_error=False)  # the evaluated batch being written is kept
         raise
     finally:
-        try:
-            writer.join()
-        finally:
-            if hasattr(writer, "close"):
-                writer.close()
+        writer.join()
