@@ -16,6 +16,7 @@ Set ``NONHOLO_LMI_CACHE=0`` to always solve.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -83,8 +84,10 @@ def _key(n: int, D: float, T: float, objective: str) -> str:
     return h.hexdigest()[:32]
 
 
-def _versions() -> list[str]:
-    """``dist==version`` of cvxpy, clarabel, numpy and scipy (numpy's and scipy's from the modules already imported)."""
+@functools.cache
+def _versions() -> tuple[str, ...]:
+    """``dist==version`` of cvxpy, clarabel, numpy and scipy (numpy's and scipy's from the modules already imported), read
+    once per process."""
     from importlib import metadata  # only here: importing it costs about 20 ms of every start
 
     import scipy
@@ -95,7 +98,7 @@ def _versions() -> list[str]:
             out.append(f"{dist}=={metadata.version(dist)}")
         except metadata.PackageNotFoundError:
             out.append(f"{dist}==?")
-    return [*out, f"numpy=={np.__version__}", f"scipy=={scipy.__version__}"]
+    return (*out, f"numpy=={np.__version__}", f"scipy=={scipy.__version__}")  # JSON writes it as the list it was (the keys are unchanged)
 
 
 def _path(n: int, D: float, T: float, objective: str) -> Path | None:
