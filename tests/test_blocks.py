@@ -23,9 +23,9 @@ from numpy.testing import assert_allclose
 import nonholo
 from nonholo.blocks import Block, Sizes, declare_blocks
 from nonholo.compiled import cachekey, codegen, run_batch
-from nonholo.conditions import Conditions, InputDisturbance
+from nonholo.conditions import Conditions, InputDisturbance, Payload
 from nonholo.controllers.baselines import baseline_case
-from nonholo.errors import BlockError
+from nonholo.errors import BlockError, ShapeError
 from nonholo.loop.assemble import loop_structure
 from nonholo.sensors import ForceSensor
 
@@ -210,7 +210,7 @@ class Uncompilable(Good):
         (Reserved(), r"not one of .*conditions"),
         (
             UnknownHook(),
-            r"block 'unknown_hook' \(UnknownHook\): kernel at hook 'steer': no such hook; the hooks are actuate, limit, measure, control",
+            r"block 'unknown_hook' \(UnknownHook\): kernel at hook 'steer': no such hook; the hooks are actuate, limit, measure, plant_parameters, control",
         ),
         (
             WrongSignature(),
@@ -305,7 +305,7 @@ def test_the_disturbance_block_is_the_old_loop_bit_for_bit(paper, disturbance):
     cond = Conditions(disturbance=disturbance, friction_viscous=1e-3, friction_coulomb=(0.002, 0.004), seed=7)
     case = dataclasses.replace(paper, conditions=cond)
     ex = PythonExecutor(case, ForceSensor())
-    assert [b.name for b in ex.structure.blocks] == ["wheel_friction", "torque_limits", "measurement_noise", "input_disturbance"]
+    assert [b.name for b in ex.structure.blocks] == ["wheel_friction", "torque_limits", "measurement_noise", "payload", "input_disturbance"]
     assert not any("DC" == k for k in ex.structure.layout.cfg)
     rng = np.random.default_rng(3)
     for _ in range(20):
@@ -316,14 +316,14 @@ def test_the_disturbance_block_is_the_old_loop_bit_for_bit(paper, disturbance):
     plain = PythonExecutor(dataclasses.replace(paper, conditions=Conditions(friction_viscous=1e-3)), ForceSensor())
     extra = np.zeros(2)
     plant_input_offset(plain.k, 1.0, q, dq, Bp, plain.cfg, extra)
-    assert [b.name for b in plain.structure.blocks] == ["wheel_friction", "torque_limits", "measurement_noise"] and np.max(
+    assert [b.name for b in plain.structure.blocks] == ["wheel_friction", "torque_limits", "measurement_noise", "payload"] and np.max(
         np.abs(extra - _old_input_offset(cond, 2, 1.0, Bp, dq))
     ) > 1e-4
 
 
 # ------------------------------------------------------------------ the other built-in conditions, blocks (item 2)
 #: The Layout entries (and binding offsets) of the conditions that became blocks: none may be left.
-MOVED_CODES = ("FV", "FCU", "FW", "TL", "RL", "DT0", "NQS", "NDS", "SEED")
+MOVED_CODES = ("FV", "FCU", "FW", "TL", "RL", "DT0", "NQS", "NDS", "SEED", "TPAY", "PP2", "BT2")
 #: Every condition on (the continuous ones: the loop's structure holds them all the same).
 EVERY_CONDITION = dict(
     control_rate=100.0,
@@ -333,6 +333,7 @@ EVERY_CONDITION = dict(
     friction_viscous=2e-4,
     friction_coulomb=0.002,
     disturbance=InputDisturbance("constant", 0.01),
+    payload=Payload(time=1.0, add={"m": 0.3}),
 )
 
 
@@ -344,14 +345,16 @@ def test_the_conditions_that_are_blocks_have_no_special_case_left(paper):
     st = loop_structure(paper.plant, paper.controller, ForceSensor(), cond)
     assert not set(MOVED_CODES) & set(st.layout.cfg)
     assert not any(hasattr(PythonBinding.of(st), f"O_{c}") for c in MOVED_CODES)
-    assert not set(MOVED_CODES) & set(cond.packed(paper.plant))
+    assert not hasattr(cond, "packed") and not hasattr(PythonBinding.of(st), "CD")  # nothing packs or flags them
     assert {"wheel_friction.viscous", "wheel_friction.coulomb", "wheel_friction.velocity"} <= set(st.layout.cfg)
     assert {"torque_limits.limit", "torque_limits.rate_limit", "torque_limits.first_period"} <= set(st.layout.cfg)
     assert {"measurement_noise.q_std", "measurement_noise.dq_std", "measurement_noise.seed"} <= set(st.layout.cfg)
+    assert {"payload.time", "payload.plant_parameters", "payload.beta"} <= set(st.layout.cfg)
     loop_dir = Path(nonholo.__file__).parent / "loop"
     for path in loop_dir.glob("*.py"):
         text = path.read_text(encoding="utf-8")
         assert not [c for c in MOVED_CODES if f"k.O_{c} " in text or f"k.O_{c}]" in text], path.name
+        assert "k.CD" not in text, path.name
     ideal = loop_structure(paper.plant, paper.controller, ForceSensor(), Conditions())
     assert not ideal.blocks and not any(k.startswith("wheel_friction.") for k in ideal.layout.cfg)  # the ideal loop: none
 
@@ -514,6 +517,36 @@ def test_the_noise_block_is_the_old_noise_and_alone_the_noise_condition(paper):
     loud = dataclasses.replace(digital, blocks=(Sensors(q_std, dq_std, 9), Loud(q_std, dq_std, 9)))
     w = nonholo.simulate(loud, 0.3, execution="python")
     assert np.max(np.abs(w.tau - a.tau)) > 1e-4
+
+
+PAYLOAD = Payload(time=0.1005, add={"m": 0.3, "I0": 0.05})
+
+
+def test_the_payload_block_is_the_old_step_and_alone_the_payload_condition(paper):
+    """Through the plant_parameters hook: the case's plant before the payload time, the plant after it (kernel
+    parameters and β) from then on, exactly; the block given alone as a case's block runs as
+    Conditions(payload=...) (V too: it reads the true β after the step), a block of a wrong payload does not."""
+    from nonholo.loop.hooks import true_plant
+    from nonholo.loop.payload import PayloadBlock
+    from nonholo.simulation.executor import PythonExecutor
+
+    by_cond = dataclasses.replace(paper, conditions=Conditions(payload=PAYLOAD))
+    ex = PythonExecutor(by_cond, ForceSensor())
+    after = paper.plant.replace(m=paper.plant.params.m + 0.3, I0=paper.plant.params.I0 + 0.05)
+    for t, plant in ((0.0, paper.plant), (0.1, paper.plant), (0.1005, after), (7.0, after)):
+        pp, bt = np.array(paper.plant.kernel_parameters(), dtype=float), np.full(2, np.nan)
+        true_plant(ex.k, t, ex.cfg, pp, bt)
+        np.testing.assert_array_equal(pp, plant.kernel_parameters())
+        np.testing.assert_array_equal(bt, plant.parameter_vector())
+    by_block = dataclasses.replace(paper, blocks=(PayloadBlock.of(Conditions(payload=PAYLOAD), paper.plant),))
+    wrong_pay = Payload(time=0.1005, add={"m": 0.6, "I0": 0.05})
+    wrong = dataclasses.replace(paper, blocks=(PayloadBlock.of(Conditions(payload=wrong_pay), paper.plant),))
+    a, b, w = (nonholo.simulate(c, 0.2, execution="python") for c in (by_cond, by_block, wrong))
+    for field in ("q", "dq", "tau", "V"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+    assert np.max(np.abs(w.dq - a.dq)) > 1e-5 and np.max(np.abs(w.V - a.V)) > 1e-3
+    with pytest.raises(ShapeError, match="p = 2"):
+        PayloadBlock(1.0, (0.8,), (0.8, 0.5, 0.1)).parameters(SIZES)
 
 
 def test_every_hook_is_in_the_docs_table_with_its_arguments_and_takes_at_most_8_parameters():

@@ -265,5 +265,5 @@ def test_editing_a_stage_kernel_or_the_binding_changes_the_key(structure, monkey
     assert codegen.structure_key(structure)[0] != base
     monkeypatch.setattr(cachekey, "module_digest", real)
     # any flag or size of the structure is part of the key (derived from the binding, no list of flags)
-    for change in ({"conditions": True}, {"safeguards": True}, {"force_loop": True}, {"law": 1}, {"known_terms": True}):
+    for change in ({"safeguards": True}, {"force_loop": True}, {"law": 1}, {"known_terms": True}):
         assert codegen.structure_key(dataclasses.replace(structure, **change))[0] != base, change

@@ -69,14 +69,6 @@ def disturbance_phases(seed: int, size: int) -> np.ndarray:
     return np.random.default_rng([int(seed), 1]).uniform(0.0, 2 * math.pi, size)
 
 
-def _kernel_parameters(plant) -> np.ndarray:
-    """The plant's packed kernel parameters as the loop stores them (one zero for a plant without any)."""
-    if not callable(getattr(plant, "kernel_parameters", None)):
-        return np.zeros(1)
-    kp = np.asarray(plant.kernel_parameters(), dtype=float).ravel()
-    return kp if kp.size else np.zeros(1)
-
-
 @dataclass(frozen=True)
 class InputDisturbance:
     """An additive input disturbance d(t) on τ (N·m per input).
@@ -256,8 +248,7 @@ class Conditions:
     @property
     def in_loop(self) -> bool:
         """Whether a condition other than the input disturbance is on: the loop's condition blocks
-        (:mod:`nonholo.loop.condition_blocks`) are then there, whatever their values, and its own condition code runs
-        (its ``CD`` structure flag)."""
+        (:mod:`nonholo.loop.condition_blocks`) are then there, whatever their values."""
         return self.sampled or self.plant_side or self.has_noise
 
     @property
@@ -307,18 +298,6 @@ class Conditions:
         from dataclasses import asdict
 
         return asdict(self)
-
-    # ------------------------------------------------------------ packing
-    def packed(self, plant) -> dict:
-        """The ``cfg`` blocks of :mod:`nonholo.loop.conditions` for ``plant`` (sizes checked); the values of the
-        conditions that are blocks (friction, input disturbance, torque limits, measurement noise) are their blocks'
-        (:func:`nonholo.loop.condition_blocks.condition_values` gives both)."""
-        blocks = {}
-        after = plant if self.payload is None else self.payload.plant_after(plant)
-        blocks["TPAY"] = math.inf if self.payload is None else float(self.payload.time)
-        blocks["PP2"] = _kernel_parameters(after)
-        blocks["BT2"] = np.asarray(after.parameter_vector(), dtype=float)
-        return blocks
 
     def delay_steps(self, period: float) -> tuple[int, float]:
         """``delay`` as (whole control periods, the remaining part of a period in s) for the period h = ``period``."""

@@ -197,7 +197,7 @@ def run_batch(
         ``conditions.seed`` is set by ``seeds``. Values are in the packed form the loop reads (the units of
         :class:`~nonholo.loop.structure.Layout`) and are not checked beyond their shape and not being NaN
         (±inf is allowed: ``conditions.torque_limit``, ``conditions.payload.time``): the caller packs them as
-        the objects do (``Conditions.packed``). A value whose code the case's structure compiled out (the
+        the objects and blocks do (``condition_values``). A value whose code the case's structure compiled out (the
         conditions' when ``case.conditions`` is ideal, the safeguards' without safeguards) has no effect.
         The old two-letter codes (``TL``, ``FV``, …) are accepted for one release, with a DeprecationWarning.
     blocks : dict of str to array_like, optional

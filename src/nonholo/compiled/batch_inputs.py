@@ -107,10 +107,11 @@ def _batch_inputs(cc, n_runs, initial_states, q0, dq0, plant_parameters, initial
         _per_run_estimates(cc, CFG, Z0[:, 2 * n : 2 * n + p])
     if plant_parameters is not None:
         o, size = cc.layout.cfg["PP"]
-        o2, _ = cc.layout.cfg["PP2"]
-        step = cc.cfg[o2 : o2 + size] - cc.cfg[o : o + size]  # the payload's change of the kernel parameters
+        after = cc.layout.cfg.get(VALUE_NAMES["conditions.payload.plant_parameters"])  # the payload block's (conditions on)
+        step = None if after is None else cc.cfg[after[0] : after[0] + size] - cc.cfg[o : o + size]  # the payload's change
         CFG[:, o : o + size] = _rows("plant_parameters", plant_parameters, N, size)
-        CFG[:, o2 : o2 + size] = CFG[:, o : o + size] + step
+        if step is not None:
+            CFG[:, after[0] : after[0] + size] = CFG[:, o : o + size] + step
     if gains:
         apply_gains(cc, CFG, gains, N)
     return Z0, CFG

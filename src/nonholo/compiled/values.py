@@ -63,9 +63,9 @@ VALUE_NAMES = {
     "conditions.disturbance.noise_amplitude": "input_disturbance.noise_amplitude",
     "conditions.disturbance.noise_omega": "input_disturbance.noise_omega",
     "conditions.disturbance.noise_phases": "input_disturbance.noise_phases",
-    "conditions.payload.time": "TPAY",
-    "conditions.payload.plant_parameters": "PP2",
-    "conditions.payload.beta": "BT2",
+    "conditions.payload.time": "payload.time",  # the payload is a block (loop/payload.py)
+    "conditions.payload.plant_parameters": "payload.plant_parameters",
+    "conditions.payload.beta": "payload.beta",
     "conditions.noise_q_std": "measurement_noise.q_std",  # the noise is a block (loop/measurement_noise.py)
     "conditions.noise_dq_std": "measurement_noise.dq_std",
     "conditions.seed": "measurement_noise.seed",
@@ -96,6 +96,9 @@ MOVED_CODES = {
     "FV": "conditions.friction_viscous",
     "FCU": "conditions.friction_coulomb",
     "FW": "conditions.friction_velocity",
+    "TPAY": "conditions.payload.time",
+    "PP2": "conditions.payload.plant_parameters",
+    "BT2": "conditions.payload.beta",
 }
 
 #: Code (old or current) → option name (the inverse of :data:`VALUE_NAMES`, and :data:`MOVED_CODES`).
@@ -149,7 +152,7 @@ def resolve_values(values: Mapping | None, layout: Mapping, where: str = "values
 
 
 def named_values(blocks: Mapping) -> dict:
-    """Packed blocks keyed by code (as ``Conditions.packed`` gives them) keyed by option name instead."""
+    """Packed blocks keyed by code (or a block's ``<block>.<parameter>``, kept) keyed by option name instead."""
     return {CODE_NAMES.get(code, code): v for code, v in blocks.items()}
 
 

@@ -198,7 +198,7 @@ def loop_structure(plant, controller, force_sensor, conditions: Conditions | Non
             fn = found[role][name] if role in found else None
             kernels.append((f"{role}_{name}", fn))
     lengths = tuple((block, _length(obj, what)) for block, (_, obj, what) in stages.items())
-    specs = block_specs((*condition_blocks(conditions), *blocks), Sizes(n, m, r, p))
+    specs = block_specs((*condition_blocks(conditions, plant), *blocks), Sizes(n, m, r, p))
     label = (
         f"{getattr(plant, 'name', type(plant).__name__)} n={n} m={m} r={r} p={p} "
         f"force_loop={bool(controller.force_controllable)} reference={'chained' if chained else 'trajectory'}"
@@ -222,7 +222,6 @@ def loop_structure(plant, controller, force_sensor, conditions: Conditions | Non
         + (f" blocks={','.join(b.name for b in specs)}" if specs else "")
         + (" friction-adaptive" if friction else "")
         + (" delay-prediction" if getattr(controller, "delay_prediction", False) else ""),
-        conditions=conditions.in_loop,
         safeguards=controller.safeguards.active,
         law=int(getattr(controller, "law_code", 0)),
         electric=_current_loop(controller) is not None,
@@ -276,8 +275,8 @@ def pack_parameters(
 
     The plant's values (its kernel parameters and its β for V) come from the
     one plant object; the gains from ``controller.gains.packed()``, the
-    conditions from :func:`~nonholo.loop.condition_blocks.condition_values` (the payload's ``conditions.packed(plant)``
-    and the parameters of the conditions that are blocks), the safeguards from
+    conditions from :func:`~nonholo.loop.condition_blocks.condition_values` (the parameters of the conditions'
+    blocks), the safeguards from
     ``controller.safeguards.packed(β̂(0))`` and, for an electric structure,
     the true motors from ``drive.packed(r)`` (:class:`~nonholo.motors.ElectricDrive`)
     and the current loop's values from ``controller.current_loop.packed(r)``; each active block's values
@@ -293,8 +292,7 @@ def pack_parameters(
     packed["STAB"] = float(stabilization)
     packed.update(condition_values(conditions, plant))  # the built-in condition blocks' values too
     if st.friction:  # the true friction of β̃ is the run's (a sweep may change it), ω_s the controller's
-        for key in ("BT", "BT2"):
-            packed[key] = np.concatenate([np.asarray(packed[key], float)[: st.p - 2 * st.r], *true_friction(conditions, st.r)])
+        packed["BT"] = np.concatenate([np.asarray(packed["BT"], float)[: st.p - 2 * st.r], *true_friction(conditions, st.r)])
         packed["FAW"] = controller.model.friction_velocity
     packed.update(controller.safeguards.packed(controller.initial_estimates))
     packed["BG"] = controller.baseline_gains_packed() if hasattr(controller, "baseline_gains_packed") else np.zeros(9)

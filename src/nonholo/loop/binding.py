@@ -37,7 +37,6 @@ def loop_constants(st: LoopStructure) -> dict:
         **composite_sizes(st, electric_sizes(st)["NZ"], electric_sizes(st)["NSTATE"]),
         "EL": bool(st.electric),
         "FC": bool(st.force_loop),
-        "CD": bool(st.conditions),
         "SG": bool(st.safeguards),
         "KT": bool(st.known_terms),
         "CA": bool(st.composite),

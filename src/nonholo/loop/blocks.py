@@ -44,6 +44,10 @@ __all__ = ["HOOKS", "EXCLUSIVE_HOOKS", "RESERVED_NAMES", "Sizes", "Block", "Decl
 #:   actuator at rest) and the continuous loop (``prev = τ``).
 #: * ``measure`` — what a digital controller measures at control sample ``sample`` (an integer): add to ``qm``,
 #:   ``dqm`` (N,), which the loop sets to the true q, q̇ first, what the sensors add (the sampled loop calls it).
+#: * ``plant_parameters`` — the true plant at t: overwrite its kernel parameters ``pp`` (the plant's, ``k.LPP``)
+#:   and its true β ``beta`` (P,), which the loop sets to the case's plant's first, where they change (a payload
+#:   picked up).  The plant's dynamics read ``pp`` (every evaluation of the true plant calls it); ``beta`` is read
+#:   only by the paper's V (23).
 #: * ``control`` — the controller's law in the slots of the paper's (:func:`nonholo.loop.law.control_terms`):
 #:   from (t, q, q̇, cfg and the stages' parameters cp, tp, rtp, rp) fill x, x_d, q_d, q̇_d (N,), u, u_d, u*,
 #:   u̇* (2,), y (N,), ξ (2,), N (2,), R2, Ṙ2 (N, 2), Φ (2, P), Φ0 (2,), Kd (2, 2); the paper's adaptation
@@ -52,6 +56,7 @@ HOOKS = {
     "actuate": (("t", 0), ("q", 1), ("dq", 1), ("Bp", 2), ("cfg", 1), ("extra", 1)),
     "limit": (("t", 0), ("dt", 0), ("prev", 1), ("cfg", 1), ("tau", 1), ("at", 1)),
     "measure": (("sample", 0), ("q", 1), ("dq", 1), ("cfg", 1), ("qm", 1), ("dqm", 1)),
+    "plant_parameters": (("t", 0), ("cfg", 1), ("pp", 1), ("beta", 1)),
     "control": (
         ("t", 0),
         ("q", 1),

@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import math
 
-from .conditions import saturation_freeze, true_parameters
+from .conditions import saturation_freeze
 from .electric import electric_loop
-from .hooks import plant_input_offset
+from .hooks import plant_input_offset, true_plant_parameters
 from .identification import composite_filter_rate, filtered_dynamics_terms, prediction_term, reduced_input
 from .law import unpack_kernel_parameters
 from .laws import law_at_estimates
@@ -95,8 +95,7 @@ def closed_loop(k, t, q, dq, beta, pred, cfg, pp, cp, tp, rtp, rp, tau, ddq, lam
     hv = stack_empty((k.N,))
     rb = stack_empty((k.M,))
     Bp = stack_empty((k.N, k.R))
-    if k.CD:
-        true_parameters(k, t, cfg, pp)
+    true_plant_parameters(k, t, cfg, pp)
     plant_prepare(k, q, dq, pp, cfg[k.O_STAB], Dl, Di, J, DiJt, Sl, Si, hv, rb, Bp)
     extra = stack_empty((k.R,))  # input disturbance minus friction: the plant sees τ + extra
     tau_me = stack_empty((k.R,))

@@ -1,41 +1,19 @@
-"""Realistic conditions as loop kernels: the payload and the adaptation safeguards (the wheel friction, the input
-disturbance, the torque limits and the measurement noise are blocks: :mod:`nonholo.loop.wheel_friction`,
-:mod:`nonholo.loop.disturbance`, :mod:`nonholo.loop.torque_limits`, :mod:`nonholo.loop.measurement_noise`).
+"""The adaptation safeguards as loop kernels (every condition is a block: :mod:`nonholo.loop.wheel_friction`,
+:mod:`nonholo.loop.disturbance`, :mod:`nonholo.loop.torque_limits`, :mod:`nonholo.loop.measurement_noise`,
+:mod:`nonholo.loop.payload`).
 
-They read the blocks :meth:`nonholo.Conditions.packed` and
-:meth:`nonholo.AdaptationSafeguards.packed` write into ``cfg``, and run only
-where the structure flags ``k.CD`` / ``k.SG`` are set (the compiled core
-drops them otherwise).  The sensor noise is a counter-based generator: a
-32-bit integer hash of (seed, sample, channel) turned into a Gaussian by
-Box–Muller, so that a sample's noise depends on nothing but its indices (the
-same in every backend, every batch chunk and every thread).
+They read the block :meth:`nonholo.AdaptationSafeguards.packed` writes into ``cfg``, and run only where the
+structure flag ``k.SG`` is set (the compiled core drops them otherwise); the saturation-aware freeze reads what
+the ``limit`` hook reported.
 """
 
 from __future__ import annotations
 
 __all__ = [
-    "true_parameters",
-    "true_beta_offset",
     "safeguard_rate",
     "project_estimates",
     "saturation_freeze",
 ]
-
-
-def true_parameters(k, t, cfg, pp):
-    """The true plant's kernel parameters at t into pp: PP, or PP2 from the payload time on."""
-    o = k.O_PP
-    if t >= cfg[k.O_TPAY]:
-        o = k.O_PP2
-    for i in range(k.LPP):
-        pp[i] = cfg[o + i]
-
-
-def true_beta_offset(k, t, cfg):
-    """Offset in cfg of the true β at t (BT, or BT2 after the payload)."""
-    if k.CD and t >= cfg[k.O_TPAY]:
-        return k.O_BT2
-    return k.O_BT
 
 
 def safeguard_rate(k, cfg, beta, rate):

@@ -19,8 +19,7 @@ from __future__ import annotations
 
 import math
 
-from .conditions import true_parameters
-from .hooks import plant_input_offset
+from .hooks import plant_input_offset, true_plant_parameters
 from .laws import law_at_estimates
 from .markers import entry
 from .plant import plant_accel, plant_prepare, plant_solve
@@ -166,8 +165,7 @@ def electric_loop(
     hv = stack_empty((k.N,))
     rb = stack_empty((k.M,))
     Bp = stack_empty((k.N, k.R))
-    if k.CD:
-        true_parameters(k, t, cfg, pp)
+    true_plant_parameters(k, t, cfg, pp)
     plant_prepare(k, q, dq, pp, cfg[k.O_STAB], Dl, Di, J, DiJt, Sl, Si, hv, rb, Bp)
     motor_torque(k, cfg, cur, tau)
     tau_p = stack_empty((k.R,))
@@ -207,8 +205,7 @@ def electric_accel(k, t, q, dq, cur, volt, cfg, ddq, dcur, lam):
     pp = stack_empty((k.LPP,))
     for i in range(k.LPP):
         pp[i] = cfg[k.O_PP + i]
-    if k.CD:
-        true_parameters(k, t, cfg, pp)
+    true_plant_parameters(k, t, cfg, pp)
     Bp = stack_empty((k.N, k.R))
     k.pl_input_matrix(q, pp, Bp)
     w = stack_empty((k.R,))

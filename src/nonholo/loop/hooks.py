@@ -12,8 +12,19 @@ under its own names (``k.O_bias``: the offset in ``cfg`` of its parameter ``bias
 from __future__ import annotations
 
 from .blocks import EXCLUSIVE_HOOKS, HOOKS, hook_arguments
+from .stack import stack_empty
 
-__all__ = ["HOOKS", "EXCLUSIVE_HOOKS", "hook_arguments", "hook_flag", "hook_function", "plant_input_offset"]
+__all__ = [
+    "HOOKS",
+    "EXCLUSIVE_HOOKS",
+    "hook_arguments",
+    "hook_flag",
+    "hook_function",
+    "plant_input_offset",
+    "true_plant",
+    "true_plant_parameters",
+    "true_beta",
+]
 
 
 def hook_flag(hook: str) -> str:
@@ -33,3 +44,27 @@ def plant_input_offset(k, t, q, dq, Bp, cfg, extra):
         extra[j] = 0.0
     if k.H_ACTUATE:
         k.hk_actuate(t, q, dq, Bp, cfg, extra)
+
+
+def true_plant(k, t, cfg, pp, bt):
+    """The true plant at t: pp (its kernel parameters, the case's plant's on entry) and bt (P,) its true β set from
+    cfg's ``BT``, both as the blocks at the plant_parameters hook leave them (a payload picked up)."""
+    for a in range(k.P):
+        bt[a] = cfg[k.O_BT + a]
+    if k.H_PLANT_PARAMETERS:
+        k.hk_plant_parameters(t, cfg, pp, bt)
+
+
+def true_plant_parameters(k, t, cfg, pp):
+    """pp: the true plant's kernel parameters at t (the case's plant's on entry; see :func:`true_plant`)."""
+    if k.H_PLANT_PARAMETERS:
+        bt = stack_empty((k.P,))
+        true_plant(k, t, cfg, pp, bt)
+
+
+def true_beta(k, t, cfg, bt):
+    """bt (P,): the true plant's β at t (cfg's ``BT``, as the blocks at the plant_parameters hook leave it)."""
+    pp = stack_empty((k.LPP,))
+    for i in range(k.LPP):
+        pp[i] = cfg[k.O_PP + i]
+    true_plant(k, t, cfg, pp, bt)

@@ -12,8 +12,7 @@ plant's Baumgarte gain (0: the exact index-1 model).
 
 from __future__ import annotations
 
-from .conditions import true_parameters
-from .hooks import plant_input_offset
+from .hooks import plant_input_offset, true_plant_parameters
 from .linalg import ldl_factor, ldl_solve, ldl_solve_vec
 from .markers import entry
 from .stack import stack_empty
@@ -106,8 +105,7 @@ def plant_accel(k, t, q, dq, tau, cfg, ddq, lam):
     pp = stack_empty((k.LPP,))
     for i in range(k.LPP):
         pp[i] = cfg[k.O_PP + i]
-    if k.CD:
-        true_parameters(k, t, cfg, pp)
+    true_plant_parameters(k, t, cfg, pp)
     Dl = stack_empty((k.N, k.N))
     Di = stack_empty((k.N,))
     J = stack_empty((k.M, k.N))

@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 
 from .closed_loop import rhs
-from .conditions import true_beta_offset, true_parameters
 from .electric import electric_energy
+from .hooks import true_beta, true_plant_parameters
 from .identification import regressor_row
 from .law import unpack_kernel_parameters
 from .markers import entry
@@ -26,7 +26,8 @@ __all__ = ["lyapunov", "output_row", "natural_force", "held_input_row", "outputs
 
 
 def lyapunov(k, t, cfg, q, pp, tp, y, xi, beta):
-    """V of (23): ½ y1² + ½ YᵀPY + ½ ξᵀ D3 ξ + ½ β̃ᵀ Γ β̃ with the true D3 = R2ᵀ D R2 and β̃ = β − β̂."""
+    """V of (23): ½ y1² + ½ YᵀPY + ½ ξᵀ D3 ξ + ½ β̃ᵀ Γ β̃ with the true D3 = R2ᵀ D R2 (plant parameters pp) and
+    β̃ = β − β̂, β the true plant's at t (:func:`~nonholo.loop.hooks.true_beta`: the plant_parameters hook's)."""
     R2 = stack_empty((k.N, 2))
     k.tr_velocity_matrix(q, tp, R2)
     D = stack_empty((k.N, k.N))
@@ -48,12 +49,16 @@ def lyapunov(k, t, cfg, q, pp, tp, y, xi, beta):
             V += 0.5 * xi[a] * s * xi[b]
     if k.CTRL != 0 or k.H_CONTROL:
         return math.nan  # (23) is the paper's Lyapunov function; a baseline's or a controller block's differs
-    ob = true_beta_offset(k, t, cfg)
+    if k.H_PLANT_PARAMETERS:
+        bt = stack_empty((k.P,))
+        true_beta(k, t, cfg, bt)
+    else:
+        bt = cfg[k.O_BT : k.O_BT + k.P]  # the case's plant's: read in place
     for a in range(k.P):
         s = 0.0
         for b in range(k.P):
-            s += cfg[k.O_G + a * k.P + b] * (cfg[ob + b] - beta[b])
-        V += 0.5 * (cfg[ob + a] - beta[a]) * s
+            s += cfg[k.O_G + a * k.P + b] * (bt[b] - beta[b])
+        V += 0.5 * (bt[a] - beta[a]) * s
     return V
 
 
@@ -108,8 +113,7 @@ def output_row(k, t, z, cfg, row):
     rtp = stack_empty((k.LRTP,))
     rp = stack_empty((k.LRP,))
     unpack_kernel_parameters(k, cfg, pp, cp, tp, rtp, rp)
-    if k.CD:
-        true_parameters(k, t, cfg, pp)
+    true_plant_parameters(k, t, cfg, pp)
     row[k.W_V] = lyapunov(k, t, cfg, q, pp, tp, y, xi, beta)
     phi = stack_empty((k.NPHI,))
     regressor_row(k, t, q, dq, cfg, cp, tp, rtp, rp, phi)

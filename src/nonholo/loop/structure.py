@@ -129,10 +129,6 @@ class LoopStructure:
         a role the structure does not use).
     label : str
         Human-readable description.
-    conditions : bool
-        Whether a condition other than the input disturbance is on (``k.CD``): the payload's code of
-        :mod:`nonholo.loop.conditions` runs (off, it is removed from the compiled core); the conditions that are
-        blocks (:mod:`nonholo.loop.condition_blocks`) are among ``blocks`` under the same rule.
     safeguards : bool
         Whether the adaptation safeguards are evaluated (``k.SG``).
     law : int
@@ -167,7 +163,6 @@ class LoopStructure:
     lengths: tuple
     kernels: tuple
     label: str = ""
-    conditions: bool = False
     safeguards: bool = False
     law: int = 0
     electric: bool = False
@@ -211,9 +206,6 @@ class Layout:
     FF      1.0 with the force feed-forward λ̂, else 0.0
     BT      the true β of the plant (for β̃ in V only)
     STAB    the plant's Baumgarte gain α
-    TPAY    payload time (inf: none), s
-    PP2     the true plant's kernel parameters after the payload
-    BT2     the true β after the payload
     SGL     projection lower bounds of β̂
     SGU     projection upper bounds of β̂
     SGS     σ of the leakage, 1/s
@@ -236,7 +228,8 @@ class Layout:
     (:mod:`nonholo.loop.condition_blocks`: the wheel friction's ``wheel_friction.viscous``, ``.coulomb``,
     ``.velocity``; the input disturbance's ``input_disturbance.constant``, …; the torque limits'
     ``torque_limits.limit``, ``.rate_limit``, ``.first_period``; the measurement noise's ``measurement_noise.q_std``,
-    ``.dq_std``, ``.seed``), then the case's blocks'.
+    ``.dq_std``, ``.seed``; the payload's ``payload.time``, ``.plant_parameters``, ``.beta``), then the case's
+    blocks'.
 
     The rows add VOLT (v, V), IREF (i*, A) and VE (V_e) with an electric drive, and the aux
     row VOLT and IREF (all of size 0 without).  Every row ends with PHI, the law's regressor Φ (2 × p,
@@ -267,9 +260,6 @@ class Layout:
             ("FF", 1),
             ("BT", p),
             ("STAB", 1),
-            ("TPAY", 1),
-            ("PP2", dict(st.lengths)["PP"]),
-            ("BT2", p),
             ("SGL", p),
             ("SGU", p),
             ("SGS", 1),

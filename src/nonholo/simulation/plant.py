@@ -39,7 +39,6 @@ def _plant_binding(model, stabilization: float):
         LPP=pp.size,
         O_PP=0,
         O_STAB=pp.size,
-        CD=False,
         **{hook_flag(hook): False for hook in HOOKS},  # the plant alone: no block acts
         **{f"pl_{name}": python_kernel(kernels[name]) for name in ROLES["pl"]},
     )

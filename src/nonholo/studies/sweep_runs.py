@@ -180,7 +180,7 @@ class RunMapper:
         return top
 
     def _conditions_blocks(self, d: dict, rows: np.ndarray | None, seeds: np.ndarray, N: int) -> dict:
-        """The conditions' packed blocks of every run (Conditions.packed with the run's values, plant and seed)."""
+        """The conditions' packed values of every run (their blocks' with the run's values, plant and seed)."""
         cond = self.case.conditions
         noisy = cond.disturbance is not None and cond.disturbance.kind == "noise"
         blocks: dict[str, list] = {}
@@ -242,7 +242,7 @@ class RunMapper:
             base = np.tile(np.asarray(case.controller.initial_estimates, dtype=float), (N, 1)) if est is None else est
             blocks.update(self._safeguard_blocks(d, base, N))
         if blocks:
-            kw["values"] = named_values(blocks)  # the packed codes of Conditions.packed and the safeguards, by option name
+            kw["values"] = named_values(blocks)  # the conditions' block values and the safeguards' codes, by option name
         return kw
 
 
