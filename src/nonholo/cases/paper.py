@@ -172,21 +172,16 @@ def paper_case(*, blocks=(), **overrides) -> Case:
         unlimited), ``current_gain`` (K_i, V/A), ``electrical_adaptation``
         (Γ_e for L, R, k_b), ``current_filter`` (T_f, s) and
         ``initial_current`` (A) go with it.
-        ``reference="exciting"`` replaces the circle by the persistently
-        exciting circle with a speed variation (``speed_variation`` ε,
-        ``variation_rate`` Ω; :class:`~nonholo.reference.ExcitingCircleReference`).
-        ``adapt`` names the adapted parameters (e.g. ``("m",)``; True all,
-        False none): the others are fixed at the plant's true values (or at
-        ``initial_estimates`` when given).  ``composite=True`` (or a
-        :class:`~nonholo.controllers.composite.CompositeAdaptation`) adds the
-        prediction error of the filtered dynamics to the adaptation
-        (docs/identification.md).  ``adapt_friction=True`` extends β̂ by a
-        viscous and a Coulomb friction coefficient per wheel (regressor
-        columns B ω and B tanh(ω/ω_s) on ω = Bᵀq̇; ``friction_velocity`` ω_s
-        in rad/s, default the conditions'; ``friction_adaptation`` Γ_f;
-        estimates start at 0 and are projected onto F ≥ 0; docs/derivation.md §13).
-        ``delay_prediction=True`` compensates the conditions' input delay (the
-        law at the state predicted over it; docs/derivation.md §16).
+        ``reference="exciting"`` replaces the circle by the persistently exciting circle with a speed variation
+        (``speed_variation`` ε, ``variation_rate`` Ω; :class:`~nonholo.reference.ExcitingCircleReference`). ``adapt``
+        names the adapted parameters (e.g. ``("m",)``; True all, False none): the others are fixed at the plant's true
+        values (or at ``initial_estimates`` when given).  ``composite=True`` (or a
+        :class:`~nonholo.controllers.composite.CompositeAdaptation`) adds the prediction error of the filtered
+        dynamics to the adaptation (docs/identification.md).  ``adapt_friction=True`` extends β̂ by a viscous and a
+        Coulomb friction coefficient per wheel (regressor columns B ω and B tanh(ω/ω_s) on ω = Bᵀq̇;
+        ``friction_velocity`` ω_s in rad/s, default the conditions'; ``friction_adaptation`` Γ_f; estimates start at 0
+        and are projected onto F ≥ 0; docs/derivation.md §13). ``delay_prediction=True`` compensates the conditions'
+        input delay (the law at the state predicted over it; docs/derivation.md §16).
 
     Returns
     -------

@@ -12,6 +12,7 @@ from ..jsonable import to_jsonable  # floats for JSON: non-finite values become 
 from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict, convergence_window, settling_time_of, tracking_verdict
 from .identification import identification_caveats, identification_metrics
 from .provenance import provenance
+from .record_ends import first, last, peak  # NaN (written null) for a run that recorded nothing
 from .result_columns import electrical_names, metric_units_of, record_units, result_series, schema_path, series_frame, write_series_csv
 
 __all__ = ["SimulationResult", "provenance", "SETTLING_THRESHOLD", "schema_path"]
@@ -231,7 +232,6 @@ class SimulationResult:
         dV = np.diff(self.V)
         cs = self.case_summary
         verdict = self.verdict
-        first, last, peak = _first, _last, _peak  # NaN (written null) for a run that recorded nothing
         out = {
             "status": str(self.status),
             "message": self.message,
@@ -396,18 +396,3 @@ class SimulationResult:
         from .store import save_result
 
         return save_result(self, path)
-
-
-def _first(a: np.ndarray):
-    """The first record of a series, NaN of its width when it has none."""
-    return a[0] if len(a) else np.full(a.shape[1:], np.nan)
-
-
-def _last(a: np.ndarray):
-    """The last record of a series, NaN of its width when it has none."""
-    return a[-1] if len(a) else np.full(a.shape[1:], np.nan)
-
-
-def _peak(a: np.ndarray) -> float:
-    """max |a| over every record, NaN when there is none."""
-    return float(np.abs(a).max()) if a.size else math.nan

@@ -319,12 +319,7 @@ def trial_case(ctx: TrialContext, values: dict):
 
 
 #: Blocks the draws set per run (run_batch's plant_parameters and seeds), never copied from a trial's packing.
-_DRAWN_BLOCKS = (
-    "PP",
-    VALUE_NAMES["conditions.payload.plant_parameters"],
-    VALUE_NAMES["conditions.seed"],
-    VALUE_NAMES["conditions.disturbance.noise_phases"],
-)
+_DRAWN_BLOCKS = ("PP", *(VALUE_NAMES[f"conditions.{n}"] for n in ("payload.plant_parameters", "seed", "disturbance.noise_phases")))
 
 
 def _base(ctx: TrialContext):
