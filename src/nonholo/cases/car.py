@@ -122,12 +122,7 @@ def car_case(**overrides) -> Case:
     else:
         plant = build()
     transform = car_chained_transform(o["ell"])
-    if o["path"] == "sine":
-        reference = ChainedReference.sine(transform, amplitude=o["amplitude"], wavenumber=o["wavenumber"], speed=o["speed"])
-    else:
-        reference = ChainedReference.lane_change(
-            transform, width=o["lane_width"], length=o["lane_length"], position=o["lane_position"], speed=o["speed"]
-        )
+    reference = _car_reference(o, transform)
     check_reference_constraint(reference, plant, t_final, samples=201, hint="; is the model's wheelbase the case's ell?")
     T = o["T"] if o["T"] is not None else 0.5 * abs(o["speed"])
     assumption = check_assumption1(reference, t_final, T=T, samples=401)
@@ -160,26 +155,8 @@ def car_case(**overrides) -> Case:
         # the case has no force objective (λ_d = 0): λ is whatever the motion needs
         warnings.simplefilter("ignore", ForceNotControllableWarning)
         controller = CascadedAdaptiveController(plant, transform, reference, gains, beta0, force_reference=0.0, safeguards=fo["safeguards"])
-    if o["q0"] is None:
-        q0 = reference.sample(0.0).q.copy()
-        q0[1] += float(o["lateral_offset"])
-    else:
-        q0 = o["q0"]
-    initial = InitialState.build(q0, o["dq0"], n)
-    if abs(initial.q[2]) >= 0.5 * np.pi:
-        raise InputError(f"initial heading θ = {initial.q[2]:.3g} rad is outside the chained form's domain |θ| < π/2")
-    info = {
-        "scenario": f"car-like robot, {o['path']} path",
-        "gain_source": gain_source,
-        "options": {
-            k: (np.asarray(v).tolist() if isinstance(v, (tuple, list, np.ndarray)) else v)
-            for k, v in o.items()
-            if (k != "model" or isinstance(v, str)) and not (k in FRICTION_DEFAULTS and v == FRICTION_DEFAULTS[k])
-        },
-        "model": plant.name,
-        "plant_parameters": dataclasses.asdict(plant.params) if dataclasses.is_dataclass(plant.params) else repr(plant.params),
-        "initial_estimates": beta0.tolist(),
-    }
+    initial = _car_initial(o, reference, n)
+    info = _car_info(o, gain_source, plant, beta0)
     return Case(
         name="car",
         plant=plant,
@@ -191,3 +168,41 @@ def car_case(**overrides) -> Case:
         conditions=Conditions() if o["conditions"] is None else o["conditions"],
         info=info,
     )
+
+
+def _car_reference(o: dict, transform) -> ChainedReference:
+    """The chained reference of the car's ``path`` option (a sinusoid or a lane change)."""
+    if o["path"] == "sine":
+        return ChainedReference.sine(transform, amplitude=o["amplitude"], wavenumber=o["wavenumber"], speed=o["speed"])
+    return ChainedReference.lane_change(
+        transform, width=o["lane_width"], length=o["lane_length"], position=o["lane_position"], speed=o["speed"]
+    )
+
+
+def _car_initial(o: dict, reference, n: int) -> InitialState:
+    """The initial state: ``q0`` or the reference's start moved by ``lateral_offset``; |θ| < π/2 (the chained domain)."""
+    if o["q0"] is None:
+        q0 = reference.sample(0.0).q.copy()
+        q0[1] += float(o["lateral_offset"])
+    else:
+        q0 = o["q0"]
+    initial = InitialState.build(q0, o["dq0"], n)
+    if abs(initial.q[2]) >= 0.5 * np.pi:
+        raise InputError(f"initial heading θ = {initial.q[2]:.3g} rad is outside the chained form's domain |θ| < π/2")
+    return initial
+
+
+def _car_info(o: dict, gain_source: str, plant, beta0: np.ndarray) -> dict:
+    """The case's provenance: its options (friction defaults left out), model, plant parameters and β̂(0)."""
+    return {
+        "scenario": f"car-like robot, {o['path']} path",
+        "gain_source": gain_source,
+        "options": {
+            k: (np.asarray(v).tolist() if isinstance(v, (tuple, list, np.ndarray)) else v)
+            for k, v in o.items()
+            if (k != "model" or isinstance(v, str)) and not (k in FRICTION_DEFAULTS and v == FRICTION_DEFAULTS[k])
+        },
+        "model": plant.name,
+        "plant_parameters": dataclasses.asdict(plant.params) if dataclasses.is_dataclass(plant.params) else repr(plant.params),
+        "initial_estimates": beta0.tolist(),
+    }

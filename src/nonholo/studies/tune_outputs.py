@@ -260,20 +260,7 @@ def finish(scenario, study, url, ctx, fixed, out: Path, wall: float, status: str
     best_t, closest_t = _best(study)
     default = evaluate(dataclasses.replace(ctx, fixed={}), {})
     counts = _counts(study)
-    mine = [t for t in study.get_trials(deepcopy=False) if trial_attrs(t).get("counted") and t.datetime_start and t.duration]
-    engine = sum(trial_attrs(t).get("engine_s") or 0.0 for t in mine if t.datetime_complete and _in_session(t, wall))
-    session = sum(1 for t in mine if _in_session(t, wall))
-    # the processes that worked in this session: the engine's share is of their combined time (wall × workers)
-    procs = max(1, len({trial_attrs(t).get("worker") for t in mine if _in_session(t, wall)}))
-    stats = {
-        "wall_time_s": wall,
-        "trials_this_run": session,
-        "tune_trials_per_s": session / wall if wall > 0 else math.nan,
-        "engine_time_s": engine,
-        "outside_engine_fraction": max(0.0, 1.0 - engine / (wall * procs)) if wall > 0 and session else math.nan,
-        "workers": procs,
-        "default_engine_s": default.engine_s,  # the scenario's gains on the same draws (after the loop, in the batch engine)
-    }
+    stats = _session_stats(study, wall, default.engine_s)
     best, closest = _trial_dict(best_t), _trial_dict(closest_t)
     dflt = {
         "value": default.value,
@@ -337,6 +324,24 @@ def finish(scenario, study, url, ctx, fixed, out: Path, wall: float, status: str
         files=tuple(files),
         metrics=metrics,
     )
+
+
+def _session_stats(study, wall: float, default_engine_s: float) -> dict:
+    """This session's speed: its trials, their rate and the share of the wall time spent outside the engine."""
+    mine = [t for t in study.get_trials(deepcopy=False) if trial_attrs(t).get("counted") and t.datetime_start and t.duration]
+    engine = sum(trial_attrs(t).get("engine_s") or 0.0 for t in mine if t.datetime_complete and _in_session(t, wall))
+    session = sum(1 for t in mine if _in_session(t, wall))
+    # the processes that worked in this session: the engine's share is of their combined time (wall × workers)
+    procs = max(1, len({trial_attrs(t).get("worker") for t in mine if _in_session(t, wall)}))
+    return {
+        "wall_time_s": wall,
+        "trials_this_run": session,
+        "tune_trials_per_s": session / wall if wall > 0 else math.nan,
+        "engine_time_s": engine,
+        "outside_engine_fraction": max(0.0, 1.0 - engine / (wall * procs)) if wall > 0 and session else math.nan,
+        "workers": procs,
+        "default_engine_s": default_engine_s,  # the scenario's gains on the same draws (after the loop, in the batch engine)
+    }
 
 
 def _in_session(t, wall: float) -> bool:
