@@ -271,6 +271,13 @@ class Conditions:
         }
         return tuple(name for name in CONDITION_NAMES if on[name])
 
+    def controller_side(self) -> Conditions:
+        """The controller-side part: the torque and rate limits and the control period (the controller's output stage).
+
+        The rest acts on the plant; on a robot the delay, the noise, the friction and a payload are the robot's own.
+        """
+        return Conditions(control_rate=self.control_rate, torque_limit=self.torque_limit, torque_rate_limit=self.torque_rate_limit)
+
     def check_real_time(self, where: str) -> None:
         """Refuse the conditions a real-time face would not apply: the delay and the sensor noise.
 

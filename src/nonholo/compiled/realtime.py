@@ -32,7 +32,9 @@ class CompiledRealTimeController:
     Parameters
     ----------
     case_or_controller : Case, CompiledCase, CascadedAdaptiveController or RealTimeController
-        The controller to run (a case supplies its controller).
+        The controller to run: a case's with its blocks and torque limits (a case with a delay or sensor noise is
+        refused: give ``case.real_time()``, which keeps the controller side), a controller alone, or a Python face's
+        controller with that face's limits and blocks (``CompiledRealTimeController(case.real_time())``).
 
     Raises
     ------
@@ -51,25 +53,31 @@ class CompiledRealTimeController:
             (obj.case if isinstance(obj, CompiledCase) else obj).conditions.check_real_time("CompiledRealTimeController(case)")
             cc = compile_case(obj, warm=())
             self.controller = cc.case.controller
-            self._conditions = cc.case.conditions
+            self._conditions, self._blocks = cc.case.conditions, cc.case.blocks
             self._module = cc.module
             self._cfg = np.array(cc.cfg, dtype=np.float64, order="C")  # writable: one numba signature
             st = cc.structure
             checked = True
         else:
-            if isinstance(obj, RealTimeController):
-                obj = obj.controller
+            conditions, blocks = None, ()
+            if isinstance(obj, RealTimeController):  # the face's limits and blocks come with it
+                if obj.delay:
+                    raise InputError(
+                        f"this RealTimeController has delay = {obj.delay:g} s, which its delay line feeds to the composite "
+                        "filter; the compiled face keeps no delay line yet: run that face as it is, or build it without delay="
+                    )
+                conditions, blocks, obj = obj.conditions, obj.blocks, obj.controller
             if not isinstance(obj, CascadedAdaptiveController):
                 raise InputError(
                     "CompiledRealTimeController expects a Case, a CascadedAdaptiveController or a RealTimeController, "
                     f"got {type(case_or_controller).__name__}"
                 )
             ctrl = obj
-            self._conditions = None
-            st = loop_structure(ctrl.model, ctrl, ForceSensor())
+            self._conditions, self._blocks = conditions, blocks
+            st = loop_structure(ctrl.model, ctrl, ForceSensor(), conditions, blocks)
             self.controller = ctrl
             self._module = load_core(st).module
-            self._cfg = pack_parameters(st, ctrl.model, ctrl, ForceSensor(), 0.0)
+            self._cfg = pack_parameters(st, ctrl.model, ctrl, ForceSensor(), 0.0, conditions, None, blocks)
             checked = False
         c = self.controller
         self._n, self._m, self._p, self._r = c.model.n_coords, c.model.n_constraints, c.model.n_params, c.model.n_inputs
@@ -105,7 +113,7 @@ class CompiledRealTimeController:
     def _check(self) -> None:
         """Compare two updates with the Python RealTimeController (the same kernel, interpreted)."""
         c = self.controller
-        ref = RealTimeController(c, conditions=self._conditions)
+        ref = RealTimeController(c, conditions=self._conditions, blocks=self._blocks)
         s0, s1 = c.reference.sample(0.0), c.reference.sample(0.05)
         pts = ((0.0, s0.q + 0.03, s0.dq * 1.05), (0.05, s1.q - 0.02, s1.dq * 0.97))
         cur = np.full(self._r, 0.1) if self._electric else None

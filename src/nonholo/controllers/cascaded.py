@@ -244,13 +244,13 @@ class CascadedAdaptiveController:
         """Whether the controller drives motors through a current loop (its real-time face returns voltages)."""
         return self.current_loop is not None
 
-    def loop(self, plant: MechanicalModel | None = None, force_sensor: ForceSensor | None = None, conditions=None, drive=None):
-        """(structure, Python binding, packed cfg) of the loop with ``plant`` (default: the controller's model), conditions
-        and the plant's motors ``drive`` (default: the current loop's nominal ones)."""
+    def loop(self, plant: MechanicalModel | None = None, force_sensor: ForceSensor | None = None, conditions=None, drive=None, blocks=()):
+        """(structure, Python binding, packed cfg) of the loop with ``plant`` (default: the controller's model), conditions,
+        the plant's motors ``drive`` (default: the current loop's nominal ones) and a case's ``blocks``."""
         plant = self.model if plant is None else plant
         sensor = ForceSensor() if force_sensor is None else force_sensor
-        st = loop_structure(plant, self, sensor, conditions)
-        return st, PythonBinding.of(st), pack_parameters(st, plant, self, sensor, 0.0, conditions, drive)
+        st = loop_structure(plant, self, sensor, conditions, tuple(blocks))
+        return st, PythonBinding.of(st), pack_parameters(st, plant, self, sensor, 0.0, conditions, drive, tuple(blocks))
 
     def law_binding(self):
         """The loop of the law alone (the controller's model as plant), built once: (structure, binding, cfg)."""

@@ -44,6 +44,11 @@ class RealTimeController:
     call (the line's commands d later; or the caller's ``update(..., applied=τ)``), and a controller with
     ``delay_prediction`` runs the law at the state its model predicts at t + d (docs/derivation.md §16).
 
+    ``blocks`` are a case's blocks (:mod:`nonholo.blocks`): their kernels at the control and limit hooks run in the
+    update exactly as in the case's loop (the plant-side hooks, actuate, measure and plant_parameters, are the robot's
+    own and are not called).  ``case.real_time()`` gives the face of what a case runs, its blocks and its
+    controller-side conditions included; ``case.controller.real_time()`` is the controller alone.
+
     Examples
     --------
     >>> rt = case.controller.real_time()          # doctest: +SKIP
@@ -54,6 +59,7 @@ class RealTimeController:
     controller: CascadedAdaptiveController
     conditions: Conditions | None = None
     delay: float | None = None
+    blocks: tuple = ()
     state: np.ndarray = field(init=False, repr=False)
     lambda_command: np.ndarray = field(init=False, repr=False)
 
@@ -69,7 +75,11 @@ class RealTimeController:
             raise InputError(
                 "real_time(delay=...) feeds the composite filter and the predictor; a controller with a current loop has neither: drop delay="
             )
-        self._binding = self.controller.law_binding() if self.conditions is None else self.controller.loop(conditions=self.conditions)
+        self.blocks = tuple(self.blocks)
+        if self.conditions is None and not self.blocks:
+            self._binding = self.controller.law_binding()
+        else:  # a case's blocks run in the update as in the case's loop (a user law at the control hook among them)
+            self._binding = self.controller.loop(conditions=self.conditions, blocks=self.blocks)
         self.reset()
 
     def reset(self, estimates=None, electrical_estimates=None) -> None:

@@ -68,11 +68,7 @@ class ExportedController:
 def controller_conditions(conditions: Conditions | None) -> Conditions | None:
     """The controller-side part of ``conditions`` (torque and rate limits, the control period); the rest acts on the
     plant, and on a robot the delay, the noise and the friction are the robot's own."""
-    if conditions is None:
-        return None
-    return Conditions(
-        control_rate=conditions.control_rate, torque_limit=conditions.torque_limit, torque_rate_limit=conditions.torque_rate_limit
-    )
+    return None if conditions is None else conditions.controller_side()
 
 
 def _plant_side(conditions: Conditions | None) -> list[str]:

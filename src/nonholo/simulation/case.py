@@ -131,6 +131,31 @@ class Case:
         """The chained-form transform."""
         return self.controller.transform
 
+    def real_time(self, delay=None):
+        """The discrete-time face of what this case runs, for a real robot or another simulator: its controller with the
+        case's blocks (a user law at the control hook, a limit block) and its controller-side conditions (the torque and
+        rate limits; :meth:`nonholo.Conditions.controller_side`).  The plant-side conditions (delay, noise, friction,
+        payload) are the robot's own and are not applied.
+
+        Parameters
+        ----------
+        delay : float, optional
+            The robot's input delay, s, for composite adaptation's filter and ``delay_prediction``; default the case's
+            ``conditions.delay`` when the controller uses it (composite adaptation or prediction), else none.
+
+        Returns
+        -------
+        RealTimeController
+            The kernel run as Python; ``nonholo.compiled.CompiledRealTimeController(case.real_time())`` compiles the
+            same update (blocks and limits included; microseconds a call).
+        """
+        from ..controllers.realtime_face import RealTimeController
+
+        c = self.controller
+        if delay is None and (c.composite is not None or c.delay_prediction):
+            delay = self.conditions.delay
+        return RealTimeController(c, conditions=self.conditions.controller_side(), delay=delay, blocks=self.blocks)
+
     def export_c(self, out, *, precision: str = "double", prefix: str = "nh"):
         """Write what this case runs as dependency-free C99 into the folder ``out`` (docs/export_c.md): the controller with
         the case's blocks, its controller-side conditions (torque and rate limits, the control period), its certificate
