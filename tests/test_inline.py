@@ -12,6 +12,7 @@ from __future__ import annotations
 import ast
 import math
 import types
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -267,3 +268,19 @@ def test_editing_a_stage_kernel_or_the_binding_changes_the_key(structure, monkey
     # any flag or size of the structure is part of the key (derived from the binding, no list of flags)
     for change in ({"safeguards": True}, {"force_loop": True}, {"law": 1}, {"known_terms": True}):
         assert codegen.structure_key(dataclasses.replace(structure, **change))[0] != base, change
+
+
+def test_an_edit_of_scipys_tableaux_changes_the_key(structure, monkeypatch):
+    """The tableaux are hashed by scipy's version and the files that hold them (no scipy.integrate import for the key)."""
+    import scipy
+
+    base, _ = codegen.structure_key(structure)
+    files = [str(Path(scipy.__file__).parent / name) for name in cachekey.TABLEAU_FILES]
+    assert all(Path(f).is_file() for f in files), files  # else the key falls back to the values themselves
+    real = cachekey._file_digest
+    for edited in files:
+        monkeypatch.setattr(cachekey, "_file_digest", lambda p, edited=edited: "edited" if p == edited else real(p))
+        assert codegen.structure_key(structure)[0] != base, f"editing {edited} does not change the cache key"
+    monkeypatch.setattr(cachekey, "_file_digest", real)
+    monkeypatch.setattr(scipy, "__version__", "0.0.0")
+    assert codegen.structure_key(structure)[0] != base

@@ -3,7 +3,7 @@
 The sources of every module the generated code is made of (:func:`loop_modules`, found by walking the
 entry points' calls: no list is kept by hand), the stage kernels' and the blocks' sources (and what they
 call), every constant of the binding (sizes, flags, offsets: derived from the structure, no list of flags),
-the integrators' tableaux, the hooks' signatures and the versions of the generator, numba, numpy and Python.
+the integrators' tableaux (scipy's files that hold them), the hooks' signatures and the versions of the generator, numba, numpy and Python.
 Parameter values are not part of the key: they travel in one float64 vector.
 """
 
@@ -16,6 +16,7 @@ import marshal
 import os
 import sys
 import types
+from pathlib import Path
 
 import numpy as np
 
@@ -152,6 +153,25 @@ def loop_modules() -> tuple[str, ...]:
 
 _REACHED: list = []
 
+#: The files of scipy's that hold the tableaux :func:`~nonholo.loop.binding.erk_constants` reads (under scipy/).
+TABLEAU_FILES = ("integrate/_ivp/rk.py", "integrate/_ivp/dop853_coefficients.py")
+
+
+def _tableaux() -> list:
+    """What the integrators' tableaux depend on: scipy's version and the digests of the files they are written in.
+
+    The tableaux themselves come from ``scipy.integrate`` (:func:`~nonholo.loop.binding.erk_constants`), whose
+    import costs a new process about 0.3 s; the key is computed in every process, so it hashes their source files
+    instead (found without importing ``scipy.integrate``), and the values only where those files are not there.
+    """
+    import scipy
+
+    root = Path(scipy.__file__).parent
+    files = [root / name for name in TABLEAU_FILES]
+    if all(f.is_file() for f in files):
+        return [scipy.__version__, *(_file_digest(str(f)) for f in files)]
+    return [scipy.__version__, {m: {n: np.asarray(v).tolist() for n, v in erk_constants(m).items()} for m in METHODS}]
+
 
 def _loop_digest() -> str:
     """SHA-256 over the sources of :func:`loop_modules` and the constants the kernels read.
@@ -183,7 +203,7 @@ def structure_key(st: LoopStructure) -> tuple[str, bool]:
         "python": list(sys.version_info[:2]),
         # every size, flag and offset the generated module holds: derived from the structure, no list of flags
         "binding": sorted(loop_constants(st).items()),
-        "tableaux": {m: {n: np.asarray(v).tolist() for n, v in erk_constants(m).items()} for m in METHODS},
+        "tableaux": _tableaux(),
         "kernels": [[role, _function_fingerprint(f, set())] for role, f in real],
         # each block's declaration (its class's module source) and its kernels (their sources and what they call)
         "blocks": [

@@ -156,7 +156,9 @@ def compile_in_child(core, calls) -> ChildCompile:
             stdin=subprocess.PIPE,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
-            env={**os.environ, "NUMBA_NUM_THREADS": "1"},
+            # no colours in the messages of the overloads numba tries and rejects while typing (colorama's set-up
+            # for each of them is about 3 % of a compilation); the child's messages go nowhere
+            env={**os.environ, "NUMBA_NUM_THREADS": "1", "NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING": "1"},
         )
         proc.stdin.write(pickle.dumps(job))
         proc.stdin.close()

@@ -102,6 +102,19 @@ class _Emit:
     seen: dict = field(default_factory=dict)  # (id(fn), method) -> generated name
     attrs: set = field(default_factory=set)  # binding attributes read (after renaming)
     consts: dict = field(default_factory=dict)  # module-level numeric constants the kernels read
+    parsed: dict = field(default_factory=dict)  # id(fn) -> (definition, its global names, its binding attributes)
+
+    def parse(self, fn) -> tuple:
+        """``fn``'s parsed definition, the globals it reads and its ``k.NAME`` attributes, parsed once per module.
+
+        A kernel reached from several entries or integration methods is bound several times (each binding copies
+        the definition, :func:`~nonholo.compiled.inline.bind_source`), but its source is read and parsed once.
+        """
+        hit = self.parsed.get(id(fn))
+        if hit is None:
+            node = inline.kernel_tree(fn)
+            hit = self.parsed[id(fn)] = (node, sorted(inline.global_names(node)), inline.binding_attributes(node), fn)
+        return hit[:3]
 
 
 def _method_dependent(fn) -> bool:
@@ -180,14 +193,14 @@ def _collect(fn, method: str | None, out: _Emit, alias: str | None = None, ns=No
     name = _generated_name(fn, method, alias) if ns is None else f"{ns.name}__{fn.__name__}"
     name = f"{name}__strict" if strict else name
     out.seen[key] = name
-    node = inline.kernel_tree(fn)
+    node, names, attributes = out.parse(fn)
     calls = {}
-    for g in sorted(inline.global_names(node)):
+    for g in names:
         target = _resolve_global(fn, g, method, out, ns)
         if target is not None:
             calls[g] = target
     local = {} if ns is None else ns.local_names()
-    attrs = {a: (f"{a}__{method}" if method and a.startswith("ERK_") else local.get(a, a)) for a in inline.binding_attributes(node)}
+    attrs = {a: (f"{a}__{method}" if method and a.startswith("ERK_") else local.get(a, a)) for a in attributes}
     out.attrs.update(attrs.values())
     out.defs.append((name, inline.bind_source(node, name, attrs, calls), _decorator(fn, node, method, strict)))
     return name
@@ -362,4 +375,4 @@ def module_source(
             text = f"@njit(error_model='numpy', cache=False)\ndef probe__{hook}({args}):\n    {hook_function(hook)}({args})\n"
             tree.body.append(ast.parse(text).body[0])
     tree = inline.fold_constants(inline.expand_macros(tree), constants)
-    return ast.unparse(ast.fix_missing_locations(tree)) + "\n"
+    return ast.unparse(tree) + "\n"  # unparse needs no line numbers: no fix_missing_locations pass over the module

@@ -13,7 +13,6 @@ import math
 import time
 
 import numpy as np
-import scipy.integrate
 
 from ..errors import InputError, SimulationInterrupted
 from ..loop.realtime import RT_MESSAGES
@@ -26,14 +25,17 @@ from .records import build_result
 
 __all__ = ["simulate_scipy", "record_grid", "sampled_steps", "run_sampled", "check_delay"]
 
-_SOLVERS = {
-    "RK45": scipy.integrate.RK45,
-    "RK23": scipy.integrate.RK23,
-    "DOP853": scipy.integrate.DOP853,
-    "Radau": scipy.integrate.Radau,
-    "BDF": scipy.integrate.BDF,
-    "LSODA": scipy.integrate.LSODA,
-}
+
+def _solver_class(method: str):
+    """scipy's solver class of ``method`` (a name of ``SolverOptions.method``).
+
+    ``scipy.integrate`` is imported here, when the scipy backend integrates, not when this module is: the compiled
+    backend uses this module's grids and checks, and a process whose first result is compiled never loads it
+    (``tests/test_startup_imports.py``).
+    """
+    import scipy.integrate
+
+    return getattr(scipy.integrate, method)
 
 
 class _NonFinite(Exception):
@@ -93,7 +95,7 @@ def _integrate(executor, z0, t_final, solver: SolverOptions, record: RecordOptio
     grid = record_grid(t_final, record)
     ts, states = [0.0], [np.asarray(z0, dtype=float).copy()]
     try:  # the solver evaluates the right-hand side to choose its first step
-        ode = _SOLVERS[solver.method](
+        ode = _solver_class(solver.method)(
             fun, 0.0, np.asarray(z0, dtype=float), t_final, rtol=solver.rtol, atol=solver.atol, max_step=solver.max_step
         )
     except _NonFinite as exc:
