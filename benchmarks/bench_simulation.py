@@ -28,10 +28,16 @@ Everything is measured in this one process on this machine:
   nonholo``), ``paper_case_warm_s`` (``paper_case()`` with the LMI solution on
   disk), ``first_result_warm_s`` (process start to the first simulated result
   of the paper case, scipy backend; byte code cached as an installed package
-  has it, see :func:`startup_env`), ``startup_floor_s`` (what the same
+  has it, see ``startup_env`` in ``benchmarks/startup.py``), ``startup_floor_s`` (what that run's
   dependencies cost any program: numpy, scipy.integrate and numba imported and
+  one cached ``@njit`` function called), ``first_result_compiled_warm_s`` (the
+  same with ``backend="compiled"``, which needs no scipy.integrate),
+  ``startup_floor_compiled_s`` (its dependencies alone: numpy, scipy.linalg,
+  which the certificate check of ``paper_case()`` uses, and numba imported and
   one cached ``@njit`` function called), and ``cold_compile_s`` (the first
-  compiled run with empty caches);
+  compiled run with empty caches; ``cold_compile_cpu_s`` and
+  ``cold_compile_child_cpu_s`` the CPU time of its process and of the compile
+  child during it);
 * ``batch_bytes_per_run``: the peak memory ``run_batch`` allocates (tracemalloc)
   beyond the arrays it returns, per run, at N = 10 000.
 
@@ -93,6 +99,7 @@ from nonholo.compiled import (
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import baselines  # benchmarks/baselines.py, beside this file
 import dopri5_around  # benchmarks/dopri5_around.py
+from startup import cold_compile, startup_seconds  # benchmarks/startup.py
 
 T_FINAL = 20.0
 RTOL, ATOL = 1e-6, 1e-9
@@ -119,78 +126,6 @@ def _timed(fn) -> float:
     t0 = time.perf_counter()
     fn()
     return time.perf_counter() - t0
-
-
-STARTUP_SCRIPT = """
-import time
-t0 = time.perf_counter()
-import warnings
-warnings.simplefilter("ignore")
-import nonholo
-t1 = time.perf_counter()
-case = nonholo.paper_case()
-t2 = time.perf_counter()
-nonholo.simulate(case, 20.0)
-t3 = time.perf_counter()
-print(t1 - t0, t2 - t1, t3 - t0)
-"""
-
-
-FLOOR_SCRIPT = """
-import time
-t0 = time.perf_counter()
-import numpy as np
-import scipy.integrate
-import numba
-
-
-@numba.njit(cache=True)
-def f(x):
-    return np.sin(x).sum()
-
-
-f(np.ones(3))
-print(time.perf_counter() - t0)
-"""
-
-
-def startup_env(tmp: str) -> dict:
-    """This process's environment for the start-up subprocesses, with byte-code caches as an installed package has them.
-
-    ``pip install`` compiles a package's byte code; a checkout run with ``PYTHONDONTWRITEBYTECODE`` set (as some
-    shared machines do) compiles every nonholo module from source in every new process (about 0.1 s).  Then the
-    subprocesses get ``PYTHONPYCACHEPREFIX=tmp`` with writing allowed, and a first run that is not counted fills it.
-    """
-    env = dict(os.environ)
-    if sys.flags.dont_write_bytecode or env.get("PYTHONDONTWRITEBYTECODE"):
-        env.pop("PYTHONDONTWRITEBYTECODE", None)
-        env["PYTHONPYCACHEPREFIX"] = os.path.join(tmp, "pycache")
-    return env
-
-
-def startup_seconds(repeat: int = 3) -> dict:
-    """Fresh processes with this process's (warm) caches: import, paper_case, first result; the best of ``repeat``.
-
-    ``startup_floor_s`` is what any program pays for the same dependencies: a process that imports numpy,
-    scipy.integrate and numba and calls one cached ``@njit`` function (numba's first call sets up its compiler
-    whatever the function).
-    """
-    import subprocess
-    import tempfile
-
-    best = [math.inf] * 4
-    with tempfile.TemporaryDirectory() as tmp:
-        env = startup_env(tmp)
-        floor = os.path.join(tmp, "floor.py")
-        with open(floor, "w", encoding="utf-8") as fh:
-            fh.write(FLOOR_SCRIPT)
-        for i in range(repeat + 1):  # the first run of each fills the byte-code and numba caches
-            out = subprocess.run([sys.executable, "-c", STARTUP_SCRIPT], env=env, capture_output=True, text=True, check=True)
-            low = subprocess.run([sys.executable, floor], env=env, capture_output=True, text=True, check=True)
-            if i:
-                values = [*map(float, out.stdout.split()), float(low.stdout)]
-                best = [min(b, v) for b, v in zip(best, values, strict=True)]
-    return {"import_s": best[0], "paper_case_warm_s": best[1], "first_result_warm_s": best[2], "startup_floor_s": best[3]}
 
 
 def batch_bytes_per_run(cc, case, solver, n: int) -> float:
@@ -220,28 +155,6 @@ def compiled_integration(cc, t_final: float, solver, record):
 
 def final_state(res):
     return np.concatenate([res.q[-1], res.dq[-1], res.beta_hat[-1]])
-
-
-COLD_SCRIPT = """
-import time, warnings
-warnings.simplefilter("ignore")
-import nonholo
-case = nonholo.paper_case()
-t0 = time.perf_counter()
-nonholo.simulate(case, 20.0, backend="compiled")
-print(time.perf_counter() - t0)
-"""
-
-
-def cold_compile_seconds() -> float:
-    """The first compiled run in a fresh process with an empty cache (numba's and nonholo's), s."""
-    import subprocess
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as tmp:
-        env = {**os.environ, "NONHOLO_CACHE_DIR": tmp}
-        out = subprocess.run([sys.executable, "-c", COLD_SCRIPT], env=env, capture_output=True, text=True, check=True)
-    return float(out.stdout.strip().splitlines()[-1])
 
 
 def main(argv=None) -> dict:
@@ -367,7 +280,8 @@ def main(argv=None) -> dict:
 
     t_py, _ = best_of(lambda: nonholo.simulate(case, T_FINAL, solver=solver, execution="python"), rep)
     rows.append(("nonholo.simulate (scipy, kernels as Python)", t_py, "the same kernels, interpreted"))
-    cold = cold_compile_seconds()
+    cold_times = cold_compile()
+    cold = cold_times["cold_compile_s"]
     rows.append(("cold compile: first compiled run, empty cache", cold, "fresh subprocess"))
     startup = startup_seconds()
     speedup = t_base / t_comp
@@ -391,7 +305,8 @@ def main(argv=None) -> dict:
     print(
         f"start-up (fresh processes, warm caches): import {startup['import_s']:.2f} s, paper_case {startup['paper_case_warm_s']:.2f} s, "
         f"first result {startup['first_result_warm_s']:.2f} s (numpy + scipy.integrate + numba and a first cached call alone: "
-        f"{startup['startup_floor_s']:.2f} s); cold compile {cold:.2f} s"
+        f"{startup['startup_floor_s']:.2f} s), compiled {startup['first_result_compiled_warm_s']:.2f} s (numpy + scipy.linalg + "
+        f"numba and a first cached call alone: {startup['startup_floor_compiled_s']:.2f} s); cold compile {cold:.2f} s"
     )
     print(
         f"final state: baselines vs scipy backend (rtol 1e-6): {diff_base:.2e}; compiled vs scipy backend "
@@ -429,10 +344,14 @@ def main(argv=None) -> dict:
         "scipy_python_execution_ms": round(t_py * 1e3, 3),
         "batch_parallel_efficiency": round(efficiency, 3),
         "cold_compile_s": round(cold, 2),
+        "cold_compile_cpu_s": round(cold_times["cold_compile_cpu_s"], 2),
+        "cold_compile_child_cpu_s": round(cold_times["cold_compile_child_cpu_s"], 2),
         "import_s": round(startup["import_s"], 3),
         "paper_case_warm_s": round(startup["paper_case_warm_s"], 3),
         "first_result_warm_s": round(startup["first_result_warm_s"], 3),
         "startup_floor_s": round(startup["startup_floor_s"], 3),
+        "first_result_compiled_warm_s": round(startup["first_result_compiled_warm_s"], 3),
+        "startup_floor_compiled_s": round(startup["startup_floor_compiled_s"], 3),
         "batch_bytes_per_run": round(bytes_per_run, 1),
     }
     print(json.dumps(out))
