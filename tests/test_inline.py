@@ -284,3 +284,7 @@ def test_an_edit_of_scipys_tableaux_changes_the_key(structure, monkeypatch):
     monkeypatch.setattr(cachekey, "_file_digest", real)
     monkeypatch.setattr(scipy, "__version__", "0.0.0")
     assert codegen.structure_key(structure)[0] != base
+    monkeypatch.undo()
+    monkeypatch.setattr(cachekey, "TABLEAU_FILES", ("integrate/_ivp/no_such_file.py",))  # a scipy without the sources
+    key = codegen.structure_key(structure)[0]
+    assert key != base and key == codegen.structure_key(structure)[0]  # then the values themselves are hashed
