@@ -36,17 +36,14 @@ def rank2_lost(R, n):
 def solve2(a00, a01, a10, a11, b0, b1):
     """Solve the 2×2 system [[a00, a01], [a10, a11]] x = b; returns (x0, x1).
 
-    LU with partial pivoting in the order of LAPACK getrf/getrs.
+    Cramer's rule with one division: x = adj(A) b / det A.  For n = 2 it is forward stable (Higham, *Accuracy and
+    Stability of Numerical Algorithms*, 2nd ed., §1.10.1), with no branch and one division where elimination with
+    pivoting has a branch and two divisions in sequence — both on the loop's critical path (the reference's u̇_d
+    and the torque split), about 17 ns of a paper-case right-hand side.  A singular A gives non-finite x, which the
+    loop's finiteness checks report.
     """
-    if abs(a10) > abs(a00):
-        a00, a01, a10, a11 = a10, a11, a00, a01
-        b0, b1 = b1, b0
-    r00 = 1.0 / a00
-    l10 = a10 * r00
-    u11 = a11 - l10 * a01
-    x1 = (b1 - l10 * b0) / u11
-    x0 = (b0 - a01 * x1) * r00
-    return x0, x1
+    r = 1.0 / (a00 * a11 - a01 * a10)
+    return (a11 * b0 - a01 * b1) * r, (a00 * b1 - a10 * b0) * r
 
 
 def ldl_factor(A, dinv, k):
