@@ -82,10 +82,10 @@ class RunStatus(str, enum.Enum):
     @classmethod
     def from_code(cls, code: int) -> RunStatus:
         """The member with integer ``code``."""
-        for member in cls:
-            if member.code == int(code):
-                return member
-        raise ValueError(f"unknown run status code {code!r}")
+        member = _BY_CODE.get(int(code))
+        if member is None:
+            raise ValueError(f"unknown run status code {code!r}")
+        return member
 
     @property
     def ok(self) -> bool:
@@ -98,6 +98,9 @@ class RunStatus(str, enum.Enum):
         text = self.summary + when + (f": {detail}" if detail else "")
         return text + (f" ({self.fix})" if self.fix else "")
 
+
+#: The members by integer code (:meth:`RunStatus.from_code`, once per run).
+_BY_CODE = {member.code: member for member in RunStatus}
 
 #: Position error (m) under which a run is judged to track (also the settling-time threshold).
 TRACKING_THRESHOLD = 0.02

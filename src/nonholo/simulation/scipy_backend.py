@@ -66,7 +66,13 @@ def check_record_fits(t_final: float, record: RecordOptions, columns: int) -> No
 def record_grid(t_final: float, record: RecordOptions) -> np.ndarray:
     """The recording instants on [0, t_final]."""
     n_rec = int(round(t_final / record.interval))
-    return np.linspace(0.0, t_final, n_rec + 1) if n_rec >= 1 else np.array([0.0, t_final])
+    if n_rec < 1:
+        return np.array([0.0, t_final])
+    # np.linspace(0.0, t_final, n_rec + 1) bit for bit (its arange * step, the end set to t_final) without its
+    # Python overhead, about 5–10 µs of every compiled run (tests/test_simulation.py checks the equality)
+    grid = np.arange(n_rec + 1, dtype=np.float64) * (t_final / n_rec)
+    grid[-1] = t_final
+    return grid
 
 
 def sampled_steps(t_final: float, sampling: ZeroOrderHold, record: RecordOptions) -> tuple[int, float, int]:
