@@ -17,7 +17,7 @@ the loop kernels below, which the package's own laws use:
 
 from __future__ import annotations
 
-from ..loop.blocks import EXCLUSIVE_HOOKS, HOOKS, RESERVED_NAMES, Block, Declaration, Sizes, declare_blocks, hook_arguments
+from ..loop.blocks import EXCLUSIVE_HOOKS, HOOKS, RESERVED_NAMES, Block, Declaration, Record, Sizes, State, declare_blocks, hook_arguments
 from ..loop.kanayama import reference_accelerations
 from ..loop.law import reference_chained, regressor_product
 from ..loop.stack import stack_empty
@@ -26,6 +26,8 @@ __all__ = [
     "Block",
     "Declaration",
     "Sizes",
+    "State",
+    "Record",
     "HOOKS",
     "EXCLUSIVE_HOOKS",
     "RESERVED_NAMES",

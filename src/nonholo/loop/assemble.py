@@ -19,7 +19,16 @@ from .condition_blocks import condition_blocks, condition_values
 from .structure import ROLES, BlockSpec, Layout, LoopStructure
 from .wheel_friction import true_friction
 
-__all__ = ["loop_structure", "pack_parameters", "python_only_reasons", "electric_blocks", "block_specs"]
+__all__ = [
+    "loop_structure",
+    "pack_parameters",
+    "python_only_reasons",
+    "electric_blocks",
+    "block_specs",
+    "block_initial_states",
+    "block_declarations",
+    "realtime_initial",
+]
 
 #: The method of a stage object each kernel adapts, with its argument count before ``p``.
 _ADAPTED = {
@@ -165,7 +174,15 @@ def _is_chained(reference) -> bool:
 def block_specs(blocks, sizes) -> tuple:
     """The :class:`BlockSpec` of every active block (validated by :func:`nonholo.blocks.declare_blocks`)."""
     return tuple(
-        BlockSpec(d.name, d.source, tuple((name, v.size) for name, v in d.values.items()), d.kernels)
+        BlockSpec(
+            d.name,
+            d.source,
+            tuple((name, v.size) for name, v in d.values.items()),
+            d.kernels,
+            tuple((name, s["initial"].size) for name, s in d.states.items()),
+            tuple((name, s["initial"].size) for name, s in d.realtime_states.items()),
+            tuple((name, r["size"]) for name, r in d.records.items()),
+        )
         for d in declare_blocks(list(blocks), sizes)
         if d.active
     )
@@ -248,6 +265,27 @@ def _current_loop(controller):
     return getattr(controller, "current_loop", None)
 
 
+def realtime_initial(st: LoopStructure, blocks) -> np.ndarray:
+    """The initial values of the active ``blocks``' real-time states (all of the structure's blocks, in its order):
+    cfg's SINIT."""
+    parts = [s["initial"] for d in declare_blocks(list(blocks), Sizes(st.n, st.m, st.r, st.p)) for s in d.realtime_states.values()]
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
+def block_declarations(case) -> list:
+    """The declarations of a case's active blocks, in the loop's order (the condition blocks' first, then the case's)."""
+    plant = case.plant
+    sizes = Sizes(int(plant.n_coords), int(plant.n_constraints), int(plant.n_inputs), int(plant.n_params))
+    blocks = (*condition_blocks(case.conditions, plant), *case.blocks)
+    return [d for d in declare_blocks(list(blocks), sizes) if d.active]
+
+
+def block_initial_states(case) -> np.ndarray:
+    """The initial values of the active blocks' states in z (the condition blocks' first, then the case's)."""
+    parts = [s["initial"] for d in block_declarations(case) for s in d.states.values()]
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
 def electric_blocks(st: LoopStructure, controller, drive) -> dict:
     """The cfg blocks of an electric structure: the true motors (``drive``; the controller's nominal ones when None,
     as for the law alone) and the current loop's."""
@@ -305,6 +343,7 @@ def pack_parameters(
         packed.update(controller.composite.packed())
     for d in declare_blocks(list(blocks), Sizes(st.n, st.m, st.r, st.p)):  # the case's own blocks
         packed.update({f"{d.name}.{name}": v for name, v in d.values.items()})
+    packed["SINIT"] = realtime_initial(st, (*condition_blocks(conditions, plant), *blocks))
     for name, value in packed.items():
         o, size = lay.cfg[name]
         v = np.asarray(value, dtype=float).ravel()

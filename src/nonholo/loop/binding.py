@@ -13,6 +13,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..status import RunStatus
+from .block_states import block_offsets
 from .hooks import HOOKS, hook_flag, hook_function
 from .structure import RESULT_FIELDS, LoopStructure, composite_sizes, electric_sizes, prediction_sizes, python_kernel
 
@@ -49,6 +50,7 @@ def loop_constants(st: LoopStructure) -> dict:
         "NRES": len(RESULT_FIELDS),
     }
     c.update(prediction_sizes(st, c["NSTATE"]))
+    c.update(block_offsets(st.blocks, c["NZ"], c["NSTATE"]))  # the blocks' states follow the loop's own
     for name, size in st.lengths:
         c["L" + name] = size
     for prefix, table in (("O_", lay.cfg), ("W_", lay.row), ("A_", lay.aux)):
@@ -65,6 +67,9 @@ def loop_constants(st: LoopStructure) -> dict:
         for pname, size in b.parameters:
             c[f"{b.name}__O_{pname}"] = lay.cfg[f"{b.name}.{pname}"][0]
             c[f"{b.name}__L_{pname}"] = int(size)
+        for rec, size in b.records:
+            c[f"{b.name}__W_{rec}"] = lay.row[f"{b.name}.{rec}"][0]
+            c[f"{b.name}__L_{rec}"] = int(size)
     return c
 
 

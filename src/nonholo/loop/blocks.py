@@ -10,7 +10,10 @@ A block declares, for the sizes of a case (:class:`Sizes`):
   new values of the same sizes never recompile);
 * its **kernels** at the loop's **hooks** (:data:`HOOKS`), loop kernels written once that the Python path
   runs and the compiled core inlines;
-* its **scenario keys** with their units (:attr:`Block.units`: option field → unit).
+* its **scenario keys** with their units (:attr:`Block.units`: option field → unit);
+* its **states** (:meth:`Block.states`: slices of z, :meth:`Block.realtime_states`: of the real-time state, each a
+  :class:`~nonholo.loop.block_states.State` with its initial values) and its **record columns**
+  (:meth:`Block.records`, each a :class:`~nonholo.loop.block_states.Record`).
 
 :func:`declare_blocks` validates a list of blocks at once (every problem named, raised once) and gives
 their :class:`Declaration` s; the loop's layout, binding, cache key and packing are derived from them.
@@ -28,8 +31,9 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 
 from ..errors import BlockError
+from .block_states import Record, State, record_problems, state_problems
 
-__all__ = ["HOOKS", "EXCLUSIVE_HOOKS", "RESERVED_NAMES", "Sizes", "Block", "Declaration", "declare_blocks", "hook_arguments"]
+__all__ = ["State", "Record", "HOOKS", "EXCLUSIVE_HOOKS", "RESERVED_NAMES", "Sizes", "Block", "Declaration", "declare_blocks", "hook_arguments"]
 
 #: Each hook's arguments after the binding ``k``, with their number of dimensions (0: a float; shapes in
 #: docs/blocks.md: N coordinates, R inputs, M constraints, P parameters).
@@ -52,6 +56,13 @@ __all__ = ["HOOKS", "EXCLUSIVE_HOOKS", "RESERVED_NAMES", "Sizes", "Block", "Decl
 #:   from (t, q, q̇, cfg and the stages' parameters cp, tp, rtp, rp) fill x, x_d, q_d, q̇_d (N,), u, u_d, u*,
 #:   u̇* (2,), y (N,), ξ (2,), N (2,), R2, Ṙ2 (N, 2), Φ (2, P), Φ0 (2,), Kd (2, 2); the paper's adaptation
 #:   rate and torque split finish the law.  One block at most (:data:`EXCLUSIVE_HOOKS`).
+#: * ``derive`` — the continuous loop's rhs: write the derivative of the block's states in z at ``dz[k.Z_<name> + i]``
+#:   from the state ``z`` (NZ,: q, q̇, β̂, …, the blocks' states) and the applied input τ (R,).
+#: * ``record`` — write the block's record columns at ``row[k.W_<name> + i]`` at the recorded (t, z).
+#: * ``update`` — a digital controller's call (the real-time update, the sampled loop): keep the block's real-time
+#:   states at ``state[k.S_<name> + i]`` from the measured q, q̇ and the command τ (R,) just computed.
+#: * ``sampled`` — the sampled loop's record of z: write the block's states in z from its real-time ``state``
+#:   (without it they hold their initial values: the plant alone is integrated between samples).
 HOOKS = {
     "actuate": (("t", 0), ("q", 1), ("dq", 1), ("Bp", 2), ("cfg", 1), ("extra", 1)),
     "limit": (("t", 0), ("dt", 0), ("prev", 1), ("cfg", 1), ("tau", 1), ("at", 1)),
@@ -83,6 +94,10 @@ HOOKS = {
         ("Phi0", 1),
         ("Kd", 2),
     ),
+    "derive": (("t", 0), ("z", 1), ("tau", 1), ("cfg", 1), ("dz", 1)),
+    "record": (("t", 0), ("z", 1), ("cfg", 1), ("row", 1)),
+    "update": (("t", 0), ("q", 1), ("dq", 1), ("tau", 1), ("cfg", 1), ("state", 1)),
+    "sampled": (("state", 1), ("z", 1)),
 }
 
 #: Hooks that replace a part of the loop rather than add to it: at most one block may use each.
@@ -120,7 +135,8 @@ class Block:
     units : mapping of str to str
         Option field → its unit: the block's scenario keys (``<name>.<field>``).
 
-    Override :meth:`active` (default: always) and :meth:`parameters` (default: none).
+    Override :meth:`active` (default: always), :meth:`parameters`, :meth:`states`, :meth:`realtime_states` and
+    :meth:`records` (default: none).
     """
 
     name: ClassVar[str] = ""
@@ -133,6 +149,18 @@ class Block:
 
     def parameters(self, sizes: Sizes) -> dict:
         """Its values by local name, each a 1-D float vector (the kernels read ``k.O_<name>``, ``k.L_<name>``)."""
+        return {}
+
+    def states(self, sizes: Sizes) -> dict:
+        """Its slices of z by local name, each a :class:`State` (the ``derive`` kernel writes ``dz[k.Z_<name> + i]``)."""
+        return {}
+
+    def realtime_states(self, sizes: Sizes) -> dict:
+        """Its slices of the real-time state by local name, each a :class:`State` (``state[k.S_<name> + i]``)."""
+        return {}
+
+    def records(self, sizes: Sizes) -> dict:
+        """Its record columns by local name, each a :class:`Record` (the ``record`` kernel writes ``row[k.W_<name> + i]``)."""
         return {}
 
     def declare(self, sizes: Sizes) -> Declaration:
@@ -155,6 +183,10 @@ class Declaration:
         (hook, kernel) in the order the block gave them (empty when inactive).
     scenario_keys : dict
         ``<name>.<field>`` → unit.
+    states, realtime_states : dict
+        Local name → ``{"initial", "units", "labels"}`` (empty when inactive).
+    records : dict
+        Local name → ``{"size", "units", "labels"}`` (empty when inactive).
     """
 
     block: Block
@@ -163,6 +195,9 @@ class Declaration:
     values: dict
     kernels: tuple
     scenario_keys: dict
+    states: dict = dataclasses.field(default_factory=dict)
+    realtime_states: dict = dataclasses.field(default_factory=dict)
+    records: dict = dataclasses.field(default_factory=dict)
 
     @property
     def source(self) -> tuple[str, str]:
@@ -224,7 +259,29 @@ def _one(block, sizes: Sizes, problems: list) -> Declaration | None:
                 continue
             values[pname] = np.ascontiguousarray(v)
     keys = {f"{name}.{key}": unit for key, unit in block.units.items()}
-    return Declaration(block, name, active, values if active else {}, kernels if active else (), keys)
+    if not active:
+        return Declaration(block, name, active, {}, (), keys)
+    owned = _owned(block, name, sizes, set(values), problems)
+    return Declaration(block, name, active, values, kernels, keys, *owned)
+
+
+def _owned(block, name: str, sizes: Sizes, taken: set, problems: list) -> tuple[dict, dict, dict]:
+    """The block's states, real-time states and records, validated; every local name used once."""
+    out: tuple = ({}, {}, {})
+    kinds = (("state", block.states), ("real-time state", block.realtime_states), ("record", block.records))
+    for (kind, method), into in zip(kinds, out):
+        for local, decl in dict(method(sizes)).items():
+            if local in taken:
+                problems.append(
+                    f"block {name!r}: the {kind} {local!r} has the name of another of its parameters, states or records "
+                    "(one namespace: k.L_<name> is each one's length); rename one of them"
+                )
+                continue
+            got = record_problems(name, local, decl, problems) if kind == "record" else state_problems(name, kind, local, decl, problems)
+            if got is not None:
+                taken.add(local)
+                into[local] = got
+    return out
 
 
 def declare_blocks(blocks, sizes: Sizes) -> list[Declaration]:

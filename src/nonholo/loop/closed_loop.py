@@ -15,7 +15,7 @@ import math
 
 from .conditions import saturation_freeze
 from .electric import electric_loop
-from .hooks import plant_input_offset, true_plant_parameters
+from .hooks import block_derivatives, plant_input_offset, true_plant_parameters
 from .identification import composite_filter_rate, filtered_dynamics_terms, prediction_term, reduced_input
 from .law import unpack_kernel_parameters
 from .laws import law_at_estimates
@@ -270,6 +270,9 @@ def rhs(k, t, z, cfg, dz, aux):
         dz[k.Z_CT] = dzt[0]
         dz[k.Z_CT + 1] = dzt[1]
         if not (math.isfinite(dzt[0]) and math.isfinite(dzt[1])):
+            ok = False
+    if k.NZB > 0:  # the blocks' states (loop.block_states)
+        if not block_derivatives(k, t, z, tau, cfg, dz):
             ok = False
     return ok
 

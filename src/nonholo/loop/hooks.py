@@ -11,6 +11,8 @@ under its own names (``k.O_bias``: the offset in ``cfg`` of its parameter ``bias
 
 from __future__ import annotations
 
+import math
+
 from .blocks import EXCLUSIVE_HOOKS, HOOKS, hook_arguments
 from .stack import stack_empty
 
@@ -24,6 +26,9 @@ __all__ = [
     "true_plant",
     "true_plant_parameters",
     "true_beta",
+    "block_derivatives",
+    "block_records",
+    "sampled_block_states",
 ]
 
 
@@ -68,3 +73,34 @@ def true_beta(k, t, cfg, bt):
     for i in range(k.LPP):
         pp[i] = cfg[k.O_PP + i]
     true_plant(k, t, cfg, pp, bt)
+
+
+def block_derivatives(k, t, z, tau, cfg, dz):
+    """dz of the blocks' states in z (``k.Z_BLK`` to ``k.NZ``): zero, then what the kernels at the derive hook write,
+    with the applied input τ; False when one is not finite."""
+    for i in range(k.Z_BLK, k.NZ):
+        dz[i] = 0.0
+    if k.H_DERIVE:
+        k.hk_derive(t, z, tau, cfg, dz)
+    ok = True
+    for i in range(k.Z_BLK, k.NZ):
+        if not math.isfinite(dz[i]):
+            ok = False
+    return ok
+
+
+def block_records(k, t, z, cfg, row):
+    """The blocks' record columns of the row (after ``W_LNAT``): zero, then what the kernels at the record hook write."""
+    for i in range(k.W_LNAT + k.M, k.NOUT):
+        row[i] = 0.0
+    if k.H_RECORD:
+        k.hk_record(t, z, cfg, row)
+
+
+def sampled_block_states(k, z0, state, z):
+    """The blocks' states in z of the sampled loop: their initial values, then what the kernels at the sampled hook
+    write from the real-time state."""
+    for i in range(k.Z_BLK, k.NZ):
+        z[i] = z0[i]
+    if k.H_SAMPLED:
+        k.hk_sampled(state, z)

@@ -178,6 +178,8 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
             measured_store_rate(k, cfg, cp, tp, tau, state)
         else:
             composite_store_rate(k, q, dq, cfg, cp, tp, tau, state)
+    if k.H_UPDATE:  # the blocks' real-time states (loop.block_states)
+        k.hk_update(t, q, dq, tau, cfg, state)
     return RT_OK
 
 

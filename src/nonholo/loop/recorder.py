@@ -14,7 +14,7 @@ import math
 
 from .closed_loop import rhs
 from .electric import electric_energy
-from .hooks import true_beta, true_plant_parameters
+from .hooks import block_records, true_beta, true_plant_parameters
 from .identification import regressor_row
 from .law import unpack_kernel_parameters
 from .markers import entry
@@ -132,6 +132,8 @@ def output_row(k, t, z, cfg, row):
         for j in range(k.N):
             s += J[a, j] * dq[j]
         row[k.W_RES + a] = s
+    if k.NOUT > k.W_LNAT + k.M:  # the blocks' record columns (loop.block_states)
+        block_records(k, t, z, cfg, row)
 
 
 def natural_force(k, t, q, dq, cfg, row):

@@ -17,6 +17,7 @@ import math
 from numba import prange
 
 from .electric import electric_segment, motor_torque
+from .hooks import sampled_block_states
 from .identification import composite_store_rate
 from .markers import entry
 from .metrics import final_errors, observe, position_error, start_metrics, write_metrics
@@ -133,6 +134,8 @@ def zoh(k, n_steps, hc, sub, rec_every, bound, thr, lag, phase, z0, cfg, buf, re
         state[j] = 0.0
     for j in range(k.P):
         state[2 + k.P + j] = z0[2 * k.N + j]
+    for j in range(k.NSB):  # the blocks' real-time states start at their initial values (cfg's SINIT)
+        state[k.S_BLK + j] = cfg[k.O_SINIT + j]
     cur = stack_empty((k.R,))  # the motor currents (read by the record only with an electric drive)
     if k.EL:
         for j in range(k.R):
@@ -219,6 +222,8 @@ def zoh(k, n_steps, hc, sub, rec_every, bound, thr, lag, phase, z0, cfg, buf, re
             energy += tt_a * phase + tt_b * (hc - phase)
         if (step % rec_every == 0 or step == n_steps) and ir < rec_t.shape[0]:
             record_sample(k, ir, t, q, dq, cur, state, now, lamc, rec_t, rec_z, rec_tau, rec_lamc)
+            if k.NZB > 0:
+                sampled_block_states(k, z0, state, rec_z[ir])
             ir += 1
         if step == n_steps:
             break
@@ -266,6 +271,8 @@ def zoh(k, n_steps, hc, sub, rec_every, bound, thr, lag, phase, z0, cfg, buf, re
             t_end = t + hc
             if ir < rec_t.shape[0]:  # the sample that diverged is part of the record (the failure's time)
                 record_sample(k, ir, t_end, q, dq, cur, state, tau_b, lamc, rec_t, rec_z, rec_tau, rec_lamc)
+                if k.NZB > 0:
+                    sampled_block_states(k, z0, state, rec_z[ir])
                 ir += 1
             break
     for i in range(k.N):
@@ -279,6 +286,8 @@ def zoh(k, n_steps, hc, sub, rec_every, bound, thr, lag, phase, z0, cfg, buf, re
             zf[k.Z_IF + j] = state[k.S_IF + j]
         for a in range(k.PE):
             zf[k.Z_BE + a] = state[k.S_BE + a]
+    if k.NZB > 0:
+        sampled_block_states(k, z0, state, zf)
     final_errors(k, t_end, zf, cfg, res)
     res[k.RES_STATUS] = status
     res[k.RES_T_END] = t_end

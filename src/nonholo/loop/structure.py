@@ -94,19 +94,26 @@ class BlockSpec:
         Its parameter blocks in ``cfg`` by local name, with their lengths.
     kernels : tuple of (str, callable)
         Its kernels by hook (:data:`nonholo.loop.hooks.HOOKS`), in the order they run.
+    states, realtime_states, records : tuple of (str, int)
+        Its slices of z, of the real-time state and its record columns by local name, with their sizes
+        (:mod:`nonholo.loop.block_states`).
     """
 
     name: str
     source: tuple
     parameters: tuple = ()
     kernels: tuple = ()
+    states: tuple = ()
+    realtime_states: tuple = ()
+    records: tuple = ()
 
     def local_names(self) -> dict:
-        """Local binding names (``O_bias``, ``L_bias``) → the namespaced names of the binding."""
+        """Local binding names (``O_bias``, ``L_bias``, ``Z_x``, ``S_x``, ``W_x``) → the namespaced names of the binding."""
         out = {}
-        for pname, _ in self.parameters:
-            out[f"O_{pname}"] = f"{self.name}__O_{pname}"
-            out[f"L_{pname}"] = f"{self.name}__L_{pname}"
+        for prefix, table in (("O_", self.parameters), ("Z_", self.states), ("S_", self.realtime_states), ("W_", self.records)):
+            for local, _ in table:
+                out[f"{prefix}{local}"] = f"{self.name}__{prefix}{local}"
+                out[f"L_{local}"] = f"{self.name}__L_{local}"
         return out
 
 
@@ -229,12 +236,13 @@ class Layout:
     ``.velocity``; the input disturbance's ``input_disturbance.constant``, …; the torque limits'
     ``torque_limits.limit``, ``.rate_limit``, ``.first_period``; the measurement noise's ``measurement_noise.q_std``,
     ``.dq_std``, ``.seed``; the payload's ``payload.time``, ``.plant_parameters``, ``.beta``), then the case's
-    blocks'.
+    blocks', and SINIT: the initial values of the blocks' real-time states (:mod:`nonholo.loop.block_states`).
 
     The rows add VOLT (v, V), IREF (i*, A) and VE (V_e) with an electric drive, and the aux
     row VOLT and IREF (all of size 0 without).  Every row ends with PHI, the law's regressor Φ (2 × p,
     row-major) for the excitation diagnostic, and LNAT, λ_nat: the constraint force the recorded motion
-    imposes with no commanded input (m; −m v ω for the paper's robot).
+    imposes with no commanded input (m; −m v ω for the paper's robot), and then the blocks' record columns
+    (``<block>.<record>``).
     """
 
     cfg: dict
@@ -271,6 +279,7 @@ class Layout:
         blocks += [("FAW", 1 if st.friction else 0)]
         blocks += [("CAF", 1 if st.composite else 0), ("CAR", 4 if st.composite else 0)]
         blocks += [(f"{b.name}.{pname}", size) for b in st.blocks for pname, size in b.parameters]
+        blocks += [("SINIT", sum(size for b in st.blocks for _, size in b.realtime_states))]
         rows = [
             ("TAU", r),
             ("LAM", m),
@@ -290,6 +299,7 @@ class Layout:
             ("PHI", 2 * p),
             ("LNAT", m),
         ]
+        rows += [(f"{b.name}.{rec}", size) for b in st.blocks for rec, size in b.records]
         aux = [("PEAK", 1), ("PE", 1), ("TT", 1), ("TAU", r), ("LAM", m), ("LAMC", m), ("Y", n), ("XI", 2), ("QD", n), ("XD", n)]
         aux += [("VOLT", r if st.electric else 0), ("IREF", r if st.electric else 0)]
         return cls(*_offsets(blocks), *_offsets(rows), *_offsets(aux))

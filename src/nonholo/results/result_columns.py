@@ -74,6 +74,10 @@ def result_series(result) -> list[tuple[str, np.ndarray, str, str]]:
             unit = {"L": "H", "R": "Ω", "kb": "V·s/rad"}[nme.rstrip("0123456789")]
             rows.append((f"{nme}_hat", result.electrical_estimates[:, i], unit, f"estimate of the motor parameter {nme}"))
         rows.append(("V_e", result.V_e, "", "extended Lyapunov function (E9) (mixed units)"))
+    for key, info in result.names.get("blocks", {}).items():  # the blocks' states and record columns
+        what = "state in z" if info["kind"] == "state" else "record column"
+        for i, (label, unit) in enumerate(zip(info["labels"], info["units"])):
+            rows.append((f"{key.split('.')[0]}.{label}", result.block_series[key][:, i], unit, f"block {key.split('.')[0]}: {what} {label}"))
     return rows
 
 

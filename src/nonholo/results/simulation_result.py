@@ -73,14 +73,16 @@ class SimulationResult:
     electrical_estimates : ndarray, shape (N, 3 r)
         β̂_e = (L̂, R̂, k̂_b) per motor (H, Ω, V·s/rad); (N, 0) when torque-driven.
     V_e : ndarray, shape (N,)
-        The extended Lyapunov function V + ½ eᵀ L e + ½ β̃_eᵀ Γ_e β̃_e (E9), e = i − i_f; equal to V when
-        torque-driven.
+        The extended Lyapunov function V + ½ eᵀ L e + ½ β̃_eᵀ Γ_e β̃_e (E9), e = i − i_f; equal to V when torque-driven.
     regressor : ndarray, shape (N, 2 p)
         The law's regressor Φ (2 × p, row-major) at each record, for the excitation diagnostic
         (:mod:`nonholo.results.identification`); (N, 0) when not recorded.
     lam_natural : ndarray, shape (N, m)
         λ_nat, the constraint force the recorded motion (q, q̇) imposes on the true plant with no commanded
         input, N (−m v ω for the paper's robot; the force figure overlays it); (N, 0) when not recorded.
+    block_series : dict
+        The case's blocks' states in z and record columns (docs/blocks.md), ``<block>.<name>`` → (N, size); their
+        kind, units and labels are ``names["blocks"]``.
     """
 
     t: np.ndarray
@@ -111,6 +113,7 @@ class SimulationResult:
     V_e: np.ndarray | None = None
     regressor: np.ndarray | None = None
     lam_natural: np.ndarray | None = None
+    block_series: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         """Electric records default to (N, 0) (torque-driven) and V_e to V."""
@@ -138,8 +141,7 @@ class SimulationResult:
 
     @property
     def settling_time(self) -> float:
-        """The first recorded instant after the last one with a position error above the threshold, s (0 if never above, inf
-        if above at the last record)."""
+        """The first recorded instant after the last one with a position error above the threshold, s (0 if never, inf if at the end)."""
         return settling_time_of(self.t, self.position_error, self.tracking_threshold)
 
     @property

@@ -12,6 +12,7 @@ from ..blocks import Sizes, declare_blocks
 from ..conditions import Conditions
 from ..controllers.cascaded import CascadedAdaptiveController
 from ..errors import InputError, ShapeError, check_finite, check_shape
+from ..loop.assemble import block_initial_states
 from ..loop.condition_blocks import condition_values
 from ..models.base import MechanicalModel
 from ..motors import ElectricDrive
@@ -170,7 +171,8 @@ def _check_drive(case: Case) -> None:
 
 def initial_vector(case: Case) -> np.ndarray:
     """z(0) = (q(0), q̇(0), β̂(0)), continued for an electric drive by (i(0), i_f(0), β̂_e(0)), or with composite
-    adaptation by the filter states (z_W(0), z_τ(0)) (:mod:`nonholo.loop.identification`).
+    adaptation by the filter states (z_W(0), z_τ(0)) (:mod:`nonholo.loop.identification`), then by the blocks'
+    states at their initial values (:meth:`nonholo.blocks.Block.states`).
 
     The command filter starts at the reference current of the law at t = 0, i_f(0) = i*(0) = τ*(0)/(N k_t)
     (no filter error at the start), β̂_e(0) at the current loop's nominal values.
@@ -183,4 +185,5 @@ def initial_vector(case: Case) -> np.ndarray:
         parts += [case.drive.initial_currents(r), tau0 / ctrl.current_loop.torque_per_ampere(r), ctrl.current_loop.initial_estimates(r)]
     if getattr(ctrl, "composite", None) is not None:
         parts.append(ctrl.composite_initial_state(case.initial.q, case.initial.dq))  # W β − τ_f ≡ 0 from t = 0
+    parts.append(block_initial_states(case))  # the blocks' states (nonholo.blocks.State)
     return np.concatenate(parts).astype(float)

@@ -52,9 +52,11 @@ def split_records(st: LoopStructure, out: np.ndarray) -> dict:
     Without an electric drive ``voltage`` and ``current_reference`` are (N, 0) and ``V_e`` is ``V``
     (V_e of (E9) has no electrical part then).
     """
-    res = {}
+    res = {"block_records": {}}
     for key, (o, s) in st.layout.row.items():
-        if key in ("V", "VE"):
+        if "." in key:  # a block's record columns (<block>.<record>)
+            res["block_records"][key] = out[:, o : o + s].copy()
+        elif key in ("V", "VE"):
             res[RECORD_NAMES[key]] = out[:, o].copy() if s else None
         else:
             res[RECORD_NAMES[key]] = out[:, o : o + s].copy()

@@ -11,6 +11,7 @@ from ..models.friction import FrictionAdaptiveModel
 from ..results.simulation_result import SimulationResult, provenance
 from ..sensors import ForceSensor
 from ..status import TRACKING_THRESHOLD, RunStatus, TrackingVerdict
+from .block_series import block_series
 from .case import Case
 
 __all__ = ["build_result", "case_summary", "STAT_KEYS"]
@@ -155,6 +156,7 @@ def build_result(
     prov = _run_provenance(case, t_final=t_final, solver=solver, sampling=sampling, force_sensor=force_sensor)
     prov["backend"] = full["backend"]
     electric = electric_records(case, states)
+    blocks, block_names = block_series(case, states, out.get("block_records", {}))
     result = SimulationResult(
         t=ts.copy(),
         q=states[:, :n].copy(),
@@ -175,12 +177,13 @@ def build_result(
         stats=full,
         provenance=prov,
         case_summary=case_summary(case),
-        names=result_names(case),
+        names={**result_names(case), **({"blocks": block_names} if block_names else {})},
         voltage=out["voltage"],
         current_reference=out["current_reference"],
         V_e=np.asarray(out["V_e"]).reshape(N),
         regressor=out.get("regressor"),
         lam_natural=out.get("lam_natural"),
+        block_series=blocks,
         **electric,
     )
     if status.ok and N and result.verdict is TrackingVerdict.NOT_CONVERGED:
@@ -228,7 +231,7 @@ def electric_records(case: Case, states: np.ndarray) -> dict:
     return {
         "current": states[:, o : o + r].copy(),
         "current_filtered": states[:, o + r : o + 2 * r].copy(),
-        "electrical_estimates": states[:, o + 2 * r :].copy(),
+        "electrical_estimates": states[:, o + 2 * r : o + 5 * r].copy(),
     }
 
 
