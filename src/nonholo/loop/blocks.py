@@ -33,7 +33,18 @@ import numpy as np
 from ..errors import BlockError
 from .block_states import Record, State, record_problems, state_problems
 
-__all__ = ["State", "Record", "HOOKS", "EXCLUSIVE_HOOKS", "RESERVED_NAMES", "Sizes", "Block", "Declaration", "declare_blocks", "hook_arguments"]
+__all__ = [
+    "State",
+    "Record",
+    "HOOKS",
+    "EXCLUSIVE_HOOKS",
+    "RESERVED_NAMES",
+    "Sizes",
+    "Block",
+    "Declaration",
+    "declare_blocks",
+    "hook_arguments",
+]
 
 #: Each hook's arguments after the binding ``k``, with their number of dimensions (0: a float; shapes in
 #: docs/blocks.md: N coordinates, R inputs, M constraints, P parameters).

@@ -77,7 +77,9 @@ def result_series(result) -> list[tuple[str, np.ndarray, str, str]]:
     for key, info in result.names.get("blocks", {}).items():  # the blocks' states and record columns
         what = "state in z" if info["kind"] == "state" else "record column"
         for i, (label, unit) in enumerate(zip(info["labels"], info["units"])):
-            rows.append((f"{key.split('.')[0]}.{label}", result.block_series[key][:, i], unit, f"block {key.split('.')[0]}: {what} {label}"))
+            rows.append(
+                (f"{key.split('.')[0]}.{label}", result.block_series[key][:, i], unit, f"block {key.split('.')[0]}: {what} {label}")
+            )
     return rows
 
 
