@@ -188,7 +188,7 @@ def structure_key(st: LoopStructure) -> tuple[str, bool]:
         # each block's declaration (its class's module source) and its kernels (their sources and what they call)
         "blocks": [
             [b.name, list(b.source), module_digest(b.source[0])]
-            + [[list(x) for x in table] for table in (b.parameters, b.states, b.realtime_states, b.records)]
+            + [[list(x) for x in table] for table in (b.parameters, b.states, b.realtime_states, b.records, b.workspace)]
             + [[h, _function_fingerprint(f, set())] for h, f in b.kernels]
             for b in st.blocks
         ],

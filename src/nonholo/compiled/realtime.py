@@ -135,7 +135,7 @@ class CompiledRealTimeController:
     def reset(self, estimates=None, electrical_estimates=None) -> None:
         """Forget the history; restart from β̂(0) (and β̂_e(0)) or the given estimates."""
         self._lam_c[:] = 0.0
-        self._state[:] = new_realtime_state(self._k, self.controller, estimates, electrical_estimates)
+        self._state[:] = new_realtime_state(self._k, self.controller, estimates, electrical_estimates, self._cfg)
 
     @property
     def estimates(self) -> np.ndarray:

@@ -31,8 +31,8 @@ VALUE_NAMES = {
     "controller.transform_parameters": "TP",
     "controller.force_feedforward": "FF",
     "controller.baseline_gains": "BG",
-    "controller.composite_bandwidth": "CAF",
-    "controller.composite_weight": "CAR",
+    "controller.composite_bandwidth": "composite.bandwidth",  # composite adaptation is a block (loop/composite.py)
+    "controller.composite_weight": "composite.weight",
     "controller.current_nominal": "EN",
     "controller.current_gain": "EK",
     "controller.current_adaptation_inverse": "EGI",
@@ -99,6 +99,8 @@ MOVED_CODES = {
     "TPAY": "conditions.payload.time",
     "PP2": "conditions.payload.plant_parameters",
     "BT2": "conditions.payload.beta",
+    "CAF": "controller.composite_bandwidth",
+    "CAR": "controller.composite_weight",
 }
 
 #: Code (old or current) → option name (the inverse of :data:`VALUE_NAMES`, and :data:`MOVED_CODES`).

@@ -30,11 +30,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ForceFeedforwardWarning, ForceNotControllableWarning, InputError, ShapeError, check_finite, check_shape
-from ..loop import identification as loop_identification
 from ..loop import realtime as loop_realtime
 from ..loop import recorder as loop_recorder
 from ..loop.assemble import loop_structure, pack_parameters
 from ..loop.binding import PythonBinding
+from ..loop.composite import CompositeBlock
 from ..models.base import MechanicalModel
 from ..motors import CurrentLoop
 from ..reference.base import Reference
@@ -319,9 +319,13 @@ class CascadedAdaptiveController:
         if self.composite is None:
             raise InputError("composite_initial_state: this controller has no composite adaptation (composite=None)")
         _, k, cfg = self.law_binding()
-        out = np.empty(2 * self.model.n_params + 2)
-        loop_identification.composite_initial_state(k, np.asarray(q, float), np.asarray(dq, float), cfg, out)
-        return out
+        z = np.zeros(k.NZ)
+        k.hk_initial(np.asarray(q, float), np.asarray(dq, float), cfg, z)  # the composite block's initial hook
+        return z[k.composite__Z_filter : k.composite__Z_filter + k.composite__L_filter].copy()
+
+    def loop_blocks(self) -> tuple:
+        """The blocks this controller brings to the loop: its composite adaptation (:mod:`nonholo.loop.composite`)."""
+        return () if self.composite is None else (CompositeBlock.of(self.composite),)
 
     def real_time(self, conditions=None, delay=None):
         """A :class:`RealTimeController` face of this controller (with the torque and rate limits of ``conditions``;

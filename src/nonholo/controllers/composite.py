@@ -71,8 +71,9 @@ class CompositeAdaptation:
         return self._R
 
     def packed(self) -> dict:
-        """The loop's blocks: CAF = a (1/s), CAR = R (2 × 2, row-major)."""
-        return {"CAF": self.bandwidth, "CAR": self._R}
+        """Its values in ``cfg``, the composite block's parameters (:mod:`nonholo.loop.composite`): ``composite.bandwidth``
+        = a (1/s), ``composite.weight`` = R (2 × 2, row-major)."""
+        return {"composite.bandwidth": self.bandwidth, "composite.weight": self._R}
 
     def describe(self) -> dict:
         """A JSON-friendly record (provenance)."""

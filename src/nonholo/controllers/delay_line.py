@@ -13,7 +13,6 @@ import math
 import numpy as np
 
 from ..errors import InputError, check_finite, check_shape
-from ..loop import identification as loop_identification
 from ..loop import law as loop_law
 from ..loop import prediction as loop_prediction
 
@@ -87,15 +86,14 @@ class DelayLine:
         """Store the composite filter's input over [t_prev, t) at the previous point: ``applied``, or with a delay the
         mean of the line's commands the plant received then (:func:`nonholo.loop.prediction.line_mean`)."""
         k = self.k
-        if not k.CA or self.last is None or (applied is None and self.delay == 0.0):
+        if not k.H_APPLIED or self.last is None or (applied is None and self.delay == 0.0):
             return
         t0, q0, dq0 = self.last
         if applied is None:
             applied = np.empty(k.R)
             lt, ltau, n = self.arrays()
             loop_prediction.line_mean(k, t0, t, self.delay, lt, ltau, n, applied)
-        cp, tp = parameters(k, cfg)
-        loop_identification.composite_store_rate(k, q0, dq0, cfg, cp, tp, applied, state)
+        k.hk_applied(t0, q0, dq0, applied, cfg, state)  # the blocks at the applied hook (the composite filter)
 
     def predicted(self, t: float, q, dq, state: np.ndarray, cfg: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         """(t + d, q̂, q̂̇): the state the controller's model predicts when the command now computed arrives."""

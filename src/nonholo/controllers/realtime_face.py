@@ -75,8 +75,8 @@ class RealTimeController:
     def reset(self, estimates=None, electrical_estimates=None) -> None:
         """Forget the history; restart from β̂(0) (and β̂_e(0)) or the given estimates."""
         c = self.controller
-        _, k, _ = self._binding
-        self.state = new_realtime_state(k, c, estimates, electrical_estimates)
+        _, k, cfg = self._binding
+        self.state = new_realtime_state(k, c, estimates, electrical_estimates, cfg)
         self._line = DelayLine(k, self.delay)
         self.lambda_command = np.zeros(c.model.n_constraints)
 
@@ -183,8 +183,9 @@ def checked_current(controller: CascadedAdaptiveController, current) -> np.ndarr
     return np.array(check_finite("current", check_shape("current", current, (r,))), dtype=float)
 
 
-def new_realtime_state(k, controller: CascadedAdaptiveController, estimates=None, electrical_estimates=None) -> np.ndarray:
-    """A fresh real-time state (length ``k.NSTATE``): β̂ = β̂(0) or ``estimates``, β̂_e = the nominal values or ``electrical_estimates``."""
+def new_realtime_state(k, controller: CascadedAdaptiveController, estimates=None, electrical_estimates=None, cfg=None) -> np.ndarray:
+    """A fresh real-time state (length ``k.NSTATE``): β̂ = β̂(0) or ``estimates``, β̂_e = the nominal values or
+    ``electrical_estimates``, the blocks' real-time states at their initial values (``cfg``'s SINIT)."""
     p = controller.model.n_params
     beta = controller.initial_estimates if estimates is None else check_finite("estimates", check_shape("estimates", estimates, (p,)))
     state = np.zeros(k.NSTATE)
@@ -197,4 +198,6 @@ def new_realtime_state(k, controller: CascadedAdaptiveController, estimates=None
         state[k.S_BE : k.S_BE + k.PE] = be
     elif electrical_estimates is not None:
         raise InputError("electrical_estimates are the current loop's β̂_e; this controller is torque-driven")
+    if cfg is not None and k.NSB:
+        state[k.S_BLK : k.S_BLK + k.NSB] = cfg[k.O_SINIT : k.O_SINIT + k.NSB]
     return state

@@ -27,6 +27,8 @@ __all__ = [
     "block_specs",
     "block_initial_states",
     "block_declarations",
+    "controller_blocks",
+    "loop_blocks",
     "realtime_initial",
 ]
 
@@ -182,6 +184,7 @@ def block_specs(blocks, sizes) -> tuple:
             tuple((name, s["initial"].size) for name, s in d.states.items()),
             tuple((name, s["initial"].size) for name, s in d.realtime_states.items()),
             tuple((name, r["size"]) for name, r in d.records.items()),
+            tuple(d.workspace.items()),
         )
         for d in declare_blocks(list(blocks), sizes)
         if d.active
@@ -215,7 +218,12 @@ def loop_structure(plant, controller, force_sensor, conditions: Conditions | Non
             fn = found[role][name] if role in found else None
             kernels.append((f"{role}_{name}", fn))
     lengths = tuple((block, _length(obj, what)) for block, (_, obj, what) in stages.items())
-    specs = block_specs((*condition_blocks(conditions, plant), *blocks), Sizes(n, m, r, p))
+    specs = block_specs(loop_blocks(conditions, plant, controller, blocks), Sizes(n, m, r, p))
+    if _current_loop(controller) is not None and any(h == "adapt" for b in specs for h, _ in b.kernels):
+        raise InputError(
+            f"blocks {[b.name for b in specs if any(h == 'adapt' for h, _ in b.kernels)]} adapt β̂ at the adapt hook, which "
+            "the electric drive's loop does not call: drop the current loop or the block"
+        )
     label = (
         f"{getattr(plant, 'name', type(plant).__name__)} n={n} m={m} r={r} p={p} "
         f"force_loop={bool(controller.force_controllable)} reference={'chained' if chained else 'trajectory'}"
@@ -235,7 +243,6 @@ def loop_structure(plant, controller, force_sensor, conditions: Conditions | Non
         + (f" law={controller.kind}" if getattr(controller, "law_code", 0) else "")
         + (" electric" if _current_loop(controller) is not None else "")
         + (" known-terms" if _has_known_terms(model) else "")
-        + (" composite" if _composite(controller) is not None else "")
         + (f" blocks={','.join(b.name for b in specs)}" if specs else "")
         + (" friction-adaptive" if friction else "")
         + (" delay-prediction" if getattr(controller, "delay_prediction", False) else ""),
@@ -243,16 +250,22 @@ def loop_structure(plant, controller, force_sensor, conditions: Conditions | Non
         law=int(getattr(controller, "law_code", 0)),
         electric=_current_loop(controller) is not None,
         known_terms=_has_known_terms(model),
-        composite=_composite(controller) is not None,
         blocks=specs,
         friction=friction,
         prediction=bool(getattr(controller, "delay_prediction", False)),
     )
 
 
-def _composite(controller):
-    """The controller's composite adaptation (None: the paper's law)."""
-    return getattr(controller, "composite", None)
+def controller_blocks(controller) -> tuple:
+    """The blocks a controller brings to the loop (:meth:`~nonholo.controllers.CascadedAdaptiveController.loop_blocks`:
+    its composite adaptation), none for an object without ``loop_blocks``."""
+    own = getattr(controller, "loop_blocks", None)
+    return tuple(own()) if callable(own) else ()
+
+
+def loop_blocks(conditions, plant, controller, blocks=()) -> tuple:
+    """Every block of a loop, in its order: the conditions', the controller's, then the case's own."""
+    return (*condition_blocks(conditions, plant), *controller_blocks(controller), *blocks)
 
 
 def _has_known_terms(model) -> bool:
@@ -276,7 +289,7 @@ def block_declarations(case) -> list:
     """The declarations of a case's active blocks, in the loop's order (the condition blocks' first, then the case's)."""
     plant = case.plant
     sizes = Sizes(int(plant.n_coords), int(plant.n_constraints), int(plant.n_inputs), int(plant.n_params))
-    blocks = (*condition_blocks(case.conditions, plant), *case.blocks)
+    blocks = loop_blocks(case.conditions, plant, case.controller, case.blocks)
     return [d for d in declare_blocks(list(blocks), sizes) if d.active]
 
 
@@ -339,11 +352,9 @@ def pack_parameters(
     elif not getattr(controller, "adapt", True):
         packed["GI"] = np.zeros_like(np.asarray(packed["GI"]))  # Γ⁻¹ = 0: the estimates stay at β̂(0)
     packed.update(electric_blocks(st, controller, drive))
-    if st.composite:
-        packed.update(controller.composite.packed())
-    for d in declare_blocks(list(blocks), Sizes(st.n, st.m, st.r, st.p)):  # the case's own blocks
+    for d in declare_blocks([*controller_blocks(controller), *blocks], Sizes(st.n, st.m, st.r, st.p)):  # the others' blocks
         packed.update({f"{d.name}.{name}": v for name, v in d.values.items()})
-    packed["SINIT"] = realtime_initial(st, (*condition_blocks(conditions, plant), *blocks))
+    packed["SINIT"] = realtime_initial(st, loop_blocks(conditions, plant, controller, blocks))
     for name, value in packed.items():
         o, size = lay.cfg[name]
         v = np.asarray(value, dtype=float).ravel()

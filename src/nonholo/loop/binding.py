@@ -15,7 +15,7 @@ from ..errors import InputError
 from ..status import RunStatus
 from .block_states import block_offsets
 from .hooks import HOOKS, hook_flag, hook_function
-from .structure import RESULT_FIELDS, LoopStructure, composite_sizes, electric_sizes, prediction_sizes, python_kernel
+from .structure import RESULT_FIELDS, LoopStructure, electric_sizes, prediction_sizes, python_kernel
 
 __all__ = ["loop_constants", "erk_constants", "PythonBinding", "check_sizes"]
 
@@ -34,13 +34,12 @@ def loop_constants(st: LoopStructure) -> dict:
         "NFR": 2 * r,
         "NY": n - 1,
         "M1": m + 1,
+        "NPHI": 2 * p,
         **electric_sizes(st),
-        **composite_sizes(st, electric_sizes(st)["NZ"], electric_sizes(st)["NSTATE"]),
         "EL": bool(st.electric),
         "FC": bool(st.force_loop),
         "SG": bool(st.safeguards),
         "KT": bool(st.known_terms),
-        "CA": bool(st.composite),
         "PR": bool(st.prediction),
         "CTRL": int(st.law),
         "REF_CHAINED": bool(st.ref_chained),

@@ -8,9 +8,11 @@ A block declares, for the sizes of a case,
   states, held rates), local name → :class:`State`; its kernel at the ``update`` hook keeps them at
   ``state[k.S_<name> + i]``;
 * :meth:`~nonholo.blocks.Block.records` — record columns, local name → :class:`Record` (size, units, labels),
-  filled by its kernel at the ``record`` hook at ``row[k.W_<name> + i]``.
+  filled by its kernel at the ``record`` hook at ``row[k.W_<name> + i]``;
+* :meth:`~nonholo.blocks.Block.workspace` — named scratch, local name → size, at ``ws[k.X_<name> + i]`` in one
+  evaluation of the loop (its ``adapt`` and ``derive`` kernels share it).
 
-Every local name of a block (parameters, states, real-time states, records) is one namespace: ``k.L_<name>``
+Every local name of a block (parameters, states, real-time states, records, workspaces) is one namespace: ``k.L_<name>``
 is the length of each.  The offsets are derived from the list of blocks by :func:`block_offsets`.
 """
 
@@ -20,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["State", "Record", "state_problems", "record_problems", "block_offsets"]
+__all__ = ["State", "Record", "state_problems", "record_problems", "workspace_problems", "block_offsets"]
 
 
 @dataclass(frozen=True)
@@ -118,6 +120,14 @@ def record_problems(block_name: str, name, decl, problems: list) -> dict | None:
     return {"size": int(size), "units": named[0], "labels": named[1] or _default_labels(name, int(size))}
 
 
+def workspace_problems(block_name: str, name, size, problems: list) -> int | None:
+    """The size of one named workspace (an int ≥ 1), or None with its problem."""
+    if not (isinstance(name, str) and name.isidentifier()) or isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 1:
+        problems.append(f"block {block_name!r}: workspace {name!r} must be named by an identifier with a size ≥ 1 (an int), got {size!r}")
+        return None
+    return int(size)
+
+
 def _default_labels(name: str, size: int) -> tuple:
     return (name,) if size == 1 else tuple(f"{name}[{i}]" for i in range(size))
 
@@ -126,8 +136,15 @@ def block_offsets(blocks, nz: int, nstate: int) -> dict:
     """The binding's names of the blocks' states, after the ``nz`` states of z and the ``nstate`` of the real-time
     state the loop has without them: ``<block>__Z_<name>``, ``<block>__S_<name>`` and their lengths
     ``<block>__L_<name>``, the first block state ``Z_BLK`` (``S_BLK``), their count ``NZB`` (``NSB``) and the totals
-    ``NZ``, ``NSTATE``."""
+    ``NZ``, ``NSTATE``; the workspaces' offsets ``<block>__X_<name>`` and their total ``NWS`` (at least 1)."""
     c = {"Z_BLK": nz, "S_BLK": nstate}
+    nws = 0
+    for b in blocks:
+        for name, size in b.workspace:
+            c[f"{b.name}__X_{name}"] = nws
+            c[f"{b.name}__L_{name}"] = int(size)
+            nws += int(size)
+    c["NWS"] = max(1, nws)
     for b in blocks:
         for name, size in b.states:
             c[f"{b.name}__Z_{name}"] = nz

@@ -31,7 +31,7 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 
 from ..errors import BlockError
-from .block_states import Record, State, record_problems, state_problems
+from .block_states import Record, State, record_problems, state_problems, workspace_problems
 
 __all__ = [
     "State",
@@ -67,11 +67,24 @@ __all__ = [
 #:   from (t, q, q̇, cfg and the stages' parameters cp, tp, rtp, rp) fill x, x_d, q_d, q̇_d (N,), u, u_d, u*,
 #:   u̇* (2,), y (N,), ξ (2,), N (2,), R2, Ṙ2 (N, 2), Φ (2, P), Φ0 (2,), Kd (2, 2); the paper's adaptation
 #:   rate and torque split finish the law.  One block at most (:data:`EXCLUSIVE_HOOKS`).
-#: * ``derive`` — the continuous loop's rhs: write the derivative of the block's states in z at ``dz[k.Z_<name> + i]``
-#:   from the state ``z`` (NZ,: q, q̇, β̂, …, the blocks' states) and the applied input τ (R,).
-#: * ``record`` — write the block's record columns at ``row[k.W_<name> + i]`` at the recorded (t, z).
-#: * ``update`` — a digital controller's call (the real-time update, the sampled loop): keep the block's real-time
-#:   states at ``state[k.S_<name> + i]`` from the measured q, q̇ and the command τ (R,) just computed.
+#: * ``initial`` — z(0): overwrite the block's states in z (``z[k.Z_<name> + i]``, at their declared initial values on
+#:   entry) from the initial q, q̇ (N,) (run once in Python before a continuous run).
+#: * ``adapt`` — the continuous loop, before the law: add to ``pred`` (P,; zero on entry) what joins Φᵀ ξ in the
+#:   adaptation rate dβ̂/dt = −Γ⁻¹ (Φᵀ ξ + pred), at the state ``z`` (NZ,: q, q̇, β̂, …, the blocks' states); ``ws``
+#:   is the workspace (the block's scratch at ``ws[k.X_<name> + i]``, kept for its ``derive`` kernel).  Torque-driven
+#:   loops only.
+#: * ``derive`` — the continuous loop, after the plant: write the derivative of the block's states in z at
+#:   ``dz[k.Z_<name> + i]`` (zero on entry) from ``z``, the applied input τ (R,) and the workspace ``ws``.
+#: * ``record`` — write the block's record columns at ``row[k.W_<name> + i]`` (zero on entry) at the recorded (t, z).
+#: * ``realtime_adapt`` — a digital controller's call, before the estimate step: from the measured q, q̇ (with delay
+#:   prediction the measured point, not the predicted one), the real-time ``state`` and β̂ ``beta`` (P,), add to
+#:   ``pred`` (P,) as at ``adapt`` and to ``stiff`` (P, P) −∂(dβ̂/dt)/∂β̂ of that term (both zero on entry): the
+#:   estimate step is then the trapezoidal rule implicit in it.
+#: * ``update`` — a digital controller's call, after the command: keep the block's real-time states at
+#:   ``state[k.S_<name> + i]`` from the measured q, q̇ and the command τ (R,) just computed.
+#: * ``applied`` — the input the plant receives over the coming period when a delay makes it differ from the command
+#:   (the sampled loop after ``update``; the real-time face told its delay, at its next call, with the previous
+#:   call's q, q̇).
 #: * ``sampled`` — the sampled loop's record of z: write the block's states in z from its real-time ``state``
 #:   (without it they hold their initial values: the plant alone is integrated between samples).
 HOOKS = {
@@ -105,9 +118,13 @@ HOOKS = {
         ("Phi0", 1),
         ("Kd", 2),
     ),
-    "derive": (("t", 0), ("z", 1), ("tau", 1), ("cfg", 1), ("dz", 1)),
+    "initial": (("q", 1), ("dq", 1), ("cfg", 1), ("z", 1)),
+    "adapt": (("t", 0), ("z", 1), ("cfg", 1), ("ws", 1), ("pred", 1)),
+    "derive": (("t", 0), ("z", 1), ("tau", 1), ("cfg", 1), ("ws", 1), ("dz", 1)),
     "record": (("t", 0), ("z", 1), ("cfg", 1), ("row", 1)),
+    "realtime_adapt": (("t", 0), ("q", 1), ("dq", 1), ("cfg", 1), ("state", 1), ("beta", 1), ("stiff", 2), ("pred", 1)),
     "update": (("t", 0), ("q", 1), ("dq", 1), ("tau", 1), ("cfg", 1), ("state", 1)),
+    "applied": (("t", 0), ("q", 1), ("dq", 1), ("tau", 1), ("cfg", 1), ("state", 1)),
     "sampled": (("state", 1), ("z", 1)),
 }
 
@@ -146,8 +163,8 @@ class Block:
     units : mapping of str to str
         Option field → its unit: the block's scenario keys (``<name>.<field>``).
 
-    Override :meth:`active` (default: always), :meth:`parameters`, :meth:`states`, :meth:`realtime_states` and
-    :meth:`records` (default: none).
+    Override :meth:`active` (default: always), :meth:`parameters`, :meth:`states`, :meth:`realtime_states`,
+    :meth:`records` and :meth:`workspace` (default: none).
     """
 
     name: ClassVar[str] = ""
@@ -174,6 +191,11 @@ class Block:
         """Its record columns by local name, each a :class:`Record` (the ``record`` kernel writes ``row[k.W_<name> + i]``)."""
         return {}
 
+    def workspace(self, sizes: Sizes) -> dict:
+        """Its named scratch by local name → size (``ws[k.X_<name> + i]`` at the adapt and derive hooks of one
+        evaluation of the loop, declared once as Pinocchio's ``Data``)."""
+        return {}
+
     def declare(self, sizes: Sizes) -> Declaration:
         """The validated declaration for ``sizes`` (:class:`BlockError` naming every problem)."""
         return declare_blocks([self], sizes)[0]
@@ -198,6 +220,8 @@ class Declaration:
         Local name → ``{"initial", "units", "labels"}`` (empty when inactive).
     records : dict
         Local name → ``{"size", "units", "labels"}`` (empty when inactive).
+    workspace : dict
+        Local name → size (empty when inactive).
     """
 
     block: Block
@@ -209,6 +233,7 @@ class Declaration:
     states: dict = dataclasses.field(default_factory=dict)
     realtime_states: dict = dataclasses.field(default_factory=dict)
     records: dict = dataclasses.field(default_factory=dict)
+    workspace: dict = dataclasses.field(default_factory=dict)
 
     @property
     def source(self) -> tuple[str, str]:
@@ -276,10 +301,15 @@ def _one(block, sizes: Sizes, problems: list) -> Declaration | None:
     return Declaration(block, name, active, values, kernels, keys, *owned)
 
 
-def _owned(block, name: str, sizes: Sizes, taken: set, problems: list) -> tuple[dict, dict, dict]:
-    """The block's states, real-time states and records, validated; every local name used once."""
-    out: tuple = ({}, {}, {})
-    kinds = (("state", block.states), ("real-time state", block.realtime_states), ("record", block.records))
+def _owned(block, name: str, sizes: Sizes, taken: set, problems: list) -> tuple[dict, dict, dict, dict]:
+    """The block's states, real-time states, records and workspace, validated; every local name used once."""
+    out: tuple = ({}, {}, {}, {})
+    kinds = (
+        ("state", block.states),
+        ("real-time state", block.realtime_states),
+        ("record", block.records),
+        ("workspace", block.workspace),
+    )
     for (kind, method), into in zip(kinds, out):
         for local, decl in dict(method(sizes)).items():
             if local in taken:
@@ -288,7 +318,12 @@ def _owned(block, name: str, sizes: Sizes, taken: set, problems: list) -> tuple[
                     "(one namespace: k.L_<name> is each one's length); rename one of them"
                 )
                 continue
-            got = record_problems(name, local, decl, problems) if kind == "record" else state_problems(name, kind, local, decl, problems)
+            if kind == "workspace":
+                got = workspace_problems(name, local, decl, problems)
+            elif kind == "record":
+                got = record_problems(name, local, decl, problems)
+            else:
+                got = state_problems(name, kind, local, decl, problems)
             if got is not None:
                 taken.add(local)
                 into[local] = got

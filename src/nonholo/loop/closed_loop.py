@@ -15,8 +15,7 @@ import math
 
 from .conditions import saturation_freeze
 from .electric import electric_loop
-from .hooks import block_derivatives, plant_input_offset, true_plant_parameters
-from .identification import composite_filter_rate, filtered_dynamics_terms, prediction_term, reduced_input
+from .hooks import block_derivatives, block_prediction, plant_input_offset, true_plant_parameters
 from .law import unpack_kernel_parameters
 from .laws import law_at_estimates
 from .linalg import lu_solve_vec
@@ -73,7 +72,8 @@ def resolve_force_loop(k, t, cfg, tau_m, Mm, lam_hat, Dl, Di, J, DiJt, Sl, Si, h
 def closed_loop(k, t, q, dq, beta, pred, cfg, pp, cp, tp, rtp, rp, tau, ddq, lam, lam_c, rate, y, xi, qd, xd):
     """One evaluation of the closed loop at (t, q, q̇, β̂): τ, q̈, λ, λ_c, dβ̂/dt, y, ξ, q_d, x_d.
 
-    ``pred`` is the composite adaptation's prediction term Wᵀ R (W β̂ − τ_f) (read only under ``k.CA``).
+    ``pred`` is what the blocks at the adapt hook add to Φᵀ ξ (composite adaptation's Wᵀ R (W β̂ − τ_f); read only
+    when one does, ``k.H_ADAPT``).
 
     τ is the applied input (after the torque limit); the plant is driven by
     τ + d(t) − τ_f(ω) under the conditions.  With the force loop, λ_c is
@@ -154,6 +154,7 @@ def rhs(k, t, z, cfg, dz, aux):
     xi = stack_empty((2,))
     qd = stack_empty((k.N,))
     xd = stack_empty((k.N,))
+    ws = stack_empty((k.NWS,))  # the blocks' workspaces (loop.block_states)
     if k.EL:
         cur = stack_empty((k.R,))
         cfilt = stack_empty((k.R,))
@@ -198,28 +199,9 @@ def rhs(k, t, z, cfg, dz, aux):
             dfilt,
             rate_e,
         )
-    elif k.CA:
-        Pm = stack_empty((2, k.P))
-        Cm = stack_empty((2, k.P))
-        p0 = stack_empty((2,))
-        c0 = stack_empty((2,))
-        filtered_dynamics_terms(k, q, dq, cfg, cp, tp, Pm, Cm, p0, c0)
-        zw = stack_empty((k.NPHI,))
-        zt = stack_empty((2,))
-        for j in range(2 * k.P):
-            zw[j] = z[k.Z_CW + j]
-        zt[0] = z[k.Z_CT]
-        zt[1] = z[k.Z_CT + 1]
-        pred = stack_empty((k.P,))
-        prediction_term(k, cfg, Pm, p0, zw, zt, beta, pred)
-        closed_loop(k, t, q, dq, beta, pred, cfg, pp, cp, tp, rtp, rp, tau, ddq, lam, lam_c, rate, y, xi, qd, xd)
-        tu = stack_empty((2,))
-        reduced_input(k, q, cp, tp, tau, tu)
-        dzw = stack_empty((k.NPHI,))
-        dzt = stack_empty((2,))
-        composite_filter_rate(k, cfg, Pm, Cm, p0, c0, zw, zt, tu, dzw, dzt)
     else:
-        pred = stack_empty((k.P,))  # not read without composite adaptation
+        pred = stack_empty((k.P,))  # what the blocks at the adapt hook add to the adaptation (zero without one)
+        block_prediction(k, t, z, cfg, ws, pred)
         closed_loop(k, t, q, dq, beta, pred, cfg, pp, cp, tp, rtp, rp, tau, ddq, lam, lam_c, rate, y, xi, qd, xd)
     peak = 0.0
     tt = 0.0
@@ -262,17 +244,8 @@ def rhs(k, t, z, cfg, dz, aux):
             dz[k.Z_BE + a] = rate_e[a]
             if not math.isfinite(rate_e[a]):
                 ok = False
-    elif k.CA:
-        for j in range(2 * k.P):
-            dz[k.Z_CW + j] = dzw[j]
-            if not math.isfinite(dzw[j]):
-                ok = False
-        dz[k.Z_CT] = dzt[0]
-        dz[k.Z_CT + 1] = dzt[1]
-        if not (math.isfinite(dzt[0]) and math.isfinite(dzt[1])):
-            ok = False
     if k.NZB > 0:  # the blocks' states (loop.block_states)
-        if not block_derivatives(k, t, z, tau, cfg, dz):
+        if not block_derivatives(k, t, z, tau, cfg, ws, dz):
             ok = False
     return ok
 

@@ -154,7 +154,9 @@ def electric_loop(
     tau_m = stack_empty((k.R,))
     Mm = stack_empty((k.R, k.M))
     lam_hat = stack_empty((k.M,))
-    pred = stack_empty((k.P,))  # composite adaptation is not combined with an electric drive (not read)
+    pred = stack_empty((k.P,))  # no block adapts β̂ at the adapt hook with an electric drive (loop_structure refuses it)
+    for j in range(k.P):
+        pred[j] = 0.0
     law_at_estimates(k, t, q, dq, beta, pred, cfg, cp, tp, rtp, rp, xd, qd, u, us, dus, y, xi, rate, tau_m, Mm, lam_hat)
     Dl = stack_empty((k.N, k.N))
     Di = stack_empty((k.N,))

@@ -27,6 +27,7 @@ __all__ = [
     "true_plant_parameters",
     "true_beta",
     "block_derivatives",
+    "block_prediction",
     "block_records",
     "sampled_block_states",
 ]
@@ -75,13 +76,13 @@ def true_beta(k, t, cfg, bt):
     true_plant(k, t, cfg, pp, bt)
 
 
-def block_derivatives(k, t, z, tau, cfg, dz):
+def block_derivatives(k, t, z, tau, cfg, ws, dz):
     """dz of the blocks' states in z (``k.Z_BLK`` to ``k.NZ``): zero, then what the kernels at the derive hook write,
-    with the applied input τ; False when one is not finite."""
+    with the applied input τ and the workspace ``ws``; False when one is not finite."""
     for i in range(k.Z_BLK, k.NZ):
         dz[i] = 0.0
     if k.H_DERIVE:
-        k.hk_derive(t, z, tau, cfg, dz)
+        k.hk_derive(t, z, tau, cfg, ws, dz)
     ok = True
     for i in range(k.Z_BLK, k.NZ):
         if not math.isfinite(dz[i]):
@@ -104,3 +105,11 @@ def sampled_block_states(k, z0, state, z):
         z[i] = z0[i]
     if k.H_SAMPLED:
         k.hk_sampled(state, z)
+
+
+def block_prediction(k, t, z, cfg, ws, pred):
+    """pred (P,): what the blocks at the adapt hook add to Φᵀ ξ in the adaptation rate (zero without one)."""
+    for j in range(k.P):
+        pred[j] = 0.0
+    if k.H_ADAPT:
+        k.hk_adapt(t, z, cfg, ws, pred)

@@ -8,7 +8,8 @@ once the momentum is differentiated by a filter:
 
 Y_D(q; v) β = D v, Y_G β = G and H β = Cᵀ q̇ (row j: q̇ᵀ C e_j), all from the model's regressor kernel
 (Y(q, q̇, q̇_r, q̈_r) is affine in q̇_r, q̈_r); p0, c0 are the same terms of the known part Y0 (``k.KT``).
-Through a/(s + a), with the filter states z_W (2 × P) and z_τ (2) behind the structure flag ``k.CA``:
+Through a/(s + a), with the filter states z_W (2 × P) and z_τ (2) of the composite block
+(:mod:`nonholo.loop.composite`, which owns them and calls these kernels):
 
     ż_W = a (Ψc − a Ψp − z_W),   W = a Ψp + z_W,
     ż_τ = a (R2ᵀ B τ − c0 + a p0 − z_τ),   τ_f = z_τ − a p0,                                      (C2)
@@ -27,10 +28,12 @@ from .stack import stack_empty
 __all__ = [
     "filtered_dynamics_terms",
     "prediction_term",
+    "reduced_input",
     "composite_filter_rate",
     "composite_initial_state",
-    "composite_prediction_state",
-    "composite_store_rate",
+    "realtime_filter_rate",
+    "prediction_stiffness",
+    "implicit_estimate_step",
     "regressor_row",
 ]
 
@@ -130,9 +133,8 @@ def filtered_dynamics_terms(k, q, dq, cfg, cp, tp, Pm, Cm, p0, c0):
             c0[a] = sc
 
 
-def prediction_term(k, cfg, Pm, p0, zw, zt, beta, pred):
-    """pred = Wᵀ R (W β̂ − τ_f) (P,) with W = a Ψp + z_W and τ_f = z_τ − a p0 (C2, C3)."""
-    a = cfg[k.O_CAF]
+def prediction_term(k, a, ro, cfg, Pm, p0, zw, zt, beta, pred):
+    """pred = Wᵀ R (W β̂ − τ_f) (P,) with W = a Ψp + z_W and τ_f = z_τ − a p0 (C2, C3); R (2 × 2) at ``cfg[ro:]``."""
     W = stack_empty((2, k.P))
     err = stack_empty((2,))
     for r in range(2):
@@ -145,7 +147,7 @@ def prediction_term(k, cfg, Pm, p0, zw, zt, beta, pred):
         s = 0.0
         for r in range(2):
             for c in range(2):
-                s += W[r, j] * cfg[k.O_CAR + 2 * r + c] * err[c]
+                s += W[r, j] * cfg[ro + 2 * r + c] * err[c]
         pred[j] = s
 
 
@@ -163,16 +165,15 @@ def reduced_input(k, q, cp, tp, tau, tu):
         tu[a] = s
 
 
-def composite_filter_rate(k, cfg, Pm, Cm, p0, c0, zw, zt, tu, dzw, dzt):
-    """ż_W and ż_τ of (C2), given Ψp, Ψc, p0, c0 and the reduced input R2ᵀ B τ."""
-    a = cfg[k.O_CAF]
+def composite_filter_rate(k, a, Pm, Cm, p0, c0, zw, zt, tu, dzw, dzt):
+    """ż_W and ż_τ of (C2) for the filter a/(s + a), given Ψp, Ψc, p0, c0 and the reduced input R2ᵀ B τ."""
     for r in range(2):
         for j in range(k.P):
             dzw[r * k.P + j] = a * (Cm[r, j] - a * Pm[r, j] - zw[r * k.P + j])
         dzt[r] = a * (tu[r] - c0[r] + a * p0[r] - zt[r])
 
 
-def composite_initial_state(k, q, dq, cfg, zc):
+def composite_initial_state(k, a, q, dq, cfg, zc):
     """The filter states at t = 0 that make W β − τ_f ≡ 0 from the start: z_W = −a Ψp(0), z_τ = a p0(0) (2P + 2)."""
     cp = stack_empty((k.LCP,))
     tp = stack_empty((k.LTP,))
@@ -185,7 +186,6 @@ def composite_initial_state(k, q, dq, cfg, zc):
     p0 = stack_empty((2,))
     c0 = stack_empty((2,))
     filtered_dynamics_terms(k, q, dq, cfg, cp, tp, Pm, Cm, p0, c0)
-    a = cfg[k.O_CAF]
     for r in range(2):
         for j in range(k.P):
             zc[r * k.P + j] = -a * Pm[r, j]
@@ -216,8 +216,9 @@ def regressor_row(k, t, q, dq, cfg, cp, tp, rtp, rp, phi):
             phi[a * k.P + j] = Phi[a, j]
 
 
-def realtime_filter_rate(k, q, dq, cfg, cp, tp, tau, Pm, p0, dzc):
-    """The filter rates (ż_W, ż_τ) of (C2) at (q, q̇) with the input ``tau`` held; also returns Ψp and p0 in Pm, p0."""
+def realtime_filter_rate(k, a, q, dq, cfg, cp, tp, tau, Pm, p0, dzc):
+    """The z-free filter rates (ż_W, ż_τ) of (C2) at (q, q̇) with the input ``tau`` held (2P + 2); also returns Ψp and p0
+    in Pm, p0."""
     Cm = stack_empty((2, k.P))
     c0 = stack_empty((2,))
     filtered_dynamics_terms(k, q, dq, cfg, cp, tp, Pm, Cm, p0, c0)
@@ -231,56 +232,15 @@ def realtime_filter_rate(k, q, dq, cfg, cp, tp, tau, Pm, p0, dzc):
         zw[j] = 0.0
     zt[0] = 0.0
     zt[1] = 0.0
-    composite_filter_rate(k, cfg, Pm, Cm, p0, c0, zw, zt, tu, dzw, dzt)
+    composite_filter_rate(k, a, Pm, Cm, p0, c0, zw, zt, tu, dzw, dzt)
     for j in range(2 * k.P):
         dzc[j] = dzw[j]
     dzc[2 * k.P] = dzt[0]
     dzc[2 * k.P + 1] = dzt[1]
 
 
-def composite_prediction_state(k, t, q, dq, cfg, cp, tp, state, beta, stiff, pred):
-    """The real-time face's filter step and prediction term: z_c advanced to now, then pred = Wᵀ R (W β̂ − τ_f)
-    and ``stiff`` = Γ⁻¹ Wᵀ R W (P × P), the rate's derivative −∂(dβ̂/dt)/∂β̂ that :func:`implicit_estimate_step` uses.
-
-    The filter states (2P + 2, at ``k.S_CZ``) are integrated from the last call by the trapezoidal rule: the rate
-    stored at the last call (with the input then held, at ``k.S_CR``) and the rate now with the same held input
-    (the filter is linear in z, so its rate is the z-free part ``realtime_filter_rate`` minus a z). The rate
-    for the next interval is stored by :func:`composite_store_rate` once the new input is known.
-    """
-    nc = 2 * k.P + 2
-    a = cfg[k.O_CAF]
-    Pm = stack_empty((2, k.P))
-    p0 = stack_empty((2,))
-    dzc = stack_empty((k.NCZ,))
-    held = stack_empty((k.R,))
-    for j in range(k.R):
-        held[j] = state[k.S_CU + j]  # the input the filter was fed over the last interval (composite_store_rate)
-    realtime_filter_rate(k, q, dq, cfg, cp, tp, held, Pm, p0, dzc)
-    if state[0] != 0.0:
-        dt = t - state[1]
-        for j in range(nc):
-            # ż = f − a z by the trapezoidal rule (implicit in the linear term): z⁺ = (z + ½dt (f⁻ − a z + f⁺)) / (1 + ½ a dt)
-            zj = state[k.S_CZ + j]
-            zj = (zj + 0.5 * dt * (state[k.S_CR + j] - a * zj + dzc[j])) / (1.0 + 0.5 * a * dt)
-            state[k.S_CZ + j] = zj
-    else:
-        for r in range(2):
-            for j in range(k.P):
-                state[k.S_CZ + r * k.P + j] = -a * Pm[r, j]
-            state[k.S_CZ + 2 * k.P + r] = a * p0[r]
-    zw = stack_empty((k.NPHI,))
-    zt = stack_empty((2,))
-    for j in range(2 * k.P):
-        zw[j] = state[k.S_CZ + j]
-    zt[0] = state[k.S_CZ + 2 * k.P]
-    zt[1] = state[k.S_CZ + 2 * k.P + 1]
-    prediction_term(k, cfg, Pm, p0, zw, zt, beta, pred)
-    prediction_stiffness(k, cfg, Pm, zw, stiff)
-
-
-def prediction_stiffness(k, cfg, Pm, zw, stiff):
-    """Γ⁻¹ Wᵀ R W (P × P) with W = a Ψp + z_W: how fast the composite term pulls β̂ (1/s)."""
-    a = cfg[k.O_CAF]
+def prediction_stiffness(k, a, ro, cfg, Pm, zw, stiff):
+    """Γ⁻¹ Wᵀ R W (P × P) with W = a Ψp + z_W and R at ``cfg[ro:]``: how fast the composite term pulls β̂ (1/s)."""
     W = stack_empty((2, k.P))
     for r in range(2):
         for j in range(k.P):
@@ -291,7 +251,7 @@ def prediction_stiffness(k, cfg, Pm, zw, stiff):
             s = 0.0
             for r in range(2):
                 for c in range(2):
-                    s += W[r, i] * cfg[k.O_CAR + 2 * r + c] * W[c, j]
+                    s += W[r, i] * cfg[ro + 2 * r + c] * W[c, j]
             H[i, j] = s
     for i in range(k.P):
         for j in range(k.P):
@@ -315,48 +275,3 @@ def implicit_estimate_step(k, dt, stiff, last_rate, rate, delta):
         for j in range(k.P):
             s += stiff[i, j] * delta[j]
         rate[i] -= s
-
-
-def composite_store_rate(k, q, dq, cfg, cp, tp, tau, state):
-    """Store the z-free filter rate at (q, q̇) with the input τ the plant receives until the next call at ``k.S_CR``
-    and τ at ``k.S_CU``.
-
-    :func:`nonholo.loop.realtime.realtime_update` feeds it its own command; the sampled loop
-    (:func:`nonholo.loop.sampled.zoh`) then stores it again with the torque the plant actually receives over the
-    period (the delayed one), and the real-time face, told the delay or the applied torque, at its next call
-    (:mod:`nonholo.controllers.delay_line`), so that the filtered dynamics (C2) see the plant's input and a delay
-    does not bias the prediction error.
-    """
-    nc = 2 * k.P + 2
-    Pm = stack_empty((2, k.P))
-    p0 = stack_empty((2,))
-    dzc = stack_empty((k.NCZ,))
-    realtime_filter_rate(k, q, dq, cfg, cp, tp, tau, Pm, p0, dzc)
-    for j in range(nc):
-        state[k.S_CR + j] = dzc[j]
-    for j in range(k.R):
-        state[k.S_CU + j] = tau[j]
-
-
-def measured_point(k, state, q, dq):
-    """The measured (q, q̇) kept at ``k.S_PM`` with delay prediction (``k.PR``): the composite filter's point, while
-    the law sees the predicted state (:mod:`nonholo.loop.prediction`)."""
-    for i in range(k.N):
-        q[i] = state[k.S_PM + i]
-        dq[i] = state[k.S_PM + k.N + i]
-
-
-def measured_prediction_state(k, t, cfg, cp, tp, state, beta, stiff, pred):
-    """:func:`composite_prediction_state` at the measured point (``k.PR``): the filter sees the plant, not the prediction."""
-    q = stack_empty((k.N,))
-    dq = stack_empty((k.N,))
-    measured_point(k, state, q, dq)
-    composite_prediction_state(k, t, q, dq, cfg, cp, tp, state, beta, stiff, pred)
-
-
-def measured_store_rate(k, cfg, cp, tp, tau, state):
-    """:func:`composite_store_rate` at the measured point (``k.PR``)."""
-    q = stack_empty((k.N,))
-    dq = stack_empty((k.N,))
-    measured_point(k, state, q, dq)
-    composite_store_rate(k, q, dq, cfg, cp, tp, tau, state)

@@ -241,14 +241,14 @@ def control_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, 
 def adaptation_rate(k, cfg, Phi, xi, pred, beta, rate):
     """dβ̂/dt = −Γ⁻¹ Φᵀ ξ (27, corrected sign), with the safeguards (leakage, projection) when the structure has them.
 
-    With composite adaptation (``k.CA``) the prediction term ``pred`` = Wᵀ R (W β̂ − τ_f) joins Φᵀ ξ (C3);
-    ``pred`` is not read otherwise.
+    With a block at the adapt or the realtime_adapt hook (composite adaptation: its prediction term
+    ``pred`` = Wᵀ R (W β̂ − τ_f), C3) ``pred`` joins Φᵀ ξ; it is not read otherwise.
     """
     for a in range(k.P):
         s = 0.0
         for b in range(k.P):
             g = Phi[0, b] * xi[0] + Phi[1, b] * xi[1]
-            if k.CA:
+            if k.H_ADAPT or k.H_REALTIME_ADAPT:
                 g += pred[b]
             s += cfg[k.O_GI + a * k.P + b] * g
         rate[a] = -s

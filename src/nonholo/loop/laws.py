@@ -45,7 +45,7 @@ def law_terms(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus,
 def law_at_estimates(k, t, q, dq, beta, pred, cfg, cp, tp, rtp, rp, xd, qd, u, us, dus, y, xi, rate, tau_m, Mm, lam_hat):
     """The law for given β̂: :func:`law_terms`, the adaptation rate and :func:`force_split` (τ = τ_m + Mm λ_c).
 
-    ``pred`` is the composite adaptation's prediction term (read only under ``k.CA``).
+    ``pred`` is what the blocks at the adapt hooks add to Φᵀ ξ (composite adaptation's prediction term; read only with one).
 
     Writes x_d, q_d, u, u*, u̇*, y, ξ, dβ̂/dt, τ_m, Mm and λ̂; the other terms stay in its own scratch.
     """

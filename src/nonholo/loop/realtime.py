@@ -18,13 +18,7 @@ import math
 
 from .conditions import project_estimates
 from .electric import finite_currents, realtime_voltage
-from .identification import (
-    composite_prediction_state,
-    composite_store_rate,
-    implicit_estimate_step,
-    measured_prediction_state,
-    measured_store_rate,
-)
+from .identification import implicit_estimate_step
 from .law import adaptation_rate, unpack_kernel_parameters
 from .laws import law_at_estimates, law_terms
 from .linalg import rank2_lost
@@ -127,11 +121,15 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
     rate = stack_empty((k.P,))
     pred = stack_empty((k.P,))
     stiff = stack_empty((k.P, k.P))
-    if k.CA:
-        if k.PR:  # delay prediction: q, q̇ are predicted, the filter takes the measured point
-            measured_prediction_state(k, t, cfg, cp, tp, state, beta, stiff, pred)
-        else:
-            composite_prediction_state(k, t, q, dq, cfg, cp, tp, state, beta, stiff, pred)
+    qm = stack_empty((k.N,))
+    dqm = stack_empty((k.N,))
+    measured_state(k, q, dq, state, qm, dqm)
+    if k.H_REALTIME_ADAPT:  # the blocks' terms of the adaptation (composite adaptation), at the measured point
+        for i in range(k.P):
+            pred[i] = 0.0
+            for j in range(k.P):
+                stiff[i, j] = 0.0
+        k.hk_realtime_adapt(t, qm, dqm, cfg, state, beta, stiff, pred)
     adaptation_rate(k, cfg, Phi, xi, pred, beta, rate)
     had_last = state[0] != 0.0
     dt = t - state[1]
@@ -139,7 +137,7 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
     if k.H_LIMIT and k.SG and had_last and cfg[k.O_SGA] != 0.0:
         frozen = held_at_limit(k, t, dt, state, cfg)  # saturation-aware: β̂ holds over an interval whose input was at its limit
     step = had_last and not frozen
-    if step and k.CA:
+    if step and k.H_REALTIME_ADAPT:  # the trapezoidal rule implicit in the blocks' terms
         last = stack_empty((k.P,))
         delta = stack_empty((k.P,))
         for j in range(k.P):
@@ -173,14 +171,21 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
         k.hk_limit(t, dt if had_last else 0.0, prev, cfg, tau, at)
     for j in range(k.R):
         state[2 + 2 * k.P + j] = tau[j]
-    if k.CA:
-        if k.PR:
-            measured_store_rate(k, cfg, cp, tp, tau, state)
-        else:
-            composite_store_rate(k, q, dq, cfg, cp, tp, tau, state)
-    if k.H_UPDATE:  # the blocks' real-time states (loop.block_states)
-        k.hk_update(t, q, dq, tau, cfg, state)
+    if k.H_UPDATE:  # the blocks' real-time states (loop.block_states; the composite filter's input)
+        k.hk_update(t, qm, dqm, tau, cfg, state)
     return RT_OK
+
+
+def measured_state(k, q, dq, state, qm, dqm):
+    """The measured point the blocks' real-time hooks get: with delay prediction (``k.PR``) the one kept at ``k.S_PM``
+    (:mod:`nonholo.loop.prediction`; the law sees the predicted state), else (q, q̇)."""
+    for i in range(k.N):
+        if k.PR:
+            qm[i] = state[k.S_PM + i]
+            dqm[i] = state[k.S_PM + k.N + i]
+        else:
+            qm[i] = q[i]
+            dqm[i] = dq[i]
 
 
 @entry

@@ -18,7 +18,6 @@ from numba import prange
 
 from .electric import electric_segment, motor_torque
 from .hooks import sampled_block_states
-from .identification import composite_store_rate
 from .markers import entry
 from .metrics import final_errors, observe, position_error, start_metrics, write_metrics
 from .plant import plant_accel
@@ -84,28 +83,20 @@ def record_sample(k, ir, t, q, dq, cur, state, tau, lamc, rec_t, rec_z, rec_tau,
             rec_z[ir, k.Z_IF + j] = state[k.S_IF + j]
         for a in range(k.PE):
             rec_z[ir, k.Z_BE + a] = state[k.S_BE + a]
-    if k.CA:
-        for j in range(2 * k.P + 2):
-            rec_z[ir, k.Z_CW + j] = state[k.S_CZ + j]
     for j in range(k.R):
         rec_tau[ir, j] = tau[j]
     for a in range(k.M):
         rec_lamc[ir, a] = lamc[a]
 
 
-def applied_to_filter(k, hc, phase, qm, dqm, cfg, state, tau_a, tau_b):
-    """Feed the composite filter the torque the plant receives over [t, t + hc): its mean (τ_a for ``phase`` s, then
-    τ_b), not the command just computed, so that a delay does not bias the prediction error (docs/identification.md)."""
-    cp = stack_empty((k.LCP,))
-    tp = stack_empty((k.LTP,))
-    for i in range(k.LCP):
-        cp[i] = cfg[k.O_CP + i]
-    for i in range(k.LTP):
-        tp[i] = cfg[k.O_TP + i]
+def applied_input(k, t, hc, phase, qm, dqm, cfg, state, tau_a, tau_b):
+    """Tell the blocks at the applied hook the torque the plant receives over [t, t + hc): its mean (τ_a for ``phase``
+    s, then τ_b), not the command just computed (composite adaptation's filter: a delay does not bias the prediction
+    error, docs/identification.md)."""
     mean = stack_empty((k.R,))
     for j in range(k.R):
         mean[j] = (phase * tau_a[j] + (hc - phase) * tau_b[j]) / hc
-    composite_store_rate(k, qm, dqm, cfg, cp, tp, mean, state)
+    k.hk_applied(t, qm, dqm, mean, cfg, state)
 
 
 @entry
@@ -196,8 +187,8 @@ def zoh(k, n_steps, hc, sub, rec_every, bound, thr, lag, phase, z0, cfg, buf, re
             buf[step % buf.shape[0], j] = tau[j]
         delayed_input(k, buf, step, lag + 1, tau_a)  # applied on [t, t + phase)
         delayed_input(k, buf, step, lag, tau_b)  # applied on [t + phase, t + hc)
-        if k.CA and (lag > 0 or phase > 0.0):
-            applied_to_filter(k, hc, phase, qm, dqm, cfg, state, tau_a, tau_b)
+        if k.H_APPLIED and (lag > 0 or phase > 0.0):
+            applied_input(k, t, hc, phase, qm, dqm, cfg, state, tau_a, tau_b)
         now = stack_empty((k.R,))
         for j in range(k.R):
             now[j] = tau_a[j] if phase > 0.0 else tau_b[j]

@@ -32,7 +32,6 @@ __all__ = [
     "LoopStructure",
     "Layout",
     "electric_sizes",
-    "composite_sizes",
     "prediction_sizes",
     "python_kernel",
 ]
@@ -94,9 +93,9 @@ class BlockSpec:
         Its parameter blocks in ``cfg`` by local name, with their lengths.
     kernels : tuple of (str, callable)
         Its kernels by hook (:data:`nonholo.loop.hooks.HOOKS`), in the order they run.
-    states, realtime_states, records : tuple of (str, int)
-        Its slices of z, of the real-time state and its record columns by local name, with their sizes
-        (:mod:`nonholo.loop.block_states`).
+    states, realtime_states, records, workspace : tuple of (str, int)
+        Its slices of z, of the real-time state, its record columns and its workspaces by local name, with their
+        sizes (:mod:`nonholo.loop.block_states`).
     """
 
     name: str
@@ -106,11 +105,18 @@ class BlockSpec:
     states: tuple = ()
     realtime_states: tuple = ()
     records: tuple = ()
+    workspace: tuple = ()
 
     def local_names(self) -> dict:
         """Local binding names (``O_bias``, ``L_bias``, ``Z_x``, ``S_x``, ``W_x``) → the namespaced names of the binding."""
         out = {}
-        for prefix, table in (("O_", self.parameters), ("Z_", self.states), ("S_", self.realtime_states), ("W_", self.records)):
+        for prefix, table in (
+            ("O_", self.parameters),
+            ("Z_", self.states),
+            ("S_", self.realtime_states),
+            ("W_", self.records),
+            ("X_", self.workspace),
+        ):
             for local, _ in table:
                 out[f"{prefix}{local}"] = f"{self.name}__{prefix}{local}"
                 out[f"L_{local}"] = f"{self.name}__L_{local}"
@@ -146,9 +152,6 @@ class LoopStructure:
         :mod:`nonholo.loop.electric`): z gains the currents, the command filter and β̂_e.
     known_terms : bool
         Whether the controller's model has known terms Y0 that (27) feeds forward (``k.KT``; docs/derivation.md §11).
-    composite : bool
-        Whether the adaptation is composite (``k.CA``; :mod:`nonholo.loop.identification`): z gains the filter
-        states z_W (2p) and z_τ (2), and the real-time state the same states and their held rates.
     blocks : tuple of BlockSpec
         The case's active blocks (:mod:`nonholo.blocks`): their parameters follow the other blocks of ``cfg``, their
         kernels run at the loop's hooks (``k.H_<HOOK>``).
@@ -158,7 +161,8 @@ class LoopStructure:
         gives the first ``k.PM = p − 2r`` columns and :func:`nonholo.loop.law.friction_columns` the others.
     prediction : bool
         Whether the sampled law is evaluated at the state predicted over the input delay (``k.PR``;
-        :mod:`nonholo.loop.prediction`): the real-time state gains the measured point (2n) the composite filter reads.
+        :mod:`nonholo.loop.prediction`): the real-time state gains the measured point (2n) the blocks' real-time hooks
+        get (the composite filter's).
     """
 
     n: int
@@ -174,7 +178,6 @@ class LoopStructure:
     law: int = 0
     electric: bool = False
     known_terms: bool = False
-    composite: bool = False
     blocks: tuple = ()
     friction: bool = False
     prediction: bool = False
@@ -219,8 +222,6 @@ class Layout:
     SGB     β̂₀, the leakage centre
     SGA     1.0: saturation-aware adaptation (dβ̂/dt frozen while an input is at its torque limit), else 0.0
     FAW     friction adaptation (size 0 without): ω_s of the regressor columns tanh(ω/ω_s), rad/s
-    CAF     composite adaptation (size 0 without): a of the filter a/(s + a), 1/s
-    CAR     its prediction-error weight R, 2 × 2
     BG      baseline gains (K_x, K_y, K_θ, c, K_4 row-major, φ0; zero for the paper's law)
     EM      electric drive (size 0 without): the true motors' (L, R, k_t, k_b, N) per input
     EN      the current loop's nominal (N k_t, N) per input
@@ -277,7 +278,6 @@ class Layout:
         ]
         blocks += _electric_blocks(st)
         blocks += [("FAW", 1 if st.friction else 0)]
-        blocks += [("CAF", 1 if st.composite else 0), ("CAR", 4 if st.composite else 0)]
         blocks += [(f"{b.name}.{pname}", size) for b in st.blocks for pname, size in b.parameters]
         blocks += [("SINIT", sum(size for b in st.blocks for _, size in b.realtime_states))]
         rows = [
@@ -337,32 +337,10 @@ def electric_sizes(st: LoopStructure) -> dict:
     }
 
 
-def composite_sizes(st: LoopStructure, nz: int, nstate: int) -> dict:
-    """Offsets of the composite filter states: z_W at Z_CW (2p), z_τ at Z_CT (2) after the ``nz`` other states of z,
-    and in the real-time state the filter states S_CZ (2p + 2), their held rates S_CR (2p + 2) and the input the
-    filter is fed until the next call S_CU (r: the command, or in the sampled loop the torque the plant receives
-    over the period, delayed) after ``nstate``.
-
-    Without composite adaptation NZ and NSTATE are unchanged (the offsets are then unused).
-    """
-    nc = 2 * st.p + 2 if st.composite else 0
-    nu = st.r if st.composite else 0
-    return {
-        "NPHI": 2 * st.p,
-        "NCZ": 2 * st.p + 2,
-        "NZ": nz + nc,
-        "Z_CW": nz,
-        "Z_CT": nz + 2 * st.p,
-        "NSTATE": nstate + 2 * nc + nu,
-        "S_CZ": nstate,
-        "S_CR": nstate + nc,
-        "S_CU": nstate + 2 * nc,
-    }
-
-
 def prediction_sizes(st: LoopStructure, nstate: int) -> dict:
-    """With delay prediction the real-time state ends with the measured point (q, q̇) at S_PM (2n) after the ``nstate``
-    other states (the law sees the predicted one, the composite filter this one); without it NSTATE is unchanged."""
+    """With delay prediction the real-time state continues with the measured point (q, q̇) at S_PM (2n) after the
+    ``nstate`` other states (the law sees the predicted one, the blocks' real-time hooks this one); without it NSTATE is
+    unchanged."""
     return {"NSTATE": nstate + (2 * st.n if st.prediction else 0), "S_PM": nstate}
 
 

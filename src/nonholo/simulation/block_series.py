@@ -4,9 +4,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..loop.assemble import block_declarations
+from ..loop.assemble import block_declarations, loop_structure, pack_parameters
+from ..loop.binding import PythonBinding
+from ..sensors import ForceSensor
 
-__all__ = ["block_series"]
+__all__ = ["block_series", "initial_block_states"]
+
+
+def initial_block_states(case, z0: np.ndarray) -> np.ndarray:
+    """z(0) with the blocks' states as their kernels at the ``initial`` hook set them from (q(0), q̇(0)) (``z0`` holds
+    their declared initial values; unchanged without such a kernel)."""
+    if not any(h == "initial" for d in block_declarations(case) for h, _ in d.kernels):
+        return z0
+    sensor = ForceSensor()
+    st = loop_structure(case.plant, case.controller, sensor, case.conditions, case.blocks)
+    cfg = pack_parameters(st, case.plant, case.controller, sensor, case.plant_stabilization, case.conditions, case.drive, case.blocks)
+    z = np.array(z0, dtype=float)
+    PythonBinding.of(st).hk_initial(np.asarray(case.initial.q, float), np.asarray(case.initial.dq, float), cfg, z)
+    return z
 
 
 def block_series(case, states: np.ndarray, records: dict) -> tuple[dict, dict]:

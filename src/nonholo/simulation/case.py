@@ -17,6 +17,7 @@ from ..loop.condition_blocks import condition_values
 from ..models.base import MechanicalModel
 from ..motors import ElectricDrive
 from ..reference.base import Assumption1
+from .block_series import initial_block_states
 from .checks import check_case
 
 __all__ = ["InitialState", "Case", "DEFAULT_T_FINAL", "initial_vector"]
@@ -170,9 +171,10 @@ def _check_drive(case: Case) -> None:
 
 
 def initial_vector(case: Case) -> np.ndarray:
-    """z(0) = (q(0), q̇(0), β̂(0)), continued for an electric drive by (i(0), i_f(0), β̂_e(0)), or with composite
-    adaptation by the filter states (z_W(0), z_τ(0)) (:mod:`nonholo.loop.identification`), then by the blocks'
-    states at their initial values (:meth:`nonholo.blocks.Block.states`).
+    """z(0) = (q(0), q̇(0), β̂(0)), continued for an electric drive by (i(0), i_f(0), β̂_e(0)), then by the blocks' states
+    at their initial values (:meth:`nonholo.blocks.Block.states`), which their kernels at the ``initial`` hook may set
+    from (q(0), q̇(0)) (composite adaptation's filter states z_W(0), z_τ(0), :mod:`nonholo.loop.composite`: W β − τ_f ≡ 0
+    from t = 0).
 
     The command filter starts at the reference current of the law at t = 0, i_f(0) = i*(0) = τ*(0)/(N k_t)
     (no filter error at the start), β̂_e(0) at the current loop's nominal values.
@@ -183,7 +185,5 @@ def initial_vector(case: Case) -> np.ndarray:
         r = case.plant.n_inputs
         tau0 = ctrl.evaluate(0.0, case.initial.q, case.initial.dq, ctrl.initial_estimates).tau
         parts += [case.drive.initial_currents(r), tau0 / ctrl.current_loop.torque_per_ampere(r), ctrl.current_loop.initial_estimates(r)]
-    if getattr(ctrl, "composite", None) is not None:
-        parts.append(ctrl.composite_initial_state(case.initial.q, case.initial.dq))  # W β − τ_f ≡ 0 from t = 0
     parts.append(block_initial_states(case))  # the blocks' states (nonholo.blocks.State)
-    return np.concatenate(parts).astype(float)
+    return initial_block_states(case, np.concatenate(parts).astype(float))  # as their initial hooks set them
