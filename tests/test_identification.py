@@ -17,7 +17,7 @@ from nonholo import ForceSensor, InputError, RecordOptions, SolverOptions, ZeroO
 from nonholo.compiled import CompiledRealTimeController, compile_case, run_batch
 from nonholo.controllers.cascaded import masked_adaptation
 from nonholo.controllers.composite import CompositeAdaptation
-from nonholo.loop import closed_loop as loop_closed
+from nonholo.loop import composite as loop_composite
 from nonholo.loop import identification as loop_ident
 from nonholo.loop.binding import PythonBinding
 from nonholo.models.library import offset_wheeled_robot
@@ -304,7 +304,7 @@ def _consistent_filter_state(k, cfg, q, dq, beta, rng):
     cp, tp = (np.array(cfg[getattr(k, "O_" + b) : getattr(k, "O_" + b) + getattr(k, "L" + b)]) for b in ("CP", "TP"))
     Pm, Cm, p0, c0 = np.empty((2, k.P)), np.empty((2, k.P)), np.empty(2), np.empty(2)
     loop_ident.filtered_dynamics_terms(k, q, dq, cfg, cp, tp, Pm, Cm, p0, c0)
-    a = cfg[k.O_CAF]
+    a = cfg[k.composite__O_bandwidth]  # the composite block's parameter
     zw = rng.normal(size=(2, k.P))
     zt = (a * Pm + zw) @ beta + a * p0
     return zw, zt, (a * Pm + zw)
@@ -316,9 +316,10 @@ def filter_error(k, cfg, z, beta):
     cp, tp = (np.array(cfg[getattr(k, "O_" + b) : getattr(k, "O_" + b) + getattr(k, "L" + b)]) for b in ("CP", "TP"))
     Pm, Cm, p0, c0 = np.empty((2, k.P)), np.empty((2, k.P)), np.empty(2), np.empty(2)
     loop_ident.filtered_dynamics_terms(k, z[:n], z[n : 2 * n], cfg, cp, tp, Pm, Cm, p0, c0)
-    a = cfg[k.O_CAF]
-    W = a * Pm + z[k.Z_CW : k.Z_CW + 2 * k.P].reshape(2, k.P)
-    return W @ beta - (z[k.Z_CT : k.Z_CT + 2] - a * p0)
+    a = cfg[k.composite__O_bandwidth]  # the composite block's parameter
+    zc = z[k.composite__Z_filter : k.composite__Z_filter + k.composite__L_filter]  # the block's states in z
+    W = a * Pm + zc[: 2 * k.P].reshape(2, k.P)
+    return W @ beta - (zc[2 * k.P :] - a * p0)
 
 
 @pytest.mark.parametrize("which", ["wheeled", "offset", "known-md"])
@@ -397,7 +398,7 @@ def test_composite_term_makes_V_decrease_and_its_flipped_sign_increase(rng, monk
         good(*args)
         args[-1][...] = -args[-1]
 
-    monkeypatch.setattr(loop_closed, "prediction_term", flipped)
+    monkeypatch.setattr(loop_composite, "prediction_term", flipped)
     check(-1)
 
 

@@ -35,6 +35,7 @@ def loop_constants(st: LoopStructure) -> dict:
         "NY": n - 1,
         "M1": m + 1,
         "NPHI": 2 * p,
+        "S_BETA": 2 + p,  # β̂ in the real-time state (has_last, t_last, rate (p), β̂ (p), …)
         **electric_sizes(st),
         "EL": bool(st.electric),
         "FC": bool(st.force_loop),

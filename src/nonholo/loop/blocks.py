@@ -76,10 +76,11 @@ __all__ = [
 #: * ``derive`` — the continuous loop, after the plant: write the derivative of the block's states in z at
 #:   ``dz[k.Z_<name> + i]`` (zero on entry) from ``z``, the applied input τ (R,) and the workspace ``ws``.
 #: * ``record`` — write the block's record columns at ``row[k.W_<name> + i]`` (zero on entry) at the recorded (t, z).
-#: * ``realtime_adapt`` — a digital controller's call, before the estimate step: from the measured q, q̇ (with delay
-#:   prediction the measured point, not the predicted one), the real-time ``state`` and β̂ ``beta`` (P,), add to
-#:   ``pred`` (P,) as at ``adapt`` and to ``stiff`` (P, P) −∂(dβ̂/dt)/∂β̂ of that term (both zero on entry): the
-#:   estimate step is then the trapezoidal rule implicit in it.
+#: * ``realtime_adapt`` — a digital controller's call, before the estimate step: from the time since the last call
+#:   ``dt`` (s; 0 at the first call), the measured q, q̇ (with delay prediction the measured point, not the predicted
+#:   one) and the real-time ``state`` (β̂ before the step at ``state[k.S_BETA + j]``), add to ``pred`` (P,) as at
+#:   ``adapt`` and to ``stiff`` (P, P) −∂(dβ̂/dt)/∂β̂ of that term (both zero on entry): the estimate step is then the
+#:   trapezoidal rule implicit in it.
 #: * ``update`` — a digital controller's call, after the command: keep the block's real-time states at
 #:   ``state[k.S_<name> + i]`` from the measured q, q̇ and the command τ (R,) just computed.
 #: * ``applied`` — the input the plant receives over the coming period when a delay makes it differ from the command
@@ -122,7 +123,7 @@ HOOKS = {
     "adapt": (("t", 0), ("z", 1), ("cfg", 1), ("ws", 1), ("pred", 1)),
     "derive": (("t", 0), ("z", 1), ("tau", 1), ("cfg", 1), ("ws", 1), ("dz", 1)),
     "record": (("t", 0), ("z", 1), ("cfg", 1), ("row", 1)),
-    "realtime_adapt": (("t", 0), ("q", 1), ("dq", 1), ("cfg", 1), ("state", 1), ("beta", 1), ("stiff", 2), ("pred", 1)),
+    "realtime_adapt": (("dt", 0), ("q", 1), ("dq", 1), ("cfg", 1), ("state", 1), ("stiff", 2), ("pred", 1)),
     "update": (("t", 0), ("q", 1), ("dq", 1), ("tau", 1), ("cfg", 1), ("state", 1)),
     "applied": (("t", 0), ("q", 1), ("dq", 1), ("tau", 1), ("cfg", 1), ("state", 1)),
     "sampled": (("state", 1), ("z", 1)),

@@ -66,7 +66,7 @@ def composite_adapt(k, t, z, cfg, ws, pred):
     p0 = stack_empty((2,))
     c0 = stack_empty((2,))
     filtered_dynamics_terms(k, q, dq, cfg, cp, tp, Pm, Cm, p0, c0)
-    zw = stack_empty((2 * k.P,))
+    zw = stack_empty((k.NPHI,))
     zt = stack_empty((2,))
     for j in range(2 * k.P):
         zw[j] = z[k.Z_filter + j]
@@ -102,7 +102,7 @@ def composite_derive(k, t, z, tau, cfg, ws, dz):
             Cm[r, j] = ws[k.X_terms + 2 * k.P + r * k.P + j]
         p0[r] = ws[k.X_terms + 4 * k.P + r]
         c0[r] = ws[k.X_terms + 4 * k.P + 2 + r]
-    zw = stack_empty((2 * k.P,))
+    zw = stack_empty((k.NPHI,))
     zt = stack_empty((2,))
     for j in range(2 * k.P):
         zw[j] = z[k.Z_filter + j]
@@ -110,7 +110,7 @@ def composite_derive(k, t, z, tau, cfg, ws, dz):
     zt[1] = z[k.Z_filter + 2 * k.P + 1]
     tu = stack_empty((2,))
     reduced_input(k, q, cp, tp, tau, tu)
-    dzw = stack_empty((2 * k.P,))
+    dzw = stack_empty((k.NPHI,))
     dzt = stack_empty((2,))
     composite_filter_rate(k, cfg[k.O_bandwidth], Pm, Cm, p0, c0, zw, zt, tu, dzw, dzt)
     for j in range(2 * k.P):
@@ -127,12 +127,12 @@ def composite_initial(k, q, dq, cfg, z):
         z[k.Z_filter + j] = zc[j]
 
 
-def composite_realtime_adapt(k, t, q, dq, cfg, state, beta, stiff, pred):
+def composite_realtime_adapt(k, dt, q, dq, cfg, state, stiff, pred):
     """The realtime_adapt hook: the filter states advanced to t, then pred += Wᵀ R (W β̂ − τ_f) and stiff += Γ⁻¹ Wᵀ R W.
 
     The filter states are integrated from the last call by the trapezoidal rule: the rate stored at the last call
     (with the input then held) and the rate now with the same held input (the filter is linear in z, so its rate is
-    the z-free part minus a z); the first call starts them where W β − τ_f = 0.
+    the z-free part minus a z); the first call (dt = 0) starts them where W β − τ_f = 0.
     """
     cp = stack_empty((k.LCP,))
     tp = stack_empty((k.LTP,))
@@ -145,8 +145,7 @@ def composite_realtime_adapt(k, t, q, dq, cfg, state, beta, stiff, pred):
     for j in range(k.R):
         held[j] = state[k.S_rt_input + j]  # the input the filter was fed over the last interval
     realtime_filter_rate(k, a, q, dq, cfg, cp, tp, held, Pm, p0, dzc)
-    if state[0] != 0.0:
-        dt = t - state[1]
+    if dt > 0.0:
         for j in range(k.L_filter):
             # ż = f − a z by the trapezoidal rule (implicit in the linear term): z⁺ = (z + ½dt (f⁻ − a z + f⁺)) / (1 + ½ a dt)
             zj = state[k.S_rt_filter + j]
@@ -157,12 +156,15 @@ def composite_realtime_adapt(k, t, q, dq, cfg, state, beta, stiff, pred):
             for j in range(k.P):
                 state[k.S_rt_filter + r * k.P + j] = -a * Pm[r, j]
             state[k.S_rt_filter + 2 * k.P + r] = a * p0[r]
-    zw = stack_empty((2 * k.P,))
+    zw = stack_empty((k.NPHI,))
     zt = stack_empty((2,))
     for j in range(2 * k.P):
         zw[j] = state[k.S_rt_filter + j]
     zt[0] = state[k.S_rt_filter + 2 * k.P]
     zt[1] = state[k.S_rt_filter + 2 * k.P + 1]
+    beta = stack_empty((k.P,))
+    for j in range(k.P):
+        beta[j] = state[k.S_BETA + j]  # β̂ before the step
     pr = stack_empty((k.P,))
     sf = stack_empty((k.P, k.P))
     prediction_term(k, a, k.O_weight, cfg, Pm, p0, zw, zt, beta, pr)

@@ -129,7 +129,10 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
             pred[i] = 0.0
             for j in range(k.P):
                 stiff[i, j] = 0.0
-        k.hk_realtime_adapt(t, qm, dqm, cfg, state, beta, stiff, pred)
+        since = 0.0  # the first call: no last one
+        if state[0] != 0.0:
+            since = t - state[1]
+        k.hk_realtime_adapt(since, qm, dqm, cfg, state, stiff, pred)
     adaptation_rate(k, cfg, Phi, xi, pred, beta, rate)
     had_last = state[0] != 0.0
     dt = t - state[1]
