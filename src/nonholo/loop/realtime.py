@@ -123,7 +123,8 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
     stiff = stack_empty((k.P, k.P))
     qm = stack_empty((k.N,))
     dqm = stack_empty((k.N,))
-    measured_state(k, q, dq, state, qm, dqm)
+    if k.H_REALTIME_ADAPT or k.H_UPDATE:  # the point the blocks' real-time hooks get
+        measured_state(k, q, dq, state, qm, dqm)
     if k.H_REALTIME_ADAPT:  # the blocks' terms of the adaptation (composite adaptation), at the measured point
         for i in range(k.P):
             pred[i] = 0.0
