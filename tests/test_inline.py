@@ -12,11 +12,13 @@ from __future__ import annotations
 import ast
 import math
 import types
+import warnings
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+import nonholo
 from nonholo.compiled import cachekey, codegen, inline
 from nonholo.errors import InputError
 from nonholo.loop.markers import entry
@@ -234,8 +236,9 @@ def test_editing_any_loop_module_changes_the_key(structure, monkeypatch):
     assert codegen.structure_key(structure)[0] == base
 
 
-def test_editing_a_built_in_block_module_changes_the_key_of_the_cases_that_use_it(paper, monkeypatch):
-    """The built-in blocks' modules (the input disturbance's) are hashed through the block's declaration."""
+def test_editing_a_built_in_block_module_changes_the_key_of_the_cases_that_use_it(monkeypatch):
+    """The built-in blocks' modules (the input disturbance's, composite adaptation's) are hashed through the block's
+    declaration."""
     import dataclasses
 
     from nonholo.conditions import Conditions, InputDisturbance
@@ -244,8 +247,11 @@ def test_editing_a_built_in_block_module_changes_the_key_of_the_cases_that_use_i
 
     mods = _loop_kernel_modules(blocks=True)
     assert {"nonholo.loop.disturbance", "nonholo.loop.wheel_friction", "nonholo.loop.torque_limits"} <= mods
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        composite = nonholo.paper_case(composite=True)  # the controller's block (loop/composite.py)
     case = dataclasses.replace(
-        paper, conditions=Conditions(disturbance=InputDisturbance(amplitude=0.05), friction_viscous=1e-3)
+        composite, conditions=Conditions(disturbance=InputDisturbance(amplitude=0.05), friction_viscous=1e-3)
     )  # every built-in block
     st = loop_structure(case.plant, case.controller, ForceSensor(), case.conditions)
     base, _ = codegen.structure_key(st)
