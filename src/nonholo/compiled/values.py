@@ -33,6 +33,7 @@ VALUE_NAMES = {
     "controller.baseline_gains": "BG",
     "controller.composite_bandwidth": "composite.bandwidth",  # composite adaptation is a block (loop/composite.py)
     "controller.composite_weight": "composite.weight",
+    "controller.block_realtime_initial": "SINIT",  # the blocks' real-time states at the start (loop/block_states.py)
     "controller.current_nominal": "EN",
     "controller.current_gain": "EK",
     "controller.current_adaptation_inverse": "EGI",
