@@ -1,7 +1,8 @@
 """Blocks: features of the loop written once, by the package or by its users (docs/blocks.md).
 
 A block is a frozen dataclass of options that subclasses :class:`Block` and declares its name, whether it
-is active, its parameters and its kernels at the loop's hooks (:data:`HOOKS`).  Give blocks to a case with
+is active, its parameters, its states in z and in the real-time state (:class:`State`), its record columns
+(:class:`Record`), its workspaces and its kernels at the loop's hooks (:data:`HOOKS`).  Give blocks to a case with
 ``Case(blocks=...)`` or ``paper_case(blocks=[...])``: they run in the scipy backend (both executions), the
 compiled backend, the sampled loop and the batch engine, and compile once per structure.
 

@@ -6,7 +6,9 @@ compiles as before); the binding calls every block's kernel in the order of the 
 path a namespace function, in the compiled core a generated function whose only text is those calls
 (``nonholo.compiled.codegen``).  A block's kernel is a loop kernel: it takes the binding ``k`` first and then
 exactly the hook's arguments, reads the loop's sizes from ``k`` (``k.N``, ``k.R``, …) and its own values
-under its own names (``k.O_bias``: the offset in ``cfg`` of its parameter ``bias``, ``k.L_bias`` its length).
+under its own names (``k.O_bias``: the offset in ``cfg`` of its parameter ``bias``, ``k.L_bias`` its length;
+``k.Z_x``, ``k.S_x``, ``k.W_x``, ``k.X_x``: the offsets of its state ``x`` in z, in the real-time state, of its record
+column and of its workspace, :mod:`nonholo.loop.block_states`).
 """
 
 from __future__ import annotations
