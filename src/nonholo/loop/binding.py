@@ -13,8 +13,9 @@ import numpy as np
 
 from ..errors import InputError
 from ..status import RunStatus
+from .block_states import block_offsets
 from .hooks import HOOKS, hook_flag, hook_function
-from .structure import RESULT_FIELDS, LoopStructure, composite_sizes, electric_sizes, prediction_sizes, python_kernel
+from .structure import RESULT_FIELDS, LoopStructure, electric_sizes, prediction_sizes, python_kernel
 
 __all__ = ["loop_constants", "erk_constants", "PythonBinding", "check_sizes"]
 
@@ -33,13 +34,13 @@ def loop_constants(st: LoopStructure) -> dict:
         "NFR": 2 * r,
         "NY": n - 1,
         "M1": m + 1,
+        "NPHI": 2 * p,
+        "S_BETA": 2 + p,  # β̂ in the real-time state (has_last, t_last, rate (p), β̂ (p), …)
         **electric_sizes(st),
-        **composite_sizes(st, electric_sizes(st)["NZ"], electric_sizes(st)["NSTATE"]),
         "EL": bool(st.electric),
         "FC": bool(st.force_loop),
         "SG": bool(st.safeguards),
         "KT": bool(st.known_terms),
-        "CA": bool(st.composite),
         "PR": bool(st.prediction),
         "CTRL": int(st.law),
         "REF_CHAINED": bool(st.ref_chained),
@@ -49,6 +50,7 @@ def loop_constants(st: LoopStructure) -> dict:
         "NRES": len(RESULT_FIELDS),
     }
     c.update(prediction_sizes(st, c["NSTATE"]))
+    c.update(block_offsets(st.blocks, c["NZ"], c["NSTATE"]))  # the blocks' states follow the loop's own
     for name, size in st.lengths:
         c["L" + name] = size
     for prefix, table in (("O_", lay.cfg), ("W_", lay.row), ("A_", lay.aux)):
@@ -65,6 +67,9 @@ def loop_constants(st: LoopStructure) -> dict:
         for pname, size in b.parameters:
             c[f"{b.name}__O_{pname}"] = lay.cfg[f"{b.name}.{pname}"][0]
             c[f"{b.name}__L_{pname}"] = int(size)
+        for rec, size in b.records:
+            c[f"{b.name}__W_{rec}"] = lay.row[f"{b.name}.{rec}"][0]
+            c[f"{b.name}__L_{rec}"] = int(size)
     return c
 
 

@@ -10,7 +10,10 @@ A block declares, for the sizes of a case (:class:`Sizes`):
   new values of the same sizes never recompile);
 * its **kernels** at the loop's **hooks** (:data:`HOOKS`), loop kernels written once that the Python path
   runs and the compiled core inlines;
-* its **scenario keys** with their units (:attr:`Block.units`: option field → unit).
+* its **scenario keys** with their units (:attr:`Block.units`: option field → unit);
+* its **states** (:meth:`Block.states`: slices of z, :meth:`Block.realtime_states`: of the real-time state, each a
+  :class:`~nonholo.loop.block_states.State` with its initial values) and its **record columns**
+  (:meth:`Block.records`, each a :class:`~nonholo.loop.block_states.Record`).
 
 :func:`declare_blocks` validates a list of blocks at once (every problem named, raised once) and gives
 their :class:`Declaration` s; the loop's layout, binding, cache key and packing are derived from them.
@@ -28,8 +31,20 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 
 from ..errors import BlockError
+from .block_states import Record, State, record_problems, state_problems, workspace_problems
 
-__all__ = ["HOOKS", "EXCLUSIVE_HOOKS", "RESERVED_NAMES", "Sizes", "Block", "Declaration", "declare_blocks", "hook_arguments"]
+__all__ = [
+    "State",
+    "Record",
+    "HOOKS",
+    "EXCLUSIVE_HOOKS",
+    "RESERVED_NAMES",
+    "Sizes",
+    "Block",
+    "Declaration",
+    "declare_blocks",
+    "hook_arguments",
+]
 
 #: Each hook's arguments after the binding ``k``, with their number of dimensions (0: a float; shapes in
 #: docs/blocks.md: N coordinates, R inputs, M constraints, P parameters).
@@ -52,6 +67,27 @@ __all__ = ["HOOKS", "EXCLUSIVE_HOOKS", "RESERVED_NAMES", "Sizes", "Block", "Decl
 #:   from (t, q, q̇, cfg and the stages' parameters cp, tp, rtp, rp) fill x, x_d, q_d, q̇_d (N,), u, u_d, u*,
 #:   u̇* (2,), y (N,), ξ (2,), N (2,), R2, Ṙ2 (N, 2), Φ (2, P), Φ0 (2,), Kd (2, 2); the paper's adaptation
 #:   rate and torque split finish the law.  One block at most (:data:`EXCLUSIVE_HOOKS`).
+#: * ``initial`` — z(0): overwrite the block's states in z (``z[k.Z_<name> + i]``, at their declared initial values on
+#:   entry) from the initial q, q̇ (N,) (run once in Python before a continuous run).
+#: * ``adapt`` — the continuous loop, before the law: add to ``pred`` (P,; zero on entry) what joins Φᵀ ξ in the
+#:   adaptation rate dβ̂/dt = −Γ⁻¹ (Φᵀ ξ + pred), at the state ``z`` (NZ,: q, q̇, β̂, …, the blocks' states); ``ws``
+#:   is the workspace (the block's scratch at ``ws[k.X_<name> + i]``, kept for its ``derive`` kernel).  Torque-driven
+#:   loops only.
+#: * ``derive`` — the continuous loop, after the plant: write the derivative of the block's states in z at
+#:   ``dz[k.Z_<name> + i]`` (zero on entry) from ``z``, the applied input τ (R,) and the workspace ``ws``.
+#: * ``record`` — write the block's record columns at ``row[k.W_<name> + i]`` (zero on entry) at the recorded (t, z).
+#: * ``realtime_adapt`` — a digital controller's call, before the estimate step: from the time since the last call
+#:   ``dt`` (s; 0 at the first call), the measured q, q̇ (with delay prediction the measured point, not the predicted
+#:   one) and the real-time ``state`` (β̂ before the step at ``state[k.S_BETA + j]``), add to ``pred`` (P,) as at
+#:   ``adapt`` and to ``stiff`` (P, P) −∂(dβ̂/dt)/∂β̂ of that term (both zero on entry): the estimate step is then the
+#:   trapezoidal rule implicit in it.
+#: * ``update`` — a digital controller's call, after the command: keep the block's real-time states at
+#:   ``state[k.S_<name> + i]`` from the measured q, q̇ and the command τ (R,) just computed.
+#: * ``applied`` — the input the plant receives over the coming period when a delay makes it differ from the command
+#:   (the sampled loop after ``update``; the real-time face told its delay, at its next call, with the previous
+#:   call's q, q̇).
+#: * ``sampled`` — the sampled loop's record of z: write the block's states in z from its real-time ``state``
+#:   (without it they hold their initial values: the plant alone is integrated between samples).
 HOOKS = {
     "actuate": (("t", 0), ("q", 1), ("dq", 1), ("Bp", 2), ("cfg", 1), ("extra", 1)),
     "limit": (("t", 0), ("dt", 0), ("prev", 1), ("cfg", 1), ("tau", 1), ("at", 1)),
@@ -83,6 +119,14 @@ HOOKS = {
         ("Phi0", 1),
         ("Kd", 2),
     ),
+    "initial": (("q", 1), ("dq", 1), ("cfg", 1), ("z", 1)),
+    "adapt": (("t", 0), ("z", 1), ("cfg", 1), ("ws", 1), ("pred", 1)),
+    "derive": (("t", 0), ("z", 1), ("tau", 1), ("cfg", 1), ("ws", 1), ("dz", 1)),
+    "record": (("t", 0), ("z", 1), ("cfg", 1), ("row", 1)),
+    "realtime_adapt": (("dt", 0), ("q", 1), ("dq", 1), ("cfg", 1), ("state", 1), ("stiff", 2), ("pred", 1)),
+    "update": (("t", 0), ("q", 1), ("dq", 1), ("tau", 1), ("cfg", 1), ("state", 1)),
+    "applied": (("t", 0), ("q", 1), ("dq", 1), ("tau", 1), ("cfg", 1), ("state", 1)),
+    "sampled": (("state", 1), ("z", 1)),
 }
 
 #: Hooks that replace a part of the loop rather than add to it: at most one block may use each.
@@ -120,7 +164,8 @@ class Block:
     units : mapping of str to str
         Option field → its unit: the block's scenario keys (``<name>.<field>``).
 
-    Override :meth:`active` (default: always) and :meth:`parameters` (default: none).
+    Override :meth:`active` (default: always), :meth:`parameters`, :meth:`states`, :meth:`realtime_states`,
+    :meth:`records` and :meth:`workspace` (default: none).
     """
 
     name: ClassVar[str] = ""
@@ -133,6 +178,23 @@ class Block:
 
     def parameters(self, sizes: Sizes) -> dict:
         """Its values by local name, each a 1-D float vector (the kernels read ``k.O_<name>``, ``k.L_<name>``)."""
+        return {}
+
+    def states(self, sizes: Sizes) -> dict:
+        """Its slices of z by local name, each a :class:`State` (the ``derive`` kernel writes ``dz[k.Z_<name> + i]``)."""
+        return {}
+
+    def realtime_states(self, sizes: Sizes) -> dict:
+        """Its slices of the real-time state by local name, each a :class:`State` (``state[k.S_<name> + i]``)."""
+        return {}
+
+    def records(self, sizes: Sizes) -> dict:
+        """Its record columns by local name, each a :class:`Record` (the ``record`` kernel writes ``row[k.W_<name> + i]``)."""
+        return {}
+
+    def workspace(self, sizes: Sizes) -> dict:
+        """Its named scratch by local name → size (``ws[k.X_<name> + i]`` at the adapt and derive hooks of one
+        evaluation of the loop, declared once as Pinocchio's ``Data``)."""
         return {}
 
     def declare(self, sizes: Sizes) -> Declaration:
@@ -155,6 +217,12 @@ class Declaration:
         (hook, kernel) in the order the block gave them (empty when inactive).
     scenario_keys : dict
         ``<name>.<field>`` → unit.
+    states, realtime_states : dict
+        Local name → ``{"initial", "units", "labels"}`` (empty when inactive).
+    records : dict
+        Local name → ``{"size", "units", "labels"}`` (empty when inactive).
+    workspace : dict
+        Local name → size (empty when inactive).
     """
 
     block: Block
@@ -163,6 +231,10 @@ class Declaration:
     values: dict
     kernels: tuple
     scenario_keys: dict
+    states: dict = dataclasses.field(default_factory=dict)
+    realtime_states: dict = dataclasses.field(default_factory=dict)
+    records: dict = dataclasses.field(default_factory=dict)
+    workspace: dict = dataclasses.field(default_factory=dict)
 
     @property
     def source(self) -> tuple[str, str]:
@@ -224,7 +296,39 @@ def _one(block, sizes: Sizes, problems: list) -> Declaration | None:
                 continue
             values[pname] = np.ascontiguousarray(v)
     keys = {f"{name}.{key}": unit for key, unit in block.units.items()}
-    return Declaration(block, name, active, values if active else {}, kernels if active else (), keys)
+    if not active:
+        return Declaration(block, name, active, {}, (), keys)
+    owned = _owned(block, name, sizes, set(values), problems)
+    return Declaration(block, name, active, values, kernels, keys, *owned)
+
+
+def _owned(block, name: str, sizes: Sizes, taken: set, problems: list) -> tuple[dict, dict, dict, dict]:
+    """The block's states, real-time states, records and workspace, validated; every local name used once."""
+    out: tuple = ({}, {}, {}, {})
+    kinds = (
+        ("state", block.states),
+        ("real-time state", block.realtime_states),
+        ("record", block.records),
+        ("workspace", block.workspace),
+    )
+    for (kind, method), into in zip(kinds, out):
+        for local, decl in dict(method(sizes)).items():
+            if local in taken:
+                problems.append(
+                    f"block {name!r}: the {kind} {local!r} has the name of another of its parameters, states or records "
+                    "(one namespace: k.L_<name> is each one's length); rename one of them"
+                )
+                continue
+            if kind == "workspace":
+                got = workspace_problems(name, local, decl, problems)
+            elif kind == "record":
+                got = record_problems(name, local, decl, problems)
+            else:
+                got = state_problems(name, kind, local, decl, problems)
+            if got is not None:
+                taken.add(local)
+                into[local] = got
+    return out
 
 
 def declare_blocks(blocks, sizes: Sizes) -> list[Declaration]:

@@ -6,10 +6,14 @@ compiles as before); the binding calls every block's kernel in the order of the 
 path a namespace function, in the compiled core a generated function whose only text is those calls
 (``nonholo.compiled.codegen``).  A block's kernel is a loop kernel: it takes the binding ``k`` first and then
 exactly the hook's arguments, reads the loop's sizes from ``k`` (``k.N``, ``k.R``, …) and its own values
-under its own names (``k.O_bias``: the offset in ``cfg`` of its parameter ``bias``, ``k.L_bias`` its length).
+under its own names (``k.O_bias``: the offset in ``cfg`` of its parameter ``bias``, ``k.L_bias`` its length;
+``k.Z_x``, ``k.S_x``, ``k.W_x``, ``k.X_x``: the offsets of its state ``x`` in z, in the real-time state, of its record
+column and of its workspace, :mod:`nonholo.loop.block_states`).
 """
 
 from __future__ import annotations
+
+import math
 
 from .blocks import EXCLUSIVE_HOOKS, HOOKS, hook_arguments
 from .stack import stack_empty
@@ -24,6 +28,10 @@ __all__ = [
     "true_plant",
     "true_plant_parameters",
     "true_beta",
+    "block_derivatives",
+    "block_prediction",
+    "block_records",
+    "sampled_block_states",
 ]
 
 
@@ -68,3 +76,42 @@ def true_beta(k, t, cfg, bt):
     for i in range(k.LPP):
         pp[i] = cfg[k.O_PP + i]
     true_plant(k, t, cfg, pp, bt)
+
+
+def block_derivatives(k, t, z, tau, cfg, ws, dz):
+    """dz of the blocks' states in z (``k.Z_BLK`` to ``k.NZ``): zero, then what the kernels at the derive hook write,
+    with the applied input τ and the workspace ``ws``; False when one is not finite."""
+    for i in range(k.Z_BLK, k.NZ):
+        dz[i] = 0.0
+    if k.H_DERIVE:
+        k.hk_derive(t, z, tau, cfg, ws, dz)
+    ok = True
+    for i in range(k.Z_BLK, k.NZ):
+        if not math.isfinite(dz[i]):
+            ok = False
+    return ok
+
+
+def block_records(k, t, z, cfg, row):
+    """The blocks' record columns of the row (after ``W_LNAT``): zero, then what the kernels at the record hook write."""
+    for i in range(k.W_LNAT + k.M, k.NOUT):
+        row[i] = 0.0
+    if k.H_RECORD:
+        k.hk_record(t, z, cfg, row)
+
+
+def sampled_block_states(k, z0, state, z):
+    """The blocks' states in z of the sampled loop: their initial values, then what the kernels at the sampled hook
+    write from the real-time state."""
+    for i in range(k.Z_BLK, k.NZ):
+        z[i] = z0[i]
+    if k.H_SAMPLED:
+        k.hk_sampled(state, z)
+
+
+def block_prediction(k, t, z, cfg, ws, pred):
+    """pred (P,): what the blocks at the adapt hook add to Φᵀ ξ in the adaptation rate (zero without one)."""
+    for j in range(k.P):
+        pred[j] = 0.0
+    if k.H_ADAPT:
+        k.hk_adapt(t, z, cfg, ws, pred)

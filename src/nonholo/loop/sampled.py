@@ -17,7 +17,7 @@ import math
 from numba import prange
 
 from .electric import electric_segment, motor_torque
-from .identification import composite_store_rate
+from .hooks import sampled_block_states
 from .markers import entry
 from .metrics import final_errors, observe, position_error, start_metrics, write_metrics
 from .plant import plant_accel
@@ -83,28 +83,20 @@ def record_sample(k, ir, t, q, dq, cur, state, tau, lamc, rec_t, rec_z, rec_tau,
             rec_z[ir, k.Z_IF + j] = state[k.S_IF + j]
         for a in range(k.PE):
             rec_z[ir, k.Z_BE + a] = state[k.S_BE + a]
-    if k.CA:
-        for j in range(2 * k.P + 2):
-            rec_z[ir, k.Z_CW + j] = state[k.S_CZ + j]
     for j in range(k.R):
         rec_tau[ir, j] = tau[j]
     for a in range(k.M):
         rec_lamc[ir, a] = lamc[a]
 
 
-def applied_to_filter(k, hc, phase, qm, dqm, cfg, state, tau_a, tau_b):
-    """Feed the composite filter the torque the plant receives over [t, t + hc): its mean (τ_a for ``phase`` s, then
-    τ_b), not the command just computed, so that a delay does not bias the prediction error (docs/identification.md)."""
-    cp = stack_empty((k.LCP,))
-    tp = stack_empty((k.LTP,))
-    for i in range(k.LCP):
-        cp[i] = cfg[k.O_CP + i]
-    for i in range(k.LTP):
-        tp[i] = cfg[k.O_TP + i]
+def applied_input(k, t, hc, phase, qm, dqm, cfg, state, tau_a, tau_b):
+    """Tell the blocks at the applied hook the torque the plant receives over [t, t + hc): its mean (τ_a for ``phase``
+    s, then τ_b), not the command just computed (composite adaptation's filter: a delay does not bias the prediction
+    error, docs/identification.md)."""
     mean = stack_empty((k.R,))
     for j in range(k.R):
         mean[j] = (phase * tau_a[j] + (hc - phase) * tau_b[j]) / hc
-    composite_store_rate(k, qm, dqm, cfg, cp, tp, mean, state)
+    k.hk_applied(t, qm, dqm, mean, cfg, state)
 
 
 @entry
@@ -133,6 +125,8 @@ def zoh(k, n_steps, hc, sub, rec_every, bound, thr, lag, phase, z0, cfg, buf, re
         state[j] = 0.0
     for j in range(k.P):
         state[2 + k.P + j] = z0[2 * k.N + j]
+    for j in range(k.NSB):  # the blocks' real-time states start at their initial values (cfg's SINIT)
+        state[k.S_BLK + j] = cfg[k.O_SINIT + j]
     cur = stack_empty((k.R,))  # the motor currents (read by the record only with an electric drive)
     if k.EL:
         for j in range(k.R):
@@ -193,8 +187,8 @@ def zoh(k, n_steps, hc, sub, rec_every, bound, thr, lag, phase, z0, cfg, buf, re
             buf[step % buf.shape[0], j] = tau[j]
         delayed_input(k, buf, step, lag + 1, tau_a)  # applied on [t, t + phase)
         delayed_input(k, buf, step, lag, tau_b)  # applied on [t + phase, t + hc)
-        if k.CA and (lag > 0 or phase > 0.0):
-            applied_to_filter(k, hc, phase, qm, dqm, cfg, state, tau_a, tau_b)
+        if k.H_APPLIED and (lag > 0 or phase > 0.0):
+            applied_input(k, t, hc, phase, qm, dqm, cfg, state, tau_a, tau_b)
         now = stack_empty((k.R,))
         for j in range(k.R):
             now[j] = tau_a[j] if phase > 0.0 else tau_b[j]
@@ -219,6 +213,8 @@ def zoh(k, n_steps, hc, sub, rec_every, bound, thr, lag, phase, z0, cfg, buf, re
             energy += tt_a * phase + tt_b * (hc - phase)
         if (step % rec_every == 0 or step == n_steps) and ir < rec_t.shape[0]:
             record_sample(k, ir, t, q, dq, cur, state, now, lamc, rec_t, rec_z, rec_tau, rec_lamc)
+            if k.NZB > 0:
+                sampled_block_states(k, z0, state, rec_z[ir])
             ir += 1
         if step == n_steps:
             break
@@ -266,6 +262,8 @@ def zoh(k, n_steps, hc, sub, rec_every, bound, thr, lag, phase, z0, cfg, buf, re
             t_end = t + hc
             if ir < rec_t.shape[0]:  # the sample that diverged is part of the record (the failure's time)
                 record_sample(k, ir, t_end, q, dq, cur, state, tau_b, lamc, rec_t, rec_z, rec_tau, rec_lamc)
+                if k.NZB > 0:
+                    sampled_block_states(k, z0, state, rec_z[ir])
                 ir += 1
             break
     for i in range(k.N):
@@ -279,6 +277,8 @@ def zoh(k, n_steps, hc, sub, rec_every, bound, thr, lag, phase, z0, cfg, buf, re
             zf[k.Z_IF + j] = state[k.S_IF + j]
         for a in range(k.PE):
             zf[k.Z_BE + a] = state[k.S_BE + a]
+    if k.NZB > 0:
+        sampled_block_states(k, z0, state, zf)
     final_errors(k, t_end, zf, cfg, res)
     res[k.RES_STATUS] = status
     res[k.RES_T_END] = t_end
