@@ -3,6 +3,7 @@ they must, adaptation pays under mismatch, and the composite Lyapunov function o
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 
@@ -123,9 +124,8 @@ def test_adaptive_baseline_lyapunov_derivative_identity():
     err, V = mismatch(baseline_case(c, "fukao"))
     assert err < 1e-3 and V[0] > 0.1 and np.diff(V).max() <= 1e-9
     flipped = baseline_case(c, "fukao")
-    bg = flipped.controller.baseline_gains_packed()
-    bg[3] = -1.0  # the cross term with the wrong sign: the cancellation fails
-    flipped.controller.baseline_gains_packed = lambda: bg
+    law = dataclasses.replace(flipped.controller.law_block(), cross=-1.0)  # the cross term with the wrong sign
+    flipped.controller.law_block = lambda: law  # the cancellation fails
     assert mismatch(flipped)[0] > 1e-2
 
 

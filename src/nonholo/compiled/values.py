@@ -30,7 +30,7 @@ VALUE_NAMES = {
     "controller.model_parameters": "CP",
     "controller.transform_parameters": "TP",
     "controller.force_feedforward": "FF",
-    "controller.baseline_gains": "BG",
+    "controller.baseline_gains": "kanayama.gains",  # the baselines' law is a block (loop/kanayama.py)
     "controller.composite_bandwidth": "composite.bandwidth",  # composite adaptation is a block (loop/composite.py)
     "controller.composite_weight": "composite.weight",
     "controller.block_realtime_initial": "SINIT",  # the blocks' real-time states at the start (loop/block_states.py)
@@ -102,6 +102,7 @@ MOVED_CODES = {
     "BT2": "conditions.payload.beta",
     "CAF": "controller.composite_bandwidth",
     "CAR": "controller.composite_weight",
+    "BG": "controller.baseline_gains",
 }
 
 #: Code (old or current) → option name (the inverse of :data:`VALUE_NAMES`, and :data:`MOVED_CODES`).

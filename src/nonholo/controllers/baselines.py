@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ForceNotControllableWarning, InputError, check_number
+from ..loop.kanayama import KanayamaLawBlock
 from .cascaded import CascadedAdaptiveController
 
 __all__ = ["BASELINES", "KanayamaGains", "BaselineController", "baseline_controller", "baseline_case", "check_unicycle"]
@@ -92,11 +93,9 @@ class BaselineController(CascadedAdaptiveController):
     """A Kanayama-based baseline (``kanayama-ct``, ``fierro-lewis`` or ``fukao``) on a unicycle-kinematics model.
 
     It keeps the paper controller's stages (model, transform, reference, Γ)
-    and replaces the law by :mod:`nonholo.loop.kanayama` (``law_code`` 1);
-    there is no force loop.
+    and brings its law to the loop as a controller block at the ``control`` hook
+    (:class:`~nonholo.loop.kanayama.KanayamaLawBlock`, :meth:`law_block`); there is no force loop.
     """
-
-    law_code = 1
 
     def __init__(self, base: CascadedAdaptiveController, kind: str, gains: KanayamaGains, initial_estimates, *, adapt: bool):
         if kind not in _KANAYAMA_LAWS:
@@ -112,11 +111,15 @@ class BaselineController(CascadedAdaptiveController):
         self.force_controllable = False  # a motion-only law: λ is what the motion imposes
         self.kind, self.kanayama = kind, gains
 
-    def baseline_gains_packed(self) -> np.ndarray:
-        """The loop's BG block: (K_x, K_y, K_θ, c, K_4 row-major, φ0)."""
+    def law_block(self) -> KanayamaLawBlock:
+        """The law as a block: the gains, the cross term c of the kind and the heading offset φ0."""
         g = self.kanayama
-        cross = _KANAYAMA_LAWS[self.kind][0]
-        return np.array([g.kx, g.ky, g.ktheta, cross, *np.asarray(g.velocity).ravel(), self.heading_offset])
+        cross = float(_KANAYAMA_LAWS[self.kind][0])
+        return KanayamaLawBlock(g.kx, g.ky, g.ktheta, cross, g.velocity, self.heading_offset)
+
+    def loop_blocks(self) -> tuple:
+        """The blocks this controller brings to the loop: the paper controller's, then its law."""
+        return (*super().loop_blocks(), self.law_block())
 
 
 def check_unicycle(model, reference=None) -> float:

@@ -240,14 +240,12 @@ def loop_structure(plant, controller, force_sensor, conditions: Conditions | Non
         label=label
         + (" conditions" if conditions.in_loop else "")
         + (" safeguards" if controller.safeguards.active else "")
-        + (f" law={controller.kind}" if getattr(controller, "law_code", 0) else "")
         + (" electric" if _current_loop(controller) is not None else "")
         + (" known-terms" if _has_known_terms(model) else "")
         + (f" blocks={','.join(b.name for b in specs)}" if specs else "")
         + (" friction-adaptive" if friction else "")
         + (" delay-prediction" if getattr(controller, "delay_prediction", False) else ""),
         safeguards=controller.safeguards.active,
-        law=int(getattr(controller, "law_code", 0)),
         electric=_current_loop(controller) is not None,
         known_terms=_has_known_terms(model),
         blocks=specs,
@@ -346,7 +344,6 @@ def pack_parameters(
         packed["BT"] = np.concatenate([np.asarray(packed["BT"], float)[: st.p - 2 * st.r], *true_friction(conditions, st.r)])
         packed["FAW"] = controller.model.friction_velocity
     packed.update(controller.safeguards.packed(controller.initial_estimates))
-    packed["BG"] = controller.baseline_gains_packed() if hasattr(controller, "baseline_gains_packed") else np.zeros(9)
     if callable(getattr(controller, "adaptation_packed", None)):
         packed.update(controller.adaptation_packed())  # Γ⁻¹ on the adapted parameters only (adapt=)
     elif not getattr(controller, "adapt", True):

@@ -42,7 +42,6 @@ def loop_constants(st: LoopStructure) -> dict:
         "SG": bool(st.safeguards),
         "KT": bool(st.known_terms),
         "PR": bool(st.prediction),
-        "CTRL": int(st.law),
         "REF_CHAINED": bool(st.ref_chained),
         "NCFG": lay.ncfg,
         "NOUT": lay.nout,

@@ -31,11 +31,23 @@ derives it.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import ClassVar
 
-from .law import regressor_product
+import numpy as np
+
+from .blocks import Block, Sizes
+from .law import reference_chained, regressor_product
 from .stack import stack_empty
 
-__all__ = ["unicycle_velocity_matrix", "reference_accelerations", "kanayama_command", "kanayama_terms"]
+__all__ = [
+    "unicycle_velocity_matrix",
+    "reference_accelerations",
+    "kanayama_command",
+    "kanayama_terms",
+    "kanayama_control",
+    "KanayamaLawBlock",
+]
 
 
 def unicycle_velocity_matrix(k, psi, dq, S, dS):
@@ -66,17 +78,17 @@ def reference_accelerations(k, rtp, qd, dqd, ud, dud, ddqd):
         ddqd[i] = R2[i, 0] * dud[0] + R2[i, 1] * dud[1] + dR2[i, 0] * ud[0] + dR2[i, 1] * ud[1]
 
 
-def kanayama_command(k, cfg, q, qd, dqd, ddqd, w, wc, dwc, e):
+def kanayama_command(k, cfg, g0, q, qd, dqd, ddqd, w, wc, dwc, e):
     """Kanayama's (v_c, ω_c), its rate from the measured velocities, and the errors e = (e_x, e_y, e_θ).
 
     w = (v, ω) is the measured velocity; no acceleration is measured (ė is
-    a function of q, q̇ and the reference).  The heading of travel is
-    ψ = θ + φ0 (φ0 = BG[8]: the model's convention for θ).
+    a function of q, q̇ and the reference).  The gains are ``cfg[g0:g0 + 9]`` (the block's ``gains``:
+    K_x, K_y, K_θ, c, K_4 row-major, φ0); the heading of travel is ψ = θ + φ0 (the model's convention for θ).
     """
-    kx = cfg[k.O_BG]
-    ky = cfg[k.O_BG + 1]
-    kt = cfg[k.O_BG + 2]
-    phi0 = cfg[k.O_BG + 8]
+    kx = cfg[g0]
+    ky = cfg[g0 + 1]
+    kt = cfg[g0 + 2]
+    phi0 = cfg[g0 + 8]
     c = math.cos(q[2] + phi0)
     s = math.sin(q[2] + phi0)
     dx = qd[0] - q[0]
@@ -100,21 +112,71 @@ def kanayama_command(k, cfg, q, qd, dqd, ddqd, w, wc, dwc, e):
     dwc[1] = dwr + dvr * (ky * e[1] + kt * math.sin(e[2])) + vr * (ky * dey + kt * math.cos(e[2]) * det)
 
 
-def kanayama_terms(k, q, dq, cfg, cp, qd, dqd, ddqd, u, us, dus, xi, Nv, R2, dR2, Phi, Phi0, Kd):
-    """The state-dependent terms of the baseline laws in the slots of the paper's law (see the module docstring)."""
-    psi = q[2] + cfg[k.O_BG + 8]
+def kanayama_terms(k, q, dq, cfg, g0, cp, qd, dqd, ddqd, u, us, dus, xi, Nv, R2, dR2, Phi, Phi0, Kd):
+    """The state-dependent terms of the baseline laws in the slots of the paper's law (see the module docstring);
+    the gains at ``cfg[g0:g0 + 9]``."""
+    psi = q[2] + cfg[g0 + 8]
     unicycle_velocity_matrix(k, psi, dq, R2, dR2)
     u[0] = math.cos(psi) * dq[0] + math.sin(psi) * dq[1]
     u[1] = dq[2]
     e = stack_empty((3,))
-    kanayama_command(k, cfg, q, qd, dqd, ddqd, u, us, dus, e)
+    kanayama_command(k, cfg, g0, q, qd, dqd, ddqd, u, us, dus, e)
     xi[0] = u[0] - us[0]
     xi[1] = u[1] - us[1]
-    cross = cfg[k.O_BG + 3]
+    cross = cfg[g0 + 3]
     Nv[0] = -cross * e[0]
-    Nv[1] = -cross * math.sin(e[2]) / cfg[k.O_BG + 1]
+    Nv[1] = -cross * math.sin(e[2]) / cfg[g0 + 1]
     regressor_product(k, q, dq, cp, us, dus, R2, dR2, Phi, Phi0)
-    Kd[0, 0] = cfg[k.O_BG + 4]
-    Kd[0, 1] = cfg[k.O_BG + 5]
-    Kd[1, 0] = cfg[k.O_BG + 6]
-    Kd[1, 1] = cfg[k.O_BG + 7]
+    Kd[0, 0] = cfg[g0 + 4]
+    Kd[0, 1] = cfg[g0 + 5]
+    Kd[1, 0] = cfg[g0 + 6]
+    Kd[1, 1] = cfg[g0 + 7]
+
+
+def kanayama_control(k, t, q, dq, cfg, cp, tp, rtp, rp, x, xd, qd, dqd, u, ud, us, dus, y, xi, Nv, R2, dR2, Phi, Phi0, Kd):
+    """The ``control`` hook of :class:`KanayamaLawBlock`: the reference, y = x − x_d (recorded for comparison with the
+    paper's law) and :func:`kanayama_terms` with the block's gains."""
+    dud = stack_empty((2,))
+    reference_chained(k, t, rtp, rp, qd, dqd, xd, ud, dud)
+    ddqd = stack_empty((k.N,))
+    reference_accelerations(k, rtp, qd, dqd, ud, dud, ddqd)
+    k.tr_to_chained(q, tp, x)
+    for i in range(k.N):
+        y[i] = x[i] - xd[i]
+    kanayama_terms(k, q, dq, cfg, k.O_gains, cp, qd, dqd, ddqd, u, us, dus, xi, Nv, R2, dR2, Phi, Phi0, Kd)
+
+
+@dataclass(frozen=True)
+class KanayamaLawBlock(Block):
+    """The Kanayama-based baselines' law (``kanayama-ct``, ``fierro-lewis``, ``fukao``; docs/baselines.md), a built-in
+    controller block: one kernel at the ``control`` hook, its gains as the block's parameter ``kanayama.gains``
+    (the option name ``controller.baseline_gains``).  :class:`nonholo.controllers.baselines.BaselineController` brings
+    it to the loop; the paper's adaptation rate and torque split finish the law.
+
+    Attributes
+    ----------
+    kx, ky, ktheta : float
+        Kanayama's K_x (1/s), K_y (1/m²), K_θ (1/m).
+    cross : float
+        c: 0 computed torque (Kanayama), 1 the backstepping term of Fierro and Lewis (and Fukao et al.).
+    velocity : tuple of tuple of float
+        K_4 (2 × 2), the velocity loop's damping on ξ = w − w_c (SI: Sᵀ B τ per (v, ω)).
+    heading_offset : float
+        φ0, rad: the heading of travel is θ + φ0 (π/2 for the paper's robot).
+    """
+
+    kx: float
+    ky: float
+    ktheta: float
+    cross: float
+    velocity: tuple
+    heading_offset: float
+
+    name: ClassVar[str] = "kanayama"
+    kernels: ClassVar[dict] = {"control": kanayama_control}
+    units: ClassVar[dict] = {"kx": "1/s", "ky": "1/m²", "ktheta": "1/m", "cross": "1", "velocity": "SI", "heading_offset": "rad"}
+
+    def parameters(self, sizes: Sizes) -> dict:
+        """gains: (K_x, K_y, K_θ, c, K_4 row-major, φ0)."""
+        K4 = np.asarray(self.velocity, dtype=float).ravel()
+        return {"gains": np.array([self.kx, self.ky, self.ktheta, self.cross, *K4, self.heading_offset], dtype=float)}

@@ -47,7 +47,7 @@ def lyapunov(k, t, cfg, q, pp, tp, y, xi, beta):
                     s2 += D[i, j] * R2[j, b]
                 s += R2[i, a] * s2
             V += 0.5 * xi[a] * s * xi[b]
-    if k.CTRL != 0 or k.H_CONTROL:
+    if k.H_CONTROL:
         return math.nan  # (23) is the paper's Lyapunov function; a baseline's or a controller block's differs
     if k.H_PLANT_PARAMETERS:
         bt = stack_empty((k.P,))

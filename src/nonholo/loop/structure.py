@@ -144,9 +144,6 @@ class LoopStructure:
         Human-readable description.
     safeguards : bool
         Whether the adaptation safeguards are evaluated (``k.SG``).
-    law : int
-        Which law the controller runs (``k.CTRL``; :mod:`nonholo.loop.laws`): 0 the paper's, 1 a
-        Kanayama-based baseline.
     electric : bool
         Whether the inputs are driven by DC motors through the controller's current loop (``k.EL``;
         :mod:`nonholo.loop.electric`): z gains the currents, the command filter and β̂_e.
@@ -175,7 +172,6 @@ class LoopStructure:
     kernels: tuple
     label: str = ""
     safeguards: bool = False
-    law: int = 0
     electric: bool = False
     known_terms: bool = False
     blocks: tuple = ()
@@ -222,7 +218,6 @@ class Layout:
     SGB     β̂₀, the leakage centre
     SGA     1.0: saturation-aware adaptation (dβ̂/dt frozen while an input is at its torque limit), else 0.0
     FAW     friction adaptation (size 0 without): ω_s of the regressor columns tanh(ω/ω_s), rad/s
-    BG      baseline gains (K_x, K_y, K_θ, c, K_4 row-major, φ0; zero for the paper's law)
     EM      electric drive (size 0 without): the true motors' (L, R, k_t, k_b, N) per input
     EN      the current loop's nominal (N k_t, N) per input
     EK      the current gain K_i per input, V/A
@@ -274,7 +269,6 @@ class Layout:
             ("SGS", 1),
             ("SGB", p),
             ("SGA", 1),
-            ("BG", 9),
         ]
         blocks += _electric_blocks(st)
         blocks += [("FAW", 1 if st.friction else 0)]

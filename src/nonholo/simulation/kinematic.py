@@ -147,6 +147,7 @@ class _Law:
         self.rtp = self.cfg[lay["RTP"][0] : sum(lay["RTP"])].copy()
         self.rp = self.cfg[lay["RP"][0] : sum(lay["RP"])].copy()
         self.phi0 = ctrl.heading_offset
+        self.g0 = lay["kanayama.gains"][0]  # the law block's gains (loop/kanayama.py)
         self.plant = case.plant
         limit = wheel_speed_limit(conditions, case.plant)
         self.limit = limit if np.isfinite(limit).any() else None
@@ -160,7 +161,7 @@ class _Law:
         kanayama.reference_accelerations(k, self.rtp, qd, dqd, ud, dud, ddqd)
         wc, dwc, e = np.zeros(2), np.zeros(2), np.zeros(3)
         w_now = np.zeros(2)  # ẇ_c is not needed on the kinematic model
-        kanayama.kanayama_command(k, self.cfg, q, qd, dqd, ddqd, w_now, wc, dwc, e)
+        kanayama.kanayama_command(k, self.cfg, self.g0, q, qd, dqd, ddqd, w_now, wc, dwc, e)
         return wc, qd
 
     def S(self, q):
