@@ -352,12 +352,17 @@ def test_bad_out_folders_are_refused(kind, tmp_path, capsys):
     assert f.read_text() == "x"
 
 
-def test_no_traceback_from_the_console_script(tmp_path):
+def test_no_traceback_from_the_console_script(tmp_path, capsys):
+    """One mistake through a real ``python -m nonholo`` process (the console script's wiring and exit code), the
+    others through the same ``main`` in this process (``python -m nonholo`` is ``sys.exit(main())``)."""
     f = tmp_path / "file"
     f.write_text("")
-    for argv in (["paper", "--out", str(f)], ["study", "--out", str(tmp_path), "--seed", "-2"], ["bogus"], ["paper"]):
-        r = subprocess.run([sys.executable, "-m", "nonholo", *argv], capture_output=True, text=True)
-        assert r.returncode == 2 and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    r = subprocess.run([sys.executable, "-m", "nonholo", "paper", "--out", str(f)], capture_output=True, text=True)
+    assert r.returncode == 2 and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    for argv in (["study", "--out", str(tmp_path), "--seed", "-2"], ["bogus"], ["paper"]):
+        rc = main(argv)
+        err = capsys.readouterr().err
+        assert rc == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
 
 
 def test_negative_numbers_as_option_values(tmp_path, capsys):

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import re
+import runpy
 import subprocess
 import sys
 import warnings
@@ -26,18 +29,27 @@ def _python_blocks(path: Path) -> list[str]:
     return re.findall(r"```python\n(.*?)```", path.read_text(encoding="utf-8"), flags=re.S)
 
 
-def _run(args, **kw):
-    return subprocess.run([sys.executable, *args], capture_output=True, text=True, env=_env(), timeout=300, **kw)
-
-
 _FINAL_ERROR = re.compile(r"final position error ([0-9.eE+-]+) m")
+
+
+def _run_here(code: str | None = None, path: Path | None = None, ignore_warnings: bool = False) -> str:
+    """Run ``code`` (or the script at ``path``, as ``python path`` does: ``__name__ == "__main__"``) in this process,
+    in a fresh namespace, and return what it printed; an error in it fails the test with its traceback. (A new
+    interpreter would only add its start-up, about a second each: the code itself defines every name it uses.)"""
+    buffer = io.StringIO()
+    with warnings.catch_warnings(), contextlib.redirect_stdout(buffer):
+        if ignore_warnings:
+            warnings.simplefilter("ignore")  # as `python -W ignore`
+        if path is not None:
+            runpy.run_path(str(path), run_name="__main__")
+        else:
+            exec(compile(code, "<docs>", "exec"), {"__name__": "__main__"})
+    return buffer.getvalue()
 
 
 @pytest.fixture(scope="module")
 def example_output():
-    out = _run([str(ROOT / "examples" / "own_robot.py")])
-    assert out.returncode == 0, out.stderr[-2000:]
-    return out.stdout
+    return _run_here(path=ROOT / "examples" / "own_robot.py")
 
 
 def test_own_robot_example_runs_and_converges(example_output):
@@ -49,20 +61,19 @@ def test_own_robot_walkthrough_runs_as_written_and_matches_the_example(example_o
     blocks = _python_blocks(ROOT / "docs" / "own_robot.md")
     assert len(blocks) >= 8, "the walk-through has one block per step"
     code = "\n".join(blocks) + "\nprint(f\"final position error {metrics['final_position_error']:.2e} m\")\n"
-    out = _run(["-W", "ignore", "-c", code])
-    assert out.returncode == 0, out.stderr[-2000:]
-    doc_error = _FINAL_ERROR.findall(out.stdout)[-1]
+    doc_error = _FINAL_ERROR.findall(_run_here(code, ignore_warnings=True))[-1]
     example_error = _FINAL_ERROR.findall(example_output)[-1]
     assert doc_error == example_error  # same code, same run
     assert float(doc_error) < 0.02
 
 
-def test_readme_python_snippet_runs(tmp_path):
+def test_readme_python_snippet_runs(tmp_path, monkeypatch):
     blocks = _python_blocks(ROOT / "README.md")
     assert blocks, "README has no python block"
-    out = _run(["-W", "ignore", "-c", "\n".join(blocks)], cwd=tmp_path)  # the snippet writes run.npz: not into the checkout
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert float(out.stdout.strip().splitlines()[0]) < 0.01  # the printed final position error, m
+    monkeypatch.chdir(tmp_path)  # the snippet writes run.npz: not into the checkout
+    out = _run_here("\n".join(blocks), ignore_warnings=True)
+    assert (tmp_path / "run.npz").is_file()
+    assert float(out.strip().splitlines()[0]) < 0.01  # the printed final position error, m
 
 
 def test_readme_holds_exactly_two_setup_commands_and_ci_uses_one():
