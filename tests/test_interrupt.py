@@ -20,9 +20,10 @@ STOP_WITHIN = 5.0
 
 @pytest.fixture(scope="module")
 def env(tmp_path_factory):
-    """The environment of the children, with NONHOLO_CACHE_DIR pointing at a cache warmed by a small study."""
+    """The environment of the children: this process's compile cache (``NONHOLO_CACHE_DIR`` or the default, the one the
+    rest of the suite warms), made warm for them by a small study so that SIGINT finds them running, not compiling.
+    (A fresh cache here cost every run of the suite a cold compile of the study's structures: 34 CPU s.)"""
     env = dict(os.environ)
-    env.setdefault("NONHOLO_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
     warm = tmp_path_factory.mktemp("warm")
     r = subprocess.run(
         [sys.executable, "-m", "nonholo", "study", "--out", str(warm), "--runs", "8", "--t-final", "1", "--quiet"],
