@@ -21,6 +21,7 @@ from numpy.testing import assert_allclose
 
 import nonholo
 from nonholo.compiled import cachekey, codegen, inline
+from nonholo.controllers.baselines import baseline_case
 from nonholo.errors import InputError
 from nonholo.loop.markers import entry
 from nonholo.loop.stack import stack_empty
@@ -254,16 +255,23 @@ def test_editing_a_built_in_block_module_changes_the_key_of_the_cases_that_use_i
     case = dataclasses.replace(
         composite, conditions=Conditions(disturbance=InputDisturbance(amplitude=0.05), friction_viscous=1e-3)
     )  # every built-in block
-    st = loop_structure(case.plant, case.controller, ForceSensor(), case.conditions)
-    base, _ = codegen.structure_key(st)
+    baseline = baseline_case(case, "fukao")  # the Kanayama law's block (loop/kanayama.py)
+    structures = [loop_structure(c.plant, c.controller, ForceSensor(), c.conditions) for c in (case, baseline)]
+    bases = [codegen.structure_key(st)[0] for st in structures]
     real = cachekey.module_digest
     for modname in mods:
         monkeypatch.setattr(cachekey, "module_digest", lambda m, edited=modname: "edited" if m == edited else real(m))
-        assert codegen.structure_key(st)[0] != base, f"editing {modname} does not change the cache key"
+        changed = [codegen.structure_key(st)[0] != b for st, b in zip(structures, bases)]
+        assert any(changed), f"editing {modname} does not change the cache key"
+        expected = {"nonholo.loop.composite": [True, False], "nonholo.loop.kanayama": [False, True]}  # only where used
+        assert changed == expected.get(modname, changed), (modname, changed)
 
 
 def test_editing_a_stage_kernel_or_the_binding_changes_the_key(structure, monkeypatch):
     import dataclasses
+
+    from nonholo.loop.assemble import loop_structure
+    from nonholo.sensors import ForceSensor
 
     base, _ = codegen.structure_key(structure)
     mass_module = dict(structure.kernels)["pl_mass_matrix"].__module__
@@ -272,8 +280,14 @@ def test_editing_a_stage_kernel_or_the_binding_changes_the_key(structure, monkey
     assert codegen.structure_key(structure)[0] != base
     monkeypatch.setattr(cachekey, "module_digest", real)
     # any flag or size of the structure is part of the key (derived from the binding, no list of flags)
-    for change in ({"safeguards": True}, {"force_loop": True}, {"law": 1}, {"known_terms": True}):
+    for change in ({"safeguards": True}, {"force_loop": True}, {"known_terms": True}):
         assert codegen.structure_key(dataclasses.replace(structure, **change))[0] != base, change
+    # a law at the control hook (a baseline's block) is a block of the structure, so part of the key
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", nonholo.ForceNotControllableWarning)
+        law = baseline_case(nonholo.paper_case(), "kanayama-ct")
+    blocks = loop_structure(law.plant, law.controller, ForceSensor(), law.conditions).blocks
+    assert codegen.structure_key(dataclasses.replace(structure, blocks=blocks))[0] != base
 
 
 def test_an_edit_of_scipys_tableaux_changes_the_key(structure, monkeypatch):
