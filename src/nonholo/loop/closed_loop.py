@@ -156,49 +156,7 @@ def rhs(k, t, z, cfg, dz, aux):
     xd = stack_empty((k.N,))
     ws = stack_empty((k.NWS,))  # the blocks' workspaces (loop.block_states)
     if k.EL:
-        cur = stack_empty((k.R,))
-        cfilt = stack_empty((k.R,))
-        beta_e = stack_empty((k.PE,))
-        for j in range(k.R):
-            cur[j] = z[k.Z_I + j]
-            cfilt[j] = z[k.Z_IF + j]
-        for a in range(k.PE):
-            beta_e[a] = z[k.Z_BE + a]
-        volt = stack_empty((k.R,))
-        iref = stack_empty((k.R,))
-        dcur = stack_empty((k.R,))
-        dfilt = stack_empty((k.R,))
-        rate_e = stack_empty((k.PE,))
-        electric_loop(
-            k,
-            t,
-            q,
-            dq,
-            beta,
-            cur,
-            cfilt,
-            beta_e,
-            cfg,
-            pp,
-            cp,
-            tp,
-            rtp,
-            rp,
-            tau,
-            ddq,
-            lam,
-            lam_c,
-            rate,
-            y,
-            xi,
-            qd,
-            xd,
-            volt,
-            iref,
-            dcur,
-            dfilt,
-            rate_e,
-        )
+        electric_rhs(k, t, z, cfg, pp, cp, tp, rtp, rp, q, dq, beta, tau, ddq, lam, lam_c, rate, y, xi, qd, xd, dz, aux)
     else:
         pred = stack_empty((k.P,))  # what the blocks at the adapt hook add to the adaptation (zero without one)
         block_prediction(k, t, z, cfg, ws, pred)
@@ -232,22 +190,69 @@ def rhs(k, t, z, cfg, dz, aux):
         dz[2 * k.N + j] = rate[j]
         if not math.isfinite(rate[j]):
             ok = False
-    if k.EL:
-        for j in range(k.R):
-            dz[k.Z_I + j] = dcur[j]
-            dz[k.Z_IF + j] = dfilt[j]
-            aux[k.A_VOLT + j] = volt[j]
-            aux[k.A_IREF + j] = iref[j]
-            if not (math.isfinite(dcur[j]) and math.isfinite(dfilt[j])):
-                ok = False
-        for a in range(k.PE):
-            dz[k.Z_BE + a] = rate_e[a]
-            if not math.isfinite(rate_e[a]):
+    if k.EL:  # the currents, the command filter and β̂_e (electric_rhs)
+        for i in range(k.Z_I, k.Z_BE + k.PE):
+            if not math.isfinite(dz[i]):
                 ok = False
     if k.NZB > 0:  # the blocks' states (loop.block_states)
         if not block_derivatives(k, t, z, tau, cfg, ws, dz):
             ok = False
     return ok
+
+
+def electric_rhs(k, t, z, cfg, pp, cp, tp, rtp, rp, q, dq, beta, tau, ddq, lam, lam_c, rate, y, xi, qd, xd, dz, aux):
+    """The electric drive's part of :func:`rhs` (``k.EL``): the loop with the motors' currents, command filter and β̂_e of
+    z, their derivatives into dz and the voltages and reference currents into aux."""
+    cur = stack_empty((k.R,))
+    cfilt = stack_empty((k.R,))
+    beta_e = stack_empty((k.PE,))
+    for j in range(k.R):
+        cur[j] = z[k.Z_I + j]
+        cfilt[j] = z[k.Z_IF + j]
+    for a in range(k.PE):
+        beta_e[a] = z[k.Z_BE + a]
+    volt = stack_empty((k.R,))
+    iref = stack_empty((k.R,))
+    dcur = stack_empty((k.R,))
+    dfilt = stack_empty((k.R,))
+    rate_e = stack_empty((k.PE,))
+    electric_loop(
+        k,
+        t,
+        q,
+        dq,
+        beta,
+        cur,
+        cfilt,
+        beta_e,
+        cfg,
+        pp,
+        cp,
+        tp,
+        rtp,
+        rp,
+        tau,
+        ddq,
+        lam,
+        lam_c,
+        rate,
+        y,
+        xi,
+        qd,
+        xd,
+        volt,
+        iref,
+        dcur,
+        dfilt,
+        rate_e,
+    )
+    for j in range(k.R):
+        dz[k.Z_I + j] = dcur[j]
+        dz[k.Z_IF + j] = dfilt[j]
+        aux[k.A_VOLT + j] = volt[j]
+        aux[k.A_IREF + j] = iref[j]
+    for a in range(k.PE):
+        dz[k.Z_BE + a] = rate_e[a]
 
 
 @entry

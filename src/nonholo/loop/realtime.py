@@ -140,22 +140,8 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
     frozen = False
     if k.H_LIMIT and k.SG and had_last and cfg[k.O_SGA] != 0.0:
         frozen = held_at_limit(k, t, dt, state, cfg)  # saturation-aware: β̂ holds over an interval whose input was at its limit
-    step = had_last and not frozen
-    if step and k.H_REALTIME_ADAPT:  # the trapezoidal rule implicit in the blocks' terms
-        last = stack_empty((k.P,))
-        delta = stack_empty((k.P,))
-        for j in range(k.P):
-            last[j] = state[2 + j]
-        implicit_estimate_step(k, dt, stiff, last, rate, delta)
-        for j in range(k.P):
-            beta[j] = beta[j] + delta[j]
-        if k.SG:
-            project_estimates(k, cfg, beta)
-    elif step:
-        for j in range(k.P):
-            beta[j] = beta[j] + 0.5 * dt * (state[2 + j] + rate[j])
-        if k.SG:
-            project_estimates(k, cfg, beta)
+    if had_last and not frozen:
+        estimate_step(k, dt, state, cfg, stiff, rate, beta)
     state[0] = 1.0
     state[1] = t
     for j in range(k.P):
@@ -166,18 +152,42 @@ def realtime_update(k, t, q, dq, lam_meas, has_lam, state, cfg, tau, lam_c):
     lam_hat = stack_empty((k.M,))
     force_split(k, q, beta, cfg, cp, tp, u, dus, Phi, Phi0, Nv, Kd, xi, R2, tau_m, Mm, lam_hat)
     force_input(k, t, cfg, tau_m, Mm, lam_hat, lam_meas, has_lam, tau, lam_c)
-    if k.H_LIMIT:  # the output stage: rate limit and torque limit
-        prev = stack_empty((k.R,))
-        at = stack_empty((k.R,))
-        for j in range(k.R):
-            prev[j] = state[2 + 2 * k.P + j]  # zero before the first command: the actuator starts at rest
-            at[j] = 0.0
-        k.hk_limit(t, dt if had_last else 0.0, prev, cfg, tau, at)
-    for j in range(k.R):
-        state[2 + 2 * k.P + j] = tau[j]
+    output_stage(k, t, dt if had_last else 0.0, state, cfg, tau)
     if k.H_UPDATE:  # the blocks' real-time states (loop.block_states; the composite filter's input)
         k.hk_update(t, qm, dqm, tau, cfg, state)
     return RT_OK
+
+
+def estimate_step(k, dt, state, cfg, stiff, rate, beta):
+    """β̂ over the interval dt since the last call, in place: the trapezoidal rule on the held and the new rate (implicit
+    in the blocks' terms at the ``realtime_adapt`` hook, whose stiffness is ``stiff``), then the projection (``k.SG``)."""
+    if k.H_REALTIME_ADAPT:
+        last = stack_empty((k.P,))
+        delta = stack_empty((k.P,))
+        for j in range(k.P):
+            last[j] = state[2 + j]
+        implicit_estimate_step(k, dt, stiff, last, rate, delta)
+        for j in range(k.P):
+            beta[j] = beta[j] + delta[j]
+    else:
+        for j in range(k.P):
+            beta[j] = beta[j] + 0.5 * dt * (state[2 + j] + rate[j])
+    if k.SG:
+        project_estimates(k, cfg, beta)
+
+
+def output_stage(k, t, dt, state, cfg, tau):
+    """The actuators' output stage at the ``limit`` hook (rate limit, torque limit; ``dt`` = 0 at the first call: the
+    actuator starts at rest), then τ kept in the state as the input held until the next call."""
+    if k.H_LIMIT:
+        prev = stack_empty((k.R,))
+        at = stack_empty((k.R,))
+        for j in range(k.R):
+            prev[j] = state[2 + 2 * k.P + j]  # zero before the first command
+            at[j] = 0.0
+        k.hk_limit(t, dt, prev, cfg, tau, at)
+    for j in range(k.R):
+        state[2 + 2 * k.P + j] = tau[j]
 
 
 def measured_state(k, q, dq, state, qm, dqm):
