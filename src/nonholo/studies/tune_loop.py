@@ -29,7 +29,9 @@ from __future__ import annotations
 import datetime
 import math
 import os
+import signal
 import socket
+import threading
 import time
 import uuid
 
@@ -37,10 +39,44 @@ from .tune_batch import evaluate_many
 from .tune_record import Gate, Writer, finished_trial
 from .tune_storage import _optuna, counted, trial_attrs
 
-__all__ = ["Mirror", "work", "TRIALS_PER_BATCH"]
+__all__ = ["Mirror", "SigintLatch", "work", "TRIALS_PER_BATCH"]
 
 #: Trials asked at once and evaluated in one batch of k × (M + 1) runs.
 TRIALS_PER_BATCH = 4
+
+
+class SigintLatch:
+    """Ctrl-C that cannot be lost in the trial loop.
+
+    Python's handler raises KeyboardInterrupt wherever the main thread is, and where Python ignores exceptions (a
+    finaliser, a weakref callback such as SQLAlchemy's ``InstanceState._cleanup``) it is printed and dropped: the study
+    then ran on to its end.  Inside this context the handler raises it as Python's does and also latches it, so
+    :meth:`check` raises it again at the loop's next safe point.  Only Python's default handler is replaced (a
+    caller's own is left alone), and only in the main thread (signals reach no other).
+    """
+
+    def __init__(self) -> None:
+        self.hit = False
+        self._previous = None
+
+    def __enter__(self) -> SigintLatch:
+        if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        self.hit = True
+        raise KeyboardInterrupt
+
+    def check(self) -> None:
+        """Raise the latched Ctrl-C (KeyboardInterrupt), if there was one."""
+        if self.hit:
+            raise KeyboardInterrupt
+
+    def __exit__(self, *exc) -> bool:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+        return False
 
 
 def _distribution(p):
@@ -177,23 +213,25 @@ def work(study, ctx, space, sampler, n_trials: int, deadline, progress, gate: Ga
     dists = {p.name: _distribution(p) for p in space}
     gate = gate if gate is not None else Gate()
     writer, shown = Writer(study, gate), None
-    try:
-        while True:
-            trials = study.get_trials(deepcopy=False)
-            done = len(counted(trials, n_trials))
-            if writer.busy and n_trials - done <= 2 * TRIALS_PER_BATCH:
-                writer.join()  # near the end: count this process's last batches once stored
-                continue
-            if progress is not None:  # one line per stored trial
-                for i in range(done if shown is None else min(shown + 1, done), done + 1):
-                    progress(i, n_trials)
-                shown = done
-            if done >= n_trials or (deadline is not None and time.time() >= deadline):
-                return
-            mirror.sync(trials)
-            _batch(study, writer, gate, mirror, ctx, dists, min(TRIALS_PER_BATCH, n_trials - done), done, n_trials, worker)
-    except BaseException:
-        writer.join(raise_error=False)  # the evaluated batch being written is kept
-        raise
-    finally:
-        writer.join()
+    with SigintLatch() as latch:  # a Ctrl-C a callback swallowed is raised at the next batch
+        try:
+            while True:
+                latch.check()
+                trials = study.get_trials(deepcopy=False)
+                done = len(counted(trials, n_trials))
+                if writer.busy and n_trials - done <= 2 * TRIALS_PER_BATCH:
+                    writer.join()  # near the end: count this process's last batches once stored
+                    continue
+                if progress is not None:  # one line per stored trial
+                    for i in range(done if shown is None else min(shown + 1, done), done + 1):
+                        progress(i, n_trials)
+                    shown = done
+                if done >= n_trials or (deadline is not None and time.time() >= deadline):
+                    return
+                mirror.sync(trials)
+                _batch(study, writer, gate, mirror, ctx, dists, min(TRIALS_PER_BATCH, n_trials - done), done, n_trials, worker)
+        except BaseException:
+            writer.join(raise_error=False)  # the evaluated batch being written is kept
+            raise
+        finally:
+            writer.join()
