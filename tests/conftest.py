@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import importlib.util
+import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -34,3 +37,14 @@ def paper_result(paper):
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(scope="session")
+def example():
+    """examples/custom_block.py as the module ``custom_block``, one object per process (its kernels are cached on disk
+    by module and source, like the package's; test_export_c*.py load it the same way)."""
+    if "custom_block" not in sys.modules:
+        spec = importlib.util.spec_from_file_location("custom_block", Path(__file__).resolve().parents[1] / "examples" / "custom_block.py")
+        sys.modules["custom_block"] = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(sys.modules["custom_block"])
+    return sys.modules["custom_block"]

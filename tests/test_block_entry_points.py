@@ -10,8 +10,6 @@ scenario's problem list naming ``blocks[i]``; for compare one line, exit 2) and 
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 import warnings
 from pathlib import Path
 
@@ -31,12 +29,9 @@ BIAS = HEAD + '[[blocks]]\nentry_point = "custom_block:TorqueBias"\nbias = 0.05\
 
 
 @pytest.fixture(scope="module", autouse=True)
-def example():
-    spec = importlib.util.spec_from_file_location("custom_block", EXAMPLES / "custom_block.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["custom_block"] = module  # one module object for every test (the cache keys its kernels by source)
-    spec.loader.exec_module(module)
-    return module
+def _custom_block(example):
+    """custom_block importable by name for every test (the scenario files name its blocks by entry point)."""
+    return example
 
 
 def _load(text: str, allow_code: bool = True):

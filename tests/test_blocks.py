@@ -9,8 +9,6 @@ undisturbed paper case, so the comparison cannot pass with the blocks ignored.
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
-import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,19 +27,9 @@ from nonholo.errors import BlockError, ShapeError
 from nonholo.loop.assemble import loop_structure
 from nonholo.sensors import ForceSensor
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "custom_block.py"
 T_FINAL = 4.0
 TOL = 1e-9  # issue 21 item 4: the same run, to 1e-9
 SIZES = Sizes(3, 1, 2, 2)
-
-
-@pytest.fixture(scope="module")
-def example():
-    spec = importlib.util.spec_from_file_location("custom_block", EXAMPLE)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["custom_block"] = module  # importable by name: its kernels are cached on disk like the package's
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture(scope="module")

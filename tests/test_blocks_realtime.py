@@ -3,10 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
-import sys
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,17 +15,7 @@ from nonholo.conditions import Conditions
 from nonholo.controllers.baselines import baseline_case
 from nonholo.errors import InputError
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "custom_block.py"
 TOL = 1e-9  # issue 21 item 4: the same law, to 1e-9
-
-
-@pytest.fixture(scope="module")
-def example():
-    spec = importlib.util.spec_from_file_location("custom_block", EXAMPLE)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["custom_block"] = module  # importable by name: its kernels are cached on disk like the package's
-    spec.loader.exec_module(module)
-    return module
 
 
 def _points(case, count=6, period=0.02):

@@ -243,7 +243,7 @@ def test_user_controller_block_is_exported_and_agrees_with_the_python_kernel(tmp
     from nonholo.loop.binding import PythonBinding
     from nonholo.sensors import ForceSensor
 
-    if "custom_block" not in sys.modules:  # one module object per process (tests/test_block_entry_points.py shares it)
+    if "custom_block" not in sys.modules:  # one module object per process (the conftest fixture example shares it)
         spec = importlib.util.spec_from_file_location("custom_block", Path(__file__).resolve().parents[1] / "examples" / "custom_block.py")
         sys.modules["custom_block"] = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(sys.modules["custom_block"])

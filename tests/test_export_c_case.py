@@ -30,7 +30,7 @@ def _quiet():
 def custom_block_case():
     import importlib.util
 
-    if "custom_block" not in sys.modules:  # one module object per process (tests/test_block_entry_points.py shares it)
+    if "custom_block" not in sys.modules:  # one module object per process (the conftest fixture example shares it)
         spec = importlib.util.spec_from_file_location("custom_block", Path(__file__).resolve().parents[1] / "examples" / "custom_block.py")
         sys.modules["custom_block"] = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(sys.modules["custom_block"])
